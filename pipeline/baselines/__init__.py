@@ -1,0 +1,1 @@
+"""Baselines: Williams polynomial, exact 1-DOF optimum, toppra retiming, ruckig jerk-limited."""

@@ -1,0 +1,187 @@
+"""Metrics of sampled trajectories, vectorized over cases.
+
+A trajectory is given as a profile function ``f(t, side) -> (4, N, M)`` (position, velocity,
+acceleration, jerk of ``N`` cases at times ``t`` of shape ``(N, M)``; ``side`` selects the
+left or right limit at ``t_v``).  The two sides ``[0, t_v]`` and ``[t_v, t_end]`` are sampled
+on ``samples`` points each, and every extremum is then refined by a vectorized golden-section
+search on the bracket around its best sample, so peaks are exact to ~1e-12 relative for smooth
+profiles, not just to the grid.  Jumps at ``t_v`` are right minus left limits, evaluated exactly.
+
+Point-to-point cases have ``t_v = NaN``: one side, no jumps, continuity ``"-"``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["METRICS", "trajectory_metrics", "continuity_class"]
+
+#: Names of the metrics returned by :func:`trajectory_metrics` (suffix 1: [0, t_v], 2: [t_v, t_end]).
+METRICS = (
+    "q_max", "t_q_max", "q_min", "t_q_min", "overshoot", "overshoot_1", "overshoot_2",
+    "v_peak", "v_peak_1", "v_peak_2", "a_peak", "a_peak_1", "a_peak_2",
+    "j_peak", "j_peak_1", "j_peak_2", "j_max", "j_min",
+    "dv_tv", "da_tv", "dj_tv", "v_end", "a_end", "continuity", "sign_changes",
+)
+
+_GOLD = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def continuity_class(dv, da, v_peak, a_peak, ctol=1e-4):
+    """``"C2"``, ``"C1"`` or ``"C0"`` at ``t_v``: a jump counts as zero when it is at most
+    ``ctol`` times the trajectory's peak of that derivative; ``"-"`` where jumps are NaN."""
+    dv, da = np.abs(np.asarray(dv, float)), np.abs(np.asarray(da, float))
+    c1 = dv <= ctol * np.asarray(v_peak, float)
+    c2 = c1 & (da <= ctol * np.asarray(a_peak, float))
+    out = np.where(c2, "C2", np.where(c1, "C1", "C0")).astype(object)
+    out[np.isnan(dv)] = "-"
+    return out
+
+
+def _grid(lo, hi, samples):
+    u = np.linspace(0.0, 1.0, samples)
+    return lo[:, None] + (hi - lo)[:, None] * u
+
+
+def _refine(f, side, k, sign, lo, hi, best_t, best_y, iters=48):
+    """Golden-section maximization of ``sign * f_k`` (|f_k| when sign is 0) on ``[lo, hi]``."""
+
+    def val(t):
+        y = f(t[:, None], side)[k][:, 0]
+        return np.abs(y) if sign == 0 else sign * y
+
+    a, b = lo.copy(), hi.copy()
+    c = b - _GOLD * (b - a)
+    d = a + _GOLD * (b - a)
+    fc, fd = val(c), val(d)
+    for _ in range(iters):
+        left = fc >= fd  # keep [a, d]
+        a, b = np.where(left, a, c), np.where(left, d, b)
+        c_new = np.where(left, b - _GOLD * (b - a), d)
+        d_new = np.where(left, c, a + _GOLD * (b - a))
+        f_new = val(np.where(left, c_new, d_new))
+        fc, fd = np.where(left, f_new, fd), np.where(left, fc, f_new)
+        c, d = c_new, d_new
+    t = np.where(fc >= fd, c, d)
+    y = np.maximum(fc, fd)
+    better = y > best_y
+    return np.where(better, t, best_t), np.where(better, y, best_y)
+
+
+def _extreme(f, side, t, Y, k, sign, lo, hi):
+    """Best sample of ``sign * Y[k]`` (``|Y[k]|`` for sign 0) then its refinement: ``(t*, y*)``."""
+    y = np.abs(Y[k]) if sign == 0 else sign * Y[k]
+    y = np.where(np.isnan(y), -np.inf, y)
+    i = np.argmax(y, axis=1)
+    rows = np.arange(t.shape[0])
+    best_t, best_y = t[rows, i], y[rows, i]
+    M = t.shape[1]
+    blo = np.maximum(t[rows, np.maximum(i - 1, 0)], lo)
+    bhi = np.minimum(t[rows, np.minimum(i + 1, M - 1)], hi)
+    ok = bhi > blo
+    if ok.any():
+        rt, ry = _refine(
+            lambda tt, s: f_rows(f, ok, tt, s), side, k, sign, blo[ok], bhi[ok],
+            best_t[ok], best_y[ok],
+        )
+        best_t[ok], best_y[ok] = rt, ry
+    return best_t, (best_y if sign >= 0 else -best_y)
+
+
+def f_rows(f, rows, t, side):
+    """Evaluate ``f`` for a subset of cases (``rows`` mask) at times ``t`` (``(rows.sum(), M)``)."""
+    full = np.broadcast_to(np.nan, (rows.shape[0], t.shape[1])).copy()
+    full[rows] = t
+    # cases outside the subset are evaluated at a harmless time and discarded
+    full[~rows] = 0.0
+    return f(full, side)[:, rows]
+
+
+def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
+    """All :data:`METRICS` of ``N`` trajectories; arrays of shape ``(N,)`` in a dict.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, side)`` with ``t`` of shape ``(N, M)``, returns ``(4, N, M)``.
+    t_v, t_end : array_like, shape (N,)
+        Via time (NaN for point to point) and duration.
+    q0, via, final : array_like, shape (N,)
+        Waypoints (``via`` NaN for point to point), for the overshoot.
+    samples : int
+        Samples per side before refinement.
+    ctol : float
+        Relative tolerance of :func:`continuity_class`.
+    """
+    t_v, t_end, q0, via, final = (
+        np.atleast_1d(np.asarray(x, float)) for x in (t_v, t_end, q0, via, final)
+    )
+    N = t_end.shape[0]
+    has_via = ~np.isnan(t_v)
+    tv = np.where(has_via, t_v, t_end)  # point to point: the whole trajectory is side 1
+    zero = np.zeros(N)
+    sides = {1: (zero, tv, "left"), 2: (tv, t_end, "right")}
+    out: dict[str, np.ndarray] = {}
+    pos_hi, pos_lo = [], []
+    vals_v = []
+    for s, (lo, hi, side) in sides.items():
+        t = _grid(lo, hi, samples)
+        Y = f(t, side)
+        vals_v.append(Y[1])
+        a_wp = q0 if s == 1 else np.where(has_via, via, final)
+        b_wp = np.where(has_via, via, final) if s == 1 else final
+        tq_hi, q_hi = _extreme(f, side, t, Y, 0, 1, lo, hi)
+        tq_lo, q_lo = _extreme(f, side, t, Y, 0, -1, lo, hi)
+        pos_hi.append((tq_hi, q_hi))
+        pos_lo.append((tq_lo, q_lo))
+        over = np.maximum.reduce(
+            [zero, q_hi - np.maximum(a_wp, b_wp), np.minimum(a_wp, b_wp) - q_lo]
+        )
+        out[f"overshoot_{s}"] = over
+        for k, name in ((1, "v"), (2, "a"), (3, "j")):
+            out[f"{name}_peak_{s}"] = _extreme(f, side, t, Y, k, 0, lo, hi)[1]
+        out[f"_j_max_{s}"] = _extreme(f, side, t, Y, 3, 1, lo, hi)[1]
+        out[f"_j_min_{s}"] = _extreme(f, side, t, Y, 3, -1, lo, hi)[1]
+    # point-to-point: side 2 is the empty interval [t_end, t_end]; drop it
+    for key in ("overshoot_2", "v_peak_2", "a_peak_2", "j_peak_2", "_j_max_2", "_j_min_2"):
+        out[key] = np.where(has_via, out[key], np.nan)
+    for s in (0, 1):
+        for lst in (pos_hi, pos_lo):
+            tt, qq = lst[s]
+            if s == 1:
+                lst[s] = (np.where(has_via, tt, np.nan), np.where(has_via, qq, np.nan))
+    hi_side = np.where(np.nan_to_num(pos_hi[1][1], nan=-np.inf) > pos_hi[0][1], 1, 0)
+    lo_side = np.where(np.nan_to_num(pos_lo[1][1], nan=np.inf) < pos_lo[0][1], 1, 0)
+    out["q_max"] = np.where(hi_side, pos_hi[1][1], pos_hi[0][1])
+    out["t_q_max"] = np.where(hi_side, pos_hi[1][0], pos_hi[0][0])
+    out["q_min"] = np.where(lo_side, pos_lo[1][1], pos_lo[0][1])
+    out["t_q_min"] = np.where(lo_side, pos_lo[1][0], pos_lo[0][0])
+    out["overshoot"] = np.fmax(out["overshoot_1"], out["overshoot_2"])
+    for name in ("v", "a", "j"):
+        out[f"{name}_peak"] = np.fmax(out[f"{name}_peak_1"], out[f"{name}_peak_2"])
+    out["j_max"] = np.fmax(out.pop("_j_max_1"), out.pop("_j_max_2"))
+    out["j_min"] = np.fmin(out.pop("_j_min_1"), out.pop("_j_min_2"))
+
+    at_tv = tv[:, None]
+    jumps = f(at_tv, "right")[1:, :, 0] - f(at_tv, "left")[1:, :, 0]
+    jumps = np.where(has_via, jumps, np.nan)
+    out["dv_tv"], out["da_tv"], out["dj_tv"] = jumps
+    end = f(t_end[:, None], "left")[:, :, 0]
+    out["v_end"], out["a_end"] = end[1], end[2]
+    out["continuity"] = continuity_class(out["dv_tv"], out["da_tv"], out["v_peak"],
+                                         out["a_peak"], ctol)
+    out["sign_changes"] = _sign_changes(np.concatenate(vals_v, axis=1), out["v_peak"])
+    return {k: out[k] for k in METRICS}
+
+
+def _sign_changes(v, v_peak, rel=1e-9):
+    """Velocity sign changes over the samples, ignoring |v| <= rel * peak (numerical zeros)."""
+    s = np.sign(np.where(np.abs(v) <= rel * v_peak[:, None], 0.0, v))
+    count = np.zeros(v.shape[0], dtype=np.int64)
+    last = np.zeros(v.shape[0])
+    for j in range(s.shape[1]):
+        sj = s[:, j]
+        flip = (sj != 0) & (last != 0) & (sj != last)
+        count += flip
+        last = np.where(sj != 0, sj, last)
+    return count

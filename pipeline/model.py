@@ -1,0 +1,160 @@
+"""The IOSTV-HF trajectory model (Quiñonez et al. 2023), exactly as MODEL.md restates it.
+
+Every function is pure and broadcasts over its arguments, so one call evaluates a batch of
+cases (parameters of shape ``(N, 1)``) on their time grids (``(N, M)``).  Profiles are returned
+as arrays of shape ``(order + 1, ...)``: position, velocity, acceleration, jerk.
+
+The unit homotopy step of duration ``T`` and shape ``(m, b)`` is
+
+    P(t; T, m, b) = m**(t - T) |m**T - m**b| / |m**g - m**b|,   g = t + T/t - 1,
+
+with ``P(T) = 1`` and ``P(0) = 0``.  It is evaluated in log space,
+
+    h = log P = (1 - T/t) ln m + log(1 - m**(b - T)) - log(1 - exp(-u)),   u = (g - b) ln m,
+
+so that ``m**g`` never overflows (n = 125 already overflows at t = 0.02), and the derivatives
+follow in closed form from ``P' = P h'``, ``P'' = P (h'' + h'**2)``,
+``P''' = P (h''' + 3 h' h'' + h'**3)``.  Where ``ln m * T / t >= 1e4`` the step and all its
+derivatives are below ``exp(-9000)`` times a polynomial in ``1/t``: exactly 0 in float64.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "unit_step",
+    "point_to_point",
+    "via_point",
+    "contraction_rate",
+    "fixed_point",
+    "zeta",
+    "via_jumps",
+]
+
+#: Below this ``t / (T ln m)`` the step underflows to 0 with all its derivatives.
+_DEAD = 1e-4
+
+
+def _log1mexp(u):
+    """``log(1 - exp(-u))`` for ``u > 0``, accurate for small and large ``u``."""
+    return np.where(u < np.log(2.0), np.log(-np.expm1(-u)), np.log1p(-np.exp(-u)))
+
+
+def unit_step(t, T, m, b, order: int = 3):
+    """Unit homotopy step ``P(t; T, m, b)`` and its first ``order`` time derivatives.
+
+    Parameters
+    ----------
+    t : array_like
+        Times; ``P`` is defined on ``(0, T]`` and held (0 before, 1 after) outside it.
+    T, m, b : array_like
+        Duration, base (``m > 1``) and shape (below :func:`pipeline.domain.pole_bound` of ``T``).
+    order : int
+        Highest derivative returned, 0 to 3.
+
+    Returns
+    -------
+    ndarray, shape ``(order + 1,) + broadcast shape``
+    """
+    if order not in (0, 1, 2, 3):
+        raise ValueError(f"order = {order!r}: allowed 0, 1, 2, 3")
+    t, T, m, b = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (t, T, m, b)))
+    L = np.log(m)
+    after = t > T
+    dead = (t <= 0) | (t < _DEAD * L * T)
+    ts = np.where(dead | after, T, t)  # evaluate at safe points, mask afterwards
+    C = _log1mexp((T - b) * L)
+    g = ts + T / ts - 1.0
+    u = (g - b) * L
+    h = (1.0 - T / ts) * L + C - _log1mexp(u)
+    P = np.exp(h)
+    out = [np.where(dead, 0.0, np.where(after, 1.0, P))]
+    if order == 0:
+        return np.stack(out)
+    # w = 1 / (exp(u) - 1): derivatives of -log(1 - exp(-u)) are -w, w(1+w), -w(1+w)(1+2w)
+    w = np.exp(-u) / -np.expm1(-u)
+    LT = L * T
+    inv = 1.0 / ts
+    u1 = L * (1.0 - T * inv**2)
+    h1 = LT * inv**2 - w * u1
+    derivs = [P * h1]
+    if order >= 2:
+        u2 = 2.0 * LT * inv**3
+        w2 = w * (1.0 + w)
+        h2 = -2.0 * LT * inv**3 + w2 * u1**2 - w * u2
+        derivs.append(P * (h2 + h1**2))
+        if order == 3:
+            u3 = -6.0 * LT * inv**4
+            w3 = -w2 * (1.0 + 2.0 * w)
+            h3 = 6.0 * LT * inv**4 + w3 * u1**3 + 3.0 * w2 * u1 * u2 - w * u3
+            derivs.append(P * (h3 + 3.0 * h1 * h2 + h1**3))
+    out += [np.where(dead | after, 0.0, d) for d in derivs]
+    return np.stack(out)
+
+
+def point_to_point(t, q0, final, t_s, n, a, order: int = 3):
+    """Point-to-point trajectory, eqs. (1) and (3): ``S = q0 + (S_f - q0) P(t; t_s, n, a)``."""
+    P = unit_step(t, t_s, n, a, order)
+    q0 = np.asarray(q0, dtype=float)
+    out = (np.asarray(final, dtype=float) - q0) * P
+    out[0] += q0
+    return out
+
+
+def via_point(t, q0, S_v, final, t_v, t_s, n, a, n_v, a_v, order: int = 3, side: str = "left"):
+    """Via-point trajectory, eqs. (7)-(8), for the feedback value ``S_v``.
+
+    ``S = q0 + (S_v - q0) P(min(t, t_v); t_v, n_v, a_v) + (S_f - S_v) P(t; t_s, n, a)``: the via
+    term is held after ``t_v``, so ``S(t_s) = S_f`` for every ``S_v``.  At ``t = t_v`` the
+    derivatives are the left limits (``side="left"``, the article's ``0 < t <= t_v`` branch) or
+    the right limits (``side="right"``).
+    """
+    if side not in ("left", "right"):
+        raise ValueError(f"side = {side!r}: allowed 'left', 'right'")
+    t = np.asarray(t, dtype=float)
+    t_v = np.asarray(t_v, dtype=float)
+    V = unit_step(np.minimum(t, t_v), t_v, n_v, a_v, order)
+    if order > 0:
+        held = (t > t_v) if side == "left" else (t >= t_v)
+        V[1:] = np.where(held, 0.0, V[1:])
+    E = unit_step(t, t_s, n, a, order)
+    q0 = np.asarray(q0, dtype=float)
+    S_v = np.asarray(S_v, dtype=float)
+    out = (S_v - q0) * V + (np.asarray(final, dtype=float) - S_v) * E
+    out[0] += q0
+    return out
+
+
+def contraction_rate(t_v, t_s, n, a):
+    """``r = P(t_v; t_s, n, a)``: ``S(t_v) = S_v + r (S_f - S_v)``; the rate of iteration (9)."""
+    return unit_step(t_v, t_s, n, a, order=0)[0]
+
+
+def fixed_point(via, final, r):
+    """Exact solution of iteration (9): ``S_v* = (theta_v - r S_f) / (1 - r)`` (needs r != 1)."""
+    via, final, r = (np.asarray(x, dtype=float) for x in (via, final, r))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (via - r * final) / (1.0 - r)
+
+
+def zeta(start, stop, T, m, b):
+    """The article's objective parameter of one term, eqs. (3) and (10).
+
+    ``zeta = T - log_m(|stop - start| |m**T - m**b|)``, computed as
+    ``-(ln|stop - start| + log(1 - m**(b - T))) / ln m``; ``+inf`` when ``stop == start``.
+    """
+    start, stop, T, m, b = (np.asarray(x, dtype=float) for x in (start, stop, T, m, b))
+    L = np.log(m)
+    with np.errstate(divide="ignore"):
+        return -(np.log(np.abs(stop - start)) + _log1mexp((T - b) * L)) / L
+
+
+def via_jumps(q0, S_v, t_v, n_v, a_v):
+    """Jumps (right minus left limit) of velocity, acceleration and jerk at ``t_v``.
+
+    The via term is held after ``t_v``, so the jumps are ``-V'(t_v-), -V''(t_v-), -V'''(t_v-)``.
+    Returns an array of shape ``(3,) + broadcast shape``.
+    """
+    V = unit_step(t_v, t_v, n_v, a_v, order=3)[1:]
+    return -(np.asarray(S_v, dtype=float) - np.asarray(q0, dtype=float)) * V

@@ -1,0 +1,95 @@
+"""Closed-form shape rules (MODEL.md, "Shape conditions in closed form").
+
+For one homotopy term of duration ``T`` and shape ``(m, b)``, the unit step P satisfies at t = T
+(where ``g_T(T) = T``, ``g_T'(T) = 1 - 1/T``, ``g_T''(T) = 2/T**2``):
+
+- zero slope, ``P'(T) = 0``, iff ``m**b = m**T / T``, i.e. ``b = T - log_m T``;
+- zero slope and curvature, ``P'(T) = P''(T) = 0`` (needs ``T > 1``), iff
+  ``m = exp(2/(T - 1))`` and ``b = T - (T - 1) ln(T) / 2``.
+
+Applied to the via term (``T = t_v``, shape ``(n_v, a_v)``) these make the trajectory C1 or C2
+at ``t_v``: the jumps there are ``-V'``, ``-V''`` (left limits).  Applied to the end term
+(``T = t_s``, shape ``(n, a)``) they give rest at ``t_s``: ``v = 0`` or ``v = a = 0``.
+
+Study files name these rules: ``a_v = "c1"``, ``n_v = a_v = "c2"``, ``a = "rest"``,
+``n = a = "rest2"``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .domain import DomainError, pole_bound
+
+__all__ = [
+    "zero_slope_shape",
+    "zero_curvature_shape",
+    "c1_a_v",
+    "c2_via_shape",
+    "rest_a",
+    "rest2_shape",
+    "RULES",
+]
+
+
+def zero_slope_shape(T: float, m: float, name: str = "b") -> float:
+    """``b = T - log_m T``: the shape that gives ``P'(T) = 0``; checked against the pole bound."""
+    if not (math.isfinite(T) and T > 0):
+        raise DomainError("T" if name == "b" else ("t_v" if name == "a_v" else "t_s"), T, "> 0")
+    if not (math.isfinite(m) and m > 1):
+        raise DomainError("n_v" if name == "a_v" else "n", m, "> 1")
+    b = T - math.log(T) / math.log(m)
+    bound = float(pole_bound(T))
+    if not b < bound:
+        raise DomainError(
+            name,
+            b,
+            f"the zero-slope rule gives {name} = {b:.6g}, at or above the pole bound "
+            f"{bound:.6g} for T = {T:g}, m = {m:g} (needs T > 1 and m large enough)",
+        )
+    return b
+
+
+def zero_curvature_shape(T: float, name: str = "b") -> tuple[float, float]:
+    """``(m, b) = (exp(2/(T-1)), T - (T-1) ln(T)/2)``: ``P'(T) = P''(T) = 0``; needs ``T > 1``."""
+    tname = "t_v" if name == "a_v" else "t_s"
+    if not (math.isfinite(T) and T > 1):
+        raise DomainError(tname, T, f"the zero-curvature rule needs {tname} > 1")
+    m = math.exp(2.0 / (T - 1.0))
+    b = T - (T - 1.0) * math.log(T) / 2.0
+    if not math.isfinite(m):
+        mname = "n_v" if name == "a_v" else "n"
+        raise DomainError(mname, m, f"the zero-curvature rule overflows for {tname} = {T:g}")
+    bound = float(pole_bound(T))
+    if not b < bound:
+        raise DomainError(name, b, f"{name} < {bound:.6g} (pole bound for T = {T:g})")
+    return m, b
+
+
+def c1_a_v(t_v: float, n_v: float) -> float:
+    """``a_v`` that makes the trajectory C1 at ``t_v`` (Figure 8: 1.5 - log_1.91 1.5 = 0.8734)."""
+    return zero_slope_shape(t_v, n_v, name="a_v")
+
+
+def c2_via_shape(t_v: float) -> tuple[float, float]:
+    """``(n_v, a_v)`` that make the trajectory C2 at ``t_v``."""
+    return zero_curvature_shape(t_v, name="a_v")
+
+
+def rest_a(t_s: float, n: float) -> float:
+    """``a`` that gives zero final velocity at ``t_s``."""
+    return zero_slope_shape(t_s, n, name="a")
+
+
+def rest2_shape(t_s: float) -> tuple[float, float]:
+    """``(n, a)`` that give zero final velocity and acceleration at ``t_s``."""
+    return zero_curvature_shape(t_s, name="a")
+
+
+#: Rule names accepted in study files, per parameter.
+RULES = {
+    "a_v": ("c1", "c2"),
+    "n_v": ("c2",),
+    "a": ("rest", "rest2"),
+    "n": ("rest2",),
+}

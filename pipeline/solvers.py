@@ -1,0 +1,385 @@
+"""Solving for the feedback value ``S_v``: the exact closed form and the article's iteration.
+
+Iteration (9) of the article is the affine fixed-point map
+
+    S_v <- theta_v - r (S_f - S_v),      r = P(t_v; t_s, n, a)  (MODEL.md),
+
+which converges iff ``r < 1``, linearly with rate ``r``, to ``S_v* = (theta_v - r S_f)/(1 - r)``.
+
+Stopping rule (the article states none): iterate until the curve passes the via point,
+
+    |S(t_v) - theta_v| <= tol * scale,    scale = max(1, |q0|, |theta_v|, |S_f|, |S_v|),
+
+checked before every step (``S_v0`` itself may already satisfy it).  ``tol = 0`` instead
+iterates to the float64 fixed point: until a step leaves ``S_v`` unchanged (that step counts).  Since
+``S(t_v) - theta_v = (1 - r)(S_v - S_v*)`` and the error after ``k`` steps is
+``r**k |S_v0 - S_v*|``, the number of iterations is predicted exactly by
+
+    k = ceil(log(tol_S / |S_v0 - S_v*|) / log r),    tol_S = tol * scale / (1 - r),
+
+(the issue's formula with the tolerance expressed in units of ``S_v``; see
+:func:`predicted_iterations`).  The scale keeps the rule attainable in float64, whose rounding
+floor on the residual is a few ``eps * |S_v|``.  For ``r >= 1`` the iteration cannot converge
+(unless ``S_v0`` is already a solution): it is run for ``divergence_steps`` steps to record the
+growth and stopped with status ``"diverged"``; the closed form still gives the exact solution
+when ``r > 1``.  ``r == 1`` (to 8 ulps) with ``theta_v != S_f`` has no solution (:class:`InfeasibleError`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from . import model
+from .domain import (
+    DomainError,
+    InfeasibleError,
+    check_point_to_point,
+    check_via,
+    domain_violations,
+    pole_bound,
+)
+
+__all__ = [
+    "METHODS",
+    "STATUSES",
+    "Solution",
+    "BatchSolution",
+    "solve",
+    "solve_batch",
+    "predicted_iterations",
+]
+
+METHODS = ("closed-form", "fixed-point")
+STATUSES = ("exact", "converged", "diverged", "max-iter", "infeasible")
+TRACE_COLUMNS = ("i", "S_v", "zeta", "zeta_v", "residual")
+_SINGULAR = 8 * np.finfo(float).eps  # |1 - r| at or below this counts as r = 1
+
+
+def predicted_iterations(r, S_v0, S_v_star, tol, scale):
+    """Iterations the stopping rule needs: ``ceil(log(tol_S/|S_v0 - S_v*|)/log r)``, >= 0.
+
+    ``tol_S = tol * scale / (1 - r)``; ``inf`` for ``r >= 1`` unless ``S_v0`` already solves.
+    """
+    r, e0 = np.asarray(r, float), np.abs(np.asarray(S_v0, float) - np.asarray(S_v_star, float))
+    tol_S = tol * np.asarray(scale, float) / np.abs(1.0 - r)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.ceil(np.log(tol_S / e0) / np.log(r))
+    k = np.where(e0 <= tol_S, 0.0, np.where(r < 1, np.maximum(k, 0.0), np.inf))
+    return k[()] if k.ndim == 0 else k
+
+
+@dataclass(frozen=True)
+class BatchSolution:
+    """Solutions of ``N`` cases (arrays of shape ``(N,)``); ``traces[k]`` is None or a DataFrame."""
+
+    inputs: dict
+    S_v: np.ndarray
+    zeta: np.ndarray
+    zeta_v: np.ndarray
+    r: np.ndarray
+    iterations: np.ndarray
+    status: np.ndarray
+    traces: list
+    predicted: np.ndarray
+
+    @property
+    def is_via(self) -> np.ndarray:
+        return ~np.isnan(self.inputs["via"])
+
+    def profiles(self, t, side: str = "left", order: int = 3):
+        """Profiles of all cases on times ``t`` of shape ``(N, M)``: ``(order + 1, N, M)``.
+
+        The signature fits :func:`pipeline.metrics.trajectory_metrics`.
+        """
+        return _profiles(self.inputs, self.S_v, t, order, side)
+
+
+def _profiles(p: dict, S_v, t, order, side):
+    col = {k: np.asarray(v, float)[:, None] for k, v in p.items()}
+    S_v = np.asarray(S_v, float)[:, None]
+    via = ~np.isnan(col["via"])
+    ptp = model.point_to_point(t, col["q0"], col["final"], col["t_s"], col["n"], col["a"], order)
+    if not via.any():
+        return ptp
+    # point-to-point rows get dummy via-term parameters (masked out below)
+    fill = np.where(via, col["t_v"], 0.5 * col["t_s"])
+    vp = model.via_point(
+        t, col["q0"], np.where(via, S_v, col["q0"]), col["final"], fill, col["t_s"], col["n"],
+        col["a"], np.where(via, col["n_v"], 2.0), np.where(via, col["a_v"], 0.0), order, side,
+    )
+    return np.where(via, vp, ptp)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """One solved trajectory (from :func:`solve`).
+
+    Attributes
+    ----------
+    S_v, zeta, zeta_v, r : float
+        Feedback value, eq. (10)'s zeta and zeta_v, and the contraction rate (NaN for
+        point-to-point except ``zeta``).
+    iterations : int
+        Steps of iteration (9) taken (0 for the closed form).
+    status : str
+        ``"exact"`` (closed form), ``"converged"``, ``"diverged"`` or ``"max-iter"``.
+    trace : pandas.DataFrame or None
+        Fixed-point only: columns ``i, S_v, zeta, zeta_v, residual`` (``residual = S(t_v) - via``).
+    predicted_iterations : float
+        :func:`predicted_iterations` for this case (NaN for the closed form).
+    """
+
+    q0: float
+    via: float | None
+    final: float
+    t_v: float | None
+    t_s: float
+    n: float
+    a: float
+    n_v: float | None
+    a_v: float | None
+    method: str
+    S_v: float
+    zeta: float
+    zeta_v: float
+    r: float
+    iterations: int
+    status: str
+    trace: pd.DataFrame | None = field(repr=False)
+    predicted_iterations: float
+
+    def evaluate(self, t, derivative: int = 0, side: str = "left"):
+        """Position (``derivative=0``) or its ``derivative``-th time derivative at times ``t``."""
+        return self.profile(t, derivative, side)[derivative]
+
+    def profile(self, t, order: int = 3, side: str = "left"):
+        """All derivatives up to ``order`` at times ``t``: shape ``(order + 1,) + t.shape``."""
+        t = np.asarray(t, dtype=float)
+        if self.via is None:
+            return model.point_to_point(t, self.q0, self.final, self.t_s, self.n, self.a, order)
+        return model.via_point(
+            t, self.q0, self.S_v, self.final, self.t_v, self.t_s, self.n, self.a, self.n_v,
+            self.a_v, order, side,
+        )
+
+
+def solve(
+    q0, via, final, t_v, t_s, n, a, n_v=None, a_v=None, method="closed-form", tol=1e-12,
+    max_iter=100_000, s_v0=None,
+) -> Solution:
+    """Solve one IOSTV-HF trajectory; ``via=None`` (and ``t_v=None``) for point to point.
+
+    Raises :class:`DomainError` outside the validity domain and :class:`InfeasibleError` when
+    ``r == 1`` and ``via != final``.
+    """
+    if via is None:
+        check_point_to_point(q0, final, t_s, n, a)
+    else:
+        check_via(q0, via, final, t_v, t_s, n, a, n_v, a_v)
+    _check_solver(method, tol, max_iter, s_v0)
+    nan = float("nan")
+    inputs = dict(
+        q0=[q0], via=[nan if via is None else via], final=[final],
+        t_v=[nan if t_v is None else t_v], t_s=[t_s], n=[n], a=[a],
+        n_v=[nan if n_v is None else n_v], a_v=[nan if a_v is None else a_v],
+    )
+    b = solve_batch(inputs, method, tol, max_iter, None if s_v0 is None else [s_v0])
+    if b.status[0] == "infeasible":
+        raise InfeasibleError(
+            f"r = P(t_v; t_s, n, a) = 1 and via = {via!r} != final = {final!r}: no trajectory "
+            "through the via point exists for these t_v, t_s, n, a"
+        )
+    def f(x):
+        return float(x[0])
+    return Solution(
+        q0=float(q0), via=None if via is None else float(via), final=float(final),
+        t_v=None if t_v is None else float(t_v), t_s=float(t_s), n=float(n), a=float(a),
+        n_v=None if n_v is None else float(n_v), a_v=None if a_v is None else float(a_v),
+        method=method, S_v=f(b.S_v), zeta=f(b.zeta), zeta_v=f(b.zeta_v), r=f(b.r),
+        iterations=int(b.iterations[0]), status=str(b.status[0]), trace=b.traces[0],
+        predicted_iterations=f(b.predicted),
+    )
+
+
+def _check_solver(method, tol, max_iter, s_v0):
+    if method not in METHODS:
+        raise DomainError("method", method, "one of " + ", ".join(map(repr, METHODS)))
+    if isinstance(tol, bool) or not (
+        isinstance(tol, int | float) and math.isfinite(tol) and tol >= 0
+    ):
+        raise DomainError("tol", tol, "a finite tol >= 0 (0: iterate until S_v stops changing)")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int | np.integer) or max_iter < 0:
+        raise DomainError("max_iter", max_iter, "an integer >= 0")
+    if s_v0 is not None and not np.all(np.isfinite(np.asarray(s_v0, dtype=float))):
+        raise DomainError("s_v0", s_v0, "a finite real number (or None: start at the via point)")
+
+
+def _check_batch(p: dict) -> None:
+    """Vectorized domain check; raise the first row's :class:`DomainError`."""
+    via = ~np.isnan(p["via"])
+    with np.errstate(invalid="ignore"):
+        finite = np.isfinite(np.stack([p[k] for k in ("q0", "final", "t_s", "n", "a")])).all(0)
+        ok = finite & (p["t_s"] > 0) & (p["n"] > 1) & (p["a"] < pole_bound(p["t_s"]))
+        vok = (
+            np.isfinite(np.stack([p[k] for k in ("via", "t_v", "n_v", "a_v")])).all(0)
+            & (p["t_v"] > 0) & (p["t_v"] < p["t_s"]) & (p["n_v"] > 1)
+            & (p["a_v"] < pole_bound(p["t_v"]))
+        )
+    bad = np.flatnonzero(~(ok & (vok | ~via)))
+    if bad.size:
+        k = bad[0]
+        row = {key: float(v[k]) for key, v in p.items()}
+        if not via[k]:
+            row.update(via=None, t_v=None, n_v=None, a_v=None)
+        errors = domain_violations(**row)
+        raise errors[0] if errors else DomainError("via", row["via"], "a finite real number")
+
+
+def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000, s_v0=None,
+                divergence_steps: int = 25) -> BatchSolution:
+    """Solve ``N`` cases at once.
+
+    Parameters
+    ----------
+    inputs : dict of array_like
+        ``q0, via, final, t_v, t_s, n, a, n_v, a_v``, each of shape ``(N,)``; ``via = NaN``
+        marks a point-to-point case (its ``t_v, n_v, a_v`` are ignored).
+    method : {"closed-form", "fixed-point"}
+    s_v0 : array_like or None
+        Starting values of the iteration; None or NaN entries start at the via point.
+
+    Returns
+    -------
+    BatchSolution
+        Cases with ``r == 1`` and ``via != final`` get status ``"infeasible"`` and NaN results.
+    """
+    keys = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
+    missing = [k for k in keys if k not in inputs]
+    if missing:
+        raise KeyError(f"inputs lack {', '.join(missing)}")
+    p = {k: np.atleast_1d(np.asarray(inputs[k], dtype=float)) for k in keys}
+    N = p["q0"].shape[0]
+    if any(v.shape != (N,) for v in p.values()):
+        raise ValueError("every input must have the same shape (N,)")
+    _check_solver(method, tol, max_iter, None)
+    _check_batch(p)
+    via_mask = ~np.isnan(p["via"])
+
+    r = np.full(N, np.nan)
+    r[via_mask] = model.contraction_rate(
+        p["t_v"][via_mask], p["t_s"][via_mask], p["n"][via_mask], p["a"][via_mask]
+    )
+    # r within a few ulps of 1 makes 1 - r pure rounding noise: treated as r = 1
+    singular = via_mask & (np.abs(1.0 - r) <= _SINGULAR)
+    on_final = via_mask & (p["via"] == p["final"])
+    exact = np.where(singular, np.where(on_final, p["final"], np.nan),
+                     model.fixed_point(p["via"], p["final"], np.where(singular, 0.0, r)))
+    infeasible = singular & ~on_final
+    scale = np.nanmax(np.abs(np.stack([np.ones(N), p["q0"], p["via"], p["final"]])), axis=0)
+
+    status = np.full(N, "exact", dtype=object)
+    iterations = np.zeros(N, dtype=np.int64)
+    traces: list = [None] * N
+    predicted = np.full(N, np.nan)
+    if method == "closed-form":
+        S_v = exact
+    else:
+        start = np.asarray(p["via"] if s_v0 is None else np.broadcast_to(s_v0, (N,)), float)
+        start = np.where(np.isnan(start), p["via"], start)
+        run = via_mask & ~infeasible
+        S_v = np.where(run, start, np.nan)
+        if tol > 0:
+            predicted[run] = predicted_iterations(
+                r[run], start[run], exact[run], tol, np.maximum(scale[run], np.abs(exact[run]))
+            )
+        it, st, log = _iterate(p, r, S_v, scale, run, tol, max_iter, divergence_steps)
+        iterations[run] = it[run]
+        status[run] = st[run]
+        traces = _traces(p, r, log, N)
+
+    status[infeasible] = "infeasible"
+    S_v = np.where(infeasible | ~via_mask, np.nan, S_v)
+    zeta_end = np.where(
+        via_mask,
+        model.zeta(np.where(via_mask, S_v, p["q0"]), p["final"], p["t_s"], p["n"], p["a"]),
+        model.zeta(p["q0"], p["final"], p["t_s"], p["n"], p["a"]),
+    )
+    zeta_v = np.full(N, np.nan)
+    zeta_v[via_mask] = model.zeta(
+        p["q0"][via_mask], S_v[via_mask], p["t_v"][via_mask], p["n_v"][via_mask],
+        p["a_v"][via_mask],
+    )
+    zeta_end[infeasible] = np.nan
+    zeta_v[infeasible] = np.nan
+    return BatchSolution(
+        inputs=p, S_v=S_v, zeta=zeta_end, zeta_v=zeta_v, r=r, iterations=iterations,
+        status=status, traces=traces, predicted=predicted,
+    )
+
+
+def _iterate(p, r, S_v, scale, run, tol, max_iter, divergence_steps):
+    """Run iteration (9) on the cases in ``run``, vectorized over the still-active ones."""
+    N = S_v.shape[0]
+    iterations = np.zeros(N, dtype=np.int64)
+    status = np.full(N, "", dtype=object)
+    idx = np.flatnonzero(run)
+    S = S_v[idx].copy()
+    prev = np.full(idx.size, np.nan)
+    log_idx, log_S = [idx], [S.copy()]
+    k = 0
+    while idx.size:
+        resid = S + r[idx] * (p["final"][idx] - S) - p["via"][idx]
+        if tol > 0:
+            done = np.abs(resid) <= tol * np.maximum(scale[idx], np.abs(S))
+        else:  # tol = 0: stop once a step leaves S_v unchanged in float64
+            done = S == prev
+        diverging = ~done & (r[idx] >= 1.0) & ((k >= divergence_steps) | (np.abs(S) > 1e150))
+        limit = ~done & ~diverging & (k >= max_iter)
+        stop = done | diverging | limit
+        if stop.any():
+            j = idx[stop]
+            iterations[j] = k
+            status[j] = np.where(done[stop], "converged",
+                                 np.where(diverging[stop], "diverged", "max-iter"))
+            S_v[j] = S[stop]
+            idx, S = idx[~stop], S[~stop]
+            prev = prev[~stop]
+            if not idx.size:
+                break
+        prev = S
+        S = p["via"][idx] - r[idx] * (p["final"][idx] - S)  # eq. (9)
+        k += 1
+        log_idx.append(idx)
+        log_S.append(S.copy())
+    return iterations, status, (log_idx, log_S)
+
+
+def _traces(p, r, log, N):
+    """Per-case trace DataFrames from the per-step logs of :func:`_iterate`."""
+    log_idx, log_S = log
+    if len(log_idx) == 0 or not any(len(x) for x in log_idx):
+        return [None] * N
+    idx = np.concatenate(log_idx)
+    S = np.concatenate(log_S)
+    step = np.concatenate([np.full(len(x), i) for i, x in enumerate(log_idx)])
+    order = np.argsort(idx, kind="stable")
+    idx, S, step = idx[order], S[order], step[order]
+    q = {k: v[idx] for k, v in p.items()}
+    with np.errstate(over="ignore", invalid="ignore"):
+        resid = S + r[idx] * (q["final"] - S) - q["via"]
+        zeta_e = model.zeta(S, q["final"], q["t_s"], q["n"], q["a"])
+        zeta_v = model.zeta(q["q0"], S, q["t_v"], q["n_v"], q["a_v"])
+    counts = np.bincount(idx, minlength=N)
+    bounds = np.concatenate([[0], np.cumsum(counts)])
+    traces: list = [None] * N
+    for k in np.flatnonzero(counts):
+        s = slice(bounds[k], bounds[k + 1])
+        traces[k] = pd.DataFrame(
+            {"i": step[s], "S_v": S[s], "zeta": zeta_e[s], "zeta_v": zeta_v[s],
+             "residual": resid[s]}
+        )
+    return traces
