@@ -32,58 +32,58 @@ __all__ = [
 ]
 
 
-def zero_slope_shape(T: float, m: float, name: str = "b") -> float:
-    """``b = T - log_m T``: the shape that gives ``P'(T) = 0``; checked against the pole bound."""
-    if not (math.isfinite(T) and T > 0):
-        raise DomainError("T" if name == "b" else ("t_v" if name == "a_v" else "t_s"), T, "> 0")
-    if not (math.isfinite(m) and m > 1):
-        raise DomainError("n_v" if name == "a_v" else "n", m, "> 1")
-    b = T - math.log(T) / math.log(m)
+def _checked(name: str, value: float, T: float, why: str) -> float:
     bound = float(pole_bound(T))
-    if not b < bound:
-        raise DomainError(
-            name,
-            b,
-            f"the zero-slope rule gives {name} = {b:.6g}, at or above the pole bound "
-            f"{bound:.6g} for T = {T:g}, m = {m:g} (needs T > 1 and m large enough)",
-        )
-    return b
+    if not value < bound:
+        raise DomainError(name, value, f"{why} gives {name} = {value:.6g}, at or above the pole "
+                          f"bound {bound:.6g} for T = {T:g} (needs T > 1)")
+    return value
 
 
-def zero_curvature_shape(T: float, name: str = "b") -> tuple[float, float]:
+def zero_slope_shape(T: float, m: float, names=("b", "T", "m")) -> float:
+    """``b = T - log_m T``: the shape that gives ``P'(T) = 0``; checked against the pole bound.
+
+    ``names`` are the parameter names used in errors (e.g. ``("a_v", "t_v", "n_v")``).
+    """
+    bname, tname, mname = names
+    if not (math.isfinite(T) and T > 0):
+        raise DomainError(tname, T, f"{tname} > 0")
+    if not (math.isfinite(m) and m > 1):
+        raise DomainError(mname, m, f"{mname} > 1")
+    return _checked(bname, T - math.log(T) / math.log(m), T, "the zero-slope rule")
+
+
+def zero_curvature_shape(T: float, names=("b", "T", "m")) -> tuple[float, float]:
     """``(m, b) = (exp(2/(T-1)), T - (T-1) ln(T)/2)``: ``P'(T) = P''(T) = 0``; needs ``T > 1``."""
-    tname = "t_v" if name == "a_v" else "t_s"
+    bname, tname, mname = names
     if not (math.isfinite(T) and T > 1):
         raise DomainError(tname, T, f"the zero-curvature rule needs {tname} > 1")
-    m = math.exp(2.0 / (T - 1.0))
-    b = T - (T - 1.0) * math.log(T) / 2.0
-    if not math.isfinite(m):
-        mname = "n_v" if name == "a_v" else "n"
-        raise DomainError(mname, m, f"the zero-curvature rule overflows for {tname} = {T:g}")
-    bound = float(pole_bound(T))
-    if not b < bound:
-        raise DomainError(name, b, f"{name} < {bound:.6g} (pole bound for T = {T:g})")
-    return m, b
+    exponent = 2.0 / (T - 1.0)
+    if exponent > 700.0:
+        raise DomainError(tname, T, f"the zero-curvature rule gives {mname} = exp({exponent:.4g})"
+                          f", beyond float range: needs {tname} > 1.003")
+    b = _checked(bname, T - (T - 1.0) * math.log(T) / 2.0, T, "the zero-curvature rule")
+    return math.exp(exponent), b
 
 
 def c1_a_v(t_v: float, n_v: float) -> float:
     """``a_v`` that makes the trajectory C1 at ``t_v`` (Figure 8: 1.5 - log_1.91 1.5 = 0.8734)."""
-    return zero_slope_shape(t_v, n_v, name="a_v")
+    return zero_slope_shape(t_v, n_v, ("a_v", "t_v", "n_v"))
 
 
 def c2_via_shape(t_v: float) -> tuple[float, float]:
     """``(n_v, a_v)`` that make the trajectory C2 at ``t_v``."""
-    return zero_curvature_shape(t_v, name="a_v")
+    return zero_curvature_shape(t_v, ("a_v", "t_v", "n_v"))
 
 
 def rest_a(t_s: float, n: float) -> float:
     """``a`` that gives zero final velocity at ``t_s``."""
-    return zero_slope_shape(t_s, n, name="a")
+    return zero_slope_shape(t_s, n, ("a", "t_s", "n"))
 
 
 def rest2_shape(t_s: float) -> tuple[float, float]:
     """``(n, a)`` that give zero final velocity and acceleration at ``t_s``."""
-    return zero_curvature_shape(t_s, name="a")
+    return zero_curvature_shape(t_s, ("a", "t_s", "n"))
 
 
 #: Rule names accepted in study files, per parameter.

@@ -141,7 +141,7 @@ def test_pole_inside_proposition_bound_is_rejected():
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.lists(via_cases(), min_size=1, max_size=8), st.sampled_from(METHODS := ["closed-form", "fixed-point"]))
+@given(st.lists(via_cases(), min_size=1, max_size=8), st.sampled_from(["closed-form", "fixed-point"]))
 def test_batch_equals_single_solves(cases, method):
     keys = ["q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v"]
     b = solve_batch({k: [c[k] for c in cases] for k in keys}, method=method, max_iter=2000)
