@@ -20,7 +20,7 @@ __all__ = ["METRICS", "trajectory_metrics", "continuity_class"]
 METRICS = (
     "q_max", "t_q_max", "q_min", "t_q_min", "overshoot", "overshoot_1", "overshoot_2",
     "v_peak", "v_peak_1", "v_peak_2", "a_peak", "a_peak_1", "a_peak_2",
-    "j_peak", "j_peak_1", "j_peak_2", "j_max", "j_min",
+    "j_peak", "j_peak_1", "j_peak_2", "jerk_max", "jerk_min",
     "dv_tv", "da_tv", "dj_tv", "v_end", "a_end", "continuity", "sign_changes",
 )
 
@@ -159,8 +159,8 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
     out["overshoot"] = np.fmax(out["overshoot_1"], out["overshoot_2"])
     for name in ("v", "a", "j"):
         out[f"{name}_peak"] = np.fmax(out[f"{name}_peak_1"], out[f"{name}_peak_2"])
-    out["j_max"] = np.fmax(out.pop("_j_max_1"), out.pop("_j_max_2"))
-    out["j_min"] = np.fmin(out.pop("_j_min_1"), out.pop("_j_min_2"))
+    out["jerk_max"] = np.fmax(out.pop("_j_max_1"), out.pop("_j_max_2"))
+    out["jerk_min"] = np.fmin(out.pop("_j_min_1"), out.pop("_j_min_2"))
 
     at_tv = tv[:, None]
     jumps = f(at_tv, "right")[1:, :, 0] - f(at_tv, "left")[1:, :, 0]

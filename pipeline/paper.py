@@ -125,9 +125,9 @@ def claims() -> list[Claim]:
         f"the exact maximum is {w['q_max']:.2f} deg" + printed_note.format(pw["q_max"]))
     num("Fig. 7", "time of max position (s)", 1.74, w["t_q_max"], 2,
         f"the exact maximum is at {w['t_q_max']:.3f} s" + printed_note.format(pw["t_q_max"]))
-    num("Fig. 7", "jerk max (deg/s^3)", 1693.0, w["j_max"], 0)
-    num("Fig. 7", "jerk min (deg/s^3)", -1294.0, w["j_min"], 0,
-        f"the exact minimum is {w['j_min']:.2f}" + printed_note.format(pw["j_min"]))
+    num("Fig. 7", "jerk max (deg/s^3)", 1693.0, w["jerk_max"], 0)
+    num("Fig. 7", "jerk min (deg/s^3)", -1294.0, w["jerk_min"], 0,
+        f"the exact minimum is {w['jerk_min']:.2f}" + printed_note.format(pw["jerk_min"]))
     f8 = fm["fig8"]
     out.append(Claim("Fig. 8", "continuity at t_v", "C1", f8["continuity"],
                      f8["continuity"] == "C1"))
@@ -140,9 +140,9 @@ def claims() -> list[Claim]:
         "with the via term held after t_v (the reading that reproduces Fig. 8) the gap is "
         f"{abs(f9['da_tv']):.1f} deg/s^2; the velocity jumps by {abs(f9['dv_tv']):.1f} deg/s",
     ))
-    num("Fig. 9", "jerk max (deg/s^3)", 1394.0, f9["j_max"], 0,
+    num("Fig. 9", "jerk max (deg/s^3)", 1394.0, f9["jerk_max"], 0,
         "the model gives a larger jerk peak")
-    num("Fig. 9", "jerk min (deg/s^3)", -1177.0, f9["j_min"], 0,
+    num("Fig. 9", "jerk min (deg/s^3)", -1177.0, f9["jerk_min"], 0,
         "the model gives a deeper jerk minimum")
     r4 = fm["fig4"]["r"]
     out.append(Claim("Prop. 1", "iteration converges for a < t_s, a_v < t_v", "always",

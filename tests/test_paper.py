@@ -51,8 +51,8 @@ def test_figure_9_is_pinned_where_the_article_is_not_reproduced():
     # that reproduces Fig. 8) gives an acceleration gap of ~158 and jerk ~1510 / ~-1333.
     m = figure_metrics("fig9")
     assert abs(m["da_tv"]) == pytest.approx(157.979, abs=1e-3)
-    assert m["j_max"] == pytest.approx(1509.98, abs=0.01)
-    assert m["j_min"] == pytest.approx(-1332.90, abs=0.01)
+    assert m["jerk_max"] == pytest.approx(1509.98, abs=0.01)
+    assert m["jerk_min"] == pytest.approx(-1332.90, abs=0.01)
     assert m["continuity"] == "C0"
 
 
@@ -72,8 +72,8 @@ def test_figure_7_polynomial_figures():
     w = _poly_metrics(williams_coefficients(30, 180, 120, 1.5, 3))
     assert round(w["q_max"], 1) == pytest.approx(185.6)
     assert round(w["t_q_max"], 2) == pytest.approx(1.70)
-    assert round(w["j_max"], 1) == pytest.approx(1693.3)
-    assert round(w["j_min"], 1) == pytest.approx(-1293.3)
+    assert round(w["jerk_max"], 1) == pytest.approx(1693.3)
+    assert round(w["jerk_min"], 1) == pytest.approx(-1293.3)
 
 
 def test_iteration_counts_with_float_fixed_point_rule():
