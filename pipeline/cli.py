@@ -7,9 +7,15 @@ Every user-facing failure is one line on stderr and a non-zero exit code: 2 for 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import shlex
+import subprocess
 import sys
+from pathlib import Path
 
 from .domain import DomainError, InfeasibleError
+from .runner import RunError
+from .study import StudyError
 
 __all__ = ["main"]
 
@@ -24,6 +30,69 @@ def _paper(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    from .runner import run_study
+    from .study import load_study
+
+    study = load_study(args.study)
+    if args.dry_run:
+        print(study.describe(k=args.show))
+        return 0
+    summary = run_study(study, args.out, workers=args.workers, backend=args.backend,
+                        scheduler=args.scheduler, resume=args.resume,
+                        recordings=not args.no_recordings)
+    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
+    print(f"{study.name}: {summary.n_cases} cases ({counts}) in {summary.seconds:.1f} s -> "
+          f"{summary.out}")
+    return 0
+
+
+def _view(args) -> int:
+    from . import recording
+    from .runner import RECORDINGS, output_dir, read_results
+
+    out = Path(args.out) if args.out else output_dir(_Named(args.name))
+    files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
+    if not files:
+        raise _UsageError(f"{out / RECORDINGS}: no recordings (was the study run with "
+                          "--no-recordings, or not run yet?)")
+    ids = list(args.case or [])
+    if args.query or args.best:
+        df = read_results(out)
+        if args.query:
+            try:
+                df = df.query(args.query)
+            except Exception as err:
+                raise _UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
+        if args.best:
+            col, _, direction = args.best.partition(":")
+            if col not in df.columns:
+                raise _UsageError(f"--best {col!r}: no such column (see results.parquet)")
+            df = df.sort_values(col, ascending=direction != "max", na_position="last")
+        ids += df["case_id"].head(args.limit).tolist()
+    if ids:
+        tag = hashlib.sha256("\n".join(ids).encode()).hexdigest()[:10]
+        subset = out / "views" / f"subset-{tag}.rrd"
+        subset.parent.mkdir(exist_ok=True)
+        recording.extract_cases(files, ids, subset)
+        print(f"{len(ids)} cases -> {subset}", file=sys.stderr)
+        files = [subset]
+    cmd = recording.viewer_command(files, web=args.web)
+    print(" ".join(shlex.quote(c) for c in cmd))
+    if args.print_only:
+        return 0
+    return subprocess.call(cmd)
+
+
+class _Named:
+    def __init__(self, name):
+        self.name = name
+
+
+class _UsageError(Exception):
+    """A one-line usage problem (exit code 2)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m pipeline",
@@ -34,6 +103,36 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     p = sub.add_parser("paper", help="print the reproduction table of the article's claims")
     p.set_defaults(func=_paper)
+
+    p = sub.add_parser("run", help="run a study: results table, recordings, manifest",
+                       description="Solve every case of a study file in parallel; writes "
+                       "data/<name>/results.parquet (shards), recordings/ and manifest.json.")
+    p.add_argument("study", help="the study file (TOML), e.g. studies/paper.toml")
+    p.add_argument("--out", help="output directory (default: data/<name>)")
+    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    p.add_argument("--backend", choices=["process", "dask"], default="process",
+                   help="process pool (default) or dask.distributed")
+    p.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run")
+    p.add_argument("--no-recordings", action="store_true", help="tables only, no .rrd files")
+    p.add_argument("--dry-run", action="store_true", help="print the grid size and first cases")
+    p.add_argument("--show", type=int, default=5, help="cases shown by --dry-run (default 5)")
+    p.set_defaults(func=_run)
+
+    p = sub.add_parser("view", help="open a run's recordings (or a subset) in the Rerun viewer",
+                       description="Open data/<name>/recordings in the Rerun viewer; with --case, "
+                       "--query or --best, only the chosen cases (written to a small file).")
+    p.add_argument("name", help="study name (data/<name>)")
+    p.add_argument("--out", help="run directory (default: data/<name>)")
+    p.add_argument("--case", action="append", help="a case id (repeatable)")
+    p.add_argument("--query", help="pandas query on results.parquet, e.g. 'status == \"exact\"'")
+    p.add_argument("--best", metavar="COLUMN[:max]",
+                   help="sort by a column (ascending; ':max' for descending), e.g. overshoot")
+    p.add_argument("--limit", type=int, default=20, help="cases taken by --query/--best (20)")
+    p.add_argument("--web", action="store_true", help="serve the web viewer (no display needed)")
+    p.add_argument("--print", dest="print_only", action="store_true",
+                   help="only write the subset and print the viewer command")
+    p.set_defaults(func=_view)
     return parser
 
 
@@ -42,9 +141,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (DomainError, InfeasibleError) as err:
+    except StudyError as err:
+        for line in err.problems:
+            print(line, file=sys.stderr)
+        return 2
+    except (DomainError, InfeasibleError, RunError, _UsageError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print("interrupted: complete chunks are kept; continue with --resume", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return 1

@@ -1,0 +1,374 @@
+"""Solving one chunk of cases: the rows of the results table and the profiles to record.
+
+Pure apart from the optional recording file; runs inside a worker.  Cases that share solver
+options are solved together with :func:`pipeline.solve_batch` (vectorized); metrics are
+vectorized over the chunk; the toppra and ruckig baselines run per case.  Nothing in a chunk
+raises: a case that fails becomes a row with status ``"error"`` and its message, a baseline
+that fails sets its own ``B_status``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+
+import numpy as np
+import pandas as pd
+
+from .baselines.williams import polynomial_profile, williams_coefficients
+from .metrics import METRICS, trajectory_metrics
+from .solvers import solve_batch
+
+__all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns", "FAULT_ENV"]
+
+INPUTS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
+BASELINES = ("williams", "toppra_path", "toppra_waypoints", "optimal_path", "ruckig")
+#: Fault injection for the runner's tests: a worker solving this case id kills itself (SIGKILL).
+FAULT_ENV = "PIPELINE_FAULT_CASE"
+#: Samples of the homotopy path handed to toppra and to the exact 1-DOF optimum.
+PATH_SAMPLES = 1001
+
+
+_RESULTS = ("status", "message", "S_v", "zeta", "zeta_v", "r", "iterations",
+            "predicted_iterations", "solve_time")
+_STRINGS = {"case_id", "label", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
+            "message", "continuity"}
+_INTEGERS = {"max_iter", "samples", "iterations", "sign_changes"}
+
+
+def result_columns(baselines: dict | None) -> list[str]:
+    """Columns a chunk adds to its cases, in order, for the given baselines."""
+    cols = [*_RESULTS, *METRICS]
+    for name in BASELINES:
+        if (baselines or {}).get(name):
+            cols += [f"{name}_duration", f"{name}_ratio", f"{name}_status"]
+            if name.startswith("toppra"):
+                cols.append(f"{name}_gridpoints")
+            if name in ("toppra_path", "toppra_waypoints", "ruckig"):
+                cols.append(f"{name}_solve_time")
+            if name != "optimal_path":
+                cols += [f"{name}_{m}" for m in METRICS]
+    return cols
+
+
+def conform(rows: pd.DataFrame, input_columns, baselines: dict | None) -> pd.DataFrame:
+    """The fixed schema of a results shard: every column present, in order, with one dtype
+    (strings, nullable Int64, float64), so shards with failed rows concatenate cleanly."""
+    out = {}
+    for col in [*input_columns, *result_columns(baselines)]:
+        v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
+        if col in _STRINGS or col.endswith("_status") or col.endswith("_continuity"):
+            out[col] = v.astype(object).where(v.notna(), "").astype(str)
+        elif col in _INTEGERS or col.endswith("_sign_changes"):
+            out[col] = pd.to_numeric(v, errors="coerce").astype("Int64")
+        else:
+            out[col] = pd.to_numeric(v, errors="coerce").astype("float64")
+    return pd.DataFrame(out, index=rows.index)
+
+
+def _metric_columns(prefix: str, m: dict) -> dict:
+    return {f"{prefix}{k}": np.asarray(v) for k, v in m.items()}
+
+
+def _nan_metrics(N: int) -> dict:
+    return {k: np.full(N, "-", dtype=object) if k == "continuity" else np.full(N, np.nan)
+            for k in METRICS}
+
+
+def _homotopy(group: pd.DataFrame):
+    """Solve one group of cases with equal solver options; returns (BatchSolution, seconds)."""
+    first = group.iloc[0]
+    t0 = time.perf_counter()
+    b = solve_batch(
+        {k: group[k].to_numpy(float) for k in INPUTS}, method=first["method"],
+        tol=float(first["tol"]), max_iter=int(first["max_iter"]),
+        s_v0=group["s_v0"].to_numpy(float),
+    )
+    return b, time.perf_counter() - t0
+
+
+def _sample_times(t_v, t_s, samples):
+    """``samples`` times on [0, t_s] plus t_v itself (left limit), per case: (N, samples + 1)."""
+    t = np.linspace(0.0, 1.0, samples)[None, :] * t_s[:, None]
+    t = np.concatenate([t, np.where(np.isnan(t_v), t_s, t_v)[:, None]], axis=1)
+    return np.sort(t, axis=1)
+
+
+def _single(result, t_v_of):
+    """Profile function and via time of a per-case baseline result (toppra or ruckig)."""
+    def f(t, side):
+        return np.stack([result.evaluate(row) for row in t], axis=1)
+    return f, t_v_of
+
+
+def _per_case_baseline(name, rows, homotopy_metrics, b, record):
+    """toppra / optimum / ruckig for every case: columns dict and per-case profiles."""
+    from .baselines import optimum, retime
+
+    N = len(rows)
+    out = {f"{name}_duration": np.full(N, np.nan), f"{name}_status": np.full(N, "", object)}
+    mets = _nan_metrics(N)
+    extra = {}
+    profiles: list = [None] * N
+    for i in range(N):
+        r = rows.iloc[i]
+        v_max = float(homotopy_metrics["v_peak"][i])
+        a_max = float(homotopy_metrics["a_peak"][i])
+        if not (np.isfinite(v_max) and np.isfinite(a_max)) or b.status[i] in ("infeasible",):
+            out[f"{name}_status"][i] = "skipped: no homotopy trajectory"
+            continue
+        try:
+            via = r["via"]
+            has_via = np.isfinite(via)
+            if name in ("toppra_path", "optimal_path"):
+                s, q, dq = _path_samples(b, i, r)
+                if name == "optimal_path":
+                    T = float(optimum.path_optimal_duration(q, v_max, a_max, dq_ds=dq, s=s))
+                    out[f"{name}_duration"][i] = T
+                    out[f"{name}_status"][i] = "ok"
+                    continue
+                res = retime.retime_path(s, q, dq, v_max, a_max)
+            elif name == "toppra_waypoints":
+                times = [0.0, r["t_v"], r["t_s"]] if has_via else [0.0, r["t_s"]]
+                pos = [r["q0"], via, r["final"]] if has_via else [r["q0"], r["final"]]
+                res = retime.retime_waypoints(times, pos, v_max, a_max)
+            else:  # ruckig
+                from .baselines import jerk
+
+                j_max = float(homotopy_metrics["j_peak"][i])
+                res = jerk.ruckig_through_via(r["q0"], via if has_via else r["final"], r["final"],
+                                              v_max, a_max, j_max)
+            out[f"{name}_status"][i] = "ok" if res.status == "ok" else str(res.status)
+            if res.status != "ok":
+                continue
+            out[f"{name}_duration"][i] = res.duration
+            if name.startswith("toppra"):
+                extra.setdefault(f"{name}_gridpoints", np.full(N, np.nan))[i] = res.gridpoints
+            extra.setdefault(f"{name}_solve_time", np.full(N, np.nan))[i] = res.solve_time
+            tv = (res.via_time(via) if name.startswith("toppra") else res.via_time) if has_via \
+                else np.nan
+            f, _ = _single(res, tv)
+            m = trajectory_metrics(f, [tv], [res.duration], [r["q0"]], [via], [r["final"]])
+            for k in METRICS:
+                mets[k][i] = m[k][0]
+            if record:
+                t = np.linspace(0.0, res.duration, int(r["samples"]))
+                profiles[i] = (t, res.evaluate(t))
+        except Exception as err:  # a baseline failure is a status on its row, never fatal
+            out[f"{name}_status"][i] = f"error: {type(err).__name__}: {err}".splitlines()[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[f"{name}_ratio"] = rows["t_s"].to_numpy(float) / out[f"{name}_duration"]
+    out.update(extra)
+    if name != "optimal_path":
+        out.update(_metric_columns(f"{name}_", mets))
+    return out, profiles
+
+
+def _path_samples(b, i, r):
+    """The case's homotopy trajectory as a path q(s), s = t / t_s, with exact dq/ds.
+
+    The time ``t_v`` appears twice (left and right limits) so a velocity jump is a kink.
+    """
+    t_s, t_v = float(r["t_s"]), float(r["t_v"])
+    t = np.linspace(0.0, t_s, PATH_SAMPLES)
+    sides = [("left", t)]
+    if np.isfinite(t_v):
+        sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
+    s_all, q_all, dq_all = [], [], []
+    sub = _row_solution(b, i)
+    for side, tt in sides:
+        Y = sub.profiles(tt[None, :], side, order=1)[:, 0]
+        s_all.append(tt / t_s)
+        q_all.append(Y[0])
+        dq_all.append(Y[1] * t_s)
+    return np.concatenate(s_all), np.concatenate(q_all), np.concatenate(dq_all)
+
+
+def _row_solution(b, i):
+    """The ``i``-th case of a BatchSolution as a one-case BatchSolution."""
+    from dataclasses import replace
+
+    sl = slice(i, i + 1)
+    return replace(b, inputs={k: v[sl] for k, v in b.inputs.items()}, S_v=b.S_v[sl])
+
+
+def _fault_injection(case_ids) -> None:
+    target = os.environ.get(FAULT_ENV)
+    if target and target in set(case_ids):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
+                recording: tuple[str, str] | None = None) -> pd.DataFrame:
+    """Solve a chunk of cases (rows of :meth:`pipeline.study.Study.cases`).
+
+    Parameters
+    ----------
+    cases : pandas.DataFrame
+        One row per case: ``case_id``, the model inputs, ``method, tol, max_iter, s_v0,
+        samples`` and any other columns (kept as they are).
+    baselines : dict of str to bool
+        Which of :data:`BASELINES` to compute.
+    recording : (path, recording_id) or None
+        Write the chunk's profiles and traces to this ``.rrd`` file (atomically).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The input columns plus ``status, message, S_v, zeta, zeta_v, r, iterations,
+        predicted_iterations, solve_time``, the homotopy's metrics and every requested
+        baseline's ``B_duration, B_ratio, B_status`` and ``B_<metric>`` columns.
+    """
+    _fault_injection(cases["case_id"])
+    rows, recs = _solve(cases, baselines, record=recording is not None)
+    rows = conform(rows, cases.columns, baselines)
+    if recording is not None:
+        from . import recording as rec
+
+        rec.write_chunk_recording(recording[0], recording[1], recs)
+    return rows
+
+
+def case_profiles(cases: pd.DataFrame, baselines: dict | None = None):
+    """Rows and :class:`pipeline.recording.CaseRecording` (profiles, traces) of some cases.
+
+    For reports and notebooks: the same computation as :func:`solve_chunk`, nothing written.
+    ``cases`` needs the input columns of :func:`solve_chunk` (a results table has them).
+    """
+    return _solve(cases, baselines, record=True)
+
+
+def _solve(cases, baselines, record):
+    baselines = {k: bool(v) for k, v in (baselines or {}).items() if v}
+    cases = cases.reset_index(drop=True)
+    parts = []
+    for _, group in cases.groupby(["method", "tol", "max_iter"], sort=False):
+        parts.append(_solve_group(group.reset_index(drop=True), baselines, record))
+    rows = pd.concat([p[0] for p in parts], ignore_index=True)
+    recs = {r.case_id: r for p in parts for r in p[1]}
+    order = {cid: k for k, cid in enumerate(cases["case_id"])}
+    rows = rows.sort_values("case_id", key=lambda s: s.map(order), kind="stable")
+    rows = rows.reset_index(drop=True)
+    return rows, [recs[c] for c in rows["case_id"] if c in recs]
+
+
+def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
+    N = len(group)
+    try:
+        b, seconds = _homotopy(group)
+    except Exception:
+        if N == 1:
+            raise_msg = _error_message(group)
+            return _error_rows(group, raise_msg), []
+        # isolate the failing cases: solve one by one
+        parts = [_solve_group(group.iloc[[k]].reset_index(drop=True), baselines, record)
+                 for k in range(N)]
+        return (pd.concat([p[0] for p in parts], ignore_index=True),
+                [r for p in parts for r in p[1]])
+    p = b.inputs
+    ok = b.status != "infeasible"
+    m = _nan_metrics(N)
+    if ok.any():
+        sub = _subset(b, ok)
+        mm = trajectory_metrics(sub.profiles, p["t_v"][ok], p["t_s"][ok], p["q0"][ok],
+                                p["via"][ok], p["final"][ok])
+        for k in METRICS:
+            m[k][ok] = mm[k]
+    cols = dict(
+        status=b.status.astype(object),
+        message=np.where(b.status == "infeasible",
+                         "r = 1 and via != final: no trajectory through the via point", ""),
+        S_v=b.S_v, zeta=b.zeta, zeta_v=b.zeta_v, r=b.r, iterations=b.iterations,
+        predicted_iterations=b.predicted, solve_time=np.full(N, seconds / N),
+    )
+    cols.update(m)
+    profiles = {}
+    if record and ok.any():
+        t = _sample_times(p["t_v"], p["t_s"], int(group["samples"].iloc[0]))
+        profiles["homotopy"] = (t, b.profiles(t))
+    if "williams" in baselines:
+        cols.update(_williams(group, p, profiles, record))
+    per_case_profiles = {}
+    for name in ("toppra_path", "toppra_waypoints", "optimal_path", "ruckig"):
+        if name in baselines:
+            c, prof = _per_case_baseline(name, group, m, b, record)
+            cols.update(c)
+            per_case_profiles[name] = prof
+    rows = pd.concat([group, pd.DataFrame(cols)], axis=1)
+    recs = _recordings(group, rows, b, profiles, per_case_profiles) if record else []
+    return rows, recs
+
+
+def _williams(group, p, profiles, record):
+    N = len(group)
+    via = ~np.isnan(p["via"])
+    cols = {"williams_duration": np.where(via, p["t_s"], np.nan),
+            "williams_ratio": np.where(via, 1.0, np.nan),
+            "williams_status": np.where(via, "ok", "n/a: point to point").astype(object)}
+    m = _nan_metrics(N)
+    if via.any():
+        c = williams_coefficients(p["q0"][via], p["via"][via], p["final"][via], p["t_v"][via],
+                                  p["t_s"][via])
+        mm = trajectory_metrics(lambda t, side: polynomial_profile(c, t), p["t_v"][via],
+                                p["t_s"][via], p["q0"][via], p["via"][via], p["final"][via])
+        for k in METRICS:
+            m[k][via] = mm[k]
+        if record and "homotopy" in profiles:
+            t = profiles["homotopy"][0]
+            Y = np.full((4,) + t.shape, np.nan)
+            Y[:, via] = polynomial_profile(c, t[via])
+            profiles["williams"] = (t, Y)
+    cols.update(_metric_columns("williams_", m))
+    return cols
+
+
+def _subset(b, mask):
+    from dataclasses import replace
+
+    return replace(b, inputs={k: v[mask] for k, v in b.inputs.items()}, S_v=b.S_v[mask])
+
+
+def _recordings(group, rows, b, profiles, per_case):
+    from .recording import CaseRecording
+
+    info_cols = ["label", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
+                 "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity"]
+    out = []
+    ok = b.status != "infeasible"
+    k_ok = np.cumsum(ok) - 1
+    for i in range(len(group)):
+        info = {k: rows[k].iloc[i] for k in info_cols if k in rows}
+        prof = {}
+        if ok[i]:
+            for name, (t, Y) in profiles.items():
+                j = k_ok[i] if name == "homotopy" else i
+                tt, YY = (t[j], Y[:, j]) if name == "homotopy" else (t[i], Y[:, i])
+                if np.all(np.isfinite(YY)):
+                    prof[name] = (tt, YY)
+        for name, profs in per_case.items():
+            if profs[i] is not None:
+                prof[name] = profs[i]
+        out.append(CaseRecording(case_id=str(group["case_id"].iloc[i]), info=info,
+                                 profiles=prof, trace=b.traces[i]))
+    return out
+
+
+def _error_message(group) -> str:
+    from .solvers import solve_batch as _sb
+
+    try:
+        _homotopy(group)
+    except Exception as err:
+        return f"{type(err).__name__}: {err}".splitlines()[0]
+    del _sb
+    return "unknown error"
+
+
+def _error_rows(group, message):
+    N = len(group)
+    cols = dict(status=np.full(N, "error", object), message=np.full(N, message, object))
+    for k in ("S_v", "zeta", "zeta_v", "r", "iterations", "predicted_iterations", "solve_time"):
+        cols[k] = np.full(N, np.nan)
+    cols.update(_nan_metrics(N))
+    return pd.concat([group, pd.DataFrame(cols)], axis=1)

@@ -1,0 +1,417 @@
+"""Rerun recordings: real files, Rerun's own reader and CLI, a forked writer, the real viewer."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from rerun.chunk import RrdReader
+
+from pipeline import recording as R
+
+RID = "test-run-0001"
+
+
+# --------------------------------------------------------------------------------------------
+# Synthetic cases
+
+
+def _times(rng: np.random.Generator, m: int) -> np.ndarray:
+    t = np.cumsum(rng.uniform(1e-3, 2e-2, m))
+    return t - t[0]  # starts at 0, strictly increasing, steps far above 1 ns
+
+
+def make_case(rng: np.random.Generator, case_id: str, *, trace: bool = False) -> R.CaseRecording:
+    profiles = {}
+    for method in R.METHODS:
+        m = int(rng.integers(40, 160))
+        profiles[method] = (_times(rng, m), rng.normal(scale=100.0, size=(4, m)))
+    tr = None
+    if trace:
+        n = 250
+        zeta = rng.normal(size=n)
+        zeta[:5] = np.inf
+        zeta[17] = -np.inf
+        residual = rng.normal(size=n) * 10.0 ** -np.arange(n, dtype=float) * 1e-3
+        residual[0] = np.nan
+        residual[-1] = 0.0
+        tr = pd.DataFrame(
+            {
+                "i": np.arange(n),
+                "S_v": rng.normal(size=n),
+                "zeta": zeta,
+                "zeta_v": rng.normal(size=n),
+                "residual": residual,
+            }
+        )
+    info = {"q0": 30.0, "via": 180.0, "final": 120.0, "t_s": float(rng.uniform(1, 4)), "n": 2}
+    return R.CaseRecording(case_id, info, profiles, tr)
+
+
+def three_cases(seed: int = 7) -> list[R.CaseRecording]:
+    rng = np.random.default_rng(seed)
+    return [
+        make_case(rng, "c000", trace=True),
+        make_case(rng, "n=2 a=0.5"),  # needs escaping in an entity path
+        make_case(rng, "c002"),
+    ]
+
+
+def expected_series(cases: list[R.CaseRecording]) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """Entity -> (timeline, index, value) as the recording must hold them."""
+    out = {}
+    for case in cases:
+        for method, (t, y) in case.profiles.items():
+            for k, d in enumerate(R.DERIVATIVES):
+                out[R._profile_entity(d, case.case_id, method)] = ("time", t, y[k])
+        if case.trace is not None:
+            tr = case.trace
+            i = tr["i"].to_numpy()
+            for q in ("S_v", "zeta", "zeta_v", "residual"):
+                out[R._trace_entity(q, case.case_id)] = ("iteration", i, tr[q].to_numpy())
+            with np.errstate(divide="ignore", invalid="ignore"):
+                log_res = np.log10(np.abs(tr["residual"].to_numpy()))
+            out[R._trace_entity("log10_abs_residual", case.case_id)] = ("iteration", i, log_res)
+    return out
+
+
+def assert_bits_equal(got: np.ndarray, want: np.ndarray) -> None:
+    want = np.asarray(want, dtype=np.float64)
+    finite = np.isfinite(want)
+    assert np.isnan(got[~finite]).all(), "non-finite inputs must be recorded as NaN"
+    assert np.array_equal(got[finite].view(np.uint64), want[finite].view(np.uint64))
+
+
+def assert_recording_holds(df: pd.DataFrame, cases: list[R.CaseRecording]) -> None:
+    want = expected_series(cases)
+    assert set(df["entity"].unique()) == set(want)
+    for entity, part in df.groupby("entity", sort=False):
+        timeline, index, values = want[entity]
+        assert set(part["timeline"]) == {timeline}
+        got_index = part["index"].to_numpy()
+        assert len(got_index) == len(index), entity
+        if timeline == "time":
+            assert np.abs(got_index - index * 1e9).max() <= 1.0, entity  # 1 ns
+        else:
+            assert np.array_equal(got_index, index)
+        assert_bits_equal(part["value"].to_numpy(), values)
+
+
+# --------------------------------------------------------------------------------------------
+# Round trip, verify, merge
+
+
+def test_roundtrip_bit_exact(tmp_path: Path) -> None:
+    cases = three_cases()
+    path = R.write_chunk_recording(tmp_path / "chunk-0000.rrd", RID, cases)
+
+    assert path == tmp_path / "chunk-0000.rrd"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["chunk-0000.rrd"]  # no temporaries
+    R.verify(path)
+    assert R.recording_ids(path) == {(R.APP_ID, RID)}
+    assert len(RrdReader(path).blueprints()) == 1
+
+    df = R.read_recording(path)
+    assert list(df.columns) == ["entity", "timeline", "index", "value"]
+    assert df["index"].dtype == np.int64 and df["value"].dtype == np.float64
+    assert_recording_holds(df, cases)
+    n_samples = sum(4 * t.size for c in cases for t, _ in c.profiles.values()) + 5 * 250
+    assert len(df) == n_samples
+
+    # zeta = +-inf is recorded as NaN, at the same iterations
+    zeta = df[df["entity"] == "/convergence/zeta/c000"]
+    assert np.isnan(zeta["value"].to_numpy()[[0, 1, 2, 3, 4, 17]]).all()
+    assert np.isfinite(zeta["value"].to_numpy()[5:17]).all()
+
+    info = R.read_info(path)
+    assert set(info) == {c.case_id for c in cases}
+    for case in cases:
+        text = info[case.case_id]
+        assert f"case `{case.case_id}`" in text
+        assert f"| t_s | {case.info['t_s']!r} |" in text  # full precision
+        assert "| trace iterations | 250 |" in text or case.trace is None
+
+
+def test_static_info_and_styles(tmp_path: Path) -> None:
+    cases = three_cases()
+    path = R.write_chunk_recording(tmp_path / "c.rrd", RID, cases)
+    summary = RrdReader(path).store().summary().splitlines()
+    static_lines = [line for line in summary if "static=True" in line]
+    assert any(
+        line.startswith("/info/n\\=2\\ a\\=0.5 ") and "TextDocument:text" in line for line in static_lines
+    )
+    entity = R._profile_entity("jerk", "c002", "ruckig")
+    assert any(line.startswith(entity + " ") and "SeriesLines:colors" in line for line in static_lines)
+    # the one-line case list (text log) is on both timelines
+    assert any(
+        line.startswith("/info/c000 ") and "TextLog:text" in line and "iteration" in line for line in summary
+    )
+
+
+def test_two_chunks_merge_into_one_recording(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    first = [make_case(rng, "a0", trace=True), make_case(rng, "a1")]
+    second = [make_case(rng, "b0"), make_case(rng, "b1", trace=True)]
+    f1 = R.write_chunk_recording(tmp_path / "chunk-0000.rrd", RID, first)
+    f2 = R.write_chunk_recording(tmp_path / "chunk-0001.rrd", RID, second)
+    R.verify([f1, f2])
+
+    merged = R.merge_recordings([f1, f2], tmp_path / "merged.rrd")
+    R.verify(merged)
+    assert [(e.application_id, e.recording_id) for e in RrdReader(merged).recordings()] == [(R.APP_ID, RID)]
+    assert_recording_holds(R.read_recording(merged), first + second)
+    assert set(R.read_info(merged)) == {"a0", "a1", "b0", "b1"}
+    # reading the two chunk files together gives the same samples as the merged file
+    pd.testing.assert_frame_equal(R.read_recording([f1, f2]), R.read_recording(merged))
+
+
+def test_extract_cases(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    first = [make_case(rng, "a0", trace=True), make_case(rng, "a1")]
+    second = [make_case(rng, "b0"), make_case(rng, "b1", trace=True)]
+    files = [
+        R.write_chunk_recording(tmp_path / "chunk-0000.rrd", RID, first),
+        R.write_chunk_recording(tmp_path / "chunk-0001.rrd", RID, second),
+    ]
+    out = R.extract_cases(files, ["a0", "b1"], tmp_path / "subset" / "few.rrd")
+
+    R.verify(out)
+    assert R.recording_ids(out) == {(R.APP_ID, RID)}
+    assert len(RrdReader(out).blueprints()) == 1
+    assert set(R.read_info(out)) == {"a0", "b1"}
+    assert_recording_holds(R.read_recording(out), [first[0], second[1]])
+    assert sorted(p.name for p in out.parent.iterdir()) == ["few.rrd"]
+
+    with pytest.raises(R.RecordingError, match="nope"):
+        R.extract_cases(files, ["a0", "nope"], tmp_path / "bad.rrd")
+    assert not (tmp_path / "bad.rrd").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Workers: fork, os._exit, one stream per process
+
+
+def _child_write(path: str, seed: int) -> None:
+    try:
+        R.write_chunk_recording(path, RID, three_cases(seed))
+    except BaseException:
+        os._exit(1)
+    os._exit(0)  # as pool workers do: no atexit, no finalizers
+
+
+def test_forked_child_writes_complete_file(tmp_path: Path) -> None:
+    # The parent writes first, so it holds a live cached stream when it forks: the child must
+    # not use it.
+    R.write_chunk_recording(tmp_path / "parent.rrd", RID, three_cases(1))
+    child = tmp_path / "child.rrd"
+    proc = mp.get_context("fork").Process(target=_child_write, args=(str(child), 2))
+    proc.start()
+    proc.join(60)
+    assert proc.exitcode == 0
+    R.verify([tmp_path / "parent.rrd", child])
+    assert_recording_holds(R.read_recording(child), three_cases(2))
+    assert_recording_holds(R.read_recording(tmp_path / "parent.rrd"), three_cases(1))
+
+
+def _pool_task(args: tuple[str, int]) -> tuple[int, str]:
+    path, seed = args
+    R.write_chunk_recording(path, RID, three_cases(seed))
+    return os.getpid(), path
+
+
+def test_fork_pool_workers(tmp_path: Path) -> None:
+    ctx = mp.get_context("fork")
+    jobs = [(str(tmp_path / f"chunk-{k:04d}.rrd"), 100 + k) for k in range(6)]
+    with cf.ProcessPoolExecutor(max_workers=2, mp_context=ctx) as pool:
+        done = list(pool.map(_pool_task, jobs))
+    assert {p for _, p in done} == {p for p, _ in jobs}
+    files = [Path(p) for p, _ in jobs]
+    R.verify(files)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for f in files)
+    for path, seed in jobs:
+        assert_recording_holds(R.read_recording(path), three_cases(seed))
+
+
+def _os_threads() -> int:
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("Threads:"):
+                return int(line.split()[1])
+    raise AssertionError("no Threads line")  # pragma: no cover
+
+
+def test_one_stream_per_process_threads_stay_flat(tmp_path: Path) -> None:
+    cases = three_cases(11)
+    R.write_chunk_recording(tmp_path / "warm.rrd", RID, cases)
+    before = _os_threads()
+    for k in range(30):
+        R.write_chunk_recording(tmp_path / f"c{k:02d}.rrd", RID, cases)
+    assert _os_threads() == before  # a new stream per file would add 4 threads each
+    last = tmp_path / "c29.rrd"
+    R.verify([tmp_path / "c00.rrd", last])
+    assert len(RrdReader(last).blueprints()) == 1  # the blueprint is in every file
+    assert_recording_holds(R.read_recording(last), cases)
+
+
+def test_blueprint_optional(tmp_path: Path) -> None:
+    path = R.write_chunk_recording(tmp_path / "nobp.rrd", RID, three_cases(), blueprint=False)
+    R.verify(path)
+    assert RrdReader(path).blueprints() == []
+
+
+# --------------------------------------------------------------------------------------------
+# Errors
+
+
+def test_bad_input_writes_nothing(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    bad = make_case(rng, "bad")
+    t, y = bad.profiles["ruckig"]
+    bad.profiles["ruckig"] = (t, y[:, :-1])
+    with pytest.raises(ValueError, match="ruckig"):
+        R.write_chunk_recording(tmp_path / "x.rrd", RID, [make_case(rng, "ok"), bad])
+    with pytest.raises(ValueError, match="duplicate"):
+        R.write_chunk_recording(tmp_path / "x.rrd", RID, [make_case(rng, "d"), make_case(rng, "d")])
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_truncated_file_is_rejected(tmp_path: Path) -> None:
+    path = R.write_chunk_recording(tmp_path / "c.rrd", RID, three_cases())
+    data = path.read_bytes()
+    broken = tmp_path / "broken.rrd"
+    broken.write_bytes(data[: len(data) // 2])
+    with pytest.raises(R.RecordingError, match="verify failed"):
+        R.verify(broken)
+    with pytest.raises(R.RecordingError):
+        R.read_recording(broken)
+    with pytest.raises(R.RecordingError, match="not found"):
+        R.verify(tmp_path / "missing.rrd")
+
+
+# --------------------------------------------------------------------------------------------
+# The CLI and the viewer
+
+
+def test_viewer_command(tmp_path: Path) -> None:
+    cli = R.rerun_cli()
+    assert Path(cli).is_file()
+    out = subprocess.run([cli, "--version"], capture_output=True, text=True, check=True)
+    assert "0.41" in out.stdout
+    assert R.viewer_command(["a.rrd", tmp_path / "b.rrd"]) == [cli, "a.rrd", str(tmp_path / "b.rrd")]
+    web = R.viewer_command("a.rrd", web=True, web_viewer_port=9091, grpc_port=9877)
+    assert web == [cli, "a.rrd", "--serve-web", "--bind", "127.0.0.1"] + [
+        "--web-viewer-port",
+        "9091",
+        "--port",
+        "9877",
+    ]
+    assert R.web_viewer_url(9091, 9877) == (
+        "http://127.0.0.1:9091/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9877%2Fproxy"
+    )
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for_port(port: int, proc: subprocess.Popen[bytes], timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "the viewer server exited"
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            return
+        except OSError:
+            time.sleep(0.2)
+    raise AssertionError(f"nothing listens on 127.0.0.1:{port} after {timeout} s")
+
+
+def _color_pixels(png: Path) -> dict[str, int]:
+    image = pytest.importorskip("PIL.Image")
+    rgb = np.asarray(image.open(png).convert("RGB")).astype(np.int16)
+    return {
+        method: int((np.abs(rgb - np.array(color)).max(axis=2) <= 10).sum())
+        for method, color in R.METHOD_COLORS.items()
+    }
+
+
+def _smooth_cases() -> list[R.CaseRecording]:
+    cases = []
+    for c, duration in enumerate((2.0, 2.6)):
+        profiles = {}
+        for k, method in enumerate(R.METHODS):
+            t = np.linspace(0.0, duration * (1 + 0.08 * k), 300)
+            s = t / t[-1]
+            p = 30 + 150 * (10 * s**3 - 15 * s**4 + 6 * s**5)
+            v = np.gradient(p, t)
+            a = np.gradient(v, t)
+            profiles[method] = (t, np.vstack([p, v, a, np.gradient(a, t)]))
+        cases.append(R.CaseRecording(f"case{c}", {"q0": 30.0, "t_s": duration}, profiles))
+    return cases
+
+
+@pytest.mark.slow
+def test_web_viewer_renders_the_blueprint(tmp_path: Path) -> None:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    if not Path("/usr/bin/chromium").exists():
+        pytest.skip("no /usr/bin/chromium")
+    path = R.write_chunk_recording(tmp_path / "view.rrd", RID, _smooth_cases())
+    shots = Path(os.environ.get("PIPELINE_SCREENSHOT_DIR") or tmp_path)
+    shots.mkdir(parents=True, exist_ok=True)
+    screenshot = shots / "recording_web_viewer.png"
+
+    web_port, grpc_port = _free_port(), _free_port()
+    proc = R.open_viewer([path], web=True, web_viewer_port=web_port, grpc_port=grpc_port)
+    try:
+        _wait_for_port(web_port, proc, 30)
+        _wait_for_port(grpc_port, proc, 30)
+        with sync_api.sync_playwright() as pw:
+            browser = pw.chromium.launch(
+                executable_path="/usr/bin/chromium",
+                args=[
+                    "--no-sandbox",
+                    "--enable-unsafe-swiftshader",
+                    "--use-angle=swiftshader",
+                    "--ignore-gpu-blocklist",
+                    "--disable-background-networking",
+                    "--disable-component-update",
+                    "--disable-sync",
+                    "--no-first-run",
+                ],
+            )
+            try:
+                page = browser.new_page(viewport={"width": 1600, "height": 1000})
+                page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
+                # The viewer is one WebGL canvas: wait until every method's color is plotted
+                # (the views of the blueprint's first tab show all five methods).
+                deadline = time.monotonic() + 150
+                counts: dict[str, int] = {}
+                while time.monotonic() < deadline:
+                    time.sleep(5)
+                    page.screenshot(path=str(screenshot))
+                    counts = _color_pixels(screenshot)
+                    if min(counts.values()) >= 500:
+                        break
+                assert page.locator("canvas").count() >= 1
+            finally:
+                browser.close()
+        assert min(counts.values()) >= 500, f"series colors in the screenshot: {counts}"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:  # pragma: no cover
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(15)

@@ -1,0 +1,265 @@
+"""The pipeline end to end: study -> parallel runner -> parquet shards, Rerun recordings."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import pipeline
+from pipeline import model
+from pipeline import recording as R
+from pipeline.cases import FAULT_ENV
+from pipeline.cli import main
+from pipeline.runner import read_results
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "studies" / "example.toml"
+VOLATILE = ["solve_time", "toppra_path_solve_time", "toppra_waypoints_solve_time",
+            "ruckig_solve_time"]
+
+SWEEP = """\
+name = "sweep"
+description = "a 96-case sweep for resume and worker-death tests"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = {{ start = 2.0, stop = 90.0, num = {num_n}, log = true }}
+a = {{ start = 0.0, stop = 2.4, num = 8 }}
+n_v = 1.91
+a_v = "c1"
+[solver]
+method = ["closed-form", "fixed-point"]
+[sampling]
+samples = 51
+[baselines]
+williams = true
+"""
+
+
+def run_cli(*args, env=None, timeout=600):
+    return subprocess.run([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, env={**os.environ, **(env or {})},
+                          timeout=timeout)
+
+
+def stable(df: pd.DataFrame) -> pd.DataFrame:
+    return df.drop(columns=[c for c in VOLATILE if c in df]).reset_index(drop=True)
+
+
+@pytest.fixture(scope="module")
+def example_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "example"
+    r = run_cli("run", EXAMPLE, "--out", out, "--workers", 2)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_results_match_the_library_case_by_case(example_run):
+    df = read_results(example_run)
+    assert len(df) == 12 and df["case_id"].is_unique
+    for row in df.itertuples():
+        s = pipeline.solve(row.q0, row.via, row.final, row.t_v, row.t_s, row.n, row.a, row.n_v,
+                           row.a_v, method=row.method, tol=row.tol, max_iter=row.max_iter)
+        assert row.status == s.status
+        assert row.iterations == s.iterations
+        np.testing.assert_allclose([row.S_v, row.zeta, row.zeta_v, row.r],
+                                   [s.S_v, s.zeta, s.zeta_v, s.r], rtol=1e-13)
+    manifest = json.loads((example_run / "manifest.json").read_text())
+    assert manifest["status"] == "complete"
+    assert manifest["counts"] == df["status"].value_counts().to_dict()
+    assert manifest["study_text"] == EXAMPLE.read_text()
+    assert {"numpy", "rerun-sdk", "toppra"} <= set(manifest["versions"])
+
+
+def test_recordings_hold_every_case_and_trace_with_the_model_values(example_run):
+    files = sorted((example_run / "recordings").glob("*.rrd"))
+    assert files
+    R.verify(files)
+    assert len(R.recording_ids(files)) == 1  # one recording across the chunk files
+    rec = R.read_recording(files)
+    df = read_results(example_run)
+    for row in df.itertuples():
+        for derivative in ("position", "velocity", "acceleration", "jerk"):
+            ent = R._profile_entity(derivative, row.case_id, "homotopy")
+            got = rec[rec["entity"] == ent].sort_values("index", kind="stable")
+            assert len(got) == row.samples + 1
+            # the runner samples samples points on [0, t_s] plus t_v; times are stored in ns
+            t = np.sort(np.append(np.linspace(0.0, row.t_s, row.samples), row.t_v))
+            assert np.abs(got["index"].to_numpy() - t * 1e9).max() <= 1.0  # Rerun truncates to ns
+            k = ("position", "velocity", "acceleration", "jerk").index(derivative)
+            want = model.via_point(t, row.q0, row.S_v, row.final, row.t_v, row.t_s, row.n, row.a,
+                                   row.n_v, row.a_v)[k]
+            np.testing.assert_allclose(got["value"].to_numpy(), want, rtol=1e-12,
+                                       atol=1e-12 * np.abs(want).max())
+            assert (rec["entity"] == R._profile_entity(derivative, row.case_id, "williams")).any()
+        trace = rec[rec["entity"] == R._trace_entity("S_v", row.case_id)]
+        if row.method == "fixed-point":
+            assert len(trace) == row.iterations + 1
+            assert trace.sort_values("index")["value"].iloc[-1] == pytest.approx(row.S_v, rel=1e-12)
+        else:
+            assert trace.empty
+    info = R.read_info(files)
+    assert set(info) == set(df["case_id"])
+
+
+def test_no_stream_in_the_parent_and_rerun_cli_verifies(example_run):
+    files = sorted((example_run / "recordings").glob("*.rrd"))
+    r = subprocess.run([R.rerun_cli(), "rrd", "verify", *map(str, files)], capture_output=True,
+                       text=True, env={**os.environ, "CI": "1"})
+    assert r.returncode == 0, r.stderr
+
+
+def test_rerun_refuses_an_existing_run_without_resume(example_run):
+    r = run_cli("run", EXAMPLE, "--out", example_run)
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0 and "--resume" in r.stderr
+
+
+def _sweep(tmp_path, num_n=6) -> Path:
+    p = tmp_path / "sweep.toml"
+    p.write_text(SWEEP.format(num_n=num_n))
+    return p
+
+
+@pytest.mark.slow
+def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
+    study = _sweep(tmp_path, num_n=12)  # 192 cases, 24 chunks of 8
+    full = tmp_path / "full"
+    assert run_cli("run", study, "--out", full, "--workers", 2).returncode == 0
+    part = tmp_path / "part"
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--out",
+                             str(part), "--workers", "2"], cwd=ROOT, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    shards = part / "results.parquet"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(list(shards.glob("chunk-*.parquet"))) < 3:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the runner and its workers, mid-run
+    proc.wait(30)
+    n_done = len(list(shards.glob("chunk-*.parquet")))
+    assert 3 <= n_done < 24, "the run finished before it could be killed"
+    partial = pd.read_parquet(shards)  # only complete shards are visible
+    assert len(partial) == 8 * len(list(shards.glob("chunk-*.parquet")))
+    r = run_cli("run", study, "--out", part, "--resume", "--workers", 1)
+    assert r.returncode == 0, r.stderr
+    assert "already complete" in r.stderr
+    pd.testing.assert_frame_equal(stable(read_results(part)), stable(read_results(full)))
+    R.verify(sorted((part / "recordings").glob("chunk-*.rrd")))
+
+
+@pytest.mark.slow
+def test_a_case_that_kills_its_worker_is_retried_then_failed(tmp_path):
+    study = _sweep(tmp_path, num_n=4)  # 64 cases
+    from pipeline.study import load_study
+
+    victim = load_study(study).cases()["case_id"].iloc[21]
+    out = tmp_path / "out"
+    r = run_cli("run", study, "--out", out, "--workers", 2, env={FAULT_ENV: victim})
+    assert r.returncode == 0, r.stderr
+    df = read_results(out)
+    assert len(df) == 64 and df["case_id"].is_unique
+    bad = df[df["case_id"] == victim]
+    assert bad["status"].tolist() == ["failed"]
+    assert "worker died" in bad["message"].iloc[0]
+    clean = tmp_path / "clean"
+    assert run_cli("run", study, "--out", clean, "--workers", 2).returncode == 0
+    want = read_results(clean)
+    keep = df["case_id"] != victim
+    pd.testing.assert_frame_equal(stable(df[keep]), stable(want[want["case_id"] != victim]),
+                                  check_index_type=False)
+
+
+@pytest.mark.slow
+def test_dask_backend_gives_the_same_table(example_run, tmp_path):
+    out = tmp_path / "dask"
+    r = run_cli("run", EXAMPLE, "--out", out, "--backend", "dask", "--workers", 2)
+    assert r.returncode == 0, r.stderr
+    pd.testing.assert_frame_equal(stable(read_results(out)), stable(read_results(example_run)))
+    R.verify(sorted((out / "recordings").glob("*.rrd")))
+
+
+def test_dry_run_prints_size_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", str(EXAMPLE), "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "12 cases" in out
+    assert not (tmp_path / "data").exists()
+
+
+VALID = textwrap.dedent("""\
+    name = "v"
+    [inputs]
+    q0 = 0.0
+    via = 10.0
+    final = 20.0
+    t_v = 1.0
+    t_s = 2.0
+    n = 3.0
+    a = 0.5
+    n_v = 3.0
+    a_v = 0.2
+    """)
+
+MUTATIONS = [
+    ("a = 0.5", "a = 2.0"),              # above the pole bound
+    ("n = 3.0", "n = 1.0"),              # n <= 1
+    ("n = 3.0", "nn = 3.0"),             # unknown key (and n missing)
+    ("t_v = 1.0", "t_v = 2.5"),          # t_v >= t_s
+    ("q0 = 0.0", "q0 = nan"),            # NaN
+    ("q0 = 0.0", "q0 = []"),             # empty axis
+    ("q0 = 0.0", 'q0 = "zero"'),         # wrong type
+    ('name = "v"', 'name = "V V"'),      # bad name
+    ("a_v = 0.2", "a_v = 'c3'"),         # unknown rule
+    ("t_s = 2.0", "t_s = { start = 1 }"),  # bad range table
+    ("[inputs]", "[inputz]"),            # unknown table
+    ("n = 3.0", "n = [3.0,"),            # TOML syntax error
+]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.sampled_from(MUTATIONS), min_size=1, max_size=3, unique=True))
+def test_malformed_studies_give_one_line_errors_exit_2_and_write_nothing(
+        tmp_path_factory, mutations):
+    tmp = tmp_path_factory.mktemp("bad")
+    text = VALID
+    for old, new in mutations:
+        text = text.replace(old, new, 1)
+    path = tmp / "study.toml"
+    path.write_text(text)
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", str(path), "--out", str(tmp / "out")])
+    assert code == 2, (text, err.getvalue())
+    lines = err.getvalue().strip().splitlines()
+    assert lines and all(line.startswith("study.toml: ") for line in lines), err.getvalue()
+    assert not (tmp / "out").exists()
+
+
+def test_malformed_study_through_the_real_cli(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text(VALID.replace("a = 0.5", "a = 2.0").replace("n_v = 3.0", "n_v = 0.5"))
+    r = run_cli("run", path, "--out", tmp_path / "out")
+    assert r.returncode == 2
+    assert r.stderr.splitlines() == [
+        "study.toml: inputs.a: a = 2.0 is outside the domain: a < 1.82843 (the pole bound for "
+        "t_s = 2) (case 1 of 1)",
+        "study.toml: inputs.n_v: n_v = 0.5 is outside the domain: n_v > 1 (case 1 of 1)",
+    ]
+    assert not (tmp_path / "out").exists()
