@@ -9,12 +9,13 @@ from __future__ import annotations
 import argparse
 import hashlib
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 from .domain import DomainError, InfeasibleError
-from .runner import RunError
+from .runner import MANIFEST, SHARDS, RunError, output_dir
 from .study import StudyError
 
 __all__ = ["main"]
@@ -34,10 +35,13 @@ def _run(args) -> int:
     from .runner import run_study
     from .study import load_study
 
+
     study = load_study(args.study)
     if args.dry_run:
         print(study.describe(k=args.show))
         return 0
+    if args.force:
+        _remove_run(output_dir(study, args.out))
     summary = run_study(study, args.out, workers=args.workers, backend=args.backend,
                         scheduler=args.scheduler, resume=args.resume,
                         recordings=not args.no_recordings)
@@ -47,9 +51,32 @@ def _run(args) -> int:
     return 0
 
 
+def _remove_run(out: Path) -> None:
+    """Delete a previous run directory (only one that holds a run)."""
+    if not out.exists():
+        return
+    if not ((out / MANIFEST).exists() or (out / SHARDS).exists()):
+        raise _UsageError(f"--force: {out} exists but holds no run (no {MANIFEST}); not deleting it")
+    shutil.rmtree(out)
+
+
+def _report(args) -> int:
+    from .report import ReportError, build_report
+
+    data = Path(args.data) if args.data else Path("data") / args.name
+    out = Path(args.out) if args.out else Path("reports") / args.name
+    try:
+        paths = build_report(data, out)
+    except ReportError as err:
+        raise _UsageError(str(err)) from None
+    for kind, path in paths.items():
+        print(f"{kind}: {path}")
+    return 0
+
+
 def _view(args) -> int:
     from . import recording
-    from .runner import RECORDINGS, output_dir, read_results
+    from .runner import RECORDINGS, read_results
 
     out = Path(args.out) if args.out else output_dir(_Named(args.name))
     files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
@@ -115,9 +142,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster)")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run")
     p.add_argument("--no-recordings", action="store_true", help="tables only, no .rrd files")
+    p.add_argument("--force", action="store_true", help="replace a previous run in the output dir")
     p.add_argument("--dry-run", action="store_true", help="print the grid size and first cases")
     p.add_argument("--show", type=int, default=5, help="cases shown by --dry-run (default 5)")
     p.set_defaults(func=_run)
+
+    p = sub.add_parser("report", help="build reports/<name>/index.html and report.md",
+                       description="Turn data/<name>/ (results, manifest) into a self-contained "
+                       "HTML report and a Markdown report under reports/<name>/.")
+    p.add_argument("name", help="study name (data/<name>)")
+    p.add_argument("--data", help="run directory (default: data/<name>)")
+    p.add_argument("--out", help="report directory (default: reports/<name>)")
+    p.set_defaults(func=_report)
 
     p = sub.add_parser("view", help="open a run's recordings (or a subset) in the Rerun viewer",
                        description="Open data/<name>/recordings in the Rerun viewer; with --case, "

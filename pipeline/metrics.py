@@ -43,7 +43,7 @@ def _grid(lo, hi, samples):
     return lo[:, None] + (hi - lo)[:, None] * u
 
 
-def _refine(f, side, k, sign, lo, hi, best_t, best_y, iters=48):
+def _refine(f, side, k, sign, lo, hi, best_t, best_y, iters=40):
     """Golden-section maximization of ``sign * f_k`` (|f_k| when sign is 0) on ``[lo, hi]``."""
 
     def val(t):

@@ -102,16 +102,18 @@ def _profiles(p: dict, S_v, t, order, side):
     col = {k: np.asarray(v, float)[:, None] for k, v in p.items()}
     S_v = np.asarray(S_v, float)[:, None]
     via = ~np.isnan(col["via"])
-    ptp = model.point_to_point(t, col["q0"], col["final"], col["t_s"], col["n"], col["a"], order)
-    if not via.any():
-        return ptp
-    # point-to-point rows get dummy via-term parameters (masked out below)
-    fill = np.where(via, col["t_v"], 0.5 * col["t_s"])
+    ptp = None
+    if not via.all():
+        ptp = model.point_to_point(t, col["q0"], col["final"], col["t_s"], col["n"], col["a"], order)
+        if not via.any():
+            return ptp
+    # point-to-point rows get harmless via-term parameters (masked out below)
     vp = model.via_point(
-        t, col["q0"], np.where(via, S_v, col["q0"]), col["final"], fill, col["t_s"], col["n"],
-        col["a"], np.where(via, col["n_v"], 2.0), np.where(via, col["a_v"], 0.0), order, side,
+        t, col["q0"], np.where(via, S_v, col["q0"]), col["final"],
+        np.where(via, col["t_v"], 0.5 * col["t_s"]), col["t_s"], col["n"], col["a"],
+        np.where(via, col["n_v"], 2.0), np.where(via, col["a_v"], 0.0), order, side,
     )
-    return np.where(via, vp, ptp)
+    return vp if ptp is None else np.where(via, vp, ptp)
 
 
 @dataclass(frozen=True)

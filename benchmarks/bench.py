@@ -1,0 +1,137 @@
+"""Benchmarks (``nox -s bench``): figures printed, nothing asserted.
+
+1. Cost per case of each solver and baseline, measured in one run, as ratios to the closed form.
+2. Throughput of a sweep (default 100,000 cases) on this machine: solve + metrics only with 1
+   and 2 workers (the speed-up), and with recordings at 201 samples per profile (bytes per case).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import solve_batch
+from pipeline.baselines import jerk, optimum, retime
+from pipeline.cases import _path_samples
+from pipeline.metrics import trajectory_metrics
+from pipeline.runner import run_study
+from pipeline.study import parse_study
+
+KEYS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
+
+
+def _cases(n_cases: int, seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    t_s = np.full(n_cases, 3.0)
+    return dict(q0=np.full(n_cases, 30.0), via=np.full(n_cases, 180.0), final=np.full(n_cases, 120.0),
+                t_v=np.full(n_cases, 1.5), t_s=t_s, n=np.exp(rng.uniform(np.log(2), np.log(100), n_cases)),
+                a=rng.uniform(0.0, 2.4, n_cases), n_v=np.full(n_cases, 1.91),
+                a_v=np.full(n_cases, 0.8734))
+
+
+def _timeit(fn, repeat=3) -> float:
+    best = math.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
+    c = _cases(n_batch)
+    closed = _timeit(lambda: solve_batch(c)) / n_batch
+    fixed = _timeit(lambda: solve_batch(c, method="fixed-point")) / n_batch
+    b = solve_batch(c)
+    p = b.inputs
+    metrics = _timeit(lambda: trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"],
+                                                 p["final"]), repeat=1) / n_batch
+    m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
+    rows = [dict(t_v=p["t_v"][i], t_s=p["t_s"][i]) for i in range(n_slow)]
+    samples = [_path_samples(b, i, rows[i]) for i in range(n_slow)]
+
+    def toppra():
+        for i in range(n_slow):
+            retime.retime_path(*samples[i], m["v_peak"][i], m["a_peak"][i])
+
+    def exact():
+        for i in range(n_slow):
+            s, q, dq = samples[i]
+            optimum.path_optimal_duration(q, m["v_peak"][i], m["a_peak"][i], dq_ds=dq, s=s)
+
+    def ruck():
+        for i in range(n_slow):
+            jerk.ruckig_through_via(30.0, 180.0, 120.0, m["v_peak"][i], m["a_peak"][i], m["j_peak"][i])
+
+    t_toppra = _timeit(toppra, repeat=1) / n_slow
+    t_exact = _timeit(exact, repeat=1) / n_slow
+    t_ruckig = _timeit(ruck, repeat=1) / n_slow
+    print(f"\nPer-case cost (Figure 8 shape family, {n_batch} cases vectorized, {n_slow} for per-case "
+          "baselines):")
+    print(f"{'':34s}{'us/case':>12s}{'x closed form':>16s}")
+    for name, t in [("closed form (solve_batch)", closed), ("fixed-point iteration (9)", fixed),
+                    ("metrics (refined extrema)", metrics), ("exact 1-DOF optimum", t_exact),
+                    ("toppra retiming (same path)", t_toppra), ("ruckig (2 calculate calls)", t_ruckig)]:
+        print(f"{name:34s}{t * 1e6:12.1f}{t / closed:16.1f}")
+
+
+STUDY = """
+name = "bench"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = {{ start = 2.0, stop = 100.0, num = {num_n}, log = true }}
+a = {{ start = 0.0, stop = 2.4, num = 200 }}
+n_v = 1.91
+a_v = "c1"
+[sampling]
+samples = 201
+"""
+
+
+def sweep(n_cases: int) -> None:
+    import tomllib
+
+    num_n = max(1, n_cases // 200)
+    study = parse_study(tomllib.loads(STUDY.format(num_n=num_n)), "bench.toml")
+    print(f"\nSweep of {study.size} cases (closed form, metrics, no baselines):")
+    tmp = Path(tempfile.mkdtemp(prefix="bench-"))
+    try:
+        rates = {}
+        for label, workers, rec in [("1 worker, tables only", 1, False),
+                                    ("2 workers, tables only", 2, False),
+                                    ("2 workers, with recordings (201 samples)", 2, True)]:
+            out = tmp / label.replace(" ", "_").replace(",", "")
+            t0 = time.perf_counter()
+            run_study(study, out, workers=workers, recordings=rec, progress_stream=open("/dev/null", "w"))
+            dt = time.perf_counter() - t0
+            rates[label] = study.size / dt
+            size = sum(f.stat().st_size for f in (out / "recordings").glob("*.rrd")) if rec else 0
+            extra = f", {size / study.size / 1024:.1f} KiB of recording per case" if rec else ""
+            print(f"  {label:44s} {dt:8.1f} s  {rates[label]:9.0f} cases/s{extra}")
+            shutil.rmtree(out)
+        print(f"  speed-up of 2 workers over 1: "
+              f"{rates['2 workers, tables only'] / rates['1 worker, tables only']:.2f}x")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=100_000, help="sweep size (default 100000)")
+    args = ap.parse_args()
+    per_case_costs()
+    sweep(args.cases)
+
+
+if __name__ == "__main__":
+    main()
