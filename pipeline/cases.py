@@ -32,14 +32,22 @@ PATH_SAMPLES = 1001
 
 _RESULTS = ("status", "message", "S_v", "zeta", "zeta_v", "r", "iterations",
             "predicted_iterations", "solve_time")
+_LIMITS = ("t_s_ref", "t_v_ref", "limits_scale", "limits_status")
 _STRINGS = {"case_id", "label", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
-            "message", "continuity"}
+            "message", "continuity", "limits_status"}
 _INTEGERS = {"max_iter", "samples", "iterations", "sign_changes"}
 
 
-def result_columns(baselines: dict | None) -> list[str]:
+def _limits_first(cases: pd.DataFrame) -> np.ndarray:
+    """Rows in limits-first mode (joint limits given instead of a fixed t_s)."""
+    if "v_max" not in cases:
+        return np.zeros(len(cases), bool)
+    return np.isfinite(pd.to_numeric(cases["v_max"], errors="coerce").to_numpy(float))
+
+
+def result_columns(baselines: dict | None, limits: bool = False) -> list[str]:
     """Columns a chunk adds to its cases, in order, for the given baselines."""
-    cols = [*_RESULTS, *METRICS]
+    cols = [*_RESULTS, *(_LIMITS if limits else ()), *METRICS]
     for name in BASELINES:
         if (baselines or {}).get(name):
             cols += [f"{name}_duration", f"{name}_ratio", f"{name}_status"]
@@ -56,7 +64,8 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None) -> pd.Dat
     """The fixed schema of a results shard: every column present, in order, with one dtype
     (strings, nullable Int64, float64), so shards with failed rows concatenate cleanly."""
     out = {}
-    for col in [*input_columns, *result_columns(baselines)]:
+    limits = bool(_limits_first(rows).any())
+    for col in [*input_columns, *result_columns(baselines, limits)]:
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
         if col in _STRINGS or col.endswith("_status") or col.endswith("_continuity"):
             out[col] = v.astype(object).where(v.notna(), "").astype(str)
@@ -113,8 +122,9 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record):
     profiles: list = [None] * N
     for i in range(N):
         r = rows.iloc[i]
-        v_max = float(homotopy_metrics["v_peak"][i])
-        a_max = float(homotopy_metrics["a_peak"][i])
+        limits = bool(_limits_first(rows.iloc[[i]])[0])
+        v_max = float(r["v_max"] if limits else homotopy_metrics["v_peak"][i])
+        a_max = float(r["a_max"] if limits else homotopy_metrics["a_peak"][i])
         if not (np.isfinite(v_max) and np.isfinite(a_max)) or b.status[i] in ("infeasible",):
             out[f"{name}_status"][i] = "skipped: no homotopy trajectory"
             continue
@@ -136,7 +146,8 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record):
             else:  # ruckig
                 from .baselines import jerk
 
-                j_max = float(homotopy_metrics["j_peak"][i])
+                j_max = float(r["j_max"] if limits else homotopy_metrics["j_peak"][i])
+                j_max = np.inf if np.isnan(j_max) else j_max
                 res = jerk.ruckig_through_via(r["q0"], via if has_via else r["final"], r["final"],
                                               v_max, a_max, j_max)
             out[f"{name}_status"][i] = "ok" if res.status == "ok" else str(res.status)
@@ -176,21 +187,13 @@ def _path_samples(b, i, r):
     if np.isfinite(t_v):
         sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
     s_all, q_all, dq_all = [], [], []
-    sub = _row_solution(b, i)
+    sub = b.subset(slice(i, i + 1))
     for side, tt in sides:
         Y = sub.profiles(tt[None, :], side, order=1)[:, 0]
         s_all.append(tt / t_s)
         q_all.append(Y[0])
         dq_all.append(Y[1] * t_s)
     return np.concatenate(s_all), np.concatenate(q_all), np.concatenate(dq_all)
-
-
-def _row_solution(b, i):
-    """The ``i``-th case of a BatchSolution as a one-case BatchSolution."""
-    from dataclasses import replace
-
-    sl = slice(i, i + 1)
-    return replace(b, inputs={k: v[sl] for k, v in b.inputs.items()}, S_v=b.S_v[sl])
 
 
 def _fault_injection(case_ids) -> None:
@@ -239,9 +242,34 @@ def case_profiles(cases: pd.DataFrame, baselines: dict | None = None):
     return _solve(cases, baselines, record=True)
 
 
+def _apply_limits(cases: pd.DataFrame) -> pd.DataFrame:
+    """Limits-first rows: replace t_s, t_v (and rule-resolved shapes) by the shortest feasible."""
+    from .limits import shortest_duration
+
+    lim = _limits_first(cases)
+    if not lim.any():
+        return cases
+    cases = cases.copy()
+    sub = cases[lim]
+    rules = {k: sub[f"{k}_rule"].to_numpy(object) if f"{k}_rule" in sub else np.full(len(sub), "")
+             for k in ("a", "a_v", "n", "n_v")}
+    scale, params, status = shortest_duration(
+        {k: sub[k].to_numpy(float) for k in INPUTS}, rules, sub["v_max"].to_numpy(float),
+        sub["a_max"].to_numpy(float), sub["j_max"].to_numpy(float))
+    cases.loc[lim, "t_s_ref"] = sub["t_s"].to_numpy(float)
+    cases.loc[lim, "t_v_ref"] = sub["t_v"].to_numpy(float)
+    cases.loc[lim, "limits_scale"] = scale
+    cases.loc[lim, "limits_status"] = status
+    found = np.isfinite(scale)
+    idx = cases.index[lim][found]
+    for k in INPUTS:
+        cases.loc[idx, k] = params[k][found]
+    return cases
+
+
 def _solve(cases, baselines, record):
     baselines = {k: bool(v) for k, v in (baselines or {}).items() if v}
-    cases = cases.reset_index(drop=True)
+    cases = _apply_limits(cases.reset_index(drop=True))
     parts = []
     for _, group in cases.groupby(["method", "tol", "max_iter"], sort=False):
         parts.append(_solve_group(group.reset_index(drop=True), baselines, record))
@@ -257,10 +285,9 @@ def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
     N = len(group)
     try:
         b, seconds = _homotopy(group)
-    except Exception:
+    except Exception as err:
         if N == 1:
-            raise_msg = _error_message(group)
-            return _error_rows(group, raise_msg), []
+            return _error_rows(group, f"{type(err).__name__}: {err}".splitlines()[0]), []
         # isolate the failing cases: solve one by one
         parts = [_solve_group(group.iloc[[k]].reset_index(drop=True), baselines, record)
                  for k in range(N)]
@@ -270,7 +297,7 @@ def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
     ok = b.status != "infeasible"
     m = _nan_metrics(N)
     if ok.any():
-        sub = _subset(b, ok)
+        sub = b.subset(ok)
         mm = trajectory_metrics(sub.profiles, p["t_v"][ok], p["t_s"][ok], p["q0"][ok],
                                 p["via"][ok], p["final"][ok])
         for k in METRICS:
@@ -284,7 +311,7 @@ def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
     )
     cols.update(m)
     profiles = {}
-    if record and ok.any():
+    if record:
         t = _sample_times(p["t_v"], p["t_s"], int(group["samples"].iloc[0]))
         profiles["homotopy"] = (t, b.profiles(t))
     if "williams" in baselines:
@@ -301,32 +328,38 @@ def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
 
 
 def _williams(group, p, profiles, record):
+    """Williams' polynomial with the case's waypoints and times; in limits-first mode stretched
+    to its own shortest feasible duration under the same limits (closed form)."""
+    from .limits import williams_shortest_duration
+
     N = len(group)
     via = ~np.isnan(p["via"])
-    cols = {"williams_duration": np.where(via, p["t_s"], np.nan),
-            "williams_ratio": np.where(via, 1.0, np.nan),
-            "williams_status": np.where(via, "ok", "n/a: point to point").astype(object)}
+    T = p["t_s"].copy()
+    lim = _limits_first(group) & via
+    if lim.any():
+        g = group[lim]
+        T[lim] = williams_shortest_duration(p["q0"][lim], p["via"][lim], p["final"][lim],
+                                            p["t_v"][lim], p["t_s"][lim], g["v_max"], g["a_max"],
+                                            g["j_max"])
+    t_v = p["t_v"] * T / p["t_s"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cols = {"williams_duration": np.where(via, T, np.nan),
+                "williams_ratio": np.where(via, p["t_s"] / T, np.nan),
+                "williams_status": np.where(via, "ok", "n/a: point to point").astype(object)}
     m = _nan_metrics(N)
     if via.any():
-        c = williams_coefficients(p["q0"][via], p["via"][via], p["final"][via], p["t_v"][via],
-                                  p["t_s"][via])
-        mm = trajectory_metrics(lambda t, side: polynomial_profile(c, t), p["t_v"][via],
-                                p["t_s"][via], p["q0"][via], p["via"][via], p["final"][via])
+        c = williams_coefficients(p["q0"][via], p["via"][via], p["final"][via], t_v[via], T[via])
+        mm = trajectory_metrics(lambda t, side: polynomial_profile(c, t), t_v[via], T[via],
+                                p["q0"][via], p["via"][via], p["final"][via])
         for k in METRICS:
             m[k][via] = mm[k]
         if record and "homotopy" in profiles:
-            t = profiles["homotopy"][0]
+            t = profiles["homotopy"][0] * (T / p["t_s"])[:, None]
             Y = np.full((4,) + t.shape, np.nan)
             Y[:, via] = polynomial_profile(c, t[via])
             profiles["williams"] = (t, Y)
     cols.update(_metric_columns("williams_", m))
     return cols
-
-
-def _subset(b, mask):
-    from dataclasses import replace
-
-    return replace(b, inputs={k: v[mask] for k, v in b.inputs.items()}, S_v=b.S_v[mask])
 
 
 def _recordings(group, rows, b, profiles, per_case):
@@ -335,34 +368,16 @@ def _recordings(group, rows, b, profiles, per_case):
     info_cols = ["label", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
                  "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity"]
     out = []
-    ok = b.status != "infeasible"
-    k_ok = np.cumsum(ok) - 1
     for i in range(len(group)):
         info = {k: rows[k].iloc[i] for k in info_cols if k in rows}
-        prof = {}
-        if ok[i]:
-            for name, (t, Y) in profiles.items():
-                j = k_ok[i] if name == "homotopy" else i
-                tt, YY = (t[j], Y[:, j]) if name == "homotopy" else (t[i], Y[:, i])
-                if np.all(np.isfinite(YY)):
-                    prof[name] = (tt, YY)
+        prof = {name: (t[i], Y[:, i]) for name, (t, Y) in profiles.items()
+                if np.all(np.isfinite(Y[:, i]))}  # an infeasible case has no profile
         for name, profs in per_case.items():
             if profs[i] is not None:
                 prof[name] = profs[i]
         out.append(CaseRecording(case_id=str(group["case_id"].iloc[i]), info=info,
                                  profiles=prof, trace=b.traces[i]))
     return out
-
-
-def _error_message(group) -> str:
-    from .solvers import solve_batch as _sb
-
-    try:
-        _homotopy(group)
-    except Exception as err:
-        return f"{type(err).__name__}: {err}".splitlines()[0]
-    del _sb
-    return "unknown error"
 
 
 def _error_rows(group, message):

@@ -28,7 +28,7 @@ when ``r > 1``.  ``r == 1`` (to 8 ulps) with ``theta_v != S_f`` has no solution 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -90,12 +90,27 @@ class BatchSolution:
     def is_via(self) -> np.ndarray:
         return ~np.isnan(self.inputs["via"])
 
+    def subset(self, mask) -> BatchSolution:
+        """The cases selected by a boolean mask or an index array (profiles only need these)."""
+        return replace(self, inputs={k: v[mask] for k, v in self.inputs.items()},
+                       S_v=self.S_v[mask], zeta=self.zeta[mask], zeta_v=self.zeta_v[mask],
+                       r=self.r[mask], iterations=self.iterations[mask],
+                       status=self.status[mask], predicted=self.predicted[mask],
+                       traces=[t for t, keep in zip(self.traces, _as_mask(mask, len(self.traces)),
+                                                    strict=True) if keep])
+
     def profiles(self, t, side: str = "left", order: int = 3):
         """Profiles of all cases on times ``t`` of shape ``(N, M)``: ``(order + 1, N, M)``.
 
         The signature fits :func:`pipeline.metrics.trajectory_metrics`.
         """
         return _profiles(self.inputs, self.S_v, t, order, side)
+
+
+def _as_mask(mask, n):
+    m = np.zeros(n, bool)
+    m[mask] = True
+    return m
 
 
 def _profiles(p: dict, S_v, t, order, side):
