@@ -1,0 +1,326 @@
+"""Time-optimal baselines: exact 1-DOF optimum, toppra retiming, ruckig (real solves, no mocks).
+
+Test paths are built here (no dependency on ``pipeline.model``): the clamped spline
+30 -> 180 -> 120 in 3 s, Williams' sixth-order polynomial (eq. 27), a flat-start path with every
+derivative 0 at t = 0 (homotopy-like), and kinked paths.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.interpolate import CubicSpline
+
+from pipeline.baselines.jerk import ruckig_through_via
+from pipeline.baselines.optimum import (
+    breakpoints,
+    optimal_duration,
+    path_optimal_duration,
+    rest_to_rest_time,
+    turning_points,
+)
+from pipeline.baselines.retime import ERROR_COEF, retime_path, retime_waypoints
+
+V, A = 200.0, 500.0  # NOTES.md limits for 30 -> 180 -> 120
+SPLINE = CubicSpline([0, 1.5, 3], [30, 180, 120], bc_type="clamped")
+SPLINE_PEAK = float(SPLINE(1.68))  # its turning point: SPLINE'(1.68) = 0 exactly
+SPLINE_OPTIMUM = float(rest_to_rest_time(SPLINE_PEAK - 30, V, A)
+                       + rest_to_rest_time(SPLINE_PEAK - 120, V, A))
+
+
+def rel(x, ref):
+    return x / ref - 1.0
+
+
+# ----------------------------------------------------------------------------------------------
+# test paths
+# ----------------------------------------------------------------------------------------------
+
+
+def williams():
+    """Williams 2013 sextic: q(0)=30, q'(0)=q''(0)=0, q(1.5)=180, q(3)=120, q'(3)=q''(3)=0."""
+
+    def row(t, d):
+        return [math.perm(k, d) * t ** (k - d) if k >= d else 0.0 for k in range(7)]
+
+    M = np.array([row(0, 0), row(0, 1), row(0, 2), row(1.5, 0), row(3, 0), row(3, 1), row(3, 2)])
+    return np.polynomial.Polynomial(np.linalg.solve(M, [30, 0, 0, 180, 120, 0, 0]))
+
+
+def flat_start(t):
+    """q = 30 + 200 e^(1 - 3/t) (1 - t/3): all derivatives 0 at t = 0, one turning point,
+    sharp end (q(3) = 30, q'(3) = -200/3). Returns q, dq/dt, and the exact turning time."""
+    t = np.asarray(t, dtype=float)
+    pos = t > 0
+    e = np.zeros_like(t)
+    with np.errstate(under="ignore"):
+        e[pos] = np.exp(1.0 - 3.0 / t[pos])
+    tt = np.where(pos, t, 1.0)
+    q = 30 + 200 * e * (1 - t / 3)
+    dq = np.where(pos, 200 * e * (3 / tt**2 * (1 - t / 3) - 1 / 3), 0.0)
+    return q, dq, (-3 + math.sqrt(45)) / 2  # 9 - 3t - t^2 = 0
+
+
+def kinked(turn, m=1001, duplicate=True):
+    """q = 30 + 60 t^2 on [0, 1], then slope 30.. (same direction) or -40 (reversal) to t = 2."""
+    tl, tr = np.linspace(0, 1, m), np.linspace(1, 2, m)
+    q_l, d_l = 30 + 60 * tl**2, 120 * tl
+    if turn:
+        q_r, d_r = 90 - 40 * (tr - 1), np.full(m, -40.0)
+    else:
+        q_r, d_r = 90 + 30 * (tr - 1) + 15 * (tr - 1) ** 2, 30 + 30 * (tr - 1)
+    k = 0 if duplicate else 1  # the kink sample twice (left, right limit) or once (left)
+    t = np.concatenate([tl, tr[k:]])
+    return t / 2, np.concatenate([q_l, q_r[k:]]), 2 * np.concatenate([d_l, d_r[k:]])
+
+
+# ----------------------------------------------------------------------------------------------
+# optimum.py
+# ----------------------------------------------------------------------------------------------
+
+
+def test_rest_to_rest_hand_cases():
+    assert rest_to_rest_time(60, V, A) == pytest.approx(2 * math.sqrt(60 / 500), rel=1e-15)
+    assert rest_to_rest_time(150, V, A) == pytest.approx(150 / 200 + 200 / 500, rel=1e-15)
+    assert rest_to_rest_time(-150, V, A) == rest_to_rest_time(150, V, A)
+    assert rest_to_rest_time(0.0, V, A) == 0.0
+    # the boundary D = v^2 / a = 80: both branches give 0.8, continuously
+    d = 80.0
+    assert rest_to_rest_time(d, V, A) == pytest.approx(0.8, rel=1e-15)
+    for x in (d * (1 - 1e-9), d * (1 + 1e-9)):
+        assert rest_to_rest_time(x, V, A) == pytest.approx(0.8, rel=1e-8)
+    # infinite limits: pure triangle / pure cruise
+    assert rest_to_rest_time(2.0, math.inf, 2.0) == pytest.approx(2.0)
+    assert rest_to_rest_time(2.0, 4.0, math.inf) == pytest.approx(0.5)
+
+
+def test_rest_to_rest_broadcasts_and_rejects_bad_limits():
+    out = rest_to_rest_time(np.array([[10.0], [100.0]]), np.array([100.0, 200.0]), 500.0)
+    assert out.shape == (2, 2)
+    assert out[1, 1] == pytest.approx(100 / 200 + 200 / 500)
+    with pytest.raises(ValueError, match="v_max"):
+        rest_to_rest_time(1.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="a_max"):
+        rest_to_rest_time(1.0, 1.0, np.nan)
+
+
+def test_optimal_duration_spline_30_180_120():
+    assert SPLINE(1.68, 1) == pytest.approx(0.0, abs=1e-12)
+    assert SPLINE_OPTIMUM == pytest.approx(1.88436, abs=1e-5)  # NOTES.md
+    s = np.linspace(0, 3, 301)
+    cs = CubicSpline([0, 1.5, 3], [30, 180, 120], bc_type="clamped")
+    bp = breakpoints(cs(s), cs(s, 1), s)
+    assert bp[1] == pytest.approx(cs(1.68), abs=1e-9)  # turning point of the clamped spline
+    assert optimal_duration(bp, V, A) == pytest.approx(1.88436, abs=1e-5)
+    assert path_optimal_duration(cs(s), V, A, cs(s, 1), s) == pytest.approx(SPLINE_OPTIMUM,
+                                                                            rel=1e-12)
+    # through the waypoints themselves, stopping at 180 (two rest-to-rest legs; = ruckig)
+    assert optimal_duration([30, 180, 120], V, A) == pytest.approx(1.84282, abs=1e-5)
+    # vectorized over cases
+    out = optimal_duration(np.array([[30, 180, 120], [0, 150, 150]]), V, A)
+    assert out.shape == (2,)
+    assert out[1] == pytest.approx(1.15)
+
+
+def test_breakpoints_zeros_noise_and_refinement():
+    x = np.linspace(-1, 1, 101)  # includes 0 exactly
+    # non-turning stationary point: dq/ds exactly 0 at an interior sample is a stop
+    np.testing.assert_allclose(breakpoints(x**3, 3 * x**2, x), [-1, 0, 1], atol=1e-15)
+    # ... unknowable from positions alone (no plateau): no stop
+    np.testing.assert_allclose(breakpoints(x**3), [-1, 1])
+    # exact zeros at a flat start, and tiny noise (below the 1e-10 relative tolerance)
+    s = np.linspace(0, 3, 3001)
+    q, dq, t_turn = flat_start(s)
+    bp = breakpoints(q, dq, s)
+    assert bp.size == 3 and bp[1] == pytest.approx(flat_start(t_turn)[0], abs=1e-9)
+    noisy = q + 1e-12 * np.random.default_rng(0).standard_normal(q.size)
+    assert breakpoints(noisy).size == 3
+    assert turning_points(noisy) == pytest.approx(bp[1:2], abs=1e-6)
+    # Hermite refinement: 11 samples locate the clamped spline's extreme exactly
+    cs = CubicSpline([0, 1.5, 3], [30, 180, 120], bc_type="clamped")
+    s11 = np.linspace(0, 3, 11)
+    assert breakpoints(cs(s11), cs(s11, 1), s11)[1] == pytest.approx(cs(1.68), abs=1e-9)
+    # exact turning positions given by the caller are used as they are
+    np.testing.assert_allclose(breakpoints(q, turning=[bp[1]]), bp)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.integers(-100, 100), min_size=3, max_size=6))
+def test_breakpoints_match_exact_spline_extrema(ys):
+    """Dense samples of a random clamped spline: the optimum from its exact turning points."""
+    knots = np.linspace(0, 1, len(ys))
+    cs = CubicSpline(knots, ys, bc_type="clamped")
+    roots = np.unique(cs.derivative().roots(extrapolate=False))
+    turns = roots[(roots > 1e-9) & (roots < 1 - 1e-9) & (np.abs(cs(roots, 2)) > 1e-6)]
+    s = np.union1d(np.linspace(0, 1, 2001), knots)
+    exact = optimal_duration(np.concatenate([[ys[0]], cs(turns), [ys[-1]]]), 50.0, 80.0)
+    got = path_optimal_duration(cs(s), 50.0, 80.0, cs(s, 1), s)
+    assert got == pytest.approx(exact, rel=1e-9, abs=1e-12)
+
+
+# ----------------------------------------------------------------------------------------------
+# retime.py (toppra)
+# ----------------------------------------------------------------------------------------------
+
+
+def assert_within_error(r, optimum, n):
+    """toppra's stated error: |T / T* - 1| <= ERROR_COEF / n (so never more below either)."""
+    assert r.status == "ok", r.status
+    assert r.optimum == pytest.approx(optimum, rel=1e-9)
+    assert abs(rel(r.duration, optimum)) <= ERROR_COEF / n
+
+
+@pytest.mark.parametrize("n", [200, 1000])
+def test_retime_waypoints_spline(n):
+    r = retime_waypoints([0, 1.5, 3], [30, 180, 120], V, A, gridpoints=n)
+    assert_within_error(r, SPLINE_OPTIMUM, n)
+    assert r.duration > r.optimum  # measured: +0.12 % (200), +0.023 % (1000)
+    assert r.gridpoints == n and r.solve_time > 0
+    assert r.peak_velocity == pytest.approx(V, rel=1e-3)
+    assert r.peak_acceleration == pytest.approx(A, rel=1e-3)
+    # the motion: rest to rest, within the limits, through the via point
+    t = np.linspace(0, r.duration, 4001)
+    P = r.evaluate(t)
+    assert P.shape == (4, t.size)
+    np.testing.assert_allclose(P[:2, [0, -1]], [[30, 120], [0, 0]], atol=1e-9)
+    assert P[2, 0] == pytest.approx(A) and P[2, -1] == pytest.approx(A)  # one-sided limits
+    assert np.max(np.abs(P[1])) <= V * 1.001 and np.max(np.abs(P[2])) <= A * 1.001
+    assert np.max(P[0]) == pytest.approx(SPLINE_PEAK, abs=1e-3)
+    tv = r.via_time(180.0)
+    assert 0 < tv < r.duration and r.evaluate([tv])[0, 0] == pytest.approx(180.0, abs=1e-9)
+    assert P[0][t < tv].max() < 180.0 + 1e-9  # first crossing
+    assert math.isnan(r.via_time(500.0))
+    assert r.evaluate([-1.0, r.duration + 1.0], order=1).tolist() == [[30, 120], [0, 0]]
+
+
+def test_retime_path_williams_under_its_own_peaks():
+    # NOTES.md: 2.50820 s exact, toppra N = 500 2.51748 s. The exact optimum of the exact
+    # polynomial under (158.229, 283.464) is 2.503936 s (turning point 185.6165 at t = 1.7009;
+    # the same from ruckig with j = inf), toppra N = 500: 2.51071 s here.
+    W = williams()
+    t = np.linspace(0, 3, 3001)
+    v, a = 158.229, 283.464
+    peak = W(1.70089286)
+    exact = float(optimal_duration([30, peak, 120], v, a))
+    assert exact == pytest.approx(2.503936, abs=1e-6)
+    r = retime_path(t / 3, W(t), 3 * W.deriv()(t), v, a, gridpoints=500)
+    assert_within_error(r, exact, 500)
+    assert r.duration == pytest.approx(2.51071, abs=5e-4)
+
+
+@pytest.mark.parametrize("n", [300, 1000])
+def test_retime_path_flat_start(n):
+    """Every derivative 0 at the start (toppra failed there: the flat stretch is trimmed)."""
+    t = np.linspace(0, 3, 4001)
+    q, dq, t_turn = flat_start(t)
+    exact = float(optimal_duration([30, flat_start(t_turn)[0], 30], 120.0, 400.0))
+    r = retime_path(t / 3, q, 3 * dq, 120.0, 400.0, gridpoints=n)
+    assert_within_error(r, exact, n)
+    P = r.evaluate(np.linspace(0, r.duration, 2001))
+    assert abs(P[0, 0] - 30) < 1e-12 and abs(P[0, -1] - 30) < 1e-9
+    assert np.max(P[0]) == pytest.approx(flat_start(t_turn)[0], abs=1e-3)
+
+
+@pytest.mark.parametrize("turn", [False, True])
+def test_retime_path_kinks(turn):
+    """A velocity jump given as two samples with equal s is joined exactly; given once, the
+    Hermite blip between samples makes toppra's motion infeasible: a LimitViolation."""
+    v, a, n = 100.0, 300.0, 300
+    exact = float(optimal_duration([30, 90, 50] if turn else [30, 135], v, a))
+    r = retime_path(*kinked(turn), v, a, gridpoints=n)
+    assert_within_error(r, exact, n)
+    bad = retime_path(*kinked(turn, duplicate=False), v, a, gridpoints=n)
+    assert bad.status == "LimitViolation" and math.isnan(bad.duration)
+    assert bad.peak_acceleration > 100 * a
+
+
+def test_retime_failures_are_statuses():
+    t = np.linspace(0, 3, 301)
+    q, dq, _ = flat_start(t)
+    cases = [
+        retime_path(t, q, dq, 0.0, 1.0),  # v_max = 0
+        retime_path(t, q, dq, 1.0, np.nan),
+        retime_path(t, q, dq, 1.0, 1.0, gridpoints=1),
+        retime_path(t[::-1], q, dq, 1.0, 1.0),  # decreasing s
+        retime_path(t, q[:-1], dq, 1.0, 1.0),  # shape mismatch
+        retime_path(t, np.where(t > 1, np.nan, q), dq, 1.0, 1.0),
+        retime_path(np.zeros(5), np.arange(5.0), np.ones(5), 1.0, 1.0),  # s does not move
+        retime_path(np.r_[0, 1, 1, 2.0], np.r_[0, 1, 2, 3.0], np.ones(4), 1.0, 1.0),  # jump in q
+        retime_waypoints([0, 2, 1], [0, 1, 2], 1.0, 1.0),  # times not increasing
+        retime_waypoints([0, 1.5, 3], [30, 180, 120], -1.0, 500.0),
+    ]
+    for r in cases:
+        assert r.status.startswith("error: ") and math.isnan(r.duration), r.status
+        assert np.isnan(r.evaluate([0.0, 1.0])).all() and math.isnan(r.via_time(0.0))
+    # no motion: nothing to retime
+    r = retime_path(t, np.full(t.size, 5.0), np.zeros(t.size), 1.0, 1.0)
+    assert r.ok and r.duration == 0.0 and r.evaluate([0.0, 1.0])[0].tolist() == [5.0, 5.0]
+
+
+# ----------------------------------------------------------------------------------------------
+# jerk.py (ruckig)
+# ----------------------------------------------------------------------------------------------
+
+
+def test_ruckig_notes_values():
+    r = ruckig_through_via(30, 180, 120, V, A, math.inf)
+    assert r.ok and r.duration == pytest.approx(1.84282, abs=1e-5)
+    assert r.duration == pytest.approx(optimal_duration([30, 180, 120], V, A), rel=1e-12)
+    assert r.via_time == pytest.approx(1.15) and r.peak_jerk == math.inf
+    r = ruckig_through_via(30, 180, 120, V, A, 5000.0)
+    assert r.ok and r.duration == pytest.approx(2.0500, abs=1e-4) and r.peak_jerk == 5000.0
+    assert r.peak_velocity == pytest.approx(V) and r.peak_acceleration == pytest.approx(A)
+
+
+def test_ruckig_evaluate_matches_at_time():
+    from ruckig import InputParameter, Ruckig, Trajectory
+
+    r = ruckig_through_via(-20, 75, 10, 90.0, 250.0, 1700.0)
+    otg, inp = Ruckig(1), InputParameter(1)
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [90.0], [250.0], [1700.0]
+    legs = []
+    for a, b in ((-20, 75), (75, 10)):
+        inp.current_position, inp.target_position = [a], [b]
+        traj = Trajectory(1)
+        otg.calculate(inp, traj)
+        legs.append(traj)
+    t = np.linspace(0, r.duration, 997)
+    ref = np.array([legs[0].at_time(x) if x <= r.via_time else legs[1].at_time(x - r.via_time)
+                    for x in t])[:, :, 0].T
+    P = r.evaluate(t)
+    assert P.shape == (4, t.size)
+    np.testing.assert_allclose(P[:3], ref, atol=1e-9)
+    assert np.max(np.abs(P[3])) <= 1700.0 * (1 + 1e-12)
+    assert r.evaluate([r.via_time])[0, 0] == pytest.approx(75.0, abs=1e-9)
+
+
+# millidegrees: distances 0 or >= 1e-3 (ruckig rounds distances near 1e-15 to no motion)
+positions = st.integers(-500_000, 500_000).map(lambda k: k / 1000)
+
+
+@settings(max_examples=150, deadline=None)
+@given(positions, positions, positions, st.floats(1, 1000), st.floats(1, 5000),
+       st.floats(10, 1e5))
+def test_ruckig_matches_exact_optimum(q0, via, final, v, a, j):
+    """j = inf: the acceleration-limited optimum (each leg rest to rest) to 1e-6; finite j: >=."""
+    exact = float(optimal_duration([q0, via, final], v, a))
+    r = ruckig_through_via(q0, via, final, v, a, math.inf)
+    assert r.ok, r.status
+    assert r.duration == pytest.approx(exact, rel=1e-6, abs=1e-12)
+    assert r.via_time == pytest.approx(float(rest_to_rest_time(via - q0, v, a)), rel=1e-6,
+                                       abs=1e-12)
+    rj = ruckig_through_via(q0, via, final, v, a, j)
+    assert rj.ok, rj.status
+    assert rj.duration >= exact * (1 - 1e-9) - 1e-12
+    assert rj.peak_jerk <= j * (1 + 1e-9)
+
+
+def test_ruckig_failures_are_statuses():
+    for args in [(0, 1, 2, 0.0, 1.0, 1.0), (0, 1, 2, 1.0, -1.0, 1.0), (0, 1, 2, 1.0, 1.0, 0.0),
+                 (0, np.nan, 2, 1.0, 1.0, 1.0), (0, 1e12, 2, 200.0, 500.0, 1e3),
+                 ("x", 1, 2, 1.0, 1.0, 1.0)]:
+        r = ruckig_through_via(*args)
+        assert not r.ok and r.status.startswith("error") and math.isnan(r.duration), r.status
+        assert np.isnan(r.evaluate([0.0])).all()
