@@ -69,8 +69,7 @@ def _report(args) -> int:
         paths = build_report(data, out)
     except ReportError as err:
         raise _UsageError(str(err)) from None
-    for kind, path in paths.items():
-        print(f"{kind}: {path}")
+    print(f"{paths['html']}\n{paths['markdown']}")
     return 0
 
 

@@ -1,0 +1,192 @@
+"""The report: real runs made through the CLI, both renderings, and a real headless browser."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from pipeline.report import ReportError, build_report, markdown_table
+
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+PAPER_FIGURES = ["fig1", "fig2", "fig3", "fig4", "fig6", "fig8", "fig9"]
+PAPER_SECTIONS = ["Overview", "Reproduction of the article", "The article's figures",
+                  "Convergence of the fixed-point iteration", "Opening the recordings"]
+
+SWEEP = """\
+name = "mini-sweep"
+description = "4 x 3 shape map around Figure 8"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = { start = 2.0, stop = 80.0, num = 4, log = true }
+a = { start = 0.0, stop = 2.4, num = 3 }
+n_v = 1.91
+a_v = "c1"
+[solver]
+method = "closed-form"
+[sampling]
+samples = 51
+[baselines]
+williams = true
+toppra_path = true
+optimal_path = true
+"""
+
+
+def run_cli(*args, timeout=600):
+    r = subprocess.run([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=timeout)
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+@pytest.fixture(scope="module")
+def paper_report(tmp_path_factory):
+    """The paper study run through the CLI (with recordings), and its report."""
+    tmp = tmp_path_factory.mktemp("paper")
+    run_cli("run", ROOT / "studies" / "paper.toml", "--out", tmp / "paper", "--workers", "2")
+    paths = build_report(tmp / "paper", tmp / "report")
+    return tmp, paths
+
+
+@pytest.fixture(scope="module")
+def sweep_report(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("sweep")
+    study = tmp / "mini-sweep.toml"
+    study.write_text(SWEEP)
+    run_cli("run", study, "--out", tmp / "mini-sweep", "--workers", "2", "--no-recordings")
+    return tmp, build_report(tmp / "mini-sweep", tmp / "report")
+
+
+def _headings(md: str, level: int) -> list[str]:
+    return re.findall(rf"^{'#' * level} (.+)$", md, flags=re.M)
+
+
+def _md_images(md: str) -> list[str]:
+    return re.findall(r"!\[[^\]]*\]\((figures/[^)]+\.png)\)", md)
+
+
+def _md_tables(md: str) -> int:
+    return len(re.findall(r"^\|(?:---\|)+$", md, flags=re.M))
+
+
+def test_paper_report_files_sections_and_figures(paper_report):
+    tmp, paths = paper_report
+    html, md = paths["html"].read_text(), paths["markdown"].read_text()
+    assert paths["html"] == tmp / "report" / "index.html" and paths["markdown"].name == "report.md"
+    # no sweep (no numeric axes); "Failures" only if a baseline failed
+    assert [h for h in _headings(md, 2) if h != "Failures"] == PAPER_SECTIONS
+    for title in PAPER_SECTIONS:
+        assert f"<h2>{title}</h2>".replace("'", "&#x27;") in html
+    for fig in PAPER_FIGURES:
+        assert f"### Figure {fig[3:]} ({fig})" in md
+        assert (tmp / "report" / "figures" / f"{fig}-profiles.png").stat().st_size > 10_000
+        assert f"{fig}: homotopy against the baselines" in md
+    images = _md_images(md)
+    assert images == [f"figures/{f}-profiles.png" for f in PAPER_FIGURES] + [
+        "figures/convergence-traces.png", "figures/iterations-vs-r.png"]
+    assert sorted(p.name for p in (tmp / "report" / "figures").iterdir()) == sorted(
+        Path(i).name for i in images)
+    assert html.count('<img src="data:image/png;base64,') == len(images)
+    assert html.count("<table>") == _md_tables(md)
+    # the reproduction table, styled
+    assert "Reproduction of the article's claims" in md
+    assert md.count("| not reproduced |") >= 5 and "| reproduced |" in md
+    assert html.count('<tr class="bad">') >= 5 and '<tr class="ok">' in html
+    # provenance and the viewer commands
+    assert "studies/paper.toml" in md and "sha256" in md
+    assert f"python -m pipeline view paper --out {tmp / 'paper'}" in md
+    assert f"rerun {tmp / 'paper' / 'recordings'}/*.rrd" in md
+
+
+def test_html_is_self_contained(paper_report):
+    html = paper_report[1]["html"].read_text()
+    assert "<script" not in html
+    for pattern in (r'src="(?!data:)', r'href="(?!#)', r"url\(", r"@import"):
+        assert not re.search(pattern, html), pattern
+    assert not [p for p in paper_report[1]["html"].parent.iterdir() if p.name.startswith(".")]
+
+
+def test_sweep_report_heatmaps_and_best_tables(sweep_report):
+    tmp, paths = sweep_report
+    md = paths["markdown"].read_text()
+    sections = _headings(md, 2)
+    assert sections == ["Overview", "Sweeps"]  # no recordings, all exact, closed form only
+    assert "figures/sweep-heatmaps.png" in _md_images(md)
+    assert "figures/ratio-histogram.png" in _md_images(md)
+    assert "Heat maps over `n` × `a`" in md
+    for title in ("least overshoot", "least peak |jerk|", "t_s / T* closest to 1",
+                  "largest t_s / T*"):
+        assert title in md.replace("\\|", "|")
+    # each best-case table: 10 rows of the 12 cases, with case ids and the swept inputs
+    best = md.split("least overshoot")[1].split("\n\n")[1].splitlines()
+    assert best[0].startswith("| case_id | n | a |") and len(best) == 2 + 10
+    html = paths["html"].read_text()
+    assert html.count("<img") == len(_md_images(md)) == 2
+
+
+def test_missing_run_dir_is_one_line(tmp_path):
+    with pytest.raises(ReportError) as err:
+        build_report(tmp_path / "nope", tmp_path / "out")
+    assert "\n" not in str(err.value) and str(tmp_path / "nope") in str(err.value)
+    (tmp_path / "half").mkdir()
+    (tmp_path / "half" / "manifest.json").write_text('{"study": "half"}')
+    with pytest.raises(ReportError, match=r"half: no results\.parquet \(run `python -m pipeline "
+                       r"run studies/half\.toml` first\)$"):
+        build_report(tmp_path / "half", tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # nothing written on failure
+
+
+def test_markdown_table_escapes_cells():
+    import pandas as pd
+
+    t = markdown_table(pd.DataFrame({"a|b": ["x|y", "line\nbreak"]}))
+    assert t.splitlines() == ["| a\\|b |", "|---|", "| x\\|y |", "| line break |"]
+
+
+@pytest.mark.slow
+def test_paper_report_in_a_real_browser(paper_report, tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    assert Path(CHROMIUM).exists(), f"{CHROMIUM} is required (CI installs Debian's chromium)"
+    tmp, paths = paper_report
+    md = paths["markdown"].read_text()
+    shots = Path(os.environ.get("PIPELINE_SCREENSHOT_DIR") or tmp_path)
+    shots.mkdir(parents=True, exist_ok=True)
+    messages, errors = [], []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page.on("console", lambda m: messages.append((m.type, m.text)))
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            requests = []
+            page.on("request", lambda r: requests.append(r.url))
+            page.goto(paths["html"].as_uri(), wait_until="load")
+            page.wait_for_function("Array.from(document.images).every(i => i.complete)")
+            images = page.eval_on_selector_all(
+                "img", "els => els.map(e => [e.naturalWidth, e.naturalHeight])")
+            tables = page.eval_on_selector_all("table", "els => els.length")
+            sections = page.eval_on_selector_all("section h2", "els => els.map(e => e.textContent)")
+            page.screenshot(path=str(shots / "paper-report.png"), full_page=True)
+        finally:
+            browser.close()
+    assert not errors
+    assert not [m for m in messages if m[0] == "error"], messages
+    assert all(r.startswith(("file://", "data:")) for r in requests), requests
+    assert len(images) == len(_md_images(md)) == len(PAPER_FIGURES) + 2
+    assert all(w > 0 and h > 0 for w, h in images), images
+    assert tables == _md_tables(md) >= 3 + len(PAPER_FIGURES)
+    assert [s for s in sections if s != "Failures"] == PAPER_SECTIONS
+    assert (shots / "paper-report.png").stat().st_size > 100_000
