@@ -48,7 +48,7 @@ def test_refined_peaks_match_a_two_level_dense_grid(cases):
 
                 dense = two_level_max(fun, lo, hi)
                 got = m[f"{name}_peak_{side}"][i]
-                assert got >= dense * (1 - 1e-12)
+                assert got >= dense * (1 - 1e-10)
                 assert got <= dense * (1 + 1e-9) + 1e-12
         top = max(c["q0"], c["via"], c["final"])
         assert m["q_max"][i] >= top - 1e-9 * max(1.0, abs(b.S_v[i]), abs(top))

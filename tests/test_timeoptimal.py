@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
@@ -324,3 +324,60 @@ def test_ruckig_failures_are_statuses():
         r = ruckig_through_via(*args)
         assert not r.ok and r.status.startswith("error") and math.isnan(r.duration), r.status
         assert np.isnan(r.evaluate([0.0])).all()
+
+
+# --- the homotopy's own paths: t_s / T* >= 1 -------------------------------------------------
+
+def _homotopy_rows(cases):
+    import pandas as pd
+
+    from pipeline.cases import solve_chunk
+
+    df = pd.DataFrame(cases)
+    df["case_id"] = [f"c{i}" for i in range(len(df))]
+    df["label"], df["method"], df["tol"], df["max_iter"] = "", "closed-form", 1e-12, 1000
+    df["s_v0"], df["samples"] = np.nan, 51
+    return solve_chunk(df, {"toppra_path": True, "optimal_path": True})
+
+
+@st.composite
+def c1_cases(draw):
+    """Via-point cases made C1 at t_v by the closed-form rule (t_v > 1 so the rule can hold)."""
+    from pipeline.domain import pole_bound
+    from pipeline.shapes import c1_a_v
+
+    t_s = draw(st.floats(2.5, 10.0))
+    t_v = t_s * draw(st.floats(0.45, 0.85))
+    n_v = draw(st.floats(1.5, 20.0))
+    try:
+        a_v = c1_a_v(t_v, n_v)
+    except ValueError:
+        assume(False)
+    pos = st.floats(-180.0, 180.0)
+    q0, via, final = draw(pos), draw(pos), draw(pos)
+    assume(abs(via - q0) > 1.0 and abs(final - via) > 1.0)  # a motion on both sides
+    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s,
+                n=draw(st.floats(1.2, 100.0)), a=float(pole_bound(t_s)) - draw(st.floats(0.1, 3.0)),
+                n_v=n_v, a_v=a_v)
+
+
+@settings(max_examples=15, deadline=None)
+@given(st.lists(c1_cases(), min_size=1, max_size=3))
+def test_a_c1_homotopy_is_never_faster_than_the_optimum_along_its_path(cases):
+    """A C1 homotopy trajectory is itself a motion along its path within its own peak |v|, |a|,
+    so t_s / T* >= 1: exactly for the 1-DOF optimum, within toppra's error for toppra."""
+    rows = _homotopy_rows(cases)
+    assert (rows["continuity"] != "C0").all()
+    assert (rows["optimal_path_ratio"] >= 1 - 1e-6).all()
+    ok = rows["toppra_path_status"] == "ok"
+    assert (rows.loc[ok, "toppra_path_ratio"] >= 1 - ERROR_COEF / 1000).all()
+
+
+def test_a_velocity_jump_at_t_v_can_beat_every_finite_acceleration_planner():
+    """Measured: a C0 homotopy (velocity jump at t_v) may have t_s / T* < 1: the jump is an
+    infinite acceleration that no |a|-limited planner can match (9 of 150 random cases)."""
+    case = dict(q0=-86.1391, via=81.1828, final=-151.8931, t_v=1.29791, t_s=1.54248, n=5.23065,
+                a=-1.15034, n_v=7.20535, a_v=-0.49816)  # found by a random search
+    rows = _homotopy_rows([case])
+    assert rows["continuity"].iloc[0] == "C0"
+    assert rows["optimal_path_ratio"].iloc[0] < 1.0
