@@ -5,10 +5,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
-import signal
-import socket
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +14,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from pipeline import recording as R
+from tests import browser
 
 RID = "test-run-0001"
 
@@ -319,33 +317,6 @@ def test_viewer_command(tmp_path: Path) -> None:
     )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _wait_for_port(port: int, proc: subprocess.Popen[bytes], timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        assert proc.poll() is None, "the viewer server exited"
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
-            return
-        except OSError:
-            time.sleep(0.2)
-    raise AssertionError(f"nothing listens on 127.0.0.1:{port} after {timeout} s")
-
-
-def _color_pixels(png: Path) -> dict[str, int]:
-    image = pytest.importorskip("PIL.Image")
-    rgb = np.asarray(image.open(png).convert("RGB")).astype(np.int16)
-    return {
-        method: int((np.abs(rgb - np.array(color)).max(axis=2) <= 10).sum())
-        for method, color in R.METHOD_COLORS.items()
-    }
-
-
 def _smooth_cases() -> list[R.CaseRecording]:
     cases = []
     for c, duration in enumerate((2.0, 2.6)):
@@ -363,55 +334,8 @@ def _smooth_cases() -> list[R.CaseRecording]:
 
 @pytest.mark.slow
 def test_web_viewer_renders_the_blueprint(tmp_path: Path) -> None:
-    sync_api = pytest.importorskip("playwright.sync_api")
-    if not Path("/usr/bin/chromium").exists():
-        pytest.skip("no /usr/bin/chromium")
+    """The real viewer: every method's series plotted in the blueprint's first tab."""
     path = R.write_chunk_recording(tmp_path / "view.rrd", RID, _smooth_cases())
-    shots = Path(os.environ.get("PIPELINE_SCREENSHOT_DIR") or tmp_path)
-    shots.mkdir(parents=True, exist_ok=True)
-    screenshot = shots / "recording_web_viewer.png"
-
-    web_port, grpc_port = _free_port(), _free_port()
-    proc = R.open_viewer([path], web=True, web_viewer_port=web_port, grpc_port=grpc_port)
-    try:
-        _wait_for_port(web_port, proc, 30)
-        _wait_for_port(grpc_port, proc, 30)
-        with sync_api.sync_playwright() as pw:
-            browser = pw.chromium.launch(
-                executable_path="/usr/bin/chromium",
-                args=[
-                    "--no-sandbox",
-                    "--enable-unsafe-swiftshader",
-                    "--use-angle=swiftshader",
-                    "--ignore-gpu-blocklist",
-                    "--disable-background-networking",
-                    "--disable-component-update",
-                    "--disable-sync",
-                    "--no-first-run",
-                ],
-            )
-            try:
-                page = browser.new_page(viewport={"width": 1600, "height": 1000})
-                page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
-                # The viewer is one WebGL canvas: wait until every method's color is plotted
-                # (the views of the blueprint's first tab show all five methods).
-                deadline = time.monotonic() + 150
-                counts: dict[str, int] = {}
-                while time.monotonic() < deadline:
-                    time.sleep(5)
-                    page.screenshot(path=str(screenshot))
-                    counts = _color_pixels(screenshot)
-                    if min(counts.values()) >= 500:
-                        break
-                assert page.locator("canvas").count() >= 1
-            finally:
-                browser.close()
-        assert min(counts.values()) >= 500, f"series colors in the screenshot: {counts}"
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(15)
-        except subprocess.TimeoutExpired:  # pragma: no cover
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(15)
+    shot = browser.screenshot_dir(tmp_path) / "recording_web_viewer.png"
+    counts = browser.viewer_screenshot([path], shot, R.METHODS)
+    assert min(counts.values()) >= 500, f"series colors in the screenshot: {counts}"

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 import subprocess
 import sys
@@ -11,11 +10,9 @@ from pathlib import Path
 import pytest
 
 from pipeline.report import ReportError, build_report, markdown_table
+from tests import browser
 
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run"]
 PAPER_FIGURES = ["fig1", "fig2", "fig3", "fig4", "fig6", "fig8", "fig9"]
 PAPER_SECTIONS = ["Overview", "Reproduction of the article", "The article's figures",
                   "Convergence of the fixed-point iteration", "Opening the recordings"]
@@ -159,16 +156,14 @@ def test_markdown_table_escapes_cells():
 def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     from playwright.sync_api import sync_playwright
 
-    assert Path(CHROMIUM).exists(), f"{CHROMIUM} is required (CI installs Debian's chromium)"
     tmp, paths = paper_report
     md = paths["markdown"].read_text()
-    shots = Path(os.environ.get("PIPELINE_SCREENSHOT_DIR") or tmp_path)
-    shots.mkdir(parents=True, exist_ok=True)
+    shots = browser.screenshot_dir(tmp_path)
     messages, errors = [], []
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        chromium = browser.launch(p)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 900})
+            page = chromium.new_page(viewport={"width": 1280, "height": 900})
             page.on("console", lambda m: messages.append((m.type, m.text)))
             page.on("pageerror", lambda e: errors.append(str(e)))
             requests = []
@@ -181,7 +176,7 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
             sections = page.eval_on_selector_all("section h2", "els => els.map(e => e.textContent)")
             page.screenshot(path=str(shots / "paper-report.png"), full_page=True)
         finally:
-            browser.close()
+            chromium.close()
     assert not errors
     assert not [m for m in messages if m[0] == "error"], messages
     assert all(r.startswith(("file://", "data:")) for r in requests), requests

@@ -25,6 +25,7 @@ from pipeline import recording as R
 from pipeline.cases import FAULT_ENV
 from pipeline.cli import main
 from pipeline.runner import read_results
+from tests import browser
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "studies" / "example.toml"
@@ -268,38 +269,7 @@ def test_malformed_study_through_the_real_cli(tmp_path):
 @pytest.mark.slow
 def test_web_viewer_shows_a_study_recording(example_run, tmp_path):
     """The example study's recordings in the real Rerun web viewer (headless Chromium)."""
-    from tests.test_recording import _color_pixels, _free_port, _wait_for_port
-
-    sync_api = pytest.importorskip("playwright.sync_api")
     files = sorted((example_run / "recordings").glob("chunk-*.rrd"))
-    shots = Path(os.environ.get("PIPELINE_SCREENSHOT_DIR") or tmp_path)
-    shots.mkdir(parents=True, exist_ok=True)
-    screenshot = shots / "study_web_viewer.png"
-    web_port, grpc_port = _free_port(), _free_port()
-    proc = R.open_viewer(files, web=True, web_viewer_port=web_port, grpc_port=grpc_port)
-    try:
-        _wait_for_port(web_port, proc, 30)
-        _wait_for_port(grpc_port, proc, 30)
-        with sync_api.sync_playwright() as pw:
-            browser = pw.chromium.launch(executable_path="/usr/bin/chromium", args=[
-                "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
-                "--ignore-gpu-blocklist", "--disable-background-networking",
-                "--disable-component-update", "--disable-sync", "--no-first-run"])
-            try:
-                page = browser.new_page(viewport={"width": 1600, "height": 1000})
-                page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
-                deadline = time.monotonic() + 150
-                counts: dict[str, int] = {}
-                while time.monotonic() < deadline:  # the homotopy and Williams series plotted
-                    time.sleep(5)
-                    page.screenshot(path=str(screenshot))
-                    counts = _color_pixels(screenshot)
-                    if min(counts["homotopy"], counts["williams"]) >= 500:
-                        break
-            finally:
-                browser.close()
-        assert min(counts["homotopy"], counts["williams"]) >= 500, counts
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGTERM)
-        proc.wait(15)
+    shot = browser.screenshot_dir(tmp_path) / "study_web_viewer.png"
+    counts = browser.viewer_screenshot(files, shot, ["homotopy", "williams"])
+    assert min(counts["homotopy"], counts["williams"]) >= 500, counts

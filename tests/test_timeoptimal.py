@@ -341,36 +341,46 @@ def _homotopy_rows(cases):
 
 
 @st.composite
-def c1_cases(draw):
-    """Via-point cases made C1 at t_v by the closed-form rule (t_v > 1 so the rule can hold)."""
-    from pipeline.domain import pole_bound
-    from pipeline.shapes import c1_a_v
+def c1_rest_cases(draw):
+    """Via-point cases C1 at t_v and at rest at t_s, by the closed-form rules."""
+    from pipeline.shapes import c1_a_v, rest_a
 
-    t_s = draw(st.floats(2.5, 10.0))
+    t_s = draw(st.floats(2.0, 8.0))
     t_v = t_s * draw(st.floats(0.45, 0.85))
-    n_v = draw(st.floats(1.5, 20.0))
+    n_v, n = draw(st.floats(1.5, 20.0)), draw(st.floats(1.05, 4.0))
     try:
-        a_v = c1_a_v(t_v, n_v)
+        a_v, a = c1_a_v(t_v, n_v), rest_a(t_s, n)
     except ValueError:
         assume(False)
     pos = st.floats(-180.0, 180.0)
     q0, via, final = draw(pos), draw(pos), draw(pos)
     assume(abs(via - q0) > 1.0 and abs(final - via) > 1.0)  # a motion on both sides
-    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s,
-                n=draw(st.floats(1.2, 100.0)), a=float(pole_bound(t_s)) - draw(st.floats(0.1, 3.0)),
-                n_v=n_v, a_v=a_v)
+    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s, n=n, a=a, n_v=n_v, a_v=a_v)
 
 
 @settings(max_examples=15, deadline=None)
-@given(st.lists(c1_cases(), min_size=1, max_size=3))
-def test_a_c1_homotopy_is_never_faster_than_the_optimum_along_its_path(cases):
-    """A C1 homotopy trajectory is itself a motion along its path within its own peak |v|, |a|,
-    so t_s / T* >= 1: exactly for the 1-DOF optimum, within toppra's error for toppra."""
+@given(st.lists(c1_rest_cases(), min_size=1, max_size=3))
+def test_a_c1_rest_to_rest_homotopy_is_never_faster_than_the_optimum(cases):
+    """A homotopy trajectory that is C1 and ends at rest is itself a rest-to-rest motion along
+    its path within its own peak |v|, |a|, so t_s / T* >= 1: exactly for the 1-DOF optimum,
+    within toppra's error for toppra."""
     rows = _homotopy_rows(cases)
     assert (rows["continuity"] != "C0").all()
     assert (rows["optimal_path_ratio"] >= 1 - 1e-6).all()
     ok = rows["toppra_path_status"] == "ok"
     assert (rows.loc[ok, "toppra_path_ratio"] >= 1 - ERROR_COEF / 1000).all()
+
+
+def test_a_sharp_end_can_beat_the_rest_to_rest_optimum():
+    """Measured: the planners end at rest; a homotopy with a sharp end (v(t_s) != 0, the
+    article's default) may have t_s / T* < 1 even when C1 (1 of 200 random C1 cases)."""
+    from pipeline.shapes import c1_a_v
+
+    case = dict(q0=79.608594, via=94.14707, final=-175.479122, t_v=4.379005, t_s=5.977107,
+                n=35.873294, a=1.944232, n_v=1.921732, a_v=c1_a_v(4.379005, 1.921732))
+    rows = _homotopy_rows([case])
+    assert rows["continuity"].iloc[0] == "C1" and abs(rows["v_end"].iloc[0]) > 10.0
+    assert rows["optimal_path_ratio"].iloc[0] < 1.0
 
 
 def test_a_velocity_jump_at_t_v_can_beat_every_finite_acceleration_planner():

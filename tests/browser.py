@@ -1,0 +1,99 @@
+"""Real-browser helpers for the tests: Debian's Chromium through Playwright, and the Rerun web
+viewer served on loopback."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+
+from pipeline import recording as R
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+        "--disable-component-update", "--disable-sync", "--no-first-run"]
+#: WebGL (the Rerun viewer) needs software rendering instead of --disable-gpu.
+WEBGL_ARGS = ["--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+              "--ignore-gpu-blocklist", *ARGS[2:]]
+
+
+def launch(pw, webgl: bool = False):
+    """A headless Chromium; fails (never skips) when Debian's chromium is missing."""
+    assert Path(CHROMIUM).exists(), f"{CHROMIUM} is required (CI installs Debian's chromium)"
+    return pw.chromium.launch(executable_path=CHROMIUM, args=WEBGL_ARGS if webgl else ARGS)
+
+
+def screenshot_dir(tmp_path: Path) -> Path:
+    out = Path(os.environ.get("PIPELINE_SCREENSHOT_DIR") or tmp_path)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_for_port(port: int, proc: subprocess.Popen, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        assert proc.poll() is None, "the viewer server exited"
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            return
+        except OSError:
+            time.sleep(0.2)
+    raise AssertionError(f"nothing listens on 127.0.0.1:{port} after {timeout} s")
+
+
+def color_pixels(png: Path) -> dict[str, int]:
+    """Pixels of each method's series color in a screenshot."""
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
+    return {method: int((np.abs(rgb - np.array(color)).max(axis=2) <= 10).sum())
+            for method, color in R.METHOD_COLORS.items()}
+
+
+def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:
+    """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and take
+    screenshots until every method in ``methods`` is plotted (>= 500 pixels of its color) or the
+    budget runs out; returns the pixel counts. The server is stopped afterwards."""
+    from playwright.sync_api import sync_playwright
+
+    web_port, grpc_port = free_port(), free_port()
+    proc = R.open_viewer(files, web=True, web_viewer_port=web_port, grpc_port=grpc_port)
+    counts: dict[str, int] = {}
+    try:
+        wait_for_port(web_port, proc, 30)
+        wait_for_port(grpc_port, proc, 30)
+        with sync_playwright() as pw:
+            browser = launch(pw, webgl=True)
+            try:
+                page = browser.new_page(viewport={"width": 1600, "height": 1000})
+                page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
+                deadline = time.monotonic() + budget
+                while time.monotonic() < deadline:  # one WebGL canvas: look for the colors
+                    time.sleep(5)
+                    page.screenshot(path=str(screenshot))
+                    counts = color_pixels(screenshot)
+                    if min(counts[m] for m in methods) >= 500:
+                        break
+                assert page.locator("canvas").count() >= 1
+            finally:
+                browser.close()
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(15)
+    return counts
