@@ -104,15 +104,18 @@ def _sample_times(t_v, t_s, samples):
     return np.sort(t, axis=1)
 
 
-def _single(result, t_v_of):
-    """Profile function and via time of a per-case baseline result (toppra or ruckig)."""
+def _profile_function(result):
+    """A per-case baseline result (toppra or ruckig) as a metrics profile function."""
     def f(t, side):
         return np.stack([result.evaluate(row) for row in t], axis=1)
-    return f, t_v_of
+    return f
 
 
-def _per_case_baseline(name, rows, homotopy_metrics, b, record):
-    """toppra / optimum / ruckig for every case: columns dict and per-case profiles."""
+def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
+    """toppra / optimum / ruckig for every case: columns dict and per-case profiles.
+
+    ``paths`` caches each case's path samples (shared by ``toppra_path`` and ``optimal_path``).
+    """
     from .baselines import optimum, retime
 
     N = len(rows)
@@ -132,7 +135,9 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record):
             via = r["via"]
             has_via = np.isfinite(via)
             if name in ("toppra_path", "optimal_path"):
-                s, q, dq = _path_samples(b, i, r)
+                if i not in paths:
+                    paths[i] = path_samples(b, i, r)
+                s, q, dq = paths[i]
                 if name == "optimal_path":
                     T = float(optimum.path_optimal_duration(q, v_max, a_max, dq_ds=dq, s=s))
                     out[f"{name}_duration"][i] = T
@@ -159,8 +164,8 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record):
             extra.setdefault(f"{name}_solve_time", np.full(N, np.nan))[i] = res.solve_time
             tv = (res.via_time(via) if name.startswith("toppra") else res.via_time) if has_via \
                 else np.nan
-            f, _ = _single(res, tv)
-            m = trajectory_metrics(f, [tv], [res.duration], [r["q0"]], [via], [r["final"]])
+            m = trajectory_metrics(_profile_function(res), [tv], [res.duration], [r["q0"]], [via],
+                                   [r["final"]])
             for k in METRICS:
                 mets[k][i] = m[k][0]
             if record:
@@ -176,7 +181,7 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record):
     return out, profiles
 
 
-def _path_samples(b, i, r):
+def path_samples(b, i, r):
     """The case's homotopy trajectory as a path q(s), s = t / t_s, with exact dq/ds.
 
     The time ``t_v`` appears twice (left and right limits) so a velocity jump is a kink.
@@ -316,10 +321,10 @@ def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
         profiles["homotopy"] = (t, b.profiles(t))
     if "williams" in baselines:
         cols.update(_williams(group, p, profiles, record))
-    per_case_profiles = {}
+    per_case_profiles, paths = {}, {}
     for name in ("toppra_path", "toppra_waypoints", "optimal_path", "ruckig"):
         if name in baselines:
-            c, prof = _per_case_baseline(name, group, m, b, record)
+            c, prof = _per_case_baseline(name, group, m, b, record, paths)
             cols.update(c)
             per_case_profiles[name] = prof
     rows = pd.concat([group, pd.DataFrame(cols)], axis=1)
