@@ -3,47 +3,24 @@
 from __future__ import annotations
 
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
 from pipeline.report import ReportError, build_report, markdown_table
-from tests import browser
+from tests import browser, runs
+from tests.runs import fig8_map
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_FIGURES = ["fig1", "fig2", "fig3", "fig4", "fig6", "fig8", "fig9"]
 PAPER_SECTIONS = ["Overview", "Reproduction of the article", "The article's figures",
                   "Convergence of the fixed-point iteration", "Opening the recordings"]
 
-SWEEP = """\
-name = "mini-sweep"
-description = "4 x 3 shape map around Figure 8"
-[inputs]
-q0 = 30.0
-via = 180.0
-final = 120.0
-t_v = 1.5
-t_s = 3.0
-n = { start = 2.0, stop = 80.0, num = 4, log = true }
-a = { start = 0.0, stop = 2.4, num = 3 }
-n_v = 1.91
-a_v = "c1"
-[solver]
-method = "closed-form"
-[sampling]
-samples = 51
-[baselines]
-williams = true
-toppra_path = true
-optimal_path = true
-"""
+SWEEP = fig8_map("mini-sweep", 4, 3, baselines=("williams", "toppra_path", "optimal_path"))
 
 
 def run_cli(*args, timeout=600):
-    r = subprocess.run([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
-                       capture_output=True, text=True, timeout=timeout)
+    r = runs.run_cli(*args, timeout=timeout)
     assert r.returncode == 0, r.stderr
     return r
 

@@ -26,38 +26,12 @@ from pipeline.cases import FAULT_ENV
 from pipeline.cli import main
 from pipeline.runner import read_results
 from tests import browser
+from tests.runs import ROOT, fig8_map, run_cli
 
-ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "studies" / "example.toml"
 VOLATILE = ["solve_time", "toppra_path_solve_time", "toppra_waypoints_solve_time",
             "ruckig_solve_time"]
 
-SWEEP = """\
-name = "sweep"
-description = "a 96-case sweep for resume and worker-death tests"
-[inputs]
-q0 = 30.0
-via = 180.0
-final = 120.0
-t_v = 1.5
-t_s = 3.0
-n = {{ start = 2.0, stop = 90.0, num = {num_n}, log = true }}
-a = {{ start = 0.0, stop = 2.4, num = 8 }}
-n_v = 1.91
-a_v = "c1"
-[solver]
-method = ["closed-form", "fixed-point"]
-[sampling]
-samples = 51
-[baselines]
-williams = true
-"""
-
-
-def run_cli(*args, env=None, timeout=600):
-    return subprocess.run([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, env={**os.environ, **(env or {})},
-                          timeout=timeout)
 
 
 def stable(df: pd.DataFrame) -> pd.DataFrame:
@@ -135,7 +109,7 @@ def test_rerun_refuses_an_existing_run_without_resume(example_run):
 
 def _sweep(tmp_path, num_n=6) -> Path:
     p = tmp_path / "sweep.toml"
-    p.write_text(SWEEP.format(num_n=num_n))
+    p.write_text(fig8_map("sweep", num_n, 8, methods=("closed-form", "fixed-point")))
     return p
 
 
