@@ -247,3 +247,21 @@ def test_web_viewer_shows_a_study_recording(example_run, tmp_path):
     shot = browser.screenshot_dir(tmp_path) / "study_web_viewer.png"
     counts = browser.viewer_screenshot(files, shot, ["homotopy", "williams"])
     assert min(counts["homotopy"], counts["williams"]) >= 500, counts
+
+
+def test_view_writes_a_subset_by_query_or_case_id(example_run):
+    df = read_results(example_run)
+    best = df.sort_values("overshoot")["case_id"].head(3).tolist()
+    r = run_cli("view", "example", "--out", example_run, "--best", "overshoot", "--limit", 3,
+                "--print")
+    assert r.returncode == 0, r.stderr
+    subset = Path(r.stdout.split()[-1])
+    assert subset.exists() and subset.parent.name == "views"
+    rec = R.read_recording([subset])
+    cases_in = {e.split("/")[2] for e in rec["entity"] if e.startswith("/position/")}
+    assert cases_in == set(best)
+    r = run_cli("view", "example", "--out", example_run, "--case", df["case_id"].iloc[0], "--print")
+    assert r.returncode == 0 and R.read_info([Path(r.stdout.split()[-1])]).keys() == {
+        df["case_id"].iloc[0]}
+    bad = run_cli("view", "example", "--out", example_run, "--best", "nope", "--print")
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1
