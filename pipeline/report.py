@@ -428,7 +428,7 @@ def _article_figures(run: Run) -> Section | None:
         "the black dots the waypoints. The profiles are recomputed with the installed library; "
         "the tables are the run's results. t_s / T is the homotopy's duration over the "
         "method's (above 1: the time-optimal baselines are faster under the homotopy's own "
-        "peak |v| and |a|).")]
+        "peak |v| and |a|). " + RATIO_CAVEAT)]
     for row in cases.itertuples(index=False):
         rec = by_id.get(row.case_id)
         if rec is None:
@@ -809,9 +809,17 @@ def _sweeps(run: Run) -> Section | None:
     if ratios:
         blocks.append(Figure("ratio-histogram", _png(_ratio_histogram(run.df, ratios)),
                              "Distribution of t_s / T* over all cases: the homotopy's duration "
-                             "over the time-optimal duration under the same peak |v|, |a|."))
+                             "over the time-optimal duration under the same peak |v|, |a|. "
+                             + RATIO_CAVEAT))
     blocks += _best_tables(run)
     return Section("Sweeps", "sweeps", blocks)
+
+
+#: Why t_s / T* can be below 1 (measured; see tests/test_timeoptimal.py).
+RATIO_CAVEAT = ("The planners start and end at rest and keep the velocity continuous; a homotopy "
+                "trajectory that jumps in velocity at t_v (C0) or ends moving (the article's "
+                "sharp end) can therefore beat them (t_s / T* < 1). For C1 trajectories that end at "
+                "rest, t_s / T* >= 1 holds (exactly for optimal_path, within toppra's error).")
 
 
 def _fix_other_axes(run: Run, grid: _Grid, keep: set) -> tuple[np.ndarray, list[str]]:
