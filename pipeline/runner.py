@@ -234,6 +234,10 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
         if old.get("study_sha256") not in (None, study_hash):
             raise RunError(f"{out} holds a run of a different study file (sha256 "
                            f"{old['study_sha256'][:12]}): resume needs the same file")
+        history = {"started": old.get("started", started),
+                   "resumed": [*old.get("resumed", []), started]}
+    else:
+        history = {"started": started}
     shards_dir.mkdir(parents=True, exist_ok=True)
     if recordings:
         rec_dir.mkdir(parents=True, exist_ok=True)
@@ -242,7 +246,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
         "study_file": str(study.source_path) if study.source_path else None,
         "study_sha256": study_hash, "study_text": study.source_text,
         "versions": _versions(), "git_commit": _git_commit(),
-        "started": started, "finished": None, "status": "running",
+        **history, "finished": None, "status": "running",
         "backend": backend, "workers": workers, "recordings": recordings,
         "recording_id": recording_id_for(study), "application_id": "iostv-hf",
         "n_cases": N, "chunk_size": size, "n_chunks": n_chunks, "counts": {},
@@ -267,6 +271,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     rid = manifest["recording_id"]
 
     job = _Job(study.baselines, rec_dir if recordings else None, rid)
+
     def finish(i, rows):
         _write_shard(shard(i), rows)
         bad = int((~rows["status"].isin(["exact", "converged"])).sum())
@@ -283,8 +288,9 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
                 if attempts[i] >= ATTEMPTS:
                     finish(i, _isolate(be, i, chunks[i], job))
             remaining = {i: chunks[i] for i in died if attempts[i] < ATTEMPTS}
-    except KeyboardInterrupt:
-        manifest.update(status="interrupted", finished=datetime.now(UTC).isoformat())
+    except BaseException as err:  # Ctrl-C, or an I/O error: say so, keep the complete shards
+        status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {_one_line(err)}"
+        manifest.update(status=status, finished=datetime.now(UTC).isoformat())
         _atomic_write_bytes(manifest_path, json.dumps(manifest, indent=2).encode())
         raise
     finally:
