@@ -119,6 +119,16 @@ class _UsageError(Exception):
     """A one-line usage problem (exit code 2)."""
 
 
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: an integer >= 1 is required")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m pipeline",
@@ -135,7 +145,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "data/<name>/results.parquet (shards), recordings/ and manifest.json.")
     p.add_argument("study", help="the study file (TOML), e.g. studies/paper.toml")
     p.add_argument("--out", help="output directory (default: data/<name>)")
-    p.add_argument("--workers", type=int, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=_positive, help="worker processes (default: all cores)")
     p.add_argument("--backend", choices=["process", "dask"], default="process",
                    help="process pool (default) or dask.distributed")
     p.add_argument("--scheduler", help="dask scheduler address (default: a LocalCluster)")
@@ -143,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-recordings", action="store_true", help="tables only, no .rrd files")
     p.add_argument("--force", action="store_true", help="replace a previous run in the output dir")
     p.add_argument("--dry-run", action="store_true", help="print the grid size and first cases")
-    p.add_argument("--show", type=int, default=5, help="cases shown by --dry-run (default 5)")
+    p.add_argument("--show", type=_positive, default=5, help="cases shown by --dry-run (default 5)")
     p.set_defaults(func=_run)
 
     p = sub.add_parser("report", help="build reports/<name>/index.html and report.md",
@@ -163,7 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--query", help="pandas query on results.parquet, e.g. 'status == \"exact\"'")
     p.add_argument("--best", metavar="COLUMN[:max]",
                    help="sort by a column (ascending; ':max' for descending), e.g. overshoot")
-    p.add_argument("--limit", type=int, default=20, help="cases taken by --query/--best (20)")
+    p.add_argument("--limit", type=_positive, default=20,
+                   help="cases taken by --query/--best (20)")
     p.add_argument("--web", action="store_true", help="serve the web viewer (no display needed)")
     p.add_argument("--print", dest="print_only", action="store_true",
                    help="only write the subset and print the viewer command")

@@ -178,21 +178,30 @@ class _Backend:
         self.client = None
         self.cluster = None
 
+    def connect(self) -> None:
+        """Start or reach the dask cluster (nothing for the process pool); RunError on failure."""
+        if self.name != "dask" or self.client is not None:
+            return
+        from dask.distributed import Client, LocalCluster
+
+        try:
+            if self.scheduler:
+                self.client = Client(self.scheduler, timeout=20)
+            else:
+                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                            processes=True, dashboard_address=None)
+                self.client = Client(self.cluster)
+        except (OSError, TimeoutError) as err:
+            where = self.scheduler or "a LocalCluster"
+            raise RunError(f"--backend dask: cannot reach {where}: {_one_line(err)}") from None
+
     def executor(self, workers: int | None = None) -> Executor:
         if self.name == "process":
             import multiprocessing as mp
 
             return ProcessPoolExecutor(max_workers=workers or self.workers,
                                        mp_context=mp.get_context("fork"))
-        if self.client is None:
-            from dask.distributed import Client, LocalCluster
-
-            if self.scheduler:
-                self.client = Client(self.scheduler)
-            else:
-                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None)
-                self.client = Client(self.cluster)
+        self.connect()
         return self.client.get_executor()
 
     @staticmethod
@@ -238,6 +247,9 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
                    "resumed": [*old.get("resumed", []), started]}
     else:
         history = {"started": started}
+    workers = workers or os.cpu_count() or 1
+    be = _Backend(backend, workers, scheduler)
+    be.connect()  # an unreachable scheduler fails before anything is written
     shards_dir.mkdir(parents=True, exist_ok=True)
     if recordings:
         rec_dir.mkdir(parents=True, exist_ok=True)
@@ -247,7 +259,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
         "study_sha256": study_hash, "study_text": study.source_text,
         "versions": _versions(), "git_commit": _git_commit(),
         **history, "finished": None, "status": "running",
-        "backend": backend, "workers": workers, "recordings": recordings,
+        "backend": backend, "workers": workers, "scheduler": scheduler, "recordings": recordings,
         "recording_id": recording_id_for(study), "application_id": "iostv-hf",
         "n_cases": N, "chunk_size": size, "n_chunks": n_chunks, "counts": {},
     }
@@ -261,13 +273,11 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     skipped = n_chunks - len(todo)
     chunks = {i: cases.iloc[i * size:(i + 1) * size] for i in todo}
     done_cases = sum(min(size, N - i * size) for i in range(n_chunks) if i not in chunks)
-    workers = workers or os.cpu_count() or 1
     manifest["workers"] = workers
     print(f"{study.name}: {N} cases in {n_chunks} chunks of {size}"
           + (f", {skipped} chunks already complete" if skipped else "")
           + f"; {workers} workers ({backend})", file=progress_stream or sys.stderr, flush=True)
     prog = _Progress(N, done_cases, progress_stream)
-    be = _Backend(backend, workers, scheduler)
     rid = manifest["recording_id"]
 
     job = _Job(study.baselines, rec_dir if recordings else None, rid)
