@@ -1124,11 +1124,35 @@ def _recordings(run: Run) -> Section | None:
 # Building and rendering
 
 
+def _limits(run: Run) -> Section | None:
+    """Limits-first studies: the shortest durations of every method under the same limits."""
+    df = run.df
+    if "limits_status" not in df:
+        return None
+    methods = [("homotopy (shortest t_s)", "t_s")] + [
+        (name, f"{name}_duration") for name in ("williams", "toppra_path", "optimal_path",
+                                                "toppra_waypoints", "ruckig")
+        if f"{name}_duration" in df]
+    limit_cols = [c for c in ("v_max", "a_max", "j_max") if c in df]
+    cols = ["case_id", *[c for c in _varying_inputs(df) if c not in limit_cols], *limit_cols,
+            "limits_status"]
+    table = df[[c for c in dict.fromkeys(cols) if c in df]].copy()
+    for label, col in methods:
+        table[f"{label} (s)"] = df[col]
+    blocks = [Text("Joint limits were given instead of a duration: the homotopy's t_s is the "
+                   "shortest (t_v / t_s fixed, found on a grid of scales and refined by bisection) "
+                   "that respects them; Williams' polynomial is stretched to its own shortest "
+                   "feasible duration (closed form); toppra, the exact optimum and ruckig use the "
+                   "same limits (ruckig: no jerk limit when j_max is absent)."),
+              Table(_cells(table), "Shortest durations under the limits")]
+    return Section("Limits-first durations", "limits", blocks)
+
+
 def build_sections(run: Run) -> list[Section]:
     """Every section that applies to the run, in report order."""
     with matplotlib.rc_context(STYLE), np.errstate(invalid="ignore", divide="ignore"):
-        parts = [_overview(run), _reproduction(run), _article_figures(run), _convergence(run),
-                 _sweeps(run), _failures(run), _recordings(run)]
+        parts = [_overview(run), _reproduction(run), _article_figures(run), _limits(run),
+                 _convergence(run), _sweeps(run), _failures(run), _recordings(run)]
     return [s for s in parts if s is not None]
 
 

@@ -162,3 +162,14 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     assert tables == _md_tables(md) >= 3 + len(PAPER_FIGURES)
     assert [s for s in sections if s != "Failures"] == PAPER_SECTIONS
     assert (shots / "paper-report.png").stat().st_size > 100_000
+
+
+def test_limits_first_report_compares_shortest_durations(tmp_path):
+    study = tmp_path / "lim.toml"
+    study.write_text(fig8_map("lim", 2, 1, baselines=("williams", "optimal_path"))
+                     + "[limits]\nv_max = 200.0\na_max = 500.0\n")
+    run_cli("run", study, "--out", tmp_path / "lim", "--no-recordings")
+    paths = build_report(tmp_path / "lim", tmp_path / "rep")
+    md = paths["markdown"].read_text()
+    assert "## Limits-first durations" in md
+    assert "homotopy (shortest t_s) (s)" in md and "williams (s)" in md
