@@ -55,6 +55,8 @@ def result_columns(baselines: dict | None, limits: bool = False) -> list[str]:
                 cols.append(f"{name}_gridpoints")
             if name in ("toppra_path", "toppra_waypoints", "ruckig"):
                 cols.append(f"{name}_solve_time")
+            if name == "ruckig":
+                cols.append("ruckig_via_velocity")
             if name != "optimal_path":
                 cols += [f"{name}_{m}" for m in METRICS]
     return cols
@@ -153,8 +155,11 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
 
                 j_max = float(r["j_max"] if limits else homotopy_metrics["j_peak"][i])
                 j_max = np.inf if np.isnan(j_max) else j_max
-                res = jerk.ruckig_through_via(r["q0"], via if has_via else r["final"], r["final"],
-                                              v_max, a_max, j_max)
+                res = jerk.ruckig_best_via(r["q0"], via if has_via else r["final"], r["final"],
+                                           v_max, a_max, j_max)
+                if has_via:
+                    extra.setdefault("ruckig_via_velocity", np.full(N, np.nan))[i] = \
+                        res.via_velocity
             out[f"{name}_status"][i] = "ok" if res.status == "ok" else str(res.status)
             if res.status != "ok":
                 continue

@@ -13,7 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
-from pipeline.baselines.jerk import ruckig_through_via
+from pipeline.baselines.jerk import ruckig_best_via, ruckig_through_via
 from pipeline.baselines.optimum import (
     breakpoints,
     optimal_duration,
@@ -315,6 +315,23 @@ def test_ruckig_matches_exact_optimum(q0, via, final, v, a, j):
     assert rj.ok, rj.status
     assert rj.duration >= exact * (1 - 1e-9) - 1e-12
     assert rj.peak_jerk <= j * (1 + 1e-9)
+
+
+@settings(max_examples=60, deadline=None)
+@given(positions, positions, positions, st.floats(1, 1000), st.floats(1, 5000),
+       st.sampled_from([math.inf, 2000.0]))
+def test_ruckig_best_via_velocity(q0, via, final, v, a, j):
+    """The searched via velocity is never worse than a stop; without a jerk limit, a via point
+    on the way (no turning) costs nothing: one rest-to-rest move over |final - q0|."""
+    assume(abs(via - q0) > 1e-3 and abs(final - via) > 1e-3)
+    stop = ruckig_through_via(q0, via, final, v, a, j)
+    best = ruckig_best_via(q0, via, final, v, a, j)
+    assert best.ok and best.duration <= stop.duration * (1 + 1e-12)
+    assert abs(best.via_velocity) <= v
+    assert best.evaluate([best.via_time])[0, 0] == pytest.approx(via, abs=1e-6 * (1 + abs(via)))
+    if math.isinf(j) and (via - q0) * (final - via) > 0:
+        one_move = float(rest_to_rest_time(abs(final - q0), v, a))
+        assert best.duration == pytest.approx(one_move, rel=1e-6)
 
 
 def test_ruckig_failures_are_statuses():

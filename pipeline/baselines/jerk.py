@@ -1,9 +1,12 @@
 """Jerk-limited time-optimal motion through the via point with ruckig (0.19.4, local solver).
 
-The motion is two rest-to-rest ruckig trajectories, q0 -> via and via -> final: **the via point
-is a stop** (velocity and acceleration 0 there). That is what two ``calculate()`` calls give;
-passing the via point without stopping would need ruckig's ``intermediate_positions``, which
-sends the problem to a remote service and is never used here. With ``j_max = inf`` (accepted by
+The motion is two ruckig trajectories, q0 -> via and via -> final, from and to rest at the ends,
+with velocity ``via_velocity`` and zero acceleration at the via point (two ``calculate()``
+calls). :func:`ruckig_through_via` takes that velocity as given (default 0: **the via point is a
+stop**); :func:`ruckig_best_via` searches it over ``[-v_max, v_max]`` (a grid, then a
+golden-section refinement of the best cell), which is what a user passing the via point without
+stopping gets. ruckig's own ``intermediate_positions`` would do this search but sends the
+problem to a remote service: it is never used here. With ``j_max = inf`` (accepted by
 ruckig) the result is the acceleration-limited optimum, i.e. the sum of the two rest-to-rest
 times of :func:`pipeline.baselines.optimum.rest_to_rest_time`. 30 -> 180 -> 120 under |v| <= 200,
 |a| <= 500: 1.84282 s with jerk unlimited, 2.0500 s with |j| <= 5000; a few microseconds a call.
@@ -17,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["JerkResult", "ruckig_through_via"]
+__all__ = ["JerkResult", "ruckig_through_via", "ruckig_best_via"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,7 @@ class JerkResult:
     peak_velocity: float = np.nan
     peak_acceleration: float = np.nan
     peak_jerk: float = np.nan
+    via_velocity: float = 0.0
     _segments: tuple = field(default=(), repr=False, compare=False)
 
     @property
@@ -130,8 +134,9 @@ def _peaks(segments, j_max):
     return pv, pa, pj
 
 
-def ruckig_through_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
-    """Time-optimal jerk-limited motion q0 -> via (stop) -> final, each leg rest to rest.
+def ruckig_through_via(q0, via, final, v_max, a_max, j_max, via_velocity=0.0) -> JerkResult:
+    """Time-optimal jerk-limited motion q0 -> via -> final, at rest at both ends and with
+    velocity ``via_velocity`` (default 0: a stop) and zero acceleration at the via point.
 
     Parameters
     ----------
@@ -155,6 +160,7 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
     try:
         pts = [float(q0), float(via), float(final)]
         lim = [float(v_max), float(a_max), float(j_max)]
+        v_via = float(via_velocity)
     except (TypeError, ValueError) as e:
         return fail(f"error: {e}")
     if not all(math.isfinite(x) for x in pts):
@@ -170,9 +176,9 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
         inp.max_velocity, inp.max_acceleration, inp.max_jerk = [lim[0]], [lim[1]], [lim[2]]
         segments, t0 = [], 0.0
         solve = 0.0
-        for a, b in ((pts[0], pts[1]), (pts[1], pts[2])):
-            inp.current_position, inp.current_velocity, inp.current_acceleration = [a], [0.0], [0.0]
-            inp.target_position, inp.target_velocity, inp.target_acceleration = [b], [0.0], [0.0]
+        for a, b, va, vb in ((pts[0], pts[1], 0.0, v_via), (pts[1], pts[2], v_via, 0.0)):
+            inp.current_position, inp.current_velocity, inp.current_acceleration = [a], [va], [0.0]
+            inp.target_position, inp.target_velocity, inp.target_acceleration = [b], [vb], [0.0]
             traj = Trajectory(1)
             tic = time.perf_counter()
             res = otg.calculate(inp, traj)
@@ -185,4 +191,47 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
         lines = [x for x in str(e).splitlines() if x.strip() and not x.startswith("inp.")]
         return fail(f"error: {type(e).__name__}: {lines[-1] if lines else ''}".rstrip(": "))
     pv, pa, pj = _peaks(segments, lim[2])
-    return JerkResult(t0, "ok", solve, segments[0].duration, pv, pa, pj, tuple(segments))
+    return JerkResult(t0, "ok", solve, segments[0].duration, pv, pa, pj, v_via,
+                      _segments=tuple(segments))
+
+
+def ruckig_best_via(q0, via, final, v_max, a_max, j_max, grid: int = 41,
+                    refine: int = 40) -> JerkResult:
+    """:func:`ruckig_through_via` with the via velocity that minimizes the total duration.
+
+    The duration is evaluated on ``grid`` velocities in ``[-v_max, v_max]`` (0 included), then
+    the best cell is refined by golden-section search (``refine`` steps); each evaluation is two
+    ``calculate()`` calls (a few microseconds). Never worse than the stop at the via point.
+    """
+    t_start = time.perf_counter()
+    stop = ruckig_through_via(q0, via, final, v_max, a_max, j_max)
+    if stop.status != "ok":
+        return stop
+
+    def total(v):
+        r = ruckig_through_via(q0, via, final, v_max, a_max, j_max, via_velocity=v)
+        return (r.duration if r.status == "ok" else math.inf), r
+
+    vs = np.linspace(-float(v_max), float(v_max), grid)
+    results = [total(v) for v in vs]
+    k = int(np.argmin([d for d, _ in results]))
+    best = min((stop, *(r for _, r in results)), key=lambda r: r.duration if r.ok else math.inf)
+    lo, hi = vs[max(k - 1, 0)], vs[min(k + 1, grid - 1)]
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    (fc, rc), (fd, rd) = total(c), total(d)
+    for _ in range(refine):
+        if fc <= fd:
+            hi, d, fd, rd = d, c, fc, rc
+            c = hi - g * (hi - lo)
+            fc, rc = total(c)
+        else:
+            lo, c, fc, rc = c, d, fd, rd
+            d = lo + g * (hi - lo)
+            fd, rd = total(d)
+        for r in (rc, rd):
+            if r.ok and r.duration < best.duration:
+                best = r
+    from dataclasses import replace
+
+    return replace(best, solve_time=time.perf_counter() - t_start)
