@@ -61,3 +61,16 @@ def invalid_via_cases(draw):
         value = draw(st.sampled_from(BAD_VALUES[name]))
     case[name] = value
     return case, name
+
+
+def zero_slope_base_bound(T: float) -> float:
+    """Largest base m for which the zero-slope rule ``b = T - log_m T`` stays below the pole
+    bound (T > 1): ``(sqrt(T) - 1)**2 < ln T / ln m``, i.e. ``m < T**(1/(sqrt(T) - 1)**2)``."""
+    return math.exp(math.log(T) / (math.sqrt(T) - 1.0) ** 2)
+
+
+@st.composite
+def zero_slope_bases(draw, T: float, cap: float = 300.0):
+    """A base m > 1 for which the zero-slope (C1 / rest) rule is valid at duration T > 1."""
+    top = min(cap, zero_slope_base_bound(T))
+    return 1.0 + (top - 1.0) * draw(st.floats(0.02, 0.98))

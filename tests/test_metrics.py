@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pipeline import DomainError, shapes, solve, solve_batch
 from pipeline.baselines.williams import EQ27, polynomial_profile, williams_coefficients
+from pipeline.domain import pole_bound
 from pipeline.metrics import METRICS, trajectory_metrics
-from tests.strategies import positions, via_cases
+from tests.strategies import margins, positions, via_cases, zero_slope_bases
 
 KEYS = ["q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v"]
 
@@ -66,17 +67,31 @@ def test_jumps_equal_the_model_and_continuity_classes():
     assert m["da_tv"][0] == pytest.approx(right[2] - left[2], rel=1e-12)
 
 
+@st.composite
+def ruled_cases(draw, rule):
+    """A valid via-point case whose via or end term follows a closed-form rule (t_v, t_s > 1.1;
+    the zero-slope rules' bases are drawn below their pole limits)."""
+    c = draw(via_cases(t_s=st.floats(2.2, 15.0)))
+    c["t_v"] = c["t_s"] * draw(st.floats(0.5, 0.95))
+    c["a_v"] = float(pole_bound(c["t_v"])) - draw(margins)
+    if rule == "c1":
+        c["n_v"] = draw(zero_slope_bases(c["t_v"]))
+        c["a_v"] = shapes.c1_a_v(c["t_v"], c["n_v"])
+    elif rule == "c2":
+        c["n_v"], c["a_v"] = shapes.c2_via_shape(c["t_v"])
+    elif rule == "rest":
+        c["n"] = draw(zero_slope_bases(c["t_s"]))
+        c["a"] = shapes.rest_a(c["t_s"], c["n"])
+    else:
+        c["n"], c["a"] = shapes.rest2_shape(c["t_s"])
+    return c
+
+
 @settings(max_examples=100, deadline=None)
-@given(via_cases(t_s=st.floats(1.2, 15.0)), st.sampled_from(["c1", "c2"]))
-def test_c1_c2_rules_give_zero_jumps(c, rule):
-    try:
-        if rule == "c1":
-            c["a_v"] = shapes.c1_a_v(c["t_v"], c["n_v"])
-        else:
-            c["n_v"], c["a_v"] = shapes.c2_via_shape(c["t_v"])
-    except DomainError as err:
-        assert err.parameter in ("a_v", "t_v", "n_v")
-        assume(False)
+@given(st.sampled_from(["c1", "c2"]).flatmap(lambda rule: st.tuples(st.just(rule),
+                                                                      ruled_cases(rule))))
+def test_c1_c2_rules_give_zero_jumps(drawn):
+    rule, c = drawn
     s = solve(**c)
     dv, da, _ = s.profile(c["t_v"], side="right")[1:] - s.profile(c["t_v"], side="left")[1:]
     amp = max(abs(s.S_v - c["q0"]), 1.0)
@@ -86,16 +101,10 @@ def test_c1_c2_rules_give_zero_jumps(c, rule):
 
 
 @settings(max_examples=100, deadline=None)
-@given(via_cases(t_s=st.floats(1.2, 15.0)), st.sampled_from(["rest", "rest2"]))
-def test_rest_rules_stop_at_t_s(c, rule):
-    try:
-        if rule == "rest":
-            c["a"] = shapes.rest_a(c["t_s"], c["n"])
-        else:
-            c["n"], c["a"] = shapes.rest2_shape(c["t_s"])
-    except DomainError as err:
-        assert err.parameter in ("a", "t_s", "n")
-        assume(False)
+@given(st.sampled_from(["rest", "rest2"]).flatmap(lambda rule: st.tuples(st.just(rule),
+                                                                          ruled_cases(rule))))
+def test_rest_rules_stop_at_t_s(drawn):
+    rule, c = drawn
     s = solve(**c)
     v, acc = s.evaluate(c["t_s"], 1), s.evaluate(c["t_s"], 2)
     amp = max(abs(c["final"] - s.S_v), 1.0)

@@ -359,20 +359,20 @@ def _homotopy_rows(cases):
 
 @st.composite
 def c1_rest_cases(draw):
-    """Via-point cases C1 at t_v and at rest at t_s, by the closed-form rules."""
+    """Via-point cases C1 at t_v and at rest at t_s, by the closed-form rules (valid by
+    construction: the bases are drawn below the rules' pole limits)."""
     from pipeline.shapes import c1_a_v, rest_a
+    from tests.strategies import zero_slope_bases
 
     t_s = draw(st.floats(2.0, 8.0))
-    t_v = t_s * draw(st.floats(0.45, 0.85))
-    n_v, n = draw(st.floats(1.5, 20.0)), draw(st.floats(1.05, 4.0))
-    try:
-        a_v, a = c1_a_v(t_v, n_v), rest_a(t_s, n)
-    except ValueError:
-        assume(False)
+    t_v = t_s * draw(st.floats(0.6, 0.85))
+    n_v, n = draw(zero_slope_bases(t_v, cap=20.0)), draw(zero_slope_bases(t_s, cap=4.0))
     pos = st.floats(-180.0, 180.0)
-    q0, via, final = draw(pos), draw(pos), draw(pos)
-    assume(abs(via - q0) > 1.0 and abs(final - via) > 1.0)  # a motion on both sides
-    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s, n=n, a=a, n_v=n_v, a_v=a_v)
+    q0 = draw(pos)
+    via = q0 + draw(st.sampled_from([-1, 1])) * draw(st.floats(1.0, 180.0))
+    final = via + draw(st.sampled_from([-1, 1])) * draw(st.floats(1.0, 180.0))
+    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s, n=n, a=rest_a(t_s, n), n_v=n_v,
+                a_v=c1_a_v(t_v, n_v))
 
 
 @settings(max_examples=15, deadline=None)
