@@ -495,9 +495,9 @@ def m_out_of_domain(d, data):
 def m_unequal_zip(d, data):
     key = data.draw(st.sampled_from(["q0", "via", "label"]))
     extra = {"label": "z"}.get(key, 1.0)
-    lst = d["zip"]["wp"].get(key)
-    d["zip"]["wp"][key] = (list(lst) if isinstance(lst, list) else [1.0, 2.0]) + [extra] * \
-        data.draw(st.integers(1, 2))
+    # longer than every other list of the group, so later mutations cannot make it equal again
+    others = [len(v) for k, v in d["zip"]["wp"].items() if k != key and isinstance(v, list)]
+    d["zip"]["wp"][key] = [extra] * ((max(others) if others else 2) + data.draw(st.integers(1, 2)))
 
 
 def m_duplicate_key(d, data):
