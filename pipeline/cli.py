@@ -77,7 +77,7 @@ def _view(args) -> int:
     from . import recording
     from .runner import RECORDINGS, read_results
 
-    out = Path(args.out) if args.out else output_dir(_Named(args.name))
+    out = Path(args.out) if args.out else Path("data") / args.name
     files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
     if not files:
         raise _UsageError(f"{out / RECORDINGS}: no recordings (was the study run with "
@@ -108,11 +108,6 @@ def _view(args) -> int:
     if args.print_only:
         return 0
     return subprocess.call(cmd)
-
-
-class _Named:
-    def __init__(self, name):
-        self.name = name
 
 
 class _UsageError(Exception):
