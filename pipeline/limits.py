@@ -38,17 +38,15 @@ def _resolve(p: dict, rules: dict) -> tuple[dict, np.ndarray]:
     p = {k: v.copy() for k, v in p.items()}
     ok = np.ones(p["t_s"].shape, bool)
     for i in range(p["t_s"].size):
-        try:
-            if rules["n_v"][i] == "c2" or rules["a_v"][i] == "c2":
-                p["n_v"][i], p["a_v"][i] = shapes.c2_via_shape(p["t_v"][i])
-            elif rules["a_v"][i] == "c1":
-                p["a_v"][i] = shapes.c1_a_v(p["t_v"][i], p["n_v"][i])
-            if rules["n"][i] == "rest2" or rules["a"][i] == "rest2":
-                p["n"][i], p["a"][i] = shapes.rest2_shape(p["t_s"][i])
-            elif rules["a"][i] == "rest":
-                p["a"][i] = shapes.rest_a(p["t_s"][i], p["n"][i])
-        except DomainError:
-            ok[i] = False
+        for rule in dict.fromkeys(r for r in (rules[k][i] for k in rules) if r):
+            keys, shape = shapes.RULE_SHAPES[rule]
+            try:
+                values = shape({k: p[k][i] for k in p})
+            except DomainError:
+                ok[i] = False
+                continue
+            for k, value in zip(keys, values, strict=True):
+                p[k][i] = value
     via = ~np.isnan(p["via"])
     with np.errstate(invalid="ignore"):
         ok &= p["a"] < pole_bound(p["t_s"])

@@ -81,19 +81,18 @@ def _extreme(f, side, t, Y, k, sign, lo, hi):
     ok = bhi > blo
     if ok.any():
         rt, ry = _refine(
-            lambda tt, s: f_rows(f, ok, tt, s), side, k, sign, blo[ok], bhi[ok],
+            lambda tt, s: _f_rows(f, ok, tt, s), side, k, sign, blo[ok], bhi[ok],
             best_t[ok], best_y[ok],
         )
         best_t[ok], best_y[ok] = rt, ry
     return best_t, (best_y if sign >= 0 else -best_y)
 
 
-def f_rows(f, rows, t, side):
-    """Evaluate ``f`` for a subset of cases (``rows`` mask) at times ``t`` (``(rows.sum(), M)``)."""
-    full = np.broadcast_to(np.nan, (rows.shape[0], t.shape[1])).copy()
+def _f_rows(f, rows, t, side):
+    """Evaluate ``f`` for a subset of cases (``rows`` mask) at times ``t`` (``(rows.sum(), M)``);
+    the other cases are evaluated at t = 0 and discarded."""
+    full = np.zeros((rows.shape[0], t.shape[1]))
     full[rows] = t
-    # cases outside the subset are evaluated at a harmless time and discarded
-    full[~rows] = 0.0
     return f(full, side)[:, rows]
 
 
@@ -122,7 +121,7 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
     zero = np.zeros(N)
     sides = {1: (zero, tv, "left"), 2: (tv, t_end, "right")}
     out: dict[str, np.ndarray] = {}
-    pos_hi, pos_lo = [], []
+    pos: dict[str, list] = {"max": [], "min": []}  # (t, q) of the position extremes per side
     vals_v = []
     for s, (lo, hi, side) in sides.items():
         t = _grid(lo, hi, samples)
@@ -130,14 +129,12 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
         vals_v.append(Y[1])
         a_wp = q0 if s == 1 else np.where(has_via, via, final)
         b_wp = np.where(has_via, via, final) if s == 1 else final
-        tq_hi, q_hi = _extreme(f, side, t, Y, 0, 1, lo, hi)
-        tq_lo, q_lo = _extreme(f, side, t, Y, 0, -1, lo, hi)
-        pos_hi.append((tq_hi, q_hi))
-        pos_lo.append((tq_lo, q_lo))
-        over = np.maximum.reduce(
+        pos["max"].append(_extreme(f, side, t, Y, 0, 1, lo, hi))
+        pos["min"].append(_extreme(f, side, t, Y, 0, -1, lo, hi))
+        q_hi, q_lo = pos["max"][-1][1], pos["min"][-1][1]
+        out[f"overshoot_{s}"] = np.maximum.reduce(
             [zero, q_hi - np.maximum(a_wp, b_wp), np.minimum(a_wp, b_wp) - q_lo]
         )
-        out[f"overshoot_{s}"] = over
         for k, name in ((1, "v"), (2, "a"), (3, "j")):
             out[f"{name}_peak_{s}"] = _extreme(f, side, t, Y, k, 0, lo, hi)[1]
         out[f"_j_max_{s}"] = _extreme(f, side, t, Y, 3, 1, lo, hi)[1]
@@ -145,17 +142,11 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
     # point-to-point: side 2 is the empty interval [t_end, t_end]; drop it
     for key in ("overshoot_2", "v_peak_2", "a_peak_2", "j_peak_2", "_j_max_2", "_j_min_2"):
         out[key] = np.where(has_via, out[key], np.nan)
-    for s in (0, 1):
-        for lst in (pos_hi, pos_lo):
-            tt, qq = lst[s]
-            if s == 1:
-                lst[s] = (np.where(has_via, tt, np.nan), np.where(has_via, qq, np.nan))
-    hi_side = np.where(np.nan_to_num(pos_hi[1][1], nan=-np.inf) > pos_hi[0][1], 1, 0)
-    lo_side = np.where(np.nan_to_num(pos_lo[1][1], nan=np.inf) < pos_lo[0][1], 1, 0)
-    out["q_max"] = np.where(hi_side, pos_hi[1][1], pos_hi[0][1])
-    out["t_q_max"] = np.where(hi_side, pos_hi[1][0], pos_hi[0][0])
-    out["q_min"] = np.where(lo_side, pos_lo[1][1], pos_lo[0][1])
-    out["t_q_min"] = np.where(lo_side, pos_lo[1][0], pos_lo[0][0])
+    for which, sign in (("max", 1.0), ("min", -1.0)):
+        (t1, q1), (t2, q2) = pos[which]
+        second = has_via & (sign * q2 > sign * q1)
+        out[f"q_{which}"] = np.where(second, q2, q1)
+        out[f"t_q_{which}"] = np.where(second, t2, t1)
     out["overshoot"] = np.fmax(out["overshoot_1"], out["overshoot_2"])
     for name in ("v", "a", "j"):
         out[f"{name}_peak"] = np.fmax(out[f"{name}_peak_1"], out[f"{name}_peak_2"])

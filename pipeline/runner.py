@@ -392,8 +392,3 @@ def read_results(out: str | os.PathLike) -> pd.DataFrame:
     """The whole results table of a run directory, in case order."""
     df = pd.read_parquet(Path(out) / SHARDS)
     return df.reset_index(drop=True)
-
-
-def counts_by_status(df: pd.DataFrame) -> dict:
-    return {str(k): int(v) for k, v in df["status"].value_counts().items()}
-

@@ -29,6 +29,7 @@ __all__ = [
     "rest_a",
     "rest2_shape",
     "RULES",
+    "RULE_SHAPES",
 ]
 
 
@@ -85,6 +86,14 @@ def rest2_shape(t_s: float) -> tuple[float, float]:
     """``(n, a)`` that give zero final velocity and acceleration at ``t_s``."""
     return zero_curvature_shape(t_s, ("a", "t_s", "n"))
 
+
+#: rule -> (the parameters it sets, a function of the case's inputs giving their values)
+RULE_SHAPES = {
+    "c1": (("a_v",), lambda v: (c1_a_v(v["t_v"], v["n_v"]),)),
+    "c2": (("n_v", "a_v"), lambda v: c2_via_shape(v["t_v"])),
+    "rest": (("a",), lambda v: (rest_a(v["t_s"], v["n"]),)),
+    "rest2": (("n", "a"), lambda v: rest2_shape(v["t_s"])),
+}
 
 #: Rule names accepted in study files, per parameter.
 RULES = {

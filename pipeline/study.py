@@ -59,10 +59,9 @@ _SAFE = re.compile(r"[A-Za-z0-9_-]+")
 _BAD = object()  # an invalid value, already reported
 # rule -> (resolved keys, duration key, shape function, inputs named in messages)
 _RULES = {
-    "c1": (("a_v",), "t_v", lambda v: (shapes.c1_a_v(v["t_v"], v["n_v"]),), ("t_v", "n_v")),
-    "c2": (("n_v", "a_v"), "t_v", lambda v: shapes.c2_via_shape(v["t_v"]), ("t_v",)),
-    "rest": (("a",), "t_s", lambda v: (shapes.rest_a(v["t_s"], v["n"]),), ("t_s", "n")),
-    "rest2": (("n", "a"), "t_s", lambda v: shapes.rest2_shape(v["t_s"]), ("t_s",)),
+    rule: (shapes.RULE_SHAPES[rule][0], t_key, shapes.RULE_SHAPES[rule][1], named)
+    for rule, (t_key, named) in {"c1": ("t_v", ("t_v", "n_v")), "c2": ("t_v", ("t_v",)),
+                                 "rest": ("t_s", ("t_s", "n")), "rest2": ("t_s", ("t_s",))}.items()
 }
 
 
