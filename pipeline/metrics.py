@@ -43,14 +43,44 @@ def _grid(lo, hi, samples):
     return lo[:, None] + (hi - lo)[:, None] * u
 
 
-def _refine(f, side, k, sign, lo, hi, best_t, best_y, iters=40):
-    """Golden-section maximization of ``sign * f_k`` (|f_k| when sign is 0) on ``[lo, hi]``."""
+#: The extrema refined per side: (derivative, sign), sign 0 for the largest magnitude.
+_TARGETS = ((0, 1), (0, -1), (1, 0), (2, 0), (3, 0), (3, 1), (3, -1))
 
-    def val(t):
-        y = f(t[:, None], side)[k][:, 0]
-        return np.abs(y) if sign == 0 else sign * y
 
-    a, b = lo.copy(), hi.copy()
+def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
+    """Every extremum of ``targets`` at once: best sample, then golden-section refinement.
+
+    All extrema of all cases are refined together (times of shape ``(N, E)``), so one profile
+    evaluation per golden-section step serves them all.  Returns ``{(k, sign): (t*, y*)}``
+    where ``y*`` is ``max Y[k]`` (sign 1), ``min Y[k]`` (sign -1) or ``max |Y[k]|`` (sign 0).
+    """
+    ks = np.array([k for k, _ in targets])
+    sg = np.array([s for _, s in targets], dtype=float)
+    E = len(targets)
+
+    def score(y):  # y (N, E, ...) of derivative ks -> what is maximized
+        w = sg.reshape((1, E) + (1,) * (y.ndim - 2))
+        y = np.where(w == 0, np.abs(y), w * y)
+        return np.where(np.isnan(y), -np.inf, y)
+
+    y = score(Y[ks].transpose(1, 0, 2))  # (N, E, M)
+    i = y.argmax(axis=2)
+    M = t.shape[1]
+    tt = np.broadcast_to(t[:, None, :], y.shape)
+
+    def at(j):
+        return np.take_along_axis(tt, j[..., None], axis=2)[..., 0]
+
+    best_t, best_y = at(i), np.take_along_axis(y, i[..., None], axis=2)[..., 0]
+    a = np.maximum(at(np.maximum(i - 1, 0)), lo[:, None])
+    b = np.minimum(at(np.minimum(i + 1, M - 1)), hi[:, None])
+    flat = ~(b > a)  # no bracket: evaluate harmlessly at the best sample
+    a, b = np.where(flat, best_t, a), np.where(flat, best_t, b)
+    cols = np.arange(E)
+
+    def val(tq):
+        return score(f(tq, side)[ks, :, cols].T)
+
     c = b - _GOLD * (b - a)
     d = a + _GOLD * (b - a)
     fc, fd = val(c), val(d)
@@ -62,41 +92,15 @@ def _refine(f, side, k, sign, lo, hi, best_t, best_y, iters=40):
         f_new = val(np.where(left, c_new, d_new))
         fc, fd = np.where(left, f_new, fd), np.where(left, fc, f_new)
         c, d = c_new, d_new
-    t = np.where(fc >= fd, c, d)
-    y = np.maximum(fc, fd)
-    better = y > best_y
-    return np.where(better, t, best_t), np.where(better, y, best_y)
+    t_ref = np.where(fc >= fd, c, d)
+    y_ref = np.maximum(fc, fd)
+    better = (y_ref > best_y) & ~flat
+    best_t, best_y = np.where(better, t_ref, best_t), np.where(better, y_ref, best_y)
+    return {tg: (best_t[:, e], best_y[:, e] if tg[1] >= 0 else -best_y[:, e])
+            for e, tg in enumerate(targets)}
 
 
-def _extreme(f, side, t, Y, k, sign, lo, hi):
-    """Best sample of ``sign * Y[k]`` (``|Y[k]|`` for sign 0) then its refinement: ``(t*, y*)``."""
-    y = np.abs(Y[k]) if sign == 0 else sign * Y[k]
-    y = np.where(np.isnan(y), -np.inf, y)
-    i = np.argmax(y, axis=1)
-    rows = np.arange(t.shape[0])
-    best_t, best_y = t[rows, i], y[rows, i]
-    M = t.shape[1]
-    blo = np.maximum(t[rows, np.maximum(i - 1, 0)], lo)
-    bhi = np.minimum(t[rows, np.minimum(i + 1, M - 1)], hi)
-    ok = bhi > blo
-    if ok.any():
-        rt, ry = _refine(
-            lambda tt, s: _f_rows(f, ok, tt, s), side, k, sign, blo[ok], bhi[ok],
-            best_t[ok], best_y[ok],
-        )
-        best_t[ok], best_y[ok] = rt, ry
-    return best_t, (best_y if sign >= 0 else -best_y)
-
-
-def _f_rows(f, rows, t, side):
-    """Evaluate ``f`` for a subset of cases (``rows`` mask) at times ``t`` (``(rows.sum(), M)``);
-    the other cases are evaluated at t = 0 and discarded."""
-    full = np.zeros((rows.shape[0], t.shape[1]))
-    full[rows] = t
-    return f(full, side)[:, rows]
-
-
-def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
+def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40):
     """All :data:`METRICS` of ``N`` trajectories; arrays of shape ``(N,)`` in a dict.
 
     Parameters
@@ -111,6 +115,9 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
         Samples per side before refinement.
     ctol : float
         Relative tolerance of :func:`continuity_class`.
+    refine : int
+        Golden-section steps per extremum (each shrinks the bracket of two sample spacings by
+        0.618; fewer is faster and coarser, as in the design search).
     """
     t_v, t_end, q0, via, final = (
         np.atleast_1d(np.asarray(x, float)) for x in (t_v, t_end, q0, via, final)
@@ -129,16 +136,17 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4):
         vals_v.append(Y[1])
         a_wp = q0 if s == 1 else np.where(has_via, via, final)
         b_wp = np.where(has_via, via, final) if s == 1 else final
-        pos["max"].append(_extreme(f, side, t, Y, 0, 1, lo, hi))
-        pos["min"].append(_extreme(f, side, t, Y, 0, -1, lo, hi))
+        ext = _extremes(f, side, t, Y, lo, hi, refine)
+        pos["max"].append(ext[0, 1])
+        pos["min"].append(ext[0, -1])
         q_hi, q_lo = pos["max"][-1][1], pos["min"][-1][1]
         out[f"overshoot_{s}"] = np.maximum.reduce(
             [zero, q_hi - np.maximum(a_wp, b_wp), np.minimum(a_wp, b_wp) - q_lo]
         )
         for k, name in ((1, "v"), (2, "a"), (3, "j")):
-            out[f"{name}_peak_{s}"] = _extreme(f, side, t, Y, k, 0, lo, hi)[1]
-        out[f"_j_max_{s}"] = _extreme(f, side, t, Y, 3, 1, lo, hi)[1]
-        out[f"_j_min_{s}"] = _extreme(f, side, t, Y, 3, -1, lo, hi)[1]
+            out[f"{name}_peak_{s}"] = ext[k, 0][1]
+        out[f"_j_max_{s}"] = ext[3, 1][1]
+        out[f"_j_min_{s}"] = ext[3, -1][1]
     # point-to-point: side 2 is the empty interval [t_end, t_end]; drop it
     for key in ("overshoot_2", "v_peak_2", "a_peak_2", "j_peak_2", "_j_max_2", "_j_min_2"):
         out[key] = np.where(has_via, out[key], np.nan)

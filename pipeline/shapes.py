@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from .domain import DomainError, pole_bound
 
 __all__ = [
@@ -30,7 +32,36 @@ __all__ = [
     "rest2_shape",
     "RULES",
     "RULE_SHAPES",
+    "slope_shape",
+    "curvature_shape",
+    "max_slope_log_base",
 ]
+
+
+def slope_shape(T, m):
+    """Vectorized zero-slope shape ``b = T - ln T / ln m`` (no domain check)."""
+    T, m = np.asarray(T, float), np.asarray(m, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return T - np.log(T) / np.log(m)
+
+
+def curvature_shape(T):
+    """Vectorized zero-slope-and-curvature ``(m, b)``; NaN where ``T <= 1`` (no domain check)."""
+    T = np.asarray(T, float)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        m = np.where(T > 1, np.exp(2.0 / (T - 1.0)), np.nan)
+        return m, np.where(T > 1, T - (T - 1.0) * np.log(T) / 2.0, np.nan)
+
+
+def max_slope_log_base(T):
+    """``ln m`` below which the zero-slope shape stays below the pole bound: ``ln T/(sqrt T - 1)**2``.
+
+    ``T - ln T / ln m < 2 sqrt(T) - 1`` iff ``ln m < ln T / (sqrt(T) - 1)**2`` for ``T > 1``; for
+    ``T <= 1`` no base works (NaN).
+    """
+    T = np.asarray(T, float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(T > 1, np.log(T) / (np.sqrt(T) - 1.0) ** 2, np.nan)
 
 
 def _checked(name: str, value: float, T: float, why: str) -> float:

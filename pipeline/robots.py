@@ -1,0 +1,182 @@
+"""Robot definitions: per-joint position, velocity, acceleration and jerk limits from TOML files.
+
+A robot file (``data/robots/<name>.toml``) holds ``name``, ``description``, ``source`` (where the
+numbers come from), ``units`` (of positions, e.g. ``"rad"``; velocities are units/s, ...) and a
+``[joints]`` table of equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``,
+``j_max``. Errors are :class:`RobotError` with one-line messages naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ROBOTS_DIR", "Robot", "RobotError", "available_robots", "load_robot"]
+
+ROBOTS_DIR = Path(__file__).resolve().parents[1] / "data" / "robots"
+"""Where :func:`load_robot` looks up robots by name."""
+
+_TEXT_KEYS = ("name", "description", "source", "units")
+_LIMIT_KEYS = ("q_min", "q_max", "v_max", "a_max", "j_max")
+_POSITIVE = ("v_max", "a_max", "j_max")
+
+
+class RobotError(ValueError):
+    """A robot file that cannot be used (one-line message: file, key, what is allowed)."""
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A robot's joints and their limits (arrays of shape (dof,), positions in ``units``).
+
+    Attributes
+    ----------
+    name, description, source, units : str
+    joint_names : tuple of str
+    q_min, q_max : numpy.ndarray
+        Position range, ``q_min < q_max``.
+    v_max, a_max, j_max : numpy.ndarray
+        Positive velocity, acceleration and jerk limits (units/s, units/s^2, units/s^3).
+    """
+
+    name: str
+    description: str
+    source: str
+    units: str
+    joint_names: tuple
+    q_min: np.ndarray
+    q_max: np.ndarray
+    v_max: np.ndarray
+    a_max: np.ndarray
+    j_max: np.ndarray
+
+    @property
+    def dof(self) -> int:
+        """Number of joints."""
+        return len(self.joint_names)
+
+    def check_positions(self, q, what: str = "q") -> list[str]:
+        """One-line problems for joint positions outside ``[q_min, q_max]``.
+
+        Parameters
+        ----------
+        q : array_like, shape (dof,) or (dof, m)
+            Joint positions (a column per sample).
+        what : str
+            What ``q`` is, for the messages (e.g. ``"via point"``).
+
+        Returns
+        -------
+        list of str
+            Empty if every position is inside its range; one message per joint that leaves it
+            (its most extreme value).
+        """
+        q = np.asarray(q, dtype=float)
+        if q.shape[:1] != (self.dof,):
+            return [f"{what}: expected {self.dof} joint positions (got shape {q.shape})"]
+        q = q.reshape(self.dof, -1)
+        problems = []
+        for j, name in enumerate(self.joint_names):
+            lo, hi = self.q_min[j], self.q_max[j]
+            row = q[j]
+            bad = row[~((row >= lo) & (row <= hi))]
+            if bad.size:
+                worst = bad[np.argmax(np.where(np.isnan(bad), np.inf, np.maximum(lo - bad, bad - hi)))]
+                problems.append(f"{what}: joint {name} = {worst:g} {self.units} is outside "
+                                f"[{lo:g}, {hi:g}] ({self.name})")
+        return problems
+
+
+def available_robots() -> list[str]:
+    """Names of the robots in :data:`ROBOTS_DIR`, sorted."""
+    return sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
+
+
+def load_robot(name_or_path) -> Robot:
+    """Load a robot by name (``data/robots/<name>.toml``) or from a path to a ``.toml`` file.
+
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        A bare name (no ``/`` and no ``.toml``) or a file path.
+
+    Returns
+    -------
+    Robot
+
+    Raises
+    ------
+    RobotError
+        Unknown name (the message lists the available ones), unreadable TOML, a missing or
+        wrong-typed key, arrays of unequal length, non-finite numbers, non-positive limits or
+        ``q_min >= q_max``.
+    """
+    text = str(name_or_path)
+    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+        path = Path(name_or_path)
+        if not path.is_file():
+            raise RobotError(f"{path}: no such robot file")
+    else:
+        path = ROBOTS_DIR / f"{text}.toml"
+        if not path.is_file():
+            raise RobotError(f"unknown robot {text!r}: available: "
+                             f"{', '.join(available_robots()) or '(none)'} (in {ROBOTS_DIR})")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
+        raise RobotError(f"{path}: not a readable TOML file: {' '.join(str(e).split())}") from None
+    return _parse(data, path)
+
+
+def _parse(data: dict, path: Path) -> Robot:
+    def fail(key, msg):
+        raise RobotError(f"{path}: {key}: {msg}")
+
+    allowed = set(_TEXT_KEYS) | {"joints"}
+    for key in data:
+        if key not in allowed:
+            fail(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    text = {}
+    for key in _TEXT_KEYS:
+        if not isinstance(data.get(key), str) or not data[key].strip():
+            fail(key, "must be a non-empty string")
+        text[key] = data[key]
+    joints = data.get("joints")
+    if not isinstance(joints, dict):
+        fail("joints", f"must be a table with arrays {', '.join(('names',) + _LIMIT_KEYS)}")
+    allowed = {"names", *_LIMIT_KEYS}
+    for key in joints:
+        if key not in allowed:
+            fail(f"joints.{key}", f"unknown key (allowed: {', '.join(['names', *_LIMIT_KEYS])})")
+    names = joints.get("names")
+    if not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names):
+        fail("joints.names", "must be a non-empty array of non-empty strings")
+    if len(set(names)) != len(names):
+        fail("joints.names", "joint names must be distinct")
+    dof = len(names)
+    arrays = {}
+    for key in _LIMIT_KEYS:
+        values = joints.get(key)
+        if not isinstance(values, list):
+            fail(f"joints.{key}", f"must be an array of {dof} numbers (one per joint)")
+        if len(values) != dof:
+            fail(f"joints.{key}", f"has {len(values)} values, joints.names has {dof}: "
+                 f"need one per joint")
+        for j, x in enumerate(values):
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+                fail(f"joints.{key}[{j}]", f"{x!r} is not a finite number")
+            if key in _POSITIVE and not x > 0:
+                fail(f"joints.{key}[{j}]", f"{x!r} for joint {names[j]}: must be > 0")
+        arrays[key] = np.asarray(values, dtype=float)
+    for j in range(dof):
+        if not arrays["q_min"][j] < arrays["q_max"][j]:
+            fail(f"joints.q_min[{j}]", f"{arrays['q_min'][j]:g} for joint {names[j]}: must be < "
+                 f"joints.q_max[{j}] = {arrays['q_max'][j]:g}")
+    for a in arrays.values():
+        a.setflags(write=False)
+    return Robot(text["name"], text["description"], text["source"], text["units"], tuple(names),
+                 **arrays)

@@ -1,0 +1,218 @@
+"""Robot definitions (pipeline.robots) and multi-DOF toppra retiming (real solves, no mocks)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pipeline.baselines.optimum import path_optimal_duration
+from pipeline.baselines.retime import joint_lower_bound, retime_joint_path
+from pipeline.robots import Robot, RobotError, available_robots, load_robot
+
+PANDA = dict(
+    q_min=[-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
+    q_max=[2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973],
+    v_max=[2.1750, 2.1750, 2.1750, 2.1750, 2.6100, 2.6100, 2.6100],
+    a_max=[15, 7.5, 10, 12.5, 15, 20, 20],
+    j_max=[7500, 3750, 5000, 6250, 7500, 10000, 10000],
+)
+
+GOOD = """name = "two"
+description = "a test arm"
+source = "made up"
+units = "rad"
+
+[joints]
+names = ["j1", "j2"]
+q_min = [-1.0, -2.0]
+q_max = [1.0, 2.0]
+v_max = [1.0, 2.0]
+a_max = [3.0, 4.0]
+j_max = [10.0, 20.0]
+"""
+
+
+# ----------------------------------------------------------------------------------------------
+# robots.py
+# ----------------------------------------------------------------------------------------------
+
+
+def test_panda_datasheet_values():
+    r = load_robot("panda")
+    assert isinstance(r, Robot) and r.dof == 7 and len(r.joint_names) == 7
+    assert r.units == "rad" and r.source == "https://frankaemika.github.io/docs/control_parameters.html"
+    for key, values in PANDA.items():
+        assert getattr(r, key).dtype == float and getattr(r, key).tolist() == values, key
+    assert "panda" in available_robots()
+    assert load_robot(load_robot.__globals__["ROBOTS_DIR"] / "panda.toml").joint_names == r.joint_names
+
+
+def test_check_positions():
+    r = load_robot("panda")
+    mid = (r.q_min + r.q_max) / 2
+    assert r.check_positions(mid) == [] and r.check_positions(np.stack([mid, r.q_min, r.q_max], 1)) == []
+    q = mid.copy()
+    q[5] = 4.0
+    (msg,) = r.check_positions(q, "via point")
+    assert "\n" not in msg and "via point" in msg and r.joint_names[5] in msg and "4" in msg
+    assert "-0.0175" in msg and "3.7525" in msg
+    assert len(r.check_positions(np.zeros(3))) == 1
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), [
+    ("q_max = [1.0, 2.0]", "q_max = [1.0, 2.0, 3.0]", "joints.q_max", "names has 2"),
+    ("v_max = [1.0, 2.0]", "v_max = [1.0, 0.0]", "joints.v_max[1]", "> 0"),
+    ("a_max = [3.0, 4.0]", "a_max = [-3.0, 4.0]", "joints.a_max[0]", "> 0"),
+    ("q_min = [-1.0, -2.0]", "q_min = [1.0, -2.0]", "joints.q_min[0]", "< joints.q_max[0]"),
+    ("j_max = [10.0, 20.0]", 'j_max = [10.0, "fast"]', "joints.j_max[1]", "not a finite number"),
+    ("j_max = [10.0, 20.0]", "j_max = [10.0, nan]", "joints.j_max[1]", "not a finite number"),
+    ("j_max = [10.0, 20.0]", "j_max = 10.0", "joints.j_max", "array of 2 numbers"),
+    ('units = "rad"', "units = 1", "units", "non-empty string"),
+    ('units = "rad"', 'units = "rad"\ncolor = "red"', "color", "allowed"),
+    ('names = ["j1", "j2"]', 'names = ["j1", "j1"]', "joints.names", "distinct"),
+    ("[joints]", "[joint]", "joint", "allowed"),
+    ("q_max = [1.0, 2.0]", "q_max = [1.0, 2.0", "robot.toml", "TOML"),
+])
+def test_bad_robot_files_fail_in_one_line(tmp_path, old, new, key, words):
+    assert old in GOOD
+    path = _write(tmp_path, GOOD.replace(old, new))
+    with pytest.raises(RobotError) as e:
+        load_robot(path)
+    msg = str(e.value)
+    assert "\n" not in msg and str(path) in msg and key in msg and words in msg, msg
+    assert isinstance(e.value, ValueError)
+
+
+def test_good_file_and_unknown_names(tmp_path):
+    r = load_robot(str(_write(tmp_path, GOOD)))
+    assert r.dof == 2 and r.joint_names == ("j1", "j2") and r.a_max.tolist() == [3.0, 4.0]
+    with pytest.raises(RobotError, match=r"^unknown robot 'ur5': available: .*panda") as e:
+        load_robot("ur5")
+    assert "\n" not in str(e.value)
+    with pytest.raises(RobotError, match="no such robot file"):
+        load_robot(tmp_path / "missing.toml")
+
+
+# ----------------------------------------------------------------------------------------------
+# retime_joint_path on Panda limits
+# ----------------------------------------------------------------------------------------------
+
+PANDA_ROBOT = load_robot("panda")
+S = np.linspace(0.0, 1.0, 401)
+H = 10 * S**3 - 15 * S**4 + 6 * S**5  # quintic rest-to-rest blend: q, q', q'' = 0 at both ends
+DH = 30 * S**2 * (1 - S) ** 2
+
+
+def straight_line(d, q0=None):
+    """q_j(s) = q0_j + d_j H(s): a straight line in joint space (one constant joint if d_j = 0)."""
+    q0 = (PANDA_ROBOT.q_min + PANDA_ROBOT.q_max) / 2 if q0 is None else q0
+    return q0[:, None] + d[:, None] * H, d[:, None] * DH
+
+
+def exact_line_optimum(d, v, a):
+    """Along a straight line the path is H(s) itself under |H'| <= min v/|d|, |H''| <= min a/|d|."""
+    m = d != 0
+    return path_optimal_duration(H, np.min(v[m] / np.abs(d[m])), np.min(a[m] / np.abs(d[m])),
+                                 dq_ds=DH, s=S)
+
+
+def check_motion(r, Q, v, a, s=S):
+    t = np.linspace(0.0, r.duration, 6001)
+    P = r.evaluate(t)
+    assert P.shape == (4, Q.shape[0], t.size)
+    assert np.all(np.abs(P[1]) <= v[:, None] * (1 + 1e-3))
+    assert np.all(np.abs(P[2]) <= a[:, None] * (1 + 1e-2))
+    np.testing.assert_array_equal(P[0][:, 0], Q[:, 0])
+    np.testing.assert_allclose(P[0][:, -1], Q[:, -1], atol=1e-12)
+    np.testing.assert_allclose(P[1][:, [0, -1]], 0.0, atol=1e-12)
+    # passes through Q at the sampled s
+    ts = r.time_at(s)
+    assert np.all(np.diff(ts) >= 0) and ts[0] == 0 and ts[-1] == pytest.approx(r.duration)
+    np.testing.assert_allclose(r.evaluate(ts)[0], Q, rtol=0,
+                               atol=1e-9 * np.max(np.ptp(Q, axis=1)) + 1e-12)
+
+
+def test_single_moving_joint_matches_the_1dof_optimum():
+    d = np.zeros(7)
+    d[1] = -1.5
+    Q, dQ = straight_line(d)
+    v, a = PANDA_ROBOT.v_max, PANDA_ROBOT.a_max
+    r = retime_joint_path(S, Q, dQ, v, a)
+    lb = joint_lower_bound(S, Q, dQ, v, a)
+    assert r.ok, r.status
+    assert lb == pytest.approx(exact_line_optimum(d, v, a), rel=1e-12) and r.lower_bound == lb
+    assert lb * (1 - 1e-3) <= r.duration <= lb * 1.02
+    check_motion(r, Q, v, a)
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.lists(st.floats(-1, 1).filter(lambda x: abs(x) > 0.02), min_size=6, max_size=6),
+       st.integers(0, 6))
+def test_seven_joints_one_constant(fracs, const):
+    """From the middle of the joint ranges up to 0.45 of each range (inside the Panda's limits)."""
+    span = PANDA_ROBOT.q_max - PANDA_ROBOT.q_min
+    d = np.insert(np.array(fracs), const, 0.0) * 0.45 * span  # joint `const` does not move
+    Q, dQ = straight_line(d)
+    v, a = PANDA_ROBOT.v_max, PANDA_ROBOT.a_max
+    r = retime_joint_path(S, Q, dQ, v, a)
+    lb = joint_lower_bound(S, Q, dQ, v, a)
+    exact = exact_line_optimum(d, v, a)  # the multi-DOF optimum of a straight line
+    assert r.ok, r.status
+    assert lb <= exact * (1 + 1e-12)
+    assert r.duration >= lb * (1 - 1e-3) and r.duration >= exact * (1 - 1e-3)
+    assert r.duration <= exact * 1.02
+    assert r.peak_velocity[const] == 0 and r.peak_acceleration[const] == 0
+    check_motion(r, Q, v, a)
+    assert PANDA_ROBOT.check_positions(Q) == []
+
+
+def test_curved_path_and_kinks():
+    """A curved 2-joint path (not a line) and a kink: the same direction passes, a turn stops."""
+    v, a = np.array([1.0, 2.0]), np.array([3.0, 5.0])
+    Q = np.stack([np.sin(2 * S), H])
+    dQ = np.stack([2 * np.cos(2 * S), DH])
+    r = retime_joint_path(S, Q, dQ, v, a)
+    lb = joint_lower_bound(S, Q, dQ, v, a)
+    assert r.ok and lb * (1 - 1e-3) <= r.duration, (r.status, r.duration, lb)
+    check_motion(r, Q, v, a)
+    # straight line with a speed jump at s = 0.5 (same direction): no stop needed
+    s = np.concatenate([np.linspace(0, 0.5, 201), np.linspace(0.5, 1, 201)])
+    g = np.concatenate([np.linspace(0, 0.5, 201), 0.5 + 2 * np.linspace(0, 0.5, 201)])
+    dg = np.concatenate([np.ones(201), 2 * np.ones(201)])
+    Qk, dQk = np.stack([g, -g]), np.stack([dg, -dg])
+    rk = retime_joint_path(s, Qk, dQk, v, a)
+    lbk = joint_lower_bound(s, Qk, dQk, v, a)
+    assert rk.ok and lbk * (1 - 1e-3) <= rk.duration <= lbk * 1.03, (rk.status, rk.duration, lbk)
+    check_motion(rk, Qk, v, a, s=s)
+    # a corner (joint 2 starts after joint 1 stops): the robot stops there, = sum of two moves
+    dg1 = np.concatenate([np.ones(201), np.zeros(201)])
+    dg2 = np.concatenate([np.zeros(201), np.ones(201)])
+    Qc = np.stack([np.minimum(s, 0.5) * 2, np.maximum(s - 0.5, 0) * 2])
+    rc = retime_joint_path(s, Qc, 2 * np.stack([dg1, dg2]), v, a)
+    exact = sum(path_optimal_duration(np.array([0.0, 1.0]), v[j], a[j]) for j in range(2))
+    assert rc.ok and exact * (1 - 1e-3) <= rc.duration <= exact * 1.03, (rc.status, rc.duration, exact)
+
+
+def test_joint_path_failures_are_statuses():
+    Q, dQ = straight_line(np.ones(7))
+    v, a = PANDA_ROBOT.v_max, PANDA_ROBOT.a_max
+    cases = [
+        retime_joint_path(S, Q, dQ, v[:6], a),
+        retime_joint_path(S, Q, dQ, v, -a),
+        retime_joint_path(S, Q[:, :-1], dQ, v, a),
+        retime_joint_path(S[::-1], Q, dQ, v, a),
+        retime_joint_path(S, Q, dQ, v, a, gridpoints=1),
+    ]
+    for r in cases:
+        assert r.status.startswith("error: ") and np.isnan(r.duration) and "\n" not in r.status
+        assert np.isnan(r.evaluate([0.0])).all()
+    with pytest.raises(ValueError, match="v_max"):
+        joint_lower_bound(S, Q, dQ, v[:6], a)
+    rest = retime_joint_path(S, np.ones((3, S.size)), np.zeros((3, S.size)), v[:3], a[:3])
+    assert rest.ok and rest.duration == 0 and rest.evaluate([0.0, 1.0])[0].tolist() == [[1, 1]] * 3
