@@ -33,9 +33,21 @@ PATH_SAMPLES = 1001
 _RESULTS = ("status", "message", "S_v", "zeta", "zeta_v", "r", "iterations",
             "predicted_iterations", "solve_time")
 _LIMITS = ("t_s_ref", "t_v_ref", "limits_scale", "limits_status")
+#: Columns of design studies: each problem (a study case) becomes its reference row (the
+#: shapes given, if any), its best design and the points of its front, sharing ``problem_id``.
+DESIGN_RESULTS = ("problem_id", "role", "front_index", "design_status", "design_message",
+                  "design_objective", "design_value", "design_evaluations", "design_seconds")
+#: Columns of robot studies (one row per joint; the motion's columns repeated on each).
+ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_max",
+                 "slowest_joint", "robot_toppra_duration", "robot_toppra_ratio",
+                 "robot_toppra_status", "robot_lower_bound")
 _STRINGS = {"case_id", "label", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
-            "message", "continuity", "limits_status"}
-_INTEGERS = {"max_iter", "samples", "iterations", "sign_changes"}
+            "message", "continuity", "limits_status", "problem_id", "role", "design_message",
+            "design_objective", "design_continuity", "design_rest", "design_minimize",
+            "design_pareto", "robot", "joints", "joint_name", "slowest_joint"}
+_INTEGERS = {"max_iter", "samples", "iterations", "sign_changes", "front_index",
+             "design_evaluations", "design_front_size", "design_population",
+             "design_generations", "design_seed", "joint"}
 
 
 def _limits_first(cases: pd.DataFrame) -> np.ndarray:
@@ -45,9 +57,11 @@ def _limits_first(cases: pd.DataFrame) -> np.ndarray:
     return np.isfinite(pd.to_numeric(cases["v_max"], errors="coerce").to_numpy(float))
 
 
-def result_columns(baselines: dict | None, limits: bool = False) -> list[str]:
-    """Columns a chunk adds to its cases, in order, for the given baselines."""
-    cols = [*_RESULTS, *(_LIMITS if limits else ()), *METRICS]
+def result_columns(baselines: dict | None, limits: bool = False, design: bool = False,
+                   robot: bool = False) -> list[str]:
+    """Columns a chunk adds to its cases, in order, for the given baselines and study kind."""
+    cols = [*(DESIGN_RESULTS if design else ()), *(ROBOT_RESULTS if robot else ()), *_RESULTS,
+            *(_LIMITS if limits else ()), *METRICS]
     for name in BASELINES:
         if (baselines or {}).get(name):
             cols += [f"{name}_duration", f"{name}_ratio", f"{name}_status"]
@@ -67,9 +81,12 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None) -> pd.Dat
     (strings, nullable Int64, float64), so shards with failed rows concatenate cleanly."""
     out = {}
     limits = bool(_limits_first(rows).any())
-    for col in [*input_columns, *result_columns(baselines, limits)]:
+    kinds = {"design": "design_continuity" in rows, "robot": "robot" in rows}
+    for col in [*input_columns, *result_columns(baselines, limits, **kinds)]:
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
-        if col in _STRINGS or col.endswith("_status") or col.endswith("_continuity"):
+        if col == "design_no_overshoot":
+            out[col] = v.astype("boolean")
+        elif col in _STRINGS or col.endswith("_status") or col.endswith("_continuity"):
             out[col] = v.astype(object).where(v.notna(), "").astype(str)
         elif col in _INTEGERS or col.endswith("_sign_changes"):
             out[col] = pd.to_numeric(v, errors="coerce").astype("Int64")
@@ -279,13 +296,14 @@ def _apply_limits(cases: pd.DataFrame) -> pd.DataFrame:
 
 def _solve(cases, baselines, record):
     baselines = {k: bool(v) for k, v in (baselines or {}).items() if v}
-    cases = _apply_limits(cases.reset_index(drop=True))
-    parts = []
+    cases, failed = expand_designs(cases.reset_index(drop=True))
+    cases = _apply_limits(cases)
+    parts = [(_error_rows(failed, None), [])] if len(failed) else []
     for _, group in cases.groupby(["method", "tol", "max_iter"], sort=False):
         parts.append(_solve_group(group.reset_index(drop=True), baselines, record))
     rows = pd.concat([p[0] for p in parts], ignore_index=True)
     recs = {r.case_id: r for p in parts for r in p[1]}
-    order = {cid: k for k, cid in enumerate(cases["case_id"])}
+    order = {cid: k for k, cid in enumerate(pd.concat([failed["case_id"], cases["case_id"]]))}
     rows = rows.sort_values("case_id", key=lambda s: s.map(order), kind="stable")
     rows = rows.reset_index(drop=True)
     return rows, [recs[c] for c in rows["case_id"] if c in recs]
@@ -391,9 +409,130 @@ def _recordings(group, rows, b, profiles, per_case):
 
 
 def _error_rows(group, message):
+    """Rows with status ``"error"``; ``message`` None keeps each row's own ``message``."""
     N = len(group)
+    group = group.reset_index(drop=True)
+    if message is None:
+        message = group.pop("message").to_numpy(object)
     cols = dict(status=np.full(N, "error", object), message=np.full(N, message, object))
     for k in ("S_v", "zeta", "zeta_v", "r", "iterations", "predicted_iterations", "solve_time"):
         cols[k] = np.full(N, np.nan)
     cols.update(_nan_metrics(N))
     return pd.concat([group, pd.DataFrame(cols)], axis=1)
+
+
+# ---------------------------------------------------------------- design studies
+
+
+def _goals_of(row):
+    """The :class:`pipeline.design.Goals` of a design study's case (its ``design_*`` columns)."""
+    from .design import Goals
+
+    lim = {k: float(row[f"design_{k}"]) for k in ("v_max", "a_max", "j_max")}
+    return Goals(continuity=row["design_continuity"], rest=row["design_rest"],
+                 no_overshoot=bool(row["design_no_overshoot"]),
+                 minimize=row["design_minimize"],
+                 pareto=tuple(p for p in str(row["design_pareto"]).split(",") if p),
+                 **{k: np.inf if np.isnan(v) else v for k, v in lim.items()})
+
+
+def _search_options(row) -> dict:
+    return {"seed": int(row["design_seed"]), "population": int(row["design_population"]),
+            "generations": int(row["design_generations"])}
+
+
+_RULE_OF = {"continuity": {"C1": {"a_v": "c1"}, "C2": {"n_v": "c2", "a_v": "c2"}},
+            "rest": {"v": {"a": "rest"}, "va": {"n": "rest2", "a": "rest2"}}}
+
+
+def _designed_row(row, case_id, role, params, d, index=None, **extra) -> dict:
+    """One output row of a design: the problem's columns with the designed inputs."""
+    out = dict(row)
+    out.update({k: float(params[k]) for k in INPUTS if k in params})
+    for k in ("n", "a", "n_v", "a_v"):
+        out[f"{k}_rule"] = ""
+    for key, level in (("continuity", d.goals.continuity), ("rest", d.goals.rest)):
+        for k, rule in _RULE_OF[key].get(level, {}).items():
+            out[f"{k}_rule"] = rule
+    objective = ",".join(d.goals.objectives)
+    out.update(case_id=case_id, problem_id=row["case_id"], role=role, front_index=index,
+               design_status=d.status, design_message=d.message, design_objective=objective,
+               design_value=d.values.get(d.goals.objectives[0], np.nan),
+               design_evaluations=d.evaluations, design_seconds=d.seconds, **extra)
+    return out
+
+
+def _problem_rows(row) -> list[dict]:
+    """Reference (the shapes given, if any), best design and front of one design problem."""
+    from .design import design
+
+    goals = _goals_of(row)
+    d = design({k: row[k] for k in ("q0", "via", "final", "t_v", "t_s")}, goals,
+               front_size=int(row["design_front_size"]), **_search_options(row))
+    cid = row["case_id"]
+    rows = []
+    if all(np.isfinite(float(row[k])) for k in ("n", "a", "n_v", "a_v")):
+        ref = dict(row)
+        ref.update(problem_id=cid, role="reference", case_id=f"{cid}-ref",
+                   design_objective=",".join(goals.objectives))
+        rows.append(ref)
+    rows.append(_designed_row(row, f"{cid}-design", "design", d.best, d))
+    if d.front is not None:
+        for k, params in enumerate(d.front.to_dict("records")):
+            r = _designed_row(row, f"{cid}-f{k:03d}", "front", params, d, index=k)
+            r["design_value"] = params[goals.objectives[0]]
+            rows.append(r)
+    return rows
+
+
+def _motion_rows(row) -> list[dict]:
+    """One row per joint of a robot study's motion (:func:`pipeline.motion.design_motion`)."""
+    import json
+
+    from .motion import design_motion
+    from .robots import load_robot
+
+    robot = load_robot(row["robot"])
+    joints = json.loads(row["joints"])
+    goals = _goals_of(row.to_dict() | {"design_v_max": 1.0})  # limits: the robot's, per joint
+    m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot,
+                      continuity=goals.continuity, rest=goals.rest,
+                      no_overshoot=goals.no_overshoot, minimize=goals.minimize,
+                      **_search_options(row))
+    tp = m.toppra
+    motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
+              "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,
+              "robot_toppra_ratio": m.t_s / tp.duration if tp.status == "ok" else np.nan,
+              "robot_lower_bound": m.lower_bound}
+    rows = []
+    for j, d in enumerate(m.joints):
+        r = _designed_row(row, f"{row['case_id']}-j{j}", "design", d.best, d, joint=j,
+                          joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
+                          joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion)
+        r["label"] = robot.joint_names[j]
+        r["design_objective"] = goals.minimize  # the motion's (other joints: j_peak at its t_s)
+        if m.status != "optimal" and d.status == "optimal":
+            r["design_status"], r["design_message"] = "infeasible", m.message
+        rows.append(r)
+    return rows
+
+
+def expand_designs(cases: pd.DataFrame):
+    """Replace each case of a design study by its designed rows; ``(rows, failed)``.
+
+    ``failed`` holds the problems whose design raised, with the message (they are not solved).
+    Cases of other studies are returned unchanged.
+    """
+    if "design_continuity" not in cases:
+        return cases, cases.iloc[:0]
+    rows, failed = [], []
+    for _, row in cases.iterrows():
+        try:
+            rows += _motion_rows(row) if row.get("robot", "") else _problem_rows(row)
+        except Exception as err:  # a failed design is a row with its message, never fatal
+            bad = dict(row)
+            bad.update(problem_id=row["case_id"], role="design", design_status="error",
+                       message=f"design: {type(err).__name__}: {err}".splitlines()[0])
+            failed.append(bad)
+    return (pd.DataFrame(rows, columns=None if rows else cases.columns),
+            pd.DataFrame(failed, columns=None if failed else cases.columns))

@@ -1148,11 +1148,186 @@ def _limits(run: Run) -> Section | None:
     return Section("Limits-first durations", "limits", blocks)
 
 
+# ---------------------------------------------------------------------------------------------
+# Design studies: designs against the given shapes, Pareto fronts; robot motions
+
+_LEVEL = {"C0": 0, "C1": 1, "C2": 2}
+_DESIGN_COLS = ("n", "a", "n_v", "a_v", "t_s", "overshoot", "j_peak", "a_peak", "continuity",
+                "v_end", "optimal_path_ratio", "toppra_path_ratio")
+
+
+def _dominating(front: pd.DataFrame, ref: pd.Series, objectives: list[str]) -> pd.Series | None:
+    """The front point that dominates ``ref`` on ``objectives`` with the largest smallest
+    relative margin, or None."""
+    F = front[objectives].to_numpy(float)
+    r = ref[objectives].to_numpy(float)
+    dom = np.all(F <= r, axis=1) & np.any(F < r, axis=1)
+    if not dom.any():
+        return None
+    with np.errstate(invalid="ignore", divide="ignore"):
+        margin = np.min((r - F) / np.maximum(np.abs(r), 1e-12), axis=1)
+    k = np.flatnonzero(dom)[np.argmax(np.where(dom, margin, -np.inf)[dom])]
+    return front.iloc[k]
+
+
+def _designs(run: Run) -> Section | None:
+    """Design studies (single joint): each problem's reference, best design and front."""
+    df = run.df
+    if "role" not in df or "joint" in df:
+        return None
+    blocks: list = [Text(
+        "Each problem's shapes were designed for the goals of its `[design]` table "
+        "(`pipeline.design`): closed-form rules where a goal fixes parameters (C1, C2 at t_v; "
+        "rest at t_s), differential evolution or NSGA-II over the rest, every candidate "
+        "pole-free by construction. Continuity is the class measured on the final trajectory "
+        "(jumps at most 1e-4 of the peak count as zero), so a C1 design can measure C2. "
+        "`reference` rows are the shapes given in the study (the article's).")]
+    rows, figs = [], []
+    for pid, g in df.groupby("problem_id", sort=False):
+        first = g.iloc[0]
+        best = g[g["role"] == "design"]
+        ref = g[g["role"] == "reference"]
+        label = first.get("label", "") or pid
+        for role, part in (("reference", ref), ("design", best)):
+            if len(part):
+                r = part.iloc[0]
+                rows.append({"problem": label, "goals": _goal_text(first), "role": role,
+                             "status": r["design_status"] if role == "design" else "",
+                             **{c: r[c] for c in _DESIGN_COLS if c in g}})
+        if len(best) and best["design_status"].iloc[0] != "optimal":
+            blocks.append(Text(f"**{label}, {_goal_text(first)}: infeasible.** "
+                               + str(best["design_message"].iloc[0])))
+    table = pd.DataFrame(rows)
+    blocks.append(Table(_cells(table), "References and best designs (for a front: the point "
+                                       "with the smallest first objective)"))
+    if "front_index" in df and df["role"].eq("front").any():
+        blocks += _against_reference(df)
+        figs.append(Figure("design-fronts", _png(_fronts_figure(df)),
+                           "Pareto fronts per problem and continuity class (log scales); stars: "
+                           "the reference shapes, at their measured continuity."))
+    return Section("Designs", "designs", blocks + figs)
+
+
+def _goal_text(r) -> str:
+    parts = [f"continuity {r['design_continuity']}"]
+    if r["design_rest"] != "none":
+        parts.append(f"rest {r['design_rest']}")
+    if bool(r["design_no_overshoot"]):
+        parts.append("no overshoot")
+    parts += [f"{k} ≤ {r[f'design_{k}']:g}" for k in ("v_max", "a_max", "j_max")
+              if np.isfinite(float(r[f"design_{k}"]))]
+    what = str(r["design_objective"]).replace(",", " vs ")
+    return ", ".join(parts) + ("; front of " if "," in str(r["design_objective"])
+                               else "; minimise ") + what
+
+
+def _against_reference(df: pd.DataFrame) -> list:
+    """Per reference: the front point dominating it at its own continuity and at C2."""
+    out, rows = [], []
+    refs = df[df["role"] == "reference"].drop_duplicates(subset=["label", *INPUTS])
+    for _, ref in refs.iterrows():
+        same = df[(df["label"] == ref["label"]) & (df["role"] == "front")]
+        for _, g in same.groupby("problem_id", sort=False):
+            level = g["design_continuity"].iloc[0]
+            if _LEVEL.get(level, -1) < _LEVEL.get(ref["continuity"], 0):
+                continue
+            objectives = str(g["design_objective"].iloc[0]).split(",")
+            dom = _dominating(g, ref, objectives)
+            row = {"problem": ref["label"], "design continuity": level,
+                   "reference continuity": ref["continuity"],
+                   **{f"reference {k}": ref[k] for k in objectives}}
+            if dom is None:
+                x, y = objectives[:2]
+                near = g[g[x] <= ref[x]]
+                why = (f"; at {x} ≤ the reference's the front's lowest {y} is "
+                       f"{fmt(near[y].min())}" if len(near) else
+                       f"; every front point has more {x}")
+                row.update({f"design {k}": np.nan for k in objectives},
+                           result=f"none of {len(g)} front points dominates" + why)
+            else:
+                row.update({f"design {k}": dom[k] for k in objectives},
+                           **{f"design {k}": dom[k] for k in ("n", "a", "n_v", "a_v")},
+                           result="dominates")
+            rows.append(row)
+    if rows:
+        t = pd.DataFrame(rows)
+        out.append(Table(_cells(t), "Designs that dominate the reference shapes (all "
+                                    "objectives no worse, one better) at the same or a higher "
+                                    "continuity class: the one with the largest smallest "
+                                    "relative margin"))
+    return out
+
+
+def _fronts_figure(df: pd.DataFrame) -> MplFigure:
+    labels = list(dict.fromkeys(df["label"]))
+    fig = MplFigure(figsize=(4.2 * len(labels), 3.6))
+    colors = {"C0": "#d95f02", "C1": "#1b9e77", "C2": "#7570b3"}
+    for k, label in enumerate(labels):
+        ax = fig.add_subplot(1, len(labels), k + 1)
+        d = df[df["label"] == label]
+        objectives = str(d["design_objective"].iloc[0]).split(",")[:2]
+        x, y = objectives
+        for level, g in d[d["role"] == "front"].groupby("design_continuity"):
+            xs = np.maximum(g[x].to_numpy(float), 1e-12)
+            ax.plot(xs, g[y], "o", ms=3, color=colors.get(level, "gray"), label=f"front {level}")
+        ref = d[d["role"] == "reference"]
+        if len(ref):
+            r = ref.iloc[0]
+            ax.plot(max(float(r[x]), 1e-12), r[y], "*", ms=14, color="black",
+                    label=f"reference ({r['continuity']})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        ax.set_title(str(label))
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _robot(run: Run) -> Section | None:
+    """Robot studies: per motion, each joint's design against its limits; multi-DOF toppra."""
+    df = run.df
+    if "joint" not in df:
+        return None
+    blocks: list = [Text(
+        "One row per joint. All joints share t_v and t_s; with `minimize = \"t_s\"` the slowest "
+        "joint's shortest feasible t_s sets the motion's and the other joints are designed again "
+        "there for the lowest peak jerk. The ratios are peak over the joint's limit (hard "
+        "goals, ≤ 1). toppra retimes the same joint-space path under the same per-joint |v|, "
+        "|a| limits (no jerk limit); the lower bound is the slowest joint's exact 1-DOF optimum "
+        "along the path. The C1 and rest rules need t_v > 1 and t_s > 1 (the method is not "
+        "time-unit invariant), which can bound t_s before any joint limit does.")]
+    for pid, g in df.groupby("problem_id", sort=False):
+        first = g.iloc[0]
+        t = pd.DataFrame({
+            "joint": g["joint_name"], "q0": g["q0"], "via": g["via"], "final": g["final"],
+            "n": g["n"], "a": g["a"], "n_v": g["n_v"], "a_v": g["a_v"],
+            "|v|/v_max": g["v_peak"] / g["joint_v_max"],
+            "|a|/a_max": g["a_peak"] / g["joint_a_max"],
+            "|j|/j_max": g["j_peak"] / g["joint_j_max"], "continuity": g["continuity"],
+            "status": g["design_status"]})
+        summary = (f"**Motion `{pid}`** ({_goal_text(first)}): t_v = {fmt(first['t_v'])} s, "
+                   f"t_s = {fmt(first['t_s'])} s"
+                   + (f" (slowest joint: {first['slowest_joint']})" if first["slowest_joint"]
+                      else "")
+                   + f"; toppra multi-DOF T* = {fmt(first['robot_toppra_duration'])} s "
+                   f"({first['robot_toppra_status']}), t_s / T* = "
+                   f"{fmt(first['robot_toppra_ratio'])}; lower bound "
+                   f"{fmt(first['robot_lower_bound'])} s.")
+        blocks += [Text(summary), Table(_cells(t), f"Joint designs of motion {pid}")]
+        bad = g[g["design_status"] != "optimal"]
+        if len(bad):
+            blocks.append(Text("Infeasible: " + str(bad["design_message"].iloc[0])))
+    return Section("Robot motions", "robot", blocks)
+
+
 def build_sections(run: Run) -> list[Section]:
     """Every section that applies to the run, in report order."""
     with matplotlib.rc_context(STYLE), np.errstate(invalid="ignore", divide="ignore"):
         parts = [_overview(run), _reproduction(run), _article_figures(run), _limits(run),
-                 _convergence(run), _sweeps(run), _failures(run), _recordings(run)]
+                 _designs(run), _robot(run), _convergence(run), _sweeps(run), _failures(run),
+                 _recordings(run)]
     return [s for s in parts if s is not None]
 
 

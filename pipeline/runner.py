@@ -6,13 +6,14 @@ Layout of an output directory ``data/<name>/``::
     results.parquet/chunk-00000.parquet ...   one shard per chunk, each written atomically
     recordings/chunk-00000.rrd ... one Rerun file per chunk, same application and recording id
 
-The runner is written against :class:`concurrent.futures.Executor`: the process pool (default)
-and dask.distributed's executor share one code path.  The chunking depends on the number of
-cases only, so ``--resume`` with other workers or another backend skips exactly the chunks that
-are complete.  A chunk is complete when its shard (and, with recordings, its ``.rrd``) exists;
-both are renamed into place only when whole, so Ctrl-C or ``kill -9`` loses at most the chunks
-in flight.  Multi-node dask runs need ``recordings/`` on a directory shared by the workers and
-the driver; shards and the manifest are written by the driver and need nothing shared.
+The runner is written against :class:`concurrent.futures.Executor`: the process pool (default) and
+dask.distributed's executor share one code path. The chunking depends on the number of cases only
+(one problem per chunk in a design study), so ``--resume`` with other workers or another backend
+skips exactly the chunks that are complete. A chunk is complete when its shard (and, with
+recordings, its ``.rrd``) exists; both are renamed into place only when whole, so Ctrl-C or ``kill
+-9`` loses at most the chunks in flight. Multi-node dask runs need ``recordings/`` on a directory
+shared by the workers and the driver; shards and the manifest are written by the driver and need
+nothing shared.
 
 Worker death (OOM, a signal) breaks a process pool or makes dask report a killed worker; the
 chunks that were in flight are then retried one at a time on a fresh worker, bisected down to
@@ -231,7 +232,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     shards_dir, rec_dir = out / SHARDS, out / RECORDINGS
     cases = study.cases()
     N = len(cases)
-    size = chunk_size_for(N)
+    size = 1 if study.design is not None else chunk_size_for(N)  # a design takes seconds
     n_chunks = math.ceil(N / size)
     manifest_path = out / MANIFEST
     study_hash = _study_hash(study)
@@ -285,7 +286,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     def finish(i, rows):
         _write_shard(shard(i), rows)
         bad = int((~rows["status"].isin(["exact", "converged"])).sum())
-        prog.update(len(rows), bad)
+        prog.update(len(chunks[i]), bad)  # a design study's chunk has more rows than cases
 
     try:
         attempts = dict.fromkeys(chunks, 0)

@@ -37,7 +37,8 @@ MODEL_KEYS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
 VIA_KEYS = ("via", "t_v", "n_v", "a_v")
 REQUIRED = ("q0", "final", "t_s", "n", "a")
 INPUT_KEYS = (*MODEL_KEYS, "label")
-TOP_KEYS = ("name", "description", "inputs", "zip", "solver", "sampling", "baselines", "limits")
+TOP_KEYS = ("name", "description", "inputs", "zip", "solver", "sampling", "baselines", "limits",
+            "design", "robot", "joints")
 SOLVER_KEYS = ("method", "tol", "max_iter", "s_v0")
 METHODS = ("closed-form", "fixed-point")
 BASELINES = ("williams", "toppra_path", "toppra_waypoints", "optimal_path", "ruckig")
@@ -46,6 +47,16 @@ RANGE_KEYS = ("start", "stop", "num", "log")
 RULE_KEYS = ("a", "a_v", "n", "n_v")
 SOLVER_DEFAULTS = {"method": "closed-form", "tol": 1e-12, "max_iter": 100_000, "s_v0": "via"}
 SAMPLES_DEFAULT = 201
+#: ``[design]`` keys (:class:`pipeline.design.Goals` and search options) and their defaults;
+#: the first seven may be lists (axes).  Cases carry them as ``design_<key>`` columns.
+DESIGN_DEFAULTS = {
+    "continuity": "C0", "rest": "none", "no_overshoot": False, "minimize": "j_peak",
+    "v_max": math.nan, "a_max": math.nan, "j_max": math.nan, "pareto": "", "front_size": 100,
+    "population": 15, "generations": 100, "seed": 0,
+}
+DESIGN_AXES = ("continuity", "rest", "no_overshoot", "minimize", "v_max", "a_max", "j_max")
+DESIGN_COLUMNS = tuple(f"design_{k}" for k in DESIGN_DEFAULTS)
+JOINT_KEYS = ("q0", "via", "final")
 #: Columns of :meth:`Study.cases`, in order.
 COLUMNS = (
     "case_id", "label", *MODEL_KEYS, *(f"{k}_rule" for k in RULE_KEYS),
@@ -287,9 +298,26 @@ def _split(entries: dict, axis_name) -> tuple[dict, list]:
     return const, axes
 
 
-def _check_required(origin: dict, entries: dict, probs) -> None:
-    """Report missing inputs: the end term always, the via term when via is given."""
+def _check_required(origin: dict, entries: dict, probs, design=False, robot=False) -> None:
+    """Report missing inputs: the end term always, the via term when via is given (in a design
+    study the shapes are designed, a robot study's waypoints are in ``[joints]``)."""
+    if design:
+        shapes_given = [k for k in RULE_KEYS if k in origin]
+        if shapes_given and len(shapes_given) < len(RULE_KEYS):
+            missing = [k for k in ("n", "a", "n_v", "a_v") if k not in origin]
+            probs.append((f"inputs.{missing[0]}", "missing: a design study's shapes are the "
+                                                  "reference design: give all of n, a, n_v, "
+                                                  "a_v or none"))
+        if robot:
+            for k in ("t_v", "t_s"):
+                if k not in origin:
+                    probs.append((f"inputs.{k}", "missing: required (shared by all joints)"))
+            return
+        if "via" not in origin:
+            probs.append(("inputs.via", "missing: a design study needs a via point"))
     for k in REQUIRED:
+        if design and k in RULE_KEYS:
+            continue
         if k not in origin:
             probs.append((f"inputs.{k}", "missing: required (a number, a list or a range table)"))
     if "via" not in origin:
@@ -299,7 +327,7 @@ def _check_required(origin: dict, entries: dict, probs) -> None:
         return
     kind, v = entries.get("via", ("const", None))
     if kind == "range" or any(x is not None for x in (v if kind == "axis" else [v])):
-        for k in ("t_v", "n_v", "a_v"):
+        for k in ("t_v",) if design else ("t_v", "n_v", "a_v"):
             if k not in origin:
                 why = "via is given without t_v" if k == "t_v" else "required when via is given"
                 probs.append((f"inputs.{k}", f'missing: {why} (or set via = "none")'))
@@ -308,13 +336,15 @@ def _check_required(origin: dict, entries: dict, probs) -> None:
 # ---------------------------------------------------------------- one case
 
 
-def _resolve(raw: dict) -> tuple[dict, dict, list]:
+def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
     """Resolve the rules of one input combination and check it against the domain.
 
     Returns the resolved values (None where unset or unresolved), the rule names and the
-    problems as ``(key, message)``, at most one per key.
+    problems as ``(key, message)``, at most one per key.  ``placeholders`` stand in for unset
+    keys during the checks and are returned as None.
     """
-    vals = {k: raw.get(k) for k in MODEL_KEYS}
+    stand_in = {k: v for k, v in (placeholders or {}).items() if k not in raw}
+    vals = {k: raw.get(k, stand_in.get(k)) for k in MODEL_KEYS}
     rules = dict.fromkeys(RULE_KEYS, "")
     issues, failed, rule_errors = [], set(), []
     terms = [("n", "a")]
@@ -368,6 +398,7 @@ def _resolve(raw: dict) -> tuple[dict, dict, list]:
         issues.append((keys[-1], msg))
     issues += [(e.parameter, str(e)) for e in errs]
     seen = set()
+    vals.update(dict.fromkeys(stand_in))
     return vals, rules, [(k, m) for k, m in issues if not (k in seen or seen.add(k))]
 
 
@@ -388,7 +419,15 @@ def _inputs_json(row) -> str:
 
 
 def _others_json(row) -> str:
-    return (',"limits":' + _canon({k: _f(row[k]) for k in LIMIT_KEYS})
+    design = ""
+    if row.get("design_continuity", "") not in ("", None):  # design studies only
+        design = ',"design":' + _canon({k: (_f(row[c]) if isinstance(row[c], float | np.floating)
+                                           else row[c].item() if hasattr(row[c], "item")
+                                           else row[c]) for k, c in
+                                       zip(DESIGN_DEFAULTS, DESIGN_COLUMNS, strict=True)})
+        if row.get("robot", ""):
+            design += ',"robot":' + _canon({"robot": row["robot"], "joints": row["joints"]})
+    return (design + ',"limits":' + _canon({k: _f(row[k]) for k in LIMIT_KEYS})
             + ',"samples":' + _canon(int(row["samples"]))
             + ',"solver":' + _canon({"max_iter": int(row["max_iter"]), "method": str(row["method"]),
                                     "s_v0": _f(row["s_v0"]), "tol": _f(row["tol"])}) + "}")
@@ -437,6 +476,10 @@ class Study:
     limits_first : bool
     limits : dict
         ``v_max``, ``a_max``, ``j_max`` as given (empty unless limits-first).
+    design : dict or None
+        The ``[design]`` table as given (None: not a design study).
+    robot : dict or None
+        ``{"robot": name or file, "joints": JSON of the per-joint waypoints}`` (robot studies).
     """
 
     name: str
@@ -449,6 +492,8 @@ class Study:
     baselines: dict
     limits_first: bool
     limits: dict = field(default_factory=dict)
+    design: dict | None = None
+    robot: dict | None = None
     _inputs: dict = field(default_factory=dict, repr=False, compare=False)
     _others: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -457,26 +502,34 @@ class Study:
         """Number of cases (the product of the axis lengths)."""
         return math.prod(n for _, n in self.axes)
 
+    @property
+    def columns(self) -> tuple:
+        """Columns of :meth:`cases`: :data:`COLUMNS`, then :data:`DESIGN_COLUMNS` in a design
+        study, then ``robot, joints`` in a robot study."""
+        return (COLUMNS + (DESIGN_COLUMNS if self.design is not None else ())
+                + (("robot", "joints") if self.robot is not None else ()))
+
     def _frame(self, index: np.ndarray) -> pd.DataFrame:
         m = len(self._others["ids"])
         i_in, i_ot = index // m, index % m
         ids = [_hash(self._inputs["ids"][i], self._others["ids"][j])
                for i, j in zip(i_in.tolist(), i_ot.tolist(), strict=True)]
         cols = {"case_id": ids}
-        for c in COLUMNS[1:]:
+        for c in self.columns[1:]:
             src, idx = (self._inputs, i_in) if c in self._inputs else (self._others, i_ot)
             cols[c] = src[c][idx]
-        return pd.DataFrame(cols, columns=list(COLUMNS))
+        return pd.DataFrame(cols, columns=list(self.columns))
 
     def cases(self) -> pd.DataFrame:
-        """One row per case, in expansion order; the columns are :data:`COLUMNS`."""
+        """One row per case, in expansion order; the columns are :attr:`columns`."""
         return self._frame(np.arange(self.size))
 
     def describe(self, k: int = 5) -> str:
         """Summary for ``--dry-run``: size, axes with lengths and the first ``k`` cases."""
         axes = " x ".join(f"{a} ({n})" for a, n in self.axes) or "no axes"
         head = self._frame(np.arange(min(k, self.size)))
-        keep = ["case_id"] + [c for c in COLUMNS[1:] if c not in ("tol", "max_iter", "samples")
+        keep = ["case_id"] + [c for c in self.columns[1:] if c not in ("tol", "max_iter", "samples",
+                                                                      "joints")
                               and (head[c].astype(str).ne("").any() if head[c].dtype != float
                                    else head[c].notna().any())]
         table = head[keep].rename(index=lambda i: i + 1).rename_axis("case").to_string()
@@ -485,6 +538,9 @@ class Study:
                  f"solver: tol {self.solver['tol']}, max_iter {self.solver['max_iter']}; "
                  f"samples {self.samples}; baselines: "
                  + (", ".join(b for b, on in self.baselines.items() if on) or "none"),
+                 *(["design: " + ", ".join(f"{k} {v}" for k, v in self.design.items())
+                    + (f"; robot {self.robot['robot']}" if self.robot else "")]
+                   if self.design is not None else []),
                  f"first {len(head)} case{'s' * (len(head) != 1)}:", table]
         return "\n".join(lines)
 
@@ -542,7 +598,8 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         raise fail()
     in_const, in_axes = _split(spec["inputs"], lambda k: f"inputs.{k}")
     in_axes += spec["groups"]
-    ot_const, ot_axes = _split(spec["others"], lambda k: f"{spec['section'][k]}.{k}")
+    ot_const, ot_axes = _split(spec["others"],
+                               lambda k: f"{spec['section'][k]}.{k.removeprefix('design_')}")
     axes = _lengths(in_axes + ot_axes)
     size = math.prod(n for _, n in axes)
     if size > MAX_CASES:
@@ -550,8 +607,10 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         probs.append((biggest, f"the grid has {size} cases, more than the limit of {MAX_CASES}"))
         raise fail()
     n_ot = math.prod(n for _, n in axes[len(in_axes):])
-    in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs)
-    ot_data = _other_table(ot_const, ot_axes, spec["samples"], size // n_ot, size, probs)
+    in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs,
+                           _placeholders(spec))
+    ot_data = _other_table(ot_const, ot_axes, spec["samples"], size // n_ot, size, probs,
+                           design=spec["design"] is not None, robot=spec["robot"])
     if probs:
         raise fail()
     return Study(
@@ -559,8 +618,19 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         source_path=Path(path) if path is not None else None, axes=axes,
         solver=spec["solver"], samples=spec["samples"], baselines=spec["baselines"],
         limits_first=spec["limits_first"], limits=spec["limits"],
-        _inputs=in_data, _others=ot_data,
+        design=spec["design"], robot=spec["robot"], _inputs=in_data, _others=ot_data,
     )
+
+
+def _placeholders(spec) -> dict:
+    """Values standing in, for the domain checks, for inputs a design study leaves open: the
+    shapes (designed) and, in a robot study, the waypoints (per joint in ``[joints]``)."""
+    out = {}
+    if spec["design"] is not None:
+        out.update(n=2.0, a=0.0, n_v=2.0, a_v=0.0)
+    if spec["robot"] is not None:
+        out.update(q0=0.0, via=0.0, final=0.0)
+    return out
 
 
 def _structure(data, probs) -> dict:
@@ -588,10 +658,65 @@ def _structure(data, probs) -> dict:
             entries[k] = parsed
     spec = {"name": name, "description": description, "origin": origin,
             "inputs": dict(entries), "groups": _zip_groups(top, entries, origin, probs)}
-    if isinstance(top.get("inputs"), dict):
-        _check_required(origin, entries, probs)
     spec.update(_options(top, probs))
+    spec["robot"] = _robot_spec(top, origin, spec["design"], probs)
+    if isinstance(top.get("inputs"), dict):
+        _check_required(origin, entries, probs, design="design" in top, robot="robot" in top)
     return spec
+
+
+def _robot_spec(top, origin, design, probs) -> dict | None:
+    """``robot`` and ``[joints]``: the robot's name (or file) and per-joint waypoints as JSON."""
+    from .robots import RobotError, load_robot
+
+    if "robot" not in top:
+        if "joints" in top:
+            probs.append(("joints", '[joints] needs robot = "<name>" (the joints\' limits)'))
+        return None
+    ref = top["robot"]
+    if not isinstance(ref, str):
+        probs.append(("robot", f"expected a robot name or file, got {_tname(ref)}"))
+        return None
+    if "design" not in top:
+        probs.append(("design", "missing: a robot study designs every joint's trajectory "
+                                "(add a [design] table)"))
+    for k in (*JOINT_KEYS, "label"):
+        if k in origin:
+            probs.append((origin[k], f"{k} is set per joint in [joints] in a robot study"))
+    for k in LIMIT_KEYS:
+        if design and k in design:
+            probs.append((f"design.{k}", "a robot study takes each joint's limits from the "
+                                         "robot file"))
+    try:
+        robot = load_robot(ref)
+    except RobotError as err:
+        probs.append(("robot", str(err)))
+        return None
+    t = _table(top.get("joints", {}), "joints", JOINT_KEYS, probs)
+    if t is None:
+        return None
+    joints = {}
+    for k in JOINT_KEYS:
+        path = f"joints.{k}"
+        x = t.get(k)
+        if x is None:
+            probs.append((path, f"missing: a list of {robot.dof} positions ({robot.units})"))
+        elif not isinstance(x, list) or len(x) != robot.dof:
+            probs.append((path, f"expected a list of {robot.dof} positions (one per joint of "
+                                f"{robot.name}), got {_tname(x)}"
+                                + (f" of {len(x)}" if isinstance(x, list) else "")))
+        else:
+            vals = [_num(v) for v in x]
+            bad = [i for i, v in enumerate(vals) if v is None or not math.isfinite(v)]
+            if bad:
+                probs.append((f"{path}[{bad[0]}]", f"expected a finite number, got "
+                                                   f"{_tname(x[bad[0]])}"))
+                continue
+            probs.extend((path, m) for m in robot.check_positions(np.array(vals), path))
+            joints[k] = vals
+    if len(joints) < len(JOINT_KEYS):
+        return None
+    return {"robot": ref, "joints": _canon({**joints, "names": list(robot.joint_names)})}
 
 
 def _zip_groups(top, entries, origin, probs) -> list:
@@ -654,8 +779,79 @@ def _options(top, probs) -> dict:
         parsed = _values(x, f"limits.{k}", lambda v, p: _positive(v, p, probs), probs)
         if parsed:
             limits[k], others[k], section[k] = x, parsed, "limits"
+    design = _design_table(top, others, section, probs)
+    if "design" in top and "limits" in top:
+        probs.append(("limits", "a design study takes its limits in [design] (v_max, a_max, "
+                                "j_max); [limits] is the limits-first mode for given shapes"))
     return {"solver": solver, "others": others, "section": section, "samples": samples,
-            "baselines": baselines, "limits_first": "limits" in top, "limits": limits}
+            "baselines": baselines, "limits_first": "limits" in top, "limits": limits,
+            "design": design}
+
+
+def _design_table(top, others, section, probs) -> dict | None:
+    """``[design]``: goals and search options; list values of :data:`DESIGN_AXES` are axes."""
+    from . import design as design_mod
+
+    if "design" not in top:
+        return None
+    t = _table(top["design"], "design", tuple(DESIGN_DEFAULTS), probs)
+    if t is None:
+        return None
+    strings = {"continuity": design_mod.CONTINUITY, "rest": design_mod.REST,
+               "minimize": tuple(design_mod.OBJECTIVES)}
+    given = {}
+    for k, x in t.items():
+        path = f"design.{k}"
+        if k in strings or k == "no_overshoot" or k in LIMIT_KEYS:
+            parse = _design_parser(k, strings.get(k), probs)
+        elif k == "pareto":
+            given[k] = _pareto(x, path, design_mod.OBJECTIVES, probs)
+            continue
+        else:
+            minimum = {"front_size": 4, "population": 5, "generations": 1, "seed": 0}[k]
+            given[k] = _integer(x, path, probs, minimum)
+            continue
+        parsed = _values(x, path, parse, probs, ranges=k in LIMIT_KEYS)
+        if parsed and k in DESIGN_AXES:
+            given[k] = x
+            others[f"design_{k}"], section[f"design_{k}"] = parsed, "design"
+    if any(v is _BAD for v in given.values()):
+        return None
+    for k in given:
+        if k not in DESIGN_AXES:
+            others[f"design_{k}"], section[f"design_{k}"] = ("const", given[k]), "design"
+    return given
+
+
+def _design_parser(key, options, probs):
+    """Parser of one value of an axis-capable ``[design]`` key."""
+    def parse(v, p):
+        if options is not None:
+            return _scalar(v, p, probs, options, number=False)
+        if key in LIMIT_KEYS:
+            return _positive(v, p, probs)
+        if isinstance(v, bool):
+            return v
+        probs.append((p, f"expected true or false, got {_tname(v)}"))
+        return _BAD
+    return parse
+
+
+def _pareto(x, path, objectives, probs):
+    if not isinstance(x, list) or not all(isinstance(v, str) for v in x):
+        probs.append((path, f"expected a list of two or three objective names, got {_tname(x)}"))
+        return _BAD
+    bad = [v for v in x if v not in objectives]
+    if bad:
+        close = difflib.get_close_matches(bad[0], objectives, n=1)
+        hint = f" (did you mean {_q(close[0])}?)" if close else ""
+        probs.append((path, f"unknown objective {_q(bad[0])}{hint}: allowed "
+                            + ", ".join(objectives)))
+        return _BAD
+    if not 2 <= len(x) <= 3 or len(set(x)) != len(x):
+        probs.append((path, f"give two or three different objectives (got {len(x)})"))
+        return _BAD
+    return ",".join(x)
 
 
 def _rows(axes) -> list:
@@ -678,7 +874,7 @@ def _repeated(pairs, axes, case_number, n_other, size, probs) -> None:
                         f"give the same case_id ({n} repeated case{'s' * (n != 1)} of {size})"))
 
 
-def _input_table(const, axes, origin, n_ot, size, probs) -> dict:
+def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None) -> dict:
     """Resolve and check every combination of the input axes: columns and JSON for the ids.
 
     Input combination ``i`` is cases ``i * n_ot + 1 ... (i + 1) * n_ot`` (1-based).
@@ -694,7 +890,7 @@ def _input_table(const, axes, origin, n_ot, size, probs) -> dict:
         raw = dict(const)
         for d in combo:
             raw.update(d)
-        vals, rules, issues = _resolve(raw)
+        vals, rules, issues = _resolve(raw, placeholders)
         out["label"][i] = raw.get("label", "")
         for k in RULE_KEYS:
             out[f"{k}_rule"][i] = rules[k]
@@ -720,27 +916,59 @@ def _input_table(const, axes, origin, n_ot, size, probs) -> dict:
     return out
 
 
-def _other_table(const, axes, samples, n_in, size, probs) -> dict:
-    """Columns and JSON (for the ids) of every combination of the solver and limits axes."""
+def _other_table(const, axes, samples, n_in, size, probs, design=False, robot=None) -> dict:
+    """Columns and JSON (for the ids) of every combination of the solver, limits and design
+    axes; every combination's goals are checked (:func:`pipeline.design.goal_problems`)."""
     base = {**SOLVER_DEFAULTS, "s_v0": math.nan, "samples": samples,
-            **dict.fromkeys(LIMIT_KEYS, math.nan), **const}
-    cols = {c: [] for c in ("method", "tol", "max_iter", "s_v0", "samples", *LIMIT_KEYS)}
-    ids, first, repeats = [], {}, []
+            **dict.fromkeys(LIMIT_KEYS, math.nan)}
+    if design:
+        base.update({f"design_{k}": v for k, v in DESIGN_DEFAULTS.items()})
+    base.update(const)
+    if robot is not None:
+        base.update(robot)
+    cols = {c: [] for c in base}
+    ids, first, repeats, goal_msgs = [], {}, [], {}
     for j, combo in enumerate(itertools.product(*_rows(axes))):
         row = dict(base)
         for d in combo:
             row.update(d)
         for c in cols:
             cols[c].append(row[c])
+        if design:
+            for msg in _goal_problems(row, robot):
+                goal_msgs.setdefault(msg, j)
         ids.append(_others_json(row))
         if ids[-1] in first:
             repeats.append((first[ids[-1]], j))
         else:
             first[ids[-1]] = j
+    for msg, j in goal_msgs.items():
+        probs.append(("design", f"{msg} (case {j + 1} of {size})" if len(cols["method"]) > 1
+                      else msg))
     if repeats:
         _repeated(repeats, _lengths(axes), lambda j: j + 1, n_in, size, probs)
-    out = {c: np.array(v, dtype=float) for c, v in cols.items() if c != "method"}
-    out.update(method=np.array(cols["method"], dtype=object), ids=ids,
-               max_iter=np.array(cols["max_iter"], dtype=np.int64),
-               samples=np.array(cols["samples"], dtype=np.int64))
+    out = {}
+    for c, v in cols.items():
+        kind = type(base[c]) if c in DESIGN_COLUMNS else None
+        if c in ("max_iter", "samples") or kind is int:
+            out[c] = np.array(v, dtype=np.int64)
+        elif c in ("method", "robot", "joints") or kind is str:
+            out[c] = np.array(v, dtype=object)
+        elif kind is bool:
+            out[c] = np.array(v, dtype=bool)
+        else:
+            out[c] = np.array(v, dtype=float)
+    out["ids"] = ids
     return out
+
+
+def _goal_problems(row, robot) -> list[str]:
+    """Problems of one combination's design goals (limits from the robot count as given)."""
+    from .design import goal_problems
+
+    lim = {k: (1.0 if robot is not None else row[f"design_{k}"]) for k in LIMIT_KEYS}
+    return goal_problems(
+        continuity=row["design_continuity"], rest=row["design_rest"],
+        no_overshoot=bool(row["design_no_overshoot"]), minimize=row["design_minimize"],
+        pareto=tuple(p for p in row["design_pareto"].split(",") if p),
+        **{k: math.inf if math.isnan(v) else v for k, v in lim.items()})
