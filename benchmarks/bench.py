@@ -3,6 +3,8 @@
 1. Cost per case of each solver and baseline, measured in one run, as ratios to the closed form.
 2. Throughput of a sweep (default 100,000 cases) on this machine: solve + metrics only with 1
    and 2 workers (the speed-up), and with recordings at 201 samples per profile (bytes per case).
+3. Automatic design (:mod:`pipeline.design`): designs per second for single-joint goal sets, the
+   time to a Pareto front of 100 points, and a 7-joint Panda motion.
 """
 
 from __future__ import annotations
@@ -125,12 +127,59 @@ def sweep(n_cases: int) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
+def designs(n_designs: int = 6) -> None:
+    """Designs per second for single-joint goal sets; time to a 100-point front; a motion."""
+    from pipeline.design import Goals, design, pareto_front
+    from pipeline.motion import design_motion
+    from pipeline.robots import load_robot
+
+    fig8 = {"q0": 30.0, "via": 180.0, "final": 120.0, "t_v": 1.5, "t_s": 3.0}
+    rng = np.random.default_rng(1)
+    problems = [{**fig8, "via": float(v)} for v in rng.uniform(60.0, 200.0, n_designs)]
+    print("\nAutomatic design (Figure 8's times, random via points; default search settings):")
+    print(f"  {'goal set':52s}{'free':>5s}{'designs/s':>11s}{'evals/design':>14s}")
+    for goals in (Goals(continuity="C2", rest="va"), Goals(continuity="C1", rest="v"),
+                  Goals(continuity="C1"), Goals(continuity="C0", no_overshoot=True),
+                  Goals(continuity="C1", rest="v", v_max=400.0, a_max=2000.0,
+                        minimize="t_s")):
+        t0 = time.perf_counter()
+        out = [design(p, goals) for p in problems]
+        dt = time.perf_counter() - t0
+        free = {"C0": 2, "C1": 1, "C2": 0}[goals.continuity] + {"none": 2, "v": 1, "va": 0}[
+            goals.rest] + (goals.minimize == "t_s")
+        what = (f"{goals.continuity}, rest {goals.rest}"
+                + (", no overshoot" if goals.no_overshoot else "")
+                + (", |v|, |a| limits" if goals.limited else "") + f"; min {goals.minimize}")
+        evals = np.mean([d.evaluations for d in out])
+        print(f"  {what:52s}{free:5d}{len(out) / dt:11.2f}{evals:14.0f}")
+    goals = Goals(continuity="C1", pareto=("overshoot", "j_peak"))
+    t0 = time.perf_counter()
+    d = pareto_front(fig8, goals, size=100, generations=100)
+    dt = time.perf_counter() - t0
+    print(f"  Pareto front overshoot vs j_peak (C1, Figure 8), NSGA-II 100 x 100: {dt:.1f} s, "
+          f"{len(d.front)} non-dominated points, {d.evaluations} evaluations")
+    robot = load_robot("panda")
+    wp = {"q0": [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785],
+          "via": [0.5, -0.3, 0.3, -1.8, 0.2, 1.9, 1.2],
+          "final": [1.0, 0.2, 0.5, -1.5, -0.3, 2.2, 0.5]}
+    t0 = time.perf_counter()
+    m = design_motion(wp, 1.5, 3.0, robot, continuity="C1", rest="v", minimize="t_s")
+    dt = time.perf_counter() - t0
+    print(f"  Panda motion (7 joints, C1, rest v, min t_s): {dt:.1f} s, t_s = {m.t_s:.4f} s, "
+          f"toppra T* = {m.toppra.duration:.4f} s (t_s / T* = {m.t_s / m.toppra.duration:.3f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=100_000, help="sweep size (default 100000)")
+    ap.add_argument("--only", choices=("costs", "sweep", "design"), help="run one part")
     args = ap.parse_args()
-    per_case_costs()
-    sweep(args.cases)
+    if args.only in (None, "costs"):
+        per_case_costs()
+    if args.only in (None, "sweep"):
+        sweep(args.cases)
+    if args.only in (None, "design"):
+        designs()
 
 
 if __name__ == "__main__":

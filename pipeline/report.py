@@ -1181,7 +1181,11 @@ def _designs(run: Run) -> Section | None:
         "rest at t_s), differential evolution or NSGA-II over the rest, every candidate "
         "pole-free by construction. Continuity is the class measured on the final trajectory "
         "(jumps at most 1e-4 of the peak count as zero), so a C1 design can measure C2. "
-        "`reference` rows are the shapes given in the study (the article's).")]
+        "`reference` rows are the shapes given in the study (the article's). Peak jerk and "
+        "peak acceleration are taken on each side of t_v: a C0 trajectory's velocity jump (an "
+        "unbounded acceleration) and a C1 trajectory's acceleration jump are not in them, so "
+        "compare peaks within one continuity class; across classes the higher class is the "
+        "smoother motion even with a larger peak.")]
     rows, figs = [], []
     for pid, g in df.groupby("problem_id", sort=False):
         first = g.iloc[0]
