@@ -3,6 +3,7 @@
     nox -s tests                  the test suite (pytest + hypothesis; real toppra, Rerun, Chromium)
     nox -s lint                   ruff
     nox -s paper                  the main job: the paper study's results, recordings and report
+                                  (and the design study against the article's shapes)
     nox -s sweep -- STUDY.toml    run any study (extra arguments go to `python -m pipeline run`)
     nox -s report -- NAME         the report of data/NAME into reports/NAME
     nox -s bench                  benchmarks (figures printed)
@@ -30,11 +31,16 @@ def lint(session):
 
 @nox.session
 def paper(session):
-    """The paper study from scratch: data/paper (results, recordings) and reports/paper."""
+    """The paper study from scratch: data/paper (results, recordings) and reports/paper, then the
+    designs against the article's shapes: data/design-article and reports/design-article."""
     session.install("-e", ".")
     session.run("python", "-m", "pipeline", "paper")
     session.run("python", "-m", "pipeline", "run", "studies/paper.toml", "--force", env={"CI": "1"})
     session.run("python", "-m", "pipeline", "report", "paper")
+    # issue 5: designs for the article's waypoints against its hand-tuned shapes
+    session.run("python", "-m", "pipeline", "run", "studies/design-article.toml", "--force",
+                env={"CI": "1"})
+    session.run("python", "-m", "pipeline", "report", "design-article")
 
 
 @nox.session

@@ -145,8 +145,10 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
     for i in range(N):
         r = rows.iloc[i]
         limits = bool(_limits_first(rows.iloc[[i]])[0])
-        v_max = float(r["v_max"] if limits else homotopy_metrics["v_peak"][i])
-        a_max = float(r["a_max"] if limits else homotopy_metrics["a_peak"][i])
+        v_max = float(r["v_max"] if limits else _design_limit(r, "v_max",
+                                                               homotopy_metrics["v_peak"][i]))
+        a_max = float(r["a_max"] if limits else _design_limit(r, "a_max",
+                                                               homotopy_metrics["a_peak"][i]))
         if not (np.isfinite(v_max) and np.isfinite(a_max)) or b.status[i] in ("infeasible",):
             out[f"{name}_status"][i] = "skipped: no homotopy trajectory"
             continue
@@ -170,7 +172,8 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
             else:  # ruckig
                 from .baselines import jerk
 
-                j_max = float(r["j_max"] if limits else homotopy_metrics["j_peak"][i])
+                j_max = float(r["j_max"] if limits else _design_limit(
+                    r, "j_max", homotopy_metrics["j_peak"][i]))
                 j_max = np.inf if np.isnan(j_max) else j_max
                 res = jerk.ruckig_best_via(r["q0"], via if has_via else r["final"], r["final"],
                                            v_max, a_max, j_max)
@@ -201,6 +204,12 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
     if name != "optimal_path":
         out.update(_metric_columns(f"{name}_", mets))
     return out, profiles
+
+
+def _design_limit(r, key, own_peak):
+    """A design study's limit (the hard goal), else the trajectory's own peak."""
+    v = float(r.get(f"design_{key}", np.nan))
+    return v if np.isfinite(v) else own_peak
 
 
 def path_samples(b, i, r):

@@ -75,6 +75,10 @@ LN_SCALE = (math.log(1 / 20), math.log(20))
 OVERSHOOT_TOL = 1e-9
 #: Relative slack on the limits (rounding of the refined peaks).
 LIMIT_SLACK = 1e-9
+#: The search holds the limits with this relative margin: at an optimum on a limit its coarse
+#: peaks (SEARCH_SAMPLES, SEARCH_REFINE) can lie ~1e-7 below the full-sampling peaks of the final
+#: check, which then reported a design that touches its limit as infeasible.
+SEARCH_MARGIN = 1e-6
 #: Samples per side of t_v and golden-section steps per extremum while searching (the final
 #: designs are re-evaluated with the defaults of :func:`pipeline.metrics.trajectory_metrics`).
 SEARCH_SAMPLES = 101
@@ -229,7 +233,7 @@ def _span(p) -> np.ndarray:
 
 
 def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
-             refine: int = SEARCH_REFINE):
+             refine: int = SEARCH_REFINE, margin: float = 0.0):
     """Objectives and constraint values of candidate designs.
 
     Parameters
@@ -240,6 +244,8 @@ def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
     samples, refine : int
         Samples per side and refinement steps of the extrema
         (:func:`pipeline.metrics.trajectory_metrics`).
+    margin : float
+        Relative margin below the limits (the search uses :data:`SEARCH_MARGIN`).
 
     Returns
     -------
@@ -251,10 +257,10 @@ def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
         named by :func:`constraint_names`.
     """
     with np.errstate(all="ignore"):  # extreme candidates overflow to inf/NaN: infeasible
-        return _evaluate(params, goals, samples, refine)
+        return _evaluate(params, goals, samples, refine, margin)
 
 
-def _evaluate(params, goals, samples, refine):
+def _evaluate(params, goals, samples, refine, margin=0.0):
     p = {k: np.asarray(v, float) for k, v in params.items()}
     K = p["q0"].shape[0]
     values = {k: np.full(K, np.nan) for k in OBJECTIVES}
@@ -286,7 +292,7 @@ def _evaluate(params, goals, samples, refine):
         values[k] = np.abs(metrics[k])
     values["t_s"] = np.where(ok, p["t_s"], np.nan)
     values.update({k: v for k, v in metrics.items() if k not in values})
-    return values, _constraints(values, p, goals, ok)
+    return values, _constraints(values, p, goals, ok, margin)
 
 
 def constraint_names(goals: Goals) -> list[str]:
@@ -299,14 +305,14 @@ def constraint_names(goals: Goals) -> list[str]:
     return names
 
 
-def _constraints(values, p, goals, ok):
+def _constraints(values, p, goals, ok, margin=0.0):
     cols = [np.where(ok, -1.0, 1.0)]  # a candidate without a trajectory is infeasible
     if goals.no_overshoot:
         cols.append(values["overshoot"] / np.maximum(_span(p), 1e-300) - OVERSHOOT_TOL)
     for k, peak in (("v_max", "v_peak"), ("a_max", "a_peak"), ("j_max", "j_peak")):
         limit = getattr(goals, k)
         if math.isfinite(limit):
-            cols.append(values[peak] / (limit * (1 + LIMIT_SLACK)) - 1.0)
+            cols.append(values[peak] / (limit * (1 + LIMIT_SLACK - margin)) - 1.0)
     span = np.maximum(_span(p), 1e-300)
     if math.isfinite(goals.q_min):
         cols.append((goals.q_min - values["q_min"]) / span)
@@ -469,7 +475,8 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
 
     def run(X):
         count[0] += X.shape[0]
-        values, G = evaluate(_decode(X, problem, names, via_level, end_level), goals)
+        values, G = evaluate(_decode(X, problem, names, via_level, end_level), goals,
+                             margin=SEARCH_MARGIN)
         f = values[objective]
         return np.where(np.isfinite(f), f, np.inf), G
 
@@ -578,7 +585,7 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
     def run(X):
         count[0] += X.shape[0]
         p = _decode(X, problem, names, via_level, end_level)
-        values, G = evaluate(p, goals)
+        values, G = evaluate(p, goals, margin=SEARCH_MARGIN)
         F = np.stack([values[k] for k in objs], axis=1)
         return p, values, np.where(np.isfinite(F), F, 1e300), G
 

@@ -712,7 +712,8 @@ def _robot_spec(top, origin, design, probs) -> dict | None:
                 probs.append((f"{path}[{bad[0]}]", f"expected a finite number, got "
                                                    f"{_tname(x[bad[0]])}"))
                 continue
-            probs.extend((path, m) for m in robot.check_positions(np.array(vals), path))
+            probs.extend((path, m.removeprefix(f"{path}: "))  # the key is named once
+                         for m in robot.check_positions(np.array(vals), path))
             joints[k] = vals
     if len(joints) < len(JOINT_KEYS):
         return None
@@ -817,6 +818,12 @@ def _design_table(top, others, section, probs) -> dict | None:
             others[f"design_{k}"], section[f"design_{k}"] = parsed, "design"
     if any(v is _BAD for v in given.values()):
         return None
+    if "pareto" in given and "minimize" in given:
+        probs.append(("design.minimize", "give minimize (one objective) or pareto (a front), "
+                                         "not both"))
+    if "pareto" in given and "robot" in top:
+        probs.append(("design.pareto", "a robot study designs one trajectory per joint: use "
+                                       "minimize"))
     for k in given:
         if k not in DESIGN_AXES:
             others[f"design_{k}"], section[f"design_{k}"] = ("const", given[k]), "design"

@@ -988,7 +988,7 @@ def _stretch_speed(pp, vt, at, start):
     w = ((ss - s0) if start else (s1 - ss))[:, None] / h  # sd^2 / x
     d1, d2 = pp(ss, 1), pp(ss, 2)
     acc = d2 * w + d1 * ((0.5 if start else -0.5) / h)  # joint acceleration / x
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # -> inf, capped by X_CAP
         x = min(float(np.min(at / np.abs(acc))), float(np.min(vt * vt / (d1 * d1 * w))), X_CAP)
     return float(np.sqrt(x))
 
