@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, fields, replace
-from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -121,7 +120,7 @@ class Goals:
     def __post_init__(self):
         problems = goal_problems(**{f.name: getattr(self, f.name) for f in fields(self)})
         if problems:
-            raise ValueError(problems[0])
+            raise ValueError("{}: {}".format(*problems[0]))
 
     @property
     def limited(self) -> bool:
@@ -138,36 +137,34 @@ class Goals:
 
 def goal_problems(continuity="C0", rest="none", no_overshoot=False, v_max=math.inf,
                   a_max=math.inf, j_max=math.inf, q_min=-math.inf, q_max=math.inf,
-                  minimize="j_peak", pareto=()) -> list[str]:
-    """One line per unknown or inconsistent goal (the fields of :class:`Goals`; empty if sound)."""
-    g = SimpleNamespace(continuity=continuity, rest=rest, no_overshoot=no_overshoot,
-                        v_max=v_max, a_max=a_max, j_max=j_max, minimize=minimize,
-                        pareto=tuple(pareto))
-    objectives = g.pareto or (g.minimize,)
+                  minimize="j_peak", pareto=()) -> list[tuple[str, str]]:
+    """``(goal, message)`` per unknown or inconsistent goal (the fields of :class:`Goals`)."""
+    pareto = tuple(pareto)
+    objectives = pareto or (minimize,)
+    where = "pareto" if pareto else "minimize"
     limited = any(isinstance(x, int | float) and math.isfinite(x) for x in (v_max, a_max, j_max))
     out = []
-    if g.continuity not in CONTINUITY:
-        out.append(f"continuity = {g.continuity!r}: allowed {', '.join(CONTINUITY)}")
-    if g.rest not in REST:
-        out.append(f"rest = {g.rest!r}: allowed {', '.join(REST)}")
-    for k in ("v_max", "a_max", "j_max"):
-        v = getattr(g, k)
+    if continuity not in CONTINUITY:
+        out.append(("continuity", f"{continuity!r}: allowed {', '.join(CONTINUITY)}"))
+    if rest not in REST:
+        out.append(("rest", f"{rest!r}: allowed {', '.join(REST)}"))
+    for k, v in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max)):
         if not (isinstance(v, int | float) and not isinstance(v, bool) and v > 0):
-            out.append(f"{k} = {v!r}: a number > 0 is required")
-    for k in (g.minimize, *g.pareto):
+            out.append((k, f"{v!r}: a number > 0 is required"))
+    for k in objectives:
         if k not in OBJECTIVES:
-            out.append(f"objective {k!r}: allowed {', '.join(OBJECTIVES)}")
-    if g.pareto and not 2 <= len(g.pareto) <= 3:
-        out.append(f"pareto = {list(g.pareto)}: give two or three objectives")
-    if len(set(g.pareto)) != len(g.pareto):
-        out.append(f"pareto = {list(g.pareto)}: an objective is repeated")
+            out.append((where, f"objective {k!r}: allowed {', '.join(OBJECTIVES)}"))
+    if pareto and not 2 <= len(pareto) <= 3:
+        out.append(("pareto", f"{list(pareto)}: give two or three objectives"))
+    if len(set(pareto)) != len(pareto):
+        out.append(("pareto", f"{list(pareto)}: an objective is repeated"))
     if not q_min < q_max:
-        out.append(f"q_min = {q_min!r}, q_max = {q_max!r}: needs q_min < q_max")
+        out.append(("q_min", f"{q_min!r} with q_max = {q_max!r}: needs q_min < q_max"))
     if "t_s" in objectives and not limited:
-        out.append('minimising "t_s" needs a limit (v_max, a_max or j_max): without one '
-                   "t_s can shrink without bound")
-    if g.no_overshoot and "overshoot" in objectives:
-        out.append("no_overshoot is a hard goal: do not also minimise overshoot")
+        out.append((where, 'minimising "t_s" needs a limit (v_max, a_max or j_max): without '
+                           "one t_s can shrink without bound"))
+    if no_overshoot and "overshoot" in objectives:
+        out.append(("no_overshoot", "a hard goal: do not also minimise overshoot"))
     return out
 
 
@@ -436,12 +433,12 @@ def _message(G_row, names, values, goals, notes) -> str:
         if name == "trajectory":
             parts.append("no candidate gives a finite trajectory through the via point")
         elif name == "overshoot":
-            parts.append(f"no overshoot: {values['overshoot']:.6g} left at the closest design")
+            parts.append(f"no overshoot: {values['overshoot']:.9g} left at the closest design")
         else:
             peak = {"v_max": "v_peak", "a_max": "a_peak", "j_max": "j_peak", "q_min": "q_min",
                     "q_max": "q_max"}[name]
             what = "reaches" if name.startswith("q_") else "peak"
-            parts.append(f"{name} = {getattr(goals, name):g}: {what} {values[peak]:.6g} at the "
+            parts.append(f"{name} = {getattr(goals, name):g}: {what} {values[peak]:.9g} at the "
                          "closest design")
     return "; ".join(parts)
 
@@ -461,8 +458,7 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
         A problem without via point, non-finite values, ``t_v`` outside ``(0, t_s)``.
     """
     if goals.pareto:
-        return pareto_front(problem, goals, size=front_size, generations=max(generations, 100),
-                            seed=seed)
+        return pareto_front(problem, goals, size=front_size, generations=generations, seed=seed)
     from scipy.optimize import NonlinearConstraint, differential_evolution
 
     t0 = time.perf_counter()

@@ -3,9 +3,11 @@
 A trajectory is given as a profile function ``f(t, side) -> (4, N, M)`` (position, velocity,
 acceleration, jerk of ``N`` cases at times ``t`` of shape ``(N, M)``; ``side`` selects the
 left or right limit at ``t_v``).  The two sides ``[0, t_v]`` and ``[t_v, t_end]`` are sampled
-on ``samples`` points each, and every extremum is then refined by a vectorized golden-section
-search on the bracket around its best sample, so peaks are exact to ~1e-12 relative for smooth
-profiles, not just to the grid.  Jumps at ``t_v`` are right minus left limits, evaluated exactly.
+on ``samples`` points each (the first also on ``GEOMETRIC * samples`` geometric points towards
+t = 0, where a base near 1 puts narrow peaks), and every extremum is then refined by a
+vectorized golden-section search on the bracket around its best sample, so peaks are exact to
+~1e-12 relative for smooth profiles, not just to the grid.  Jumps at ``t_v`` are right minus
+left limits, evaluated exactly.
 
 Point-to-point cases have ``t_v = NaN``: one side, no jumps, continuity ``"-"``.
 """
@@ -38,9 +40,22 @@ def continuity_class(dv, da, v_peak, a_peak, ctol=1e-4):
     return out
 
 
+#: The side that starts at t = 0 gets this many extra samples per sample, geometrically spaced
+#: from ``NEAR_ZERO * hi`` to ``hi``: a term with base m near 1 rises like m**(-T/t) within
+#: t ~ T ln m of 0 (n_v = 1.0086, t_v = 1: a jerk spike at t = 0.0011 s that uniform samples miss).
+GEOMETRIC = 0.5
+NEAR_ZERO = 1e-7
+
+
 def _grid(lo, hi, samples):
+    """``samples`` uniform times on [lo, hi]; where lo = 0, geometric ones towards 0 as well."""
     u = np.linspace(0.0, 1.0, samples)
-    return lo[:, None] + (hi - lo)[:, None] * u
+    t = lo[:, None] + (hi - lo)[:, None] * u
+    if GEOMETRIC and np.any(lo == 0):
+        g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples)))
+        near = np.where(lo[:, None] == 0, hi[:, None] * g, t[:, -1:])  # others: repeat hi
+        t = np.sort(np.concatenate([t, near], axis=1), axis=1)
+    return t
 
 
 #: The extrema refined per side: (derivative, sign), sign 0 for the largest magnitude.

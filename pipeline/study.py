@@ -942,15 +942,15 @@ def _other_table(const, axes, samples, n_in, size, probs, design=False, robot=No
         for c in cols:
             cols[c].append(row[c])
         if design:
-            for msg in _goal_problems(row, robot):
-                goal_msgs.setdefault(msg, j)
+            for key, msg in _goal_problems(row, robot):
+                goal_msgs.setdefault((f"design.{key}", msg), j)
         ids.append(_others_json(row))
         if ids[-1] in first:
             repeats.append((first[ids[-1]], j))
         else:
             first[ids[-1]] = j
-    for msg, j in goal_msgs.items():
-        probs.append(("design", f"{msg} (case {j + 1} of {size})" if len(cols["method"]) > 1
+    for (key, msg), j in goal_msgs.items():
+        probs.append((key, f"{msg} (case {j + 1} of {size})" if len(cols["method"]) > 1
                       else msg))
     if repeats:
         _repeated(repeats, _lengths(axes), lambda j: j + 1, n_in, size, probs)
@@ -969,7 +969,7 @@ def _other_table(const, axes, samples, n_in, size, probs, design=False, robot=No
     return out
 
 
-def _goal_problems(row, robot) -> list[str]:
+def _goal_problems(row, robot) -> list[tuple[str, str]]:
     """Problems of one combination's design goals (limits from the robot count as given)."""
     from .design import goal_problems
 

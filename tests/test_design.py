@@ -259,14 +259,21 @@ def test_designs_meet_limits_and_no_overshoot(make, seed):
         assert d.values["j_peak"] == pytest.approx(m["j_peak"], rel=1e-6)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="known: the design's values come from 501 uniform samples per side, "
-                   "which miss the narrow jerk spike of a via base near 1 (n_v = 1.0086 at "
-                   "t_v = 1.0003: spike at t = 0.0011 s, reported j_peak 57172, true 203450)")
 def test_reported_peak_jerk_is_the_real_one():
+    # free times drive t_v towards 1 and n_v towards 1: a jerk spike within ~t_v ln n_v of t = 0
+    # (once reported 57172 from uniform samples, true 203450). Reference: brute force on 200,001
+    # uniform plus 20,001 geometric samples of [0, t_v], independent of the metrics' grid.
     goals = Goals(continuity="C1", rest="v", no_overshoot=True, minimize="t_s", **loose_limits())
     d = design(MONO, goals, seed=0, population=8, generations=20)
-    assert d.values["j_peak"] == pytest.approx(fine_metrics(d.best)["j_peak"], rel=1e-6)
+    b = solve_batch({k: np.array([float(d.best[k])]) for k in KEYS})
+    t_v = d.best["t_v"]
+    t = np.unique(np.concatenate([np.linspace(0.0, t_v, 200_001),
+                                  np.geomspace(1e-9 * t_v, t_v, 20_001)]))
+    j = b.profiles(t[None, :], "left")[3, 0]
+    side2 = fine_metrics(d.best)["j_peak_2"]
+    dense = max(float(np.max(np.abs(j))), side2)
+    assert d.values["j_peak"] >= dense * (1 - 1e-9)
+    assert d.values["j_peak"] <= dense * (1 + 1e-3)
 
 
 def test_an_impossible_goal_set_is_infeasible_with_the_closest_design():
@@ -469,7 +476,8 @@ def test_design_studies_expand_with_design_columns():
      ['"j_peek"', 'did you mean "j_peak"']),
     (lambda d: d["design"].update(pareto=["j_peak"]), "design.pareto",
      ["two or three", "got 1"]),
-    (lambda d: d.update(design={"minimize": "t_s"}), "design", ['"t_s"', "needs a limit"]),
+    (lambda d: d.update(design={"minimize": "t_s"}), "design.minimize",
+     ['"t_s"', "needs a limit"]),
     (lambda d: d.update(limits={"v_max": 100.0, "a_max": 1000.0}), "limits", ["[design]"]),
     (lambda d: d["design"].update(colour=1), "design.colour", ["unknown key"]),
     (lambda d: d["design"].update(front_size=2), "design.front_size", ["at least 4"]),
