@@ -173,3 +173,125 @@ def test_limits_first_report_compares_shortest_durations(tmp_path):
     md = paths["markdown"].read_text()
     assert "## Limits-first durations" in md
     assert "homotopy (shortest t_s) (s)" in md and "williams (s)" in md
+
+
+# ---------------------------------------------------------------- design and robot studies
+
+DESIGN = """
+name = "mini-design"
+[inputs]
+t_s = 3.0
+[zip.figure]
+label = ["Fig. 8", "Fig. 9"]
+q0 = [30.0, 30.0]
+via = [180.0, 180.0]
+final = [120.0, 120.0]
+t_v = [1.5, 1.5]
+n = [81.7467, 5.0]
+a = [2.4, 1.95]
+n_v = [1.91, 5.0]
+a_v = [0.8734, 0.5865]
+[design]
+continuity = ["C0", "C1"]
+pareto = ["overshoot", "j_peak"]
+front_size = 12
+generations = 15
+[baselines]
+optimal_path = true
+"""
+
+ROBOT = """
+name = "mini-panda"
+robot = "panda"
+[inputs]
+t_v = 1.5
+t_s = 3.0
+[joints]
+q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+via = [0.5, -0.3, 0.3, -1.8, 0.2, 1.9, 0.785]
+final = [1.0, 0.2, 0.5, -1.5, -0.3, 2.2, 0.785]
+[design]
+continuity = "C1"
+rest = "v"
+population = 6
+generations = 10
+"""
+
+
+@pytest.fixture(scope="module")
+def design_report(tmp_path_factory):
+    """A small design study through the CLI (recordings on), and its report."""
+    tmp = tmp_path_factory.mktemp("design")
+    (tmp / "mini-design.toml").write_text(DESIGN)
+    run_cli("run", tmp / "mini-design.toml", "--out", tmp / "run", "--workers", "2")
+    return tmp, build_report(tmp / "run", tmp / "report")
+
+
+def test_design_report_compares_designs_with_the_given_shapes(design_report):
+    import pandas as pd
+
+    from pipeline.recording import read_info, verify
+
+    tmp, paths = design_report
+    md = paths["markdown"].read_text()
+    assert "Designs" in _headings(md, 2)
+    assert "design-fronts" in " ".join(_md_images(md))
+    df = pd.read_parquet(tmp / "run" / "results.parquet")
+    assert set(df["role"]) == {"reference", "design", "front"}
+    assert df.groupby("problem_id")["role"].apply(lambda r: (r == "reference").sum()).eq(1).all()
+    assert df["status"].eq("exact").all()
+    # the table says, per figure and continuity, whether a front point dominates the reference
+    for label in ("Fig. 8", "Fig. 9"):
+        rows = [line for line in md.splitlines() if line.startswith(f"| {label} | C")]
+        assert rows and all("dominates" in line for line in rows), rows
+    # Fig. 9's reference (C0, no overshoot, peak jerk 1510) is beaten at C0 (article: 1394)
+    fig9 = df[(df["label"] == "Fig. 9") & (df["design_continuity"] == "C0")]
+    ref = fig9[fig9["role"] == "reference"].iloc[0]
+    front = fig9[fig9["role"] == "front"]
+    better = (front["overshoot"] <= ref["overshoot"] + 1e-9) & (front["j_peak"] < ref["j_peak"])
+    assert better.any()
+    # every designed row is in the recordings, with its info
+    files = sorted((tmp / "run" / "recordings").glob("*.rrd"))
+    verify(files)
+    info = read_info(files)
+    assert set(df["case_id"]) <= set(info)
+
+
+@pytest.mark.slow
+def test_design_report_in_a_real_browser(design_report):
+    from playwright.sync_api import sync_playwright
+
+    tmp, paths = design_report
+    md = paths["markdown"].read_text()
+    errors = []
+    with sync_playwright() as p:
+        chromium = browser.launch(p)
+        try:
+            page = chromium.new_page(viewport={"width": 1280, "height": 900})
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(paths["html"].as_uri(), wait_until="load")
+            page.wait_for_function("Array.from(document.images).every(i => i.complete)")
+            images = page.eval_on_selector_all(
+                "img", "els => els.map(e => [e.naturalWidth, e.naturalHeight])")
+            sections = page.eval_on_selector_all("section h2", "els => els.map(e => e.textContent)")
+        finally:
+            chromium.close()
+    assert not errors
+    assert "Designs" in sections
+    assert len(images) == len(_md_images(md)) and all(w > 0 and h > 0 for w, h in images)
+
+
+def test_robot_report_lists_every_joint_against_its_limits(tmp_path):
+    import pandas as pd
+
+    (tmp_path / "mini-panda.toml").write_text(ROBOT)
+    run_cli("run", tmp_path / "mini-panda.toml", "--out", tmp_path / "run", "--no-recordings")
+    md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
+    assert "Robot motions" in _headings(md, 2)
+    df = pd.read_parquet(tmp_path / "run" / "results.parquet")
+    assert list(df["joint_name"]) == [f"panda_joint{k}" for k in range(1, 8)]
+    for j in range(1, 8):
+        assert f"| panda_joint{j} |" in md
+    assert (df["v_peak"] <= df["joint_v_max"]).all() and (df["a_peak"] <= df["joint_a_max"]).all()
+    assert (df["robot_toppra_duration"] <= df["t_s"]).all()
+    assert df["robot_toppra_status"].eq("ok").all()
