@@ -464,6 +464,7 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     t0 = time.perf_counter()
     problem = _check_problem(problem)
     via_level, end_level, notes = _attainable(goals, problem)
+    searched = replace(goals, continuity=CONTINUITY[via_level], rest=REST[end_level])
     names, bounds = _space(goals, via_level, end_level)
     cnames = constraint_names(goals)
     objective = goals.minimize
@@ -510,7 +511,7 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     message = "" if feasible else _message(G[0], cnames, values, goals, notes)
     return Design(status="optimal" if feasible else "infeasible", message=message, best=best,
                   values=values, evaluations=count[0], seconds=time.perf_counter() - t0,
-                  goals=goals)
+                  goals=searched)
 
 
 def _polish(run, x, f, bounds, seed, rounds=60):
@@ -574,6 +575,7 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
     if not goals.pareto:
         raise ValueError("pareto_front needs goals.pareto (two or three objectives)")
     via_level, end_level, notes = _attainable(goals, problem)
+    searched = replace(goals, continuity=CONTINUITY[via_level], rest=REST[end_level])
     names, bounds = _space(goals, via_level, end_level)
     objs, cnames = list(goals.pareto), constraint_names(goals)
     count = [0]
@@ -619,9 +621,4 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
                                      cnames, bv, goals, notes)
     return Design(status="optimal" if ok else "infeasible", message=message, best=best,
                   values=bv, front=front.reset_index(drop=True), evaluations=count[0],
-                  seconds=time.perf_counter() - t0, goals=goals)
-
-
-def relaxed(goals: Goals, **changes) -> Goals:
-    """A copy of ``goals`` with some fields changed (validated)."""
-    return replace(goals, **changes)
+                  seconds=time.perf_counter() - t0, goals=searched)

@@ -303,7 +303,7 @@ def _check_required(origin: dict, entries: dict, probs, design=False, robot=Fals
     study the shapes are designed, a robot study's waypoints are in ``[joints]``)."""
     if design:
         shapes_given = [k for k in RULE_KEYS if k in origin]
-        if shapes_given and len(shapes_given) < len(RULE_KEYS):
+        if shapes_given and len(shapes_given) < len(RULE_KEYS) and not robot:
             missing = [k for k in ("n", "a", "n_v", "a_v") if k not in origin]
             probs.append((f"inputs.{missing[0]}", "missing: a design study's shapes are the "
                                                   "reference design: give all of n, a, n_v, "
@@ -683,6 +683,9 @@ def _robot_spec(top, origin, design, probs) -> dict | None:
     for k in (*JOINT_KEYS, "label"):
         if k in origin:
             probs.append((origin[k], f"{k} is set per joint in [joints] in a robot study"))
+    for k in RULE_KEYS:
+        if k in origin:
+            probs.append((origin[k], f"{k} is designed per joint in a robot study: remove it"))
     for k in LIMIT_KEYS:
         if design and k in design:
             probs.append((f"design.{k}", "a robot study takes each joint's limits from the "

@@ -483,10 +483,15 @@ def test_design_studies_expand_with_design_columns():
     (lambda d: d["design"].update(front_size=2), "design.front_size", ["at least 4"]),
 ])
 def test_bad_design_studies(change, key, words):
-    d = design_study()
+    _one_line_about(design_study(), change, key, words)
+
+
+def _one_line_about(d, change, key, words):
+    """The study ``d`` changed by ``change`` fails with one line naming ``key`` once."""
     change(d)
     line = only_problem(d)
     assert line.startswith(f"study.toml: {key}: "), line
+    assert line.count(key + ":") == 1, line
     for w in words:
         assert w in line, line
 
@@ -499,15 +504,10 @@ def test_bad_design_studies(change, key, words):
     (lambda d: d["design"].update(v_max=1.0), "design.v_max", ["robot file"]),
     (lambda d: d.update(robot="nosuchrobot"), "robot", ["unknown robot", "panda"]),
     (lambda d: d["inputs"].update(q0=0.0), "inputs.q0", ["[joints]"]),
+    (lambda d: d["inputs"].update(n=2.0), "inputs.n", ["designed per joint"]),
 ])
 def test_bad_robot_studies(change, key, words):
-    d = robot_study()
-    change(d)
-    line = only_problem(d)
-    assert line.startswith(f"study.toml: {key}: "), line
-    assert line.count(key + ":") == 1, line  # the key is named once
-    for w in words:
-        assert w in line, line
+    _one_line_about(robot_study(), change, key, words)
 
 
 #: Case ids of studies/fig8-shape-map.toml computed with the code before design studies
