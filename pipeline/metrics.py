@@ -62,25 +62,40 @@ def _grid(lo, hi, samples):
 _TARGETS = ((0, 1), (0, -1), (1, 0), (2, 0), (3, 0), (3, 1), (3, -1))
 
 
+#: Sampled local maxima refined per extremum: the best sample alone can sit on a boundary
+#: (q(0) = q0) next to an interior peak a few 1e-6 higher that no sample shows.
+CANDIDATES = 3
+
+
 def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
-    """Every extremum of ``targets`` at once: best sample, then golden-section refinement.
+    """Every extremum of ``targets`` at once: best sampled local maxima, then golden section.
 
-    All extrema of all cases are refined together (times of shape ``(N, E)``), so one profile
-    evaluation per golden-section step serves them all.  Returns ``{(k, sign): (t*, y*)}``
-    where ``y*`` is ``max Y[k]`` (sign 1), ``min Y[k]`` (sign -1) or ``max |Y[k]|`` (sign 0).
+    For each target the :data:`CANDIDATES` best sampled local maxima are refined and the best
+    refined value kept; all of them, for all cases, are refined together (times of shape
+    ``(N, E * CANDIDATES)``), so one profile evaluation per golden-section step serves them all.
+    Returns ``{(k, sign): (t*, y*)}`` where ``y*`` is ``max Y[k]`` (sign 1), ``min Y[k]``
+    (sign -1) or ``max |Y[k]|`` (sign 0).
     """
-    ks = np.array([k for k, _ in targets])
-    sg = np.array([s for _, s in targets], dtype=float)
-    E = len(targets)
+    N, M = t.shape
+    C = min(CANDIDATES, M)
+    ks = np.repeat([k for k, _ in targets], C)
+    sg = np.repeat(np.array([s for _, s in targets], dtype=float), C)
 
-    def score(y):  # y (N, E, ...) of derivative ks -> what is maximized
-        w = sg.reshape((1, E) + (1,) * (y.ndim - 2))
+    def score(y):  # y (N, E * C, ...) of derivative ks -> what is maximized
+        w = sg.reshape((1, sg.size) + (1,) * (y.ndim - 2))
         y = np.where(w == 0, np.abs(y), w * y)
         return np.where(np.isnan(y), -np.inf, y)
 
-    y = score(Y[ks].transpose(1, 0, 2))  # (N, E, M)
-    i = y.argmax(axis=2)
-    M = t.shape[1]
+    y = score(Y[ks].transpose(1, 0, 2))  # (N, E * C, M), each target C times
+    peak = np.ones(y.shape, bool)  # local maxima, strict on one side (not inside plateaus)
+    strict = np.zeros(y.shape, bool)
+    peak[..., 1:] &= y[..., 1:] >= y[..., :-1]
+    peak[..., :-1] &= y[..., :-1] >= y[..., 1:]
+    strict[..., 1:] |= y[..., 1:] > y[..., :-1]
+    strict[..., :-1] |= y[..., :-1] > y[..., 1:]
+    peak &= strict
+    ranked = np.argsort(np.where(peak, y, -np.inf), axis=2, kind="stable")
+    i = ranked[:, np.arange(sg.size), -1 - np.arange(sg.size) % C]  # c-th best local maximum
     tt = np.broadcast_to(t[:, None, :], y.shape)
 
     def at(j):
@@ -91,7 +106,7 @@ def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
     b = np.minimum(at(np.minimum(i + 1, M - 1)), hi[:, None])
     flat = ~(b > a)  # no bracket: evaluate harmlessly at the best sample
     a, b = np.where(flat, best_t, a), np.where(flat, best_t, b)
-    cols = np.arange(E)
+    cols = np.arange(sg.size)
 
     def val(tq):
         return score(f(tq, side)[ks, :, cols].T)
@@ -110,7 +125,11 @@ def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
     t_ref = np.where(fc >= fd, c, d)
     y_ref = np.maximum(fc, fd)
     better = (y_ref > best_y) & ~flat
-    best_t, best_y = np.where(better, t_ref, best_t), np.where(better, y_ref, best_y)
+    best_t = np.where(better, t_ref, best_t).reshape(N, -1, C)
+    best_y = np.where(better, y_ref, best_y).reshape(N, -1, C)
+    j = best_y.argmax(axis=2)[..., None]
+    best_t = np.take_along_axis(best_t, j, axis=2)[..., 0]
+    best_y = np.take_along_axis(best_y, j, axis=2)[..., 0]
     return {tg: (best_t[:, e], best_y[:, e] if tg[1] >= 0 else -best_y[:, e])
             for e, tg in enumerate(targets)}
 

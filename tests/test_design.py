@@ -300,6 +300,50 @@ def test_c1_before_one_second_is_infeasible_and_says_why(t_v):
     passes_waypoints(d.best)
 
 
+@st.composite
+def any_design_problem(draw):
+    """Any valid problem (times from 0.05 s, waypoints possibly equal) and any goal set."""
+    q0 = draw(positions)
+    via = q0 + draw(st.sampled_from([-1, 0, 1])) * draw(st.floats(0.0, 500.0))
+    final = via + draw(st.sampled_from([-1, 0, 1])) * draw(st.floats(0.0, 500.0))
+    t_v = draw(st.floats(0.05, 6.0))
+    t_s = t_v * draw(st.floats(1.05, 6.0))
+    goals = Goals(continuity=draw(st.sampled_from(D.CONTINUITY)),
+                  rest=draw(st.sampled_from(D.REST)), no_overshoot=draw(st.booleans()),
+                  minimize=draw(st.sampled_from(["j_peak", "a_peak", "da_tv"])))
+    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s), goals
+
+
+@settings(max_examples=25, deadline=None)
+@given(any_design_problem())
+def test_any_problem_gets_a_valid_design_and_an_honest_status(case):
+    # across the domain (t_v < 1 where C1/C2 cannot hold, equal waypoints, any goals): the
+    # design is a valid trajectory through the waypoints, and "optimal" means every goal holds
+    problem, goals = case
+    d = design(problem, goals, population=5, generations=8)
+    assert d.status in ("optimal", "infeasible")
+    assert (d.status == "infeasible") == bool(d.message)
+    assert "\n" not in d.message
+    assert in_domain(d.best) == []
+    passes_waypoints(d.best, rel=1e-8)
+    m = fine_metrics(d.best)
+    if d.status == "optimal":
+        level = {"C0": 0, "C1": 1, "C2": 2}[goals.continuity]
+        vscale = max(1.0, m["v_peak"])
+        if level >= 1:
+            assert abs(m["dv_tv"]) <= 1e-7 * vscale
+        if level == 2:
+            assert abs(m["da_tv"]) <= 1e-6 * max(1.0, m["a_peak"])
+        if goals.rest != "none":
+            assert abs(m["v_end"]) <= 1e-7 * vscale
+        if goals.no_overshoot:
+            assert m["overshoot"] <= 1e-6 * max(1.0, span(problem))
+    else:
+        relaxed = (goals.continuity != "C0" and problem["t_v"] <= 1.003) or \
+                  (goals.rest != "none" and problem["t_s"] <= 1.003)
+        assert relaxed or goals.no_overshoot, d.message
+
+
 # ---------------------------------------------------------------- 4. non-dominated sets
 
 
