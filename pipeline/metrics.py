@@ -62,54 +62,85 @@ def _grid(lo, hi, samples):
 _TARGETS = ((0, 1), (0, -1), (1, 0), (2, 0), (3, 0), (3, 1), (3, -1))
 
 
-#: Sampled local maxima refined per extremum: the best sample alone can sit on a boundary
-#: (q(0) = q0) next to an interior peak a few 1e-6 higher that no sample shows.
-CANDIDATES = 3
+def _vertex(t, y):
+    """Quadratic (3-point, any spacing) estimate of the peak at every strict sampled local
+    maximum of ``y`` (N, E, M) on times ``t`` (N, M); -inf elsewhere.  Boundary maxima keep
+    their sample value; a sample that is not a local maximum, or inside a plateau, is -inf."""
+    M = y.shape[2]
+    up, down = y[..., 1:] > y[..., :-1], y[..., 1:] < y[..., :-1]  # strict steps
+    peak = np.ones(y.shape, bool)
+    peak[..., 1:] &= ~down  # y_m >= y_{m-1}
+    peak[..., :-1] &= ~up  # y_m >= y_{m+1}
+    strict = np.zeros(y.shape, bool)
+    strict[..., 1:] |= up
+    strict[..., :-1] |= down
+    n, e, m = np.nonzero(peak & strict)
+    est = np.full(y.shape, -np.inf)
+    est[n, e, m] = y[n, e, m]
+    inner = (m > 0) & (m < M - 1)
+    n, e, m = n[inner], e[inner], m[inner]
+    y0, y1, y2 = y[n, e, m - 1], y[n, e, m], y[n, e, m + 1]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        h1, h2 = t[n, m] - t[n, m - 1], t[n, m + 1] - t[n, m]
+        d1, d2 = (y1 - y0) / h1, (y2 - y1) / h2
+        a = (d2 - d1) / (h1 + h2)
+        b = d2 - a * h2
+        top = y1 - b * b / (4.0 * a)
+        est[n, e, m] = np.where((a < 0) & np.isfinite(top), np.maximum(top, y1), y1)
+    return est
+
+
+#: Sampled local maxima refined per extremum, the most promising first (:func:`_vertex`).
+CANDIDATES = 2
 
 
 def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
-    """Every extremum of ``targets`` at once: best sampled local maxima, then golden section.
+    """Every extremum of ``targets`` at once: the most promising samples, then golden section.
 
-    For each target the :data:`CANDIDATES` best sampled local maxima are refined and the best
-    refined value kept; all of them, for all cases, are refined together (times of shape
+    The samples refined are the :data:`CANDIDATES` strict local maxima whose 3-point quadratic
+    peaks are highest (:func:`_vertex`), not merely the highest sample: a boundary sample
+    (q(0) = q0) can hide an interior peak a few 1e-6 higher that no sample shows.  All
+    candidates of all extrema and cases are refined together (times of shape
     ``(N, E * CANDIDATES)``), so one profile evaluation per golden-section step serves them all.
     Returns ``{(k, sign): (t*, y*)}`` where ``y*`` is ``max Y[k]`` (sign 1), ``min Y[k]``
     (sign -1) or ``max |Y[k]|`` (sign 0).
     """
     N, M = t.shape
     C = min(CANDIDATES, M)
-    ks = np.repeat([k for k, _ in targets], C)
-    sg = np.repeat(np.array([s for _, s in targets], dtype=float), C)
+    E = len(targets)
+    ks = np.array([k for k, _ in targets])
+    sg = np.array([s for _, s in targets], dtype=float)
 
-    def score(y):  # y (N, E * C, ...) of derivative ks -> what is maximized
-        w = sg.reshape((1, sg.size) + (1,) * (y.ndim - 2))
+    def score(y, w):  # y (N, E', ...) of derivatives -> what is maximized, w the signs (E',)
+        w = w.reshape((1, w.size) + (1,) * (y.ndim - 2))
         y = np.where(w == 0, np.abs(y), w * y)
         return np.where(np.isnan(y), -np.inf, y)
 
-    y = score(Y[ks].transpose(1, 0, 2))  # (N, E * C, M), each target C times
-    peak = np.ones(y.shape, bool)  # local maxima, strict on one side (not inside plateaus)
-    strict = np.zeros(y.shape, bool)
-    peak[..., 1:] &= y[..., 1:] >= y[..., :-1]
-    peak[..., :-1] &= y[..., :-1] >= y[..., 1:]
-    strict[..., 1:] |= y[..., 1:] > y[..., :-1]
-    strict[..., :-1] |= y[..., :-1] > y[..., 1:]
-    peak &= strict
-    ranked = np.argsort(np.where(peak, y, -np.inf), axis=2, kind="stable")
-    i = ranked[:, np.arange(sg.size), -1 - np.arange(sg.size) % C]  # c-th best local maximum
-    tt = np.broadcast_to(t[:, None, :], y.shape)
+    y = score(Y[ks].transpose(1, 0, 2), sg)  # (N, E, M)
+    est = _vertex(t, y)
+    picks = []
+    for _ in range(C):  # the C most promising local maxima (repeats if there are fewer)
+        j = est.argmax(axis=2)
+        picks.append(j)
+        np.put_along_axis(est, j[..., None], -np.inf, axis=2)
+    i = np.stack(picks, axis=2)  # (N, E, C)
+    samp = np.take_along_axis(y, i, axis=2).reshape(N, E * C)
+    i = i.reshape(N, E * C)
+    ks, sg = np.repeat(ks, C), np.repeat(sg, C)
+    tt = np.broadcast_to(t[:, None, :], (N, E * C, M))
 
     def at(j):
         return np.take_along_axis(tt, j[..., None], axis=2)[..., 0]
 
-    best_t, best_y = at(i), np.take_along_axis(y, i[..., None], axis=2)[..., 0]
+    best_t, best_y = at(i), samp
     a = np.maximum(at(np.maximum(i - 1, 0)), lo[:, None])
     b = np.minimum(at(np.minimum(i + 1, M - 1)), hi[:, None])
-    flat = ~(b > a)  # no bracket: evaluate harmlessly at the best sample
+    flat = ~(b > a)  # no bracket: evaluate harmlessly at the sample
     a, b = np.where(flat, best_t, a), np.where(flat, best_t, b)
     cols = np.arange(sg.size)
 
     def val(tq):
-        return score(f(tq, side)[ks, :, cols].T)
+        return score(f(tq, side)[ks, :, cols].T, sg)
 
     c = b - _GOLD * (b - a)
     d = a + _GOLD * (b - a)
@@ -130,6 +161,11 @@ def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
     j = best_y.argmax(axis=2)[..., None]
     best_t = np.take_along_axis(best_t, j, axis=2)[..., 0]
     best_y = np.take_along_axis(best_y, j, axis=2)[..., 0]
+    top_i = y.argmax(axis=2)  # never report less than the best sample
+    top = np.take_along_axis(y, top_i[..., None], axis=2)[..., 0]
+    worse = best_y < top
+    best_t = np.where(worse, np.take_along_axis(t, top_i, axis=1), best_t)
+    best_y = np.where(worse, top, best_y)
     return {tg: (best_t[:, e], best_y[:, e] if tg[1] >= 0 else -best_y[:, e])
             for e, tg in enumerate(targets)}
 

@@ -159,3 +159,21 @@ def test_oscillation_count():
     assert m["sign_changes"][0] >= 1
     assert m["sign_changes"][1] == 0
 
+
+
+def test_an_interior_peak_hidden_by_a_boundary_sample_is_found():
+    # A design found during a search: q starts flat at q0 = 0 (the best sample on [0, t_v]),
+    # dips, and comes back up to 3.07e-7 above q0 at t = 2.3036 between two samples (-1.25e-5
+    # sampled). Refining only the best sample reported no overshoot; brute force says 3.07e-7.
+    p = {"q0": 0.0, "via": -4.921875, "final": -9.84375, "t_v": 5.125, "t_s": 25.224609375,
+         "n_v": 1.5812482098916525, "a_v": 1.4084814647557478, "n": 1.086064563852084,
+         "a": -13.871730916330897}
+    b = solve_batch({k: np.array([v]) for k, v in p.items()})
+    t = np.linspace(0.0, p["t_v"], 2_000_001)
+    q = b.profiles(t[None, :], "left")[0, 0]
+    brute = float(np.max(q) - p["q0"])
+    assert brute > 3e-7
+    m = trajectory_metrics(b.profiles, [p["t_v"]], [p["t_s"]], [p["q0"]], [p["via"]],
+                           [p["final"]])
+    assert m["overshoot_1"][0] == pytest.approx(brute, rel=1e-4)
+    assert m["overshoot_1"][0] >= brute
