@@ -43,7 +43,7 @@ def continuity_class(dv, da, v_peak, a_peak, ctol=1e-4):
 #: The side that starts at t = 0 gets this many extra samples per sample, geometrically spaced
 #: from ``NEAR_ZERO * hi`` to ``hi``: a term with base m near 1 rises like m**(-T/t) within
 #: t ~ T ln m of 0 (n_v = 1.0086, t_v = 1: a jerk spike at t = 0.0011 s that uniform samples miss).
-GEOMETRIC = 0.5
+GEOMETRIC = 0.25
 NEAR_ZERO = 1e-7
 
 
