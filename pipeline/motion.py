@@ -131,14 +131,16 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
            if d.status != "optimal"]
     out = MotionDesign(t_v=Tv, t_s=T, joints=joints, slowest=slowest,
                        status="infeasible" if bad else "optimal", message="; ".join(bad))
-    s, Q, dQ = joint_path(joints, Tv, T)
+    s, Q, dQ = joint_path([d.best for d in joints], Tv, T)
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
     return out
 
 
-def joint_path(joints, t_v: float, t_s: float, samples: int = PATH_SAMPLES):
+def joint_path(params, t_v: float, t_s: float, samples: int = PATH_SAMPLES):
     """The motion's joint-space path ``Q(s)``, ``s = t / t_s``, with exact ``dQ/ds``.
+
+    ``params`` holds each joint's model inputs (dicts with ``q0 ... a_v``).
 
     ``t_v`` is sampled twice (left and right limits) so a velocity jump is a kink for toppra.
     Returns ``s`` (M,), ``Q`` and ``dQ_ds`` (dof, M).
@@ -149,8 +151,8 @@ def joint_path(joints, t_v: float, t_s: float, samples: int = PATH_SAMPLES):
     left = np.append(t[t < t_v], t_v)
     right = np.insert(t[t > t_v], 0, t_v)
     keys = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
-    b = solve_batch({k: np.array([d.best[k] for d in joints], float) for k in keys})
-    parts = [b.profiles(np.broadcast_to(tt, (len(joints), tt.size)), side, order=1)
+    b = solve_batch({k: np.array([p[k] for p in params], float) for k in keys})
+    parts = [b.profiles(np.broadcast_to(tt, (len(params), tt.size)), side, order=1)
              for side, tt in (("left", left), ("right", right))]
     s = np.concatenate([left, right]) / t_s
     Q = np.concatenate([p[0] for p in parts], axis=1)

@@ -1289,6 +1289,44 @@ def _fronts_figure(df: pd.DataFrame) -> MplFigure:
     return fig
 
 
+def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
+    """Joint positions and |v| / v_max of one motion: the design and toppra on the same path."""
+    from .baselines.retime import retime_joint_path
+    from .motion import joint_path
+    from .solvers import solve_batch
+
+    if not g["status"].eq("exact").all():
+        return None
+    first = g.iloc[0]
+    t_v, t_s = float(first["t_v"]), float(first["t_s"])
+    params = g[list(INPUTS)].to_dict("records")
+    v_max, a_max = g["joint_v_max"].to_numpy(float), g["joint_a_max"].to_numpy(float)
+    t = np.linspace(0.0, t_s, 400)
+    b = solve_batch({k: g[k].to_numpy(float) for k in INPUTS})
+    Y = b.profiles(np.broadcast_to(t, (len(g), t.size)), "left", order=1)
+    tp = retime_joint_path(*joint_path(params, t_v, t_s), v_max, a_max)
+    fig = MplFigure(figsize=(11, 3.6))
+    ax_q, ax_v = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for j in range(len(g)):
+        color = f"C{j % 10}"
+        name = str(g["joint_name"].iloc[j])
+        ax_q.plot(t, Y[0, j], color=color, label=name)
+        ax_v.plot(t, np.abs(Y[1, j]) / v_max[j], color=color)
+        if tp.status == "ok":
+            tt = np.linspace(0.0, tp.duration, 400)
+            Z = tp.evaluate(tt, order=1)
+            ax_q.plot(tt, Z[0, j], color=color, ls="--", lw=0.9)
+            ax_v.plot(tt, np.abs(Z[1, j]) / v_max[j], color=color, ls="--", lw=0.9)
+    ax_q.set_xlabel("t (s)")
+    ax_q.set_ylabel("position")
+    ax_v.set_xlabel("t (s)")
+    ax_v.set_ylabel("|v| / v_max")
+    ax_v.axhline(1.0, color="black", lw=0.8)
+    ax_q.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
 def _robot(run: Run) -> Section | None:
     """Robot studies: per motion, each joint's design against its limits; multi-DOF toppra."""
     df = run.df
@@ -1320,6 +1358,12 @@ def _robot(run: Run) -> Section | None:
                    f"{fmt(first['robot_toppra_ratio'])}; lower bound "
                    f"{fmt(first['robot_lower_bound'])} s.")
         blocks += [Text(summary), Table(_cells(t), f"Joint designs of motion {pid}")]
+        fig = _motion_figure(g)
+        if fig is not None:
+            blocks.append(Figure(f"motion-{pid}", _png(fig),
+                                 f"Motion {pid}: each joint's position and |velocity| / v_max, "
+                                 "the homotopy design (solid) and toppra's time-optimal "
+                                 "retiming of the same path (dashed)."))
         bad = g[g["design_status"] != "optimal"]
         if len(bad):
             blocks.append(Text("Infeasible: " + str(bad["design_message"].iloc[0])))
