@@ -288,6 +288,7 @@ def test_robot_report_lists_every_joint_against_its_limits(tmp_path):
     run_cli("run", tmp_path / "mini-panda.toml", "--out", tmp_path / "run", "--no-recordings")
     md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
     assert "Robot motions" in _headings(md, 2)
+    assert any(name.startswith("figures/motion-") for name in _md_images(md))
     df = pd.read_parquet(tmp_path / "run" / "results.parquet")
     assert list(df["joint_name"]) == [f"panda_joint{k}" for k in range(1, 8)]
     for j in range(1, 8):
