@@ -1186,16 +1186,21 @@ def _designs(run: Run) -> Section | None:
         "unbounded acceleration) and a C1 trajectory's acceleration jump are not in them, so "
         "compare peaks within one continuity class; across classes the higher class is the "
         "smoother motion even with a larger peak.")]
-    rows, figs = [], []
+    rows, figs, shown = [], [], set()
     for pid, g in df.groupby("problem_id", sort=False):
         first = g.iloc[0]
         best = g[g["role"] == "design"]
         ref = g[g["role"] == "reference"]
         label = first.get("label", "") or pid
+        if len(ref):  # the same shapes under other goals: shown once
+            key = (label, *ref[list(INPUTS)].iloc[0].tolist())
+            ref = ref.iloc[:0] if key in shown else ref
+            shown.add(key)
         for role, part in (("reference", ref), ("design", best)):
             if len(part):
                 r = part.iloc[0]
-                rows.append({"problem": label, "goals": _goal_text(first), "role": role,
+                goals = "as given" if role == "reference" else _goal_text(first)
+                rows.append({"problem": label, "goals": goals, "role": role,
                              "status": r["design_status"] if role == "design" else "",
                              **{c: r[c] for c in _DESIGN_COLS if c in g}})
         if len(best) and best["design_status"].iloc[0] != "optimal":
