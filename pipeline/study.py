@@ -836,8 +836,8 @@ def _design_table(top, others, section, probs) -> dict | None:
 def _design_parser(key, options, probs):
     """Parser of one value of an axis-capable ``[design]`` key."""
     def parse(v, p):
-        if options is not None:
-            return _scalar(v, p, probs, options, number=False)
+        if options is not None:  # "none" is a value here (rest = "none"), not a missing one
+            return "none" if v == "none" else _scalar(v, p, probs, options, number=False)
         if key in LIMIT_KEYS:
             return _positive(v, p, probs)
         if isinstance(v, bool):

@@ -506,9 +506,16 @@ def test_design_studies_expand_with_design_columns():
     rc = r.cases()
     assert list(rc["design_minimize"]) == ["t_s", "j_peak"]
     assert rc["q0"].isna().all() and rc["joints"].str.contains("panda_joint7").all()
-    for f in ("design-article.toml", "panda-via.toml"):
+    for f in ("design-article.toml", "design-limits.toml", "panda-via.toml"):
         study = load_study(STUDIES / f)
         assert study.design is not None and len(study.cases()) == study.size
+    # every goal value can be written out, "none" included (it is not a missing value here)
+    d = design_study()
+    d["design"].update(rest=["none", "v", "va"], continuity="C2")
+    c = parse_study(d).cases()
+    assert list(c["design_rest"]) == ["none", "v", "va"]
+    d["design"].update(rest="none")
+    assert set(parse_study(d).cases()["design_rest"]) == {"none"}
 
 
 @pytest.mark.parametrize("change, key, words", [
