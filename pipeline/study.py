@@ -158,7 +158,8 @@ def _scalar(x, path, probs, strings=(), number=True):
         return None if x == "none" else x
     expected = _either((["a number"] if number else []) + [_q(s) for s in strings])
     if isinstance(x, str) and strings:
-        close = difflib.get_close_matches(x, strings, n=1)
+        close = ([v for v in strings if v.lower() == x.lower()]
+                 or difflib.get_close_matches(x, strings, n=1))
         hint = f" (did you mean {_q(close[0])}?)" if close else ""
         probs.append((path, f"unknown value {_q(x)}{hint}: expected {expected}"))
     else:
