@@ -594,7 +594,7 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
     def fail():
         return StudyError([f"{src}: {p}: {m}" for p, m in probs])
 
-    spec = _structure(data, probs)
+    spec = _structure(data, probs, Path(path).parent if path is not None else None)
     if probs:
         raise fail()
     in_const, in_axes = _split(spec["inputs"], lambda k: f"inputs.{k}")
@@ -634,7 +634,7 @@ def _placeholders(spec) -> dict:
     return out
 
 
-def _structure(data, probs) -> dict:
+def _structure(data, probs, base_dir=None) -> dict:
     """Check keys, types and axes of a study dict; the parsed pieces."""
     if not isinstance(data, dict):
         probs.append(("document", f"expected a table, got {_tname(data)}"))
@@ -660,14 +660,17 @@ def _structure(data, probs) -> dict:
     spec = {"name": name, "description": description, "origin": origin,
             "inputs": dict(entries), "groups": _zip_groups(top, entries, origin, probs)}
     spec.update(_options(top, probs))
-    spec["robot"] = _robot_spec(top, origin, spec["design"], probs)
+    spec["robot"] = _robot_spec(top, origin, spec["design"], probs, base_dir)
     if isinstance(top.get("inputs"), dict):
         _check_required(origin, entries, probs, design="design" in top, robot="robot" in top)
     return spec
 
 
-def _robot_spec(top, origin, design, probs) -> dict | None:
-    """``robot`` and ``[joints]``: the robot's name (or file) and per-joint waypoints as JSON."""
+def _robot_spec(top, origin, design, probs, base_dir=None) -> dict | None:
+    """``robot`` and ``[joints]``: the robot's name (or file) and per-joint waypoints as JSON.
+
+    A robot file given by a relative path is found next to the study file and kept absolute
+    (workers load it again)."""
     from .robots import RobotError, load_robot
 
     if "robot" not in top:
@@ -691,6 +694,9 @@ def _robot_spec(top, origin, design, probs) -> dict | None:
         if design and k in design:
             probs.append((f"design.{k}", "a robot study takes each joint's limits from the "
                                          "robot file"))
+    if base_dir is not None and (ref.endswith(".toml") or "/" in ref) and \
+            not Path(ref).is_absolute():
+        ref = str((base_dir / ref).resolve())
     try:
         robot = load_robot(ref)
     except RobotError as err:

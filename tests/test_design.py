@@ -620,3 +620,18 @@ def test_solve_chunk_expands_a_design_problem_into_reference_design_and_front():
     assert (rows["n_v"].iloc[0], rows["a_v"].iloc[0]) == shapes.c2_via_shape(FIG8["t_v"])
     assert (rows["n"].iloc[0], rows["a"].iloc[0]) == shapes.rest2_shape(FIG8["t_s"])
     assert rows["continuity"].tolist() == ["C2"]
+
+
+def test_a_robot_file_next_to_the_study_is_found_from_any_directory(tmp_path, monkeypatch):
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / "myarm.toml").write_text(
+        (Path(__file__).resolve().parents[1] / "data" / "robots" / "panda.toml").read_text())
+    w = PANDA_WAYPOINTS
+    (tmp_path / "study.toml").write_text(
+        'name = "r"\nrobot = "arms/myarm.toml"\n[inputs]\nt_v = 1.5\nt_s = 3.0\n[joints]\n'
+        + "".join(f"{k} = {list(map(float, w[k]))}\n" for k in ("q0", "via", "final"))
+        + '[design]\ncontinuity = "C1"\n')
+    monkeypatch.chdir("/")
+    s = load_study(tmp_path / "study.toml")
+    assert s.robot["robot"] == str((tmp_path / "arms" / "myarm.toml").resolve())
+    assert load_robot(s.cases()["robot"].iloc[0]).dof == 7
