@@ -433,14 +433,18 @@ def _error_rows(group, message):
 # ---------------------------------------------------------------- design studies
 
 
+def _shared_goals(row) -> dict:
+    """Continuity, rest, overshoot and objective of a design study's case (``design_*``)."""
+    return {"continuity": row["design_continuity"], "rest": row["design_rest"],
+            "no_overshoot": bool(row["design_no_overshoot"]), "minimize": row["design_minimize"]}
+
+
 def _goals_of(row):
     """The :class:`pipeline.design.Goals` of a design study's case (its ``design_*`` columns)."""
     from .design import Goals
 
     lim = {k: float(row[f"design_{k}"]) for k in ("v_max", "a_max", "j_max")}
-    return Goals(continuity=row["design_continuity"], rest=row["design_rest"],
-                 no_overshoot=bool(row["design_no_overshoot"]),
-                 minimize=row["design_minimize"],
+    return Goals(**_shared_goals(row),
                  pareto=tuple(p for p in str(row["design_pareto"]).split(",") if p),
                  **{k: np.inf if np.isnan(v) else v for k, v in lim.items()})
 
@@ -503,10 +507,8 @@ def _motion_rows(row) -> list[dict]:
 
     robot = load_robot(row["robot"])
     joints = json.loads(row["joints"])
-    goals = _goals_of(row.to_dict() | {"design_v_max": 1.0})  # limits: the robot's, per joint
-    m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot,
-                      continuity=goals.continuity, rest=goals.rest,
-                      no_overshoot=goals.no_overshoot, minimize=goals.minimize,
+    goals = _shared_goals(row)  # the limits: the robot's, per joint
+    m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot, **goals,
                       **_search_options(row))
     tp = m.toppra
     motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
@@ -519,7 +521,7 @@ def _motion_rows(row) -> list[dict]:
                           joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
                           joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion)
         r["label"] = robot.joint_names[j]
-        r["design_objective"] = goals.minimize  # the motion's (other joints: j_peak at its t_s)
+        r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
         if m.status != "optimal" and d.status == "optimal":
             r["design_status"], r["design_message"] = "infeasible", m.message
         rows.append(r)

@@ -47,6 +47,7 @@ __all__ = [
     "pareto_front",
     "non_dominated",
     "evaluate",
+    "evaluate_one",
 ]
 
 CONTINUITY = ("C0", "C1", "C2")
@@ -82,6 +83,8 @@ SEARCH_MARGIN = 1e-6
 #: designs are re-evaluated with the defaults of :func:`pipeline.metrics.trajectory_metrics`).
 SEARCH_SAMPLES = 101
 SEARCH_REFINE = 12
+FINAL_SAMPLES = 501
+FINAL_REFINE = 40
 
 
 @dataclass(frozen=True)
@@ -412,6 +415,28 @@ def _rule_holds(level, T) -> bool:
     return bool(T > 1.003 and np.isfinite(m) and b < pole_bound(T))
 
 
+def _prepare(problem, goals):
+    """What both searches start from: the checked problem, the attainable rule levels (and why
+    any was relaxed), the goals searched, and the free coordinates with their bounds."""
+    problem = _check_problem(problem)
+    via_level, end_level, notes = _attainable(goals, problem)
+    searched = replace(goals, continuity=CONTINUITY[via_level], rest=REST[end_level])
+    names, bounds = _space(goals, via_level, end_level)
+
+    def decode(X):
+        return _decode(X, problem, names, via_level, end_level)
+
+    return decode, notes, searched, names, bounds
+
+
+def evaluate_one(params: dict, goals: Goals):
+    """:func:`evaluate` of one design at the full sampling of
+    :func:`pipeline.metrics.trajectory_metrics`: ``(values as floats, constraint row)``."""
+    values, G = evaluate({k: np.array([float(v)]) for k, v in params.items()}, goals,
+                         FINAL_SAMPLES, FINAL_REFINE)
+    return {k: float(v[0]) for k, v in values.items()}, G[0]
+
+
 def _check_problem(problem) -> dict:
     out = {}
     for k in PROBLEM_KEYS:
@@ -462,18 +487,13 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     from scipy.optimize import NonlinearConstraint, differential_evolution
 
     t0 = time.perf_counter()
-    problem = _check_problem(problem)
-    via_level, end_level, notes = _attainable(goals, problem)
-    searched = replace(goals, continuity=CONTINUITY[via_level], rest=REST[end_level])
-    names, bounds = _space(goals, via_level, end_level)
-    cnames = constraint_names(goals)
+    decode, notes, searched, names, bounds = _prepare(problem, goals)
     objective = goals.minimize
     count = [0]
 
     def run(X):
         count[0] += X.shape[0]
-        values, G = evaluate(_decode(X, problem, names, via_level, end_level), goals,
-                             margin=SEARCH_MARGIN)
+        values, G = evaluate(decode(X), goals, margin=SEARCH_MARGIN)
         f = values[objective]
         return np.where(np.isfinite(f), f, np.inf), G
 
@@ -502,13 +522,11 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
         f0, G0 = run(x_best[None, :])
         if polish and _violation(G0)[0] == 0 and np.isfinite(f0[0]):
             x_best = _polish(run, x_best, f0[0], np.array(bounds, float).T, seed)
-    best = {k: float(v[0]) for k, v in _decode(x_best[None, :], problem, names, via_level,
-                                                end_level).items()}
-    values, G = evaluate({k: np.array([v]) for k, v in best.items()}, goals, 501, 40)
-    values = {k: float(v[0]) for k, v in values.items()}
+    best = {k: float(v[0]) for k, v in decode(x_best[None, :]).items()}
+    values, G = evaluate_one(best, goals)
     count[0] += 1
-    feasible = _violation(G)[0] <= 0 and not notes
-    message = "" if feasible else _message(G[0], cnames, values, goals, notes)
+    feasible = _violation(G[None, :])[0] <= 0 and not notes
+    message = "" if feasible else _message(G, constraint_names(goals), values, goals, notes)
     return Design(status="optimal" if feasible else "infeasible", message=message, best=best,
                   values=values, evaluations=count[0], seconds=time.perf_counter() - t0,
                   goals=searched)
@@ -571,18 +589,15 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
     from pymoo.optimize import minimize
 
     t0 = time.perf_counter()
-    problem = _check_problem(problem)
     if not goals.pareto:
         raise ValueError("pareto_front needs goals.pareto (two or three objectives)")
-    via_level, end_level, notes = _attainable(goals, problem)
-    searched = replace(goals, continuity=CONTINUITY[via_level], rest=REST[end_level])
-    names, bounds = _space(goals, via_level, end_level)
+    decode, notes, searched, names, bounds = _prepare(problem, goals)
     objs, cnames = list(goals.pareto), constraint_names(goals)
     count = [0]
 
     def run(X):
         count[0] += X.shape[0]
-        p = _decode(X, problem, names, via_level, end_level)
+        p = decode(X)
         values, G = evaluate(p, goals, margin=SEARCH_MARGIN)
         F = np.stack([values[k] for k in objs], axis=1)
         return p, values, np.where(np.isfinite(F), F, 1e300), G
@@ -614,10 +629,9 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
         front[k] = values[k][keep]
     front["violation"] = viol[keep]
     best = {k: float(front[k].iloc[0]) for k in (*PROBLEM_KEYS, *SHAPE_KEYS)}
-    bv, bG = evaluate({k: np.array([v]) for k, v in best.items()}, goals, 501, 40)
-    bv = {k: float(v[0]) for k, v in bv.items()}
+    bv, bG = evaluate_one(best, goals)
     ok = bool(feasible.any()) and not notes
-    message = "" if ok else _message(bG[0] if not feasible.any() else np.minimum(bG[0], 0),
+    message = "" if ok else _message(bG if not feasible.any() else np.minimum(bG, 0),
                                      cnames, bv, goals, notes)
     return Design(status="optimal" if ok else "infeasible", message=message, best=best,
                   values=bv, front=front.reset_index(drop=True), evaluations=count[0],

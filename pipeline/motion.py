@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .design import Design, Goals, design, evaluate
+from .design import Design, Goals, design, evaluate_one
 
 __all__ = ["MotionDesign", "design_motion", "joint_path"]
 
@@ -69,8 +69,7 @@ def _still(problem) -> bool:
 def _constant(problem, goals) -> Design:
     """A joint that does not move: any valid shape gives the constant trajectory."""
     best = {**problem, "n": 2.0, "a": 0.0, "n_v": 2.0, "a_v": 0.0}
-    values, _ = evaluate({k: np.array([v]) for k, v in best.items()}, goals, 501, 40)
-    return Design("optimal", "", best, {k: float(v[0]) for k, v in values.items()}, goals=goals)
+    return Design("optimal", "", best, evaluate_one(best, goals)[0], goals=goals)
 
 
 def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", rest="none",

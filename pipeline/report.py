@@ -1298,18 +1298,18 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
     """Joint positions and |v| / v_max of one motion: the design and toppra on the same path."""
     from .baselines.retime import retime_joint_path
     from .motion import joint_path
-    from .solvers import solve_batch
 
     if not g["status"].eq("exact").all():
         return None
     first = g.iloc[0]
-    t_v, t_s = float(first["t_v"]), float(first["t_s"])
-    params = g[list(INPUTS)].to_dict("records")
+    t_s = float(first["t_s"])
     v_max, a_max = g["joint_v_max"].to_numpy(float), g["joint_a_max"].to_numpy(float)
-    t = np.linspace(0.0, t_s, 400)
-    b = solve_batch({k: g[k].to_numpy(float) for k in INPUTS})
-    Y = b.profiles(np.broadcast_to(t, (len(g), t.size)), "left", order=1)
-    tp = retime_joint_path(*joint_path(params, t_v, t_s), v_max, a_max)
+    s, Q, dQ = joint_path(g[list(INPUTS)].to_dict("records"), float(first["t_v"]), t_s)
+    t, Y = s * t_s, np.stack([Q, dQ / t_s])  # the path is the design itself, s = t / t_s
+    tp = retime_joint_path(s, Q, dQ, v_max, a_max)
+    if tp.status == "ok":
+        tt = np.linspace(0.0, tp.duration, 400)
+        Z = tp.evaluate(tt, order=1)
     fig = MplFigure(figsize=(11, 3.6))
     ax_q, ax_v = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     for j in range(len(g)):
@@ -1318,8 +1318,6 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
         ax_q.plot(t, Y[0, j], color=color, label=name)
         ax_v.plot(t, np.abs(Y[1, j]) / v_max[j], color=color)
         if tp.status == "ok":
-            tt = np.linspace(0.0, tp.duration, 400)
-            Z = tp.evaluate(tt, order=1)
             ax_q.plot(tt, Z[0, j], color=color, ls="--", lw=0.9)
             ax_v.plot(tt, np.abs(Z[1, j]) / v_max[j], color=color, ls="--", lw=0.9)
     ax_q.set_xlabel("t (s)")

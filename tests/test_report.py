@@ -243,7 +243,10 @@ def test_design_report_compares_designs_with_the_given_shapes(design_report):
     # the table says, per figure and continuity, whether a front point dominates the reference
     for label in ("Fig. 8", "Fig. 9"):
         rows = [line for line in md.splitlines() if line.startswith(f"| {label} | C")]
-        assert rows and all("dominates" in line for line in rows), rows
+        assert rows and all(line.endswith(("| dominates |",)) or "none of " in line
+                            for line in rows), rows
+    fig9_c0 = [line for line in md.splitlines() if line.startswith("| Fig. 9 | C0 | C0 |")]
+    assert len(fig9_c0) == 1 and fig9_c0[0].endswith("| dominates |"), fig9_c0
     # Fig. 9's reference (C0, no overshoot, peak jerk 1510) is beaten at C0 (article: 1394)
     fig9 = df[(df["label"] == "Fig. 9") & (df["design_continuity"] == "C0")]
     ref = fig9[fig9["role"] == "reference"].iloc[0]
