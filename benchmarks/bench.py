@@ -20,8 +20,8 @@ import numpy as np
 
 from pipeline import solve_batch
 from pipeline.baselines import jerk, optimum, retime
-from pipeline.cases import path_samples
 from pipeline.metrics import trajectory_metrics
+from pipeline.paths import case_path
 from pipeline.runner import run_study
 from pipeline.study import parse_study
 
@@ -55,8 +55,7 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
     metrics = _timeit(lambda: trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"],
                                                  p["final"]), repeat=1) / n_batch
     m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
-    rows = [dict(t_v=p["t_v"][i], t_s=p["t_s"][i]) for i in range(n_slow)]
-    samples = [path_samples(b, i, rows[i]) for i in range(n_slow)]
+    samples = [case_path(b, i) for i in range(n_slow)]
 
     def toppra():
         for i in range(n_slow):

@@ -18,6 +18,7 @@ import pandas as pd
 
 from .baselines.williams import polynomial_profile, williams_coefficients
 from .metrics import METRICS, trajectory_metrics
+from .paths import case_path
 from .solvers import solve_batch
 
 __all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns", "FAULT_ENV"]
@@ -26,8 +27,6 @@ INPUTS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
 BASELINES = ("williams", "toppra_path", "toppra_waypoints", "optimal_path", "ruckig")
 #: Fault injection for the runner's tests: a worker solving this case id kills itself (SIGKILL).
 FAULT_ENV = "PIPELINE_FAULT_CASE"
-#: Samples of the homotopy path handed to toppra and to the exact 1-DOF optimum.
-PATH_SAMPLES = 1001
 
 
 _RESULTS = ("status", "message", "S_v", "zeta", "zeta_v", "r", "iterations",
@@ -157,7 +156,7 @@ def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
             has_via = np.isfinite(via)
             if name in ("toppra_path", "optimal_path"):
                 if i not in paths:
-                    paths[i] = path_samples(b, i, r)
+                    paths[i] = case_path(b, i)
                 s, q, dq = paths[i]
                 if name == "optimal_path":
                     T = float(optimum.path_optimal_duration(q, v_max, a_max, dq_ds=dq, s=s))
@@ -210,26 +209,6 @@ def _design_limit(r, key, own_peak):
     """A design study's limit (the hard goal), else the trajectory's own peak."""
     v = float(r.get(f"design_{key}", np.nan))
     return v if np.isfinite(v) else own_peak
-
-
-def path_samples(b, i, r):
-    """The case's homotopy trajectory as a path q(s), s = t / t_s, with exact dq/ds.
-
-    The time ``t_v`` appears twice (left and right limits) so a velocity jump is a kink.
-    """
-    t_s, t_v = float(r["t_s"]), float(r["t_v"])
-    t = np.linspace(0.0, t_s, PATH_SAMPLES)
-    sides = [("left", t)]
-    if np.isfinite(t_v):
-        sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
-    s_all, q_all, dq_all = [], [], []
-    sub = b.subset(slice(i, i + 1))
-    for side, tt in sides:
-        Y = sub.profiles(tt[None, :], side, order=1)[:, 0]
-        s_all.append(tt / t_s)
-        q_all.append(Y[0])
-        dq_all.append(Y[1] * t_s)
-    return np.concatenate(s_all), np.concatenate(q_all), np.concatenate(dq_all)
 
 
 def _fault_injection(case_ids) -> None:

@@ -1,7 +1,9 @@
 """Command line: ``python -m pipeline <command>``.
 
-Every user-facing failure is one line on stderr and a non-zero exit code: 2 for bad input
-(a malformed study, a parameter outside the domain), 1 for a failed run.  No tracebacks.
+Every user-facing failure is a :class:`pipeline.errors.PipelineError`: one line per problem on
+stderr and its exit code (2: the input or the request is wrong, e.g. a malformed study, a
+parameter outside the domain, an output directory that holds another run, an unknown case id;
+1: a recording or a run failed).  130 after Ctrl-C.  No tracebacks.
 """
 
 from __future__ import annotations
@@ -14,9 +16,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .domain import DomainError, InfeasibleError
-from .runner import MANIFEST, SHARDS, RunError, output_dir
-from .study import StudyError
+from .errors import PipelineError, UsageError
+from .rundir import MANIFEST, RECORDINGS, SHARDS, VIEWS, output_dir, read_results
 
 __all__ = ["main"]
 
@@ -56,49 +57,49 @@ def _remove_run(out: Path) -> None:
     if not out.exists():
         return
     if not ((out / MANIFEST).exists() or (out / SHARDS).exists()):
-        raise _UsageError(f"--force: {out} exists but holds no run (no {MANIFEST}); not deleting it")
+        raise UsageError(f"--force: {out} exists but holds no run (no {MANIFEST}); not deleting it")
     shutil.rmtree(out)
 
 
 def _report(args) -> int:
-    from .report import ReportError, build_report
+    from .report import build_report
 
     data = Path(args.data) if args.data else Path("data") / args.name
     out = Path(args.out) if args.out else Path("reports") / args.name
-    try:
-        paths = build_report(data, out)
-    except ReportError as err:
-        raise _UsageError(str(err)) from None
+    paths = build_report(data, out)
     print(f"{paths['html']}\n{paths['markdown']}")
     return 0
 
 
 def _view(args) -> int:
     from . import recording
-    from .runner import RECORDINGS, read_results
 
     out = Path(args.out) if args.out else Path("data") / args.name
     files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
     if not files:
-        raise _UsageError(f"{out / RECORDINGS}: no recordings (was the study run with "
+        raise UsageError(f"{out / RECORDINGS}: no recordings (was the study run with "
                           "--no-recordings, or not run yet?)")
     ids = list(args.case or [])
+    df = read_results(out, columns=None) if (ids or args.query or args.best) else None
+    unknown = [c for c in ids if c not in set(df["case_id"])] if ids else []
+    if unknown:
+        raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
+                         f"({len(df)} cases; list them with --query or read the table)")
     if args.query or args.best:
-        df = read_results(out)
         if args.query:
             try:
                 df = df.query(args.query)
             except Exception as err:
-                raise _UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
+                raise UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
         if args.best:
             col, _, direction = args.best.partition(":")
             if col not in df.columns:
-                raise _UsageError(f"--best {col!r}: no such column (see results.parquet)")
+                raise UsageError(f"--best {col!r}: no such column (see results.parquet)")
             df = df.sort_values(col, ascending=direction != "max", na_position="last")
         ids += df["case_id"].head(args.limit).tolist()
     if ids:
         tag = hashlib.sha256("\n".join(ids).encode()).hexdigest()[:10]
-        subset = out / "views" / f"subset-{tag}.rrd"
+        subset = out / VIEWS / f"subset-{tag}.rrd"
         subset.parent.mkdir(exist_ok=True)
         recording.extract_cases(files, ids, subset)
         print(f"{len(ids)} cases -> {subset}", file=sys.stderr)
@@ -108,10 +109,6 @@ def _view(args) -> int:
     if args.print_only:
         return 0
     return subprocess.call(cmd)
-
-
-class _UsageError(Exception):
-    """A one-line usage problem (exit code 2)."""
 
 
 def _positive(text: str) -> int:
@@ -182,13 +179,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except StudyError as err:
-        for line in err.problems:
-            print(line, file=sys.stderr)
-        return 2
-    except (DomainError, InfeasibleError, RunError, _UsageError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except PipelineError as err:
+        for line in err.lines():
+            print(err.prefix + line, file=sys.stderr)
+        return err.exit_code
     except KeyboardInterrupt:
         print("interrupted: complete chunks are kept; continue with --resume", file=sys.stderr)
         return 130

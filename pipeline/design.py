@@ -35,6 +35,7 @@ import pandas as pd
 from . import shapes
 from .domain import pole_bound
 from .metrics import trajectory_metrics
+from .paths import case_path
 from .solvers import solve_batch
 
 __all__ = [
@@ -326,14 +327,13 @@ def _ratio(bb, m, goals):
     """``t_s / T*``, T* the exact 1-DOF optimum along the candidate's path, under the goal's
     limits where given and the candidate's own peaks otherwise (as the results tables do)."""
     from .baselines.optimum import path_optimal_duration
-    from .cases import path_samples
 
     q = bb.inputs
     out = np.full(q["t_s"].shape, np.nan)
     for i in range(out.size):
         v = goals.v_max if math.isfinite(goals.v_max) else m["v_peak"][i]
         a = goals.a_max if math.isfinite(goals.a_max) else m["a_peak"][i]
-        s, pos, dq = path_samples(bb, i, {"t_s": q["t_s"][i], "t_v": q["t_v"][i]})
+        s, pos, dq = case_path(bb, i)
         try:
             out[i] = q["t_s"][i] / path_optimal_duration(pos, v, a, dq_ds=dq, s=s)
         except ValueError:

@@ -1,7 +1,7 @@
 """The validity domain of the IOSTV-HF model and the errors raised outside it.
 
 The trajectory is finite on ``[0, t_s]`` iff ``n, n_v > 1``, ``0 < t_v < t_s`` and the shape
-parameters stay below the pole bound of their term (MODEL.md, "Validity domain"):
+parameters stay below the pole bound of their term (``docs/model.md``, "Validity domain"):
 
     a < pole_bound(t_s),    a_v < pole_bound(t_v),
 
@@ -15,44 +15,33 @@ import math
 
 import numpy as np
 
+from .errors import DomainError, InfeasibleError
+
 __all__ = [
+    "INPUTS",
+    "WAYPOINTS",
+    "SHAPES",
+    "VIA_INPUTS",
     "DomainError",
     "InfeasibleError",
     "pole_bound",
     "check_point_to_point",
     "check_via",
     "domain_violations",
+    "in_domain",
+    "check_batch",
 ]
 
-
-class DomainError(ValueError):
-    """An input outside the model's validity domain.
-
-    Attributes
-    ----------
-    parameter : str
-        The offending parameter's name (``"n"``, ``"a_v"``, ...).
-    value : object
-        The value given.
-    allowed : str
-        A human-readable statement of the allowed range.
-    """
-
-    def __init__(self, parameter: str, value, allowed: str):
-        self.parameter = parameter
-        self.value = value
-        self.allowed = allowed
-        super().__init__(f"{parameter} = {_fmt(value)} is outside the domain: {allowed}")
-
-
-class InfeasibleError(ValueError):
-    """A valid input with no via-point solution (r = 1 and via != final)."""
-
-
-def _fmt(value) -> str:
-    if isinstance(value, float | np.floating):
-        return repr(float(value))
-    return repr(value)
+#: The model's nine inputs, in the article's names and this order everywhere (results tables,
+#: batches, studies): waypoints ``q0 -> via (theta_v) -> final (S_f)`` at ``0, t_v, t_s`` and the
+#: shapes ``(n, a)`` of the end term and ``(n_v, a_v)`` of the via term.
+INPUTS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
+#: The waypoints and their times: what a design problem fixes.
+WAYPOINTS = ("q0", "via", "final", "t_v", "t_s")
+#: The shape parameters: what a design searches (and the closed-form rules set).
+SHAPES = ("n", "a", "n_v", "a_v")
+#: Inputs that only a via-point trajectory has (NaN / None for point to point).
+VIA_INPUTS = ("via", "t_v", "n_v", "a_v")
 
 
 def pole_bound(T):
@@ -65,6 +54,36 @@ def pole_bound(T):
     with np.errstate(invalid="ignore"):
         out = np.where(T >= 1.0, 2.0 * np.sqrt(np.maximum(T, 0.0)) - 1.0, T)
     return out[()] if out.ndim == 0 else out
+
+
+def in_domain(p: dict) -> np.ndarray:
+    """Vectorized domain test of arrays of cases (a dict of :data:`INPUTS`, shape ``(N,)``).
+
+    ``via = NaN`` marks a point-to-point case, whose via inputs are not checked.  True where the
+    case is finite on ``[0, t_s]``; :func:`domain_violations` says why a case is not.
+    """
+    p = {k: np.asarray(p[k], float) for k in INPUTS}
+    via = ~np.isnan(p["via"])
+    with np.errstate(invalid="ignore"):
+        end = (np.isfinite(np.stack([p[k] for k in ("q0", "final", "t_s", "n", "a")])).all(0)
+               & (p["t_s"] > 0) & (p["n"] > 1) & (p["a"] < pole_bound(p["t_s"])))
+        term = (np.isfinite(np.stack([p[k] for k in VIA_INPUTS])).all(0)
+                & (p["t_v"] > 0) & (p["t_v"] < p["t_s"]) & (p["n_v"] > 1)
+                & (p["a_v"] < pole_bound(p["t_v"])))
+    return end & (term | ~via)
+
+
+def check_batch(p: dict) -> None:
+    """Raise the first bad case's first :class:`DomainError` (arrays of cases, as :func:`in_domain`)."""
+    bad = np.flatnonzero(~in_domain(p))
+    if not bad.size:
+        return
+    k = bad[0]
+    row = {key: float(np.asarray(p[key], float)[k]) for key in INPUTS}
+    if np.isnan(row["via"]):
+        row.update(dict.fromkeys(VIA_INPUTS))
+    errors = domain_violations(**row)
+    raise errors[0] if errors else DomainError("via", row["via"], "a finite real number")
 
 
 def _finite(name: str, value) -> float:

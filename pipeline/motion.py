@@ -17,14 +17,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-import numpy as np
-
 from .design import Design, Goals, design, evaluate_one
+from .paths import joint_path
 
 __all__ = ["MotionDesign", "design_motion", "joint_path"]
 
-#: Samples of the joint-space path handed to toppra.
-PATH_SAMPLES = 1001
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every
 #: joint is designed again at STRETCH times that t_s, at most RETRIES times.
 STRETCH = 1.05
@@ -134,26 +131,3 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
     return out
-
-
-def joint_path(params, t_v: float, t_s: float, samples: int = PATH_SAMPLES):
-    """The motion's joint-space path ``Q(s)``, ``s = t / t_s``, with exact ``dQ/ds``.
-
-    ``params`` holds each joint's model inputs (dicts with ``q0 ... a_v``).
-
-    ``t_v`` is sampled twice (left and right limits) so a velocity jump is a kink for toppra.
-    Returns ``s`` (M,), ``Q`` and ``dQ_ds`` (dof, M).
-    """
-    from .solvers import solve_batch
-
-    t = np.linspace(0.0, t_s, samples)
-    left = np.append(t[t < t_v], t_v)
-    right = np.insert(t[t > t_v], 0, t_v)
-    keys = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
-    b = solve_batch({k: np.array([p[k] for p in params], float) for k in keys})
-    parts = [b.profiles(np.broadcast_to(tt, (len(params), tt.size)), side, order=1)
-             for side, tt in (("left", left), ("right", right))]
-    s = np.concatenate([left, right]) / t_s
-    Q = np.concatenate([p[0] for p in parts], axis=1)
-    dQ = np.concatenate([p[1] for p in parts], axis=1) * t_s
-    return s, Q, dQ

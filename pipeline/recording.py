@@ -68,6 +68,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 from rerun.chunk import LazyStore, RrdReader
 
+from .errors import RecordingError
+
 __all__ = [
     "APP_ID",
     "DERIVATIVES",
@@ -130,9 +132,6 @@ _EXTRA_PALETTE = (
 
 _BLUEPRINT_NAMESPACE = uuid.UUID("8f0c7c1e-93c5-4f5e-9d6a-4b7f0d2a6e11")
 
-
-class RecordingError(RuntimeError):
-    """A recording file that is missing, incomplete or rejected by ``rerun``."""
 
 
 @dataclass

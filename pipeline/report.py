@@ -45,6 +45,8 @@ from matplotlib.figure import Figure as MplFigure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from .errors import ReportError
+
 __all__ = ["ReportError", "build_report", "build_sections", "load_run", "render_html",
            "render_markdown", "markdown_table", "fmt", "Run", "Section", "Text", "Table", "Figure",
            "Code", "Heading"]
@@ -91,9 +93,6 @@ STYLE = {
     "savefig.dpi": DPI,
 }
 
-
-class ReportError(ValueError):
-    """A run directory that cannot be reported on (one line: the path and what is missing)."""
 
 
 # ---------------------------------------------------------------------------------------------

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import RobotError
+
 __all__ = ["ROBOTS_DIR", "Robot", "RobotError", "available_robots", "load_robot"]
 
 ROBOTS_DIR = Path(__file__).resolve().parents[1] / "data" / "robots"
@@ -24,9 +26,6 @@ _TEXT_KEYS = ("name", "description", "source", "units")
 _LIMIT_KEYS = ("q_min", "q_max", "v_max", "a_max", "j_max")
 _POSITIVE = ("v_max", "a_max", "j_max")
 
-
-class RobotError(ValueError):
-    """A robot file that cannot be used (one-line message: file, key, what is allowed)."""
 
 
 @dataclass(frozen=True, eq=False)

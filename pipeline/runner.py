@@ -40,28 +40,30 @@ from pathlib import Path
 import pandas as pd
 
 from .cases import conform, solve_chunk
+from .errors import RunError, one_line
+from .rundir import (
+    MANIFEST,
+    RECORDINGS,
+    SHARDS,
+    output_dir,
+    read_results,
+    recording_path,
+    shard_path,
+    write_manifest,
+    write_shard,
+)
 
-__all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "RunError"]
+__all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results", "RunError"]
 
-SHARDS = "results.parquet"
-RECORDINGS = "recordings"
-MANIFEST = "manifest.json"
 #: Retries of a chunk on a fresh worker before it is bisected.
 ATTEMPTS = 2
 
-
-class RunError(RuntimeError):
-    """A run that cannot start or continue (one line, for the CLI)."""
 
 
 def chunk_size_for(n_cases: int) -> int:
     """Cases per chunk: about 64 chunks of 8 to 500 cases (a chunk amortizes its fixed costs:
     the metrics' refinement passes and one recording file)."""
     return max(8, min(500, math.ceil(n_cases / 64)))
-
-
-def output_dir(study, out: str | os.PathLike | None = None) -> Path:
-    return Path(out) if out is not None else Path("data") / study.name
 
 
 @dataclass
@@ -72,23 +74,6 @@ class RunSummary:
     skipped_chunks: int
     counts: dict
     seconds: float
-
-
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
-def _write_shard(path: Path, rows: pd.DataFrame) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    rows.to_parquet(tmp, index=False)
-    with open(tmp, "rb") as fh:
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def _versions() -> dict:
@@ -194,7 +179,7 @@ class _Backend:
                 self.client = Client(self.cluster)
         except (OSError, TimeoutError) as err:
             where = self.scheduler or "a LocalCluster"
-            raise RunError(f"--backend dask: cannot reach {where}: {_one_line(err)}") from None
+            raise RunError(f"--backend dask: cannot reach {where}: {one_line(err)}") from None
 
     def executor(self, workers: int | None = None) -> Executor:
         if self.name == "process":
@@ -255,7 +240,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     if recordings:
         rec_dir.mkdir(parents=True, exist_ok=True)
     manifest = {
-        "study": study.name, "description": study.description,
+        "study": study.name, "kind": study.kind, "description": study.description,
         "study_file": str(study.source_path) if study.source_path else None,
         "study_sha256": study_hash, "study_text": study.source_text,
         "versions": _versions(), "git_commit": _git_commit(),
@@ -264,10 +249,10 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
         "recording_id": recording_id_for(study), "application_id": "iostv-hf",
         "n_cases": N, "chunk_size": size, "n_chunks": n_chunks, "counts": {},
     }
-    _atomic_write_bytes(manifest_path, json.dumps(manifest, indent=2).encode())
+    write_manifest(out, manifest)
 
     def shard(i):
-        return shards_dir / f"chunk-{i:05d}.parquet"
+        return shard_path(out, i)
 
     # the shard is written after the worker closed the chunk's recording: it marks completion
     todo = [i for i in range(n_chunks) if not shard(i).exists()]
@@ -284,7 +269,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     job = _Job(study.baselines, rec_dir if recordings else None, rid)
 
     def finish(i, rows):
-        _write_shard(shard(i), rows)
+        write_shard(shard(i), rows)
         bad = int((~rows["status"].isin(["exact", "converged"])).sum())
         prog.update(len(chunks[i]), bad)  # a design study's chunk has more rows than cases
 
@@ -300,9 +285,9 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
                     finish(i, _isolate(be, i, chunks[i], job))
             remaining = {i: chunks[i] for i in died if attempts[i] < ATTEMPTS}
     except BaseException as err:  # Ctrl-C, or an I/O error: say so, keep the complete shards
-        status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {_one_line(err)}"
+        status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {one_line(err)}"
         manifest.update(status=status, finished=datetime.now(UTC).isoformat())
-        _atomic_write_bytes(manifest_path, json.dumps(manifest, indent=2).encode())
+        write_manifest(out, manifest)
         raise
     finally:
         prog.close()
@@ -312,7 +297,7 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     manifest.update(status="complete", finished=datetime.now(UTC).isoformat(),
                     counts={k: int(v) for k, v in counts.items()},
                     seconds=round(time.monotonic() - t0, 3))
-    _atomic_write_bytes(manifest_path, json.dumps(manifest, indent=2).encode())
+    write_manifest(out, manifest)
     return RunSummary(out, N, n_chunks, skipped, manifest["counts"], time.monotonic() - t0)
 
 
@@ -325,8 +310,7 @@ class _Job:
     def submit(self, ex: Executor, i: int, frame: pd.DataFrame, part: int | None = None):
         path = None
         if self.rec_dir is not None:
-            name = f"chunk-{i:05d}.rrd" if part is None else f"chunk-{i:05d}.part-{part:05d}.rrd"
-            path = str(self.rec_dir / name)
+            path = str(recording_path(self.rec_dir.parent, i, part))
         return ex.submit(_run_chunk, i, frame, self.baselines, path, self.recording_id)
 
     def fail(self, frame: pd.DataFrame, message: str) -> pd.DataFrame:
@@ -349,7 +333,7 @@ def _run_pool(be: _Backend, chunks: dict, job: _Job, finish) -> list[int]:
                 elif be.worker_died(err):
                     died.append(i)
                 else:
-                    finish(i, job.fail(chunks[i], _one_line(err)))
+                    finish(i, job.fail(chunks[i], one_line(err)))
     finally:
         if be.name == "process":
             ex.shutdown(wait=False, cancel_futures=True)
@@ -379,17 +363,7 @@ def _try_alone(be: _Backend, i, frame, job: _Job):
         except Exception as err:
             if be.worker_died(err):
                 return False, None
-            return True, job.fail(frame, _one_line(err))
+            return True, job.fail(frame, one_line(err))
     finally:
         if be.name == "process":
             ex.shutdown(wait=True, cancel_futures=True)
-
-
-def _one_line(err: BaseException) -> str:
-    return f"{type(err).__name__}: {err}".splitlines()[0]
-
-
-def read_results(out: str | os.PathLike) -> pd.DataFrame:
-    """The whole results table of a run directory, in case order."""
-    df = pd.read_parquet(Path(out) / SHARDS)
-    return df.reset_index(drop=True)

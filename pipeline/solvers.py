@@ -2,7 +2,7 @@
 
 Iteration (9) of the article is the affine fixed-point map
 
-    S_v <- theta_v - r (S_f - S_v),      r = P(t_v; t_s, n, a)  (MODEL.md),
+    S_v <- theta_v - r (S_f - S_v),      r = P(t_v; t_s, n, a)  (docs/model.md, eq. 9),
 
 which converges iff ``r < 1``, linearly with rate ``r``, to ``S_v* = (theta_v - r S_f)/(1 - r)``.
 
@@ -35,12 +35,12 @@ import pandas as pd
 
 from . import model
 from .domain import (
+    INPUTS,
     DomainError,
     InfeasibleError,
+    check_batch,
     check_point_to_point,
     check_via,
-    domain_violations,
-    pole_bound,
 )
 
 __all__ = [
@@ -235,27 +235,6 @@ def _check_solver(method, tol, max_iter, s_v0):
         raise DomainError("s_v0", s_v0, "a finite real number (or None: start at the via point)")
 
 
-def _check_batch(p: dict) -> None:
-    """Vectorized domain check; raise the first row's :class:`DomainError`."""
-    via = ~np.isnan(p["via"])
-    with np.errstate(invalid="ignore"):
-        finite = np.isfinite(np.stack([p[k] for k in ("q0", "final", "t_s", "n", "a")])).all(0)
-        ok = finite & (p["t_s"] > 0) & (p["n"] > 1) & (p["a"] < pole_bound(p["t_s"]))
-        vok = (
-            np.isfinite(np.stack([p[k] for k in ("via", "t_v", "n_v", "a_v")])).all(0)
-            & (p["t_v"] > 0) & (p["t_v"] < p["t_s"]) & (p["n_v"] > 1)
-            & (p["a_v"] < pole_bound(p["t_v"]))
-        )
-    bad = np.flatnonzero(~(ok & (vok | ~via)))
-    if bad.size:
-        k = bad[0]
-        row = {key: float(v[k]) for key, v in p.items()}
-        if not via[k]:
-            row.update(via=None, t_v=None, n_v=None, a_v=None)
-        errors = domain_violations(**row)
-        raise errors[0] if errors else DomainError("via", row["via"], "a finite real number")
-
-
 def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000, s_v0=None,
                 divergence_steps: int = 25) -> BatchSolution:
     """Solve ``N`` cases at once.
@@ -274,16 +253,15 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     BatchSolution
         Cases with ``r == 1`` and ``via != final`` get status ``"infeasible"`` and NaN results.
     """
-    keys = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
-    missing = [k for k in keys if k not in inputs]
+    missing = [k for k in INPUTS if k not in inputs]
     if missing:
         raise KeyError(f"inputs lack {', '.join(missing)}")
-    p = {k: np.atleast_1d(np.asarray(inputs[k], dtype=float)) for k in keys}
+    p = {k: np.atleast_1d(np.asarray(inputs[k], dtype=float)) for k in INPUTS}
     N = p["q0"].shape[0]
     if any(v.shape != (N,) for v in p.values()):
         raise ValueError("every input must have the same shape (N,)")
     _check_solver(method, tol, max_iter, None)
-    _check_batch(p)
+    check_batch(p)
     via_mask = ~np.isnan(p["via"])
 
     r = np.full(N, np.nan)

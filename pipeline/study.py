@@ -30,16 +30,28 @@ import pandas as pd
 
 from . import shapes
 from .domain import DomainError, domain_violations, pole_bound
+from .errors import StudyError
 
-__all__ = ["StudyError", "Study", "load_study", "parse_study", "case_id", "COLUMNS", "MAX_CASES"]
+__all__ = ["StudyError", "Study", "KINDS", "load_study", "parse_study", "case_id", "COLUMNS",
+           "MAX_CASES"]
 
 MODEL_KEYS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
 VIA_KEYS = ("via", "t_v", "n_v", "a_v")
 REQUIRED = ("q0", "final", "t_s", "n", "a")
 INPUT_KEYS = (*MODEL_KEYS, "label")
-TOP_KEYS = ("name", "description", "inputs", "zip", "solver", "sampling", "baselines", "limits",
+TOP_KEYS = ("name", "description", "kind", "inputs", "zip", "solver", "sampling", "baselines", "limits",
             "design", "robot", "joints")
 SOLVER_KEYS = ("method", "tol", "max_iter", "s_v0")
+#: What a study is, stated in the file (``kind = "..."``) or read from its tables; the report's
+#: sections and the chunk solver's steps follow from it (not from column names).
+KINDS = {
+    "cases": "given cases (constants and zip groups of equal-length lists), solved and compared",
+    "sweep": "a grid over one or more [inputs] axes (ranges or lists), solved and compared",
+    "paper": "the article's figures (cases labelled fig1, fig2, ...) and its claims",
+    "limits": "limits-first: the shortest t_s under [limits] per case",
+    "design": "the shapes designed for the goals in [design]",
+    "robot": "a multi-joint motion of a robot file, every joint designed",
+}
 METHODS = ("closed-form", "fixed-point")
 BASELINES = ("williams", "toppra_path", "toppra_waypoints", "optimal_path", "ruckig")
 LIMIT_KEYS = ("v_max", "a_max", "j_max")
@@ -75,13 +87,6 @@ _RULES = {
                                  "rest": ("t_s", ("t_s", "n")), "rest2": ("t_s", ("t_s",))}.items()
 }
 
-
-class StudyError(ValueError):
-    """An invalid study: ``problems`` holds one line per problem, ``str()`` joins them."""
-
-    def __init__(self, problems: list[str]):
-        self.problems = list(problems)
-        super().__init__("\n".join(self.problems))
 
 
 # ---------------------------------------------------------------- small helpers
@@ -464,6 +469,8 @@ class Study:
     Attributes
     ----------
     name, description : str
+    kind : str
+        One of :data:`KINDS`: stated by the file's ``kind`` key or read from its tables.
     source_text : str
         The file's text ("" when parsed from a dict).
     source_path : Path or None
@@ -488,6 +495,7 @@ class Study:
     source_text: str
     source_path: Path | None
     axes: list
+    kind: str
     solver: dict
     samples: int
     baselines: dict
@@ -617,10 +625,38 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
     return Study(
         name=spec["name"], description=spec["description"], source_text=text,
         source_path=Path(path) if path is not None else None, axes=axes,
+        kind=spec["kind"] or _kind(spec, axes),
         solver=spec["solver"], samples=spec["samples"], baselines=spec["baselines"],
         limits_first=spec["limits_first"], limits=spec["limits"],
         design=spec["design"], robot=spec["robot"], _inputs=in_data, _others=ot_data,
     )
+
+
+def _kind(spec, axes) -> str:
+    """The kind a study's tables make it (``kind`` not stated)."""
+    if spec["robot"] is not None:
+        return "robot"
+    if spec["design"] is not None:
+        return "design"
+    if spec["limits_first"]:
+        return "limits"
+    return "sweep" if any(a.startswith("inputs.") for a, _ in axes) else "cases"
+
+
+def _check_kind(spec, probs) -> None:
+    """A stated kind must agree with the tables (``paper`` is a list of cases or a sweep)."""
+    stated = spec.get("kind")
+    if stated in (None, _BAD) or "robot" not in spec:
+        return
+    read = _kind(spec, [(f"inputs.{k}", 2) for k, p in spec["inputs"].items() if p[0] != "const"])
+    allowed = {"paper": ("cases", "sweep"), "cases": ("cases", "sweep"), "sweep": ("cases", "sweep")}
+    if read not in allowed.get(stated, (stated,)):
+        need = {"robot": "robot = \"<name>\" and a [design] table", "design": "a [design] table",
+                "limits": "a [limits] table"}
+        why = (f"needs {need[stated]}" if stated in need else
+               f"the study has a {'[design]' if read in ('design', 'robot') else '[limits]'} table")
+        probs.append(("kind", f'kind = "{stated}" does not match the study: {why} '
+                              f'(its tables make it "{read}")'))
 
 
 def _placeholders(spec) -> dict:
@@ -648,6 +684,9 @@ def _structure(data, probs, base_dir=None) -> dict:
         probs.append(("name", f"{shown} is not a valid name: use [a-z0-9][a-z0-9._-]*"))
     if not isinstance(description, str):
         probs.append(("description", f"expected a string, got {_tname(description)}"))
+    kind = top.get("kind")
+    if kind is not None and kind not in KINDS:
+        kind = _scalar(kind, "kind", probs, tuple(KINDS), number=False)
     if "inputs" not in top:
         probs.append(("inputs", "missing: required table of model inputs"))
     inputs = _table(top.get("inputs", {}), "inputs", INPUT_KEYS, probs) or {}
@@ -657,10 +696,11 @@ def _structure(data, probs, base_dir=None) -> dict:
         parsed = _values(x, origin[k], _input_parser(k, probs), probs, ranges=k != "label")
         if parsed:
             entries[k] = parsed
-    spec = {"name": name, "description": description, "origin": origin,
+    spec = {"name": name, "description": description, "kind": kind, "origin": origin,
             "inputs": dict(entries), "groups": _zip_groups(top, entries, origin, probs)}
     spec.update(_options(top, probs))
     spec["robot"] = _robot_spec(top, origin, spec["design"], probs, base_dir)
+    _check_kind(spec, probs)
     if isinstance(top.get("inputs"), dict):
         _check_required(origin, entries, probs, design="design" in top, robot="robot" in top)
     return spec

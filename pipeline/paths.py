@@ -1,0 +1,49 @@
+"""Solved cases as sampled paths ``q(s)``, ``s = t / t_s``, with exact ``dq/ds``.
+
+The path-following baselines (toppra on the same path, the exact 1-DOF optimum, toppra's
+multi-DOF retiming of a joint-space motion) take a trajectory's geometry, not its timing.  The
+time ``t_v`` is sampled twice, as its left and its right limit, so that a velocity jump at the
+via point is a kink of the path (``docs/model.md``, "Left and right limits at t_v").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .domain import INPUTS
+from .solvers import BatchSolution, solve_batch
+
+__all__ = ["PATH_SAMPLES", "sampled_path", "case_path", "joint_path"]
+
+#: Samples of ``[0, t_s]`` in a path (``t_v`` added twice).
+PATH_SAMPLES = 1001
+
+
+def sampled_path(b: BatchSolution, samples: int = PATH_SAMPLES):
+    """The paths of ``K`` solved cases that share ``t_v`` and ``t_s`` (the joints of a motion,
+    or one case): ``s`` (M,), ``Q`` and ``dQ/ds`` (K, M)."""
+    t_s, t_v = float(b.inputs["t_s"][0]), float(b.inputs["t_v"][0])
+    t = np.linspace(0.0, t_s, samples)
+    sides = [("left", t)]
+    if np.isfinite(t_v):
+        sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
+    K = b.S_v.shape[0]
+    parts = [b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=1) for side, tt in sides]
+    s = np.concatenate([tt for _, tt in sides]) / t_s
+    Q = np.concatenate([p[0] for p in parts], axis=1)
+    dQ = np.concatenate([p[1] for p in parts], axis=1) * t_s
+    return s, Q, dQ
+
+
+def case_path(b: BatchSolution, i: int, samples: int = PATH_SAMPLES):
+    """Case ``i`` of a batch as a path: ``s``, ``q`` and ``dq/ds``, each (M,)."""
+    s, Q, dQ = sampled_path(b.subset(slice(i, i + 1)), samples)
+    return s, Q[0], dQ[0]
+
+
+def joint_path(params, t_v: float, t_s: float, samples: int = PATH_SAMPLES):
+    """A motion's joint-space path from each joint's model inputs (dicts of :data:`INPUTS`,
+    sharing ``t_v`` and ``t_s``): ``s`` (M,), ``Q`` and ``dQ/ds`` (dof, M)."""
+    inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}
+    inputs["t_v"][:], inputs["t_s"][:] = t_v, t_s
+    return sampled_path(solve_batch(inputs), samples)
