@@ -23,6 +23,7 @@ __all__ = ["main"]
 
 
 def _paper(args) -> int:
+    # the commands import their modules when they run: `python -m pipeline --help` stays fast
     from .paper import format_table, reproduction_table
 
     df = reproduction_table()

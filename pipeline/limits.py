@@ -22,14 +22,13 @@ import numpy as np
 
 from . import shapes
 from .baselines.williams import polynomial_profile, williams_coefficients
-from .domain import DomainError, pole_bound
+from .domain import INPUTS, DomainError, pole_bound
 from .metrics import trajectory_metrics
 from .solvers import solve_batch
 
 __all__ = ["GRID", "shortest_duration", "williams_shortest_duration"]
 
 GRID = np.geomspace(1.0 / 32.0, 32.0, 61)
-_KEYS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
 _SLACK = 1e-9  # relative slack on the limits (rounding of the peaks)
 
 
@@ -99,7 +98,7 @@ def shortest_duration(inputs: dict, rules: dict, v_max, a_max, j_max=None, bisec
         ``"ok"``, ``"no feasible duration in [t_s/32, 32 t_s]"`` or
         ``"feasible at t_s/32 (lower end of the search)"``.
     """
-    p = {k: np.asarray(inputs[k], float) for k in _KEYS}
+    p = {k: np.asarray(inputs[k], float) for k in INPUTS}
     N = p["t_s"].size
     rules = {k: np.asarray(rules.get(k, np.full(N, "")), object) for k in ("a", "a_v", "n", "n_v")}
     v_max = np.broadcast_to(np.asarray(v_max, float), (N,))
@@ -133,7 +132,7 @@ def shortest_duration(inputs: dict, rules: dict, v_max, a_max, j_max=None, bisec
     if ok.any():
         _, q = _feasible({k: v[ok] for k, v in p.items()}, {k: v[ok] for k, v in rules.items()},
                          scale[ok], v_max[ok], a_max[ok], j_max[ok])
-        for k in _KEYS:
+        for k in INPUTS:
             params[k][ok] = q[k]
     return scale, params, status
 

@@ -1,4 +1,4 @@
-"""The IOSTV-HF trajectory model (Quiñonez et al. 2023), exactly as MODEL.md restates it.
+"""The IOSTV-HF trajectory model (Quiñonez et al. 2023), as ``docs/model.md`` states it.
 
 Every function is pure and broadcasts over its arguments, so one call evaluates a batch of
 cases (parameters of shape ``(N, 1)``) on their time grids (``(N, M)``).  Profiles are returned

@@ -25,6 +25,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import multiprocessing as mp
 import os
 import subprocess
 import sys
@@ -131,7 +132,8 @@ class _Progress:
         self.every, self.last = every, 0.0
         self.bar = None
         if getattr(self.stream, "isatty", lambda: False)():
-            from tqdm import tqdm
+            from tqdm import tqdm  # only for a terminal
+
 
             self.bar = tqdm(total=total, initial=done, unit="case", file=self.stream,
                             dynamic_ncols=True, smoothing=0.1)
@@ -168,7 +170,8 @@ class _Backend:
         """Start or reach the dask cluster (nothing for the process pool); RunError on failure."""
         if self.name != "dask" or self.client is not None:
             return
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client, LocalCluster  # heavy, and only for --backend dask
+
 
         try:
             if self.scheduler:
@@ -183,8 +186,6 @@ class _Backend:
 
     def executor(self, workers: int | None = None) -> Executor:
         if self.name == "process":
-            import multiprocessing as mp
-
             return ProcessPoolExecutor(max_workers=workers or self.workers,
                                        mp_context=mp.get_context("fork"))
         self.connect()

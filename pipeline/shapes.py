@@ -1,4 +1,4 @@
-"""Closed-form shape rules (MODEL.md, "Shape conditions in closed form").
+"""Closed-form shape rules (``docs/model.md``, "Shape conditions in closed form").
 
 For one homotopy term of duration ``T`` and shape ``(m, b)``, the unit step P satisfies at t = T
 (where ``g_T(T) = T``, ``g_T'(T) = 1 - 1/T``, ``g_T''(T) = 2/T**2``):
