@@ -3,7 +3,7 @@
 Every user-facing failure is a :class:`pipeline.errors.PipelineError`: one line per problem on
 stderr and its exit code (2: the input or the request is wrong, e.g. a malformed study, a
 parameter outside the domain, an output directory that holds another run, an unknown case id;
-1: a recording or a run failed).  130 after Ctrl-C.  No tracebacks.
+1: a recording or a run failed).  130 after Ctrl-C, 143 after SIGTERM.  No tracebacks.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .errors import PipelineError, UsageError
+from .errors import PipelineError, Terminated, UsageError
 from .rundir import MANIFEST, RECORDINGS, SHARDS, VIEWS, output_dir, read_results
 
 __all__ = ["main"]
@@ -184,8 +184,8 @@ def main(argv: list[str] | None = None) -> int:
         for line in err.lines():
             print(err.prefix + line, file=sys.stderr)
         return err.exit_code
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
         print("interrupted: complete chunks are kept; continue with --resume", file=sys.stderr)
-        return 130
+        return 143 if isinstance(err, Terminated) else 130
     except BrokenPipeError:
         return 1

@@ -18,6 +18,8 @@ __all__ = [
     "RecordingError",
     "ReportError",
     "UsageError",
+    "RunFailed",
+    "Terminated",
     "one_line",
 ]
 
@@ -96,6 +98,17 @@ class UsageError(PipelineError, ValueError):
 class RunError(PipelineError, RuntimeError):
     """A run that cannot start or continue: the output directory holds another run, a
     different study, or the scheduler cannot be reached (exit code 2: nothing was run)."""
+
+
+class RunFailed(PipelineError, RuntimeError):
+    """A run that ended with chunks left unsolved (an I/O error writing their results or
+    recordings): the complete chunks are kept and ``--resume`` redoes exactly the others."""
+
+    exit_code = 1
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, handled like Ctrl-C: the complete chunks are kept (exit code 143)."""
 
 
 class RecordingError(PipelineError, RuntimeError):

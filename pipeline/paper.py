@@ -148,7 +148,8 @@ def claims() -> list[Claim]:
     out.append(Claim("Prop. 1", "iteration converges for a < t_s, a_v < t_v", "always",
                      "iff r < 1", False,
                      f"affine map with rate r (Fig. 4: r = {r4:.5f}); r > 1 diverges, and "
-                     "a < t_s does not exclude poles (n = 2, a = 2.8, t_s = 3: pole at sqrt(3))"))
+                     "a < t_s does not exclude poles (n = 2, a = 2.8, t_s = 3: poles at "
+                     "t = 1.119 and 2.681)"))
     return out
 
 

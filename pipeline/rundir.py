@@ -6,6 +6,7 @@ Layout::
     results.parquet/chunk-00000.parquet    one shard per chunk
     recordings/chunk-00000.rrd             one Rerun file per chunk
     views/subset-<hash>.rrd                cases extracted for the viewer
+    .lock                                  held by the run that is using the directory
 
 Every file is written under a hidden temporary name in its directory and renamed into place
 when complete, so a reader sees either the old file, the whole new one, or none.
@@ -13,6 +14,7 @@ when complete, so a reader sees either the old file, the whole new one, or none.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import uuid
@@ -21,9 +23,12 @@ from pathlib import Path
 
 import pandas as pd
 
+from .errors import RunError
+
 __all__ = ["SHARDS", "RECORDINGS", "MANIFEST", "VIEWS", "output_dir", "shard_path",
            "recording_path", "temporary", "atomic_write", "atomic_write_with", "write_shard",
-           "read_manifest", "write_manifest", "read_results"]
+           "read_manifest", "write_manifest", "read_results", "LOCK", "RunLock", "shard_is_whole",
+           "remove_leftovers"]
 
 SHARDS = "results.parquet"
 RECORDINGS = "recordings"
@@ -100,3 +105,73 @@ def write_manifest(out: str | os.PathLike, manifest: dict) -> Path:
 def read_results(out: str | os.PathLike, columns=None) -> pd.DataFrame:
     """The whole results table of a run directory, in case order."""
     return pd.read_parquet(Path(out) / SHARDS, columns=columns).reset_index(drop=True)
+
+
+LOCK = ".lock"
+
+
+class RunLock:
+    """An exclusive lock on a run directory, held for the life of one run.
+
+    ``flock`` on ``<out>/.lock``: the kernel releases it when the process ends, however it ends
+    (no stale locks); the file holds the owner's pid for the message a second run gets.
+    """
+
+    def __init__(self, out: str | os.PathLike):
+        self.out = Path(out)
+        self.path = self.out / LOCK
+        self.fd: int | None = None
+
+    def acquire(self) -> RunLock:
+        self.out.mkdir(parents=True, exist_ok=True)
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            owner = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise RunError(f"{self.out} is in use by another run (pid {owner}): wait for it to "
+                           "end, or use --out for another directory") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        self.fd = fd
+        return self
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # the file stays: removing it would race with a new run's open
+            self.fd = None
+
+    def __enter__(self) -> RunLock:
+        return self.acquire()
+
+    def __exit__(self, *exc) -> None:
+        self.release()
+
+
+def shard_is_whole(path: Path) -> bool:
+    """A shard counts as complete only if its parquet footer reads back with rows."""
+    import pyarrow.parquet as pq  # only when resuming: keeps `python -m pipeline --help` fast
+
+    try:
+        return pq.read_metadata(path).num_rows > 0
+    except Exception:  # pyarrow raises several types for a truncated or foreign file
+        return False
+
+
+def remove_leftovers(out: str | os.PathLike, complete: set[int]) -> int:
+    """Delete temporary files and the recordings of chunks without a complete shard (a run that
+    was killed left them); returns how many files went.  Call with the run's lock held."""
+    out = Path(out)
+    gone = 0
+    for d in (out, out / SHARDS, out / RECORDINGS):
+        if not d.is_dir():
+            continue
+        for f in d.iterdir():
+            stale = f.name.startswith(".") and f.name.endswith(".tmp")
+            if d.name == RECORDINGS and f.name.startswith("chunk-") and f.suffix == ".rrd":
+                stale = stale or int(f.name[6:11]) not in complete
+            if stale and f.is_file():
+                f.unlink(missing_ok=True)
+                gone += 1
+    return gone

@@ -1,38 +1,29 @@
-"""Running a study: chunks, executors, atomic shards, resume, manifest and progress.
+"""Running a study: chunks, resume, the manifest, and what survives an interruption.
 
-Layout of an output directory ``data/<name>/``::
-
-    manifest.json                  provenance, chunking, counts by status (written atomically)
-    results.parquet/chunk-00000.parquet ...   one shard per chunk, each written atomically
-    recordings/chunk-00000.rrd ... one Rerun file per chunk, same application and recording id
-
-The runner is written against :class:`concurrent.futures.Executor`: the process pool (default) and
-dask.distributed's executor share one code path. The chunking depends on the number of cases only
-(one problem per chunk in a design study), so ``--resume`` with other workers or another backend
-skips exactly the chunks that are complete. A chunk is complete when its shard (and, with
-recordings, its ``.rrd``) exists; both are renamed into place only when whole, so Ctrl-C or ``kill
--9`` loses at most the chunks in flight. Multi-node dask runs need ``recordings/`` on a directory
-shared by the workers and the driver; shards and the manifest are written by the driver and need
-nothing shared.
-
-Worker death (OOM, a signal) breaks a process pool or makes dask report a killed worker; the
-chunks that were in flight are then retried one at a time on a fresh worker, bisected down to
-the case that kills it, which becomes a row with status ``"failed"``.
+A run owns its directory (``pipeline.rundir``) for its whole life through an exclusive lock: a
+second run or resume of the same directory is refused in one line.  The chunking depends on the
+number of cases only (one problem per chunk in a design study), so ``--resume`` with other
+workers or another backend skips exactly the complete chunks.  A chunk is complete when its
+shard exists and reads back; the worker renames the chunk's recording into place before the
+driver writes the shard, so the shard marks completion.  Ctrl-C, SIGTERM or ``kill -9`` lose at
+most the chunks in flight; the workers end with the driver.  A chunk that raises (an I/O error)
+gets no shard: the run ends with :class:`pipeline.errors.RunFailed` and ``--resume`` redoes it.
+Where chunks run, and what happens when a worker dies, is :mod:`pipeline.executors`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
-import multiprocessing as mp
 import os
+import signal
 import subprocess
 import sys
+import threading
 import time
 import uuid
-from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata
@@ -41,24 +32,29 @@ from pathlib import Path
 import pandas as pd
 
 from .cases import conform, solve_chunk
-from .errors import RunError, one_line
+from .errors import RunError, RunFailed, Terminated, one_line
+from .executors import Backend, run_chunks
+from .progress import Progress
 from .rundir import (
-    MANIFEST,
+    LOCK,
     RECORDINGS,
     SHARDS,
+    RunLock,
     output_dir,
+    read_manifest,
     read_results,
     recording_path,
+    remove_leftovers,
+    shard_is_whole,
     shard_path,
     write_manifest,
     write_shard,
 )
 
-__all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results", "RunError"]
+__all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results",
+           "study_identity", "RunError"]
 
-#: Retries of a chunk on a fresh worker before it is bisected.
-ATTEMPTS = 2
-
+OK_STATUS = ("exact", "converged")
 
 
 def chunk_size_for(n_cases: int) -> int:
@@ -102,6 +98,15 @@ def _study_hash(study) -> str:
     return hashlib.sha256(study.source_text.encode()).hexdigest()
 
 
+def study_identity(study, cases: pd.DataFrame) -> str:
+    """What makes two study files the same run: the name, kind, baselines and every case (its
+    id hashes its inputs, limits, solver and sampling), not comments or formatting."""
+    h = hashlib.sha256(json.dumps({"name": study.name, "kind": study.kind,
+                                   "baselines": study.baselines}, sort_keys=True).encode())
+    h.update("\n".join(cases["case_id"]).encode())
+    return h.hexdigest()
+
+
 def recording_id_for(study) -> str:
     """Stable across resumes: derived from the study's name and text."""
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"iostv-hf:{study.name}:{_study_hash(study)}"))
@@ -121,87 +126,49 @@ def _failed_rows(cases: pd.DataFrame, message: str, baselines: dict) -> pd.DataF
     return conform(rows, cases.columns, baselines)
 
 
-class _Progress:
-    """A live bar on a terminal (tqdm), plain periodic lines otherwise."""
+@contextlib.contextmanager
+def _sigterm_interrupts():
+    """SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) in the driver while it runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
 
-    def __init__(self, total: int, done: int, stream=None, every: float = 5.0):
-        self.stream = stream or sys.stderr
-        self.total, self.done, self.failures = total, done, 0
-        self.t0 = time.monotonic()
-        self.start_done = done
-        self.every, self.last = every, 0.0
-        self.bar = None
-        if getattr(self.stream, "isatty", lambda: False)():
-            from tqdm import tqdm  # only for a terminal
+    def handler(signum, frame):
+        raise Terminated("terminated (SIGTERM)")
 
-
-            self.bar = tqdm(total=total, initial=done, unit="case", file=self.stream,
-                            dynamic_ncols=True, smoothing=0.1)
-
-    def update(self, n: int, failures: int) -> None:
-        self.done += n
-        self.failures += failures
-        if self.bar is not None:
-            self.bar.set_postfix(failures=self.failures, refresh=False)
-            self.bar.update(n)
-            return
-        now = time.monotonic()
-        if now - self.last >= self.every or self.done == self.total:
-            self.last = now
-            rate = (self.done - self.start_done) / max(now - self.t0, 1e-9)
-            eta = (self.total - self.done) / rate if rate > 0 else float("inf")
-            print(f"{self.done}/{self.total} cases, {rate:.1f} cases/s, ETA {eta:.0f} s, "
-                  f"{self.failures} failures", file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
+    old = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
-class _Backend:
-    """Creates executors and recognizes worker death, for one backend."""
-
-    def __init__(self, name: str, workers: int, scheduler: str | None):
-        self.name, self.workers, self.scheduler = name, workers, scheduler
-        self.client = None
-        self.cluster = None
-
-    def connect(self) -> None:
-        """Start or reach the dask cluster (nothing for the process pool); RunError on failure."""
-        if self.name != "dask" or self.client is not None:
-            return
-        from dask.distributed import Client, LocalCluster  # heavy, and only for --backend dask
-
-
-        try:
-            if self.scheduler:
-                self.client = Client(self.scheduler, timeout=20)
-            else:
-                self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                            processes=True, dashboard_address=None)
-                self.client = Client(self.cluster)
-        except (OSError, TimeoutError) as err:
-            where = self.scheduler or "a LocalCluster"
-            raise RunError(f"--backend dask: cannot reach {where}: {one_line(err)}") from None
-
-    def executor(self, workers: int | None = None) -> Executor:
-        if self.name == "process":
-            return ProcessPoolExecutor(max_workers=workers or self.workers,
-                                       mp_context=mp.get_context("fork"))
-        self.connect()
-        return self.client.get_executor()
-
-    @staticmethod
-    def worker_died(err: BaseException) -> bool:
-        if isinstance(err, BrokenProcessPool):
-            return True
-        return type(err).__name__ == "KilledWorker"
-
-    def close(self) -> None:
-        if self.client is not None:
-            self.client.close()
-        if self.cluster is not None:
-            self.cluster.close()
+def _history(out: Path, study, identity: str, resume: bool, started: str) -> dict:
+    """Check that ``out`` may take this run; the start times to keep in the manifest."""
+    has_shards = (out / SHARDS).is_dir() and any((out / SHARDS).glob("*.parquet"))
+    try:
+        old = read_manifest(out)
+    except (OSError, ValueError) as err:
+        if not resume:
+            raise RunError(f"{out} already holds a run: use --resume to continue it, or --out "
+                           "for a new directory (or delete it)") from None
+        raise RunError(f"--resume: {out}/manifest.json is unreadable ({one_line(err)}): cannot "
+                       "tell which study it holds; delete the directory to start again") from None
+    if old is None and not has_shards:
+        return {"started": started}
+    if not resume:
+        raise RunError(f"{out} already holds a run: use --resume to continue it, or --out "
+                       "for a new directory (or delete it)")
+    if not isinstance(old, dict) or not old.get("study"):
+        raise RunError(f"--resume: {out} has no readable manifest.json: cannot tell which study "
+                       "its results are of; delete the directory to start again")
+    same = (old.get("study_identity") == identity if "study_identity" in old
+            else old.get("study_sha256") == _study_hash(study))
+    if not same:
+        raise RunError(f"--resume: {out} holds a run of a different study "
+                       f"({old.get('study_file') or old.get('study')}): resume needs the same "
+                       "cases, baselines and settings")
+    return {"started": old.get("started", started), "resumed": [*old.get("resumed", []), started]}
 
 
 def run_study(study, out=None, *, workers: int | None = None, backend: str = "process",
@@ -209,83 +176,92 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
               progress_stream=None) -> RunSummary:
     """Solve every case of ``study`` and write shards, recordings and the manifest.
 
-    Raises :class:`RunError` when the output directory holds another run (without ``resume``)
-    or a different study (with ``resume``).
+    Raises :class:`RunError` when the directory is in use by another run, holds another run
+    (without ``resume``) or a different study (with ``resume``), or the dask scheduler cannot
+    be reached; :class:`RunFailed` when chunks could not be written (resumable).
     """
+    out = output_dir(study, out)
+    created = not out.exists()
+    lock = RunLock(out)
+    try:
+        lock.acquire()
+    except FileNotFoundError as err:
+        raise RunError(f"--out {out}: cannot create the directory ({one_line(err)})") from None
+    except OSError as err:
+        raise RunError(f"--out {out}: not a writable directory ({one_line(err)})") from None
+    try:
+        with _sigterm_interrupts():
+            return _run(study, out, workers, backend, scheduler, resume, recordings,
+                        progress_stream)
+    except RunError:
+        if created:  # refused before anything was written: leave no directory behind
+            with contextlib.suppress(OSError):
+                (out / LOCK).unlink()
+                out.rmdir()
+        raise
+    finally:
+        lock.release()
+
+
+def _run(study, out, workers, backend, scheduler, resume, recordings, progress_stream):
     t0 = time.monotonic()
     started = datetime.now(UTC).isoformat()
-    out = output_dir(study, out)
-    shards_dir, rec_dir = out / SHARDS, out / RECORDINGS
     cases = study.cases()
     N = len(cases)
     size = 1 if study.design is not None else chunk_size_for(N)  # a design takes seconds
     n_chunks = math.ceil(N / size)
-    manifest_path = out / MANIFEST
-    study_hash = _study_hash(study)
-    if manifest_path.exists() or (shards_dir.exists() and any(shards_dir.glob("*.parquet"))):
-        if not resume:
-            raise RunError(f"{out} already holds a run: use --resume to continue it, or --out "
-                           "for a new directory (or delete it)")
-        old = json.loads(manifest_path.read_text()) if manifest_path.exists() else {}
-        if old.get("study_sha256") not in (None, study_hash):
-            raise RunError(f"{out} holds a run of a different study file (sha256 "
-                           f"{old['study_sha256'][:12]}): resume needs the same file")
-        history = {"started": old.get("started", started),
-                   "resumed": [*old.get("resumed", []), started]}
-    else:
-        history = {"started": started}
+    identity = study_identity(study, cases)
+    history = _history(out, study, identity, resume, started)
     workers = workers or os.cpu_count() or 1
-    be = _Backend(backend, workers, scheduler)
+    be = Backend(backend, workers, scheduler)
     be.connect()  # an unreachable scheduler fails before anything is written
+    shards_dir, rec_dir = out / SHARDS, out / RECORDINGS
     shards_dir.mkdir(parents=True, exist_ok=True)
     if recordings:
         rec_dir.mkdir(parents=True, exist_ok=True)
+    complete = set()
+    for i in range(n_chunks):  # a shard that does not read back is redone
+        path = shard_path(out, i)
+        if path.exists():
+            if shard_is_whole(path):
+                complete.add(i)
+            else:
+                path.unlink()
+    remove_leftovers(out, complete)
     manifest = {
         "study": study.name, "kind": study.kind, "description": study.description,
         "study_file": str(study.source_path) if study.source_path else None,
-        "study_sha256": study_hash, "study_text": study.source_text,
+        "study_sha256": _study_hash(study), "study_identity": identity,
+        "study_text": study.source_text,
         "versions": _versions(), "git_commit": _git_commit(),
-        **history, "finished": None, "status": "running",
+        **history, "finished": None, "status": "running", "pid": os.getpid(),
         "backend": backend, "workers": workers, "scheduler": scheduler, "recordings": recordings,
         "recording_id": recording_id_for(study), "application_id": "iostv-hf",
         "n_cases": N, "chunk_size": size, "n_chunks": n_chunks, "counts": {},
     }
     write_manifest(out, manifest)
-
-    def shard(i):
-        return shard_path(out, i)
-
-    # the shard is written after the worker closed the chunk's recording: it marks completion
-    todo = [i for i in range(n_chunks) if not shard(i).exists()]
-    skipped = n_chunks - len(todo)
-    chunks = {i: cases.iloc[i * size:(i + 1) * size] for i in todo}
-    done_cases = sum(min(size, N - i * size) for i in range(n_chunks) if i not in chunks)
-    manifest["workers"] = workers
+    chunks = {i: cases.iloc[i * size:(i + 1) * size] for i in range(n_chunks) if i not in complete}
+    skipped = n_chunks - len(chunks)
+    done_cases = sum(min(size, N - i * size) for i in complete)
     print(f"{study.name}: {N} cases in {n_chunks} chunks of {size}"
           + (f", {skipped} chunks already complete" if skipped else "")
           + f"; {workers} workers ({backend})", file=progress_stream or sys.stderr, flush=True)
-    prog = _Progress(N, done_cases, progress_stream)
+    prog = Progress(N, done_cases, progress_stream)
     rid = manifest["recording_id"]
 
-    job = _Job(study.baselines, rec_dir if recordings else None, rid)
+    def submit(ex, i, frame, part):
+        path = str(recording_path(out, i, part)) if recordings else None
+        return ex.submit(_run_chunk, i, frame, study.baselines, path, rid)
 
     def finish(i, rows):
-        write_shard(shard(i), rows)
-        bad = int((~rows["status"].isin(["exact", "converged"])).sum())
+        write_shard(shard_path(out, i), rows)
+        bad = int((~rows["status"].isin(OK_STATUS)).sum())
         prog.update(len(chunks[i]), bad)  # a design study's chunk has more rows than cases
 
     try:
-        attempts = dict.fromkeys(chunks, 0)
-        remaining = chunks
-        while remaining:
-            died = _run_pool(be, remaining, job, finish)
-            for i in died:
-                attempts[i] += 1
-            for i in died:  # repeatedly caught in a dying pool: alone on a fresh worker, bisect
-                if attempts[i] >= ATTEMPTS:
-                    finish(i, _isolate(be, i, chunks[i], job))
-            remaining = {i: chunks[i] for i in died if attempts[i] < ATTEMPTS}
-    except BaseException as err:  # Ctrl-C, or an I/O error: say so, keep the complete shards
+        errors = run_chunks(be, chunks, submit, finish,
+                            lambda frame, msg: _failed_rows(frame, msg, study.baselines))
+    except BaseException as err:  # Ctrl-C, SIGTERM, or an I/O error: say so, keep the shards
         status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {one_line(err)}"
         manifest.update(status=status, finished=datetime.now(UTC).isoformat())
         write_manifest(out, manifest)
@@ -293,78 +269,20 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     finally:
         prog.close()
         be.close()
-    table = pd.read_parquet(shards_dir, columns=["status"])
-    counts = table["status"].value_counts().to_dict()
-    manifest.update(status="complete", finished=datetime.now(UTC).isoformat(),
+    remove_leftovers(out, {i for i in range(n_chunks) if i not in errors})
+    counts = read_results(out, columns=["status"])["status"].value_counts().to_dict() \
+        if len(errors) < n_chunks else {}
+    manifest.update(finished=datetime.now(UTC).isoformat(),
                     counts={k: int(v) for k, v in counts.items()},
                     seconds=round(time.monotonic() - t0, 3))
+    if errors:
+        first = next(iter(errors.values()))
+        manifest.update(status=f"failed: {len(errors)} of {n_chunks} chunks not written",
+                        chunk_errors={str(k): v for k, v in errors.items()})
+        write_manifest(out, manifest)
+        raise RunFailed(f"{len(errors)} of {n_chunks} chunks could not be written (first: "
+                        f"{first}); the other chunks are kept: fix the cause and run again with "
+                        "--resume")
+    manifest.update(status="complete")
     write_manifest(out, manifest)
     return RunSummary(out, N, n_chunks, skipped, manifest["counts"], time.monotonic() - t0)
-
-
-class _Job:
-    """How chunks are submitted, and the rows of a chunk that could not be solved."""
-
-    def __init__(self, baselines: dict, rec_dir: Path | None, recording_id: str):
-        self.baselines, self.rec_dir, self.recording_id = baselines, rec_dir, recording_id
-
-    def submit(self, ex: Executor, i: int, frame: pd.DataFrame, part: int | None = None):
-        path = None
-        if self.rec_dir is not None:
-            path = str(recording_path(self.rec_dir.parent, i, part))
-        return ex.submit(_run_chunk, i, frame, self.baselines, path, self.recording_id)
-
-    def fail(self, frame: pd.DataFrame, message: str) -> pd.DataFrame:
-        return _failed_rows(frame, message, self.baselines)
-
-
-def _run_pool(be: _Backend, chunks: dict, job: _Job, finish) -> list[int]:
-    """Run chunks on one executor; returns those whose worker died (a broken pool fails all)."""
-    died: list[int] = []
-    ex = be.executor()
-    try:
-        pending = {job.submit(ex, i, frame): i for i, frame in chunks.items()}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = pending.pop(fut)
-                err = fut.exception()
-                if err is None:
-                    finish(*fut.result())
-                elif be.worker_died(err):
-                    died.append(i)
-                else:
-                    finish(i, job.fail(chunks[i], one_line(err)))
-    finally:
-        if be.name == "process":
-            ex.shutdown(wait=False, cancel_futures=True)
-    return sorted(died)
-
-
-def _isolate(be: _Backend, i: int, frame: pd.DataFrame, job: _Job) -> pd.DataFrame:
-    """Retry a chunk alone on a fresh worker; bisect it down to the case that kills workers."""
-    for _ in range(ATTEMPTS):
-        ok, rows = _try_alone(be, i, frame, job)
-        if ok:
-            return rows
-    if len(frame) == 1:
-        return job.fail(frame, f"worker died {ATTEMPTS} times solving this case "
-                               "(killed or out of memory)")
-    half = len(frame) // 2
-    return pd.concat([_isolate(be, i, frame.iloc[:half], job),
-                      _isolate(be, i, frame.iloc[half:], job)], ignore_index=True)
-
-
-def _try_alone(be: _Backend, i, frame, job: _Job):
-    ex = be.executor(workers=1) if be.name == "process" else be.executor()
-    try:
-        fut = job.submit(ex, i, frame, part=int(frame.index[0]))
-        try:
-            return True, fut.result()[1]
-        except Exception as err:
-            if be.worker_died(err):
-                return False, None
-            return True, job.fail(frame, one_line(err))
-    finally:
-        if be.name == "process":
-            ex.shutdown(wait=True, cancel_futures=True)

@@ -1,4 +1,4 @@
-"""The article's numbers as regression targets (MODEL.md's reproduction table)."""
+"""The article's numbers as regression targets (docs/model.md, "Reproduction of the article")."""
 
 import subprocess
 import sys

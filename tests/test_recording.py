@@ -14,6 +14,8 @@ import pytest
 from rerun.chunk import RrdReader
 
 from pipeline import recording as R
+from pipeline.baselines import registry
+from pipeline.recording.entities import method_color
 from tests import browser
 
 RID = "test-run-0001"
@@ -70,15 +72,15 @@ def expected_series(cases: list[R.CaseRecording]) -> dict[str, tuple[str, np.nda
     for case in cases:
         for method, (t, y) in case.profiles.items():
             for k, d in enumerate(R.DERIVATIVES):
-                out[R._profile_entity(d, case.case_id, method)] = ("time", t, y[k])
+                out[R.profile_entity(d, case.case_id, method)] = ("time", t, y[k])
         if case.trace is not None:
             tr = case.trace
             i = tr["i"].to_numpy()
             for q in ("S_v", "zeta", "zeta_v", "residual"):
-                out[R._trace_entity(q, case.case_id)] = ("iteration", i, tr[q].to_numpy())
+                out[R.trace_entity(q, case.case_id)] = ("iteration", i, tr[q].to_numpy())
             with np.errstate(divide="ignore", invalid="ignore"):
                 log_res = np.log10(np.abs(tr["residual"].to_numpy()))
-            out[R._trace_entity("log10_abs_residual", case.case_id)] = ("iteration", i, log_res)
+            out[R.trace_entity("log10_abs_residual", case.case_id)] = ("iteration", i, log_res)
     return out
 
 
@@ -147,7 +149,7 @@ def test_static_info_and_styles(tmp_path: Path) -> None:
     assert any(
         line.startswith("/info/n\\=2\\ a\\=0.5 ") and "TextDocument:text" in line for line in static_lines
     )
-    entity = R._profile_entity("jerk", "c002", "ruckig")
+    entity = R.profile_entity("jerk", "c002", "ruckig")
     assert any(line.startswith(entity + " ") and "SeriesLines:colors" in line for line in static_lines)
     # the one-line case list (text log) is on both timelines
     assert any(
@@ -339,3 +341,17 @@ def test_web_viewer_renders_the_blueprint(tmp_path: Path) -> None:
     shot = browser.screenshot_dir(tmp_path) / "recording_web_viewer.png"
     counts = browser.viewer_screenshot([path], shot, R.METHODS)
     assert min(counts.values()) >= 500, f"series colors in the screenshot: {counts}"
+
+
+def test_failed_merge_leaves_nothing(tmp_path: Path) -> None:
+    path = R.write_chunk_recording(tmp_path / "c.rrd", RID, three_cases())
+    broken = tmp_path / "broken.rrd"
+    broken.write_bytes(b"not a recording")
+    with pytest.raises(R.RecordingError, match="merge failed"):
+        R.merge_recordings([path, broken], tmp_path / "merged.rrd")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.rrd", "c.rrd"]
+
+
+def test_method_colors_come_from_the_registry() -> None:
+    assert R.METHODS == tuple(m.name for m in registry.METHODS.values() if m.profile)
+    assert all(method_color(m) == registry.color(m) for m in R.METHODS)

@@ -72,7 +72,7 @@ def test_recordings_hold_every_case_and_trace_with_the_model_values(example_run)
     df = read_results(example_run)
     for row in df.itertuples():
         for derivative in ("position", "velocity", "acceleration", "jerk"):
-            ent = R._profile_entity(derivative, row.case_id, "homotopy")
+            ent = R.profile_entity(derivative, row.case_id, "homotopy")
             got = rec[rec["entity"] == ent].sort_values("index", kind="stable")
             assert len(got) == row.samples + 1
             # the runner samples samples points on [0, t_s] plus t_v; times are stored in ns
@@ -83,8 +83,8 @@ def test_recordings_hold_every_case_and_trace_with_the_model_values(example_run)
                                    row.n_v, row.a_v)[k]
             np.testing.assert_allclose(got["value"].to_numpy(), want, rtol=1e-12,
                                        atol=1e-12 * np.abs(want).max())
-            assert (rec["entity"] == R._profile_entity(derivative, row.case_id, "williams")).any()
-        trace = rec[rec["entity"] == R._trace_entity("S_v", row.case_id)]
+            assert (rec["entity"] == R.profile_entity(derivative, row.case_id, "williams")).any()
+        trace = rec[rec["entity"] == R.trace_entity("S_v", row.case_id)]
         if row.method == "fixed-point":
             assert len(trace) == row.iterations + 1
             assert trace.sort_values("index")["value"].iloc[-1] == pytest.approx(row.S_v, rel=1e-12)

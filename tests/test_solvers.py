@@ -135,7 +135,8 @@ def test_solver_options_are_checked(kwargs, name):
 
 
 def test_pole_inside_proposition_bound_is_rejected():
-    """MODEL.md: n = 2, a = 2.8 < t_s = 3 satisfies Proposition 1 but has a pole at sqrt(3)."""
+    """n = 2, a = 2.8 < t_s = 3 satisfies Proposition 1 but has poles at t = 1.119 and 2.681
+    (docs/model.md, "Validity domain")."""
     with pytest.raises(DomainError, match="a = 2.8"):
         solve(30, 180, 120, 1.5, 3, 2, 2.8, 2, 0.5)
 

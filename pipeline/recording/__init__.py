@@ -1,0 +1,65 @@
+"""Rerun recordings of solved cases: columnar logging per worker, blueprint, subset extraction.
+
+One ``.rrd`` file per chunk of cases.  Every file carries the same application id
+(:data:`APP_ID`) and the same recording id, so the viewer pools all files of a run into one
+recording (``rerun a.rrd b.rrd ...`` or ``rerun rrd merge``).  Files are written atomically: to a
+temporary ``.<name>.<pid>.<random>.tmp`` in the same directory, the stream is closed (footer
+written), then ``os.replace`` gives it its final name.
+
+Modules:
+
+- :mod:`.entities`: what a file holds (:class:`CaseRecording`), the entity layout, colours, info text;
+- :mod:`.write`: :func:`write_chunk_recording`, the inputs checked, then logged column-wise;
+- :mod:`.streams`: the one Rerun stream per process and thread, switched from file to file;
+- :mod:`.blueprint`: the viewer's default layout;
+- :mod:`.read`: the files read back with Rerun's reader;
+- :mod:`.extract`: a few cases copied to a small file;
+- :mod:`.executable`: the ``rerun`` executable, ``rrd verify`` and ``rrd merge``;
+- :mod:`.viewer`: the native or web viewer.
+"""
+
+from __future__ import annotations
+
+from ..errors import RecordingError
+from .blueprint import default_blueprint
+from .entities import (
+    APP_ID,
+    DERIVATIVES,
+    METHOD_COLORS,
+    METHODS,
+    TRACE_QUANTITIES,
+    CaseRecording,
+    case_entity_filters,
+    profile_entity,
+    trace_entity,
+)
+from .executable import merge_recordings, rerun_cli, verify
+from .extract import extract_cases
+from .read import read_info, read_recording, recording_ids
+from .viewer import open_viewer, viewer_command, web_viewer_url
+from .write import write_chunk_recording
+
+__all__ = [
+    "APP_ID",
+    "DERIVATIVES",
+    "METHODS",
+    "METHOD_COLORS",
+    "TRACE_QUANTITIES",
+    "CaseRecording",
+    "RecordingError",
+    "write_chunk_recording",
+    "default_blueprint",
+    "read_recording",
+    "read_info",
+    "recording_ids",
+    "extract_cases",
+    "case_entity_filters",
+    "profile_entity",
+    "trace_entity",
+    "rerun_cli",
+    "viewer_command",
+    "web_viewer_url",
+    "open_viewer",
+    "verify",
+    "merge_recordings",
+]

@@ -1,0 +1,107 @@
+"""The viewer's default layout, embedded in every file: two tabs, one per timeline."""
+
+from __future__ import annotations
+
+import uuid
+
+import rerun.blueprint as rrb
+
+from .entities import DERIVATIVES, TRACE_QUANTITIES
+
+__all__ = ["default_blueprint"]
+
+_BLUEPRINT_NAMESPACE = uuid.UUID("8f0c7c1e-93c5-4f5e-9d6a-4b7f0d2a6e11")
+
+_TRACE_TITLES = {
+    "S_v": "S_v",
+    "zeta": "zeta",
+    "zeta_v": "zeta_v",
+    "residual": "residual",
+    "log10_abs_residual": "log10 |residual|",
+}
+
+
+def _fix_ids(container: rrb.Container, prefix: str = "root") -> None:
+    """Give containers and views deterministic ids, so that every file has the same layout."""
+    container.id = uuid.uuid5(_BLUEPRINT_NAMESPACE, prefix)
+    for k, sub in enumerate(container.contents):
+        name = f"{prefix}/{k}"
+        if isinstance(sub, rrb.Container):
+            _fix_ids(sub, name)
+        else:
+            sub.id = uuid.uuid5(_BLUEPRINT_NAMESPACE, name)
+
+
+def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
+    """The default layout: two tabs, one per timeline.
+
+    Tab "profiles" (timeline ``time``): a 2×2 grid of time-series views, one per derivative
+    (``/position/**``, ``/velocity/**``, ``/acceleration/**``, ``/jerk/**``: all cases, all
+    methods, one color per method), and a text-log view of the cases (one line per case).
+    Tab "convergence" (timeline ``iteration``): one view per trace quantity (``S_v``, ``zeta``,
+    ``zeta_v``, ``residual``, ``log10 |residual|``) and the same case list.
+
+    All time-series views plot along the one active timeline of the time panel, and profiles
+    and traces live on different timelines, so they are on separate tabs, and the convergence
+    views' titles say which timeline to select.  The full info of a case is the markdown
+    document at ``/info/<case_id>`` (select it to read it): a text-document view shows one
+    document only, so the list uses the one-line text logs.
+
+    Parameters
+    ----------
+    tab : {"profiles", "convergence"}, optional
+        The tab shown first, and the time panel's timeline accordingly.
+
+    Returns
+    -------
+    rerun.blueprint.Blueprint
+    """
+    if tab not in ("profiles", "convergence"):
+        raise ValueError(f"tab must be 'profiles' or 'convergence', got {tab!r}")
+    # The method colors are the same in the four views: one legend (position's) is the key;
+    # legends are toggled in the selection panel.
+    legend = rrb.PlotLegend(corner="RightTop", visible=True)
+    no_legend = rrb.PlotLegend(visible=False)
+    profiles = [
+        rrb.TimeSeriesView(
+            origin=f"/{d}",
+            contents="$origin/**",
+            name=d,
+            plot_legend=legend if d == "position" else no_legend,
+        )
+        for d in DERIVATIVES
+    ]
+    convergence = [
+        rrb.TimeSeriesView(
+            origin=f"/convergence/{q}",
+            contents="$origin/**",
+            name=f"{_TRACE_TITLES[q]} (timeline: iteration)",
+            plot_legend=legend,
+        )
+        for q in TRACE_QUANTITIES
+    ]
+    root = rrb.Tabs(
+        rrb.Horizontal(
+            rrb.Grid(*profiles, grid_columns=2),
+            rrb.TextLogView(origin="/info", contents="$origin/**", name="cases"),
+            column_shares=[3, 1],
+            name="profiles",
+        ),
+        rrb.Horizontal(
+            rrb.Grid(*convergence, grid_columns=2),
+            rrb.TextLogView(origin="/info", contents="$origin/**", name="cases (iteration)"),
+            column_shares=[3, 1],
+            name="convergence",
+        ),
+        active_tab=0 if tab == "profiles" else 1,
+        name="iostv-hf",
+    )
+    _fix_ids(root)
+    return rrb.Blueprint(
+        root,
+        rrb.TimePanel(timeline="time" if tab == "profiles" else "iteration", state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        auto_layout=False,
+        auto_views=False,
+    )

@@ -1,0 +1,196 @@
+"""Writing one chunk's cases: every input checked, then logged column-wise to one file.
+
+Non-finite samples (``zeta = ±inf`` before the iteration enters the domain, a zero residual's
+``log10``) are logged as NaN: the row stays (the iteration index is kept) and the viewer draws a
+gap there.  Finite samples round-trip bit-exactly; times to 1 ns.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import rerun as rr
+
+from .entities import (
+    DERIVATIVES,
+    TRACE_COLUMNS,
+    TRACE_QUANTITIES,
+    CaseRecording,
+    info_entity,
+    info_line,
+    info_markdown,
+    method_color,
+    path_part,
+    profile_entity,
+    stable_color,
+    trace_entity,
+)
+from .streams import write_rrd
+
+__all__ = ["write_chunk_recording"]
+
+
+def write_chunk_recording(
+    path: str | os.PathLike[str],
+    recording_id: str,
+    cases: Sequence[CaseRecording],
+    *,
+    blueprint: bool = True,
+) -> Path:
+    """Write one chunk's cases to a complete ``.rrd`` file, atomically.
+
+    Call it in the worker that solved the chunk.  All inputs are validated before the file is
+    opened; the stream is flushed and its file finalized before returning, so the worker may
+    exit through ``os._exit``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Final file name (``.rrd``).  A temporary ``.<name>.<pid>.<rand>.tmp`` in the same
+        directory is written first, then renamed with ``os.replace``.
+    recording_id : str
+        The run's recording id, the same for every chunk, so the files form one recording.
+    cases : sequence of CaseRecording
+        The chunk's cases; case ids must be unique.
+    blueprint : bool, optional
+        Embed :func:`default_blueprint` as the default blueprint (default True).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    ValueError
+        On a malformed case (shapes, duplicate ids, trace columns); nothing is written then.
+    """
+    prepared = _prepare(cases)
+
+    def send(rec: rr.RecordingStream) -> None:
+        for entity, components in prepared.static:
+            rec.log(entity, *components, static=True, strict=True)
+        for entity, index, values in prepared.series:
+            rr.send_columns(
+                entity,
+                indexes=[index],
+                columns=rr.Scalars.columns(scalars=values),
+                recording=rec,
+                strict=True,
+            )
+        for entity, line in prepared.info_log:
+            rr.send_columns(
+                entity,
+                indexes=[
+                    rr.TimeColumn("time", duration=[0.0]),
+                    rr.TimeColumn("iteration", sequence=[0]),
+                ],
+                columns=rr.TextLog.columns(text=[line]),
+                recording=rec,
+                strict=True,
+            )
+
+    return write_rrd(path, recording_id, blueprint, send)
+
+
+@dataclass
+class _Prepared:
+    static: list[tuple[str, tuple[object, ...]]]
+    series: list[tuple[str, rr.TimeColumn, np.ndarray]]
+    info_log: list[tuple[str, str]]
+
+
+def _prepare(cases: Sequence[CaseRecording]) -> _Prepared:
+    seen: set[str] = set()
+    static: list[tuple[str, tuple[object, ...]]] = []
+    series: list[tuple[str, rr.TimeColumn, np.ndarray]] = []
+    info_log: list[tuple[str, str]] = []
+    for case in cases:
+        if not isinstance(case, CaseRecording):
+            raise TypeError(f"cases must be CaseRecording objects, got {type(case).__name__}")
+        cid = case.case_id
+        path_part(cid, "case_id")
+        if cid in seen:
+            raise ValueError(f"duplicate case_id {cid!r}")
+        seen.add(cid)
+        static.append(
+            (
+                info_entity(cid),
+                (rr.TextDocument(info_markdown(case), media_type="text/markdown"),),
+            )
+        )
+        # The same case list on both timelines, for the text-log views of both tabs.
+        info_log.append((info_entity(cid), info_line(case)))
+        for method, profile in case.profiles.items():
+            path_part(method, "method")
+            t, y = _checked_profile(cid, method, profile)
+            time = rr.TimeColumn("time", duration=t)
+            color = method_color(method)
+            for k in range(y.shape[0]):
+                entity = profile_entity(DERIVATIVES[k], cid, method)
+                style = rr.SeriesLines(colors=[color], names=[f"{method} {cid}"])
+                static.append((entity, (style,)))
+                series.append((entity, time, _finite_or_nan(y[k])))
+        if case.trace is not None:
+            columns = _checked_trace(cid, case.trace)
+            iteration = rr.TimeColumn("iteration", sequence=columns["i"])
+            color = stable_color(cid)
+            for quantity in TRACE_QUANTITIES:
+                entity = trace_entity(quantity, cid)
+                style = rr.SeriesLines(colors=[color], names=[f"{quantity} {cid}"])
+                static.append((entity, (style,)))
+                series.append((entity, iteration, _finite_or_nan(columns[quantity])))
+    return _Prepared(static, series, info_log)
+
+
+# --------------------------------------------------------------------------------------------
+# Validation: everything is checked (and converted) before a file is opened
+
+
+def _finite_or_nan(values: np.ndarray) -> np.ndarray:
+    values = np.asarray(values, dtype=np.float64)
+    if np.isfinite(values).all():
+        return values
+    return np.where(np.isfinite(values), values, np.nan)
+
+
+def _checked_profile(case_id: str, method: str, profile: object) -> tuple[np.ndarray, np.ndarray]:
+    where = f"case {case_id!r}, method {method!r}"
+    try:
+        t, y = profile  # type: ignore[misc]
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: profile must be a pair (t, Y)") from None
+    t = np.asarray(t, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if t.ndim != 1:
+        raise ValueError(f"{where}: t must have shape (M,), got {t.shape}")
+    if y.ndim == 1:
+        y = y[np.newaxis]
+    if y.ndim != 2 or not 1 <= y.shape[0] <= len(DERIVATIVES) or y.shape[1] != t.shape[0]:
+        raise ValueError(f"{where}: Y must have shape (4, {t.shape[0]}), got {y.shape}")
+    if not np.isfinite(t).all():
+        raise ValueError(f"{where}: t has non-finite values")
+    return t, y
+
+
+def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
+    missing = [c for c in TRACE_COLUMNS if c not in trace.columns]
+    if missing:
+        raise ValueError(f"case {case_id!r}: trace lacks columns {missing}")
+    try:
+        i = pd.to_numeric(trace["i"]).to_numpy(dtype=np.float64, na_value=np.nan)
+    except (TypeError, ValueError):
+        raise ValueError(f"case {case_id!r}: trace column 'i' must hold integers") from None
+    if not (np.isfinite(i).all() and np.array_equal(i, np.round(i))):
+        raise ValueError(f"case {case_id!r}: trace column 'i' must hold integers")
+    columns = {"i": i.astype(np.int64)}
+    for name in TRACE_COLUMNS[1:]:
+        columns[name] = trace[name].to_numpy(dtype=np.float64, na_value=np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        columns["log10_abs_residual"] = np.log10(np.abs(columns["residual"]))
+    return columns

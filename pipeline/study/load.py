@@ -1,0 +1,142 @@
+"""Reading a study: the TOML file, the structure check, then every case's check and expansion.
+
+Validation runs before anything else and collects every problem at once; each is one line
+``<file name>: <key.path>: <what is wrong>``.  Structure first (keys, types, axes); when that is
+sound, every case is resolved and checked against the model's domain.  Nothing here writes files.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from pathlib import Path
+
+from ..errors import StudyError
+from .axes import _lengths, _split
+from .inputs import _check_required, _input_parser, _input_table, _placeholders, _zip_groups
+from .joints import _robot_spec
+from .kinds import KINDS, _check_kind, _kind
+from .messages import _q, _table, _tname
+from .options import _options, _other_table
+from .schema import INPUT_KEYS, MAX_CASES, TOP_KEYS
+from .study import Study
+from .values import _scalar, _values
+
+__all__ = ["load_study", "parse_study"]
+
+_NAME = re.compile(r"[a-z0-9][a-z0-9._-]*")
+
+
+def load_study(path) -> Study:
+    """Read, validate and expand a study file.
+
+    Raises
+    ------
+    StudyError
+        Unreadable file, TOML syntax error (one line with line and column) or any problem
+        found by :func:`parse_study`.
+    """
+    path = Path(path)
+    src = path.name
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as err:
+        raise StudyError([f"{src}: file: cannot read: {err.strerror or err}"]) from None
+    except UnicodeDecodeError as err:
+        raise StudyError([f"{src}: file: not UTF-8 text (byte {err.start})"]) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        msg = (str(err).splitlines() or ["invalid TOML"])[0]
+        raise StudyError([f"{src}: syntax: {msg}"]) from None
+    return parse_study(data, src, text=text, path=path)
+
+
+def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -> Study:
+    """Validate a parsed study (a dict as from :mod:`tomllib`) and expand its grid.
+
+    Parameters
+    ----------
+    data : dict
+    source : str or path
+        Named (by its base name) at the start of every problem line.
+    text, path :
+        Kept as ``source_text`` and ``source_path``.
+
+    Raises
+    ------
+    StudyError
+        With every problem found: structure first; when the structure is sound, the rules
+        and the domain of every case (one line per key) and repeated cases.
+    """
+    src = Path(str(source)).name
+    probs: list[tuple[str, str]] = []
+
+    def fail():
+        return StudyError([f"{src}: {p}: {m}" for p, m in probs])
+
+    spec = _structure(data, probs, Path(path).parent if path is not None else None)
+    if probs:
+        raise fail()
+    in_const, in_axes = _split(spec["inputs"], lambda k: f"inputs.{k}")
+    in_axes += spec["groups"]
+    ot_const, ot_axes = _split(spec["others"],
+                               lambda k: f"{spec['section'][k]}.{k.removeprefix('design_')}")
+    axes = _lengths(in_axes + ot_axes)
+    size = math.prod(n for _, n in axes)
+    if size > MAX_CASES:
+        biggest = max(axes, key=lambda a: a[1])[0]
+        probs.append((biggest, f"the grid has {size} cases, more than the limit of {MAX_CASES}"))
+        raise fail()
+    n_ot = math.prod(n for _, n in axes[len(in_axes):])
+    in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs,
+                           _placeholders(spec))
+    ot_data = _other_table(ot_const, ot_axes, spec["samples"], size // n_ot, size, probs,
+                           design=spec["design"] is not None, robot=spec["robot"])
+    if probs:
+        raise fail()
+    return Study(
+        name=spec["name"], description=spec["description"], source_text=text,
+        source_path=Path(path) if path is not None else None, axes=axes,
+        kind=spec["kind"] or _kind(spec, axes),
+        solver=spec["solver"], samples=spec["samples"], baselines=spec["baselines"],
+        limits_first=spec["limits_first"], limits=spec["limits"],
+        design=spec["design"], robot=spec["robot"], _inputs=in_data, _others=ot_data,
+    )
+
+
+def _structure(data, probs, base_dir=None) -> dict:
+    """Check keys, types and axes of a study dict; the parsed pieces."""
+    if not isinstance(data, dict):
+        probs.append(("document", f"expected a table, got {_tname(data)}"))
+        return {}
+    top = _table(data, "", TOP_KEYS, probs)
+    name, description = top.get("name"), top.get("description", "")
+    if name is None:
+        probs.append(("name", "missing: required (outputs go to data/<name>/ and reports/<name>/)"))
+    elif not (isinstance(name, str) and _NAME.fullmatch(name)):
+        shown = _q(name) if isinstance(name, str) else _tname(name)
+        probs.append(("name", f"{shown} is not a valid name: use [a-z0-9][a-z0-9._-]*"))
+    if not isinstance(description, str):
+        probs.append(("description", f"expected a string, got {_tname(description)}"))
+    kind = top.get("kind")
+    if kind is not None and kind not in KINDS:
+        kind = _scalar(kind, "kind", probs, tuple(KINDS), number=False)
+    if "inputs" not in top:
+        probs.append(("inputs", "missing: required table of model inputs"))
+    inputs = _table(top.get("inputs", {}), "inputs", INPUT_KEYS, probs) or {}
+    entries, origin = {}, {}  # key -> parsed values, key -> key path
+    for k, x in inputs.items():
+        origin[k] = f"inputs.{k}"
+        parsed = _values(x, origin[k], _input_parser(k, probs), probs, ranges=k != "label")
+        if parsed:
+            entries[k] = parsed
+    spec = {"name": name, "description": description, "kind": kind, "origin": origin,
+            "inputs": dict(entries), "groups": _zip_groups(top, entries, origin, probs)}
+    spec.update(_options(top, probs))
+    spec["robot"] = _robot_spec(top, origin, spec["design"], probs, base_dir)
+    _check_kind(spec, probs)
+    if isinstance(top.get("inputs"), dict):
+        _check_required(origin, entries, probs, design="design" in top, robot="robot" in top)
+    return spec

@@ -1,0 +1,52 @@
+"""What a study file may hold and what its case table is made of: keys, defaults, columns.
+
+The model inputs (:data:`pipeline.domain.INPUTS`), the baselines
+(:data:`pipeline.baselines.registry.BASELINES`) and the solver methods
+(:data:`pipeline.solvers.METHODS`) have their own homes; this module names the rest.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..baselines.registry import BASELINES as _REGISTRY
+from ..domain import INPUTS, SHAPES
+
+__all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
+           "SAMPLES_DEFAULT", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS", "DESIGN_DEFAULTS",
+           "DESIGN_AXES", "DESIGN_COLUMNS", "JOINT_KEYS", "COLUMNS", "MAX_CASES"]
+
+TOP_KEYS = ("name", "description", "kind", "inputs", "zip", "solver", "sampling", "baselines", "limits",
+            "design", "robot", "joints")
+#: ``[inputs]`` and ``[zip.<group>]`` keys: the model inputs and a free-text label.
+INPUT_KEYS = (*INPUTS, "label")
+#: Inputs every study gives (the end term); the via term is required when via is given.
+REQUIRED = ("q0", "final", "t_s", "n", "a")
+#: The shapes in alphabetical order: the order of the ``*_rule`` columns and of the messages
+#: that name several shapes.
+RULE_ORDER = tuple(sorted(SHAPES))
+SOLVER_KEYS = ("method", "tol", "max_iter", "s_v0")
+SOLVER_DEFAULTS = {"method": "closed-form", "tol": 1e-12, "max_iter": 100_000, "s_v0": "via"}
+SAMPLES_DEFAULT = 201
+#: ``[baselines]`` keys, in legend order.
+BASELINES = tuple(_REGISTRY)
+LIMIT_KEYS = ("v_max", "a_max", "j_max")
+RANGE_KEYS = ("start", "stop", "num", "log")
+#: ``[design]`` keys (:class:`pipeline.design.Goals` and search options) and their defaults;
+#: the first seven may be lists (axes).  Cases carry them as ``design_<key>`` columns.
+DESIGN_DEFAULTS = {
+    "continuity": "C0", "rest": "none", "no_overshoot": False, "minimize": "j_peak",
+    "v_max": math.nan, "a_max": math.nan, "j_max": math.nan, "pareto": "", "front_size": 100,
+    "population": 15, "generations": 100, "seed": 0,
+}
+DESIGN_AXES = ("continuity", "rest", "no_overshoot", "minimize", "v_max", "a_max", "j_max")
+DESIGN_COLUMNS = tuple(f"design_{k}" for k in DESIGN_DEFAULTS)
+#: ``[joints]`` keys of a robot study: one position per joint.
+JOINT_KEYS = ("q0", "via", "final")
+#: Columns of :meth:`pipeline.study.Study.cases`, in order.
+COLUMNS = (
+    "case_id", "label", *INPUTS, *(f"{k}_rule" for k in RULE_ORDER),
+    "method", "tol", "max_iter", "s_v0", "samples", *LIMIT_KEYS,
+)
+#: Largest grid a study may expand to.
+MAX_CASES = 10_000_000

@@ -1,0 +1,111 @@
+"""The validated, expanded study: its settings and the table of its cases.
+
+Cases are the product of the input combinations and the other (solver, limits, design)
+combinations; both tables are kept apart and joined by :meth:`Study.cases`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .ids import _hash
+from .schema import COLUMNS, DESIGN_COLUMNS
+
+__all__ = ["Study"]
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study.  Build with :func:`load_study` or :func:`parse_study`.
+
+    Attributes
+    ----------
+    name, description : str
+    kind : str
+        One of :data:`KINDS`: stated by the file's ``kind`` key or read from its tables.
+    source_text : str
+        The file's text ("" when parsed from a dict).
+    source_path : Path or None
+    axes : list of (str, int)
+        Axis names (``inputs.n``, ``zip.figure``, ``solver.method``, ``limits.v_max``) and
+        lengths, in expansion order (first varies slowest).
+    solver : dict
+        ``method``, ``tol``, ``max_iter``, ``s_v0`` as given (lists for axes), defaults filled.
+    samples : int
+    baselines : dict of str to bool
+    limits_first : bool
+    limits : dict
+        ``v_max``, ``a_max``, ``j_max`` as given (empty unless limits-first).
+    design : dict or None
+        The ``[design]`` table as given (None: not a design study).
+    robot : dict or None
+        ``{"robot": name or file, "joints": JSON of the per-joint waypoints}`` (robot studies).
+    """
+
+    name: str
+    description: str
+    source_text: str
+    source_path: Path | None
+    axes: list
+    kind: str
+    solver: dict
+    samples: int
+    baselines: dict
+    limits_first: bool
+    limits: dict = field(default_factory=dict)
+    design: dict | None = None
+    robot: dict | None = None
+    _inputs: dict = field(default_factory=dict, repr=False, compare=False)
+    _others: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def size(self) -> int:
+        """Number of cases (the product of the axis lengths)."""
+        return math.prod(n for _, n in self.axes)
+
+    @property
+    def columns(self) -> tuple:
+        """Columns of :meth:`cases`: :data:`COLUMNS`, then :data:`DESIGN_COLUMNS` in a design
+        study, then ``robot, joints`` in a robot study."""
+        return (COLUMNS + (DESIGN_COLUMNS if self.design is not None else ())
+                + (("robot", "joints") if self.robot is not None else ()))
+
+    def _frame(self, index: np.ndarray) -> pd.DataFrame:
+        m = len(self._others["ids"])
+        i_in, i_ot = index // m, index % m
+        ids = [_hash(self._inputs["ids"][i], self._others["ids"][j])
+               for i, j in zip(i_in.tolist(), i_ot.tolist(), strict=True)]
+        cols = {"case_id": ids}
+        for c in self.columns[1:]:
+            src, idx = (self._inputs, i_in) if c in self._inputs else (self._others, i_ot)
+            cols[c] = src[c][idx]
+        return pd.DataFrame(cols, columns=list(self.columns))
+
+    def cases(self) -> pd.DataFrame:
+        """One row per case, in expansion order; the columns are :attr:`columns`."""
+        return self._frame(np.arange(self.size))
+
+    def describe(self, k: int = 5) -> str:
+        """Summary for ``--dry-run``: size, axes with lengths and the first ``k`` cases."""
+        axes = " x ".join(f"{a} ({n})" for a, n in self.axes) or "no axes"
+        head = self._frame(np.arange(min(k, self.size)))
+        keep = ["case_id"] + [c for c in self.columns[1:] if c not in ("tol", "max_iter", "samples",
+                                                                      "joints")
+                              and (head[c].astype(str).ne("").any() if head[c].dtype != float
+                                   else head[c].notna().any())]
+        table = head[keep].rename(index=lambda i: i + 1).rename_axis("case").to_string()
+        lines = [f"study {self.name}" + (f": {self.description}" if self.description else ""),
+                 f"{self.size} case{'s' * (self.size != 1)} = {axes}",
+                 f"solver: tol {self.solver['tol']}, max_iter {self.solver['max_iter']}; "
+                 f"samples {self.samples}; baselines: "
+                 + (", ".join(b for b, on in self.baselines.items() if on) or "none"),
+                 *(["design: " + ", ".join(f"{k} {v}" for k, v in self.design.items())
+                    + (f"; robot {self.robot['robot']}" if self.robot else "")]
+                   if self.design is not None else []),
+                 f"first {len(head)} case{'s' * (len(head) != 1)}:", table]
+        return "\n".join(lines)
