@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from pipeline import solve_batch
-from pipeline.baselines import jerk, optimum, retime
+from pipeline.baselines import jerk, optimum
+from pipeline.baselines import toppra_path as retime
 from pipeline.metrics import trajectory_metrics
 from pipeline.paths import case_path
 from pipeline.runner import run_study
@@ -128,8 +129,7 @@ def sweep(n_cases: int) -> None:
 
 def designs(n_designs: int = 6) -> None:
     """Designs per second for single-joint goal sets; time to a 100-point front; a motion."""
-    from pipeline.design import Goals, design, pareto_front
-    from pipeline.motion import design_motion
+    from pipeline.design import Goals, design, design_motion, pareto_front
     from pipeline.robots import load_robot
 
     fig8 = {"q0": 30.0, "via": 180.0, "final": 120.0, "t_v": 1.5, "t_s": 3.0}

@@ -4,7 +4,7 @@ experiment pipeline around them.
 Public API: :func:`solve` (one case), :func:`solve_batch` (arrays of cases), :class:`Solution`,
 :class:`DomainError`, :class:`InfeasibleError`; the model's pure functions live in
 :mod:`pipeline.model`, the closed-form shape rules in :mod:`pipeline.shapes`, automatic shape
-design (goals, fronts) in :mod:`pipeline.design`, multi-joint motions in :mod:`pipeline.motion`.
+design (goals, fronts) in :mod:`pipeline.design`, multi-joint motions in :mod:`pipeline.design.motion`.
 """
 
 from .domain import DomainError, InfeasibleError, pole_bound

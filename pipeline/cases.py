@@ -2,9 +2,10 @@
 
 Pure apart from the optional recording file; runs inside a worker.  Cases that share solver
 options are solved together with :func:`pipeline.solve_batch` (vectorized); metrics are
-vectorized over the chunk; the toppra and ruckig baselines run per case.  Nothing in a chunk
-raises: a case that fails becomes a row with status ``"error"`` and its message, a baseline
-that fails sets its own ``B_status``.
+vectorized over the chunk; the baselines run through their registry
+(:func:`pipeline.baselines.columns.baseline_columns`).  Nothing in a chunk raises: a case that
+fails becomes a row with status ``"error"`` and its message, a baseline that fails sets its
+own ``B_status``.
 """
 
 from __future__ import annotations
@@ -16,15 +17,22 @@ import time
 import numpy as np
 import pandas as pd
 
-from .baselines.williams import polynomial_profile, williams_coefficients
+from .baselines.case import baseline_cases
+from .baselines.columns import baseline_columns, nan_metrics
+from .baselines.registry import BASELINES
+from .baselines.result import recording_times
+from .design.rows import DESIGN_RESULTS, ROBOT_RESULTS, expand_designs
+from .domain import INPUTS
+from .errors import one_line
+from .limits import shortest_duration
 from .metrics import METRICS, trajectory_metrics
-from .paths import case_path
+from .recording import CaseRecording, write_chunk_recording
 from .solvers import solve_batch
+from .study import KINDS
 
-__all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns", "FAULT_ENV"]
+__all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns",
+           "FAULT_ENV"]
 
-INPUTS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
-BASELINES = ("williams", "toppra_path", "toppra_waypoints", "optimal_path", "ruckig")
 #: Fault injection for the runner's tests: a worker solving this case id kills itself (SIGKILL).
 FAULT_ENV = "PIPELINE_FAULT_CASE"
 
@@ -32,14 +40,11 @@ FAULT_ENV = "PIPELINE_FAULT_CASE"
 _RESULTS = ("status", "message", "S_v", "zeta", "zeta_v", "r", "iterations",
             "predicted_iterations", "solve_time")
 _LIMITS = ("t_s_ref", "t_v_ref", "limits_scale", "limits_status")
-#: Columns of design studies: each problem (a study case) becomes its reference row (the
-#: shapes given, if any), its best design and the points of its front, sharing ``problem_id``.
-DESIGN_RESULTS = ("problem_id", "role", "front_index", "design_status", "design_message",
-                  "design_objective", "design_value", "design_evaluations", "design_seconds")
-#: Columns of robot studies (one row per joint; the motion's columns repeated on each).
-ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_max",
-                 "slowest_joint", "robot_toppra_duration", "robot_toppra_ratio",
-                 "robot_toppra_status", "robot_lower_bound")
+#: Result columns a kind of study (:data:`pipeline.study.KINDS`) adds before / after the
+#: homotopy's own: a design study's rows are designs, a robot study's rows are joints of a
+#: motion, a limits-first study's rows keep the times they were given.
+_KIND_COLUMNS = {"design": (DESIGN_RESULTS, ()), "robot": (DESIGN_RESULTS + ROBOT_RESULTS, ()),
+                 "limits": ((), _LIMITS)}
 _STRINGS = {"case_id", "label", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
             "message", "continuity", "limits_status", "problem_id", "role", "design_message",
             "design_objective", "design_continuity", "design_rest", "design_minimize",
@@ -49,39 +54,27 @@ _INTEGERS = {"max_iter", "samples", "iterations", "sign_changes", "front_index",
              "design_generations", "design_seed", "joint"}
 
 
-def _limits_first(cases: pd.DataFrame) -> np.ndarray:
-    """Rows in limits-first mode (joint limits given instead of a fixed t_s)."""
-    if "v_max" not in cases:
-        return np.zeros(len(cases), bool)
-    return np.isfinite(pd.to_numeric(cases["v_max"], errors="coerce").to_numpy(float))
+def _check_kind(kind: str) -> None:
+    if kind not in KINDS:
+        raise ValueError(f"kind = {kind!r}: one of {', '.join(KINDS)}")
 
 
-def result_columns(baselines: dict | None, limits: bool = False, design: bool = False,
-                   robot: bool = False) -> list[str]:
+def result_columns(baselines: dict | None, kind: str = "cases") -> list[str]:
     """Columns a chunk adds to its cases, in order, for the given baselines and study kind."""
-    cols = [*(DESIGN_RESULTS if design else ()), *(ROBOT_RESULTS if robot else ()), *_RESULTS,
-            *(_LIMITS if limits else ()), *METRICS]
-    for name in BASELINES:
+    before, after = _KIND_COLUMNS.get(kind, ((), ()))
+    cols = [*before, *_RESULTS, *after, *METRICS]
+    for name, method in BASELINES.items():
         if (baselines or {}).get(name):
-            cols += [f"{name}_duration", f"{name}_ratio", f"{name}_status"]
-            if name.startswith("toppra"):
-                cols.append(f"{name}_gridpoints")
-            if name in ("toppra_path", "toppra_waypoints", "ruckig"):
-                cols.append(f"{name}_solve_time")
-            if name == "ruckig":
-                cols.append("ruckig_via_velocity")
-            if name != "optimal_path":
-                cols += [f"{name}_{m}" for m in METRICS]
+            cols += method.result_columns()
     return cols
 
 
-def conform(rows: pd.DataFrame, input_columns, baselines: dict | None) -> pd.DataFrame:
+def conform(rows: pd.DataFrame, input_columns, baselines: dict | None,
+            kind: str = "cases") -> pd.DataFrame:
     """The fixed schema of a results shard: every column present, in order, with one dtype
     (strings, nullable Int64, float64), so shards with failed rows concatenate cleanly."""
     out = {}
-    limits = bool(_limits_first(rows).any())
-    kinds = {"design": "design_continuity" in rows, "robot": "robot" in rows}
-    for col in [*input_columns, *result_columns(baselines, limits, **kinds)]:
+    for col in [*input_columns, *result_columns(baselines, kind)]:
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
         if col == "design_no_overshoot":
             out[col] = v.astype("boolean")
@@ -92,15 +85,6 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None) -> pd.Dat
         else:
             out[col] = pd.to_numeric(v, errors="coerce").astype("float64")
     return pd.DataFrame(out, index=rows.index)
-
-
-def _metric_columns(prefix: str, m: dict) -> dict:
-    return {f"{prefix}{k}": np.asarray(v) for k, v in m.items()}
-
-
-def _nan_metrics(N: int) -> dict:
-    return {k: np.full(N, "-", dtype=object) if k == "continuity" else np.full(N, np.nan)
-            for k in METRICS}
 
 
 def _homotopy(group: pd.DataFrame):
@@ -115,102 +99,6 @@ def _homotopy(group: pd.DataFrame):
     return b, time.perf_counter() - t0
 
 
-def _sample_times(t_v, t_s, samples):
-    """``samples`` times on [0, t_s] plus t_v itself (left limit), per case: (N, samples + 1)."""
-    t = np.linspace(0.0, 1.0, samples)[None, :] * t_s[:, None]
-    t = np.concatenate([t, np.where(np.isnan(t_v), t_s, t_v)[:, None]], axis=1)
-    return np.sort(t, axis=1)
-
-
-def _profile_function(result):
-    """A per-case baseline result (toppra or ruckig) as a metrics profile function."""
-    def f(t, side):
-        return np.stack([result.evaluate(row) for row in t], axis=1)
-    return f
-
-
-def _per_case_baseline(name, rows, homotopy_metrics, b, record, paths):
-    """toppra / optimum / ruckig for every case: columns dict and per-case profiles.
-
-    ``paths`` caches each case's path samples (shared by ``toppra_path`` and ``optimal_path``).
-    """
-    from .baselines import optimum, retime
-
-    N = len(rows)
-    out = {f"{name}_duration": np.full(N, np.nan), f"{name}_status": np.full(N, "", object)}
-    mets = _nan_metrics(N)
-    extra = {}
-    profiles: list = [None] * N
-    for i in range(N):
-        r = rows.iloc[i]
-        limits = bool(_limits_first(rows.iloc[[i]])[0])
-        v_max = float(r["v_max"] if limits else _design_limit(r, "v_max",
-                                                               homotopy_metrics["v_peak"][i]))
-        a_max = float(r["a_max"] if limits else _design_limit(r, "a_max",
-                                                               homotopy_metrics["a_peak"][i]))
-        if not (np.isfinite(v_max) and np.isfinite(a_max)) or b.status[i] in ("infeasible",):
-            out[f"{name}_status"][i] = "skipped: no homotopy trajectory"
-            continue
-        try:
-            via = r["via"]
-            has_via = np.isfinite(via)
-            if name in ("toppra_path", "optimal_path"):
-                if i not in paths:
-                    paths[i] = case_path(b, i)
-                s, q, dq = paths[i]
-                if name == "optimal_path":
-                    T = float(optimum.path_optimal_duration(q, v_max, a_max, dq_ds=dq, s=s))
-                    out[f"{name}_duration"][i] = T
-                    out[f"{name}_status"][i] = "ok"
-                    continue
-                res = retime.retime_path(s, q, dq, v_max, a_max)
-            elif name == "toppra_waypoints":
-                times = [0.0, r["t_v"], r["t_s"]] if has_via else [0.0, r["t_s"]]
-                pos = [r["q0"], via, r["final"]] if has_via else [r["q0"], r["final"]]
-                res = retime.retime_waypoints(times, pos, v_max, a_max)
-            else:  # ruckig
-                from .baselines import jerk
-
-                j_max = float(r["j_max"] if limits else _design_limit(
-                    r, "j_max", homotopy_metrics["j_peak"][i]))
-                j_max = np.inf if np.isnan(j_max) else j_max
-                res = jerk.ruckig_best_via(r["q0"], via if has_via else r["final"], r["final"],
-                                           v_max, a_max, j_max)
-                if has_via:
-                    extra.setdefault("ruckig_via_velocity", np.full(N, np.nan))[i] = \
-                        res.via_velocity
-            out[f"{name}_status"][i] = "ok" if res.status == "ok" else str(res.status)
-            if res.status != "ok":
-                continue
-            out[f"{name}_duration"][i] = res.duration
-            if name.startswith("toppra"):
-                extra.setdefault(f"{name}_gridpoints", np.full(N, np.nan))[i] = res.gridpoints
-            extra.setdefault(f"{name}_solve_time", np.full(N, np.nan))[i] = res.solve_time
-            tv = (res.via_time(via) if name.startswith("toppra") else res.via_time) if has_via \
-                else np.nan
-            m = trajectory_metrics(_profile_function(res), [tv], [res.duration], [r["q0"]], [via],
-                                   [r["final"]])
-            for k in METRICS:
-                mets[k][i] = m[k][0]
-            if record:
-                t = np.linspace(0.0, res.duration, int(r["samples"]))
-                profiles[i] = (t, res.evaluate(t))
-        except Exception as err:  # a baseline failure is a status on its row, never fatal
-            out[f"{name}_status"][i] = f"error: {type(err).__name__}: {err}".splitlines()[0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out[f"{name}_ratio"] = rows["t_s"].to_numpy(float) / out[f"{name}_duration"]
-    out.update(extra)
-    if name != "optimal_path":
-        out.update(_metric_columns(f"{name}_", mets))
-    return out, profiles
-
-
-def _design_limit(r, key, own_peak):
-    """A design study's limit (the hard goal), else the trajectory's own peak."""
-    v = float(r.get(f"design_{key}", np.nan))
-    return v if np.isfinite(v) else own_peak
-
-
 def _fault_injection(case_ids) -> None:
     target = os.environ.get(FAULT_ENV)
     if target and target in set(case_ids):
@@ -218,7 +106,7 @@ def _fault_injection(case_ids) -> None:
 
 
 def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
-                recording: tuple[str, str] | None = None) -> pd.DataFrame:
+                recording: tuple[str, str] | None = None, kind: str = "cases") -> pd.DataFrame:
     """Solve a chunk of cases (rows of :meth:`pipeline.study.Study.cases`).
 
     Parameters
@@ -230,6 +118,9 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
         Which of :data:`BASELINES` to compute.
     recording : (path, recording_id) or None
         Write the chunk's profiles and traces to this ``.rrd`` file (atomically).
+    kind : str
+        The study's kind (:data:`pipeline.study.KINDS`): a design or robot study's cases are
+        problems, designed first; a limits study's get their shortest feasible times first.
 
     Returns
     -------
@@ -238,57 +129,56 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
         predicted_iterations, solve_time``, the homotopy's metrics and every requested
         baseline's ``B_duration, B_ratio, B_status`` and ``B_<metric>`` columns.
     """
+    _check_kind(kind)
     _fault_injection(cases["case_id"])
-    rows, recs = _solve(cases, baselines, record=recording is not None)
-    rows = conform(rows, cases.columns, baselines)
+    rows, recs = _solve(cases, baselines, kind, record=recording is not None)
+    rows = conform(rows, cases.columns, baselines, kind)
     if recording is not None:
-        from . import recording as rec
-
-        rec.write_chunk_recording(recording[0], recording[1], recs)
+        path, recording_id = recording
+        write_chunk_recording(path, recording_id, recs)
     return rows
 
 
 def case_profiles(cases: pd.DataFrame, baselines: dict | None = None):
     """Rows and :class:`pipeline.recording.CaseRecording` (profiles, traces) of some cases.
 
-    For reports and notebooks: the same computation as :func:`solve_chunk`, nothing written.
-    ``cases`` needs the input columns of :func:`solve_chunk` (a results table has them).
+    For reports and notebooks: the same computation as :func:`solve_chunk` for the cases as
+    they are (kind ``"cases"``: a results table's rows hold the designed shapes and the
+    limits-first times already), nothing written.  ``cases`` needs the input columns of
+    :func:`solve_chunk` (a results table has them).
     """
-    return _solve(cases, baselines, record=True)
+    return _solve(cases, baselines, "cases", record=True)
 
 
 def _apply_limits(cases: pd.DataFrame) -> pd.DataFrame:
-    """Limits-first rows: replace t_s, t_v (and rule-resolved shapes) by the shortest feasible."""
-    from .limits import shortest_duration
-
-    lim = _limits_first(cases)
-    if not lim.any():
-        return cases
+    """Limits-first: replace t_s, t_v (and rule-resolved shapes) by the shortest feasible."""
     cases = cases.copy()
-    sub = cases[lim]
-    rules = {k: sub[f"{k}_rule"].to_numpy(object) if f"{k}_rule" in sub else np.full(len(sub), "")
-             for k in ("a", "a_v", "n", "n_v")}
+    rules = {k: cases[f"{k}_rule"].to_numpy(object) if f"{k}_rule" in cases
+             else np.full(len(cases), "") for k in ("a", "a_v", "n", "n_v")}
     scale, params, status = shortest_duration(
-        {k: sub[k].to_numpy(float) for k in INPUTS}, rules, sub["v_max"].to_numpy(float),
-        sub["a_max"].to_numpy(float), sub["j_max"].to_numpy(float))
-    cases.loc[lim, "t_s_ref"] = sub["t_s"].to_numpy(float)
-    cases.loc[lim, "t_v_ref"] = sub["t_v"].to_numpy(float)
-    cases.loc[lim, "limits_scale"] = scale
-    cases.loc[lim, "limits_status"] = status
+        {k: cases[k].to_numpy(float) for k in INPUTS}, rules, cases["v_max"].to_numpy(float),
+        cases["a_max"].to_numpy(float), cases["j_max"].to_numpy(float))
+    cases["t_s_ref"] = cases["t_s"].to_numpy(float)
+    cases["t_v_ref"] = cases["t_v"].to_numpy(float)
+    cases["limits_scale"] = scale
+    cases["limits_status"] = status
     found = np.isfinite(scale)
-    idx = cases.index[lim][found]
     for k in INPUTS:
-        cases.loc[idx, k] = params[k][found]
+        cases.loc[found, k] = params[k][found]
     return cases
 
 
-def _solve(cases, baselines, record):
+def _solve(cases, baselines, kind, record):
     baselines = {k: bool(v) for k, v in (baselines or {}).items() if v}
-    cases, failed = expand_designs(cases.reset_index(drop=True))
-    cases = _apply_limits(cases)
+    cases, failed = cases.reset_index(drop=True), cases.iloc[:0]
+    if kind in ("design", "robot"):
+        cases, failed = expand_designs(cases)
+    elif kind == "limits":
+        cases = _apply_limits(cases)
     parts = [(_error_rows(failed, None), [])] if len(failed) else []
     for _, group in cases.groupby(["method", "tol", "max_iter"], sort=False):
-        parts.append(_solve_group(group.reset_index(drop=True), baselines, record))
+        parts.append(_solve_group(group.reset_index(drop=True), baselines, kind == "limits",
+                                  record))
     rows = pd.concat([p[0] for p in parts], ignore_index=True)
     recs = {r.case_id: r for p in parts for r in p[1]}
     order = {cid: k for k, cid in enumerate(pd.concat([failed["case_id"], cases["case_id"]]))}
@@ -297,21 +187,21 @@ def _solve(cases, baselines, record):
     return rows, [recs[c] for c in rows["case_id"] if c in recs]
 
 
-def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
+def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: bool):
     N = len(group)
     try:
         b, seconds = _homotopy(group)
     except Exception as err:
         if N == 1:
-            return _error_rows(group, f"{type(err).__name__}: {err}".splitlines()[0]), []
+            return _error_rows(group, one_line(err)), []
         # isolate the failing cases: solve one by one
-        parts = [_solve_group(group.iloc[[k]].reset_index(drop=True), baselines, record)
+        parts = [_solve_group(group.iloc[[k]].reset_index(drop=True), baselines, limits, record)
                  for k in range(N)]
         return (pd.concat([p[0] for p in parts], ignore_index=True),
                 [r for p in parts for r in p[1]])
     p = b.inputs
     ok = b.status != "infeasible"
-    m = _nan_metrics(N)
+    m = nan_metrics(N)
     if ok.any():
         sub = b.subset(ok)
         mm = trajectory_metrics(sub.profiles, p["t_v"][ok], p["t_s"][ok], p["q0"][ok],
@@ -328,59 +218,21 @@ def _solve_group(group: pd.DataFrame, baselines: dict, record: bool):
     cols.update(m)
     profiles = {}
     if record:
-        t = _sample_times(p["t_v"], p["t_s"], int(group["samples"].iloc[0]))
+        t = recording_times(p["t_v"], p["t_s"], int(group["samples"].iloc[0]))
         profiles["homotopy"] = (t, b.profiles(t))
-    if "williams" in baselines:
-        cols.update(_williams(group, p, profiles, record))
-    per_case_profiles, paths = {}, {}
-    for name in ("toppra_path", "toppra_waypoints", "optimal_path", "ruckig"):
-        if name in baselines:
-            c, prof = _per_case_baseline(name, group, m, b, record, paths)
-            cols.update(c)
-            per_case_profiles[name] = prof
+    per_case = {}
+    if baselines:
+        c, per_case = baseline_columns(baseline_cases(group, b, m, np.full(N, limits)), group,
+                                       baselines, record)
+        cols.update(c)
     rows = pd.concat([group, pd.DataFrame(cols)], axis=1)
-    recs = _recordings(group, rows, b, profiles, per_case_profiles) if record else []
+    recs = _recordings(group, rows, b, profiles, per_case) if record else []
     return rows, recs
 
 
-def _williams(group, p, profiles, record):
-    """Williams' polynomial with the case's waypoints and times; in limits-first mode stretched
-    to its own shortest feasible duration under the same limits (closed form)."""
-    from .limits import williams_shortest_duration
-
-    N = len(group)
-    via = ~np.isnan(p["via"])
-    T = p["t_s"].copy()
-    lim = _limits_first(group) & via
-    if lim.any():
-        g = group[lim]
-        T[lim] = williams_shortest_duration(p["q0"][lim], p["via"][lim], p["final"][lim],
-                                            p["t_v"][lim], p["t_s"][lim], g["v_max"], g["a_max"],
-                                            g["j_max"])
-    t_v = p["t_v"] * T / p["t_s"]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cols = {"williams_duration": np.where(via, T, np.nan),
-                "williams_ratio": np.where(via, p["t_s"] / T, np.nan),
-                "williams_status": np.where(via, "ok", "n/a: point to point").astype(object)}
-    m = _nan_metrics(N)
-    if via.any():
-        c = williams_coefficients(p["q0"][via], p["via"][via], p["final"][via], t_v[via], T[via])
-        mm = trajectory_metrics(lambda t, side: polynomial_profile(c, t), t_v[via], T[via],
-                                p["q0"][via], p["via"][via], p["final"][via])
-        for k in METRICS:
-            m[k][via] = mm[k]
-        if record and "homotopy" in profiles:
-            t = profiles["homotopy"][0] * (T / p["t_s"])[:, None]
-            Y = np.full((4,) + t.shape, np.nan)
-            Y[:, via] = polynomial_profile(c, t[via])
-            profiles["williams"] = (t, Y)
-    cols.update(_metric_columns("williams_", m))
-    return cols
-
-
 def _recordings(group, rows, b, profiles, per_case):
-    from .recording import CaseRecording
-
+    """The :class:`pipeline.recording.CaseRecording` of each case: the homotopy's profiles
+    (``profiles``: arrays over the group) and each baseline's (``per_case``: one per case)."""
     info_cols = ["label", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
                  "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity"]
     out = []
@@ -405,124 +257,5 @@ def _error_rows(group, message):
     cols = dict(status=np.full(N, "error", object), message=np.full(N, message, object))
     for k in ("S_v", "zeta", "zeta_v", "r", "iterations", "predicted_iterations", "solve_time"):
         cols[k] = np.full(N, np.nan)
-    cols.update(_nan_metrics(N))
+    cols.update(nan_metrics(N))
     return pd.concat([group, pd.DataFrame(cols)], axis=1)
-
-
-# ---------------------------------------------------------------- design studies
-
-
-def _shared_goals(row) -> dict:
-    """Continuity, rest, overshoot and objective of a design study's case (``design_*``)."""
-    return {"continuity": row["design_continuity"], "rest": row["design_rest"],
-            "no_overshoot": bool(row["design_no_overshoot"]), "minimize": row["design_minimize"]}
-
-
-def _goals_of(row):
-    """The :class:`pipeline.design.Goals` of a design study's case (its ``design_*`` columns)."""
-    from .design import Goals
-
-    lim = {k: float(row[f"design_{k}"]) for k in ("v_max", "a_max", "j_max")}
-    return Goals(**_shared_goals(row),
-                 pareto=tuple(p for p in str(row["design_pareto"]).split(",") if p),
-                 **{k: np.inf if np.isnan(v) else v for k, v in lim.items()})
-
-
-def _search_options(row) -> dict:
-    return {"seed": int(row["design_seed"]), "population": int(row["design_population"]),
-            "generations": int(row["design_generations"])}
-
-
-_RULE_OF = {"continuity": {"C1": {"a_v": "c1"}, "C2": {"n_v": "c2", "a_v": "c2"}},
-            "rest": {"v": {"a": "rest"}, "va": {"n": "rest2", "a": "rest2"}}}
-
-
-def _designed_row(row, case_id, role, params, d, index=None, **extra) -> dict:
-    """One output row of a design: the problem's columns with the designed inputs."""
-    out = dict(row)
-    out.update({k: float(params[k]) for k in INPUTS if k in params})
-    for k in ("n", "a", "n_v", "a_v"):
-        out[f"{k}_rule"] = ""
-    for key, level in (("continuity", d.goals.continuity), ("rest", d.goals.rest)):
-        for k, rule in _RULE_OF[key].get(level, {}).items():
-            out[f"{k}_rule"] = rule
-    objective = ",".join(d.goals.objectives)
-    out.update(case_id=case_id, problem_id=row["case_id"], role=role, front_index=index,
-               design_status=d.status, design_message=d.message, design_objective=objective,
-               design_value=d.values.get(d.goals.objectives[0], np.nan),
-               design_evaluations=d.evaluations, design_seconds=d.seconds, **extra)
-    return out
-
-
-def _problem_rows(row) -> list[dict]:
-    """Reference (the shapes given, if any), best design and front of one design problem."""
-    from .design import design
-
-    goals = _goals_of(row)
-    d = design({k: row[k] for k in ("q0", "via", "final", "t_v", "t_s")}, goals,
-               front_size=int(row["design_front_size"]), **_search_options(row))
-    cid = row["case_id"]
-    rows = []
-    if all(np.isfinite(float(row[k])) for k in ("n", "a", "n_v", "a_v")):
-        ref = dict(row)
-        ref.update(problem_id=cid, role="reference", case_id=f"{cid}-ref",
-                   design_objective=",".join(goals.objectives))
-        rows.append(ref)
-    rows.append(_designed_row(row, f"{cid}-design", "design", d.best, d))
-    if d.front is not None:
-        for k, params in enumerate(d.front.to_dict("records")):
-            r = _designed_row(row, f"{cid}-f{k:03d}", "front", params, d, index=k)
-            r["design_value"] = params[goals.objectives[0]]
-            rows.append(r)
-    return rows
-
-
-def _motion_rows(row) -> list[dict]:
-    """One row per joint of a robot study's motion (:func:`pipeline.motion.design_motion`)."""
-    import json
-
-    from .motion import design_motion
-    from .robots import load_robot
-
-    robot = load_robot(row["robot"])
-    joints = json.loads(row["joints"])
-    goals = _shared_goals(row)  # the limits: the robot's, per joint
-    m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot, **goals,
-                      **_search_options(row))
-    tp = m.toppra
-    motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
-              "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,
-              "robot_toppra_ratio": m.t_s / tp.duration if tp.status == "ok" else np.nan,
-              "robot_lower_bound": m.lower_bound}
-    rows = []
-    for j, d in enumerate(m.joints):
-        r = _designed_row(row, f"{row['case_id']}-j{j}", "design", d.best, d, joint=j,
-                          joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
-                          joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion)
-        r["label"] = robot.joint_names[j]
-        r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
-        if m.status != "optimal" and d.status == "optimal":
-            r["design_status"], r["design_message"] = "infeasible", m.message
-        rows.append(r)
-    return rows
-
-
-def expand_designs(cases: pd.DataFrame):
-    """Replace each case of a design study by its designed rows; ``(rows, failed)``.
-
-    ``failed`` holds the problems whose design raised, with the message (they are not solved).
-    Cases of other studies are returned unchanged.
-    """
-    if "design_continuity" not in cases:
-        return cases, cases.iloc[:0]
-    rows, failed = [], []
-    for _, row in cases.iterrows():
-        try:
-            rows += _motion_rows(row) if row.get("robot", "") else _problem_rows(row)
-        except Exception as err:  # a failed design is a row with its message, never fatal
-            bad = dict(row)
-            bad.update(problem_id=row["case_id"], role="design", design_status="error",
-                       message=f"design: {type(err).__name__}: {err}".splitlines()[0])
-            failed.append(bad)
-    return (pd.DataFrame(rows, columns=None if rows else cases.columns),
-            pd.DataFrame(failed, columns=None if failed else cases.columns))

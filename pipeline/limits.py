@@ -6,7 +6,8 @@ together by ``lam`` and the smallest feasible ``lam`` is sought.
 
 - The Williams polynomial is time-scalable: stretching it by ``lam`` divides its peaks by
   ``lam, lam**2, lam**3``, so its shortest feasible duration is closed form,
-  ``t_s * max(v/v_max, sqrt(a/a_max), cbrt(j/j_max))``.
+  ``t_s * max(v/v_max, sqrt(a/a_max), cbrt(j/j_max))``
+  (:func:`pipeline.baselines.williams.williams_shortest_duration`).
 - The homotopy trajectory is not (the ``- 1`` in ``g_T`` makes the method depend on the time
   unit), and shorter durations also tighten the pole bound.  Its shortest duration is found on a
   geometric grid of ``lam`` (``GRID`` points over ``[1/32, 32]``, vectorized over cases), then
@@ -21,12 +22,11 @@ from __future__ import annotations
 import numpy as np
 
 from . import shapes
-from .baselines.williams import polynomial_profile, williams_coefficients
 from .domain import INPUTS, DomainError, pole_bound
 from .metrics import trajectory_metrics
 from .solvers import solve_batch
 
-__all__ = ["GRID", "shortest_duration", "williams_shortest_duration"]
+__all__ = ["GRID", "shortest_duration"]
 
 GRID = np.geomspace(1.0 / 32.0, 32.0, 61)
 _SLACK = 1e-9  # relative slack on the limits (rounding of the peaks)
@@ -135,16 +135,3 @@ def shortest_duration(inputs: dict, rules: dict, v_max, a_max, j_max=None, bisec
         for k in INPUTS:
             params[k][ok] = q[k]
     return scale, params, status
-
-
-def williams_shortest_duration(q0, via, final, t_v, t_s, v_max, a_max, j_max=None):
-    """Closed form: the Williams polynomial stretched to its shortest feasible duration."""
-    q0, via, final, t_v, t_s = (np.atleast_1d(np.asarray(x, float)) for x in (q0, via, final, t_v, t_s))
-    c = williams_coefficients(q0, via, final, t_v, t_s)
-    m = trajectory_metrics(lambda t, side: polynomial_profile(c, t), t_v, t_s, q0, via, final)
-    j_max = np.asarray(np.nan if j_max is None else j_max, float)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        lam = np.fmax(m["v_peak"] / np.asarray(v_max, float),
-                      np.sqrt(m["a_peak"] / np.asarray(a_max, float)))
-        lam = np.fmax(lam, np.cbrt(m["j_peak"] / j_max))
-    return lam * t_s

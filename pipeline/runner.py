@@ -112,18 +112,18 @@ def recording_id_for(study) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"iostv-hf:{study.name}:{_study_hash(study)}"))
 
 
-def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, rec_path: str | None,
-               recording_id: str) -> tuple[int, pd.DataFrame]:
+def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
+               rec_path: str | None, recording_id: str) -> tuple[int, pd.DataFrame]:
     """Worker entry point: solve one chunk (and write its recording)."""
     recording = (rec_path, recording_id) if rec_path else None
-    return index, solve_chunk(cases, baselines, recording)
+    return index, solve_chunk(cases, baselines, recording, kind)
 
 
-def _failed_rows(cases: pd.DataFrame, message: str, baselines: dict) -> pd.DataFrame:
+def _failed_rows(cases: pd.DataFrame, message: str, study) -> pd.DataFrame:
     rows = cases.copy()
     rows["status"] = "failed"
     rows["message"] = message
-    return conform(rows, cases.columns, baselines)
+    return conform(rows, cases.columns, study.baselines, study.kind)
 
 
 @contextlib.contextmanager
@@ -251,7 +251,7 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
 
     def submit(ex, i, frame, part):
         path = str(recording_path(out, i, part)) if recordings else None
-        return ex.submit(_run_chunk, i, frame, study.baselines, path, rid)
+        return ex.submit(_run_chunk, i, frame, study.baselines, study.kind, path, rid)
 
     def finish(i, rows):
         write_shard(shard_path(out, i), rows)
@@ -260,7 +260,7 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
 
     try:
         errors = run_chunks(be, chunks, submit, finish,
-                            lambda frame, msg: _failed_rows(frame, msg, study.baselines))
+                            lambda frame, msg: _failed_rows(frame, msg, study))
     except BaseException as err:  # Ctrl-C, SIGTERM, or an I/O error: say so, keep the shards
         status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {one_line(err)}"
         manifest.update(status=status, finished=datetime.now(UTC).isoformat())

@@ -1,5 +1,5 @@
-"""Automatic shape design (pipeline.design), multi-joint motions (pipeline.motion), design studies
-(pipeline.study [design]/robot/[joints]) and their expansion (pipeline.cases.expand_designs).
+"""Automatic shape design (pipeline.design), multi-joint motions (pipeline.design.motion), design
+studies (pipeline.study [design]/robot/[joints]) and their expansion (pipeline.design.rows).
 
 Real searches with small budgets (no mocks); every claim is checked by re-evaluating the
 returned parameters independently (pipeline.model, pipeline.solvers, pipeline.metrics).
@@ -19,13 +19,13 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from pipeline import design as D
 from pipeline import model, shapes
 from pipeline.cases import solve_chunk
-from pipeline.design import Goals, design, evaluate, non_dominated, pareto_front
+from pipeline.design import Goals, design, design_motion, evaluate, non_dominated, pareto_front
+from pipeline.design.evaluation import violation
+from pipeline.design.space import attainable, decode, search_space
 from pipeline.domain import domain_violations, pole_bound
 from pipeline.metrics import trajectory_metrics
-from pipeline.motion import design_motion
 from pipeline.robots import load_robot
 from pipeline.solvers import solve, solve_batch
 from pipeline.study import StudyError, case_id, load_study, parse_study
@@ -90,7 +90,7 @@ def goal_cases(draw):
     free = draw(st.integers(0, 3)) == 0
     goals = Goals(continuity=CONTINUITY[via_level], rest=REST[end_level],
                   **({"minimize": "t_s", "v_max": 1.0} if free else {}))
-    names, bounds = D._space(goals, via_level, end_level)
+    names, bounds = search_space(goals, via_level, end_level)
     assert ("scale" in names) == free
     k = draw(st.integers(1, 6))
     rows = [[draw(st.floats(lo, hi)) for lo, hi in bounds] for _ in range(k)]
@@ -102,8 +102,8 @@ def goal_cases(draw):
 @given(goal_cases())
 def test_closed_form_rules_give_the_continuity_they_promise(case):
     problem, goals, via_level, end_level, names, X = case
-    assert D._attainable(goals, problem)[:2] == (via_level, end_level)  # all attainable here
-    p = D._decode(X, problem, names, via_level, end_level)
+    assert attainable(goals, problem)[:2] == (via_level, end_level)  # all attainable here
+    p = decode(X, problem, names, via_level, end_level)
     for k in KEYS:
         assert p[k].shape == (X.shape[0],)
     # A rule has no finite shape only at a (scaled) duration at or too close to 1 s; such a
@@ -154,11 +154,11 @@ def test_closed_form_rules_give_the_continuity_they_promise(case):
 def test_c0_and_no_rest_leave_the_jumps_and_the_end_free():
     """Without the rules the same coordinates give clearly nonzero jumps and end velocity."""
     goals = Goals()  # C0, rest none
-    names, bounds = D._space(goals, 0, 0)
+    names, bounds = search_space(goals, 0, 0)
     assert names == ["n_v", "a_v", "n", "a"]
     lo, hi = np.array(bounds).T
     X = lo + (hi - lo) * np.random.default_rng(1).random((64, 4))
-    p = D._decode(X, FIG8, names, 0, 0)
+    p = decode(X, FIG8, names, 0, 0)
     r = model.contraction_rate(p["t_v"], p["t_s"], p["n"], p["a"])
     S_v = model.fixed_point(p["via"], p["final"], r)
     dv = model.via_jumps(p["q0"], S_v, p["t_v"], p["n_v"], p["a_v"])[0]
@@ -167,7 +167,7 @@ def test_c0_and_no_rest_leave_the_jumps_and_the_end_free():
     assert np.max(np.abs(dv) / np.abs(S_v - p["q0"])) > 1e-2
     assert np.max(np.abs(v_end) / np.abs(p["final"] - S_v)) > 1e-2
     # and C1 (resp. rest "v") on the same problem removes exactly that freedom
-    names1, bounds1 = D._space(Goals(continuity="C1", rest="v"), 1, 1)
+    names1, bounds1 = search_space(Goals(continuity="C1", rest="v"), 1, 1)
     assert names1 == ["n_v", "n"] and bounds1 == [(0.0, 1.0), (0.0, 1.0)]
 
 
@@ -176,7 +176,7 @@ def test_c0_and_no_rest_leave_the_jumps_and_the_end_free():
 
 def test_c2_and_full_rest_at_fixed_times_is_the_closed_form():
     goals = Goals(continuity="C2", rest="va")
-    assert D._space(goals, 2, 2) == ([], [])
+    assert search_space(goals, 2, 2) == ([], [])
     d = design(FIG8, goals, population=5, generations=2)
     assert d.status == "optimal" and d.message == ""
     assert (d.best["n_v"], d.best["a_v"]) == shapes.c2_via_shape(FIG8["t_v"])
@@ -191,14 +191,14 @@ def test_c2_and_full_rest_at_fixed_times_is_the_closed_form():
 def test_one_free_coordinate_matches_a_dense_scan():
     """C2 at t_v, rest "v": only the end base n is free; minimize the peak jerk."""
     goals = Goals(continuity="C2", rest="v", minimize="j_peak")
-    names, bounds = D._space(goals, 2, 1)
+    names, bounds = search_space(goals, 2, 1)
     assert names == ["n"] and bounds == [(0.0, 1.0)]
     d = design(FIG8, goals, population=10, generations=20)
     assert d.status == "optimal"
 
     def scan(x):
-        v, G = evaluate(D._decode(x[:, None], FIG8, names, 2, 1), goals, 501, 40)
-        return np.where(D._violation(G) <= 0, v["j_peak"], np.inf)
+        v, G = evaluate(decode(x[:, None], FIG8, names, 2, 1), goals, 501, 40)
+        return np.where(violation(G) <= 0, v["j_peak"], np.inf)
 
     x = np.linspace(0.0, 1.0, 801)
     j = scan(x)
@@ -308,8 +308,8 @@ def any_design_problem(draw):
     final = via + draw(st.sampled_from([-1, 0, 1])) * draw(st.floats(0.0, 500.0))
     t_v = draw(st.floats(0.05, 6.0))
     t_s = t_v * draw(st.floats(1.05, 6.0))
-    goals = Goals(continuity=draw(st.sampled_from(D.CONTINUITY)),
-                  rest=draw(st.sampled_from(D.REST)), no_overshoot=draw(st.booleans()),
+    goals = Goals(continuity=draw(st.sampled_from(tuple(CONTINUITY.values()))),
+                  rest=draw(st.sampled_from(tuple(REST.values()))), no_overshoot=draw(st.booleans()),
                   minimize=draw(st.sampled_from(["j_peak", "a_peak", "da_tv"])))
     return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s), goals
 
@@ -584,10 +584,12 @@ def test_solve_chunk_expands_a_design_problem_into_reference_design_and_front():
     d = {"name": "tiny", "inputs": {**FIG8, **FIG8_SHAPES},
          "design": {"continuity": "C1", "pareto": ["overshoot", "j_peak"], "front_size": 8,
                     "generations": 5}}
-    cases = parse_study(d).cases()
+    study = parse_study(d)
+    assert study.kind == "design"
+    cases = study.cases()
     assert len(cases) == 1
     pid = cases["case_id"].iloc[0]
-    rows = solve_chunk(cases, {})
+    rows = solve_chunk(cases, {}, kind=study.kind)
     assert set(rows["problem_id"]) == {pid}
     roles = rows["role"].tolist()
     assert roles[:2] == ["reference", "design"] and set(roles[2:]) == {"front"}
@@ -613,7 +615,7 @@ def test_solve_chunk_expands_a_design_problem_into_reference_design_and_front():
     # one objective and no shapes given: no reference row, no front
     single = {"name": "tiny", "inputs": dict(FIG8), "design": {"continuity": "C2", "rest": "va"}}
     cases = parse_study(single).cases()
-    rows = solve_chunk(cases, {})
+    rows = solve_chunk(cases, {}, kind="design")
     assert rows["role"].tolist() == ["design"]
     assert rows["problem_id"].tolist() == cases["case_id"].tolist()
     assert rows["status"].tolist() == ["exact"] and rows["design_status"].tolist() == ["optimal"]

@@ -6,8 +6,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pipeline
-from pipeline.baselines.williams import polynomial_profile, williams_coefficients
-from pipeline.limits import shortest_duration, williams_shortest_duration
+from pipeline.baselines.williams import polynomial_profile, williams_coefficients, williams_shortest_duration
+from pipeline.limits import shortest_duration
 from pipeline.metrics import trajectory_metrics
 
 FIG8 = dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0], n=[81.7467], a=[2.4],

@@ -110,6 +110,28 @@ def test_sweep_report_heatmaps_and_best_tables(sweep_report):
     assert html.count("<img") == len(_md_images(md)) == 2
 
 
+def test_sections_follow_the_stated_kind(sweep_report, tmp_path):
+    import json
+    import shutil
+
+    from pipeline.report import load_run
+    from pipeline.report.build import KIND_SECTIONS
+    from pipeline.study import KINDS
+
+    assert set(KIND_SECTIONS) == set(KINDS)
+    tmp, _ = sweep_report
+    assert load_run(tmp / "mini-sweep").kind == "sweep"  # the manifest's "kind"
+    old = tmp_path / "old"
+    shutil.copytree(tmp / "mini-sweep", old)
+    manifest = json.loads((old / "manifest.json").read_text())
+    del manifest["kind"]
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    assert load_run(old).kind == "sweep"  # the re-parsed study's
+    del manifest["study_text"]
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    assert load_run(old).kind == "cases"  # an old run without either: read from its columns
+
+
 def test_missing_run_dir_is_one_line(tmp_path):
     with pytest.raises(ReportError) as err:
         build_report(tmp_path / "nope", tmp_path / "out")

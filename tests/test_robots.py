@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pipeline.baselines import joint_lower_bound, retime_joint_path
 from pipeline.baselines.optimum import path_optimal_duration
-from pipeline.baselines.retime import joint_lower_bound, retime_joint_path
 from pipeline.robots import Robot, RobotError, available_robots, load_robot
 
 PANDA = dict(

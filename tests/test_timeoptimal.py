@@ -13,6 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import CubicSpline
 
+from pipeline.baselines import retime_path, retime_waypoints
 from pipeline.baselines.jerk import ruckig_best_via, ruckig_through_via
 from pipeline.baselines.optimum import (
     breakpoints,
@@ -21,7 +22,7 @@ from pipeline.baselines.optimum import (
     rest_to_rest_time,
     turning_points,
 )
-from pipeline.baselines.retime import ERROR_COEF, retime_path, retime_waypoints
+from pipeline.baselines.toppra_setup import ERROR_COEF
 
 V, A = 200.0, 500.0  # NOTES.md limits for 30 -> 180 -> 120
 SPLINE = CubicSpline([0, 1.5, 3], [30, 180, 120], bc_type="clamped")
@@ -161,7 +162,7 @@ def test_breakpoints_match_exact_spline_extrema(ys):
 
 
 # ----------------------------------------------------------------------------------------------
-# retime.py (toppra)
+# toppra_path.py (toppra)
 # ----------------------------------------------------------------------------------------------
 
 
@@ -408,3 +409,75 @@ def test_a_velocity_jump_at_t_v_can_beat_every_finite_acceleration_planner():
     rows = _homotopy_rows([case])
     assert rows["continuity"].iloc[0] == "C0"
     assert rows["optimal_path_ratio"].iloc[0] < 1.0
+
+
+# --- the registry's contract: every baseline, one result type ----------------------------------
+
+def _registry_cases():
+    """Solved cases as the baselines see them: Figure 8's via point under its own peaks, the
+    same in limits-first mode, and a point-to-point case."""
+    import pandas as pd
+
+    from pipeline import solve_batch
+    from pipeline.baselines import baseline_cases
+    from pipeline.metrics import trajectory_metrics
+
+    nan = np.nan
+    rows = pd.DataFrame(dict(
+        q0=[30.0, 30.0, 30.0], via=[180.0, 180.0, nan], final=[120.0, 120.0, 120.0],
+        t_v=[1.5, 1.5, nan], t_s=[3.0, 3.0, 3.0], n=[81.7467] * 3, a=[2.4] * 3,
+        n_v=[1.91, 1.91, nan], a_v=[0.8734, 0.8734, nan], samples=[51] * 3,
+        v_max=[nan, 200.0, nan], a_max=[nan, 500.0, nan], j_max=[nan, nan, nan]))
+    b = solve_batch({k: rows[k].to_numpy(float) for k in ("q0", "via", "final", "t_v", "t_s", "n",
+                                                           "a", "n_v", "a_v")})
+    p = b.inputs
+    peaks = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
+    return baseline_cases(rows, b, peaks, np.isfinite(rows["v_max"].to_numpy(float)))
+
+
+def test_every_registry_baseline_keeps_the_result_contract():
+    """Every registered baseline gives one :class:`BaselineResult` per case: ok means a finite
+    duration > 0; a profile starts at q0 and ends at the final position; the via time is within
+    the motion (and at the via point); extras are the method's declared columns."""
+    from pipeline.baselines import BASELINES, BaselineResult
+
+    cases = _registry_cases()
+    for name, method in BASELINES.items():
+        results = method.results(cases)
+        assert len(results) == len(cases), name
+        for case, r in zip(cases, results, strict=True):
+            assert isinstance(r, BaselineResult), name
+            assert set(r.extras) <= set(method.columns), (name, r.extras)
+            if case.has_via or name != "williams":
+                assert r.ok, (name, r.status)
+            if not r.ok:
+                assert math.isnan(r.duration), (name, r.status)
+                continue
+            assert math.isfinite(r.duration) and r.duration > 0, name
+            if not method.profile:
+                assert r.evaluate([0.0]) is None, name
+                continue
+            Y = r.evaluate([0.0, r.duration])
+            assert Y.shape == (4, 2), name
+            assert Y[0] == pytest.approx([case.q0, case.final], abs=1e-6), name
+            if case.has_via:
+                assert 0.0 <= r.via_time <= r.duration, (name, r.via_time)
+                assert r.evaluate([r.via_time])[0, 0] == pytest.approx(case.via, abs=1e-3), name
+            else:
+                assert math.isnan(r.via_time), name
+            t = r.sample_times(11)
+            assert t[0] == 0.0 and t[-1] == pytest.approx(r.duration), name
+    # limits-first: Williams is stretched to its own shortest duration under the same limits
+    w = BASELINES["williams"].results(cases)
+    assert w[1].duration != w[0].duration and w[0].duration == 3.0
+
+
+def test_a_case_without_trajectory_skips_the_per_case_baselines():
+    from dataclasses import replace
+
+    from pipeline.baselines import BASELINES, NO_TRAJECTORY
+
+    case = replace(_registry_cases()[0], v_max=np.nan)
+    for name, method in BASELINES.items():
+        if method.run is not None:
+            assert method.results([case])[0].status == NO_TRAJECTORY, name

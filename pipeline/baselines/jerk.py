@@ -10,17 +10,22 @@ problem to a remote service: it is never used here. With ``j_max = inf`` (accept
 ruckig) the result is the acceleration-limited optimum, i.e. the sum of the two rest-to-rest
 times of :func:`pipeline.baselines.optimum.rest_to_rest_time`. 30 -> 180 -> 120 under |v| <= 200,
 |a| <= 500: 1.84282 s with jerk unlimited, 2.0500 s with |j| <= 5000; a few microseconds a call.
+As the ``ruckig`` baseline (:func:`run_ruckig`) it is :func:`ruckig_best_via` (point to point: the
+via point is the final one).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["JerkResult", "ruckig_through_via", "ruckig_best_via"]
+from .case import BaselineCase
+from .result import BaselineResult
+
+__all__ = ["JerkResult", "ruckig_through_via", "ruckig_best_via", "run_ruckig"]
 
 
 @dataclass(frozen=True)
@@ -232,6 +237,19 @@ def ruckig_best_via(q0, via, final, v_max, a_max, j_max, grid: int = 41,
         for r in (rc, rd):
             if r.ok and r.duration < best.duration:
                 best = r
-    from dataclasses import replace
-
     return replace(best, solve_time=time.perf_counter() - t_start)
+
+
+def run_ruckig(case: BaselineCase) -> BaselineResult:
+    """The ``ruckig`` baseline: the best via velocity; extras ``solve_time`` (if ok) and
+    ``via_velocity`` (with a via point)."""
+    j_max = np.inf if np.isnan(case.j_max) else case.j_max
+    via = case.via if case.has_via else case.final
+    r = ruckig_best_via(case.q0, via, case.final, case.v_max, case.a_max, j_max)
+    extras = {"solve_time": r.solve_time} if r.ok else {}
+    if case.has_via:
+        extras["via_velocity"] = r.via_velocity
+    if not r.ok:
+        return BaselineResult(status=str(r.status), solve_time=r.solve_time, extras=extras)
+    return BaselineResult(r.duration, "ok", r.solve_time, r.via_time if case.has_via else np.nan,
+                          extras, profile=r.evaluate)

@@ -7,14 +7,19 @@ turning point (sign change of dq/ds) and every non-turning stationary point (an 
 where dq/ds is exactly 0). Between two consecutive breakpoints the time-optimal motion is the
 rest-to-rest bang-bang profile (trapezoid or triangle), so the optimum is the sum of those times.
 Time-optimal path parameterization (toppra) solves the same problem numerically: this closed form
-is the reference it is checked against.
+is the reference it is checked against. As the ``optimal_path`` baseline (:func:`run_optimal_path`)
+it gives the optimum along the homotopy's own path: a duration only.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .case import BaselineCase
+from .result import BaselineResult
+
 __all__ = [
+    "run_optimal_path",
     "DEFAULT_RTOL",
     "breakpoints",
     "optimal_duration",
@@ -244,3 +249,9 @@ def optimal_duration(points, v_max, a_max):
 def path_optimal_duration(q, v_max, a_max, dq_ds=None, s=None, *, rtol=DEFAULT_RTOL, atol=0.0):
     """Exact 1-DOF optimum along a sampled path: ``optimal_duration(breakpoints(...))``."""
     return float(optimal_duration(breakpoints(q, dq_ds, s, rtol=rtol, atol=atol), v_max, a_max))
+
+
+def run_optimal_path(case: BaselineCase) -> BaselineResult:
+    """The ``optimal_path`` baseline: the exact optimum along the case's homotopy path."""
+    s, q, dq = case.path
+    return BaselineResult(float(path_optimal_duration(q, case.v_max, case.a_max, dq_ds=dq, s=s)))

@@ -2,14 +2,37 @@
 
 Every name the pipeline shows for a method (the study's ``[baselines]`` key, the prefix of its
 results columns, the legend of the report and the colour in the recordings and figures) comes
-from here.  Adding a baseline is one module in this package and one entry below.
+from here, and so does how it runs on a case (:class:`~pipeline.baselines.case.BaselineCase` ->
+:class:`~pipeline.baselines.result.BaselineResult`) and which result columns it adds.  Adding a
+baseline is one module in this package (its algorithm and its ``run`` function) and one entry
+below.
 """
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from ..errors import one_line
+from ..metrics import METRICS
+from .case import BaselineCase
+from .jerk import run_ruckig
+from .optimum import run_optimal_path
+from .result import BaselineResult
+from .williams import run_williams
+
 __all__ = ["Method", "HOMOTOPY", "BASELINES", "METHODS", "method", "color", "title"]
+
+
+def _on_first_call(module: str, function: str) -> Callable:
+    """``module.function`` imported when first called: toppra's modules import scipy (~0.6 s),
+    and the registry is imported for names and colours alone (study, report, recordings)."""
+    def run(*args):
+        return getattr(importlib.import_module(module, __package__), function)(*args)
+
+    run.__name__ = run.__qualname__ = function
+    return run
 
 
 @dataclass(frozen=True)
@@ -28,6 +51,15 @@ class Method:
         Produces a trajectory (profiles, metrics, recordings); False: a duration only.
     description : str
         One sentence for the report: what the method is and under which limits it runs.
+    run : callable or None
+        ``run(case) -> BaselineResult`` on one case; not called on a case without limits or
+        homotopy trajectory (``case.skip``), and whatever it raises is an ``"error: ..."`` status.
+    run_batch : callable or None
+        ``run_batch(cases) -> [BaselineResult]`` on a group at once (vectorized), instead of
+        ``run``; runs on every case.
+    columns : tuple of str
+        The method's extra result columns in order, by suffix (``gridpoints`` ->
+        ``<name>_gridpoints``), filled from ``BaselineResult.extras``.
     """
 
     name: str
@@ -35,6 +67,30 @@ class Method:
     color: tuple[int, int, int]
     profile: bool = True
     description: str = ""
+    run: Callable[[BaselineCase], BaselineResult] | None = None
+    run_batch: Callable[[Sequence[BaselineCase]], list[BaselineResult]] | None = None
+    columns: tuple[str, ...] = ()
+
+    def result_columns(self) -> list[str]:
+        """The method's columns in a results table, in order: duration, ratio, status, its
+        :attr:`columns` and, for a profile, its trajectory metrics (``<name>_v_peak`` ...)."""
+        n = self.name
+        return [f"{n}_duration", f"{n}_ratio", f"{n}_status", *(f"{n}_{c}" for c in self.columns),
+                *(f"{n}_{m}" for m in METRICS if self.profile)]
+
+    def results(self, cases: Sequence[BaselineCase]) -> list[BaselineResult]:
+        """The method on every case of a group; never raises."""
+        if self.run_batch is not None:
+            return self.run_batch(cases)
+        return [self._run_one(c) for c in cases]
+
+    def _run_one(self, case: BaselineCase) -> BaselineResult:
+        if case.skip:
+            return BaselineResult(status=case.skip)
+        try:
+            return self.run(case)
+        except Exception as err:  # a baseline failure is a status on its row, never fatal
+            return BaselineResult(status=f"error: {one_line(err)}")
 
 
 HOMOTOPY = Method("homotopy", "IOSTV-HF (homotopy)", (31, 119, 180),
@@ -45,17 +101,22 @@ HOMOTOPY = Method("homotopy", "IOSTV-HF (homotopy)", (31, 119, 180),
 BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("williams", "Williams 6th-order polynomial", (255, 127, 14),
            description="Williams 2013: one sixth-order polynomial through the waypoints at the "
-                       "same times, at rest at both ends (the article's eq. 27)"),
+                       "same times, at rest at both ends (the article's eq. 27)",
+           run_batch=run_williams),
     Method("toppra_path", "TOPP-RA, same path", (44, 160, 44),
            description="toppra's time-optimal retiming of the homotopy's own path under its "
-                       "peak |v|, |a|"),
+                       "peak |v|, |a|",
+           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=("gridpoints", "solve_time")),
     Method("toppra_waypoints", "TOPP-RA, through the waypoints", (214, 39, 40),
-           description="toppra's time-optimal retiming of a spline through the waypoints"),
+           description="toppra's time-optimal retiming of a spline through the waypoints",
+           run=_on_first_call(".toppra_path", "run_toppra_waypoints"), columns=("gridpoints", "solve_time")),
     Method("optimal_path", "exact time-optimal on the path", (140, 86, 75), profile=False,
            description="the exact 1-DOF time-optimal duration along the homotopy's path "
-                       "(a duration only)"),
+                       "(a duration only)",
+           run=run_optimal_path),
     Method("ruckig", "Ruckig, jerk-limited", (148, 103, 189),
-           description="ruckig's jerk-limited time-optimal motion through the waypoints"),
+           description="ruckig's jerk-limited time-optimal motion through the waypoints",
+           run=run_ruckig, columns=("solve_time", "via_velocity")),
 )}
 
 #: Every method, the homotopy first.

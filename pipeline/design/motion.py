@@ -7,9 +7,9 @@ together.  With ``minimize = "t_s"`` every moving joint's shortest feasible ``t_
 ``t_s`` and every other joint is designed again at that ``t_s`` for the lowest peak jerk under its
 limits (if some joint cannot meet its goals there, ``t_s`` is stretched by :data:`STRETCH`
 and all joints designed again: feasibility in ``t_s`` need not be monotone, the method is not
-time-unit invariant).  Otherwise each joint is designed at the given times with the study's objective.  The
-baseline is toppra's multi-DOF time-optimal retiming of the same joint-space path under the
-same per-joint |v|, |a| limits (:func:`pipeline.baselines.retime.retime_joint_path`).
+time-unit invariant).  Otherwise each joint is designed at the given times with the study's
+objective.  The baseline is toppra's multi-DOF time-optimal retiming of the same joint-space path
+under the same per-joint |v|, |a| limits (:func:`pipeline.baselines.toppra_joints.retime_joint_path`).
 """
 
 from __future__ import annotations
@@ -17,10 +17,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .design import Design, Goals, design, evaluate_one
-from .paths import joint_path
+from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
+from ..paths import joint_path
+from .evaluation import evaluate_one
+from .goals import Goals
+from .result import Design
+from .search import design
 
-__all__ = ["MotionDesign", "design_motion", "joint_path"]
+__all__ = ["MotionDesign", "design_motion", "STRETCH", "RETRIES"]
 
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every
 #: joint is designed again at STRETCH times that t_s, at most RETRIES times.
@@ -88,8 +92,6 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     **search
         Passed to :func:`pipeline.design.design` (seed, population, generations).
     """
-    from .baselines.retime import joint_lower_bound, retime_joint_path
-
     names = list(names or robot.joint_names)
     dof = robot.dof
     problems = [{"q0": float(waypoints["q0"][j]), "via": float(waypoints["via"][j]),

@@ -1,0 +1,74 @@
+"""What a baseline run on one case gives: :class:`BaselineResult`, the one result type every
+registry entry (:mod:`pipeline.baselines.registry`) returns, whatever the algorithm behind it."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["BaselineResult", "evaluate_many", "recording_times"]
+
+
+@dataclass(frozen=True)
+class BaselineResult:
+    """One baseline's answer on one case.
+
+    Attributes
+    ----------
+    duration : float
+        The baseline's duration (s); nan unless ``status == "ok"``.
+    status : str
+        ``"ok"`` or why not (``"n/a: ..."``, ``"skipped: ..."``, a solver's code, ``"error: ..."``).
+    solve_time : float
+        Wall time of the solve (nan where not measured).
+    via_time : float
+        When the motion passes the via point; nan without one (point to point, or not known).
+    extras : dict
+        The method's own result columns by suffix (``gridpoints`` for ``toppra_path_gridpoints``),
+        as :attr:`pipeline.baselines.registry.Method.columns` lists them; missing ones are nan.
+    profile : callable or None
+        ``profile(t) -> (4, M)`` at times ``t`` (M,); None for a duration only.
+    """
+
+    duration: float = np.nan
+    status: str = "ok"
+    solve_time: float = np.nan
+    via_time: float = np.nan
+    extras: dict = field(default_factory=dict)
+    profile: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False,
+                                                                compare=False)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def evaluate(self, t) -> np.ndarray | None:
+        """Position, velocity, acceleration, jerk at times ``t``: ``(4, M)``; None for a
+        duration-only method (or a result without a motion)."""
+        if self.profile is None:
+            return None
+        return self.profile(np.atleast_1d(np.asarray(t, dtype=float)))
+
+    def sample_times(self, samples: int) -> np.ndarray:
+        """Times at which a recording samples the profile: ``samples`` uniform on [0, duration]."""
+        return np.linspace(0.0, self.duration, samples)
+
+    @staticmethod
+    def evaluate_batch(results: Sequence[BaselineResult], t: np.ndarray) -> np.ndarray:
+        """Profiles ``(4, N, M)`` of ``N`` results at their times ``t`` (N, M), one by one; a
+        subclass whose results share a closed form evaluates them at once."""
+        return np.stack([r.evaluate(row) for r, row in zip(results, t, strict=True)], axis=1)
+
+
+def evaluate_many(results: Sequence[BaselineResult], t: np.ndarray) -> np.ndarray:
+    """Profiles ``(4, N, M)`` of results of one method at times ``t`` (N, M)."""
+    return type(results[0]).evaluate_batch(results, t)
+
+
+def recording_times(t_v, t_end, samples: int) -> np.ndarray:
+    """``samples`` times on [0, t_end] plus t_v itself (left limit), per case: (N, samples + 1)."""
+    t = np.linspace(0.0, 1.0, samples)[None, :] * t_end[:, None]
+    t = np.concatenate([t, np.where(np.isnan(t_v), t_end, t_v)[:, None]], axis=1)
+    return np.sort(t, axis=1)

@@ -1,0 +1,162 @@
+"""Objectives and hard constraints of candidate designs, vectorized over the candidates.
+
+A candidate is solved (:func:`pipeline.solvers.solve_batch`) and measured
+(:func:`pipeline.metrics.trajectory_metrics`); the constraints are no overshoot, the joint limits
+and the position range, relative, feasible where ``<= 0``.  The ``ratio`` objective compares
+``t_s`` with the exact 1-DOF time-optimal duration along the same path
+(:func:`pipeline.baselines.optimum.path_optimal_duration`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..baselines import path_optimal_duration
+from ..domain import in_domain
+from ..metrics import trajectory_metrics
+from ..paths import case_path
+from ..solvers import solve_batch
+from .goals import OBJECTIVES, Goals
+
+__all__ = ["OVERSHOOT_TOL", "LIMIT_SLACK", "SEARCH_MARGIN", "SEARCH_SAMPLES", "SEARCH_REFINE",
+           "FINAL_SAMPLES", "FINAL_REFINE", "evaluate", "evaluate_one", "constraint_names",
+           "violation"]
+
+#: Overshoot at most this times the waypoint span counts as none.
+OVERSHOOT_TOL = 1e-9
+#: Relative slack on the limits (rounding of the refined peaks).
+LIMIT_SLACK = 1e-9
+#: The search holds the limits with this relative margin: at an optimum on a limit its coarse
+#: peaks (SEARCH_SAMPLES, SEARCH_REFINE) can lie ~1e-7 below the full-sampling peaks of the final
+#: check, which then reported a design that touches its limit as infeasible.
+SEARCH_MARGIN = 1e-6
+#: Samples per side of t_v and golden-section steps per extremum while searching (the final
+#: designs are re-evaluated with the defaults of :func:`pipeline.metrics.trajectory_metrics`).
+SEARCH_SAMPLES = 101
+SEARCH_REFINE = 12
+FINAL_SAMPLES = 501
+FINAL_REFINE = 40
+
+#: Metrics :func:`evaluate` returns besides the objectives (``S_v`` last).
+_METRICS = ("overshoot", "v_peak", "a_peak", "j_peak", "dv_tv", "da_tv", "dj_tv", "v_end",
+            "a_end", "jerk_max", "jerk_min", "q_min", "q_max", "S_v")
+
+
+def _span(p) -> np.ndarray:
+    return np.maximum(np.abs(p["via"] - p["q0"]), np.abs(p["final"] - p["via"]))
+
+
+def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
+             refine: int = SEARCH_REFINE, margin: float = 0.0):
+    """Objectives and constraint values of candidate designs.
+
+    Parameters
+    ----------
+    params : dict of str to ndarray, shape (K,)
+        Model inputs (``q0, via, final, t_v, t_s, n, a, n_v, a_v``).
+    goals : Goals
+    samples, refine : int
+        Samples per side and refinement steps of the extrema
+        (:func:`pipeline.metrics.trajectory_metrics`).
+    margin : float
+        Relative margin below the limits (the search uses :data:`SEARCH_MARGIN`).
+
+    Returns
+    -------
+    values : dict of str to ndarray (K,)
+        Every :data:`OBJECTIVES` entry (NaN where the candidate has no trajectory), the metrics
+        and ``S_v``.
+    G : ndarray, shape (K, c)
+        Constraint values, feasible where ``<= 0`` (overshoot and limits, relative); columns
+        named by :func:`constraint_names`.
+    """
+    with np.errstate(all="ignore"):  # extreme candidates overflow to inf/NaN: infeasible
+        return _evaluate(params, goals, samples, refine, margin)
+
+
+def _evaluate(params, goals, samples, refine, margin=0.0):
+    p = {k: np.asarray(v, float) for k, v in params.items()}
+    K = p["q0"].shape[0]
+    values = {k: np.full(K, np.nan) for k in OBJECTIVES}
+    ok = in_domain(p)
+    metrics = {k: np.full(K, np.nan) for k in _METRICS}
+    if ok.any():
+        b = solve_batch({k: v[ok] for k, v in p.items()})
+        good = np.flatnonzero(ok)[b.status == "exact"]
+        ok[:] = False
+        ok[good] = True
+        if good.size:
+            bb = b.subset(b.status == "exact")
+            q = bb.inputs
+            m = trajectory_metrics(bb.profiles, q["t_v"], q["t_s"], q["q0"], q["via"], q["final"],
+                                   samples=samples, refine=refine)
+            for k in _METRICS[:-1]:
+                metrics[k][good] = m[k]
+            metrics["S_v"][good] = bb.S_v
+            if "ratio" in goals.objectives:
+                values["ratio"][good] = _ratio(bb, m, goals)
+    for k in ("j_peak", "a_peak", "v_peak", "overshoot"):
+        values[k] = metrics[k]
+    for k in ("da_tv", "dj_tv"):
+        values[k] = np.abs(metrics[k])
+    values["t_s"] = np.where(ok, p["t_s"], np.nan)
+    values.update({k: v for k, v in metrics.items() if k not in values})
+    return values, _constraints(values, p, goals, ok, margin)
+
+
+def evaluate_one(params: dict, goals: Goals):
+    """:func:`evaluate` of one design at the full sampling of
+    :func:`pipeline.metrics.trajectory_metrics`: ``(values as floats, constraint row)``."""
+    values, G = evaluate({k: np.array([float(v)]) for k, v in params.items()}, goals,
+                         FINAL_SAMPLES, FINAL_REFINE)
+    return {k: float(v[0]) for k, v in values.items()}, G[0]
+
+
+def constraint_names(goals: Goals) -> list[str]:
+    """Names of the columns of the constraint array of :func:`evaluate`."""
+    names = ["trajectory"]
+    if goals.no_overshoot:
+        names.append("overshoot")
+    names += [k for k in ("v_max", "a_max", "j_max") if math.isfinite(getattr(goals, k))]
+    names += [k for k in ("q_min", "q_max") if math.isfinite(getattr(goals, k))]
+    return names
+
+
+def _constraints(values, p, goals, ok, margin=0.0):
+    cols = [np.where(ok, -1.0, 1.0)]  # a candidate without a trajectory is infeasible
+    if goals.no_overshoot:
+        cols.append(values["overshoot"] / np.maximum(_span(p), 1e-300) - OVERSHOOT_TOL)
+    for k, peak in (("v_max", "v_peak"), ("a_max", "a_peak"), ("j_max", "j_peak")):
+        limit = getattr(goals, k)
+        if math.isfinite(limit):
+            cols.append(values[peak] / (limit * (1 + LIMIT_SLACK - margin)) - 1.0)
+    span = np.maximum(_span(p), 1e-300)
+    if math.isfinite(goals.q_min):
+        cols.append((goals.q_min - values["q_min"]) / span)
+    if math.isfinite(goals.q_max):
+        cols.append((values["q_max"] - goals.q_max) / span)
+    G = np.stack(cols, axis=1)
+    return np.where(np.isnan(G), 1e3, G)
+
+
+def _ratio(bb, m, goals):
+    """``t_s / T*``, T* the exact 1-DOF optimum along the candidate's path, under the goal's
+    limits where given and the candidate's own peaks otherwise (as the results tables do)."""
+    q = bb.inputs
+    out = np.full(q["t_s"].shape, np.nan)
+    for i in range(out.size):
+        v = goals.v_max if math.isfinite(goals.v_max) else m["v_peak"][i]
+        a = goals.a_max if math.isfinite(goals.a_max) else m["a_peak"][i]
+        s, pos, dq = case_path(bb, i)
+        try:
+            out[i] = q["t_s"][i] / path_optimal_duration(pos, v, a, dq_ds=dq, s=s)
+        except ValueError:
+            pass
+    return out
+
+
+def violation(G) -> np.ndarray:
+    """Total violation per candidate of a constraint array ``G`` (K, c): 0 where feasible."""
+    return np.maximum(G, 0.0).sum(axis=1)

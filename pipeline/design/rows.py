@@ -1,0 +1,140 @@
+"""The rows a design study or a robot study adds to the results table.
+
+Each case of a design study is a problem: it becomes its reference row (the shapes given, if
+any), its best design and the points of its front, sharing ``problem_id``.  A robot study's
+case is a motion: one row per joint (:func:`pipeline.design.motion.design_motion`).  The rows are
+then solved like any other case.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+
+from ..domain import INPUTS, SHAPES, WAYPOINTS
+from ..errors import one_line
+from ..robots import load_robot
+from .goals import Goals
+from .motion import design_motion
+from .search import design
+
+__all__ = ["DESIGN_RESULTS", "ROBOT_RESULTS", "expand_designs"]
+
+#: Columns of design studies: each problem (a study case) becomes its reference row (the
+#: shapes given, if any), its best design and the points of its front, sharing ``problem_id``.
+DESIGN_RESULTS = ("problem_id", "role", "front_index", "design_status", "design_message",
+                  "design_objective", "design_value", "design_evaluations", "design_seconds")
+#: Columns of robot studies (one row per joint; the motion's columns repeated on each).
+ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_max",
+                 "slowest_joint", "robot_toppra_duration", "robot_toppra_ratio",
+                 "robot_toppra_status", "robot_lower_bound")
+
+
+def _shared_goals(row) -> dict:
+    """Continuity, rest, overshoot and objective of a design study's case (``design_*``)."""
+    return {"continuity": row["design_continuity"], "rest": row["design_rest"],
+            "no_overshoot": bool(row["design_no_overshoot"]), "minimize": row["design_minimize"]}
+
+
+def _goals_of(row) -> Goals:
+    """The :class:`pipeline.design.Goals` of a design study's case (its ``design_*`` columns)."""
+    lim = {k: float(row[f"design_{k}"]) for k in ("v_max", "a_max", "j_max")}
+    return Goals(**_shared_goals(row),
+                 pareto=tuple(p for p in str(row["design_pareto"]).split(",") if p),
+                 **{k: np.inf if np.isnan(v) else v for k, v in lim.items()})
+
+
+def _search_options(row) -> dict:
+    return {"seed": int(row["design_seed"]), "population": int(row["design_population"]),
+            "generations": int(row["design_generations"])}
+
+
+#: The ``*_rule`` column each continuity / rest level sets (as a case of a study would state it).
+_RULE_OF = {"continuity": {"C1": {"a_v": "c1"}, "C2": {"n_v": "c2", "a_v": "c2"}},
+            "rest": {"v": {"a": "rest"}, "va": {"n": "rest2", "a": "rest2"}}}
+
+
+def _designed_row(row, case_id, role, params, d, index=None, **extra) -> dict:
+    """One output row of a design: the problem's columns with the designed inputs."""
+    out = dict(row)
+    out.update({k: float(params[k]) for k in INPUTS if k in params})
+    for k in SHAPES:
+        out[f"{k}_rule"] = ""
+    for key, level in (("continuity", d.goals.continuity), ("rest", d.goals.rest)):
+        for k, rule in _RULE_OF[key].get(level, {}).items():
+            out[f"{k}_rule"] = rule
+    objective = ",".join(d.goals.objectives)
+    out.update(case_id=case_id, problem_id=row["case_id"], role=role, front_index=index,
+               design_status=d.status, design_message=d.message, design_objective=objective,
+               design_value=d.values.get(d.goals.objectives[0], np.nan),
+               design_evaluations=d.evaluations, design_seconds=d.seconds, **extra)
+    return out
+
+
+def _problem_rows(row) -> list[dict]:
+    """Reference (the shapes given, if any), best design and front of one design problem."""
+    goals = _goals_of(row)
+    d = design({k: row[k] for k in WAYPOINTS}, goals,
+               front_size=int(row["design_front_size"]), **_search_options(row))
+    cid = row["case_id"]
+    rows = []
+    if all(np.isfinite(float(row[k])) for k in SHAPES):
+        ref = dict(row)
+        ref.update(problem_id=cid, role="reference", case_id=f"{cid}-ref",
+                   design_objective=",".join(goals.objectives))
+        rows.append(ref)
+    rows.append(_designed_row(row, f"{cid}-design", "design", d.best, d))
+    if d.front is not None:
+        for k, params in enumerate(d.front.to_dict("records")):
+            r = _designed_row(row, f"{cid}-f{k:03d}", "front", params, d, index=k)
+            r["design_value"] = params[goals.objectives[0]]
+            rows.append(r)
+    return rows
+
+
+def _motion_rows(row) -> list[dict]:
+    """One row per joint of a robot study's motion (:func:`pipeline.design.motion.design_motion`)."""
+    robot = load_robot(row["robot"])
+    joints = json.loads(row["joints"])
+    goals = _shared_goals(row)  # the limits: the robot's, per joint
+    m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot, **goals,
+                      **_search_options(row))
+    tp = m.toppra
+    motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
+              "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,
+              "robot_toppra_ratio": m.t_s / tp.duration if tp.status == "ok" else np.nan,
+              "robot_lower_bound": m.lower_bound}
+    rows = []
+    for j, d in enumerate(m.joints):
+        r = _designed_row(row, f"{row['case_id']}-j{j}", "design", d.best, d, joint=j,
+                          joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
+                          joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion)
+        r["label"] = robot.joint_names[j]
+        r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
+        if m.status != "optimal" and d.status == "optimal":
+            r["design_status"], r["design_message"] = "infeasible", m.message
+        rows.append(r)
+    return rows
+
+
+def expand_designs(cases: pd.DataFrame):
+    """Replace each case of a design study by its designed rows; ``(rows, failed)``.
+
+    ``failed`` holds the problems whose design raised, with the message (they are not solved).
+    Cases of other studies are returned unchanged.
+    """
+    if "design_continuity" not in cases:
+        return cases, cases.iloc[:0]
+    rows, failed = [], []
+    for _, row in cases.iterrows():
+        try:
+            rows += _motion_rows(row) if row.get("robot", "") else _problem_rows(row)
+        except Exception as err:  # a failed design is a row with its message, never fatal
+            bad = dict(row)
+            bad.update(problem_id=row["case_id"], role="design", design_status="error",
+                       message=f"design: {one_line(err)}")
+            failed.append(bad)
+    return (pd.DataFrame(rows, columns=None if rows else cases.columns),
+            pd.DataFrame(failed, columns=None if failed else cases.columns))

@@ -1,0 +1,110 @@
+"""One optimum: :func:`design` finds the shape parameters that meet the goals and minimise one
+objective.
+
+The closed-form rules fix what the goals fix (:mod:`pipeline.design.space`); the free
+coordinates are searched with :func:`scipy.optimize.differential_evolution` (vectorized over the
+population, feasibility rules for the hard constraints), then polished by a vectorized compass
+search (no finite differences).  Goals with a front go to :func:`pipeline.design.front.pareto_front`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.optimize import NonlinearConstraint, differential_evolution
+
+from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one, violation
+from .front import pareto_front
+from .goals import Goals
+from .result import Design, violation_message
+from .space import prepare
+
+__all__ = ["design"]
+
+
+def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
+           generations: int = 100, polish: bool = True, front_size: int = 100) -> Design:
+    """Shape parameters for ``problem`` (``q0, via, final, t_v, t_s``) meeting ``goals``.
+
+    One objective: differential evolution over the free coordinates (``population`` times
+    their number per generation, at most ``generations``), then a local polish
+    (:func:`_polish`, derivative-free and vectorized).
+    A front (``goals.pareto``): :func:`pipeline.design.front.pareto_front` with ``front_size``
+    points.
+
+    Raises
+    ------
+    ValueError
+        A problem without via point, non-finite values, ``t_v`` outside ``(0, t_s)``.
+    """
+    if goals.pareto:
+        return pareto_front(problem, goals, size=front_size, generations=generations, seed=seed)
+    t0 = time.perf_counter()
+    decode, notes, searched, names, bounds = prepare(problem, goals)
+    objective = goals.minimize
+    count = [0]
+
+    def run(X):
+        count[0] += X.shape[0]
+        values, G = evaluate(decode(X), goals, margin=SEARCH_MARGIN)
+        f = values[objective]
+        return np.where(np.isfinite(f), f, np.inf), G
+
+    if not names:
+        x_best = np.zeros(0)
+    else:
+        last = {}  # scipy asks for the constraints, then the objective, of one population
+
+        def cached(Xt):  # scipy: x of shape (d, S)
+            Xt = np.asarray(Xt)
+            if "X" not in last or last["X"].shape != Xt.shape or not np.array_equal(last["X"], Xt):
+                last["X"], (last["f"], last["G"]) = Xt.copy(), run(np.atleast_2d(Xt.T))
+            return last["f"], last["G"]
+
+        def fun(Xt):
+            return cached(Xt)[0]
+
+        def con(Xt):
+            return cached(Xt)[1].T
+
+        res = differential_evolution(
+            fun, bounds, constraints=NonlinearConstraint(con, -np.inf, 0.0), seed=seed,
+            popsize=population, maxiter=generations, tol=1e-6, polish=False, init="sobol",
+            vectorized=True, updating="deferred")
+        x_best = res.x
+        f0, G0 = run(x_best[None, :])
+        if polish and violation(G0)[0] == 0 and np.isfinite(f0[0]):
+            x_best = _polish(run, x_best, f0[0], np.array(bounds, float).T, seed)
+    best = {k: float(v[0]) for k, v in decode(x_best[None, :]).items()}
+    values, G = evaluate_one(best, goals)
+    count[0] += 1
+    feasible = violation(G[None, :])[0] <= 0 and not notes
+    message = "" if feasible else violation_message(G, constraint_names(goals), values, goals,
+                                                    notes)
+    return Design(status="optimal" if feasible else "infeasible", message=message, best=best,
+                  values=values, evaluations=count[0], seconds=time.perf_counter() - t0,
+                  goals=searched)
+
+
+def _polish(run, x, f, bounds, seed, rounds=60):
+    """Local polish of a feasible point: a compass search with random directions, each round
+    one vectorized batch; a step that finds no feasible improvement halves the radius."""
+    lo, hi = bounds
+    h = 0.02 * (hi - lo)
+    d = x.size
+    rng = np.random.default_rng(seed)
+    compass = np.vstack([np.eye(d), -np.eye(d)])
+    for _ in range(rounds):
+        steps = np.vstack([compass, rng.standard_normal((4 * d, d))]) * h
+        cand = np.clip(x + steps, lo, hi)
+        fc, G = run(cand)
+        fc = np.where(violation(G) > 0, np.inf, fc)
+        j = int(np.argmin(fc))
+        if fc[j] < f:
+            x, f = cand[j], fc[j]
+        else:
+            h = h / 2
+            if np.all(h <= 1e-9 * (hi - lo)):
+                break
+    return x

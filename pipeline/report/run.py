@@ -1,0 +1,183 @@
+"""A run directory loaded for the report: manifest, results table, study, kind, recordings.
+
+The report's sections follow the run's stated kind (``manifest.json``'s ``"kind"``, else the
+re-parsed study's); only runs older than that field are classified here from their columns.
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..baselines.registry import BASELINES
+from ..domain import INPUTS
+from ..errors import ReportError, one_line
+from ..rundir import MANIFEST, RECORDINGS, SHARDS, read_manifest, read_results
+from ..study import parse_study
+
+__all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "fig_num", "figure_cases",
+           "varying_inputs", "case_columns", "view_cmd"]
+
+OK_STATUS = ("exact", "converged")
+#: Columns :func:`pipeline.cases.case_profiles` needs.
+PROFILE_INPUTS = ("case_id", "label", *INPUTS, "method", "tol", "max_iter", "s_v0", "samples",
+                  "v_max", "a_max", "j_max")
+
+
+@dataclass
+class Run:
+    """A loaded run directory.
+
+    Attributes
+    ----------
+    path : Path
+    name : str
+        The study name (manifest), else the directory name.
+    manifest : dict
+    df : pandas.DataFrame
+        The results table in case order.
+    study : pipeline.study.Study or None
+        Re-parsed from the manifest's study text (None when that fails).
+    recordings : list of Path
+    kind : str
+        One of :data:`pipeline.study.KINDS`: what the run is, which decides its sections.
+    """
+
+    path: Path
+    name: str
+    manifest: dict
+    df: pd.DataFrame
+    study: object | None
+    recordings: list
+    kind: str
+
+    @property
+    def baselines(self) -> list[str]:
+        """Baselines that have columns in the results, in the registry's order."""
+        return [b for b in BASELINES if f"{b}_status" in self.df.columns]
+
+
+def _run_hint(path: Path, manifest: dict | None) -> str:
+    name = (manifest or {}).get("study") or path.name
+    study_file = (manifest or {}).get("study_file") or f"studies/{name}.toml"
+    return f"run `python -m pipeline run {study_file}` first"
+
+
+def load_run(run_dir) -> Run:
+    """Read a run directory.
+
+    Raises
+    ------
+    ReportError
+        One line naming the path and what is missing or unreadable.
+    """
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise ReportError(f"{path}: no such run directory ({_run_hint(path, None)})")
+    manifest_path = path / MANIFEST
+    try:
+        manifest = read_manifest(path)
+    except (OSError, ValueError) as err:  # JSON and UTF-8 decoding errors are ValueErrors
+        raise ReportError(f"{manifest_path}: unreadable: {one_line(err)}") from None
+    if manifest is None:
+        raise ReportError(f"{path}: no {MANIFEST} ({_run_hint(path, None)})")
+    if not isinstance(manifest, dict):
+        raise ReportError(f"{manifest_path}: not a JSON object")
+    shards = path / SHARDS
+    if not shards.is_dir() or not any(shards.glob("*.parquet")):
+        raise ReportError(f"{path}: no {SHARDS} ({_run_hint(path, manifest)})")
+    try:
+        df = read_results(path)
+    except Exception as err:  # pyarrow raises many types for a damaged shard
+        raise ReportError(f"{shards}: unreadable: {one_line(err)}") from None
+    missing = [c for c in ("case_id", "status", *INPUTS) if c not in df.columns]
+    if missing:
+        raise ReportError(f"{shards}: not a results table (no column {', '.join(missing)})")
+    if "label" not in df.columns:
+        df["label"] = ""
+    df["label"] = df["label"].fillna("").astype(str)
+    name = str(manifest.get("study") or path.name)
+    study = _parse_study(manifest)
+    kind = manifest.get("kind") or (study.kind if study is not None else _old_kind(name, df))
+    return Run(path=path, name=name, manifest=manifest, df=df, study=study,
+               recordings=sorted((path / RECORDINGS).glob("*.rrd")), kind=str(kind))
+
+
+def _parse_study(manifest: dict):
+    text = manifest.get("study_text")
+    if not text:
+        return None
+    try:
+        return parse_study(tomllib.loads(text), manifest.get("study_file") or "study.toml",
+                           text=text)
+    except Exception:  # an old or edited study format: the report goes on without axes
+        return None
+
+
+def _old_kind(name: str, df: pd.DataFrame) -> str:
+    """The kind of a run whose manifest does not state one and whose study does not parse,
+    read from its columns (the one place the report looks at columns for this)."""
+    if "joint" in df:
+        return "robot"
+    if "role" in df:
+        return "design"
+    if "limits_status" in df:
+        return "limits"
+    if name == "paper" or df["label"].map(fig_num).notna().any():
+        return "paper"
+    return "cases"
+
+
+# ---------------------------------------------------------------------------------------------
+# Questions the sections ask of the results table
+
+
+def fig_num(label: str) -> int | None:
+    """The figure number of an article label ``fig<k>``, else None."""
+    m = re.fullmatch(r"fig(\d+)", label.strip().lower())
+    return int(m.group(1)) if m else None
+
+
+def figure_cases(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per article figure label: the closed-form case (else the first solved one)."""
+    d = df[df["label"].map(fig_num).notna()].copy()
+    if d.empty:
+        return d
+    d["_fig"] = d["label"].map(fig_num)
+    d["_pref"] = np.where(d["method"].eq("closed-form"), 0,
+                          np.where(d["status"].isin(OK_STATUS), 1, 2))
+    d = d.sort_values(["_fig", "_pref"], kind="stable").drop_duplicates("label")
+    return d.drop(columns=["_fig", "_pref"])
+
+
+def varying_inputs(df: pd.DataFrame) -> list[str]:
+    """The inputs (and ``method``) that take more than one value in the run."""
+    cols = [c for c in (*INPUTS, "method") if c in df.columns]
+    return [c for c in cols if df[c].astype(str).nunique() > 1]
+
+
+def case_columns(df: pd.DataFrame) -> list[str]:
+    """``case_id``, ``label`` when used, and the inputs that vary across the run."""
+    cols = ["case_id"]
+    if df["label"].ne("").any():
+        cols.append("label")
+    return cols + varying_inputs(df)
+
+
+def _default_dir(run: Run) -> bool:
+    try:
+        return run.path.resolve() == (Path.cwd() / "data" / run.name).resolve()
+    except OSError:
+        return False
+
+
+def view_cmd(run: Run, extra: str = "") -> str:
+    """The ``python -m pipeline view`` command line that opens this run's recordings."""
+    out = "" if _default_dir(run) else f" --out {shlex.quote(str(run.path))}"
+    return f"python -m pipeline view {shlex.quote(run.name)}{out}" + (f" {extra}" if extra else "")

@@ -1,0 +1,155 @@
+"""The article's figures (paper runs): each figure's profiles, recomputed, against the baselines."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure as MplFigure
+from matplotlib.lines import Line2D
+
+from ...baselines.registry import BASELINES, METHODS, title
+from ...cases import case_profiles
+from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt, short
+from ..plots import png, rgb
+from ..run import OK_STATUS, PROFILE_INPUTS, Run, fig_num, figure_cases
+from .sweeps import RATIO_CAVEAT
+
+#: Baselines with a profile, in legend order (``optimal_path`` has a duration only).
+PROFILE_BASELINES = tuple(name for name, m in BASELINES.items() if m.profile)
+DERIVATIVES = (("position", "deg"), ("velocity", "deg/s"), ("acceleration", "deg/s²"),
+               ("jerk", "deg/s³"))
+#: TOPP-RA on the path and through the waypoints often coincide: one is dashed.
+LINESTYLES = {"toppra_waypoints": (0, (5, 2))}
+#: Methods whose sampled jerk is smooth; the jerk axis is scaled to them (TOPP-RA's is spiky).
+SMOOTH_JERK = ("homotopy", "williams", "ruckig")
+
+
+def section(run: Run) -> Section | None:
+    cases = figure_cases(run.df)
+    cases = cases[cases["status"].isin(OK_STATUS)]
+    if cases.empty:
+        return None
+    baselines = {b: True for b in PROFILE_BASELINES if b in run.baselines}
+    _, recs = case_profiles(cases[list(PROFILE_INPUTS)], baselines)
+    by_id = {r.case_id: r for r in recs}
+    blocks: list = [Text(
+        "One figure per article figure (closed-form solution), laid out like the article: "
+        "position, velocity, acceleration and jerk against time. Each method is drawn on its "
+        "own time axis, from 0 to its own duration (in the legend); the dashed line is t_v, "
+        "the black dots the waypoints. The profiles are recomputed with the installed library; "
+        "the tables are the run's results. t_s / T is the homotopy's duration over the "
+        "method's (above 1: the time-optimal baselines are faster under the homotopy's own "
+        "peak |v| and |a|). " + RATIO_CAVEAT)]
+    for row in cases.itertuples(index=False):
+        rec = by_id.get(row.case_id)
+        if rec is None:
+            continue
+        r = row._asdict()
+        heading = _figure_title(r)
+        blocks.append(Heading(f"Figure {fig_num(r['label'])} ({r['label']})"))
+        notes = _baseline_notes(r, run.baselines, rec.profiles)
+        fig = _profiles_figure(heading, rec.profiles, r, notes)
+        caption = f"{heading}. Case `{r['case_id']}`."
+        if notes:
+            caption += " Not drawn: " + "; ".join(notes) + "."
+        newer = [b for b in run.baselines if b in rec.profiles and r.get(f"{b}_status") != "ok"]
+        if newer:
+            caption += (" Drawn although the run recorded a failure (the installed library "
+                        f"solves it now): {', '.join(newer)}; its table row is the run's.")
+        blocks.append(Figure(f"{r['label']}-profiles", png(fig), caption,
+                             f"profiles of {r['label']}"))
+        blocks.append(Table(_summary_table(r, run.baselines),
+                            f"{r['label']}: homotopy against the baselines"))
+    return Section("The article's figures", "figures", blocks)
+
+
+def _figure_title(r: dict) -> str:
+    via = r["via"]
+    if np.isfinite(via):
+        path = (f"q0 {fmt(r['q0'])}° → θv {fmt(via)}° at t_v {fmt(r['t_v'])} s → "
+                f"S_f {fmt(r['final'])}° at t_s {fmt(r['t_s'])} s")
+        shape = f"n {fmt(r['n'], 6)}, a {fmt(r['a'], 6)}, n_v {fmt(r['n_v'], 6)}, a_v {fmt(r['a_v'], 6)}"
+    else:
+        path = f"q0 {fmt(r['q0'])}° → S_f {fmt(r['final'])}° at t_s {fmt(r['t_s'])} s"
+        shape = f"n {fmt(r['n'], 6)}, a {fmt(r['a'], 6)}"
+    return f"{r['label']}: {path}; {shape}"
+
+
+def _baseline_notes(r: dict, baselines: list[str], profiles: dict) -> list[str]:
+    """Why a requested baseline has no curve (its recomputed or stored status)."""
+    notes = []
+    for b in baselines:
+        if b in PROFILE_BASELINES and b not in profiles:
+            status = str(r.get(f"{b}_status") or "no profile")
+            notes.append(f"{b} ({short(status, 70)})")
+    return notes
+
+
+def _profiles_figure(heading: str, profiles: dict, r: dict, notes: list[str]) -> MplFigure:
+    """Four stacked panels (position, velocity, acceleration, jerk) of every method."""
+    fig = MplFigure(figsize=(9.0, 10.5), layout="constrained")
+    axs = fig.subplots(4, 1, sharex=True)
+    handles = []
+    jerk_scale = 0.0
+    for method in [m for m in METHODS if m in profiles]:
+        t, Y = profiles[method]
+        lw = 2.4 if method == "homotopy" else 1.6
+        ls = LINESTYLES.get(method, "-")
+        for k, ax in enumerate(axs):
+            ax.plot(t, Y[k], color=rgb(method), lw=lw, ls=ls,
+                    zorder=3 if method == "homotopy" else 2)
+        if method in SMOOTH_JERK:
+            jerk_scale = max(jerk_scale, float(np.nanmax(np.abs(Y[3]))))
+        handles.append(Line2D([], [], color=rgb(method), lw=lw, ls=ls,
+                              label=f"{title(method)}: {t[-1]:.3f} s"))
+    _clip_jerk(axs[3], profiles, jerk_scale)
+    t_v, via = r["t_v"], r["via"]
+    wp_t = [0.0, r["t_s"]] if not np.isfinite(via) else [0.0, t_v, r["t_s"]]
+    wp_q = [r["q0"], r["final"]] if not np.isfinite(via) else [r["q0"], via, r["final"]]
+    axs[0].plot(wp_t, wp_q, "o", color="black", ms=6, zorder=5)
+    handles.append(Line2D([], [], marker="o", ls="", color="black", label="waypoints"))
+    if np.isfinite(t_v):
+        for ax in axs:
+            ax.axvline(t_v, color="0.35", ls="--", lw=1.0, zorder=1)
+        handles.append(Line2D([], [], color="0.35", ls="--", lw=1.0, label=f"t_v = {fmt(t_v)} s"))
+    for k, (ax, (name, unit)) in enumerate(zip(axs, DERIVATIVES, strict=True)):
+        ax.set_ylabel(f"{name} ({unit})")
+        if k:  # not on the position panel: it would stretch its range to 0
+            ax.axhline(0.0, color="0.6", lw=0.6, zorder=0)
+    axs[-1].set_xlabel("time (s)")
+    axs[-1].set_xlim(left=0.0)
+    for note in notes:
+        handles.append(Line2D([], [], ls="", label=f"not drawn: {short(note, 60)}"))
+    fig.suptitle(short(heading, 110), fontsize=12)
+    fig.legend(handles=handles, loc="outside lower center", ncol=2, frameon=False)
+    return fig
+
+
+def _clip_jerk(ax, profiles: dict, scale: float) -> None:
+    """Scale the jerk axis to the smooth methods; say by how much TOPP-RA's exceeds it."""
+    if not (scale > 0 and np.isfinite(scale)):
+        return
+    over = []
+    for m, (_, Y) in profiles.items():
+        peak = float(np.nanmax(np.abs(Y[3])))
+        if m not in SMOOTH_JERK and peak > 1.15 * scale:
+            over.append(f"{title(m)}: peak {peak:.3g}")
+    ax.set_ylim(-1.15 * scale, 1.15 * scale)
+    if over:
+        ax.text(0.01, 0.97, "clipped: " + "; ".join(over) + " deg/s³", transform=ax.transAxes,
+                va="top", ha="left", fontsize=8.5, color="0.25",
+                bbox=dict(boxstyle="round", fc="white", ec="0.8", alpha=0.85))
+
+
+def _summary_table(r: dict, baselines: list[str]) -> pd.DataFrame:
+    """Rows: methods; columns: status, duration, t_s / T, overshoot, peaks, continuity."""
+    head = ["method", "status", "duration (s)", "t_s / T", "overshoot (deg)", "peak |v| (deg/s)",
+            "peak |a| (deg/s²)", "peak |j| (deg/s³)", "continuity at t_v"]
+    rows = [["homotopy", r["status"], r["t_s"], 1.0, r.get("overshoot"), r.get("v_peak"),
+             r.get("a_peak"), r.get("j_peak"), r.get("continuity")]]
+    for b in baselines:
+        status = str(r.get(f"{b}_status") or "")
+        rows.append([b, short(status, 60), r.get(f"{b}_duration"), r.get(f"{b}_ratio"),
+                     *(r.get(f"{b}_{k}") for k in ("overshoot", "v_peak", "a_peak", "j_peak",
+                                                   "continuity"))])
+    return cells(pd.DataFrame(rows, columns=head))

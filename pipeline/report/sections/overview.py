@@ -1,0 +1,48 @@
+"""Overview: the run's provenance (study file, commit, packages, timing) and cases by status."""
+
+from __future__ import annotations
+
+from datetime import UTC, datetime
+
+import pandas as pd
+
+from ..blocks import Section, Table, Text
+from ..run import OK_STATUS, Run
+
+#: Statuses in the order they are listed (others follow in the order of their counts).
+STATUS_ORDER = ("exact", "converged", "diverged", "max-iter", "infeasible", "error", "failed")
+
+
+def section(run: Run) -> Section:
+    m, df = run.manifest, run.df
+    sha = (m.get("study_sha256") or "")[:12]
+    versions = ", ".join(f"{k} {v}" for k, v in (m.get("versions") or {}).items())
+    workers = m.get("workers")
+    prov = [
+        ("study file", f"{m.get('study_file') or '–'} (sha256 {sha or '–'})"),
+        ("git commit", m.get("git_commit") or "–"),
+        ("packages", versions or "–"),
+        ("started", m.get("started") or "–"),
+        ("finished", m.get("finished") or "–"),
+        ("run time", f"{m['seconds']} s" if m.get("seconds") is not None else "–"),
+        ("backend", f"{m.get('backend') or '–'}, {workers if workers else '–'} workers"),
+        ("cases", f"{len(df)} in {m.get('n_chunks', '–')} chunks of {m.get('chunk_size', '–')}"),
+        ("run directory", str(run.path)),
+    ]
+    blocks: list = []
+    if m.get("description"):
+        blocks.append(Text(str(m["description"])))
+    blocks.append(Text(f"Generated {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')} from "
+                       f"`{run.path}`."))
+    status = m.get("status")
+    if status and status != "complete":
+        blocks.append(Text(f"**Warning: the run is {status}**: "
+                           f"{len(df)} of {m.get('n_cases', '?')} cases have results."))
+    blocks.append(Table(pd.DataFrame(prov, columns=["provenance", "value"]), "Provenance"))
+    counts = df["status"].value_counts()
+    order = ([s for s in STATUS_ORDER if s in counts]
+             + [s for s in counts.index if s not in STATUS_ORDER])
+    ct = pd.DataFrame({"status": order, "cases": [str(int(counts[s])) for s in order]})
+    classes = ["ok" if s in OK_STATUS else "bad" for s in order]
+    blocks.append(Table(ct, "Cases by status", classes))
+    return Section("Overview", "overview", blocks)

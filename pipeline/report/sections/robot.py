@@ -1,0 +1,89 @@
+"""Robot runs: per motion, each joint's design against its limits and the multi-DOF toppra."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure as MplFigure
+
+from ...baselines import retime_joint_path
+from ...domain import INPUTS
+from ...paths import joint_path
+from ..blocks import Figure, Section, Table, Text, cells, fmt
+from ..plots import png
+from ..run import Run
+from .designs import goal_text
+
+
+def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
+    """Joint positions and |v| / v_max of one motion: the design and toppra on the same path."""
+    if not g["status"].eq("exact").all():
+        return None
+    first = g.iloc[0]
+    t_s = float(first["t_s"])
+    v_max, a_max = g["joint_v_max"].to_numpy(float), g["joint_a_max"].to_numpy(float)
+    s, Q, dQ = joint_path(g[list(INPUTS)].to_dict("records"), float(first["t_v"]), t_s)
+    t, Y = s * t_s, np.stack([Q, dQ / t_s])  # the path is the design itself, s = t / t_s
+    tp = retime_joint_path(s, Q, dQ, v_max, a_max)
+    if tp.status == "ok":
+        tt = np.linspace(0.0, tp.duration, 400)
+        Z = tp.evaluate(tt, order=1)
+    fig = MplFigure(figsize=(11, 3.6))
+    ax_q, ax_v = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
+    for j in range(len(g)):
+        color = f"C{j % 10}"
+        name = str(g["joint_name"].iloc[j])
+        ax_q.plot(t, Y[0, j], color=color, label=name)
+        ax_v.plot(t, np.abs(Y[1, j]) / v_max[j], color=color)
+        if tp.status == "ok":
+            ax_q.plot(tt, Z[0, j], color=color, ls="--", lw=0.9)
+            ax_v.plot(tt, np.abs(Z[1, j]) / v_max[j], color=color, ls="--", lw=0.9)
+    ax_q.set_xlabel("t (s)")
+    ax_q.set_ylabel("position")
+    ax_v.set_xlabel("t (s)")
+    ax_v.set_ylabel("|v| / v_max")
+    ax_v.axhline(1.0, color="black", lw=0.8)
+    ax_q.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def section(run: Run) -> Section:
+    """Robot studies: per motion, each joint's design against its limits; multi-DOF toppra."""
+    df = run.df
+    blocks: list = [Text(
+        "One row per joint. All joints share t_v and t_s; with `minimize = \"t_s\"` the slowest "
+        "joint's shortest feasible t_s sets the motion's and the other joints are designed again "
+        "there for the lowest peak jerk. The ratios are peak over the joint's limit (hard "
+        "goals, ≤ 1). toppra retimes the same joint-space path under the same per-joint |v|, "
+        "|a| limits (no jerk limit); the lower bound is the slowest joint's exact 1-DOF optimum "
+        "along the path. The C1 and rest rules need t_v > 1 and t_s > 1 (the method is not "
+        "time-unit invariant), which can bound t_s before any joint limit does.")]
+    for pid, g in df.groupby("problem_id", sort=False):
+        first = g.iloc[0]
+        t = pd.DataFrame({
+            "joint": g["joint_name"], "q0": g["q0"], "via": g["via"], "final": g["final"],
+            "n": g["n"], "a": g["a"], "n_v": g["n_v"], "a_v": g["a_v"],
+            "|v|/v_max": g["v_peak"] / g["joint_v_max"],
+            "|a|/a_max": g["a_peak"] / g["joint_a_max"],
+            "|j|/j_max": g["j_peak"] / g["joint_j_max"], "continuity": g["continuity"],
+            "status": g["design_status"]})
+        summary = (f"**Motion `{pid}`** ({goal_text(first)}): t_v = {fmt(first['t_v'])} s, "
+                   f"t_s = {fmt(first['t_s'])} s"
+                   + (f" (slowest joint: {first['slowest_joint']})" if first["slowest_joint"]
+                      else "")
+                   + f"; toppra multi-DOF T* = {fmt(first['robot_toppra_duration'])} s "
+                   f"({first['robot_toppra_status']}), t_s / T* = "
+                   f"{fmt(first['robot_toppra_ratio'])}; lower bound "
+                   f"{fmt(first['robot_lower_bound'])} s.")
+        blocks += [Text(summary), Table(cells(t), f"Joint designs of motion {pid}")]
+        fig = _motion_figure(g)
+        if fig is not None:
+            blocks.append(Figure(f"motion-{pid}", png(fig),
+                                 f"Motion {pid}: each joint's position and |velocity| / v_max, "
+                                 "the homotopy design (solid) and toppra's time-optimal "
+                                 "retiming of the same path (dashed)."))
+        bad = g[g["design_status"] != "optimal"]
+        if len(bad):
+            blocks.append(Text("Infeasible: " + str(bad["design_message"].iloc[0])))
+    return Section("Robot motions", "robot", blocks)
