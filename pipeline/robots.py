@@ -1,16 +1,22 @@
 """Robot definitions: per-joint position, velocity, acceleration and jerk limits from TOML files.
 
-A robot file (``data/robots/<name>.toml``) holds ``name``, ``description``, ``source`` (where the
-numbers come from), ``units`` (of positions, e.g. ``"rad"``; velocities are units/s, ...) and a
-``[joints]`` table of equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``,
-``j_max``. Errors are :class:`RobotError` with one-line messages naming the file and the key.
+A robot file holds ``name``, ``description``, ``source`` (where the numbers come from), ``units``
+(of positions, e.g. ``"rad"``; velocities are units/s, ...) and a ``[joints]`` table of
+equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``, ``j_max``.
+
+The shipped robots are package data (``pipeline/robot_files/<name>.toml``, read through
+:mod:`importlib.resources`), so a name works from an installed wheel as from a checkout; a user's
+own robot file is given by its path. Errors are :class:`RobotError` with one-line messages naming
+the file and the key.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import tomllib
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -19,13 +25,13 @@ from .errors import RobotError
 
 __all__ = ["ROBOTS_DIR", "Robot", "RobotError", "available_robots", "load_robot"]
 
-ROBOTS_DIR = Path(__file__).resolve().parents[1] / "data" / "robots"
-"""Where :func:`load_robot` looks up robots by name."""
+ROBOTS_DIR = resources.files(__package__) / "robot_files"
+"""Where :func:`load_robot` looks up robots by name: the package's data (a directory of an
+installed or checked-out package; an :class:`importlib.resources.abc.Traversable` in general)."""
 
 _TEXT_KEYS = ("name", "description", "source", "units")
 _LIMIT_KEYS = ("q_min", "q_max", "v_max", "a_max", "j_max")
 _POSITIVE = ("v_max", "a_max", "j_max")
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,12 +97,15 @@ class Robot:
 
 
 def available_robots() -> list[str]:
-    """Names of the robots in :data:`ROBOTS_DIR`, sorted."""
-    return sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
+    """Names of the robots in :data:`ROBOTS_DIR`, sorted (none if a broken install lost it)."""
+    if not ROBOTS_DIR.is_dir():
+        return []
+    return sorted(p.name.removesuffix(".toml") for p in ROBOTS_DIR.iterdir()
+                  if p.name.endswith(".toml") and p.is_file())
 
 
 def load_robot(name_or_path) -> Robot:
-    """Load a robot by name (``data/robots/<name>.toml``) or from a path to a ``.toml`` file.
+    """Load a shipped robot by name (:data:`ROBOTS_DIR`) or from a path to a ``.toml`` file.
 
     Parameters
     ----------
@@ -115,7 +124,7 @@ def load_robot(name_or_path) -> Robot:
         ``q_min >= q_max``.
     """
     text = str(name_or_path)
-    if isinstance(name_or_path, Path) or text.endswith(".toml") or "/" in text or "\\" in text:
+    if isinstance(name_or_path, os.PathLike) or text.endswith(".toml") or "/" in text or "\\" in text:
         path = Path(name_or_path)
         if not path.is_file():
             raise RobotError(f"{path}: no such robot file")
@@ -131,7 +140,7 @@ def load_robot(name_or_path) -> Robot:
     return _parse(data, path)
 
 
-def _parse(data: dict, path: Path) -> Robot:
+def _parse(data: dict, path) -> Robot:
     def fail(key, msg):
         raise RobotError(f"{path}: {key}: {msg}")
 

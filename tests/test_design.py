@@ -26,7 +26,7 @@ from pipeline.design.evaluation import violation
 from pipeline.design.space import attainable, decode, search_space
 from pipeline.domain import domain_violations, pole_bound
 from pipeline.metrics import trajectory_metrics
-from pipeline.robots import load_robot
+from pipeline.robots import ROBOTS_DIR, load_robot
 from pipeline.solvers import solve, solve_batch
 from pipeline.study import StudyError, case_id, load_study, parse_study
 
@@ -627,7 +627,7 @@ def test_solve_chunk_expands_a_design_problem_into_reference_design_and_front():
 def test_a_robot_file_next_to_the_study_is_found_from_any_directory(tmp_path, monkeypatch):
     (tmp_path / "arms").mkdir()
     (tmp_path / "arms" / "myarm.toml").write_text(
-        (Path(__file__).resolve().parents[1] / "data" / "robots" / "panda.toml").read_text())
+        (ROBOTS_DIR / "panda.toml").read_text())
     w = PANDA_WAYPOINTS
     (tmp_path / "study.toml").write_text(
         'name = "r"\nrobot = "arms/myarm.toml"\n[inputs]\nt_v = 1.5\nt_s = 3.0\n[joints]\n'

@@ -1,13 +1,17 @@
 """Robot definitions (pipeline.robots) and multi-DOF toppra retiming (real solves, no mocks)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import pipeline
+from pipeline import robots
 from pipeline.baselines import joint_lower_bound, retime_joint_path
 from pipeline.baselines.optimum import path_optimal_duration
-from pipeline.robots import Robot, RobotError, available_robots, load_robot
+from pipeline.robots import ROBOTS_DIR, Robot, RobotError, available_robots, load_robot
 
 PANDA = dict(
     q_min=[-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],
@@ -44,7 +48,26 @@ def test_panda_datasheet_values():
     for key, values in PANDA.items():
         assert getattr(r, key).dtype == float and getattr(r, key).tolist() == values, key
     assert "panda" in available_robots()
-    assert load_robot(load_robot.__globals__["ROBOTS_DIR"] / "panda.toml").joint_names == r.joint_names
+    assert load_robot(ROBOTS_DIR / "panda.toml").joint_names == r.joint_names
+
+
+def test_shipped_robots_are_package_data():
+    """The robot files live inside the package (so the wheel carries them, issue 10 finding 16),
+    and every one of them loads by its name."""
+    package = Path(pipeline.__file__).resolve().parent
+    assert Path(str(ROBOTS_DIR)).resolve() == package / "robot_files"
+    names = sorted(p.stem for p in (package / "robot_files").glob("*.toml"))
+    assert available_robots() == names and "panda" in names
+    for name in names:
+        assert load_robot(name).name == name
+
+
+def test_an_install_without_robot_files_fails_in_one_line(tmp_path, monkeypatch):
+    """A wheel built without its package data (finding 16) says so, not a FileNotFoundError."""
+    monkeypatch.setattr(robots, "ROBOTS_DIR", tmp_path / "robot_files")
+    assert available_robots() == []
+    with pytest.raises(RobotError, match=r"^unknown robot 'panda': available: \(none\) \(in .*\)$"):
+        load_robot("panda")
 
 
 def test_check_positions():
