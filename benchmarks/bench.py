@@ -69,7 +69,7 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
 
     def ruck():
         for i in range(n_slow):
-            jerk.ruckig_best_via(30.0, 180.0, 120.0, m["v_peak"][i], m["a_peak"][i], m["j_peak"][i])
+            jerk.ruckig_free_via(30.0, 180.0, 120.0, m["v_peak"][i], m["a_peak"][i], m["j_peak"][i])
 
     t_toppra = _timeit(toppra, repeat=1) / n_slow
     t_exact = _timeit(exact, repeat=1) / n_slow
@@ -79,7 +79,7 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
     print(f"{'':34s}{'us/case':>12s}{'x closed form':>16s}")
     for name, t in [("closed form (solve_batch)", closed), ("fixed-point iteration (9)", fixed),
                     ("metrics (refined extrema)", metrics), ("exact 1-DOF optimum", t_exact),
-                    ("toppra retiming (same path)", t_toppra), ("ruckig (best via velocity)", t_ruckig)]:
+                    ("toppra retiming (same path)", t_toppra), ("ruckig (via state free)", t_ruckig)]:
         print(f"{name:34s}{t * 1e6:12.1f}{t / closed:16.1f}")
 
 

@@ -16,7 +16,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .errors import PipelineError, Terminated, UsageError
+from .errors import PipelineError, RecordingError, Terminated, UsageError, one_line
 from .rundir import MANIFEST, RECORDINGS, SHARDS, VIEWS, output_dir, read_results
 
 __all__ = ["main"]
@@ -37,11 +37,14 @@ def _run(args) -> int:
     from .runner import run_study
     from .study import load_study
 
-
-    study = load_study(args.study)
-    if args.dry_run:
-        print(study.describe(k=args.show))
-        return 0
+    try:
+        study = load_study(args.study)
+        if args.dry_run:
+            print(study.describe(k=args.show))
+            return 0
+    except KeyboardInterrupt as err:  # while a large grid expands: nothing has been written yet
+        print("interrupted before the run started: nothing was written", file=sys.stderr)
+        return _interrupt_code(err)
     if args.force:
         _remove_run(output_dir(study, args.out))
     summary = run_study(study, args.out, workers=args.workers, backend=args.backend,
@@ -62,11 +65,24 @@ def _remove_run(out: Path) -> None:
     shutil.rmtree(out)
 
 
+def _checked_name(name: str) -> str:
+    """NAME of ``report``/``view``: a study name (it names data/<name> and reports/<name>, and
+    must not reach outside them)."""
+    from .study.names import name_problem
+
+    problem = name_problem(name)
+    if problem:
+        raise UsageError(f"NAME: {problem} (a study's name; give a run directory with "
+                         "--data or --out)")
+    return name
+
+
 def _report(args) -> int:
     from .report import build_report
 
-    data = Path(args.data) if args.data else Path("data") / args.name
-    out = Path(args.out) if args.out else Path("reports") / args.name
+    name = _checked_name(args.name)
+    data = Path(args.data) if args.data else Path("data") / name
+    out = Path(args.out) if args.out else Path("reports") / name
     paths = build_report(data, out)
     print(f"{paths['html']}\n{paths['markdown']}")
     return 0
@@ -74,24 +90,35 @@ def _report(args) -> int:
 
 def _view(args) -> int:
     from . import recording
+    from .recording.read import rrd_reader
 
-    out = Path(args.out) if args.out else Path("data") / args.name
+    name = _checked_name(args.name)
+    out = Path(args.out) if args.out else Path("data") / name
     files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
     if not files:
         raise UsageError(f"{out / RECORDINGS}: no recordings (was the study run with "
                           "--no-recordings, or not run yet?)")
+    for f in files:  # a damaged file is one line here, not the viewer's
+        try:
+            rrd_reader(f)
+        except RecordingError as err:
+            raise UsageError(str(err)) from None
     ids = list(args.case or [])
-    df = read_results(out, columns=None) if (ids or args.query or args.best) else None
+    df = _results(out) if (ids or args.query or args.best) else None
     unknown = [c for c in ids if c not in set(df["case_id"])] if ids else []
     if unknown:
         raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
                          f"({len(df)} cases; list them with --query or read the table)")
     if args.query or args.best:
         if args.query:
+            df_all = df
             try:
                 df = df.query(args.query)
             except Exception as err:
                 raise UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
+            if df.empty:
+                raise UsageError(f"--query {args.query!r}: no case matches ({len(df_all)} cases "
+                                 f"in {out / SHARDS})")
         if args.best:
             col, _, direction = args.best.partition(":")
             if col not in df.columns:
@@ -110,6 +137,18 @@ def _view(args) -> int:
     if args.print_only:
         return 0
     return subprocess.call(cmd)
+
+
+def _results(out: Path):
+    """The run's results table; a missing or damaged shard is one line."""
+    try:
+        return read_results(out, columns=None)
+    except Exception as err:  # pyarrow raises many types for a damaged shard
+        raise UsageError(f"{out / SHARDS}: unreadable: {one_line(err)}") from None
+
+
+def _interrupt_code(err: KeyboardInterrupt) -> int:
+    return 143 if isinstance(err, Terminated) else 130
 
 
 def _positive(text: str) -> int:
@@ -186,6 +225,6 @@ def main(argv: list[str] | None = None) -> int:
         return err.exit_code
     except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
         print("interrupted: complete chunks are kept; continue with --resume", file=sys.stderr)
-        return 143 if isinstance(err, Terminated) else 130
+        return _interrupt_code(err)
     except BrokenPipeError:
         return 1

@@ -7,6 +7,11 @@ parameters stay below the pole bound of their term (``docs/model.md``, "Validity
 
 where ``pole_bound(T) = min over (0, T] of g_T(t) = t + T/t - 1``, i.e. ``2 sqrt(T) - 1`` for
 ``T >= 1`` and ``T`` for ``T < 1``.  Proposition 1's ``a < t_s, a_v < t_v`` is not enough.
+
+The numerical domain (``docs/model.md``, "Numerical domain", measured) narrows it to what float64
+solves and samples reliably: times in ``[T_MIN, T_MAX]``, positions up to ``Q_MAX``, each
+waypoint move either zero or at least ``MOVE_MIN`` times the largest position, and shapes at
+least ``POLE_MARGIN * max(1, T)`` below their pole bound.
 """
 
 from __future__ import annotations
@@ -24,7 +29,13 @@ __all__ = [
     "VIA_INPUTS",
     "DomainError",
     "InfeasibleError",
+    "T_MIN",
+    "T_MAX",
+    "Q_MAX",
+    "MOVE_MIN",
+    "POLE_MARGIN",
     "pole_bound",
+    "pole_margin",
     "check_point_to_point",
     "check_via",
     "domain_violations",
@@ -44,6 +55,21 @@ SHAPES = ("n", "a", "n_v", "a_v")
 VIA_INPUTS = ("via", "t_v", "n_v", "a_v")
 
 
+#: Times ``t_v, t_s`` (seconds): derivatives scale like ``1/T**3`` and a recording resolves 1 ns
+#: (201 samples of ``T_MIN`` are 5 ns apart); a recording holds ``|t| <= 9.2e9`` s, and limits
+#: or designs stretch times by up to 32 (``docs/model.md``, "Numerical domain").
+T_MIN, T_MAX = 1e-6, 1e6
+#: Largest ``|q0|, |via|, |final|``.
+Q_MAX = 1e12
+#: A waypoint move (``via - q0``, ``final - via``; ``final - q0`` point to point) is 0 or at least
+#: this times ``max(|q0|, |via|, |final|)``: float64 places every position to ~1e-15 of that, so a
+#: shorter move is lost in rounding (``q0 = 1e20, via = 180, final = 120`` gave q(t_s) = 0).
+MOVE_MIN = 1e-6
+#: Shapes stay at least ``POLE_MARGIN * max(1, T)`` below the pole bound (the rounding of
+#: ``g_T`` must not reach the pole).
+POLE_MARGIN = 1e-9
+
+
 def pole_bound(T):
     """Smallest value of ``g_T(t) = t + T/t - 1`` on ``(0, T]``: the shape parameter must stay below.
 
@@ -56,6 +82,24 @@ def pole_bound(T):
     return out[()] if out.ndim == 0 else out
 
 
+def pole_margin(T):
+    """Least distance of a shape below :func:`pole_bound`: ``POLE_MARGIN * max(1, T)``."""
+    return POLE_MARGIN * np.maximum(1.0, np.asarray(T, dtype=float))
+
+
+def _shape_ok(b, T):
+    return b <= pole_bound(T) - pole_margin(T)
+
+
+def _times_ok(T):
+    return (T >= T_MIN) & (T <= T_MAX)
+
+
+def _move_ok(start, stop, W):
+    d = np.abs(stop - start)
+    return (d == 0) | (d >= MOVE_MIN * W)
+
+
 def in_domain(p: dict) -> np.ndarray:
     """Vectorized domain test of arrays of cases (a dict of :data:`INPUTS`, shape ``(N,)``).
 
@@ -64,13 +108,17 @@ def in_domain(p: dict) -> np.ndarray:
     """
     p = {k: np.asarray(p[k], float) for k in INPUTS}
     via = ~np.isnan(p["via"])
-    with np.errstate(invalid="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):
+        W = np.fmax(np.abs(p["q0"]), np.abs(p["final"]))
         end = (np.isfinite(np.stack([p[k] for k in ("q0", "final", "t_s", "n", "a")])).all(0)
-               & (p["t_s"] > 0) & (p["n"] > 1) & (p["a"] < pole_bound(p["t_s"])))
+               & _times_ok(p["t_s"]) & (p["n"] > 1) & _shape_ok(p["a"], p["t_s"]) & (W <= Q_MAX))
         term = (np.isfinite(np.stack([p[k] for k in VIA_INPUTS])).all(0)
-                & (p["t_v"] > 0) & (p["t_v"] < p["t_s"]) & (p["n_v"] > 1)
-                & (p["a_v"] < pole_bound(p["t_v"])))
-    return end & (term | ~via)
+                & _times_ok(p["t_v"]) & (p["t_v"] < p["t_s"]) & (p["n_v"] > 1)
+                & _shape_ok(p["a_v"], p["t_v"]) & (np.abs(p["via"]) <= Q_MAX))
+        W = np.fmax(W, np.abs(p["via"]))
+        moves = np.where(via, _move_ok(p["q0"], p["via"], W) & _move_ok(p["via"], p["final"], W),
+                         _move_ok(p["q0"], p["final"], W))
+    return end & moves & (term | ~via)
 
 
 def check_batch(p: dict) -> None:
@@ -113,25 +161,47 @@ def domain_violations(
             errors.append(err)
             return None
 
-    q0 = finite("q0", q0)
-    final = finite("final", final)
+    def position(name, value):
+        v = finite(name, value)
+        if v is not None and abs(v) > Q_MAX:
+            errors.append(DomainError(name, v, f"|{name}| <= {Q_MAX:g} (numerical domain)"))
+            return None
+        return v
+
+    def shape(name, b, T_name, T):
+        if b is None or T is None:
+            return
+        bound = float(pole_bound(T))
+        if not b < bound:
+            errors.append(DomainError(name, b, f"{name} < {bound:.6g} (the pole bound for "
+                                               f"{T_name} = {T:g})"))
+        elif not _shape_ok(b, T):
+            errors.append(DomainError(name, b, f"{name} <= {bound:.10g} - {float(pole_margin(T)):.3g} "
+                                               f"(the pole bound for {T_name} = {T:g}, less the "
+                                               f"rounding margin {POLE_MARGIN:g} x max(1, {T_name}))"))
+
+    def time(name, T):
+        if T is not None and not T_MIN <= T <= T_MAX:
+            errors.append(DomainError(name, T, f"{T_MIN:g} <= {name} <= {T_MAX:g} s (numerical domain)"))
+            return None
+        return T
+
+    q0 = position("q0", q0)
+    final = position("final", final)
     t_s = finite("t_s", t_s)
     n = finite("n", n)
     a = finite("a", a)
     if t_s is not None and t_s <= 0:
         errors.append(DomainError("t_s", t_s, "t_s > 0"))
         t_s = None
+    t_s = time("t_s", t_s)
     if n is not None and n <= 1:
         errors.append(DomainError("n", n, "n > 1"))
-    if a is not None and t_s is not None and not a < pole_bound(t_s):
-        errors.append(
-            DomainError(
-                "a", a, f"a < {float(pole_bound(t_s)):.6g} (the pole bound for t_s = {t_s:g})"
-            )
-        )
+    shape("a", a, "t_s", t_s)
     if via is None:
+        _moves(errors, [("final", "q0", q0, final)], [q0, final])
         return errors
-    finite("via", via)
+    via = position("via", via)
     t_v = finite("t_v", t_v)
     n_v = finite("n_v", n_v)
     a_v = finite("a_v", a_v)
@@ -140,17 +210,26 @@ def domain_violations(
             bound = f"{t_s:g}" if t_s is not None else "t_s"
             errors.append(DomainError("t_v", t_v, f"0 < t_v < t_s = {bound}"))
             t_v = None
+    t_v = time("t_v", t_v)
     if n_v is not None and n_v <= 1:
         errors.append(DomainError("n_v", n_v, "n_v > 1"))
-    if a_v is not None and t_v is not None and not a_v < pole_bound(t_v):
-        errors.append(
-            DomainError(
-                "a_v",
-                a_v,
-                f"a_v < {float(pole_bound(t_v)):.6g} (the pole bound for t_v = {t_v:g})",
-            )
-        )
+    shape("a_v", a_v, "t_v", t_v)
+    _moves(errors, [("via", "q0", q0, via), ("final", "via", via, final)], [q0, via, final])
     return errors
+
+
+def _moves(errors: list, moves, positions) -> None:
+    """Append a :class:`DomainError` per move below ``MOVE_MIN`` times the largest position."""
+    if any(x is None for x in positions):
+        return
+    W = max(abs(x) for x in positions)
+    for name, other, start, stop in moves:
+        d = abs(stop - start)
+        if d and d < MOVE_MIN * W:
+            errors.append(DomainError(
+                name, stop, f"|{name} - {other}| = 0 or >= {MOVE_MIN:g} x max |position| = "
+                            f"{MOVE_MIN * W:.3g} (it is {d:.3g}: lost in float64 rounding at "
+                            f"{W:.3g})"))
 
 
 def check_point_to_point(q0, final, t_s, n, a) -> None:

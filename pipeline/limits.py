@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import shapes
-from .domain import INPUTS, DomainError, pole_bound
+from .domain import INPUTS, DomainError, in_domain
 from .metrics import trajectory_metrics
 from .solvers import solve_batch
 
@@ -46,11 +46,7 @@ def _resolve(p: dict, rules: dict) -> tuple[dict, np.ndarray]:
                 continue
             for k, value in zip(keys, values, strict=True):
                 p[k][i] = value
-    via = ~np.isnan(p["via"])
-    with np.errstate(invalid="ignore"):
-        ok &= p["a"] < pole_bound(p["t_s"])
-        ok &= ~via | (p["a_v"] < pole_bound(np.where(via, p["t_v"], 1.0)))
-    return p, ok
+    return p, ok & in_domain(p)
 
 
 def _feasible(p, rules, lam, v_max, a_max, j_max):

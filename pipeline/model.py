@@ -37,8 +37,12 @@ _DEAD = 1e-4
 
 
 def _log1mexp(u):
-    """``log(1 - exp(-u))`` for ``u > 0``, accurate for small and large ``u``."""
-    return np.where(u < np.log(2.0), np.log(-np.expm1(-u)), np.log1p(-np.exp(-u)))
+    """``log(1 - exp(-u))`` for ``u > 0``, accurate for small and large ``u``.
+
+    Both branches are evaluated everywhere; the one not taken may divide by zero (silenced).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(u < np.log(2.0), np.log(-np.expm1(-u)), np.log1p(-np.exp(-u)))
 
 
 def unit_step(t, T, m, b, order: int = 3):
@@ -65,8 +69,9 @@ def unit_step(t, T, m, b, order: int = 3):
     dead = (t <= 0) | (t < _DEAD * L * T)
     ts = np.where(dead | after, T, t)  # evaluate at safe points, mask afterwards
     C = _log1mexp((T - b) * L)
-    g = ts + T / ts - 1.0
-    u = (g - b) * L
+    # g - b = (t - b) + (T - t)/t: no cancellation of the "- 1" against T/t near t = T, so a
+    # short term (T << 1) keeps its relative accuracy and P(T) = 1 exactly
+    u = ((ts - b) + (T - ts) / ts) * L
     h = (1.0 - T / ts) * L + C - _log1mexp(u)
     P = np.exp(h)
     out = [np.where(dead, 0.0, np.where(after, 1.0, P))]

@@ -8,21 +8,28 @@ which converges iff ``r < 1``, linearly with rate ``r``, to ``S_v* = (theta_v - 
 
 Stopping rule (the article states none): iterate until the curve passes the via point,
 
-    |S(t_v) - theta_v| <= tol * scale,    scale = max(1, |q0|, |theta_v|, |S_f|, |S_v|),
+    |S(t_v) - theta_v| <= max(tol * D, 64 eps max(|theta_v|, |S_f|, |S_v|)),
 
-checked before every step (``S_v0`` itself may already satisfy it).  ``tol = 0`` instead
-iterates to the float64 fixed point: until a step leaves ``S_v`` unchanged (that step counts).  Since
-``S(t_v) - theta_v = (1 - r)(S_v - S_v*)`` and the error after ``k`` steps is
-``r**k |S_v0 - S_v*|``, the number of iterations is predicted exactly by
+with ``D`` the shorter nonzero move of ``|theta_v - q0|``, ``|S_f - theta_v|`` (the scale of the
+motion, not of the positions: ``q0`` far from 0 must not loosen it) and a float64 rounding floor
+on the residual (:func:`stop_threshold`), checked before every step (``S_v0`` itself may already
+satisfy it).  ``tol = 0`` instead iterates to the float64 fixed point: until a step leaves ``S_v``
+unchanged (that step counts).  Since ``S(t_v) - theta_v = (1 - r)(S_v - S_v*)`` and the error after
+``k`` steps is ``r**k |S_v0 - S_v*|``, the number of iterations is predicted by
 
-    k = ceil(log(tol_S / |S_v0 - S_v*|) / log r),    tol_S = tol * scale / (1 - r),
+    k = ceil(log(tol_S / |S_v0 - S_v*|) / log r),    tol_S = threshold / |1 - r|
 
-(the issue's formula with the tolerance expressed in units of ``S_v``; see
-:func:`predicted_iterations`).  The scale keeps the rule attainable in float64, whose rounding
-floor on the residual is a few ``eps * |S_v|``.  For ``r >= 1`` the iteration cannot converge
-(unless ``S_v0`` is already a solution): it is run for ``divergence_steps`` steps to record the
-growth and stopped with status ``"diverged"``; the closed form still gives the exact solution
-when ``r > 1``.  ``r == 1`` (to 8 ulps) with ``theta_v != S_f`` has no solution (:class:`InfeasibleError`).
+(:func:`predicted_iterations`).  For ``r >= 1`` the iteration cannot converge (unless ``S_v0`` is
+already a solution): it is run for ``divergence_steps`` steps to record the growth and stopped
+with status ``"diverged"``; the closed form still gives the exact solution when ``r > 1``.
+``r == 1`` (to 8 ulps) with ``theta_v != S_f`` has no solution (:class:`InfeasibleError`).
+
+Every ``exact`` or ``converged`` solution is then checked: its trajectory must pass ``q0``, the via
+point and ``S_f`` to ``PASS_TOL * max(|q0|, |theta_v|, |S_f|)`` (the via point, after the
+iteration, to that plus ``tol * D``), else its status is ``"inaccurate"`` and
+``miss`` and ``allowed`` say by how much (``docs/model.md``, "Numerical domain").  An empty
+term (``theta_v == S_f``: ``S_v* = S_f``; or ``S_v* == q0``) has ``zeta = +inf`` in both solvers,
+whatever rounding the iterate carries.
 """
 
 from __future__ import annotations
@@ -51,22 +58,53 @@ __all__ = [
     "solve",
     "solve_batch",
     "predicted_iterations",
+    "stop_threshold",
+    "pass_tolerance",
+    "PASS_TOL",
 ]
 
 METHODS = ("closed-form", "fixed-point")
-STATUSES = ("exact", "converged", "diverged", "max-iter", "infeasible")
+STATUSES = ("exact", "converged", "inaccurate", "diverged", "max-iter", "infeasible")
+#: A solution passes its waypoints to ``PASS_TOL * max(|q0|, |via|, |final|)`` (measured:
+#: <= 7e-13 inside the numerical domain away from r = 1; ``docs/model.md``, "Numerical domain").
+PASS_TOL = 1e-10
 TRACE_COLUMNS = ("i", "S_v", "zeta", "zeta_v", "residual")
-_SINGULAR = 8 * np.finfo(float).eps  # |1 - r| at or below this counts as r = 1
+_EPS = np.finfo(float).eps
+_SINGULAR = 8 * _EPS  # |1 - r| at or below this counts as r = 1
+_ROUNDING = 4 * _EPS  # error of a rounded r (measured <= 2.2 eps), relative to |S_v - S_f|
+#: The stopping rule's floor, relative to the positions the residual combines: its rounding is a
+#: few ulps of |S_v|, and a bound of only a few ulps stalls the iteration (Fig. 4: 7 extra steps)
+_RESIDUAL_FLOOR = 64 * _EPS
 
 
-def predicted_iterations(r, S_v0, S_v_star, tol, scale):
+def stop_threshold(tol, q0, via, final, S_v):
+    """The stopping rule's bound on ``|S(t_v) - via|``: ``max(tol D, 64 eps max(|via|, |S_f|, |S_v|))``.
+
+    ``D`` is the shorter nonzero move of ``|via - q0|``, ``|final - via|`` (0 if both are 0).
+    """
+    via, final, S_v = (np.asarray(x, float) for x in (via, final, S_v))
+    floor = _RESIDUAL_FLOOR * np.maximum(np.maximum(np.abs(via), np.abs(final)), np.abs(S_v))
+    out = np.maximum(tol * _motion(q0, via, final), floor)
+    return out[()] if out.ndim == 0 else out
+
+
+def _motion(q0, via, final):
+    """The shorter nonzero move of ``|via - q0|``, ``|final - via|`` (0 if both are 0)."""
+    q0, via, final = (np.asarray(x, float) for x in (q0, via, final))
+    moves = np.abs(np.stack(np.broadcast_arrays(via - q0, final - via)))
+    D = np.where(moves > 0, moves, np.inf).min(axis=0)
+    return np.where(np.isfinite(D), D, 0.0)
+
+
+def predicted_iterations(r, S_v0, S_v_star, threshold):
     """Iterations the stopping rule needs: ``ceil(log(tol_S/|S_v0 - S_v*|)/log r)``, >= 0.
 
-    ``tol_S = tol * scale / (1 - r)``; ``inf`` for ``r >= 1`` unless ``S_v0`` already solves.
+    ``tol_S = threshold / |1 - r|`` with ``threshold`` from :func:`stop_threshold` (at ``S_v*``);
+    ``inf`` for ``r >= 1`` unless ``S_v0`` already solves.
     """
     r, e0 = np.asarray(r, float), np.abs(np.asarray(S_v0, float) - np.asarray(S_v_star, float))
-    tol_S = tol * np.asarray(scale, float) / np.abs(1.0 - r)
     with np.errstate(divide="ignore", invalid="ignore"):
+        tol_S = np.asarray(threshold, float) / np.abs(1.0 - r)
         k = np.ceil(np.log(tol_S / e0) / np.log(r))
     k = np.where(e0 <= tol_S, 0.0, np.where(r < 1, np.maximum(k, 0.0), np.inf))
     return k[()] if k.ndim == 0 else k
@@ -74,7 +112,13 @@ def predicted_iterations(r, S_v0, S_v_star, tol, scale):
 
 @dataclass(frozen=True)
 class BatchSolution:
-    """Solutions of ``N`` cases (arrays of shape ``(N,)``); ``traces[k]`` is None or a DataFrame."""
+    """Solutions of ``N`` cases (arrays of shape ``(N,)``); ``traces[k]`` is None or a DataFrame.
+
+    ``miss`` is ``|S(t) - waypoint|`` at the waypoint (``q0``, the via point, ``S_f``) furthest
+    beyond its tolerance ``allowed`` (NaN where there is no trajectory, inf where it is not
+    finite; at the via point plus ``4 eps |S_v - S_f|``, what the rounding of ``r`` leaves);
+    ``status`` is ``"inaccurate"`` where ``miss > allowed``.
+    """
 
     inputs: dict
     S_v: np.ndarray
@@ -85,6 +129,8 @@ class BatchSolution:
     status: np.ndarray
     traces: list
     predicted: np.ndarray
+    miss: np.ndarray
+    allowed: np.ndarray
 
     @property
     def is_via(self) -> np.ndarray:
@@ -96,6 +142,7 @@ class BatchSolution:
                        S_v=self.S_v[mask], zeta=self.zeta[mask], zeta_v=self.zeta_v[mask],
                        r=self.r[mask], iterations=self.iterations[mask],
                        status=self.status[mask], predicted=self.predicted[mask],
+                       miss=self.miss[mask], allowed=self.allowed[mask],
                        traces=[t for t, keep in zip(self.traces, _as_mask(mask, len(self.traces)),
                                                     strict=True) if keep])
 
@@ -105,6 +152,44 @@ class BatchSolution:
         The signature fits :func:`pipeline.metrics.trajectory_metrics`.
         """
         return _profiles(self.inputs, self.S_v, t, order, side)
+
+    def messages(self) -> np.ndarray:
+        """One line per case saying why it has no good solution ("" for the others)."""
+        out = np.full(self.status.shape, "", dtype=object)
+        out[self.status == "infeasible"] = "r = 1 and via != final: no trajectory through the via point"
+        for k in np.flatnonzero(self.status == "inaccurate"):
+            out[k] = (f"inaccurate: the trajectory misses a waypoint by {self.miss[k]:.3g} "
+                      f"(allowed {self.allowed[k]:.3g}; r = {self.r[k]:.6g})")
+        return out
+
+
+def pass_tolerance(p: dict, k=slice(None)):
+    """How close a solution must pass its waypoints: ``PASS_TOL * max(|q0|, |via|, |final|)``."""
+    with np.errstate(invalid="ignore"):
+        W = np.fmax(np.fmax(np.abs(p["q0"][k]), np.abs(p["final"][k])), np.abs(p["via"][k]))
+    return PASS_TOL * W
+
+
+def _misses(p: dict, S_v, via_slack) -> tuple[np.ndarray, np.ndarray]:
+    """``|S(t) - waypoint|`` at ``0, t_v, t_s`` (point to point: ``0, t_s``) and its tolerance,
+    at the waypoint furthest beyond it: ``(miss, allowed)``, miss inf where not finite.
+
+    ``via_slack`` widens the via point's tolerance (the stopping rule's bound)."""
+    via = ~np.isnan(p["via"])
+    N = p["t_s"].shape[0]
+    t = np.stack([np.zeros(N), np.where(via, p["t_v"], p["t_s"]), p["t_s"]], axis=1)
+    want = np.stack([p["q0"], np.where(via, p["via"], p["final"]), p["final"]], axis=1)
+    tol = pass_tolerance(p)[:, None] + np.stack([np.zeros(N), via_slack, np.zeros(N)], axis=1)
+    with np.errstate(all="ignore"):  # a non-finite trajectory is a miss, reported as inf
+        q = _profiles(p, np.where(via, S_v, p["q0"]), t, 0, "left")[0]
+        miss = np.abs(q - want)
+        # r is rounded (<= 2.2 eps against 50-digit arithmetic, measured) and the evaluation shares
+        # it, so it cannot see the via miss (r_true - r)(S_v - S_f) that this leaves: add a bound
+        miss[:, 1] += np.where(via, _ROUNDING * np.abs(S_v - p["final"]), 0.0)
+        miss = np.where(np.isfinite(miss), miss, np.inf)
+        worst = np.argmax(np.where(tol > 0, miss / tol, np.where(miss > 0, np.inf, 0.0)), axis=1)
+    k = np.arange(N)
+    return miss[k, worst], tol[k, worst]
 
 
 def _as_mask(mask, n):
@@ -143,11 +228,16 @@ class Solution:
     iterations : int
         Steps of iteration (9) taken (0 for the closed form).
     status : str
-        ``"exact"`` (closed form), ``"converged"``, ``"diverged"`` or ``"max-iter"``.
+        ``"exact"`` (closed form), ``"converged"``, ``"inaccurate"`` (solved, but the trajectory
+        misses a waypoint by more than :func:`pass_tolerance`: ``miss``), ``"diverged"`` or
+        ``"max-iter"``.
     trace : pandas.DataFrame or None
         Fixed-point only: columns ``i, S_v, zeta, zeta_v, residual`` (``residual = S(t_v) - via``).
     predicted_iterations : float
         :func:`predicted_iterations` for this case (NaN for the closed form).
+    miss, allowed : float
+        ``|S(t) - waypoint|`` at the waypoint furthest beyond its tolerance, and that tolerance
+        (:class:`BatchSolution`).
     """
 
     q0: float
@@ -168,6 +258,8 @@ class Solution:
     status: str
     trace: pd.DataFrame | None = field(repr=False)
     predicted_iterations: float
+    miss: float = math.nan
+    allowed: float = math.nan
 
     def evaluate(self, t, derivative: int = 0, side: str = "left"):
         """Position (``derivative=0``) or its ``derivative``-th time derivative at times ``t``."""
@@ -191,7 +283,8 @@ def solve(
     """Solve one IOSTV-HF trajectory; ``via=None`` (and ``t_v=None``) for point to point.
 
     Raises :class:`DomainError` outside the validity domain and :class:`InfeasibleError` when
-    ``r == 1`` and ``via != final``.
+    ``r == 1`` and ``via != final``; a solution that misses its waypoints is returned with
+    status ``"inaccurate"``.
     """
     if via is None:
         check_point_to_point(q0, final, t_s, n, a)
@@ -218,7 +311,8 @@ def solve(
         n_v=None if n_v is None else float(n_v), a_v=None if a_v is None else float(a_v),
         method=method, S_v=f(b.S_v), zeta=f(b.zeta), zeta_v=f(b.zeta_v), r=f(b.r),
         iterations=int(b.iterations[0]), status=str(b.status[0]), trace=b.traces[0],
-        predicted_iterations=f(b.predicted),
+        predicted_iterations=f(b.predicted), miss=f(b.miss),
+        allowed=f(b.allowed),
     )
 
 
@@ -271,10 +365,10 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     # r within a few ulps of 1 makes 1 - r pure rounding noise: treated as r = 1
     singular = via_mask & (np.abs(1.0 - r) <= _SINGULAR)
     on_final = via_mask & (p["via"] == p["final"])
-    exact = np.where(singular, np.where(on_final, p["final"], np.nan),
-                     model.fixed_point(p["via"], p["final"], np.where(singular, 0.0, r)))
+    # via == final: S_v* = S_f exactly (the formula's rounding would leave an end term of 1e-14)
+    exact = np.where(on_final, p["final"], np.where(
+        singular, np.nan, model.fixed_point(p["via"], p["final"], np.where(singular, 0.0, r))))
     infeasible = singular & ~on_final
-    scale = np.nanmax(np.abs(np.stack([np.ones(N), p["q0"], p["via"], p["final"]])), axis=0)
 
     status = np.full(N, "exact", dtype=object)
     iterations = np.zeros(N, dtype=np.int64)
@@ -288,10 +382,11 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
         run = via_mask & ~infeasible
         S_v = np.where(run, start, np.nan)
         if tol > 0:
+            q = {k: v[run] for k, v in p.items()}
             predicted[run] = predicted_iterations(
-                r[run], start[run], exact[run], tol, np.maximum(scale[run], np.abs(exact[run]))
-            )
-        it, st, log = _iterate(p, r, S_v, scale, run, tol, max_iter, divergence_steps)
+                r[run], start[run], exact[run],
+                stop_threshold(tol, q["q0"], q["via"], q["final"], exact[run]))
+        it, st, log = _iterate(p, r, S_v, run, tol, max_iter, divergence_steps)
         iterations[run] = it[run]
         status[run] = st[run]
         traces = _traces(p, r, log, N)
@@ -308,15 +403,26 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
         p["q0"][via_mask], S_v[via_mask], p["t_v"][via_mask], p["n_v"][via_mask],
         p["a_v"][via_mask],
     )
+    # a term that is empty in the exact solution has zeta = inf in both solvers (convention)
+    zeta_end[on_final] = np.inf
+    zeta_v[via_mask & (exact == p["q0"])] = np.inf
     zeta_end[infeasible] = np.nan
     zeta_v[infeasible] = np.nan
+    # the iteration passes the via point to what was asked (tol x the motion), not to its
+    # rounding floor: near r = 1 that floor is as inaccurate as the closed form
+    slack = np.where(via_mask, tol * _motion(p["q0"], p["via"], p["final"]), 0.0)
+    slack = slack if method == "fixed-point" else np.zeros(N)
+    miss, allowed = _misses(p, S_v, slack)
+    miss[infeasible] = np.nan
+    solved = (status == "exact") | (status == "converged")
+    status[solved & ~(miss <= allowed)] = "inaccurate"
     return BatchSolution(
         inputs=p, S_v=S_v, zeta=zeta_end, zeta_v=zeta_v, r=r, iterations=iterations,
-        status=status, traces=traces, predicted=predicted,
+        status=status, traces=traces, predicted=predicted, miss=miss, allowed=allowed,
     )
 
 
-def _iterate(p, r, S_v, scale, run, tol, max_iter, divergence_steps):
+def _iterate(p, r, S_v, run, tol, max_iter, divergence_steps):
     """Run iteration (9) on the cases in ``run``, vectorized over the still-active ones."""
     N = S_v.shape[0]
     iterations = np.zeros(N, dtype=np.int64)
@@ -329,7 +435,8 @@ def _iterate(p, r, S_v, scale, run, tol, max_iter, divergence_steps):
     while idx.size:
         resid = S + r[idx] * (p["final"][idx] - S) - p["via"][idx]
         if tol > 0:
-            done = np.abs(resid) <= tol * np.maximum(scale[idx], np.abs(S))
+            done = np.abs(resid) <= stop_threshold(tol, p["q0"][idx], p["via"][idx],
+                                                   p["final"][idx], S)
         else:  # tol = 0: stop once a step leaves S_v unchanged in float64
             done = S == prev
         diverging = ~done & (r[idx] >= 1.0) & ((k >= divergence_steps) | (np.abs(S) > 1e150))

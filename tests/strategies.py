@@ -6,11 +6,20 @@ import math
 
 from hypothesis import strategies as st
 
-from pipeline.domain import pole_bound
+from pipeline.domain import MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, pole_bound
 
 positions = st.floats(-360.0, 360.0, allow_nan=False)
 bases = st.floats(math.log(1.05), math.log(300.0)).map(math.exp)  # log-uniform n > 1
 margins = st.floats(0.05, 8.0)  # distance below the pole bound
+
+
+def resolvable(*w: float) -> tuple[float, ...]:
+    """Waypoints with every move below ``MOVE_MIN`` x the largest one made 0 (numerical domain)."""
+    top = max(abs(x) for x in w)
+    out = [w[0]]
+    for x in w[1:]:
+        out.append(out[-1] if 0 < abs(x - out[-1]) < MOVE_MIN * top else x)
+    return tuple(out)
 
 
 @st.composite
@@ -18,8 +27,9 @@ def via_cases(draw, t_s=st.floats(0.2, 20.0)):
     """A valid via-point parameter set (a dict of solve()'s keyword arguments)."""
     ts = draw(t_s)
     tv = ts * draw(st.floats(0.05, 0.95))
+    q0, via, final = resolvable(draw(positions), draw(positions), draw(positions))
     return dict(
-        q0=draw(positions), via=draw(positions), final=draw(positions), t_v=tv, t_s=ts,
+        q0=q0, via=via, final=final, t_v=tv, t_s=ts,
         n=draw(bases), a=float(pole_bound(ts)) - draw(margins),
         n_v=draw(bases), a_v=float(pole_bound(tv)) - draw(margins),
     )
@@ -29,8 +39,42 @@ def via_cases(draw, t_s=st.floats(0.2, 20.0)):
 def point_cases(draw):
     """A valid point-to-point parameter set."""
     ts = draw(st.floats(0.2, 20.0))
-    return dict(q0=draw(positions), final=draw(positions), t_s=ts, n=draw(bases),
-                a=float(pole_bound(ts)) - draw(margins))
+    q0, final = resolvable(draw(positions), draw(positions))
+    return dict(q0=q0, final=final, t_s=ts, n=draw(bases), a=float(pole_bound(ts)) - draw(margins))
+
+
+def _log_uniform(lo: float, hi: float):
+    return st.floats(math.log(lo), math.log(hi)).map(math.exp)
+
+
+@st.composite
+def domain_cases(draw):
+    """A via-point case anywhere in the documented numerical domain, corners included
+    (``docs/model.md``, "Numerical domain"): times in [T_MIN, T_MAX] with t_v / t_s from 1e-12
+    to 1 - 1e-12, positions up to Q_MAX (moves 0 or >= MOVE_MIN x the largest), bases from
+    1 + 1e-12 to 1e300, shapes from POLE_MARGIN to 1e6 (x max(1, T)) below the pole bound."""
+    ts = draw(_log_uniform(T_MIN, T_MAX))
+    x = draw(_log_uniform(1e-12, 0.5))
+    tv = max(T_MIN, ts * (x if draw(st.booleans()) else 1.0 - x))
+    if not tv < ts:
+        tv = ts / 2
+    top = draw(_log_uniform(1e-300, Q_MAX))
+
+    def position():
+        scale = 1.0 if draw(st.booleans()) else draw(_log_uniform(MOVE_MIN, 1.0))
+        return draw(st.sampled_from([-1.0, 1.0])) * top * scale
+
+    q0 = position()
+    via = q0 if draw(st.integers(0, 9)) == 0 else position()
+    final = via if draw(st.integers(0, 9)) == 0 else position()
+    q0, via, final = resolvable(q0, via, final)
+
+    def shape(T):
+        gap = draw(st.one_of(_log_uniform(1.01 * POLE_MARGIN, 1.0), _log_uniform(1.0, 1e6)))
+        return float(pole_bound(T)) - gap * max(1.0, T)
+
+    return dict(q0=q0, via=via, final=final, t_v=tv, t_s=ts, n=1.0 + draw(_log_uniform(1e-12, 1e300)),
+                a=shape(ts), n_v=1.0 + draw(_log_uniform(1e-12, 1e300)), a_v=shape(tv))
 
 
 BAD_VALUES = {

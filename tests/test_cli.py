@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import pytest
 
 from pipeline import errors
 from pipeline.cli import main
-from tests.runs import fig8_map, run_cli
+from tests.runs import ROOT, fig8_map, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -61,3 +68,149 @@ def test_every_error_exits_with_its_code_and_one_line_per_problem(cls, monkeypat
     lines = capsys.readouterr().err.strip().splitlines()
     assert lines == [err.prefix + line for line in err.lines()]
     assert all("Traceback" not in line for line in lines)
+
+
+# ---------------------------------------------------------------- issue 10, findings 14, 15, 17
+
+BIG = """\
+name = "{name}"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = {{ start = 2.0, stop = 80.0, num = 100, log = true }}
+a = {{ start = 0.0, stop = 2.4, num = 100 }}
+n_v = {{ start = 1.5, stop = 3.0, num = {num_v} }}
+a_v = "c1"
+"""
+
+
+def _study(tmp_path, text, name="s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def _one_case(name="one", extra=""):
+    return fig8_map(name, 1, 1).replace('[solver]\nmethod = ["closed-form"]\n', "") + extra
+
+
+@pytest.mark.parametrize(("extra", "expected"), [
+    ('[solver]\nmax_iter = 9223372036854775808\n',
+     "s.toml: solver.max_iter: must be at most 1_000_000_000 (got 9_223_372_036_854_775_808)"),
+    ('[solver]\nmax_iter = 1000000001\n', "s.toml: solver.max_iter: must be at most"),
+], ids=["max_iter-int64", "max_iter"])
+def test_integers_beyond_their_bound_are_one_line(tmp_path, extra, expected):
+    study = _study(tmp_path, _one_case(extra=extra))
+    out = tmp_path / "out"
+    line = _one_line(run_cli("run", study, "--out", out, "--no-recordings"))
+    assert line.startswith(expected), line
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("samples", [9223372036854775808, 10**9, 100_001])
+def test_samples_beyond_their_bound_are_one_line(tmp_path, samples):
+    study = _study(tmp_path, _one_case().replace("samples = 51", f"samples = {samples}"))
+    out = tmp_path / "out"
+    line = _one_line(run_cli("run", study, "--out", out, "--no-recordings"))
+    assert line == f"s.toml: sampling.samples: must be at most 100_000 (got {samples:_})"
+    assert not out.exists()
+
+
+def test_a_long_study_name_is_one_line_and_writes_nothing(tmp_path):
+    name = "a" * 300
+    study = _study(tmp_path, _one_case(name))
+    data = ROOT / "data"
+
+    def state():
+        return data.is_dir() and sorted(p.name for p in data.iterdir())
+
+    before = state()
+    line = _one_line(run_cli("run", study, "--no-recordings", "--workers", "1"))
+    assert line == f's.toml: name: "{"a" * 40}..." is too long (300 characters): at most 100'
+    assert state() == before  # no data/ made, nothing in it
+
+
+def test_via_none_with_via_inputs_is_one_line(tmp_path):
+    text = _one_case().replace("via = 180.0", 'via = "none"')
+    line = _one_line(run_cli("run", _study(tmp_path, text), "--out", tmp_path / "out"))
+    assert line == ('s.toml: inputs.via: via = "none" (point to point) but t_v, n_v, a_v are '
+                    "given: remove them, or give a via point")
+    assert not (tmp_path / "out").exists()
+
+
+def _damaged(run: Path, tmp_path: Path, pattern: str) -> Path:
+    copy = tmp_path / "damaged"
+    shutil.copytree(run, copy)
+    (victim,) = copy.glob(pattern)
+    victim.write_bytes(victim.read_bytes()[:1000])
+    return copy
+
+
+@pytest.mark.parametrize("select", [[], ["--query", "status == 'exact'"], ["--best", "overshoot"]])
+def test_view_of_a_truncated_recording_is_one_line(small_run, tmp_path, select):
+    run = _damaged(small_run, tmp_path, "recordings/chunk-*.rrd")
+    line = _one_line(run_cli("view", "small", "--out", run, *select, "--print"))
+    assert line.startswith("error: cannot read recording ") and "chunk-00000.rrd" in line
+    assert not (run / "views").exists()
+
+
+@pytest.mark.parametrize("select", [["--query", "status == 'exact'"], ["--best", "overshoot"],
+                                    ["--case", "0123456789abcdef"]])
+def test_view_of_a_truncated_shard_is_one_line(small_run, tmp_path, select):
+    run = _damaged(small_run, tmp_path, "results.parquet/chunk-*.parquet")
+    line = _one_line(run_cli("view", "small", "--out", run, *select, "--print"))
+    assert line.startswith(f"error: {run / 'results.parquet'}: unreadable: "), line
+    assert not (run / "views").exists()
+
+
+def test_view_of_a_query_matching_nothing_is_one_line(small_run):
+    before = sorted(small_run.rglob("*"))
+    line = _one_line(run_cli("view", "small", "--out", small_run, "--query", "status == 'nope'",
+                             "--print"))
+    assert line == (f"error: --query \"status == 'nope'\": no case matches (4 cases in "
+                    f"{small_run / 'results.parquet'})")
+    assert sorted(small_run.rglob("*")) == before
+
+
+@pytest.mark.parametrize("command", ["report", "view"])
+@pytest.mark.parametrize("kind", ["relative", "absolute"])
+def test_a_name_that_is_a_path_is_refused(small_run, tmp_path, command, kind):
+    name = "../" + small_run.name if kind == "relative" else str(small_run)
+    before = sorted(small_run.rglob("*"))
+    line = _one_line(run_cli(command, name, *(["--print"] if command == "view" else [])))
+    assert line.startswith(f'error: NAME: "{name[:40]}') and "is not a valid name" in line
+    assert sorted(small_run.rglob("*")) == before  # the report would have gone into the run
+    assert not (ROOT / small_run.name).exists()
+
+
+def _rss_kb(pid: int) -> int:
+    with open(f"/proc/{pid}/status") as f:
+        return int(next(line for line in f if line.startswith("VmRSS")).split()[1])
+
+
+def test_ctrl_c_while_a_large_grid_expands_is_one_line(tmp_path):
+    study = _study(tmp_path, BIG.format(name="big", num_v=1000))  # 10^7 cases: ~20 s to expand
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--out",
+                             str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 120
+    while _rss_kb(proc.pid) < 400_000:  # past the imports: the grid's columns are being built
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["interrupted before the run started: nothing was written"]
+    assert not out.exists()
+
+
+def test_a_million_case_grid_dry_runs(tmp_path):
+    study = _study(tmp_path, BIG.format(name="big", num_v=100))
+    r = run_cli("run", study, "--dry-run", "--show", "3", timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "1000000 cases = inputs.n (100) x inputs.a (100) x inputs.n_v (100)" in r.stdout
+    assert r.stderr == ""

@@ -15,6 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pipeline import shapes
+from pipeline.baselines.registry import BASELINES
 from pipeline.domain import domain_violations, pole_bound
 from pipeline.study import COLUMNS, StudyError, case_id, load_study, parse_study
 
@@ -155,9 +156,13 @@ def test_point_to_point():
     assert len(df) == 8
     assert df[["via", "t_v", "n_v", "a_v"]].isna().all().all()
     assert (df[["a_v_rule", "n_v_rule"]] == "").all().all()
-    # via = "none" (t_v and the via shape may stay; they are ignored)
+    # via = "none" everywhere: the via inputs must go too (as when via is omitted)
     d = base()
     d["zip"]["wp"]["via"] = ["none", "none"]
+    assert only(d) == ('study.toml: zip.wp.via: via = "none" (point to point) but t_v, n_v, a_v '
+                       "are given: remove them, or give a via point")
+    for k in ("t_v", "n_v", "a_v"):
+        del d["inputs"][k]
     df = parse_study(d).cases()
     assert df[["via", "t_v", "n_v", "a_v"]].isna().all().all()
     # mixed: one waypoint set point-to-point, one via-point
@@ -281,6 +286,20 @@ def mutate(fn):
         (lambda d: d.update(name="Fig 8"), 'name: "Fig 8" is not a valid name'),
         (lambda d: d.update(name="-x"), 'name: "-x" is not a valid name'),
         (lambda d: d["limits"].update(v_max=-1.0), "limits.v_max: must be a finite number > 0"),
+        # integers within int64 and reason, names within a file name
+        (lambda d: d["solver"].update(max_iter=2**63),
+         "solver.max_iter: must be at most 1_000_000_000 (got 9_223_372_036_854_775_808)"),
+        (lambda d: d["sampling"].update(samples=10**9),
+         "sampling.samples: must be at most 100_000 (got 1_000_000_000)"),
+        (lambda d: d.update(name="x" * 101), 'name: "' + "x" * 40 + '..." is too long (101 characters)'),
+        # the via term without via
+        (lambda d: d["zip"]["wp"].update(via=["none", "none"]),
+         'zip.wp.via: via = "none" (point to point) but t_v, n_v, a_v are given'),
+        (lambda d: (d["inputs"].update(via="none"), d["zip"]["wp"].pop("via"),
+                    d["inputs"].update(t_v="none", n_v="none")),
+         'inputs.via: via = "none" (point to point) but a_v is given: remove them'),
+        (lambda d: (d["zip"]["wp"].pop("via"), d["inputs"].pop("t_v")),
+         "inputs.via: missing: n_v, a_v are given without via (give via, or omit them"),
         # repeated cases
         (lambda d: d["solver"].update(method=["fixed-point", "fixed-point"]),
          "solver.method: case 2 repeats case 1: the same inputs give the same case_id"),
@@ -405,6 +424,40 @@ def test_load_study_errors(tmp_path):
         load_study(good)
 
 
+def test_design_integers_within_int64():
+    d = {"name": "d", "inputs": {"q0": 30.0, "via": 180.0, "final": 120.0, "t_v": 1.5,
+                                 "t_s": 3.0}, "design": {"seed": 2**63}}
+    assert only(d) == ("study.toml: design.seed: must be at most 9_223_372_036_854_775_807 "
+                       "(got 9_223_372_036_854_775_808)")
+
+
+def test_many_problems_are_worded_from_the_first_cases(monkeypatch):
+    d = base()
+    d["inputs"]["a"] = [2.8, 3.0]
+    d["inputs"]["n_v"] = [1.91, 0.5]
+    monkeypatch.setattr("pipeline.study.inputs._WORDED", 3)  # 3 of 16 input combinations
+    assert problems(d) == [
+        "study.toml: inputs.a: a = 2.8 is outside the domain: a < 2.4641 (the pole bound for "
+        "t_s = 3) (first: case 1)",
+        "study.toml: inputs.n_v: n_v = 0.5 is outside the domain: n_v > 1 (first: case 5)",
+        "study.toml: inputs: 32 of 32 cases are outside the domain or break a rule; the lines "
+        "above word the first 6 of them",
+    ]
+    monkeypatch.setattr("pipeline.study.inputs._WORDED", 16)  # all: the counts
+    assert problems(d)[1] == ("study.toml: inputs.n_v: n_v = 0.5 is outside the domain: n_v > 1 "
+                              "(16 of 32 cases; first: case 5)")
+
+
+def test_repeats_made_by_a_rule_are_found():
+    d = base()
+    n, a = shapes.rest2_shape(3.0)
+    del d["inputs"]["n"], d["inputs"]["a"]
+    d["inputs"].update(q0=30.0, via=180.0)
+    d["zip"]["wp"] = {"n": ["rest2", n], "a": ["rest2", a]}
+    assert only(d).startswith("study.toml: zip.wp: case 3 repeats case 1: the same inputs give "
+                              "the same case_id (2 repeated cases of 4)")
+
+
 def test_grid_limit():
     d = base()
     d["inputs"]["a"] = {"start": 0.0, "stop": 1.0, "num": 10**9}
@@ -434,8 +487,8 @@ def m_unknown_key(d, data):
     key = data.draw(SAFE_KEY.filter(lambda k: k not in table and k not in (
         "q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v", "label", "name",
         "description", "inputs", "zip", "solver", "sampling", "baselines", "limits", "method",
-        "tol", "max_iter", "s_v0", "samples", "williams", "toppra_path", "toppra_waypoints",
-        "optimal_path", "ruckig", "v_max", "a_max", "j_max", "start", "stop", "num", "log")))
+        "tol", "max_iter", "s_v0", "samples", *BASELINES, "v_max", "a_max", "j_max", "kind",
+        "start", "stop", "num", "log")))
     table[key] = data.draw(st.one_of(st.floats(), st.text(max_size=3), st.booleans()))
 
 
@@ -523,11 +576,16 @@ def test_malformed_studies_give_one_line_problems(mutations, data):
         assert "\n" not in line and "Traceback" not in line
 
 
-def _axis(data, values):
-    """A scalar, a list or a range table over valid values (distinct when several)."""
+def _axis(data, values, position=False):
+    """A scalar, a list or a range table over valid values (distinct when several).
+
+    Positions are scalars or lists on a 0.001 grid: two of them are equal or 0.001 apart,
+    a move float64 resolves (``pipeline.domain.MOVE_MIN``)."""
     lo, hi = values
-    kind = data.draw(st.sampled_from(["scalar", "list", "range"]))
+    kind = data.draw(st.sampled_from(["scalar", "list"] if position else ["scalar", "list", "range"]))
     x = st.floats(lo, hi, allow_nan=False)
+    if position:
+        x = x.map(lambda v: round(v, 3) + 0.0)
     if kind == "scalar":
         return data.draw(x)
     if kind == "list":
@@ -561,7 +619,7 @@ def _rule_ok(fn, *grids):
 def test_valid_studies_expand_inside_the_domain(data):
     t_s = _axis(data, (0.5, 5.0))
     ts_min = min(_all(t_s))
-    inputs = {"q0": _axis(data, (-360.0, 360.0)), "final": _axis(data, (-360.0, 360.0)),
+    inputs = {"q0": _axis(data, (-360.0, 360.0), True), "final": _axis(data, (-360.0, 360.0), True),
               "t_s": t_s, "n": _axis(data, (1.05, 100.0))}
     inputs["a"] = _axis(data, (float(pole_bound(ts_min)) - 5.0, float(pole_bound(ts_min)) - 0.01))
     end_rule = data.draw(st.sampled_from(["", "rest", "rest2"]))
@@ -571,7 +629,7 @@ def test_valid_studies_expand_inside_the_domain(data):
         inputs["n"] = inputs["a"] = "rest2"
     via = data.draw(st.booleans())
     if via:
-        inputs["via"] = _axis(data, (-360.0, 360.0))
+        inputs["via"] = _axis(data, (-360.0, 360.0), True)
         inputs["t_v"] = _axis(data, (0.05 * ts_min, 0.95 * ts_min))
         tv_min = min(_all(inputs["t_v"]))
         inputs["n_v"] = _axis(data, (1.05, 100.0))
@@ -598,6 +656,7 @@ def test_valid_studies_expand_inside_the_domain(data):
     df = study.cases()
     assert len(df) == study.size == math.prod(n for _, n in study.axes)
     assert df["case_id"].is_unique
+    assert [case_id(row) for _, row in df.iterrows()] == df["case_id"].tolist()
     for r in df.itertuples():
         v = None if math.isnan(r.via) else r.via
         assert domain_violations(r.q0, r.final, r.t_s, r.n, r.a, via=v, t_v=r.t_v,

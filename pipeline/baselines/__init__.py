@@ -12,7 +12,7 @@ and :mod:`~pipeline.baselines.toppra_motion`), :mod:`~pipeline.baselines.toppra_
 import importlib
 
 from .case import NO_TRAJECTORY, BaselineCase, baseline_cases
-from .jerk import JerkResult, ruckig_best_via, ruckig_through_via
+from .jerk import VARIANTS, JerkResult, ruckig_best_via, ruckig_free_via, ruckig_through_via
 from .optimum import path_optimal_duration
 from .registry import BASELINES, HOMOTOPY, METHODS, Method
 from .result import BaselineResult
@@ -29,6 +29,7 @@ __all__ = [
     "EQ27", "polynomial_profile", "williams_coefficients", "williams_shortest_duration",
     "path_optimal_duration", "RetimeResult", "retime_path", "retime_waypoints", "JointRetimeResult",
     "retime_joint_path", "joint_lower_bound", "JerkResult", "ruckig_through_via", "ruckig_best_via",
+    "ruckig_free_via", "VARIANTS",
 ]
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from ..errors import one_line
 from ..metrics import METRICS
 from .case import BaselineCase
-from .jerk import run_ruckig
+from .jerk import run_ruckig, run_ruckig_stop, run_ruckig_velocity
 from .optimum import run_optimal_path
 from .result import BaselineResult
 from .williams import run_williams
@@ -97,6 +97,11 @@ HOMOTOPY = Method("homotopy", "IOSTV-HF (homotopy)", (31, 119, 180),
                   description="the article's method with the case's shapes (closed form or "
                               "the article's iteration)")
 
+#: The ruckig variants (:mod:`pipeline.baselines.jerk`) differ in what is free at the via point.
+_RUCKIG = ("ruckig's jerk-limited time-optimal motion through the waypoints under |v|, |a|, |j| "
+           "(no |j| without j_max); free at the via point: ")
+_RUCKIG_COLUMNS = ("solve_time", "via_velocity", "via_acceleration")
+
 #: The baselines, in legend order.
 BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("williams", "Williams 6th-order polynomial", (255, 127, 14),
@@ -115,8 +120,14 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
                        "(a duration only)",
            run=run_optimal_path),
     Method("ruckig", "Ruckig, jerk-limited", (148, 103, 189),
-           description="ruckig's jerk-limited time-optimal motion through the waypoints",
-           run=run_ruckig, columns=("solve_time", "via_velocity")),
+           description=_RUCKIG + "velocity and acceleration (the optimal via state)",
+           run=run_ruckig, columns=_RUCKIG_COLUMNS),
+    Method("ruckig_velocity", "Ruckig, via velocity only", (197, 176, 213),
+           description=_RUCKIG + "the velocity only (acceleration 0)",
+           run=run_ruckig_velocity, columns=_RUCKIG_COLUMNS),
+    Method("ruckig_stop", "Ruckig, stop at the via point", (227, 119, 194),
+           description=_RUCKIG + "nothing (a stop: v = a = 0)",
+           run=run_ruckig_stop, columns=_RUCKIG_COLUMNS),
 )}
 
 #: Every method, the homotopy first.

@@ -10,6 +10,7 @@ axes, in file order: ``[inputs]`` keys, then zip groups, then ``[solver]``, ``[l
 Modules, in the order a study is read:
 
 - :mod:`.load`: :func:`load_study`, :func:`parse_study` and the structure check;
+- :mod:`.names`: what a study's ``name`` may be (also NAME of ``report`` and ``view``);
 - :mod:`.schema`: the keys a file may hold, their defaults and the case table's columns;
 - :mod:`.messages`, :mod:`.values`, :mod:`.axes`: problem wording, value parsers, axes;
 - :mod:`.inputs`: ``[inputs]`` and zip groups, shape rules and domain of every case;

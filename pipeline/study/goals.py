@@ -14,6 +14,8 @@ from .schema import DESIGN_AXES, DESIGN_DEFAULTS, LIMIT_KEYS
 from .values import _BAD, _integer, _positive, _scalar, _values
 
 _MINIMUM = {"front_size": 4, "population": 5, "generations": 1, "seed": 0}
+_MAXIMUM = {"front_size": 100_000, "population": 100_000, "generations": 1_000_000,
+            "seed": 2**63 - 1}
 
 
 def _design_table(top, others, section, probs) -> dict | None:
@@ -33,7 +35,7 @@ def _design_table(top, others, section, probs) -> dict | None:
             given[k] = _pareto(x, path, OBJECTIVES, probs)
             continue
         else:
-            given[k] = _integer(x, path, probs, _MINIMUM[k])
+            given[k] = _integer(x, path, probs, _MINIMUM[k], _MAXIMUM[k])
             continue
         parsed = _values(x, path, parse, probs, ranges=k in LIMIT_KEYS)
         if parsed and k in DESIGN_AXES:

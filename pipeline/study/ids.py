@@ -46,6 +46,47 @@ def _others_json(row) -> str:
                                     "s_v0": _f(row["s_v0"]), "tol": _f(row["tol"])}) + "}")
 
 
+def _plain(v):
+    """A column's value as :func:`_canon` takes it (floats through :func:`_f`)."""
+    if isinstance(v, float | np.floating):
+        return _f(v)
+    return v.item() if isinstance(v, np.generic) else v
+
+
+def _texts(column) -> np.ndarray:
+    """``_canon`` of every value of a column (an object array), each distinct value once."""
+    values, inverse = np.unique(np.asarray(column), return_inverse=True)
+    return np.array([_canon(_plain(v)) for v in values], dtype=object)[inverse.reshape(-1)]
+
+
+def _json_rows(columns: dict) -> np.ndarray:
+    """``_canon({key: column[i]})`` for every row ``i`` of equal-length columns."""
+    out = None
+    for n, k in enumerate(sorted(columns)):
+        text = ("{" if n == 0 else ",") + json.dumps(k) + ":" + _texts(columns[k])
+        out = text if out is None else out + text
+    return out + "}"
+
+
+def _inputs_jsons(columns: dict) -> np.ndarray:
+    """:func:`_inputs_json` of every row of the input columns (the same text)."""
+    return _json_rows({k: columns[k] for k in INPUTS})
+
+
+def _others_jsons(columns: dict) -> np.ndarray:
+    """:func:`_others_json` of every row of the other columns (the same text)."""
+    text = ""
+    if "design_continuity" in columns:  # design studies only
+        text = ',"design":' + _json_rows({k: columns[c] for k, c in
+                                          zip(DESIGN_DEFAULTS, DESIGN_COLUMNS, strict=True)})
+        if "robot" in columns:
+            text = text + ',"robot":' + _json_rows({k: columns[k] for k in ("robot", "joints")})
+    return (text + ',"limits":' + _json_rows({k: columns[k] for k in LIMIT_KEYS})
+            + ',"samples":' + _texts(columns["samples"])
+            + ',"solver":' + _json_rows({k: columns[k] for k in ("max_iter", "method", "s_v0",
+                                                                  "tol")}) + "}")
+
+
 def _hash(inputs_json: str, others_json: str) -> str:
     return hashlib.sha256(('{"inputs":' + inputs_json + others_json).encode()).hexdigest()[:16]
 

@@ -1,21 +1,28 @@
 """The model inputs of a study: ``[inputs]`` and ``[zip.<group>]``, their shape rules and domain.
 
 Every input combination is resolved (shape rules, :mod:`pipeline.shapes`) and checked against
-the model's domain (:func:`pipeline.domain.domain_violations`); the problems are summarized to
-one line per key.
+the model's domain, column-wise (:func:`pipeline.domain.in_domain`); the combinations that may
+hold a problem are worded one by one (:func:`pipeline.domain.domain_violations`) and the
+problems summarized to one line per key.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
 
 from .. import shapes
-from ..domain import INPUTS, SHAPES, VIA_INPUTS, DomainError, domain_violations, pole_bound
-from .axes import _length, _lengths, _repeated, _rows
-from .ids import _canon, _f
+from ..domain import (
+    INPUTS,
+    SHAPES,
+    VIA_INPUTS,
+    DomainError,
+    domain_violations,
+    in_domain,
+    pole_bound,
+)
+from .axes import _broadcast, _first_repeat, _held, _length, _lengths, _repeated
 from .messages import _SAFE, _join, _q, _show, _table, _tname
 from .schema import INPUT_KEYS, REQUIRED, RULE_ORDER
 from .values import _label, _scalar, _values
@@ -92,17 +99,34 @@ def _check_required(origin: dict, entries: dict, probs, design=False, robot=Fals
             continue
         if k not in origin:
             probs.append((f"inputs.{k}", "missing: required (a number, a list or a range table)"))
+    term = [k for k in ("t_v", "n_v", "a_v") if k in origin and _given(entries.get(k))]
     if "via" not in origin:
         if "t_v" in origin:
             probs.append(("inputs.via", "missing: t_v is given without via "
                                         "(give via, or omit t_v for point-to-point)"))
+        elif term:
+            probs.append(("inputs.via", f"missing: {', '.join(term)} "
+                                        f"{'is' if len(term) == 1 else 'are'} given without via "
+                                        "(give via, or omit them for point-to-point)"))
         return
-    kind, v = entries.get("via", ("const", None))
-    if kind == "range" or any(x is not None for x in (v if kind == "axis" else [v])):
-        for k in ("t_v",) if design else ("t_v", "n_v", "a_v"):
-            if k not in origin:
-                why = "via is given without t_v" if k == "t_v" else "required when via is given"
-                probs.append((f"inputs.{k}", f'missing: {why} (or set via = "none")'))
+    if not _given(entries.get("via", ("const", None))):
+        if term:
+            probs.append((origin["via"], f'via = "none" (point to point) but {", ".join(term)} '
+                                         f"{'is' if len(term) == 1 else 'are'} given: remove "
+                                         "them, or give a via point"))
+        return
+    for k in ("t_v",) if design else ("t_v", "n_v", "a_v"):
+        if k not in origin:
+            why = "via is given without t_v" if k == "t_v" else "required when via is given"
+            probs.append((f"inputs.{k}", f'missing: {why} (or set via = "none")'))
+
+
+def _given(parsed) -> bool:
+    """Whether parsed values hold anything but "none" (None): a range, a number, a rule."""
+    if parsed is None:
+        return False
+    kind, v = parsed
+    return kind == "range" or any(x is not None for x in (v if kind == "axis" else [v]))
 
 
 def _placeholders(spec) -> dict:
@@ -183,42 +207,156 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
 
 
 def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None) -> dict:
-    """Resolve and check every combination of the input axes: columns and JSON for the ids.
+    """Resolve and check every combination of the input axes, vectorized: the columns.
 
-    Input combination ``i`` is cases ``i * n_ot + 1 ... (i + 1) * n_ot`` (1-based).
+    Input combination ``i`` is cases ``i * n_ot + 1 ... (i + 1) * n_ot`` (1-based).  The rules
+    and the domain (:func:`pipeline.domain.in_domain`) are applied to whole columns; only the
+    combinations that may hold a problem go through :func:`_resolve`, which words it.
     """
     n_in = size // n_ot
-    values = np.full((n_in, len(INPUTS)), np.nan)
-    out = {f"{k}_rule": np.empty(n_in, dtype=object) for k in RULE_ORDER}
-    out["label"] = np.empty(n_in, dtype=object)
-    found: dict[str, list] = {}  # key path -> [first combination, count, message]
-    first: dict[tuple, int] = {}
-    repeats = []
-    for i, combo in enumerate(itertools.product(*_rows(axes))):
-        raw = dict(const)
-        for d in combo:
-            raw.update(d)
-        vals, rules, issues = _resolve(raw, placeholders)
-        out["label"][i] = raw.get("label", "")
-        for k in SHAPES:
-            out[f"{k}_rule"][i] = rules[k]
-        values[i] = [math.nan if v is None else v for v in vals.values()]
-        for k, msg in issues:
-            found.setdefault(origin.get(k, f"inputs.{k}"), [i, 0, msg])[1] += 1
-        key = tuple(None if v is None else _f(v) for v in vals.values())
-        if key in first:
-            repeats.append((first[key], i))
+    shape = tuple(n for _, n in _lengths(axes))
+    held = _held(axes)
+    num, code = {}, {}
+    for k in INPUTS:
+        if k in held:
+            j, values = held[k]
+            v, c = _encode(values)
+            num[k], code[k] = _broadcast(v, j, shape), _broadcast(c, j, shape)
         else:
-            first[key] = i
-    for p, (i, count, msg) in found.items():
-        where = (f"case {i * n_ot + 1} of {size}" if count * n_ot == 1 else
-                 f"{count * n_ot} of {size} cases; first: case {i * n_ot + 1}")
-        probs.append((p, f"{msg} ({where})"))
-    if repeats:
-        _repeated(repeats, _lengths(axes), lambda i: i * n_ot + 1, n_ot, size, probs)
+            v, c = _encode([const.get(k)])
+            num[k], code[k] = np.full(n_in, v[0]), np.full(n_in, c[0], np.int8)
+    stand_in = [k for k in (placeholders or {}) if k not in const and k not in held]
+    for k in stand_in:
+        num[k][:], code[k][:] = placeholders[k], _NUM
+    rules, attention = _resolve_columns(num, code)
+    attention |= ~_in_domain(num)
+    if attention.any():
+        _report(attention, const, held, shape, origin, n_ot, size, probs, placeholders)
+    for k in stand_in:
+        num[k][:] = np.nan
+    # only the columns that vary can tell two cases apart
+    count, pair = _first_repeat([num[k] for k in INPUTS
+                                 if k in held or (k in rules and rules[k].any())])
+    if count:
+        _repeated(count, pair, _lengths(axes), lambda i: i * n_ot + 1, n_ot, size, probs)
     if probs:
         return {}
-    out.update({k: values[:, c].copy() for c, k in enumerate(INPUTS)})
-    out["ids"] = [_canon({k: _f(v) for k, v in zip(INPUTS, r, strict=True)})
-                  for r in values.tolist()]
+    out = dict(num)
+    out.update({f"{k}_rule": (rules[k], _RULE_COLUMN) for k in RULE_ORDER})
+    if "label" in held:
+        j, labels = held["label"]
+        out["label"] = (_broadcast(np.arange(len(labels), dtype=np.int32), j, shape),
+                        np.array(labels, dtype=object))
+    else:
+        out["label"] = (np.zeros(n_in, np.int8), np.array([const.get("label", "")], dtype=object))
     return out
+
+
+# how a given input value is held in the columns: a number, unset/"none", or a rule name
+_NUM, _NONE = 0, 1
+_RULE_NAMES = ("c1", "c2", "rest", "rest2")
+_CODES = {name: c for c, name in enumerate(_RULE_NAMES, start=2)}
+#: the values of a ``*_rule`` column by code
+_RULE_COLUMN = np.array(["", "", *_RULE_NAMES], dtype=object)
+_TERMS = (("n", "a"), ("n_v", "a_v"))
+_BLOCK = 1_000_000  # cases per call of in_domain (bounds its temporaries)
+_WORDED = 100_000  # input combinations worded one by one, at most (see _report)
+
+
+def _encode(values) -> tuple[np.ndarray, np.ndarray]:
+    """Given values as floats (NaN unless a number) and codes (:data:`_NUM`, :data:`_NONE`, a
+    rule's code)."""
+    if isinstance(values, np.ndarray):  # a range: numbers only
+        return values.astype(float), np.zeros(len(values), np.int8)
+    num = np.array([v if isinstance(v, float | int) else math.nan for v in values], float)
+    code = np.array([_NONE if v is None else _CODES.get(v, _NUM) if isinstance(v, str)
+                     else _NUM for v in values], np.int8)
+    return num, code
+
+
+def _resolve_columns(num: dict, code: dict) -> tuple[dict, np.ndarray]:
+    """:func:`_resolve` on columns: the rules applied in place and, per shape, the rule codes;
+    ``attention`` marks the combinations that have, or may have, a problem (all that
+    :func:`_resolve` would report, with the domain checked apart)."""
+    via = code["via"] != _NONE
+    attention = via & np.isnan(num["via"])  # via = nan: in_domain would take it for none
+    for k in ("t_v", "n_v", "a_v"):
+        attention |= via & (code[k] == _NONE)
+        num[k][~via], code[k][~via] = np.nan, _NONE  # point to point: the via keys do not apply
+    rules = {k: np.zeros(len(via), np.int8) for k in SHAPES}
+    for m_key, b_key in _TERMS:
+        cm, cb = code[m_key], code[b_key]
+        rule = np.where(cm >= 2, cm, np.where(cb >= 2, cb, -1))
+        for r in np.unique(rule[rule >= 0]).tolist():
+            keys, t_key, _, named = _RULES[_RULE_NAMES[r - 2]]
+            sel = rule == r
+            go = sel & np.logical_and.reduce([code[k] == r for k in keys]
+                                             + [code[k] == _NUM for k in named])
+            for k, v in zip(keys, _rule_values(_RULE_NAMES[r - 2], num, go, t_key, m_key),
+                            strict=True):
+                num[k][go], code[k][go], rules[k][go] = v, _NUM, r
+            attention |= sel & ~go
+        for k in (m_key, b_key):  # unresolved rules
+            left = code[k] >= 2
+            num[k][left] = np.nan
+    return rules, attention
+
+
+def _rule_values(rule: str, num: dict, go: np.ndarray, t_key: str, m_key: str) -> list:
+    """The values a rule gives where ``go``, equal to those of :mod:`pipeline.shapes` to the last
+    bit (they enter the case ids): logarithms and exponentials per distinct value (NaN where
+    the rule cannot be met; the domain check catches values at or above the pole bound)."""
+    T, t_inv = np.unique(num[t_key][go], return_inverse=True)
+    if rule in ("c2", "rest2"):
+        pairs = [_curvature(t) for t in T.tolist()]
+        return [np.array([p[0] for p in pairs])[t_inv], np.array([p[1] for p in pairs])[t_inv]]
+    m, m_inv = np.unique(num[m_key][go], return_inverse=True)
+    log_t = np.array([math.log(t) if t > 0 else math.nan for t in T.tolist()])
+    log_m = np.array([math.log(x) if x > 0 else math.nan for x in m.tolist()])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return [T[t_inv] - log_t[t_inv] / log_m[m_inv]]
+
+
+def _curvature(T: float) -> tuple[float, float]:
+    try:
+        return shapes.zero_curvature_shape(T)
+    except (DomainError, OverflowError):
+        return math.nan, math.nan
+
+
+def _in_domain(num: dict) -> np.ndarray:
+    """:func:`pipeline.domain.in_domain` of the columns, a block at a time."""
+    n = len(num["q0"])
+    return np.concatenate([in_domain({k: v[i:i + _BLOCK] for k, v in num.items()})
+                           for i in range(0, n, _BLOCK)]) if n else np.zeros(0, bool)
+
+
+def _report(attention, const, held, shape, origin, n_ot, size, probs, placeholders) -> None:
+    """Word the problems of the marked combinations (:func:`_resolve`), one line per key.
+
+    Wording is per combination (tens of microseconds each): beyond :data:`_WORDED` marked
+    combinations the lines word the first ones and a last line gives the total."""
+    marked = np.flatnonzero(attention)
+    worded = marked[:_WORDED]
+    index = np.unravel_index(worded, shape) if shape else ()
+    columns = {k: (index[j].tolist(), values) for k, (j, values) in held.items()}
+    found: dict[str, list] = {}  # key path -> [first combination, count, message]
+    for n, i in enumerate(worded.tolist()):
+        raw = dict(const)
+        for k, (rows, values) in columns.items():
+            v = values[rows[n]]
+            raw[k] = v.item() if isinstance(v, np.generic) else v
+        _, _, issues = _resolve(raw, placeholders)
+        for k, msg in issues:
+            found.setdefault(origin.get(k, f"inputs.{k}"), [i, 0, msg])[1] += 1
+    for p, (i, count, msg) in found.items():
+        if len(marked) > len(worded):
+            where = f"first: case {i * n_ot + 1}"
+        else:
+            where = (f"case {i * n_ot + 1} of {size}" if count * n_ot == 1 else
+                     f"{count * n_ot} of {size} cases; first: case {i * n_ot + 1}")
+        probs.append((p, f"{msg} ({where})"))
+    if len(marked) > len(worded):
+        probs.append(("inputs", f"{len(marked) * n_ot} of {size} cases are outside the domain or "
+                                f"break a rule; the lines above word the first "
+                                f"{len(worded) * n_ot} of them"))

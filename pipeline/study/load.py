@@ -8,7 +8,6 @@ sound, every case is resolved and checked against the model's domain.  Nothing h
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from pathlib import Path
 
@@ -17,16 +16,14 @@ from .axes import _lengths, _split
 from .inputs import _check_required, _input_parser, _input_table, _placeholders, _zip_groups
 from .joints import _robot_spec
 from .kinds import KINDS, _check_kind, _kind
-from .messages import _q, _table, _tname
+from .messages import _table, _tname
+from .names import name_problem
 from .options import _options, _other_table
 from .schema import INPUT_KEYS, MAX_CASES, TOP_KEYS
 from .study import Study
 from .values import _scalar, _values
 
 __all__ = ["load_study", "parse_study"]
-
-_NAME = re.compile(r"[a-z0-9][a-z0-9._-]*")
-
 
 def load_study(path) -> Study:
     """Read, validate and expand a study file.
@@ -115,9 +112,8 @@ def _structure(data, probs, base_dir=None) -> dict:
     name, description = top.get("name"), top.get("description", "")
     if name is None:
         probs.append(("name", "missing: required (outputs go to data/<name>/ and reports/<name>/)"))
-    elif not (isinstance(name, str) and _NAME.fullmatch(name)):
-        shown = _q(name) if isinstance(name, str) else _tname(name)
-        probs.append(("name", f"{shown} is not a valid name: use [a-z0-9][a-z0-9._-]*"))
+    elif name_problem(name):
+        probs.append(("name", name_problem(name)))
     if not isinstance(description, str):
         probs.append(("description", f"expected a string, got {_tname(description)}"))
     kind = top.get("kind")

@@ -4,21 +4,21 @@ combination of the non-input axes (solver, limits and design keys).
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
 
 from ..solvers import METHODS
-from .axes import _lengths, _repeated, _rows
+from .axes import _broadcast, _first_repeat, _held, _lengths, _repeated
 from .goals import _design_table, _goal_problems
-from .ids import _others_json
 from .messages import _table, _tname
 from .schema import (
     BASELINES,
     DESIGN_COLUMNS,
     DESIGN_DEFAULTS,
     LIMIT_KEYS,
+    MAX_ITER,
+    MAX_SAMPLES,
     SAMPLES_DEFAULT,
     SOLVER_DEFAULTS,
     SOLVER_KEYS,
@@ -28,7 +28,7 @@ from .values import _integer, _positive, _s_v0, _scalar, _values
 _SOLVER_PARSERS = {
     "method": lambda x, p, probs: _scalar(x, p, probs, METHODS, number=False),
     "tol": _positive,
-    "max_iter": lambda x, p, probs: _integer(x, p, probs, 1),
+    "max_iter": lambda x, p, probs: _integer(x, p, probs, 1, MAX_ITER),
     "s_v0": _s_v0,
 }
 
@@ -45,7 +45,8 @@ def _options(top, probs) -> dict:
         if parsed:
             solver[k], others[k], section[k] = x, parsed, "solver"
     sampling = _table(top.get("sampling", {}), "sampling", ("samples",), probs) or {}
-    samples = _integer(sampling.get("samples", SAMPLES_DEFAULT), "sampling.samples", probs, 3)
+    samples = _integer(sampling.get("samples", SAMPLES_DEFAULT), "sampling.samples", probs, 3,
+                       MAX_SAMPLES)
     baselines = dict.fromkeys(BASELINES, False)
     for k, x in (_table(top.get("baselines", {}), "baselines", BASELINES, probs) or {}).items():
         if isinstance(x, bool):
@@ -71,8 +72,9 @@ def _options(top, probs) -> dict:
 
 
 def _other_table(const, axes, samples, n_in, size, probs, design=False, robot=None) -> dict:
-    """Columns and JSON (for the ids) of every combination of the solver, limits and design
-    axes; every combination's goals are checked (:func:`pipeline.design.goal_problems`)."""
+    """Columns of every combination of the solver, limits and design axes, vectorized; the
+    goals of every combination of the design axes are checked
+    (:func:`pipeline.design.goal_problems`)."""
     base = {**SOLVER_DEFAULTS, "s_v0": math.nan, "samples": samples,
             **dict.fromkeys(LIMIT_KEYS, math.nan)}
     if design:
@@ -80,37 +82,33 @@ def _other_table(const, axes, samples, n_in, size, probs, design=False, robot=No
     base.update(const)
     if robot is not None:
         base.update(robot)
-    cols = {c: [] for c in base}
-    ids, first, repeats, goal_msgs = [], {}, [], {}
-    for j, combo in enumerate(itertools.product(*_rows(axes))):
-        row = dict(base)
-        for d in combo:
-            row.update(d)
-        for c in cols:
-            cols[c].append(row[c])
-        if design:
-            for key, msg in _goal_problems(row, robot):
-                goal_msgs.setdefault((f"design.{key}", msg), j)
-        ids.append(_others_json(row))
-        if ids[-1] in first:
-            repeats.append((first[ids[-1]], j))
-        else:
-            first[ids[-1]] = j
-    for (key, msg), j in goal_msgs.items():
-        probs.append((key, f"{msg} (case {j + 1} of {size})" if len(cols["method"]) > 1
-                      else msg))
-    if repeats:
-        _repeated(repeats, _lengths(axes), lambda j: j + 1, n_in, size, probs)
+    lengths = _lengths(axes)
+    shape = tuple(n for _, n in lengths)
+    m = math.prod(shape)
+    held = _held(axes)
     out = {}
-    for c, v in cols.items():
-        kind = type(base[c]) if c in DESIGN_COLUMNS else None
-        if c in ("max_iter", "samples") or kind is int:
-            out[c] = np.array(v, dtype=np.int64)
-        elif c in ("method", "robot", "joints") or kind is str:
-            out[c] = np.array(v, dtype=object)
-        elif kind is bool:
-            out[c] = np.array(v, dtype=bool)
+    for c in base:
+        kind = type(DESIGN_DEFAULTS[c.removeprefix("design_")]) if c in DESIGN_COLUMNS else None
+        dtype = (np.int64 if c in ("max_iter", "samples") or kind is int else
+                 object if c in ("method", "robot", "joints") or kind is str else
+                 bool if kind is bool else float)
+        if c in held:
+            j, values = held[c]
+            out[c] = _broadcast(np.array(list(values), dtype=dtype), j, shape)
         else:
-            out[c] = np.array(v, dtype=float)
-    out["ids"] = ids
+            out[c] = np.full(m, base[c], dtype=dtype)
+    if design:
+        goal_msgs = {}
+        goal_axes = [n if any(c.startswith("design_") for c in cols) else 1
+                     for n, (_, cols) in zip(shape, axes, strict=True)]
+        for j in np.ravel_multi_index(np.indices(goal_axes).reshape(len(shape), -1), shape) \
+                if shape else [0]:
+            row = {c: v[j] for c, v in out.items()}
+            for key, msg in _goal_problems(row, robot):
+                goal_msgs.setdefault((f"design.{key}", msg), int(j))
+        for (key, msg), j in goal_msgs.items():
+            probs.append((key, f"{msg} (case {j + 1} of {size})" if m > 1 else msg))
+    count, pair = _first_repeat([out[c] for c in held])
+    if count:
+        _repeated(count, pair, lengths, lambda j: j + 1, n_in, size, probs)
     return out

@@ -13,8 +13,8 @@ from ..baselines.registry import BASELINES as _REGISTRY
 from ..domain import INPUTS, SHAPES
 
 __all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
-           "SAMPLES_DEFAULT", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS", "DESIGN_DEFAULTS",
-           "DESIGN_AXES", "DESIGN_COLUMNS", "JOINT_KEYS", "COLUMNS", "MAX_CASES"]
+           "SAMPLES_DEFAULT", "MAX_ITER", "MAX_SAMPLES", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS",
+           "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_COLUMNS", "JOINT_KEYS", "COLUMNS", "MAX_CASES"]
 
 TOP_KEYS = ("name", "description", "kind", "inputs", "zip", "solver", "sampling", "baselines", "limits",
             "design", "robot", "joints")
@@ -28,6 +28,9 @@ RULE_ORDER = tuple(sorted(SHAPES))
 SOLVER_KEYS = ("method", "tol", "max_iter", "s_v0")
 SOLVER_DEFAULTS = {"method": "closed-form", "tol": 1e-12, "max_iter": 100_000, "s_v0": "via"}
 SAMPLES_DEFAULT = 201
+#: Largest ``[solver] max_iter`` and ``[sampling] samples`` (int64 columns; a recorded profile
+#: of 100,000 samples is 0.8 MB per derivative and case).
+MAX_ITER, MAX_SAMPLES = 10**9, 100_000
 #: ``[baselines]`` keys, in legend order.
 BASELINES = tuple(_REGISTRY)
 LIMIT_KEYS = ("v_max", "a_max", "j_max")

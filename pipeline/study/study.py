@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .ids import _hash
+from .ids import _hash, _inputs_jsons, _others_jsons
 from .schema import COLUMNS, DESIGN_COLUMNS
 
 __all__ = ["Study"]
@@ -76,14 +76,15 @@ class Study:
                 + (("robot", "joints") if self.robot is not None else ()))
 
     def _frame(self, index: np.ndarray) -> pd.DataFrame:
-        m = len(self._others["ids"])
+        m = len(self._others["method"])
         i_in, i_ot = index // m, index % m
-        ids = [_hash(self._inputs["ids"][i], self._others["ids"][j])
-               for i, j in zip(i_in.tolist(), i_ot.tolist(), strict=True)]
+        ids = [_hash(a, b) for a, b in zip(_jsons(_inputs_jsons, self._inputs, i_in),
+                                           _jsons(_others_jsons, self._others, i_ot), strict=True)]
         cols = {"case_id": ids}
         for c in self.columns[1:]:
             src, idx = (self._inputs, i_in) if c in self._inputs else (self._others, i_ot)
-            cols[c] = src[c][idx]
+            col = src[c]
+            cols[c] = col[1][col[0][idx]] if isinstance(col, tuple) else col[idx]  # (codes, values)
         return pd.DataFrame(cols, columns=list(self.columns))
 
     def cases(self) -> pd.DataFrame:
@@ -109,3 +110,10 @@ class Study:
                    if self.design is not None else []),
                  f"first {len(head)} case{'s' * (len(head) != 1)}:", table]
         return "\n".join(lines)
+
+
+def _jsons(texts, columns: dict, index: np.ndarray) -> list:
+    """The JSON of the rows ``index`` of a table (each distinct row formatted once)."""
+    rows, inverse = np.unique(index, return_inverse=True)
+    return texts({c: v[rows] for c, v in columns.items()
+                  if not isinstance(v, tuple)})[inverse.reshape(-1)].tolist()

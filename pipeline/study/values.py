@@ -48,12 +48,16 @@ def _positive(x, path, probs):
     return v
 
 
-def _integer(x, path, probs, minimum):
+def _integer(x, path, probs, minimum, maximum):
+    """An integer in ``[minimum, maximum]`` (the maximum keeps it an int64 and the work sane)."""
     if isinstance(x, bool) or not isinstance(x, int):
         probs.append((path, f"expected an integer >= {minimum}, got {_tname(x)}"))
         return _BAD
     if x < minimum:
         probs.append((path, f"must be at least {minimum} (got {x})"))
+        return _BAD
+    if x > maximum:
+        probs.append((path, f"must be at most {maximum:_} (got {x:_})"))
         return _BAD
     return x
 

@@ -10,7 +10,8 @@ from ..blocks import Section, Table, Text
 from ..run import OK_STATUS, Run
 
 #: Statuses in the order they are listed (others follow in the order of their counts).
-STATUS_ORDER = ("exact", "converged", "diverged", "max-iter", "infeasible", "error", "failed")
+STATUS_ORDER = ("exact", "converged", "inaccurate", "diverged", "max-iter", "infeasible", "error",
+                "failed")
 
 
 def section(run: Run) -> Section:
