@@ -58,9 +58,15 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
     m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
     samples = [case_path(b, i) for i in range(n_slow)]
 
-    def toppra():
+    statuses = []
+
+    def toppra():  # certified against the exact optimum (the baseline's default)
+        statuses[:] = [retime.retime_path(*samples[i], m["v_peak"][i], m["a_peak"][i]).status
+                       for i in range(n_slow)]
+
+    def toppra_fixed():  # one uniform pass of 1000 gridpoints (before certification)
         for i in range(n_slow):
-            retime.retime_path(*samples[i], m["v_peak"][i], m["a_peak"][i])
+            retime.retime_path(*samples[i], m["v_peak"][i], m["a_peak"][i], gridpoints=1000)
 
     def exact():
         for i in range(n_slow):
@@ -72,6 +78,7 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
             jerk.ruckig_free_via(30.0, 180.0, 120.0, m["v_peak"][i], m["a_peak"][i], m["j_peak"][i])
 
     t_toppra = _timeit(toppra, repeat=1) / n_slow
+    t_fixed = _timeit(toppra_fixed, repeat=1) / n_slow
     t_exact = _timeit(exact, repeat=1) / n_slow
     t_ruckig = _timeit(ruck, repeat=1) / n_slow
     print(f"\nPer-case cost (Figure 8 shape family, {n_batch} cases vectorized, {n_slow} for per-case "
@@ -79,8 +86,12 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
     print(f"{'':34s}{'us/case':>12s}{'x closed form':>16s}")
     for name, t in [("closed form (solve_batch)", closed), ("fixed-point iteration (9)", fixed),
                     ("metrics (refined extrema)", metrics), ("exact 1-DOF optimum", t_exact),
-                    ("toppra retiming (same path)", t_toppra), ("ruckig (via state free)", t_ruckig)]:
+                    ("toppra, 1000 uniform gridpoints", t_fixed),
+                    ("toppra certified (same path)", t_toppra), ("ruckig (via state free)", t_ruckig)]:
         print(f"{name:34s}{t * 1e6:12.1f}{t / closed:16.1f}")
+    refined = sum(s != "ok" for s in statuses)
+    print(f"toppra certified / 1000 uniform: {t_toppra / t_fixed:.2f}x; {refined} of {n_slow} "
+          f"refined or flagged ({', '.join(sorted(set(statuses)))})")
 
 
 STUDY = """

@@ -18,6 +18,7 @@ __all__ = [
     "RecordingError",
     "ReportError",
     "UsageError",
+    "DesignError",
     "RunFailed",
     "Terminated",
     "one_line",
@@ -89,6 +90,11 @@ class StudyError(PipelineError, ValueError):
 
 class RobotError(PipelineError, ValueError):
     """A robot file that is missing or malformed, or positions outside its range (one line)."""
+
+
+class DesignError(PipelineError, ValueError):
+    """A design problem or goal set that cannot be searched (a missing waypoint, unknown goals,
+    search options out of range): one line naming the field, the value and what is allowed."""
 
 
 class UsageError(PipelineError, ValueError):

@@ -53,15 +53,16 @@ def curvature_shape(T):
         return m, np.where(T > 1, T - (T - 1.0) * np.log(T) / 2.0, np.nan)
 
 
-def max_slope_log_base(T):
-    """``ln m`` below which the zero-slope shape stays below the pole bound: ``ln T/(sqrt T - 1)**2``.
+def max_slope_log_base(T, margin=0.0):
+    """``ln m`` below which the zero-slope shape stays ``margin`` below the pole bound:
+    ``ln T / ((sqrt T - 1)**2 + margin)``.
 
-    ``T - ln T / ln m < 2 sqrt(T) - 1`` iff ``ln m < ln T / (sqrt(T) - 1)**2`` for ``T > 1``; for
-    ``T <= 1`` no base works (NaN).
+    ``T - ln T / ln m < 2 sqrt(T) - 1 - margin`` iff ``ln m < ln T / ((sqrt(T) - 1)**2 + margin)``
+    for ``T > 1``; for ``T <= 1`` no base works (NaN).
     """
     T = np.asarray(T, float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(T > 1, np.log(T) / (np.sqrt(T) - 1.0) ** 2, np.nan)
+        return np.where(T > 1, np.log(T) / ((np.sqrt(T) - 1.0) ** 2 + margin), np.nan)
 
 
 def _checked(name: str, value: float, T: float, why: str) -> float:

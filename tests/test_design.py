@@ -30,7 +30,7 @@ from pipeline.robots import ROBOTS_DIR, load_robot
 from pipeline.solvers import solve, solve_batch
 from pipeline.study import StudyError, case_id, load_study, parse_study
 
-from .strategies import positions
+from .strategies import positions, resolvable
 
 STUDIES = Path(__file__).resolve().parents[1] / "studies"
 LINE = r"^study\.toml: [A-Za-z0-9_.\[\]-]+: [^\n]+$"
@@ -306,6 +306,7 @@ def any_design_problem(draw):
     q0 = draw(positions)
     via = q0 + draw(st.sampled_from([-1, 0, 1])) * draw(st.floats(0.0, 500.0))
     final = via + draw(st.sampled_from([-1, 0, 1])) * draw(st.floats(0.0, 500.0))
+    q0, via, final = resolvable(q0, via, final)  # moves inside the numerical domain
     t_v = draw(st.floats(0.05, 6.0))
     t_s = t_v * draw(st.floats(1.05, 6.0))
     goals = Goals(continuity=draw(st.sampled_from(tuple(CONTINUITY.values()))),
@@ -637,3 +638,22 @@ def test_a_robot_file_next_to_the_study_is_found_from_any_directory(tmp_path, mo
     s = load_study(tmp_path / "study.toml")
     assert s.robot["robot"] == str((tmp_path / "arms" / "myarm.toml").resolve())
     assert load_robot(s.cases()["robot"].iloc[0]).dof == 7
+
+
+@pytest.mark.parametrize("problem, options, where", [
+    ({**FIG8, "via": None}, {}, "via = None"),
+    ({**FIG8, "t_v": float("nan")}, {}, "t_v = nan"),
+    ({**FIG8, "t_v": 4.0}, {}, "t_v = 4"),
+    (FIG8, {"population": 0}, "population = 0: an integer >= 5"),
+    (FIG8, {"generations": 0}, "generations = 0: an integer >= 1"),
+    (FIG8, {"seed": -1}, "seed = -1: an integer >= 0"),
+    (FIG8, {"population": 7.5}, "population = 7.5"),
+])
+def test_bad_design_problems_and_options_are_one_line_design_errors(problem, options, where):
+    from pipeline.errors import DesignError
+
+    with pytest.raises(DesignError) as err:
+        design(problem, Goals(continuity="C1"), **options)
+    assert where in str(err.value) and len(err.value.lines()) == 1
+    with pytest.raises(DesignError, match="continuity"):
+        Goals(continuity="C3")

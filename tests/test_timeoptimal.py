@@ -22,7 +22,9 @@ from pipeline.baselines.optimum import (
     rest_to_rest_time,
     turning_points,
 )
-from pipeline.baselines.toppra_setup import ERROR_COEF
+from pipeline.baselines.result import TRUSTED
+from pipeline.baselines.toppra_path import CERT_RTOL
+from pipeline.baselines.toppra_setup import ERROR_COEF, drop_slivers
 
 V, A = 200.0, 500.0  # NOTES.md limits for 30 -> 180 -> 120
 SPLINE = CubicSpline([0, 1.5, 3], [30, 180, 120], bc_type="clamped")
@@ -385,8 +387,128 @@ def test_a_c1_rest_to_rest_homotopy_is_never_faster_than_the_optimum(cases):
     rows = _homotopy_rows(cases)
     assert (rows["continuity"] != "C0").all()
     assert (rows["optimal_path_ratio"] >= 1 - 1e-6).all()
-    ok = rows["toppra_path_status"] == "ok"
-    assert (rows.loc[ok, "toppra_path_ratio"] >= 1 - ERROR_COEF / 1000).all()
+    ok = rows["toppra_path_status"].isin(TRUSTED)
+    assert (rows.loc[ok, "toppra_path_ratio"] >= 1 - CERT_RTOL).all()
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.lists(c1_rest_cases(), min_size=10, max_size=10))
+def test_toppra_path_is_certified_on_c1_rest_paths(cases):
+    """200 random C1 homotopy paths ending at rest: toppra's duration is within CERT_RTOL of the
+    exact optimum of the same path (status ok or refined), or flagged ``inaccurate (+x.x %)``
+    with no duration; never below the optimum by more than the tolerance."""
+    rows = _homotopy_rows(cases)
+    status = rows["toppra_path_status"]
+    trusted = status.isin(TRUSTED)
+    flagged = status.str.startswith("inaccurate (+")
+    assert (trusted | flagged).all(), status[~(trusted | flagged)].tolist()
+    err = rows["toppra_path_duration"] / rows["optimal_path_duration"] - 1.0
+    assert (err[trusted].abs() <= CERT_RTOL).all(), err[trusted].describe()
+    assert rows.loc[flagged, "toppra_path_duration"].isna().all()
+    assert rows.loc[flagged, "toppra_path_ratio"].isna().all()
+
+
+def test_toppra_path_refines_where_the_first_pass_misses():
+    """Figure 8's path under tighter limits than its own peaks: the first pass (START_GRIDPOINTS
+    placed by the optimum) and a refinement; the status says which, the result is within
+    CERT_RTOL of the exact optimum, and a fixed uniform count below the tolerance says
+    ``inaccurate``."""
+    from pipeline import solve_batch
+    from pipeline.paths import case_path
+
+    b = solve_batch(dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0], n=[81.7467],
+                         a=[2.4], n_v=[1.91], a_v=[0.8734]))
+    s, q, dq = case_path(b, 0)
+    r = retime_path(s, q, dq, 200.0, 500.0)
+    assert r.ok and r.status in TRUSTED and r.gridpoints < 1000
+    assert 0 <= r.excess <= CERT_RTOL and r.duration == pytest.approx(r.optimum * (1 + r.excess))
+    assert (r.status == "ok") == (r.passes == 1)
+    coarse = retime_path(s, q, dq, 200.0, 500.0, gridpoints=60)
+    assert coarse.status == f"inaccurate (+{100 * coarse.excess:.1f} %)" and not coarse.ok
+    assert math.isnan(coarse.duration) and coarse.toppra_duration > coarse.optimum
+    tight = retime_path(s, q, dq, 200.0, 500.0, rtol=1e-3)
+    assert tight.status == "refined" and tight.passes > 1 and tight.excess <= 1e-3
+
+
+def test_a_sliver_after_t_v_does_not_stop_toppra():
+    """Regression: t_v / t_s = 0.6 put a uniform sample one ulp after t_v, a Hermite segment of
+    length ~1e-16 with q'' ~ 1e16: toppra stopped there, +3.4 % over the exact optimum (found by
+    the C1 test above). The sliver is dropped; the certified result is within tolerance."""
+    from pipeline import solve_batch
+    from pipeline.paths import case_path
+    from pipeline.shapes import c1_a_v, rest_a
+
+    t_s, n, n_v = 4.54953518487576, 1.0451061700988682, 1.1920079323988686
+    t_v = t_s * 0.6
+    b = solve_batch(dict(q0=[0.0], via=[-1.0], final=[-2.0], t_v=[t_v], t_s=[t_s], n=[n],
+                         a=[rest_a(t_s, n)], n_v=[n_v], a_v=[c1_a_v(t_v, n_v)]))
+    s, q, dq = case_path(b, 0)
+    gaps = np.diff(s)
+    assert np.any((gaps > 0) & (gaps < 1e-12))  # the sliver is in the sampled path
+    v, a = np.max(np.abs(dq)) / t_s, 3572.677602401701
+    r = retime_path(s, q, dq, v, a, gridpoints=2000)
+    assert r.status == "ok" and r.excess < 0.005  # was +3.4 % (a stop at t_v)
+    s2, Q2, dQ2 = drop_slivers(s, q[None], dq[None])
+    assert s2.size == s.size - 1 and np.all((np.diff(s2) == 0) | (np.diff(s2) > 1e-12))
+    assert np.count_nonzero(np.diff(s2) == 0) == 1  # the kink at t_v is kept
+    # t_v = 1.8 - 1 ulp, t_s = 3: the sliver has the kink's s (three equal s: was an error)
+    b = solve_batch(dict(q0=[0.0], via=[-1.0], final=[-2.0], t_v=[1.7999999999999998], t_s=[3.0],
+                         n=[2.5], a=[rest_a(3.0, 2.5)], n_v=[10.5], a_v=[c1_a_v(1.8, 10.5)]))
+    s, q, dq = case_path(b, 0)
+    assert np.count_nonzero(np.diff(s) == 0) == 2
+    r = retime_path(s, q, dq, np.max(np.abs(dq)) / 3.0, 500.0)
+    assert r.ok, r.status
+
+
+def test_a_flat_end_after_a_via_kink_is_flagged_not_trusted():
+    """The known limit (NOTES.md): a velocity jump at t_v with the end term still flat after it.
+    The old code reported +39.8 % over the exact optimum as ``ok``; refinement does not reach
+    the optimum there (toppra's sd^2 cap), so the status says ``inaccurate (+x.x %)`` and the
+    baseline gives no duration."""
+    from pipeline import solve_batch
+    from pipeline.metrics import trajectory_metrics
+    from pipeline.paths import case_path
+
+    c = dict(q0=3.933448329915023e-42, via=5.0738900392073525, final=8.0, t_v=1.666907984276101,
+             t_s=5.0738900392073525, n=256.85370035031764, a=-1.5688306437243797,
+             n_v=256.85370035031764, a_v=-6.417824185477603)  # a random search, old code
+    b = solve_batch({k: [x] for k, x in c.items()})
+    p = b.inputs
+    m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
+    assert m["continuity"][0] == "C0"
+    r = retime_path(*case_path(b, 0), float(m["v_peak"][0]), float(m["a_peak"][0]))
+    assert r.status.startswith("inaccurate (+") and not r.ok and math.isnan(r.duration)
+    assert r.excess > 0.3 and r.status == f"inaccurate (+{100 * r.excess:.1f} %)"
+    assert r.peak_acceleration <= 2.0 * float(m["a_peak"][0])  # a real motion, just slow
+
+
+def test_toppra_waypoints_is_certified_by_its_spline_optimum():
+    r = retime_waypoints([0, 1.5, 3], [30, 180, 120], V, A)
+    assert r.ok and 0 <= r.excess <= CERT_RTOL
+    assert r.optimum == pytest.approx(SPLINE_OPTIMUM, rel=1e-9)
+
+
+def test_joint_retime_reports_its_convergence():
+    """Multi-DOF: no exact optimum; the estimate |T(N/2) / T(N) - 1| (or the lower bound's) is on
+    the result and drives the status. One moving joint: the lower bound is the optimum, so the
+    true excess is known too."""
+    from pipeline.baselines import retime_joint_path
+
+    t = np.linspace(0, 3, 1501)
+    W = williams()
+    Q = np.stack([W(t), 0.5 * W(t) - 20.0])
+    dQ = np.stack([W.deriv()(t), 0.5 * W.deriv()(t)]) * 3
+    v, a = np.array([158.229, 100.0]), np.array([283.464, 200.0])
+    r = retime_joint_path(t / 3, Q, dQ, v, a)
+    assert r.status in TRUSTED and r.ok
+    assert 0 <= r.error_estimate <= CERT_RTOL
+    assert r.duration >= r.lower_bound * (1 - 1e-3)
+    one = retime_joint_path(t / 3, Q[:1], dQ[:1], v[:1], a[:1])
+    true_excess = one.duration / one.lower_bound - 1
+    # an estimate, not a bound: measured 0.11 % estimated, 0.35 % true (both within tolerance)
+    assert one.ok and 0 < true_excess <= CERT_RTOL and one.error_estimate <= CERT_RTOL
+    coarse = retime_joint_path(t / 3, Q, dQ, v, a, gridpoints=100, budget=200)
+    assert coarse.status.startswith("inaccurate (+") and math.isnan(coarse.duration)
 
 
 def test_a_sharp_end_can_beat_the_rest_to_rest_optimum():

@@ -24,7 +24,9 @@ __all__ = [
     "breakpoints",
     "optimal_duration",
     "path_optimal_duration",
+    "optimal_times",
     "rest_to_rest_time",
+    "time_along",
     "turning_points",
 ]
 
@@ -80,6 +82,42 @@ def rest_to_rest_time(distance, v_max, a_max):
     return out[()] if out.ndim == 0 else out
 
 
+def time_along(d, distance, v_max, a_max):
+    """When the rest-to-rest optimum over ``distance`` has covered ``d`` of it (0 <= d <= distance).
+
+    The profile of :func:`rest_to_rest_time`: constant acceleration a_max over the first
+    ``d_acc = min(v_max**2 / (2 a_max), distance / 2)``, cruise at v_max, the mirror image at the
+    end. Exact; ``d`` is clipped to ``[0, |distance|]``. Broadcasts like
+    :func:`rest_to_rest_time`.
+    """
+    v, a = _check_limits(v_max, a_max)
+    D = np.abs(np.asarray(distance, dtype=float))
+    x = np.clip(np.abs(np.asarray(d, dtype=float)), 0.0, D)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        d_acc = np.minimum(np.where(np.isinf(v), np.inf, v * v / (2.0 * a)), D / 2.0)
+        t_acc = np.sqrt(2.0 * d_acc / a)
+        cruise = np.where(np.isinf(v), 0.0, (x - d_acc) / v)
+        out = np.where(x <= d_acc, np.sqrt(2.0 * x / a),
+                       np.where(x <= D - d_acc, t_acc + cruise,
+                                rest_to_rest_time(D, v, a) - np.sqrt(2.0 * (D - x) / a)))
+    return out[()] if out.ndim == 0 else out
+
+
+def optimal_times(q, leg, points, v_max, a_max):
+    """When the optimum through ``points`` (:func:`optimal_duration`) is at positions ``q``.
+
+    ``leg[i]`` is the leg ``q[i]`` lies on (0: between ``points[0]`` and ``points[1]``); the time
+    is that of the legs before plus :func:`time_along` the leg. Used to place toppra's
+    gridpoints where the optimal motion spends its time and to find the segments where toppra
+    loses it (:mod:`pipeline.baselines.toppra_path`).
+    """
+    p = np.asarray(points, dtype=float)
+    leg = np.clip(np.asarray(leg, dtype=int), 0, p.size - 2)
+    legs = np.abs(np.diff(p))
+    start = np.concatenate([[0.0], np.cumsum(rest_to_rest_time(legs, v_max, a_max))])
+    return start[leg] + time_along(np.asarray(q, dtype=float) - p[leg], legs[leg], v_max, a_max)
+
+
 def _hermite_extreme(s0, s1, q0, q1, d0, d1, want_max):
     """Extreme value of the cubic Hermite segment (s0, q0, d0) -> (s1, q1, d1), or None."""
     h = s1 - s0
@@ -99,8 +137,9 @@ def _hermite_extreme(s0, s1, q0, q1, d0, d1, want_max):
 
 
 def _candidates(q, dq_ds, s):
-    """Candidate breakpoints, in path order: (value, kind), kind 't' turn or 's' stationary."""
-    out: list[tuple[float, str]] = []
+    """Candidate breakpoints, in path order: (value, kind, sample index), kind 't' turn or 's'
+    stationary."""
+    out: list[tuple[float, str, int]] = []
     if dq_ds is not None:
         sg = np.sign(dq_ds)
         nz = np.flatnonzero(sg)
@@ -119,7 +158,7 @@ def _candidates(q, dq_ds, s):
                     val = max(val, ext) if want_max else min(val, ext)
             events.append((k, "t", val))
         events.sort(key=lambda e: e[0])
-        out = [(v, kind) for _, kind, v in events]
+        out = [(v, kind, k) for k, kind, v in events]
     else:
         dq = np.diff(q)
         sg = np.sign(dq)
@@ -140,11 +179,12 @@ def _candidates(q, dq_ds, s):
                 k = int(nz[f]) + 1
                 events.append((k, "s", float(q[k])))
             events.sort(key=lambda e: e[0])
-            out = [(v, kind) for _, kind, v in events]
+            out = [(v, kind, k) for k, kind, v in events]
     return out
 
 
-def breakpoints(q, dq_ds=None, s=None, *, turning=None, rtol=DEFAULT_RTOL, atol=0.0):
+def breakpoints(q, dq_ds=None, s=None, *, turning=None, rtol=DEFAULT_RTOL, atol=0.0,
+                return_index=False):
     """Positions where a 1-DOF path is at rest: start, turning and stationary points, end.
 
     Turning points are the sign changes of dq/ds (of the position steps if `dq_ds` is not given),
@@ -169,19 +209,25 @@ def breakpoints(q, dq_ds=None, s=None, *, turning=None, rtol=DEFAULT_RTOL, atol=
         Exact turning positions, in path order: used as given (no detection).
     rtol, atol : float
         Noise tolerance, see above.
+    return_index : bool
+        Also return the sample index of each breakpoint (its extreme sample; 0 and m - 1 at the
+        ends): where the path is there (not with ``turning``).
 
     Returns
     -------
     numpy.ndarray, shape (k + 2,)
-        ``[q[0], b_1, ..., b_k, q[-1]]``.
+        ``[q[0], b_1, ..., b_k, q[-1]]``; with ``return_index`` also the indices (int, (k + 2,)).
     """
     q = np.asarray(q, dtype=float)
     if q.ndim != 1 or q.size < 1:
         raise ValueError(f"q must be a 1-D array with at least one sample (got shape {q.shape})")
     if turning is not None:
+        if return_index:
+            raise ValueError("return_index needs detected breakpoints (not turning=...)")
         return np.concatenate([[q[0]], np.asarray(turning, dtype=float).ravel(), [q[-1]]])
     if q.size == 1:
-        return np.array([q[0], q[0]])
+        out = np.array([q[0], q[0]])
+        return (out, np.zeros(2, int)) if return_index else out
     if dq_ds is not None:
         dq_ds = np.asarray(dq_ds, dtype=float)
         if dq_ds.shape != q.shape:
@@ -195,24 +241,27 @@ def breakpoints(q, dq_ds=None, s=None, *, turning=None, rtol=DEFAULT_RTOL, atol=
     tol = max(float(atol), float(rtol) * float(np.ptp(q)))
 
     # Hysteresis walk: B last confirmed breakpoint, E pending extreme in direction d.
-    kept = [float(q[0])]
+    kept, where = [float(q[0])], [0]
     d = 0
-    e_val, e_kind = 0.0, "t"
-    for val, kind in [*_candidates(q, dq_ds, s), (float(q[-1]), "end")]:
+    e_val, e_kind, e_idx = 0.0, "t", 0
+    for val, kind, idx in [*_candidates(q, dq_ds, s), (float(q[-1]), "end", q.size - 1)]:
         if d == 0:
             if abs(val - kept[-1]) > tol:
                 d = 1 if val > kept[-1] else -1
-                e_val, e_kind = val, kind
+                e_val, e_kind, e_idx = val, kind, idx
         elif (val - e_val) * d >= 0:  # moving on beyond E
             if e_kind == "s" and abs(val - e_val) > tol:
                 kept.append(e_val)  # a stop on the way
-            e_val, e_kind = val, kind
+                where.append(e_idx)
+            e_val, e_kind, e_idx = val, kind, idx
         elif abs(val - e_val) > tol:  # a real reversal at E
             kept.append(e_val)
+            where.append(e_idx)
             d = -d
-            e_val, e_kind = val, kind
+            e_val, e_kind, e_idx = val, kind, idx
     kept.append(float(q[-1]))
-    return np.asarray(kept)
+    where.append(q.size - 1)
+    return (np.asarray(kept), np.asarray(where)) if return_index else np.asarray(kept)
 
 
 def turning_points(q, dq_ds=None, s=None, *, rtol=DEFAULT_RTOL, atol=0.0):

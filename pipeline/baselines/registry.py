@@ -93,6 +93,10 @@ class Method:
             return BaselineResult(status=f"error: {one_line(err)}")
 
 
+#: toppra's own result columns: gridpoints used, wall time, excess over the exact optimum of its
+#: path (relative), refinement passes.
+_TOPPRA_COLUMNS = ("gridpoints", "solve_time", "excess", "passes")
+
 HOMOTOPY = Method("homotopy", "IOSTV-HF (homotopy)", (31, 119, 180),
                   description="the article's method with the case's shapes (closed form or "
                               "the article's iteration)")
@@ -110,11 +114,13 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
            run_batch=run_williams),
     Method("toppra_path", "TOPP-RA, same path", (44, 160, 44),
            description="toppra's time-optimal retiming of the homotopy's own path under its "
-                       "peak |v|, |a|",
-           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=("gridpoints", "solve_time")),
+                       "peak |v|, |a|, certified against the exact optimum of the same path to "
+                       "0.5 % (status ok, refined, or inaccurate: no ratio)",
+           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=_TOPPRA_COLUMNS),
     Method("toppra_waypoints", "TOPP-RA, through the waypoints", (214, 39, 40),
-           description="toppra's time-optimal retiming of a spline through the waypoints",
-           run=_on_first_call(".toppra_path", "run_toppra_waypoints"), columns=("gridpoints", "solve_time")),
+           description="toppra's time-optimal retiming of a clamped spline through the waypoints, "
+                       "certified against the exact optimum along that spline to 0.5 %",
+           run=_on_first_call(".toppra_path", "run_toppra_waypoints"), columns=_TOPPRA_COLUMNS),
     Method("optimal_path", "exact time-optimal on the path", (140, 86, 75), profile=False,
            description="the exact 1-DOF time-optimal duration along the homotopy's path "
                        "(a duration only)",

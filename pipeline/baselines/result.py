@@ -8,7 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["BaselineResult", "evaluate_many", "recording_times"]
+__all__ = ["TRUSTED", "BaselineResult", "evaluate_many", "recording_times"]
+
+#: Statuses of a trusted duration: ``"ok"``, or ``"refined"`` (a certified baseline that met its
+#: tolerance after refinement, e.g. toppra against the exact optimum). Anything else (``"n/a"``,
+#: ``"inaccurate (+x.x %)"``, a solver's code, ``"error: ..."``) has no duration.
+TRUSTED = ("ok", "refined")
 
 
 @dataclass(frozen=True)
@@ -18,9 +23,10 @@ class BaselineResult:
     Attributes
     ----------
     duration : float
-        The baseline's duration (s); nan unless ``status == "ok"``.
+        The baseline's duration (s); nan unless :attr:`ok`.
     status : str
-        ``"ok"`` or why not (``"n/a: ..."``, ``"skipped: ..."``, a solver's code, ``"error: ..."``).
+        ``"ok"``, ``"refined"`` (see :data:`TRUSTED`) or why not (``"n/a: ..."``,
+        ``"skipped: ..."``, ``"inaccurate (+x.x %)"``, a solver's code, ``"error: ..."``).
     solve_time : float
         Wall time of the solve (nan where not measured).
     via_time : float
@@ -42,7 +48,8 @@ class BaselineResult:
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        """The duration is trusted (status in :data:`TRUSTED`)."""
+        return self.status in TRUSTED
 
     def evaluate(self, t) -> np.ndarray | None:
         """Position, velocity, acceleration, jerk at times ``t``: ``(4, M)``; None for a

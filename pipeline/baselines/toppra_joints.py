@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, PPoly
 
 from .optimum import path_optimal_duration
+from .result import TRUSTED
 from .toppra_motion import Motion, core_motion, evaluate_motion, motion_peaks, motion_segments, rest_motion
 from .toppra_setup import (
     DEFAULT_GRIDPOINTS,
@@ -25,14 +26,20 @@ from .toppra_setup import (
     STRETCH_SEGMENTS,
     TRIM_RTOL,
     X_CAP,
-    kink_cuts,
+    path_samples,
     scaled_pieces,
     solve_scaled,
     toppra_classes,
     trim_ends,
 )
 
-__all__ = ["JointRetimeResult", "joint_lower_bound", "retime_joint_path"]
+__all__ = ["CERT_RTOL", "JOINT_BUDGET", "JointRetimeResult", "joint_lower_bound", "retime_joint_path"]
+
+CERT_RTOL = 0.005
+"""The stated tolerance on the estimated excess over the optimum (as for 1-DOF toppra)."""
+
+JOINT_BUDGET = 8000
+"""Gridpoints all solves of one multi-DOF retiming may spend."""
 
 
 @dataclass(frozen=True)
@@ -42,9 +49,10 @@ class JointRetimeResult:
     Attributes
     ----------
     duration : float
-        Time-optimal duration found by toppra; nan unless ``status == "ok"``.
+        Time-optimal duration found by toppra; nan unless :attr:`ok`.
     status : str
-        ``"ok"``, a toppra return code (``"FailUncontrollable"``, ...), ``"LimitViolation"``
+        ``"ok"``, ``"refined"``, ``"inaccurate (+x.x %)"`` (see :func:`retime_joint_path`), a
+        toppra return code (``"FailUncontrollable"``, ...), ``"LimitViolation"``
         (some joint's sampled |v| or |a| above ``LIMIT_FACTOR`` times its limit) or
         ``"error: <message>"``.
     gridpoints : int
@@ -58,6 +66,9 @@ class JointRetimeResult:
         :class:`~pipeline.baselines.toppra_path.RetimeResult` (all nan on failure).
     toppra_duration : float
         The motion's duration whatever the status (nan if toppra failed).
+    error_estimate : float
+        Estimated relative excess of the duration over the optimum (see
+        :func:`retime_joint_path`); nan for a single solve or a failure.
     """
 
     duration: float
@@ -72,10 +83,12 @@ class JointRetimeResult:
     toppra_duration: float = np.nan
     dof: int = 0
     _motion: Motion | None = field(default=None, repr=False, compare=False)
+    error_estimate: float = np.nan
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        """A trusted duration: ``"ok"`` or ``"refined"`` (:data:`~pipeline.baselines.result.TRUSTED`)."""
+        return self.status in TRUSTED
 
     def evaluate(self, t, order: int = 3) -> np.ndarray:
         """Position, velocity, acceleration, jerk: shape ``(order + 1, dof, len(t))``.
@@ -116,7 +129,7 @@ def _joint_samples(s, Q, dQ_ds, v_max=None, a_max=None):
             or dQ.shape != Q.shape or Q.shape[0] < 1:
         raise ValueError(f"s must be (m,) with m >= 2 and Q, dQ_ds (dof, m) "
                          f"(got shapes {s.shape}, {Q.shape}, {dQ.shape})")
-    cuts = kink_cuts(s, Q, dQ, "Q")
+    s, Q, dQ, cuts = path_samples(s, Q, dQ, "Q")
     lim = []
     for name, x in (("v_max", v_max), ("a_max", a_max)):
         x = np.asarray(x, dtype=float)
@@ -196,7 +209,8 @@ def joint_lower_bound(s, Q, dQ_ds, v_max, a_max) -> float:
     return max(path_optimal_duration(Q[j], v[j], a[j], dq_ds=dQ[j], s=s) for j in range(Q.shape[0]))
 
 
-def retime_joint_path(s, Q, dQ_ds, v_max, a_max, gridpoints=None) -> JointRetimeResult:
+def retime_joint_path(s, Q, dQ_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
+                      budget=JOINT_BUDGET) -> JointRetimeResult:
     """Time-optimal retiming of a sampled multi-DOF path Q(s) under per-joint |v|, |a| limits.
 
     toppra (TOPPRA, ``JointVelocityConstraint`` and ``JointAccelerationConstraint``,
@@ -222,13 +236,49 @@ def retime_joint_path(s, Q, dQ_ds, v_max, a_max, gridpoints=None) -> JointRetime
     v_max, a_max : array_like, shape (dof,)
         Positive per-joint limits.
     gridpoints : int, optional
-        toppra gridpoints (default ``DEFAULT_GRIDPOINTS``).
+        toppra gridpoints of the result (default ``DEFAULT_GRIDPOINTS``); it is checked against
+        a solve at half as many (``error_estimate``) and doubled while that estimate is above
+        ``rtol`` and ``budget`` gridpoints (all solves) allow.
+    rtol, budget : float, int
+        The tolerance on the estimated excess and the gridpoints all solves may spend.
+
+    There is no exact optimum here: the error estimate is toppra's convergence, ``|T(N/2) /
+    T(N) - 1|`` (its error is first order in 1/N, so that is about the excess of T(N)), or
+    ``T(N) / joint_lower_bound - 1`` where that is smaller (a bound: the lower bound is one).
+    The convergence estimate is not a bound: on Williams' polynomial (one joint, N = 1000) it
+    said 0.11 % where the true excess is 0.35 % (toppra's error is not monotone in N).
+    Status ``"ok"`` (the first estimate within ``rtol``), ``"refined"``, ``"inaccurate (+x.x
+    %)"`` or why toppra failed.
 
     Returns
     -------
     JointRetimeResult
         Never raises: bad input and toppra failures are statuses.
     """
+    n = DEFAULT_GRIDPOINTS if gridpoints is None else int(gridpoints)
+    t0 = time.perf_counter()
+    coarse = _joint_once(s, Q, dQ_ds, v_max, a_max, max(2, n // 2))
+    if coarse.status.startswith("error") or coarse.toppra_duration == 0:
+        return coarse
+    spent, passes = coarse.gridpoints, 1
+    while True:
+        fine = _joint_once(s, Q, dQ_ds, v_max, a_max, n)
+        spent, passes = spent + fine.gridpoints, passes + 1
+        if not fine.ok:
+            return replace(fine, solve_time=time.perf_counter() - t0)
+        est = abs(coarse.duration / fine.duration - 1.0) if coarse.ok else np.inf
+        est = min(est, fine.duration / fine.lower_bound - 1.0)
+        if est <= rtol or spent + 2 * n > budget:
+            break
+        coarse, n = fine, 2 * n
+    status = "ok" if est <= rtol and passes == 2 else "refined" if est <= rtol \
+        else f"inaccurate (+{100 * est:.1f} %)"
+    return replace(fine, duration=fine.duration if est <= rtol else np.nan, status=status,
+                   error_estimate=float(est), solve_time=time.perf_counter() - t0)
+
+
+def _joint_once(s, Q, dQ_ds, v_max, a_max, gridpoints) -> JointRetimeResult:
+    """One toppra solve of :func:`retime_joint_path` at ``gridpoints`` uniform gridpoints."""
     toppra_classes()
     t0 = time.perf_counter()
     dof = int(np.shape(Q)[0]) if np.ndim(Q) == 2 else 0

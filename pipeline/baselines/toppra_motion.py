@@ -12,7 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PPoly
 
-__all__ = ["Motion", "core_motion", "evaluate_motion", "motion_peaks", "motion_segments", "rest_motion"]
+__all__ = ["Motion", "core_motion", "evaluate_motion", "motion_peaks", "motion_segments", "rest_motion",
+           "segment_profiles"]
 
 _SAMPLES_PER_SEGMENT = 8
 
@@ -206,17 +207,24 @@ def core_motion(arr, t_acc, pps, q_ref, scale_q, tau, pre=(), post=(), q_first=N
                    q_first, q_last, s_range[0], s_range[1] - s_range[0])
 
 
+def segment_profiles(motion):
+    """Joint derivatives 0..3 sampled 9 times per grid segment (ends included):
+    ``(4, dof, segments, 9)``."""
+    frac = np.linspace(0.0, 1.0, _SAMPLES_PER_SEGMENT + 1)
+    nseg, dof = motion.seg_t.size, motion.q_ref.size
+    prof = motion.joint(np.repeat(np.arange(nseg), frac.size),
+                        (motion.seg_dt[:, None] * frac[None, :]).ravel(), 3)
+    return prof.reshape(4, dof, nseg, frac.size)
+
+
 def motion_peaks(motion):
     """Per-joint peaks |v|, |a|, |j| and largest acceleration jump at a gridpoint, (dof,) each.
 
     Sampled 9 times per grid segment (ends included), at every path knot and knot midpoint, and
     exactly on the pre and post phases.
     """
-    frac = np.linspace(0.0, 1.0, _SAMPLES_PER_SEGMENT + 1)
+    prof = segment_profiles(motion)
     nseg, dof = motion.seg_t.size, motion.q_ref.size
-    prof = motion.joint(np.repeat(np.arange(nseg), frac.size),
-                        (motion.seg_dt[:, None] * frac[None, :]).ravel(), 3)
-    prof = prof.reshape(4, dof, nseg, frac.size)
     jump = np.max(np.abs(prof[2, :, 1:, 0] - prof[2, :, :-1, -1]), axis=1) if nseg > 1 \
         else np.zeros(dof)
     if motion.pre:

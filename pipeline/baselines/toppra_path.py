@@ -11,20 +11,28 @@ result carries the exact optimum of the same samples (``optimum``) to compare wi
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from .case import BaselineCase
-from .optimum import breakpoints, optimal_duration
-from .result import BaselineResult
-from .toppra_motion import Motion, core_motion, evaluate_motion, motion_peaks, motion_segments, rest_motion
+from .optimum import breakpoints, optimal_duration, optimal_times
+from .registry import BASELINES  # no cycle: the registry imports this module on first call
+from .result import TRUSTED, BaselineResult
+from .toppra_motion import (
+    Motion,
+    core_motion,
+    evaluate_motion,
+    motion_peaks,
+    motion_segments,
+    rest_motion,
+    segment_profiles,
+)
 from .toppra_setup import (
-    DEFAULT_GRIDPOINTS,
     LIMIT_FACTOR,
     TRIM_RTOL,
-    kink_cuts,
+    path_samples,
     scaled_pieces,
     solve_scaled,
     toppra_classes,
@@ -32,7 +40,26 @@ from .toppra_setup import (
     vector_norm,
 )
 
-__all__ = ["RetimeResult", "retime_path", "retime_waypoints", "run_toppra_path", "run_toppra_waypoints"]
+__all__ = ["CERT_RTOL", "GRIDPOINT_BUDGET", "START_GRIDPOINTS", "RetimeResult", "retime_path",
+           "retime_waypoints", "run_toppra_path", "run_toppra_waypoints"]
+
+CERT_RTOL = 0.005
+"""The stated tolerance: a retiming more than this (relative) above the exact optimum of its path
+is refined, and flagged ``inaccurate`` if it stays above."""
+
+START_GRIDPOINTS = 250
+"""Gridpoints of a certified retiming's first pass (placed by :func:`_first_grid`)."""
+
+GRIDPOINT_BUDGET = 6000
+"""Gridpoints a certified retiming may spend over all its passes."""
+
+UNIFORM_SHARE = 0.3
+"""Share of the first grid's density that is uniform in s (the rest follows the optimum)."""
+
+MAX_SPLIT = 8
+"""A refinement splits a grid segment into at most this many."""
+
+_AUX_POINTS = 2049  # samples of the optimum's clock that place the first grid
 
 
 @dataclass(frozen=True)
@@ -42,13 +69,16 @@ class RetimeResult:
     Attributes
     ----------
     duration : float
-        Time-optimal duration found by toppra; nan unless ``status == "ok"``.
+        Time-optimal duration found by toppra; nan unless :attr:`ok`.
     status : str
-        ``"ok"``, a toppra return code (``"FailUncontrollable"``, ``"ErrForwardPassFail"``, ...),
-        ``"LimitViolation"`` (sampled |v| or |a| above ``LIMIT_FACTOR`` times the limit: a
-        velocity jump in the path not given as a kink) or ``"error: <message>"``.
+        ``"ok"`` (within ``CERT_RTOL`` of the exact optimum at the first pass), ``"refined"``
+        (within it after refinement), ``"inaccurate (+x.x %)"`` (still above it when the budget
+        was spent, or at the fixed gridpoint count asked for), a toppra return code
+        (``"FailUncontrollable"``, ``"ErrForwardPassFail"``, ...), ``"LimitViolation"`` (sampled
+        |v| or |a| above ``LIMIT_FACTOR`` times the limit: a velocity jump in the path not given
+        as a kink) or ``"error: <message>"``.
     gridpoints : int
-        toppra gridpoints used (after retries, summed over pieces).
+        toppra gridpoints of the pass returned (after retries, summed over pieces).
     solve_time : float
         Wall time of the whole call.
     peak_velocity, peak_acceleration : float
@@ -64,6 +94,10 @@ class RetimeResult:
         The motion's duration whatever the status (nan if toppra failed).
     optimum : float
         Exact 1-DOF optimum of the same samples (:mod:`pipeline.baselines.optimum`).
+    excess : float
+        ``toppra_duration / optimum - 1``: the certificate (nan if toppra failed).
+    passes : int
+        toppra solves made (1 for a fixed gridpoint count).
     """
 
     duration: float
@@ -77,10 +111,13 @@ class RetimeResult:
     toppra_duration: float = np.nan
     optimum: float = np.nan
     _motion: Motion | None = field(default=None, repr=False, compare=False)
+    excess: float = np.nan
+    passes: int = 1
 
     @property
     def ok(self) -> bool:
-        return self.status == "ok"
+        """A trusted duration: ``"ok"`` or ``"refined"`` (:data:`~pipeline.baselines.result.TRUSTED`)."""
+        return self.status in TRUSTED
 
     def evaluate(self, t, order: int = 3) -> np.ndarray:
         """Position, velocity, acceleration, jerk of the motion: shape ``(order + 1, len(t))``.
@@ -122,66 +159,240 @@ def _rest_phase(dist, speed, a, at_start):
     return [(h, 0.0, 0.0, sgn * a), (h, sgn * d / 2, sgn * a * h, -sgn * a)]
 
 
-def _retime(pieces_q, s_all, q_all, dq_all, v_max, a_max, gridpoints, t0, trimmed=(0.0, 0.0)):
-    """Scale, solve (with retries) and pack. ``pieces_q``: PPoly q(s) per piece, physical.
+@dataclass(frozen=True)
+class _Path:
+    """A 1-DOF path ready for toppra at any grid: dimensionless pieces and limits, the trimmed
+    end stretches, the exact optimum ``tau`` (the time unit) and its clock."""
 
-    ``s_all, q_all, dq_all`` are the untrimmed samples: they give the exact optimum (the time
-    unit) and the range of q. ``trimmed``: signed distances of the trimmed end stretches (from
-    the first sample to the first piece; from the last piece to the last sample).
-    """
-    n_req = DEFAULT_GRIDPOINTS if gridpoints is None else int(gridpoints)
-    v, a = float(v_max), float(a_max)
-    if not (v > 0 and a > 0):
-        return _failure(f"error: limits must be > 0 (v_max = {v_max}, a_max = {a_max})", 0, t0)
-    if n_req < 2:
-        return _failure(f"error: gridpoints = {gridpoints}: need >= 2", 0, t0)
+    pps: list
+    v: float
+    a: float
+    tau: float
+    q_ref: float
+    scale_q: float
+    dist: tuple  # trimmed end stretches (start, end), dimensionless and signed
+    w_start: float | None
+    w_end: float | None
+    q_last: float
+    clock: object  # dimensionless s -> the exact optimum's dimensionless time there
+
+
+def _piece_values(pps, x):
+    """q~(x) of the pieces at dimensionless ``x`` (a kink's two sides have one position)."""
+    starts = np.array([pp.x[0] for pp in pps])
+    k = np.clip(np.searchsorted(starts, x, side="right") - 1, 0, len(pps) - 1)
+    out = np.empty(x.size)
+    for j in np.unique(k):
+        out[k == j] = pps[j](x[k == j])[:, 0]
+    return out
+
+
+def _clock(pps, s_all, q_all, dq_all, s_range, q_ref, scale_q, v, a, tau):
+    """``clock(x)``: when the exact optimum (:func:`~pipeline.baselines.optimum.optimal_times`)
+    is at the path point of dimensionless ``x``, in units of ``tau``."""
+    bp, idx = breakpoints(q_all, dq_all, s_all, return_index=True)
+    s_turn = s_all[idx[1:-1]]
+    lo, hi = s_range
+
+    def clock(x):
+        x = np.asarray(x, dtype=float)
+        leg = np.searchsorted(s_turn, lo + (hi - lo) * x, side="right")
+        return optimal_times(q_ref + scale_q * _piece_values(pps, x), leg, bp, v, a) / tau
+
+    return clock
+
+
+def _prepare(pieces_q, s_all, q_all, dq_all, v, a, trimmed):
+    """The :class:`_Path` of the pieces (None if nothing moves). ``s_all, q_all, dq_all`` are
+    the untrimmed samples: they give the exact optimum (the time unit) and the range of q;
+    ``trimmed``: signed lengths of the trimmed end stretches."""
     scale_q = float(np.ptp(q_all))
     q_ref = float(q_all[0])
     tau = float(optimal_duration(breakpoints(q_all, dq_all, s_all), v, a)) if scale_q > 0 else 0.0
     if scale_q == 0 or tau == 0:
-        motion = rest_motion(np.array([q_ref]))
-        return RetimeResult(0.0, "ok", 0, time.perf_counter() - t0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-                            motion)
+        return None
     pps = scaled_pieces(pieces_q, q_ref, scale_q)
     vt, at = v * tau / scale_q, a * tau * tau / scale_q
-    dist0, dist1 = (float(d) / scale_q for d in trimmed)  # trimmed stretches, dimensionless
+    dist0, dist1 = (float(d) / scale_q for d in trimmed)
     # the joint leaves/enters a trimmed stretch at most at the bang-bang speed sqrt(2 a d)
     w_start = w_end = None
     if dist0 != 0 and np.sign(pps[0](0.0, 1)[0]) == np.sign(dist0):
         w_start = min(np.sqrt(2.0 * at * abs(dist0)), vt)
     if dist1 != 0 and np.sign(pps[-1](1.0, 1)[0]) == np.sign(dist1):
         w_end = min(np.sqrt(2.0 * at * abs(dist1)), vt)
+    s_range = (float(pieces_q[0].x[0]), float(pieces_q[-1].x[-1]))
+    clock = _clock(pps, s_all, q_all, dq_all, s_range, q_ref, scale_q, v, a, tau)
+    return _Path(pps, v, a, tau, q_ref, scale_q, (dist0, dist1), w_start, w_end,
+                 float(q_all[-1]), clock)
 
-    opt = tau
-    status, n_used, pieces = solve_scaled(pps, np.array([vt]), np.array([at]), n_req, w_start, w_end)
+
+def _solve(path: _Path, n, grid, t0, peaks=True) -> RetimeResult:
+    """toppra (with retries) on ``grid`` (or ``n`` uniform gridpoints) and the motion packed;
+    status ``"ok"`` or why not (the certificate is :func:`_certified`'s); the peaks (and the
+    ``LimitViolation`` check, :func:`_checked`) only if ``peaks``."""
+    v, a, tau, scale_q, q_ref = path.v, path.a, path.tau, path.scale_q, path.q_ref
+    vt, at = v * tau / scale_q, a * tau * tau / scale_q
+    status, n_used, pieces = solve_scaled(path.pps, np.array([vt]), np.array([at]), n,
+                                          path.w_start, path.w_end, grid=grid)
     if status != "ok":
-        return _failure(status, n_used, t0, opt)
+        return _failure(status, n_used, t0, tau)
     arr, t_acc = motion_segments(pieces)
     if arr is None:
-        return _failure("error: zero path speed on a segment", n_used, t0, opt)
+        return _failure("error: zero path speed on a segment", n_used, t0, tau)
 
     # trimmed end stretches: joint-space quadratic phases matching toppra's end speeds
+    dist0, dist1 = path.dist
     speed0 = vector_norm(pieces[0].d_start) * pieces[0].sd[0] * scale_q / tau
     speed1 = vector_norm(pieces[-1].d_end) * pieces[-1].sd[-1] * scale_q / tau
     pre, t_pre = [], 0.0
     for dt, dq0, v0, acc in _rest_phase(dist0 * scale_q, speed0, a, True):
         pre.append((t_pre, dt, q_ref + dq0, v0, acc))
         t_pre += dt
-    q_path_end = float(q_all[-1]) - float(trimmed[1])
+    q_path_end = path.q_last - dist1 * scale_q
     post, t_post = [], t_pre + t_acc * tau
     for dt, dq0, v0, acc in _rest_phase(dist1 * scale_q, speed1, a, False):
         post.append((t_post, dt, q_path_end + dq0, v0, acc))
         t_post += dt
-    motion = core_motion(arr, t_acc, pps, np.array([q_ref]), np.array([scale_q]), tau, pre, post,
-                          np.array([q_ref]), np.array([float(q_all[-1])]))
-    peak_v, peak_a, peak_j, jump = (float(x[0]) for x in motion_peaks(motion))
+    motion = core_motion(arr, t_acc, path.pps, np.array([q_ref]), np.array([scale_q]), tau, pre,
+                         post, np.array([q_ref]), np.array([path.q_last]))
     T = motion.duration
-    status = "LimitViolation" if peak_v > LIMIT_FACTOR * v or peak_a > LIMIT_FACTOR * a else "ok"
-    return RetimeResult(T if status == "ok" else np.nan, status, n_used,
-                        time.perf_counter() - t0, peak_v, peak_a, peak_j, jump, T, opt, motion)
+    res = RetimeResult(T, "ok", n_used, time.perf_counter() - t0, toppra_duration=T, optimum=tau,
+                       _motion=motion, excess=T / tau - 1.0)
+    return _checked(res, path) if peaks else res
 
 
-def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None) -> RetimeResult:
+def _checked(res: RetimeResult, path: _Path) -> RetimeResult:
+    """``res`` with its motion's peaks, a ``"LimitViolation"`` if they break the limits."""
+    peak_v, peak_a, peak_j, jump = (float(x[0]) for x in motion_peaks(res._motion))
+    bad = peak_v > LIMIT_FACTOR * path.v or peak_a > LIMIT_FACTOR * path.a
+    return replace(res, duration=np.nan if bad else res.duration,
+                   status="LimitViolation" if bad else res.status, peak_velocity=peak_v,
+                   peak_acceleration=peak_a, peak_jerk=peak_j, accel_jump=jump)
+
+
+def _first_grid(clock, n, share=UNIFORM_SHARE):
+    """``n`` gridpoints on [0, 1] where toppra needs them on this path's optimum.
+
+    toppra's error accumulates where the optimum's squared path speed x*(s) = sd*^2 bends: per
+    segment of length h it loses about h^3 |x*''| / x*^(3/2) of time, so the grid density that
+    equidistributes the loss is ``sqrt(|x*''| / x*^(3/2))`` (x* from the exact optimum's clock;
+    its top 1 % capped at 10 times the 99th percentile), mixed with a uniform share ``share``.
+    On 50 fig8-shape-map paths: 200 points so placed were +0.46 % (median), as good as 300
+    uniform ones.
+    """
+    x = np.linspace(0.0, 1.0, _AUX_POINTS)
+    t = np.maximum.accumulate(clock(x))
+    h = x[1] - x[0]
+    xm = 0.5 * (x[1:] + x[:-1])
+    X = (h / np.maximum(np.diff(t), 1e-15 * h)) ** 2  # x* per aux interval
+    with np.errstate(over="ignore", invalid="ignore"):
+        phi = np.abs(np.gradient(np.gradient(X, xm), xm)) / np.maximum(X, 1e-12) ** 1.5
+    phi = np.where(np.isfinite(phi), phi, 0.0)
+    phi = np.minimum(phi, 10.0 * np.quantile(phi, 0.99))
+    dens = np.sqrt(phi)
+    dens = share + (1.0 - share) * (dens / dens.mean() if dens.mean() > 0 else 1.0)
+    w = np.concatenate([[0.0], np.cumsum(dens)])
+    grid = np.interp(np.linspace(0.0, w[-1], int(n)), w, x)
+    grid[0], grid[-1] = 0.0, 1.0
+    return grid
+
+
+def _segment_ends(motion):
+    """Dimensionless path parameter at the start and the end of every grid segment."""
+    s0 = motion.seg_s
+    ends = np.array([pp.x[-1] for pp in motion.pps])[motion.seg_piece]
+    s1 = np.where(np.append(motion.seg_piece[1:] == motion.seg_piece[:-1], False),
+                  np.append(s0[1:], 0.0), ends)
+    return s0, s1
+
+
+def _refined_grid(res: RetimeResult, path: _Path, rtol):
+    """The grid of ``res`` with its segments split where toppra loses time on the optimum or
+    breaks the limits.
+
+    A segment's loss is its duration minus the exact optimum's time between its ends (both
+    dimensionless, in units of the optimum); toppra's error is first order in the segment
+    length, so a segment is split into ``ceil(loss / target)`` parts (at most ``MAX_SPLIT``),
+    ``target = rtol / (2 * segments)``. A segment where the sampled |v| or |a| is above the
+    limit by more than ``rtol`` is split into ``MAX_SPLIT``; if nothing is split, every segment
+    is split in two.
+    """
+    m = res._motion
+    s0, s1 = _segment_ends(m)
+    loss = m.seg_dt - (path.clock(s1) - path.clock(s0))
+    parts = np.clip(np.ceil(loss / (0.5 * rtol / s0.size)), 1, MAX_SPLIT).astype(int)
+    prof = segment_profiles(m)[:, 0]
+    over = (np.max(np.abs(prof[1]), axis=1) > path.v * (1 + rtol)) \
+        | (np.max(np.abs(prof[2]), axis=1) > path.a * (1 + rtol))
+    parts[over] = MAX_SPLIT
+    if np.all(parts == 1):
+        parts[:] = 2
+    new = [np.linspace(a, b, k + 1)[1:-1] for a, b, k in zip(s0, s1, parts, strict=True) if k > 1]
+    return np.unique(np.concatenate([s0, s1, *new]))
+
+
+def _certified(path: _Path, rtol, start, budget, t0) -> RetimeResult:
+    """toppra from ``start`` gridpoints (:func:`_first_grid`), refined (:func:`_refined_grid`)
+    until within ``rtol`` of the exact optimum or ``budget`` gridpoints (all passes) are spent.
+
+    Status ``"ok"`` (first pass within ``rtol``), ``"refined"`` (a later pass) or
+    ``"inaccurate (+x.x %)"`` (the best pass, still above); a toppra failure on every pass
+    keeps the last pass's status. Peaks are computed for a pass within ``rtol`` (a
+    ``LimitViolation`` there is refined too) and for the result.
+    """
+    grid = _first_grid(path.clock, start)
+    spent, passes, best = 0, 0, None
+    while True:
+        res = _solve(path, grid.size, grid, t0, peaks=False)
+        spent, passes = spent + res.gridpoints, passes + 1
+        if res._motion is not None and res.excess <= rtol:
+            res = _checked(res, path)
+            if res.ok:
+                best = res
+                break
+        elif res._motion is not None and (best is None or res.excess < best.excess):
+            best = res
+        grid = _refined_grid(res, path, rtol) if res._motion is not None \
+            else np.unique(np.concatenate([grid, 0.5 * (grid[1:] + grid[:-1])]))
+        if spent + grid.size > budget:
+            break
+    if best is None:
+        return replace(res, passes=passes, solve_time=time.perf_counter() - t0)
+    if best.excess > rtol:
+        best = _checked(best, path)
+        if not best.ok:
+            return replace(best, passes=passes, solve_time=time.perf_counter() - t0)
+    status = "ok" if passes == 1 else "refined" if best.excess <= rtol \
+        else f"inaccurate (+{100 * best.excess:.1f} %)"
+    duration = best.toppra_duration if status in TRUSTED else np.nan
+    return replace(best, status=status, duration=duration, passes=passes,
+                   solve_time=time.perf_counter() - t0)
+
+
+def _retime(pieces_q, s_all, q_all, dq_all, v_max, a_max, gridpoints, t0, trimmed=(0.0, 0.0),
+            rtol=CERT_RTOL, budget=GRIDPOINT_BUDGET):
+    """Check the limits, prepare, then one uniform pass at ``gridpoints`` or (None) a certified
+    retiming (:func:`_certified`). ``pieces_q``: PPoly q(s) per piece, physical."""
+    v, a = float(v_max), float(a_max)
+    if not (v > 0 and a > 0):
+        return _failure(f"error: limits must be > 0 (v_max = {v_max}, a_max = {a_max})", 0, t0)
+    if gridpoints is not None and int(gridpoints) < 2:
+        return _failure(f"error: gridpoints = {gridpoints}: need >= 2", 0, t0)
+    path = _prepare(pieces_q, s_all, q_all, dq_all, v, a, trimmed)
+    if path is None:
+        motion = rest_motion(np.array([float(q_all[0])]))
+        return RetimeResult(0.0, "ok", 0, time.perf_counter() - t0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+                            motion, excess=0.0)
+    if gridpoints is None:
+        return _certified(path, rtol, START_GRIDPOINTS, budget, t0)
+    res = _solve(path, int(gridpoints), None, t0)
+    if res.ok and res.excess > rtol:
+        return replace(res, status=f"inaccurate (+{100 * res.excess:.1f} %)", duration=np.nan)
+    return res
+
+
+def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
+                budget=GRIDPOINT_BUDGET) -> RetimeResult:
     """Time-optimal retiming of a sampled 1-DOF path q(s) under |v| <= v_max, |a| <= a_max.
 
     The path is the cubic Hermite interpolant of the samples with their exact derivative; on
@@ -199,7 +410,11 @@ def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None) -> RetimeResult:
     v_max, a_max : float
         Positive limits.
     gridpoints : int, optional
-        toppra gridpoints (default ``DEFAULT_GRIDPOINTS``).
+        One pass at this many uniform gridpoints (status ``"ok"`` or ``"inaccurate"`` by
+        ``rtol``, no refinement); default: certified against the exact optimum (``_certified``:
+        ``START_GRIDPOINTS`` placed where the optimum needs them, refined within ``budget``).
+    rtol, budget : float, int
+        The tolerance on ``duration / optimum - 1`` and the gridpoints all passes may spend.
 
     Returns
     -------
@@ -215,7 +430,8 @@ def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None) -> RetimeResult:
         if s.ndim != 1 or s.shape != q.shape or s.shape != dq.shape or s.size < 2:
             raise ValueError(f"s, q, dq_ds must be 1-D of one length >= 2 "
                              f"(got shapes {s.shape}, {q.shape}, {dq.shape})")
-        cuts = kink_cuts(s, q[None], dq[None], "q")
+        s, Q, dQ, cuts = path_samples(s, q[None], dq[None], "q")
+        q, dq = Q[0], dQ[0]
         scale = float(np.ptp(q))
         i0, i1 = trim_ends(q, cuts, TRIM_RTOL * scale) if scale > 0 else (0, s.size - 1)
         bounds = np.concatenate([[i0], cuts[(cuts > i0) & (cuts <= i1)], [i1 + 1]])
@@ -224,10 +440,11 @@ def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None) -> RetimeResult:
     except ValueError as e:
         return _failure(f"error: {e}", 0, t0)
     return _retime(pieces, s, q, dq, v_max, a_max, gridpoints, t0,
-                   (q[i0] - q[0], q[-1] - q[i1]))
+                   (q[i0] - q[0], q[-1] - q[i1]), rtol, budget)
 
 
-def retime_waypoints(times, positions, v_max, a_max, gridpoints=None) -> RetimeResult:
+def retime_waypoints(times, positions, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
+                     budget=GRIDPOINT_BUDGET) -> RetimeResult:
     """Time-optimal retiming of the clamped cubic spline through the waypoints.
 
     The path is ``CubicSpline(times, positions, bc_type="clamped")`` (zero end slopes: rest
@@ -244,7 +461,11 @@ def retime_waypoints(times, positions, v_max, a_max, gridpoints=None) -> RetimeR
     v_max, a_max : float
         Positive limits.
     gridpoints : int, optional
-        toppra gridpoints (default ``DEFAULT_GRIDPOINTS``).
+        One pass at this many uniform gridpoints (status ``"ok"`` or ``"inaccurate"`` by
+        ``rtol``, no refinement); default: certified against the exact optimum (``_certified``:
+        ``START_GRIDPOINTS`` placed where the optimum needs them, refined within ``budget``).
+    rtol, budget : float, int
+        The tolerance on ``duration / optimum - 1`` and the gridpoints all passes may spend.
 
     Returns
     -------
@@ -268,27 +489,34 @@ def retime_waypoints(times, positions, v_max, a_max, gridpoints=None) -> RetimeR
     ss = np.union1d(np.linspace(0.0, 1.0, 2001), sw)  # for the exact optimum (time unit) only
     qs = cs(ss)
     qs[0], qs[-1] = positions[0], positions[-1]
-    return _retime([cs], ss, qs, cs(ss, 1), v_max, a_max, gridpoints, t0)
+    return _retime([cs], ss, qs, cs(ss, 1), v_max, a_max, gridpoints, t0, (0.0, 0.0), rtol, budget)
 
 
 
-def _baseline(res: RetimeResult, via: float) -> BaselineResult:
-    """A retiming as a baseline result; extras ``gridpoints`` and ``solve_time`` if ok."""
+def _baseline(res: RetimeResult, via: float, name: str) -> BaselineResult:
+    """A retiming as the baseline ``name``'s result, whatever the status, with the extras
+    ``gridpoints``, ``solve_time``, ``excess`` (over the exact optimum of the same path: the
+    certificate) and ``passes`` that its registry entry lists as columns."""
+    extras = {"gridpoints": res.gridpoints, "solve_time": res.solve_time, "excess": res.excess,
+              "passes": res.passes}
+    extras = {k: x for k, x in extras.items() if k in BASELINES[name].columns}
     if not res.ok:
-        return BaselineResult(status=str(res.status), solve_time=res.solve_time)
-    return BaselineResult(res.duration, "ok", res.solve_time,
-                          res.via_time(via) if np.isfinite(via) else np.nan,
-                          {"gridpoints": res.gridpoints, "solve_time": res.solve_time},
+        return BaselineResult(status=str(res.status), solve_time=res.solve_time, extras=extras)
+    return BaselineResult(res.duration, res.status, res.solve_time,
+                          res.via_time(via) if np.isfinite(via) else np.nan, extras,
                           profile=res.evaluate)
 
 
 def run_toppra_path(case: BaselineCase) -> BaselineResult:
-    """The ``toppra_path`` baseline: the homotopy's own path, retimed."""
-    return _baseline(retime_path(*case.path, case.v_max, case.a_max), case.via)
+    """The ``toppra_path`` baseline: the homotopy's own path (cached on the case), retimed and
+    certified against its exact optimum (status ``ok``, ``refined`` or ``inaccurate``)."""
+    return _baseline(retime_path(*case.path, case.v_max, case.a_max), case.via, "toppra_path")
 
 
 def run_toppra_waypoints(case: BaselineCase) -> BaselineResult:
-    """The ``toppra_waypoints`` baseline: the clamped spline through the waypoints, retimed."""
+    """The ``toppra_waypoints`` baseline: the clamped spline through the waypoints, retimed and
+    certified against the exact optimum along that spline (as ``toppra_path``)."""
     times = [0.0, case.t_v, case.t_s] if case.has_via else [0.0, case.t_s]
     pos = [case.q0, case.via, case.final] if case.has_via else [case.q0, case.final]
-    return _baseline(retime_waypoints(times, pos, case.v_max, case.a_max), case.via)
+    return _baseline(retime_waypoints(times, pos, case.v_max, case.a_max), case.via,
+                     "toppra_waypoints")

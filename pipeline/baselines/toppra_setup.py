@@ -42,13 +42,18 @@ motions). With the measures below: 99 ok, none below the optimum, median +0.20 %
 * **Known limit.** toppra keeps the path acceleration constant per grid segment; where the joint
   is fast while dq/ds grows by orders of magnitude over a short stretch (the end term's flat
   start just after a via kink) it cannot follow and slows the joint down: 12 of the 100 paths
-  over +1 %, at most +31 %. A larger cap and a pseudo-arc-length reparametrization did not help.
-  Compare ``duration`` with ``optimum``.
+  over +1 %, at most +31 %. A larger cap, a pseudo-arc-length reparametrization, more
+  gridpoints and a cap from the optimum's own sd did not help. The 1-DOF retimings are
+  certified against the exact optimum (:mod:`pipeline.baselines.toppra_path`): such a result is
+  ``inaccurate (+x.x %)``, not a trusted duration.
+* **Slivers.** Samples closer than ``SLIVER_RTOL`` (not a kink) are one sample
+  (:func:`drop_slivers`).
 * **Failures** are retried with other gridpoint counts (``RETRY_FACTORS``) and otherwise returned
   as a status; nothing is raised.
 
-Default ``DEFAULT_GRIDPOINTS`` = 1000, uniform in s (time-uniform and Chebyshev grids were not
-better). The error is first order, below ``ERROR_COEF / gridpoints`` = 3 / N on these paths
+``DEFAULT_GRIDPOINTS`` = 1000, uniform in s, for a single pass (time-uniform and Chebyshev
+grids were not better; a grid from the exact optimum's sd*^2 is, see ``toppra_path``).
+The error is first order, below ``ERROR_COEF / gridpoints`` = 3 / N on these paths
 (not on the known-limit ones above): at 1000 gridpoints clamped spline +0.023 %,
 Williams' polynomial under its own peaks +0.13 %, the article's via-point figures 2, 4, 6, 8, 9
 +0.11 % to +0.26 %, about 19 ms a call here (100 gridpoints: +0.23 % to +2.6 %, 3-6 ms; 2000:
@@ -74,7 +79,10 @@ __all__ = [
     "STRETCH_SEGMENTS",
     "TRIM_RTOL",
     "X_CAP",
-    "kink_cuts",
+    "SLIVER_RTOL",
+    "drop_slivers",
+    "path_samples",
+    "resample_grid",
     "scaled_pieces",
     "solve_scaled",
     "toppra_classes",
@@ -108,6 +116,9 @@ STRETCH_SEGMENTS = 4
 
 PARALLEL_TOL = 1e-6
 """Unit slope vectors (dimensionless) closer than this per joint count as one direction."""
+
+SLIVER_RTOL = 1e-9
+"""Samples closer than this times the range of s (and not a kink) are one sample."""
 
 _MIN_PIECE_POINTS = 16
 
@@ -200,12 +211,6 @@ def toppra_classes():
 # ----------------------------------------------------------------------------------------------
 
 
-# ----------------------------------------------------------------------------------------------
-# solving (dimensionless: s in [0, 1], q~ = (q - q_ref) / Q, time in units of tau). Any number of
-# joints: PPolys are vector-valued (coefficients (k, m, dof)), q_ref, Q, slopes, limits (dof,).
-# ----------------------------------------------------------------------------------------------
-
-
 def vector_norm(x):
     return float(np.sqrt(np.dot(x, x)))  # |x| exactly for one joint
 
@@ -253,30 +258,52 @@ class _Fail(Exception):
     pass
 
 
-def _solve_pieces(pieces, v, a, n_total, eps, w_start, w_end, sd_start=None, sd_end=None):
+def resample_grid(grid, n):
+    """``n`` points with the density of the sorted ``grid`` (its quantiles), ends kept."""
+    out = np.interp(np.linspace(0.0, 1.0, int(n)), np.linspace(0.0, 1.0, grid.size), grid)
+    out[0], out[-1] = grid[0], grid[-1]
+    return out
+
+
+def _piece_grid(x0, x1, n, grid):
+    """Gridpoints of the piece [x0, x1]: ``n`` uniform ones, or those of the whole path's
+    ``grid`` inside it (ends added; uniform if fewer than ``_MIN_PIECE_POINTS``)."""
+    if grid is not None:
+        inner = grid[(grid > x0) & (grid < x1)]
+        if inner.size + 2 >= _MIN_PIECE_POINTS:
+            return np.concatenate([[x0], inner, [x1]])
+        n = _MIN_PIECE_POINTS
+    out = np.linspace(x0, x1, max(_MIN_PIECE_POINTS, n))
+    out[0], out[-1] = x0, x1
+    return out
+
+
+def _solve_pieces(pieces, v, a, n_total, eps, w_start, w_end, sd_start=None, sd_end=None,
+                  grid=None):
     """toppra on consecutive pieces, joined exactly at their junctions.
 
     ``v, a, eps``: per joint, (dof,). ``w_start``/``w_end``: the largest joint speed (dq~/dt~,
     1-DOF) allowed where the path begins/ends (after a trimmed end stretch), or None for a joint
     at rest there. ``sd_start``/``sd_end``: the same as the largest path speed (multi-DOF).
+    ``grid``: gridpoints over the whole path (dimensionless s), else ``n_total`` uniform ones.
     """
     PPolyPath, CappedVelocity, TOPPRA = toppra_classes()
     lengths = np.array([p.pp.x[-1] - p.pp.x[0] for p in pieces])
     for p, ln in zip(pieces, lengths, strict=True):
-        p.n = max(_MIN_PIECE_POINTS, int(round(n_total * ln / lengths.sum())))
-        grid = np.linspace(p.pp.x[0], p.pp.x[-1], p.n)
-        grid[0], grid[-1] = p.pp.x[0], p.pp.x[-1]
+        grid_p = _piece_grid(p.pp.x[0], p.pp.x[-1], int(round(n_total * ln / lengths.sum())), grid)
+        p.n = grid_p.size
         # a free rest end is bounded by the velocity row of its neighbouring gridpoint: toppra's
         # sd^2 is linear in s over a segment, and a larger end value overshoots |v| inside the
         # first segment (1.75 times v_max on velocity-limited splines, 0.17 % below the optimum)
         with np.errstate(divide="ignore"):
             p.x_free_start = min(p.x_free_start,
-                                 float(np.min((v / np.abs(p.pp(grid[1], 1))) ** 2)))
-            p.x_free_end = min(p.x_free_end, float(np.min((v / np.abs(p.pp(grid[-2], 1))) ** 2)))
+                                 float(np.min((v / np.abs(p.pp(grid_p[1], 1))) ** 2)))
+            p.x_free_end = min(p.x_free_end,
+                               float(np.min((v / np.abs(p.pp(grid_p[-2], 1))) ** 2)))
         p.algo = TOPPRA(
             [CappedVelocity(np.stack([-v, v], axis=1), X_CAP),
              _toppra().constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1))],
-            PPolyPath(p.pp), gridpoints=grid, parametrizer="ParametrizeConstAccel",
+            PPolyPath(p.pp), gridpoints=grid_p, parametrizer="ParametrizeConstAccel",
             solver_wrapper="seidel",
         )
 
@@ -334,10 +361,12 @@ def scaled_pieces(pieces_q, q_ref, scale_q):
     return pps
 
 
-def solve_scaled(pps, vt, at, n_req, w_start=None, w_end=None, sd_start=None, sd_end=None):
+def solve_scaled(pps, vt, at, n_req, w_start=None, w_end=None, sd_start=None, sd_end=None,
+                 grid=None):
     """toppra on the dimensionless pieces, retried with ``RETRY_FACTORS``.
 
-    Returns ``(status, gridpoints used, solved pieces)``.
+    ``grid``: sorted gridpoints over [0, 1] (their density is kept on a retry), else ``n_req``
+    uniform ones. Returns ``(status, gridpoints used, solved pieces)``.
     """
     d_max = np.max([np.max(np.abs(pp(np.union1d(pp.x, np.linspace(pp.x[0], pp.x[-1], 1001)), 1)),
                            axis=0) for pp in pps], axis=0)
@@ -347,8 +376,10 @@ def solve_scaled(pps, vt, at, n_req, w_start=None, w_end=None, sd_start=None, sd
         pieces = [_piece(pp, eps, at) for pp in pps]
         try:
             with _quiet_toppra(), np.errstate(all="ignore"):
-                _solve_pieces(pieces, vt, at, max(_MIN_PIECE_POINTS, round(n_req * f)), eps,
-                              w_start, w_end, sd_start, sd_end)
+                n_f = max(_MIN_PIECE_POINTS, round(n_req * f))
+                _solve_pieces(pieces, vt, at, n_f, eps, w_start, w_end, sd_start, sd_end,
+                              None if grid is None else grid if f == 1.0
+                              else resample_grid(grid, round(grid.size * f)))
         except _Fail as e:
             status = str(e)
         except Exception as e:  # toppra raising is a status too
@@ -384,8 +415,37 @@ def trim_ends(q, cuts, tol):
     return i0, i1
 
 
-def kink_cuts(s, Q, dQ, name):
-    """Check path samples (s (m,), Q and dQ (dof, m)); the indices that start a new piece.
+def drop_slivers(s, Q, dQ):
+    """The samples without those closer than ``SLIVER_RTOL`` of the range to a neighbour (but not
+    at the same s: a kink). A sliver is a Hermite segment whose curvature is rounding noise: a
+    uniform time grid with a point one ulp after t_v (t_v / t_s = 0.6) gave q'' ~ 1e16 there,
+    a stop in toppra's motion and +3.4 % over the exact optimum; with t_v = 1.8 (1 - 1e-16), t_s
+    = 3 that sample even has the kink's s (three equal s). Of a close pair the sample that is
+    not a kink's or an end's goes; of three or more equal s the first and the last stay (the
+    left and right limits). ``s`` non-decreasing."""
+    ds = np.diff(s)
+    middle = np.flatnonzero((ds[:-1] == 0) & (ds[1:] == 0)) + 1  # a third sample at a kink's s
+    if middle.size:
+        keep = np.ones(s.size, bool)
+        keep[middle] = False
+        s, Q, dQ = s[keep], Q[:, keep], dQ[:, keep]
+        ds = np.diff(s)
+    close = np.flatnonzero((ds > 0) & (ds < SLIVER_RTOL * (s[-1] - s[0])))
+    if close.size == 0:
+        return s, Q, dQ
+    kink = np.zeros(s.size, bool)
+    kink[1:] |= ds == 0
+    kink[:-1] |= ds == 0
+    kink[[0, -1]] = True
+    drop = np.where(kink[close + 1], close, close + 1)
+    keep = np.ones(s.size, bool)
+    keep[drop[~kink[drop]]] = False
+    return s[keep], Q[:, keep], dQ[:, keep]
+
+
+def path_samples(s, Q, dQ, name):
+    """Checked path samples (s (m,), Q and dQ (dof, m)) without slivers (:func:`drop_slivers`)
+    and the indices that start a new piece (after a kink): ``s, Q, dQ, cuts``.
 
     Raises ValueError (one line) on non-finite samples, decreasing s, a kink whose positions
     differ or a piece of fewer than 2 samples.
@@ -395,10 +455,12 @@ def kink_cuts(s, Q, dQ, name):
     ds = np.diff(s)
     if np.any(ds < 0) or not s[-1] > s[0]:
         raise ValueError("s must be non-decreasing with s[-1] > s[0]")
+    s, Q, dQ = drop_slivers(s, Q, dQ)
+    ds = np.diff(s)
     cuts = np.flatnonzero(ds == 0) + 1
     scale = np.ptp(Q, axis=1)[:, None]
     if np.any(np.abs(Q[:, cuts] - Q[:, cuts - 1]) > 1e-9 * scale):
         raise ValueError(f"a repeated s (kink) needs equal {name} on both samples")
     if np.any(np.diff(cuts) < 2) or (cuts.size and (cuts[0] < 2 or cuts[-1] > s.size - 2)):
         raise ValueError("each piece between kinks needs >= 2 samples")
-    return cuts
+    return s, Q, dQ, cuts

@@ -9,10 +9,11 @@ import numpy as np
 import pandas as pd
 
 from ..domain import SHAPES, WAYPOINTS
+from ..errors import DesignError
 from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one, violation
 from .goals import Goals
 from .result import Design, violation_message
-from .space import prepare
+from .space import check_search, prepare
 
 __all__ = ["pareto_front", "non_dominated"]
 
@@ -53,7 +54,8 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
 
     t0 = time.perf_counter()
     if not goals.pareto:
-        raise ValueError("pareto_front needs goals.pareto (two or three objectives)")
+        raise DesignError("pareto: pareto_front needs goals.pareto (two or three objectives)")
+    check_search(size=size, generations=generations, seed=seed)
     decode, notes, searched, names, bounds = prepare(problem, goals)
     objs, cnames = list(goals.pareto), constraint_names(goals)
     count = [0]

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from ..errors import DesignError
+
 __all__ = ["CONTINUITY", "REST", "OBJECTIVES", "Goals", "goal_problems", "level"]
 
 CONTINUITY = ("C0", "C1", "C2")
@@ -58,7 +60,7 @@ class Goals:
     def __post_init__(self):
         problems = goal_problems(**{f.name: getattr(self, f.name) for f in fields(self)})
         if problems:
-            raise ValueError("{}: {}".format(*problems[0]))
+            raise DesignError("{}: {}".format(*problems[0]))
 
     @property
     def limited(self) -> bool:

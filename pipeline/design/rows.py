@@ -104,7 +104,7 @@ def _motion_rows(row) -> list[dict]:
     tp = m.toppra
     motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
               "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,
-              "robot_toppra_ratio": m.t_s / tp.duration if tp.status == "ok" else np.nan,
+              "robot_toppra_ratio": m.t_s / tp.duration if tp.ok else np.nan,
               "robot_lower_bound": m.lower_bound}
     rows = []
     for j, d in enumerate(m.joints):

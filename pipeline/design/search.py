@@ -18,7 +18,7 @@ from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one,
 from .front import pareto_front
 from .goals import Goals
 from .result import Design, violation_message
-from .space import prepare
+from .space import check_search, prepare
 
 __all__ = ["design"]
 
@@ -35,9 +35,12 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
 
     Raises
     ------
-    ValueError
-        A problem without via point, non-finite values, ``t_v`` outside ``(0, t_s)``.
+    DesignError
+        A problem without via point, non-finite values, ``t_v`` outside ``(0, t_s)``, search
+        options out of range (:func:`pipeline.design.space.check_search`).
     """
+    check_search(seed=seed, population=population, generations=generations,
+                 front_size=front_size)
     if goals.pareto:
         return pareto_front(problem, goals, size=front_size, generations=generations, seed=seed)
     t0 = time.perf_counter()

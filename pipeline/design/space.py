@@ -15,7 +15,8 @@ from dataclasses import replace
 import numpy as np
 
 from .. import shapes
-from ..domain import WAYPOINTS, pole_bound
+from ..domain import WAYPOINTS, domain_violations, pole_bound, pole_margin
+from ..errors import DesignError
 from .goals import CONTINUITY, REST, Goals, level
 
 __all__ = ["LNLN_BASE", "LN_GAP", "LN_SCALE", "search_space", "term", "decode", "attainable",
@@ -52,7 +53,8 @@ def term(lvl, xm, xb, T):
         return np.exp(np.exp(xm)), pole_bound(T) - np.exp(xb)
     if lvl == 1:
         with np.errstate(invalid="ignore", divide="ignore"):
-            hi = np.log(np.minimum(shapes.max_slope_log_base(T), 700.0)) - 1e-6
+            # the rule's shape stays the domain's rounding margin below the pole bound
+            hi = np.log(np.minimum(shapes.max_slope_log_base(T, 2.0 * pole_margin(T)), 700.0)) - 1e-6
         lo = np.minimum(LNLN_BASE[0], hi - 1.0)
         m = np.exp(np.exp(lo + xm * (hi - lo)))
         return m, shapes.slope_shape(T, m)
@@ -105,18 +107,33 @@ def _rule_holds(lvl, T) -> bool:
     return bool(T > 1.003 and np.isfinite(m) and b < pole_bound(T))
 
 
+#: Smallest value of each search option (a study's ``[design]`` table has the same minima).
+SEARCH_MINIMA = {"seed": 0, "population": 5, "generations": 1, "front_size": 4, "size": 4}
+
+
+def check_search(**options) -> None:
+    """DesignError for a search option that is not an integer at or above its minimum."""
+    for k, v in options.items():
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < SEARCH_MINIMA[k]:
+            raise DesignError(f"{k} = {v!r}: an integer >= {SEARCH_MINIMA[k]} is required")
+
+
 def check_problem(problem) -> dict:
-    """The problem's :data:`pipeline.domain.WAYPOINTS` as floats; ValueError if one is missing,
+    """The problem's :data:`pipeline.domain.WAYPOINTS` as floats; DesignError if one is missing,
     not finite, or ``t_v`` is outside ``(0, t_s)``."""
     out = {}
     for k in WAYPOINTS:
         v = problem.get(k)
         if v is None or isinstance(v, bool) or not np.isfinite(float(v)):
-            raise ValueError(f"{k} = {v!r}: a finite number is required (the design needs "
-                             "q0, via, final, t_v and t_s)")
+            raise DesignError(f"{k} = {v!r}: a finite number is required (the design needs "
+                              "q0, via, final, t_v and t_s)")
         out[k] = float(v)
     if not 0 < out["t_v"] < out["t_s"]:
-        raise ValueError(f"t_v = {out['t_v']:g}: needs 0 < t_v < t_s = {out['t_s']:g}")
+        raise DesignError(f"t_v = {out['t_v']:g}: needs 0 < t_v < t_s = {out['t_s']:g}")
+    # the numerical domain of the waypoints and times (stand-in shapes far from their poles)
+    for err in domain_violations(**{k: out[k] for k in ("q0", "final", "t_s", "via", "t_v")},
+                                 n=2.0, a=-1.0, n_v=2.0, a_v=-1.0):
+        raise DesignError(str(err))
     return out
 
 

@@ -9,11 +9,12 @@ from __future__ import annotations
 import math
 
 from ..design import CONTINUITY, OBJECTIVES, REST, goal_problems
+from ..design.space import SEARCH_MINIMA
 from .messages import _did_you_mean, _q, _table, _tname
 from .schema import DESIGN_AXES, DESIGN_DEFAULTS, LIMIT_KEYS
 from .values import _BAD, _integer, _positive, _scalar, _values
 
-_MINIMUM = {"front_size": 4, "population": 5, "generations": 1, "seed": 0}
+_MINIMUM = {k: SEARCH_MINIMA[k] for k in ("front_size", "population", "generations", "seed")}
 _MAXIMUM = {"front_size": 100_000, "population": 100_000, "generations": 1_000_000,
             "seed": 2**63 - 1}
 

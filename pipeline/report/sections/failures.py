@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from ...baselines.result import TRUSTED
 from ..blocks import Section, Table, Text, cells, short
 from ..run import OK_STATUS, Run, varying_inputs
 
@@ -44,7 +45,7 @@ def _baseline_failures(run: Run) -> pd.DataFrame | None:
     rows = []
     for b in run.baselines:
         s = run.df[f"{b}_status"].fillna("").astype(str)
-        bad = ~(s.eq("ok") | s.eq("") | s.str.startswith("n/a"))
+        bad = ~(s.isin(TRUSTED) | s.eq("") | s.str.startswith("n/a"))
         for status, group in run.df[bad].groupby(s[bad], sort=True):
             ex = ", ".join(group["case_id"].head(3))
             rows.append([b, short(status, 160), str(len(group)), ex])

@@ -8,6 +8,7 @@ from matplotlib.figure import Figure as MplFigure
 from matplotlib.lines import Line2D
 
 from ...baselines.registry import BASELINES, METHODS, title
+from ...baselines.result import TRUSTED
 from ...cases import case_profiles
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt, short
 from ..plots import png, rgb
@@ -52,7 +53,7 @@ def section(run: Run) -> Section | None:
         caption = f"{heading}. Case `{r['case_id']}`."
         if notes:
             caption += " Not drawn: " + "; ".join(notes) + "."
-        newer = [b for b in run.baselines if b in rec.profiles and r.get(f"{b}_status") != "ok"]
+        newer = [b for b in run.baselines if b in rec.profiles and r.get(f"{b}_status") not in TRUSTED]
         if newer:
             caption += (" Drawn although the run recorded a failure (the installed library "
                         f"solves it now): {', '.join(newer)}; its table row is the run's.")

@@ -6,6 +6,8 @@ from datetime import UTC, datetime
 
 import pandas as pd
 
+from ...baselines.registry import BASELINES, HOMOTOPY
+from ...baselines.result import TRUSTED
 from ..blocks import Section, Table, Text
 from ..run import OK_STATUS, Run
 
@@ -46,4 +48,20 @@ def section(run: Run) -> Section:
     ct = pd.DataFrame({"status": order, "cases": [str(int(counts[s])) for s in order]})
     classes = ["ok" if s in OK_STATUS else "bad" for s in order]
     blocks.append(Table(ct, "Cases by status", classes))
+    if run.baselines:
+        blocks.append(_methods_table(run))
     return Section("Overview", "overview", blocks)
+
+
+def _methods_table(run: Run) -> Table:
+    """Each method that ran, in one line: what it is, under which limits, what is free at the
+    via point, and on how many cases its duration is trusted (a ratio is shown only there)."""
+    rows = [(HOMOTOPY.title, HOMOTOPY.description, "–")]
+    for name in run.baselines:
+        status = run.df[f"{name}_status"].astype(str)
+        trusted = int(status.isin(TRUSTED).sum())
+        rows.append((BASELINES[name].title, BASELINES[name].description,
+                     f"{trusted} of {len(status)}"))
+    return Table(pd.DataFrame(rows, columns=["method", "what it is", "trusted durations"]),
+                 "Methods compared (t_s / T is reported only where the duration is trusted: "
+                 "status ok or refined)")

@@ -25,7 +25,7 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
     s, Q, dQ = joint_path(g[list(INPUTS)].to_dict("records"), float(first["t_v"]), t_s)
     t, Y = s * t_s, np.stack([Q, dQ / t_s])  # the path is the design itself, s = t / t_s
     tp = retime_joint_path(s, Q, dQ, v_max, a_max)
-    if tp.status == "ok":
+    if tp.ok:
         tt = np.linspace(0.0, tp.duration, 400)
         Z = tp.evaluate(tt, order=1)
     fig = MplFigure(figsize=(11, 3.6))
@@ -35,7 +35,7 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
         name = str(g["joint_name"].iloc[j])
         ax_q.plot(t, Y[0, j], color=color, label=name)
         ax_v.plot(t, np.abs(Y[1, j]) / v_max[j], color=color)
-        if tp.status == "ok":
+        if tp.ok:
             ax_q.plot(tt, Z[0, j], color=color, ls="--", lw=0.9)
             ax_v.plot(tt, np.abs(Z[1, j]) / v_max[j], color=color, ls="--", lw=0.9)
     ax_q.set_xlabel("t (s)")
