@@ -26,7 +26,7 @@ from .domain import INPUTS
 from .errors import one_line
 from .limits import shortest_duration
 from .metrics import METRICS, trajectory_metrics
-from .recording import CaseRecording, write_chunk_recording
+from .recording import CaseRecording, recording_problem, write_chunk_recording
 from .solvers import solve_batch
 from .study import KINDS
 
@@ -117,7 +117,9 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     baselines : dict of str to bool
         Which of :data:`BASELINES` to compute.
     recording : (path, recording_id) or None
-        Write the chunk's profiles and traces to this ``.rrd`` file (atomically).
+        Write the chunk's profiles and traces to this ``.rrd`` file (atomically).  A case that
+        cannot be recorded is left out of it and its row gets status ``"error"`` with the
+        reason (:func:`pipeline.recording.recording_problem`).
     kind : str
         The study's kind (:data:`pipeline.study.KINDS`): a design or robot study's cases are
         problems, designed first; a limits study's get their shortest feasible times first.
@@ -135,8 +137,24 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     rows = conform(rows, cases.columns, baselines, kind)
     if recording is not None:
         path, recording_id = recording
-        write_chunk_recording(path, recording_id, recs)
+        write_chunk_recording(path, recording_id, _recordable(rows, recs))
     return rows
+
+
+def _recordable(rows: pd.DataFrame, recs: list) -> list:
+    """The recordings that can be written; a case whose recording cannot (times beyond what
+    Rerun holds, say) is left out and its row (every row of it) becomes an ``"error"`` saying
+    why, so that one case does not cost its chunk's recording."""
+    keep = []
+    for rec in recs:
+        problem = recording_problem(rec)
+        if problem is None:
+            keep.append(rec)
+            continue
+        mine = rows["case_id"] == rec.case_id
+        rows.loc[mine, "status"] = "error"
+        rows.loc[mine, "message"] = f"not recorded: {problem}"
+    return keep
 
 
 def case_profiles(cases: pd.DataFrame, baselines: dict | None = None):

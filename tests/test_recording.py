@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rerun.chunk import RrdReader
 
 from pipeline import recording as R
@@ -282,6 +284,38 @@ def test_bad_input_writes_nothing(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="duplicate"):
         R.write_chunk_recording(tmp_path / "x.rrd", RID, [make_case(rng, "d"), make_case(rng, "d")])
     assert list(tmp_path.iterdir()) == []
+
+
+@settings(max_examples=25, deadline=None)
+@given(scale=st.floats(1e-12, 1e300), sign=st.sampled_from([1.0, -1.0]),
+       where=st.sampled_from(["time", "nan time", "inf time", "trace"]))
+def test_a_case_is_recordable_exactly_when_its_times_fit_in_nanoseconds(tmp_path_factory, scale,
+                                                                        sign, where) -> None:
+    """recording_problem says beforehand what the writer refuses: times beyond int64 ns (Rerun
+    rejected the whole file, "Time columns had nulls"), non-finite times, unusable traces."""
+    tmp = tmp_path_factory.mktemp("scale")
+    rng = np.random.default_rng(1)
+    case = make_case(rng, "c", trace=True)
+    t, y = case.profiles["homotopy"]
+    t = sign * t / t.max() * scale
+    if where != "time":
+        t[3] = {"nan time": np.nan, "inf time": np.inf}.get(where, t[3])
+    if where == "trace":
+        case.trace["i"] = case.trace["i"].astype(float)
+        case.trace.loc[2, "i"] = 1e300  # not an int64 iteration
+    case.profiles["homotopy"] = (t, y)
+    fits = where == "time" and scale <= R.MAX_TIME
+    problem = R.recording_problem(case)
+    assert (problem is None) == fits, problem
+    path = tmp / "c.rrd"
+    if fits:
+        R.write_chunk_recording(path, RID, [case])
+        assert_recording_holds(R.read_recording(path), [case])
+    else:
+        assert "'c'" in problem and "\n" not in problem
+        with pytest.raises(ValueError, match="beyond|non-finite|integers"):
+            R.write_chunk_recording(path, RID, [case])
+        assert list(tmp.iterdir()) == []
 
 
 def test_truncated_file_is_rejected(tmp_path: Path) -> None:

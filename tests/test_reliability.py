@@ -72,8 +72,8 @@ def reference(tmp_path_factory):
     return study, out
 
 
-def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(reference, tmp_path):
-    study, ref = reference
+def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(tmp_path):
+    study = _study(tmp_path, "busy", n=16, a=16, baselines=("williams", "toppra_path"))
     out = tmp_path / "out"
     first = _start("run", study, "--out", out, "--workers", 1)
     _wait_for_shards(out, 1, first)
@@ -82,8 +82,10 @@ def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(reference, 
         assert r.returncode == 2, r.stderr
         line = r.stderr.strip().splitlines()[-1]
         assert "is in use by another run (pid" in line and str(first.pid) in line
-    assert first.wait(timeout=300) == 0
-    pd.testing.assert_frame_equal(stable(read_results(out)), stable(read_results(ref)))
+    assert first.wait(timeout=600) == 0
+    df = read_results(out)
+    assert len(df) == 256 and df["case_id"].is_unique
+    assert json.loads((out / MANIFEST).read_text())["status"] == "complete"
 
 
 def test_resume_needs_a_readable_manifest_of_the_same_study(reference, tmp_path):

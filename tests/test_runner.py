@@ -6,7 +6,9 @@ import contextlib
 import io
 import json
 import os
+import re
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
@@ -22,9 +24,11 @@ from hypothesis import strategies as st
 import pipeline
 from pipeline import model
 from pipeline import recording as R
-from pipeline.cases import FAULT_ENV
+from pipeline.cases import FAULT_ENV, solve_chunk
 from pipeline.cli import main
+from pipeline.executors import NO_WORKERS_TIMEOUT
 from pipeline.runner import read_results
+from pipeline.study import load_study
 from tests import browser
 from tests.runs import ROOT, fig8_map, run_cli
 
@@ -113,6 +117,43 @@ def _sweep(tmp_path, num_n=6) -> Path:
     return p
 
 
+def _limits_cases(tmp_path):
+    cases = load_study(ROOT / "studies" / "limits.toml").cases().iloc[:8].reset_index(drop=True)
+    cases.loc[3, ["v_max", "a_max"]] = 1e-9, 1e-12  # baselines take ~1e11 s
+    return cases, "limits", {"williams": True, "ruckig": True}
+
+
+def _huge_time_cases(tmp_path):
+    study = tmp_path / "huge.toml"
+    study.write_text(fig8_map("huge", 1, 8))  # 8 closed-form cases
+    cases = load_study(study).cases()
+    cases.loc[3, "t_s"] = 1e300  # refused by the domain check or by the recorder
+    return cases, "cases", {"williams": True}
+
+
+@pytest.mark.parametrize("make", [_limits_cases, _huge_time_cases])
+def test_a_case_that_cannot_be_recorded_is_an_error_row_and_its_chunk_is_recorded(tmp_path, make):
+    """Rerun holds times up to ~9.2e9 s (int64 ns): one case beyond it made the whole chunk's
+    recording fail, and all its cases ``failed``.  Directly through solve_chunk: whatever
+    reaches the recorder, not only what a study file lets through."""
+    cases, kind, baselines = make(tmp_path)
+    bad = cases["case_id"].iloc[3]
+    path = tmp_path / "chunk.rrd"
+    rows = solve_chunk(cases, baselines, (str(path), "rid"), kind)
+    plain = solve_chunk(cases, baselines, None, kind)
+    assert rows.loc[3, "status"] == "error"
+    if plain.loc[3, "status"] != "error":
+        assert rows.loc[3, "message"].startswith("not recorded: ")
+        assert "9.2e+09 s" in rows.loc[3, "message"]
+        assert rows.loc[3, "S_v"] == plain.loc[3, "S_v"]  # what was computed is kept
+    others = rows.drop(index=3)
+    assert others["status"].isin(["exact", "converged"]).all()
+    pd.testing.assert_frame_equal(stable(others), stable(plain.drop(index=3)))
+    R.verify(path)
+    assert set(R.read_info([path])) == set(others["case_id"])
+    assert not R.read_recording([path])["entity"].str.contains(bad, regex=False).any()
+
+
 @pytest.mark.slow
 def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
     study = _sweep(tmp_path, num_n=12)  # 192 cases, 24 chunks of 8
@@ -142,8 +183,6 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
 @pytest.mark.slow
 def test_a_case_that_kills_its_worker_is_retried_then_failed(tmp_path):
     study = _sweep(tmp_path, num_n=4)  # 64 cases
-    from pipeline.study import load_study
-
     victim = load_study(study).cases()["case_id"].iloc[21]
     out = tmp_path / "out"
     r = run_cli("run", study, "--out", out, "--workers", 2, env={FAULT_ENV: victim})
@@ -159,6 +198,83 @@ def test_a_case_that_kills_its_worker_is_retried_then_failed(tmp_path):
     keep = df["case_id"] != victim
     pd.testing.assert_frame_equal(stable(df[keep]), stable(want[want["case_id"] != victim]),
                                   check_index_type=False)
+
+
+@pytest.mark.slow
+def test_dask_bisects_a_killer_case_and_never_hangs(tmp_path):
+    """An injected case that kills every worker it runs on, on a real LocalCluster, several
+    times: the run ends (it hung once in four tries on an empty cluster: dask's nanny does
+    not restart a worker killed during its own start-up), the right case is ``failed``, every
+    other row is the process backend's, and dask's own logs stay off the terminal."""
+    study = _sweep(tmp_path, num_n=4)  # 64 cases, 8 chunks
+    victim = load_study(study).cases()["case_id"].iloc[21]
+    clean = tmp_path / "clean"
+    assert run_cli("run", study, "--out", clean, "--workers", 2).returncode == 0
+    want = read_results(clean)
+    want = want[want["case_id"] != victim]
+    for k in range(3):
+        out = tmp_path / f"dask{k}"
+        t0 = time.monotonic()
+        r = run_cli("run", study, "--out", out, "--workers", 2, "--backend", "dask",
+                    env={FAULT_ENV: victim, "CI": "1"}, timeout=240)
+        assert r.returncode == 0, r.stderr
+        assert time.monotonic() - t0 < 180
+        assert "Traceback" not in r.stderr and "distributed." not in r.stderr, r.stderr
+        df = read_results(out)
+        assert len(df) == 64 and df["case_id"].is_unique
+        bad = df[df["status"] == "failed"]
+        assert bad["case_id"].tolist() == [victim] and "worker died" in bad["message"].iloc[0]
+        pd.testing.assert_frame_equal(stable(df[df["case_id"] != victim]), stable(want),
+                                      check_index_type=False)
+        files = sorted((out / "recordings").glob("*.rrd"))  # pieces' files from the bisection
+        R.verify(files)
+        assert set(R.read_info(files)) == set(want["case_id"])
+
+
+@pytest.mark.slow
+def test_dask_without_workers_ends_the_run_in_one_line(tmp_path):
+    """A scheduler that never gets a worker: the run ends (exit 1, one line) instead of
+    waiting forever."""
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host",
+                                  "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(3)
+        t0 = time.monotonic()
+        r = run_cli("run", EXAMPLE, "--out", tmp_path / "out", "--backend", "dask", "--scheduler",
+                    f"tcp://127.0.0.1:{port}", env={"CI": "1"},
+                    timeout=NO_WORKERS_TIMEOUT + 120)
+        assert time.monotonic() - t0 < NO_WORKERS_TIMEOUT + 60
+    finally:
+        scheduler.terminate()
+        scheduler.wait(30)
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert "has had no worker" in lines[-1] and "--resume" in lines[-1], r.stderr
+    assert "Traceback" not in r.stderr
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert manifest["status"].startswith("failed")
+
+
+@pytest.mark.slow
+def test_edge_cases_print_no_warnings(tmp_path):
+    """The convergence study (a up to 2.46, the pole bound is 2.4641; the fixed point diverges
+    past r = 1) and a limits study whose baselines need 1e11 s: stderr holds the run's own lines,
+    no numpy/scipy/Rerun warning with its source excerpt."""
+    limits = tmp_path / "limits.toml"
+    limits.write_text((ROOT / "studies" / "limits.toml").read_text()
+                      .replace("v_max = 200.0", "v_max = [1e-9, 200.0]")
+                      .replace("[sampling]\nsamples = 301", "[sampling]\nsamples = 51"))
+    for study in (ROOT / "studies" / "convergence.toml", limits):
+        r = run_cli("run", study, "--out", tmp_path / study.stem, "--workers", 2, env={"CI": "1"})
+        assert r.returncode == 0, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert lines[0].startswith(f"{study.stem.split('.')[0]}: ") and " cases in " in lines[0]
+        noise = [x for x in lines[1:] if not re.fullmatch(r"\d+/\d+ cases, .* failures", x)]
+        assert not noise, r.stderr
 
 
 @pytest.mark.slow

@@ -9,7 +9,8 @@ written), then ``os.replace`` gives it its final name.
 Modules:
 
 - :mod:`.entities`: what a file holds (:class:`CaseRecording`), the entity layout, colours, info text;
-- :mod:`.write`: :func:`write_chunk_recording`, the inputs checked, then logged column-wise;
+- :mod:`.write`: :func:`write_chunk_recording`, the inputs checked (:func:`recording_problem`),
+  then logged column-wise;
 - :mod:`.streams`: the one Rerun stream per process and thread, switched from file to file;
 - :mod:`.blueprint`: the viewer's default layout;
 - :mod:`.read`: the files read back with Rerun's reader;
@@ -37,7 +38,7 @@ from .executable import merge_recordings, rerun_cli, verify
 from .extract import extract_cases
 from .read import read_info, read_recording, recording_ids
 from .viewer import open_viewer, viewer_command, web_viewer_url
-from .write import write_chunk_recording
+from .write import MAX_TIME, recording_problem, write_chunk_recording
 
 __all__ = [
     "APP_ID",
@@ -47,6 +48,8 @@ __all__ = [
     "TRACE_QUANTITIES",
     "CaseRecording",
     "RecordingError",
+    "MAX_TIME",
+    "recording_problem",
     "write_chunk_recording",
     "default_blueprint",
     "read_recording",

@@ -2,7 +2,9 @@
 
 Non-finite samples (``zeta = ±inf`` before the iteration enters the domain, a zero residual's
 ``log10``) are logged as NaN: the row stays (the iteration index is kept) and the viewer draws a
-gap there.  Finite samples round-trip bit-exactly; times to 1 ns.
+gap there.  Finite samples round-trip bit-exactly; times to 1 ns.  A case whose times are not
+finite or not representable in int64 nanoseconds (:data:`MAX_TIME`) cannot be recorded:
+:func:`recording_problem` says why, so that a chunk can leave it out and keep the others.
 """
 
 from __future__ import annotations
@@ -32,7 +34,14 @@ from .entities import (
 )
 from .streams import write_rrd
 
-__all__ = ["write_chunk_recording"]
+__all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording"]
+
+#: Largest |t| (seconds) a recording holds: Rerun stores times as int64 nanoseconds (2**63 ns is
+#: 9.223e9 s; measured with rerun-sdk 0.41: 9.2234e9 s is written, 9.3e9 s makes the whole file fail
+#: with "Time columns had nulls").
+MAX_TIME = 9.2e9
+#: Largest |iteration| on the sequence timeline (int64, with room to spare).
+_MAX_ITERATION = 2**62
 
 
 def write_chunk_recording(
@@ -105,16 +114,37 @@ class _Prepared:
     info_log: list[tuple[str, str]]
 
 
+def recording_problem(case: CaseRecording) -> str | None:
+    """Why :func:`write_chunk_recording` would refuse ``case`` (one line), or None if it is
+    recordable: the same checks, without writing anything."""
+    try:
+        _checked_case(case)
+    except (TypeError, ValueError) as err:
+        return str(err)
+    return None
+
+
+def _checked_case(case: CaseRecording) -> tuple[dict, dict | None]:
+    """The case's profiles ``{method: (t, Y)}`` and trace columns, checked and converted."""
+    if not isinstance(case, CaseRecording):
+        raise TypeError(f"cases must be CaseRecording objects, got {type(case).__name__}")
+    path_part(case.case_id, "case_id")
+    profiles = {}
+    for method, profile in case.profiles.items():
+        path_part(method, "method")
+        profiles[method] = _checked_profile(case.case_id, method, profile)
+    trace = None if case.trace is None else _checked_trace(case.case_id, case.trace)
+    return profiles, trace
+
+
 def _prepare(cases: Sequence[CaseRecording]) -> _Prepared:
     seen: set[str] = set()
     static: list[tuple[str, tuple[object, ...]]] = []
     series: list[tuple[str, rr.TimeColumn, np.ndarray]] = []
     info_log: list[tuple[str, str]] = []
     for case in cases:
-        if not isinstance(case, CaseRecording):
-            raise TypeError(f"cases must be CaseRecording objects, got {type(case).__name__}")
+        profiles, columns = _checked_case(case)
         cid = case.case_id
-        path_part(cid, "case_id")
         if cid in seen:
             raise ValueError(f"duplicate case_id {cid!r}")
         seen.add(cid)
@@ -126,9 +156,7 @@ def _prepare(cases: Sequence[CaseRecording]) -> _Prepared:
         )
         # The same case list on both timelines, for the text-log views of both tabs.
         info_log.append((info_entity(cid), info_line(case)))
-        for method, profile in case.profiles.items():
-            path_part(method, "method")
-            t, y = _checked_profile(cid, method, profile)
+        for method, (t, y) in profiles.items():
             time = rr.TimeColumn("time", duration=t)
             color = method_color(method)
             for k in range(y.shape[0]):
@@ -136,8 +164,7 @@ def _prepare(cases: Sequence[CaseRecording]) -> _Prepared:
                 style = rr.SeriesLines(colors=[color], names=[f"{method} {cid}"])
                 static.append((entity, (style,)))
                 series.append((entity, time, _finite_or_nan(y[k])))
-        if case.trace is not None:
-            columns = _checked_trace(cid, case.trace)
+        if columns is not None:
             iteration = rr.TimeColumn("iteration", sequence=columns["i"])
             color = stable_color(cid)
             for quantity in TRACE_QUANTITIES:
@@ -165,8 +192,11 @@ def _checked_profile(case_id: str, method: str, profile: object) -> tuple[np.nda
         t, y = profile  # type: ignore[misc]
     except (TypeError, ValueError):
         raise ValueError(f"{where}: profile must be a pair (t, Y)") from None
-    t = np.asarray(t, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
+    try:
+        t = np.asarray(t, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: t and Y must hold numbers") from None
     if t.ndim != 1:
         raise ValueError(f"{where}: t must have shape (M,), got {t.shape}")
     if y.ndim == 1:
@@ -175,6 +205,9 @@ def _checked_profile(case_id: str, method: str, profile: object) -> tuple[np.nda
         raise ValueError(f"{where}: Y must have shape (4, {t.shape[0]}), got {y.shape}")
     if not np.isfinite(t).all():
         raise ValueError(f"{where}: t has non-finite values")
+    if t.size and np.abs(t).max() > MAX_TIME:
+        raise ValueError(f"{where}: t = {np.abs(t).max():.6g} s is beyond what a recording holds "
+                         f"(|t| <= {MAX_TIME:.6g} s: times are int64 nanoseconds)")
     return t, y
 
 
@@ -186,11 +219,15 @@ def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
         i = pd.to_numeric(trace["i"]).to_numpy(dtype=np.float64, na_value=np.nan)
     except (TypeError, ValueError):
         raise ValueError(f"case {case_id!r}: trace column 'i' must hold integers") from None
-    if not (np.isfinite(i).all() and np.array_equal(i, np.round(i))):
+    if not (np.isfinite(i).all() and np.array_equal(i, np.round(i))
+            and (i.size == 0 or np.abs(i).max() <= _MAX_ITERATION)):
         raise ValueError(f"case {case_id!r}: trace column 'i' must hold integers")
     columns = {"i": i.astype(np.int64)}
     for name in TRACE_COLUMNS[1:]:
-        columns[name] = trace[name].to_numpy(dtype=np.float64, na_value=np.nan)
+        try:
+            columns[name] = trace[name].to_numpy(dtype=np.float64, na_value=np.nan)
+        except (TypeError, ValueError):
+            raise ValueError(f"case {case_id!r}: trace column {name!r} must hold numbers") from None
     with np.errstate(divide="ignore", invalid="ignore"):
         columns["log10_abs_residual"] = np.log10(np.abs(columns["residual"]))
     return columns
