@@ -5,6 +5,10 @@
    and 2 workers (the speed-up), and with recordings at 201 samples per profile (bytes per case).
 3. Automatic design (:mod:`pipeline.design`): designs per second for single-joint goal sets, the
    time to a Pareto front of 100 points, and a 7-joint Panda motion.
+4. Worker deaths: a run with one injected case that kills every worker it runs on, against the
+   same run without it, on the process and the dask backends (time ratios).
+5. The parts in ``benchmarks/bench_*.py`` (each a module with ``run()``): metrics, toppra,
+   recordings.
 """
 
 from __future__ import annotations
@@ -66,7 +70,8 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
 
     def toppra_fixed():  # one uniform pass of 1000 gridpoints (before certification)
         for i in range(n_slow):
-            retime.retime_path(*samples[i], m["v_peak"][i], m["a_peak"][i], gridpoints=1000)
+            retime.retime_path(*samples[i], m["v_peak"][i], m["a_peak"][i], gridpoints=1000,
+                              parameter="s")
 
     def exact():
         for i in range(n_slow):
@@ -179,10 +184,59 @@ def designs(n_designs: int = 6) -> None:
           f"toppra T* = {m.toppra.duration:.4f} s (t_s / T* = {m.t_s / m.toppra.duration:.3f})")
 
 
+def worker_deaths(n_cases: int = 2000) -> None:
+    """One killer case (:data:`pipeline.cases.FAULT_ENV`) against a clean run, per backend."""
+    import os
+    import tomllib
+
+    from pipeline.cases import FAULT_ENV
+
+    study = parse_study(tomllib.loads(STUDY.format(num_n=max(1, n_cases // 200))), "bench.toml")
+    victim = str(study.cases()["case_id"].iloc[study.size // 3])
+    print(f"\nWorker deaths ({study.size} cases, 2 workers, with recordings; one case kills "
+          "every worker it runs on):")
+    tmp = Path(tempfile.mkdtemp(prefix="bench-"))
+    null = open(os.devnull, "w")
+    try:
+        for backend in ("process", "dask"):
+            seconds = {}
+            for label, fault in (("clean", None), ("killer", victim)):
+                if fault:
+                    os.environ[FAULT_ENV] = fault
+                t0 = time.perf_counter()
+                try:
+                    run_study(study, tmp / f"{backend}-{label}", workers=2, backend=backend,
+                              progress_stream=null)
+                finally:
+                    os.environ.pop(FAULT_ENV, None)
+                seconds[label] = time.perf_counter() - t0
+            print(f"  {backend:8s} clean {seconds['clean']:6.1f} s, with the killer case "
+                  f"{seconds['killer']:6.1f} s: {seconds['killer'] / seconds['clean']:.2f}x")
+    finally:
+        null.close()
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+PARTS = ("bench_metrics", "bench_toppra", "bench_recording")
+
+
+def _part(name: str) -> None:
+    """Run ``benchmarks/<name>.py``'s ``run()``."""
+    import importlib
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    try:
+        importlib.import_module(name).run()
+    finally:
+        sys.path.pop(0)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=100_000, help="sweep size (default 100000)")
-    ap.add_argument("--only", choices=("costs", "sweep", "design"), help="run one part")
+    ap.add_argument("--only", choices=("costs", "sweep", "design", "deaths", *PARTS),
+                    help="run one part")
     args = ap.parse_args()
     if args.only in (None, "costs"):
         per_case_costs()
@@ -190,6 +244,11 @@ def main() -> None:
         sweep(args.cases)
     if args.only in (None, "design"):
         designs()
+    if args.only in (None, "deaths"):
+        worker_deaths()
+    for name in PARTS:
+        if args.only in (None, name) and (Path(__file__).parent / f"{name}.py").exists():
+            _part(name)
 
 
 if __name__ == "__main__":

@@ -5,20 +5,36 @@ Public API: :func:`solve` (one case), :func:`solve_batch` (arrays of cases), :cl
 :class:`DomainError`, :class:`InfeasibleError`; the model's pure functions live in
 :mod:`pipeline.model`, the closed-form shape rules in :mod:`pipeline.shapes`, automatic shape
 design (goals, fronts) in :mod:`pipeline.design`, multi-joint motions in :mod:`pipeline.design.motion`.
+
+The names are imported on first use, so that ``python -m pipeline`` starts without numpy
+(a Ctrl-C during start-up is then one line, and ``--help`` is fast).
 """
 
-from .domain import DomainError, InfeasibleError, pole_bound
-from .solvers import BatchSolution, Solution, predicted_iterations, solve, solve_batch
+from importlib import import_module
 
-__all__ = [
-    "BatchSolution",
-    "DomainError",
-    "InfeasibleError",
-    "Solution",
-    "pole_bound",
-    "predicted_iterations",
-    "solve",
-    "solve_batch",
-]
+_EXPORTS = {
+    "BatchSolution": "solvers",
+    "DomainError": "errors",
+    "InfeasibleError": "errors",
+    "Solution": "solvers",
+    "pole_bound": "domain",
+    "predicted_iterations": "solvers",
+    "solve": "solvers",
+    "solve_batch": "solvers",
+}
+
+__all__ = sorted(_EXPORTS)
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_EXPORTS])

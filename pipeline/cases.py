@@ -45,7 +45,7 @@ _LIMITS = ("t_s_ref", "t_v_ref", "limits_scale", "limits_status")
 #: motion, a limits-first study's rows keep the times they were given.
 _KIND_COLUMNS = {"design": (DESIGN_RESULTS, ()), "robot": (DESIGN_RESULTS + ROBOT_RESULTS, ()),
                  "limits": ((), _LIMITS)}
-_STRINGS = {"case_id", "label", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
+_STRINGS = {"case_id", "label", "series", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
             "message", "continuity", "limits_status", "problem_id", "role", "design_message",
             "design_objective", "design_continuity", "design_rest", "design_minimize",
             "design_pareto", "robot", "joints", "joint_name", "slowest_joint"}
@@ -79,12 +79,22 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None,
         if col == "design_no_overshoot":
             out[col] = v.astype("boolean")
         elif col in _STRINGS or col.endswith("_status") or col.endswith("_continuity"):
-            out[col] = v.astype(object).where(v.notna(), "").astype(str)
+            out[col] = v if _is_str(v) else v.astype(object).where(v.notna(), "").astype(str)
         elif col in _INTEGERS or col.endswith("_sign_changes"):
-            out[col] = pd.to_numeric(v, errors="coerce").astype("Int64")
+            if v.dtype == np.int64:  # the common case, without pandas' per-value coercion
+                out[col] = pd.arrays.IntegerArray(v.to_numpy(), np.zeros(len(v), bool))
+            else:
+                out[col] = pd.to_numeric(v, errors="coerce").astype("Int64")
+        elif v.dtype == np.float64:
+            out[col] = v.to_numpy()
         else:
             out[col] = pd.to_numeric(v, errors="coerce").astype("float64")
     return pd.DataFrame(out, index=rows.index)
+
+
+def _is_str(v: pd.Series) -> bool:
+    """A column that already is strings without missing values (conform's common case)."""
+    return pd.api.types.is_string_dtype(v.dtype) and v.dtype != object and not v.isna().any()
 
 
 def _homotopy(group: pd.DataFrame):
@@ -106,7 +116,8 @@ def _fault_injection(case_ids) -> None:
 
 
 def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
-                recording: tuple[str, str] | None = None, kind: str = "cases") -> pd.DataFrame:
+                recording: tuple[str, str] | None = None, kind: str = "cases", *,
+                blueprint: bool = True) -> pd.DataFrame:
     """Solve a chunk of cases (rows of :meth:`pipeline.study.Study.cases`).
 
     Parameters
@@ -123,6 +134,8 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     kind : str
         The study's kind (:data:`pipeline.study.KINDS`): a design or robot study's cases are
         problems, designed first; a limits study's get their shortest feasible times first.
+    blueprint : bool
+        Embed the viewer's default layout in the recording (~120 KB a file).
 
     Returns
     -------
@@ -137,7 +150,7 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     rows = conform(rows, cases.columns, baselines, kind)
     if recording is not None:
         path, recording_id = recording
-        write_chunk_recording(path, recording_id, _recordable(rows, recs))
+        write_chunk_recording(path, recording_id, _recordable(rows, recs), blueprint=blueprint)
     return rows
 
 
@@ -226,10 +239,13 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
                                 p["via"][ok], p["final"][ok])
         for k in METRICS:
             m[k][ok] = mm[k]
+    status, message = _checked_metrics(b.status.astype(object), b.messages(), m, p["via"])
+    if limits:  # no duration meets the limits: the row answers nothing (its t_s is the given one)
+        none = group["limits_status"].astype(str).str.startswith("no feasible").to_numpy()
+        status[none] = "infeasible"
+        message[none] = "limits: " + group["limits_status"][none].astype(str)
     cols = dict(
-        status=b.status.astype(object),
-        message=np.where(b.status == "infeasible",
-                         "r = 1 and via != final: no trajectory through the via point", ""),
+        status=status, message=message,
         S_v=b.S_v, zeta=b.zeta, zeta_v=b.zeta_v, r=b.r, iterations=b.iterations,
         predicted_iterations=b.predicted, solve_time=np.full(N, seconds / N),
     )
@@ -248,14 +264,31 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
     return rows, recs
 
 
+#: Metrics a point-to-point case (no via point) has none of: NaN there by definition.
+_VIA_METRICS = ("overshoot_2", "v_peak_2", "a_peak_2", "j_peak_2", "dv_tv", "da_tv", "dj_tv")
+
+
+def _checked_metrics(status, message, m, via):
+    """A solved case (``exact``/``converged``) is ``inaccurate`` when a metric it has is not
+    finite: its numbers cannot be trusted even though it passes its waypoints."""
+    solved = np.isin(status, ("exact", "converged"))
+    names = [k for k in METRICS if k != "continuity"]
+    bad = np.stack([~np.isfinite(np.asarray(m[k], float)) for k in names], axis=1)
+    bad[np.ix_(np.isnan(via), [names.index(k) for k in _VIA_METRICS])] = False
+    for i in np.flatnonzero(solved & bad.any(axis=1)):
+        status[i] = "inaccurate"
+        message[i] = f"inaccurate: {names[bad[i].argmax()]} is not finite"
+    return status, message
+
+
 def _recordings(group, rows, b, profiles, per_case):
     """The :class:`pipeline.recording.CaseRecording` of each case: the homotopy's profiles
     (``profiles``: arrays over the group) and each baseline's (``per_case``: one per case)."""
-    info_cols = ["label", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
+    info_cols = ["label", "series", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
                  "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity"]
     out = []
-    for i in range(len(group)):
-        info = {k: rows[k].iloc[i] for k in info_cols if k in rows}
+    infos = rows[[k for k in info_cols if k in rows]].to_dict("records")  # one pass, not per cell
+    for i, info in enumerate(infos):
         prof = {name: (t[i], Y[:, i]) for name, (t, Y) in profiles.items()
                 if np.all(np.isfinite(Y[:, i]))}  # an infeasible case has no profile
         for name, profs in per_case.items():

@@ -17,7 +17,6 @@ import sys
 from pathlib import Path
 
 from .errors import PipelineError, RecordingError, Terminated, UsageError, one_line
-from .rundir import MANIFEST, RECORDINGS, SHARDS, VIEWS, output_dir, read_results
 
 __all__ = ["main"]
 
@@ -34,6 +33,7 @@ def _paper(args) -> int:
 
 
 def _run(args) -> int:
+    from .rundir import output_dir
     from .runner import run_study
     from .study import load_study
 
@@ -58,6 +58,8 @@ def _run(args) -> int:
 
 def _remove_run(out: Path) -> None:
     """Delete a previous run directory (only one that holds a run)."""
+    from .rundir import MANIFEST, SHARDS
+
     if not out.exists():
         return
     if not ((out / MANIFEST).exists() or (out / SHARDS).exists()):
@@ -91,6 +93,7 @@ def _report(args) -> int:
 def _view(args) -> int:
     from . import recording
     from .recording.read import rrd_reader
+    from .rundir import RECORDINGS, SHARDS, VIEWS
 
     name = _checked_name(args.name)
     out = Path(args.out) if args.out else Path("data") / name
@@ -141,6 +144,8 @@ def _view(args) -> int:
 
 def _results(out: Path):
     """The run's results table; a missing or damaged shard is one line."""
+    from .rundir import SHARDS, read_results
+
     try:
         return read_results(out, columns=None)
     except Exception as err:  # pyarrow raises many types for a damaged shard
@@ -166,6 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m pipeline",
         description="IOSTV-HF via-point trajectories: reproduce the article, run studies, "
         "record and report.",
+        epilog="exit codes: 0 done; 2 bad input or request (one line per problem); 1 a run or "
+        "a recording that could not write everything (resumable); 130 Ctrl-C; 143 SIGTERM.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -215,16 +222,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    command = None
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = args.command
         return args.func(args)
     except PipelineError as err:
         for line in err.lines():
             print(err.prefix + line, file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
-        print("interrupted: complete chunks are kept; continue with --resume", file=sys.stderr)
+        after = {None: ": nothing was written",
+                 "run": ": complete chunks are kept; continue with --resume"}.get(command, "")
+        print(f"interrupted{after}", file=sys.stderr)
         return _interrupt_code(err)
     except BrokenPipeError:
         return 1

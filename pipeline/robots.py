@@ -3,6 +3,9 @@
 A robot file holds ``name``, ``description``, ``source`` (where the numbers come from), ``units``
 (of positions, e.g. ``"rad"``; velocities are units/s, ...) and a ``[joints]`` table of
 equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``, ``j_max``.
+Optionally, for the joint torques (:mod:`pipeline.dynamics`): ``urdf`` (the arm's dynamic model,
+``"<distribution>:<path in it>"`` or a file path) with ``[joints]`` arrays ``tau_max`` (N m) and
+``tau_rate_max`` (N m/s), all three or none.
 
 The shipped robots are package data (``pipeline/robot_files/<name>.toml``, read through
 :mod:`importlib.resources`), so a name works from an installed wheel as from a checkout; a user's
@@ -31,7 +34,8 @@ installed or checked-out package; an :class:`importlib.resources.abc.Traversable
 
 _TEXT_KEYS = ("name", "description", "source", "units")
 _LIMIT_KEYS = ("q_min", "q_max", "v_max", "a_max", "j_max")
-_POSITIVE = ("v_max", "a_max", "j_max")
+_TORQUE_KEYS = ("tau_max", "tau_rate_max")
+_POSITIVE = ("v_max", "a_max", "j_max", *_TORQUE_KEYS)
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,6 +50,10 @@ class Robot:
         Position range, ``q_min < q_max``.
     v_max, a_max, j_max : numpy.ndarray
         Positive velocity, acceleration and jerk limits (units/s, units/s^2, units/s^3).
+    urdf : str or None
+        The arm's dynamic model (:func:`pipeline.dynamics.resolve_urdf`); None: no dynamics.
+    tau_max, tau_rate_max : numpy.ndarray or None
+        Positive torque (N m) and torque-rate (N m/s) limits, with ``urdf``.
     """
 
     name: str
@@ -58,6 +66,14 @@ class Robot:
     v_max: np.ndarray
     a_max: np.ndarray
     j_max: np.ndarray
+    urdf: str | None = None
+    tau_max: np.ndarray | None = None
+    tau_rate_max: np.ndarray | None = None
+
+    @property
+    def has_dynamics(self) -> bool:
+        """The file gives a dynamic model and torque limits."""
+        return self.urdf is not None
 
     @property
     def dof(self) -> int:
@@ -144,7 +160,7 @@ def _parse(data: dict, path) -> Robot:
     def fail(key, msg):
         raise RobotError(f"{path}: {key}: {msg}")
 
-    allowed = set(_TEXT_KEYS) | {"joints"}
+    allowed = set(_TEXT_KEYS) | {"joints", "urdf"}
     for key in data:
         if key not in allowed:
             fail(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
@@ -153,13 +169,22 @@ def _parse(data: dict, path) -> Robot:
         if not isinstance(data.get(key), str) or not data[key].strip():
             fail(key, "must be a non-empty string")
         text[key] = data[key]
+    urdf = data.get("urdf")
+    if urdf is not None and (not isinstance(urdf, str) or not urdf.strip()):
+        fail("urdf", f"{urdf!r}: must be a non-empty string ('<distribution>:<path in it>' or a "
+             f"file path)")
     joints = data.get("joints")
     if not isinstance(joints, dict):
         fail("joints", f"must be a table with arrays {', '.join(('names',) + _LIMIT_KEYS)}")
-    allowed = {"names", *_LIMIT_KEYS}
+    allowed = {"names", *_LIMIT_KEYS, *_TORQUE_KEYS}
     for key in joints:
         if key not in allowed:
-            fail(f"joints.{key}", f"unknown key (allowed: {', '.join(['names', *_LIMIT_KEYS])})")
+            fail(f"joints.{key}", f"unknown key (allowed: "
+                 f"{', '.join(['names', *_LIMIT_KEYS, *_TORQUE_KEYS])})")
+    given = [k for k in _TORQUE_KEYS if k in joints]
+    if (urdf is None) != (not given) or given and len(given) != len(_TORQUE_KEYS):
+        key = "urdf" if urdf is None else f"joints.{next(k for k in _TORQUE_KEYS if k not in given)}"
+        fail(key, "missing: urdf, joints.tau_max and joints.tau_rate_max go together (all or none)")
     names = joints.get("names")
     if not isinstance(names, list) or not names or not all(isinstance(n, str) and n for n in names):
         fail("joints.names", "must be a non-empty array of non-empty strings")
@@ -167,7 +192,7 @@ def _parse(data: dict, path) -> Robot:
         fail("joints.names", "joint names must be distinct")
     dof = len(names)
     arrays = {}
-    for key in _LIMIT_KEYS:
+    for key in (*_LIMIT_KEYS, *given):
         values = joints.get(key)
         if not isinstance(values, list):
             fail(f"joints.{key}", f"must be an array of {dof} numbers (one per joint)")
@@ -187,4 +212,4 @@ def _parse(data: dict, path) -> Robot:
     for a in arrays.values():
         a.setflags(write=False)
     return Robot(text["name"], text["description"], text["source"], text["units"], tuple(names),
-                 **arrays)
+                 urdf=urdf, **arrays)

@@ -57,9 +57,14 @@ __all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_resu
 OK_STATUS = ("exact", "converged")
 
 
-def chunk_size_for(n_cases: int) -> int:
+def chunk_size_for(n_cases: int, cheap: bool = False) -> int:
     """Cases per chunk: about 64 chunks of 8 to 500 cases (a chunk amortizes its fixed costs:
-    the metrics' refinement passes and one recording file)."""
+    the metrics' refinement passes, its table and one recording file); for ``cheap`` cases (the
+    homotopy alone, ~0.1 ms a case) about 16 chunks of up to 4,000, so that those fixed costs
+    (~20 ms a chunk) stay small next to the solving.  Depends only on the study, so that
+    ``--resume`` with other workers or backends finds the same chunks."""
+    if cheap:
+        return max(8, min(4000, math.ceil(n_cases / 16)))
     return max(8, min(500, math.ceil(n_cases / 64)))
 
 
@@ -114,7 +119,9 @@ def recording_id_for(study) -> str:
 
 def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
                rec_path: str | None, recording_id: str) -> tuple[int, pd.DataFrame]:
-    """Worker entry point: solve one chunk (and write its recording)."""
+    """Worker entry point: solve one chunk (and write its recording, with the viewer's layout
+    in every file: the web viewer loads files in any order, and one without it first gets
+    Rerun's automatic layout)."""
     recording = (rec_path, recording_id) if rec_path else None
     return index, solve_chunk(cases, baselines, recording, kind)
 
@@ -208,7 +215,8 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     started = datetime.now(UTC).isoformat()
     cases = study.cases()
     N = len(cases)
-    size = 1 if study.design is not None else chunk_size_for(N)  # a design takes seconds
+    cheap = study.kind in ("cases", "sweep") and not any(study.baselines.values())
+    size = 1 if study.design is not None else chunk_size_for(N, cheap)  # a design takes seconds
     n_chunks = math.ceil(N / size)
     identity = study_identity(study, cases)
     history = _history(out, study, identity, resume, started)

@@ -53,12 +53,17 @@ def wait_for_port(port: int, proc: subprocess.Popen, timeout: float) -> None:
 
 
 def color_pixels(png: Path) -> dict[str, int]:
-    """Pixels of each method's series color in a screenshot."""
+    """Pixels of each method's series colour, in any of its cases' shades, in a screenshot."""
     from PIL import Image
 
     rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
-    return {method: int((np.abs(rgb - np.array(color)).max(axis=2) <= 10).sum())
-            for method, color in R.METHOD_COLORS.items()}
+    out = {}
+    for method, color in R.METHOD_COLORS.items():
+        hit = np.zeros(rgb.shape[:2], bool)
+        for s in np.linspace(*R.SHADE_RANGE, 13):
+            hit |= np.abs(rgb - np.array(R.shade(color, s))).max(axis=2) <= 10
+        out[method] = int(hit.sum())
+    return out
 
 
 def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:

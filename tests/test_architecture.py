@@ -165,8 +165,8 @@ def test_help_does_not_import_the_heavy_outer_layers():
     code = ("import sys, runpy; sys.argv = ['pipeline', '--help']\n"
             "try:\n    runpy.run_module('pipeline', run_name='__main__')\n"
             "except SystemExit:\n    pass\n"
-            "print('loaded:' + ','.join(m for m in ('matplotlib', 'rerun', 'toppra', 'dask', 'pymoo')"
-            " if m in sys.modules))")
+            "heavy = ('matplotlib', 'rerun', 'toppra', 'dask', 'pymoo', 'numba')\n"
+            "print('loaded:' + ','.join(m for m in heavy if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "loaded:", out.stdout

@@ -214,3 +214,42 @@ def test_a_million_case_grid_dry_runs(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "1000000 cases = inputs.n (100) x inputs.a (100) x inputs.n_v (100)" in r.stdout
     assert r.stderr == ""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.0, 0.03, 0.08, 0.15, 0.3, 0.5, 0.8])
+def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
+    """A Ctrl-C at any moment of start-up (imports, study loading, the pool starting) is one
+    line and exit 130, never a traceback (before Python handles SIGINT, or while it imports
+    site.py, the interpreter's own behaviour is all there is)."""
+    study = tmp_path / "small.toml"
+    study.write_text(fig8_map("small", 2, 2))
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--out",
+                             str(tmp_path / "out"), "--workers", "1"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**__import__("os").environ, "CI": "1"})
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    if err.startswith("Fatal Python error: init_import_site"):
+        return  # the interpreter's own start-up (site.py), before any code of this package runs
+    assert "Traceback" not in err, err
+    if proc.returncode == 0:  # finished before the signal
+        return
+    # death by SIGINT is what a shell reports as 130 too: CPython ends that way when the signal
+    # comes before its handler is installed or during its own teardown after the run
+    assert proc.returncode in (130, -signal.SIGINT), err
+    lines = [line for line in err.strip().splitlines() if line.startswith("interrupted")]
+    assert len(lines) <= 1 and (lines or proc.returncode == -signal.SIGINT), err
+    assert all(line.startswith(("interrupted", "small: ")) or "cases/s" in line
+               for line in err.strip().splitlines()), err
+
+
+def test_help_lists_every_exit_code_the_errors_use(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    codes = {cls.exit_code for cls in vars(errors).values()
+             if isinstance(cls, type) and issubclass(cls, errors.PipelineError)}
+    for code in {*codes, 130, 143}:
+        assert f" {code} " in text.split("exit codes:")[1] + " ", (code, text)

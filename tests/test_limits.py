@@ -60,3 +60,22 @@ def test_rules_are_reapplied_at_the_scaled_duration():
 def test_impossible_limits_are_a_status():
     _, _, status = shortest_duration(FIG8, {}, [1e-6], [1e-6])
     assert status[0].startswith("no feasible duration")
+
+
+def test_a_row_whose_limits_cannot_be_met_is_infeasible_not_exact(tmp_path):
+    """A limits study answers "the shortest t_s under the limits": a row with none is
+    ``infeasible`` with the reason, never ``exact`` at the t_s it was given."""
+    from pipeline.cases import solve_chunk
+    from pipeline.study import load_study
+    from tests.runs import ROOT
+
+    path = tmp_path / "limits.toml"
+    path.write_text((ROOT / "studies" / "limits.toml").read_text()
+                    .replace("v_max = 200.0", "v_max = [200.0, 1e-6]"))
+    study = load_study(path)
+    rows = solve_chunk(study.cases(), None, None, study.kind)
+    tiny = rows["v_max"] == 1e-6
+    assert tiny.any() and (~tiny).any()
+    assert (rows.loc[tiny, "status"] == "infeasible").all()
+    assert rows.loc[tiny, "message"].str.startswith("limits: no feasible duration").all()
+    assert rows.loc[~tiny, "status"].isin(["exact", "converged"]).all()

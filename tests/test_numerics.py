@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import DomainError, model, solve, solve_batch
+from pipeline import DomainError, InfeasibleError, model, solve, solve_batch
 from pipeline.domain import (
     INPUTS,
     MOVE_MIN,
@@ -71,11 +71,18 @@ def test_solved_cases_pass_their_waypoints_with_finite_profiles(cases, method):
             assert math.isfinite(s.S_v) and not math.isnan(s.zeta) and not math.isnan(s.zeta_v)
 
 
+EPS = np.finfo(float).eps
+
+
 @settings(max_examples=100, deadline=None)
 @given(domain_cases())
 def test_inaccurate_means_a_real_miss(c):
     """`inaccurate` is said only where the trajectory does miss: near r = 1 (|1 - r| < 1e-4)."""
-    s = solve(**c)
+    try:
+        s = solve(**c)
+    except InfeasibleError:  # r within a few ulps of 1 (t_v within rounding of t_s, say)
+        assert abs(1.0 - model.contraction_rate(c["t_v"], c["t_s"], c["n"], c["a"])) <= 8 * EPS
+        return
     W = max(abs(c["q0"]), abs(c["via"]), abs(c["final"]))
     if s.status == "inaccurate":
         assert s.miss > s.allowed == PASS_TOL * W
@@ -265,3 +272,26 @@ def test_predicted_iterations_match_the_rule_on_the_article_figures(fig):
     steps beyond the prediction; 64 eps keeps the count exact."""
     s = solve(**FIGURES[fig], method="fixed-point")
     assert s.status == "converged" and abs(s.iterations - s.predicted_iterations) <= 1
+
+
+def test_a_solved_case_with_a_non_finite_metric_is_inaccurate():
+    """A case that passes its waypoints but has a metric that is not finite (its numbers cannot
+    be trusted) is ``inaccurate``, naming the metric; the via metrics of a case without a via
+    point are NaN by definition and do not count."""
+    from pipeline.cases import _checked_metrics
+    from pipeline.metrics import METRICS
+
+    m = {k: np.ones(3) for k in METRICS}
+    m["continuity"] = np.array(["C1", "C1", "-"], object)
+    m["j_peak"][0] = np.inf
+    for k in ("overshoot_2", "v_peak_2", "a_peak_2", "j_peak_2", "dv_tv", "da_tv", "dj_tv"):
+        m[k][2] = np.nan
+    status = np.array(["exact", "converged", "exact"], object)
+    status, message = _checked_metrics(status, np.full(3, "", object), m,
+                                       np.array([1.0, 1.0, np.nan]))
+    assert list(status) == ["inaccurate", "converged", "exact"]
+    assert message[0] == "inaccurate: j_peak is not finite"
+    m["v_peak_2"][1] = np.nan  # a via case lacking a via metric
+    status, _ = _checked_metrics(np.array(["exact"] * 3, object), np.full(3, "", object), m,
+                                 np.array([1.0, 1.0, np.nan]))
+    assert list(status) == ["inaccurate", "inaccurate", "exact"]

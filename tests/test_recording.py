@@ -68,41 +68,44 @@ def three_cases(seed: int = 7) -> list[R.CaseRecording]:
     ]
 
 
-def expected_series(cases: list[R.CaseRecording]) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
-    """Entity -> (timeline, index, value) as the recording must hold them."""
+def expected_series(cases: list[R.CaseRecording]) -> dict[tuple, tuple[str, np.ndarray, np.ndarray]]:
+    """(case_id, method, quantity) -> (timeline, index, value) as the recording must hold them:
+    profiles rounded to float32, traces as they are."""
     out = {}
     for case in cases:
         for method, (t, y) in case.profiles.items():
             for k, d in enumerate(R.DERIVATIVES):
-                out[R.profile_entity(d, case.case_id, method)] = ("time", t, y[k])
+                out[case.case_id, method, d] = ("time", t, y[k].astype(np.float32))
         if case.trace is not None:
             tr = case.trace
             i = tr["i"].to_numpy()
             for q in ("S_v", "zeta", "zeta_v", "residual"):
-                out[R.trace_entity(q, case.case_id)] = ("iteration", i, tr[q].to_numpy())
+                out[case.case_id, "homotopy", q] = ("iteration", i, tr[q].to_numpy())
             with np.errstate(divide="ignore", invalid="ignore"):
                 log_res = np.log10(np.abs(tr["residual"].to_numpy()))
-            out[R.trace_entity("log10_abs_residual", case.case_id)] = ("iteration", i, log_res)
+            out[case.case_id, "homotopy", "log10_abs_residual"] = ("iteration", i, log_res)
     return out
 
 
 def assert_bits_equal(got: np.ndarray, want: np.ndarray) -> None:
-    want = np.asarray(want, dtype=np.float64)
+    """Bit-exact, in want's precision (float32 profiles: their float32 rounding exactly)."""
     finite = np.isfinite(want)
     assert np.isnan(got[~finite]).all(), "non-finite inputs must be recorded as NaN"
-    assert np.array_equal(got[finite].view(np.uint64), want[finite].view(np.uint64))
+    got = got[finite].astype(want.dtype)
+    assert np.array_equal(got.view(f"u{want.itemsize}"), want[finite].view(f"u{want.itemsize}"))
 
 
 def assert_recording_holds(df: pd.DataFrame, cases: list[R.CaseRecording]) -> None:
     want = expected_series(cases)
-    assert set(df["entity"].unique()) == set(want)
-    for entity, part in df.groupby("entity", sort=False):
-        timeline, index, values = want[entity]
+    groups = df.groupby(["case_id", "method", "quantity"], sort=False)
+    assert set(groups.groups) == set(want)
+    for key, part in groups:
+        timeline, index, values = want[key]
         assert set(part["timeline"]) == {timeline}
         got_index = part["index"].to_numpy()
-        assert len(got_index) == len(index), entity
+        assert len(got_index) == len(index), key
         if timeline == "time":
-            assert np.abs(got_index - index * 1e9).max() <= 1.0, entity  # 1 ns
+            assert np.abs(got_index - index * 1e9).max() <= 1.0, key  # 1 ns
         else:
             assert np.array_equal(got_index, index)
         assert_bits_equal(part["value"].to_numpy(), values)
@@ -123,14 +126,15 @@ def test_roundtrip_bit_exact(tmp_path: Path) -> None:
     assert len(RrdReader(path).blueprints()) == 1
 
     df = R.read_recording(path)
-    assert list(df.columns) == ["entity", "timeline", "index", "value"]
+    assert list(df.columns) == ["entity", "quantity", "method", "case_id", "timeline", "index", "value"]
     assert df["index"].dtype == np.int64 and df["value"].dtype == np.float64
     assert_recording_holds(df, cases)
     n_samples = sum(4 * t.size for c in cases for t, _ in c.profiles.values()) + 5 * 250
     assert len(df) == n_samples
 
     # zeta = +-inf is recorded as NaN, at the same iterations
-    zeta = df[df["entity"] == "/convergence/zeta/c000"]
+    zeta = df[(df["case_id"] == "c000") & (df["quantity"] == "zeta")]
+    assert set(zeta["entity"]) == {"/convergence/zeta/c000"}
     assert np.isnan(zeta["value"].to_numpy()[[0, 1, 2, 3, 4, 17]]).all()
     assert np.isfinite(zeta["value"].to_numpy()[5:17]).all()
 
@@ -138,9 +142,8 @@ def test_roundtrip_bit_exact(tmp_path: Path) -> None:
     assert set(info) == {c.case_id for c in cases}
     for case in cases:
         text = info[case.case_id]
-        assert f"case `{case.case_id}`" in text
-        assert f"| t_s | {case.info['t_s']!r} |" in text  # full precision
-        assert "| trace iterations | 250 |" in text or case.trace is None
+        assert text.startswith(f"{R.series_text(case.case_id, case.info)} | case {case.case_id} | ")
+        assert f"t_s={case.info['t_s']!r}" in text  # full precision
 
 
 def test_static_info_and_styles(tmp_path: Path) -> None:
@@ -148,11 +151,12 @@ def test_static_info_and_styles(tmp_path: Path) -> None:
     path = R.write_chunk_recording(tmp_path / "c.rrd", RID, cases)
     summary = RrdReader(path).store().summary().splitlines()
     static_lines = [line for line in summary if "static=True" in line]
-    assert any(
-        line.startswith("/info/n\\=2\\ a\\=0.5 ") and "TextDocument:text" in line for line in static_lines
-    )
-    entity = R.profile_entity("jerk", "c002", "ruckig")
-    assert any(line.startswith(entity + " ") and "SeriesLines:colors" in line for line in static_lines)
+    # one info entity per file, named by its first case
+    assert any(line.startswith("/info/c000 ") and "TextDocument:text" in line for line in static_lines)
+    entity = R.profile_entity("jerk", "ruckig", "n=2 a=0.5")
+    assert entity == "/jerk/ruckig/n\\=2\\ a\\=0.5"
+    assert any(line.startswith(entity + " ") and "SeriesLines:colors" in line
+               and "case_id" in line for line in static_lines)
     # the one-line case list (text log) is on both timelines
     assert any(
         line.startswith("/info/c000 ") and "TextLog:text" in line and "iteration" in line for line in summary
@@ -192,6 +196,10 @@ def test_extract_cases(tmp_path: Path) -> None:
     assert set(R.read_info(out)) == {"a0", "b1"}
     assert_recording_holds(R.read_recording(out), [first[0], second[1]])
     assert sorted(p.name for p in out.parent.iterdir()) == ["few.rrd"]
+    # a cut batch gets a new name: opened next to the run, no entity holds other series
+    full = set(R.read_recording(files).groupby("entity")["case_id"].agg(frozenset).items())
+    cut = set(R.read_recording(out).groupby("entity")["case_id"].agg(frozenset).items())
+    assert all(e not in dict(full) or dict(full)[e] == ids for e, ids in cut)
 
     with pytest.raises(R.RecordingError, match="nope"):
         R.extract_cases(files, ["a0", "nope"], tmp_path / "bad.rrd")
@@ -368,13 +376,28 @@ def _smooth_cases() -> list[R.CaseRecording]:
     return cases
 
 
+def series_pixels(png: Path, files) -> dict[str, int]:
+    """Pixels of each method's series colours (every shade recorded) in a screenshot."""
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
+    counts: dict[str, int] = {}
+    for b in R.read_batches(files)[0]:
+        if b.quantity == "position":
+            for color in b.colors:
+                hit = int((np.abs(rgb - color.astype(np.int16)).max(axis=2) <= 10).sum())
+                counts[b.method] = counts.get(b.method, 0) + hit
+    return counts
+
+
 @pytest.mark.slow
 def test_web_viewer_renders_the_blueprint(tmp_path: Path) -> None:
     """The real viewer: every method's series plotted in the blueprint's first tab."""
     path = R.write_chunk_recording(tmp_path / "view.rrd", RID, _smooth_cases())
     shot = browser.screenshot_dir(tmp_path) / "recording_web_viewer.png"
-    counts = browser.viewer_screenshot([path], shot, R.METHODS)
-    assert min(counts.values()) >= 500, f"series colors in the screenshot: {counts}"
+    browser.viewer_screenshot([path], shot, R.METHODS, budget=90)
+    counts = series_pixels(shot, [path])
+    assert set(counts) == set(R.METHODS) and min(counts.values()) >= 500, counts
 
 
 def test_failed_merge_leaves_nothing(tmp_path: Path) -> None:
@@ -389,3 +412,31 @@ def test_failed_merge_leaves_nothing(tmp_path: Path) -> None:
 def test_method_colors_come_from_the_registry() -> None:
     assert R.METHODS == tuple(m.name for m in registry.METHODS.values() if m.profile)
     assert all(method_color(m) == registry.color(m) for m in R.METHODS)
+    assert all(R.series_color(m, 0.0) == registry.color(m) for m in R.METHODS)  # shade 0
+
+
+def test_every_method_of_a_case_gets_its_shade_and_traces_share_a_padded_batch(tmp_path: Path) -> None:
+    rng = np.random.default_rng(9)
+    cases = [make_case(rng, f"c{k}", trace=True) for k in range(4)]
+    cases[2].trace = cases[2].trace.iloc[:200]  # shorter: the same batch, NaN after its end
+    path = R.write_chunk_recording(tmp_path / "c.rrd", RID, cases)
+    assert_recording_holds(R.read_recording(path), cases)
+    batches, _ = R.read_batches(path)
+    traces = [b for b in batches if b.kind == "trace"]
+    assert len(traces) == len(R.TRACE_QUANTITIES)  # one batch per quantity for the 4 traces
+    assert traces[0].values.shape == (250, 4) and traces[0].count.tolist() == [250, 250, 200, 250]
+    assert np.isnan(traces[0].values[200:, 2]).all()
+    shades = R.case_shades(4, "c0")
+    for b in batches:
+        for j, cid in enumerate(b.case_ids):
+            k = int(cid[1:])
+            assert tuple(b.colors[j]) == R.series_color(b.method, shades[k])
+            assert b.names[j] == f"{b.method} {cid}"  # no series, no label: the case id
+
+
+def test_a_trace_must_count_its_iterations_one_by_one(tmp_path: Path) -> None:
+    case = make_case(np.random.default_rng(2), "c", trace=True)
+    case.trace = case.trace.iloc[::2]
+    assert "consecutive" in R.recording_problem(case)
+    with pytest.raises(ValueError, match="consecutive"):
+        R.write_chunk_recording(tmp_path / "x.rrd", RID, [case])

@@ -13,8 +13,8 @@ from tests.runs import fig8_map
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER_FIGURES = ["fig1", "fig2", "fig3", "fig4", "fig6", "fig8", "fig9"]
-PAPER_SECTIONS = ["Overview", "Reproduction of the article", "The article's figures",
-                  "Convergence of the fixed-point iteration", "Opening the recordings"]
+PAPER_SECTIONS = ["Overview", "Reproduction of the article", "The article's figures", "Results",
+                  "Baselines", "Convergence of the fixed-point iteration", "Opening the recordings"]
 
 SWEEP = fig8_map("mini-sweep", 4, 3, baselines=("williams", "toppra_path", "optimal_path"))
 
@@ -69,7 +69,8 @@ def test_paper_report_files_sections_and_figures(paper_report):
         assert f"{fig}: homotopy against the baselines" in md
     images = _md_images(md)
     assert images == [f"figures/{f}-profiles.png" for f in PAPER_FIGURES] + [
-        "figures/convergence-traces.png", "figures/iterations-vs-r.png"]
+        "figures/ratio-histogram.png", "figures/convergence-traces.png",
+        "figures/iterations-vs-r.png"]
     assert sorted(p.name for p in (tmp / "report" / "figures").iterdir()) == sorted(
         Path(i).name for i in images)
     assert html.count('<img src="data:image/png;base64,') == len(images)
@@ -96,7 +97,8 @@ def test_sweep_report_heatmaps_and_best_tables(sweep_report):
     tmp, paths = sweep_report
     md = paths["markdown"].read_text()
     sections = _headings(md, 2)
-    assert sections == ["Overview", "Sweeps"]  # no recordings, all exact, closed form only
+    # no recordings, all exact, closed form only
+    assert sections == ["Overview", "Results", "Sweeps", "Baselines"]
     assert "figures/sweep-heatmaps.png" in _md_images(md)
     assert "figures/ratio-histogram.png" in _md_images(md)
     assert "Heat maps over `n` × `a`" in md
@@ -107,7 +109,10 @@ def test_sweep_report_heatmaps_and_best_tables(sweep_report):
     best = md.split("least overshoot")[1].split("\n\n")[1].splitlines()
     assert best[0].startswith("| case_id | n | a |") and len(best) == 2 + 10
     html = paths["html"].read_text()
-    assert html.count("<img") == len(_md_images(md)) == 2
+    # heat maps, the t_s / T histogram, best / median / worst profiles against the baselines
+    assert _md_images(md) == ["figures/sweep-heatmaps.png", "figures/ratio-histogram.png",
+                              *(f"figures/case-{k}-profiles.png" for k in (1, 2, 3))]
+    assert html.count("<img") == 5
 
 
 def test_sections_follow_the_stated_kind(sweep_report, tmp_path):
@@ -179,7 +184,7 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     assert not errors
     assert not [m for m in messages if m[0] == "error"], messages
     assert all(r.startswith(("file://", "data:")) for r in requests), requests
-    assert len(images) == len(_md_images(md)) == len(PAPER_FIGURES) + 2
+    assert len(images) == len(_md_images(md)) == len(PAPER_FIGURES) + 3
     assert all(w > 0 and h > 0 for w, h in images), images
     assert tables == _md_tables(md) >= 3 + len(PAPER_FIGURES)
     assert [s for s in sections if s != "Failures"] == PAPER_SECTIONS

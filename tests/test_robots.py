@@ -112,6 +112,40 @@ def test_bad_robot_files_fail_in_one_line(tmp_path, old, new, key, words):
     assert isinstance(e.value, ValueError)
 
 
+def test_panda_torque_limits_and_dynamic_model():
+    r = load_robot("panda")
+    assert r.has_dynamics and r.urdf == "example-robot-data:robots/panda_description/urdf/panda.urdf"
+    assert r.tau_max.tolist() == [87.0] * 4 + [12.0] * 3 and r.tau_rate_max.tolist() == [1000.0] * 7
+
+
+GOOD_DYNAMICS = GOOD.replace('units = "rad"', 'units = "rad"\nurdf = "arm.urdf"') + \
+    "tau_max = [5.0, 6.0]\ntau_rate_max = [100.0, 200.0]\n"
+
+
+def test_torque_limits_go_with_a_urdf(tmp_path):
+    r = load_robot(_write(tmp_path, GOOD_DYNAMICS))
+    assert r.urdf == "arm.urdf" and r.tau_max.tolist() == [5.0, 6.0] and r.tau_rate_max.tolist() == [100, 200]
+    plain = load_robot(_write(tmp_path, GOOD))
+    assert not plain.has_dynamics and plain.tau_max is None and plain.urdf is None
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), [
+    ("tau_max = [5.0, 6.0]", "tau_max = [5.0, -6.0]", "joints.tau_max[1]", "> 0"),
+    ("tau_rate_max = [100.0, 200.0]", "tau_rate_max = [100.0]", "joints.tau_rate_max", "names has 2"),
+    ("tau_rate_max = [100.0, 200.0]", "", "joints.tau_rate_max", "all or none"),
+    ('urdf = "arm.urdf"', "", "urdf", "all or none"),
+    ('urdf = "arm.urdf"', "urdf = 3", "urdf", "non-empty string"),
+    ("tau_max = [5.0, 6.0]", "tau_max = [5.0, inf]", "joints.tau_max[1]", "not a finite number"),
+])
+def test_bad_torque_keys_fail_in_one_line(tmp_path, old, new, key, words):
+    assert old in GOOD_DYNAMICS
+    path = _write(tmp_path, GOOD_DYNAMICS.replace(old, new))
+    with pytest.raises(RobotError) as e:
+        load_robot(path)
+    msg = str(e.value)
+    assert "\n" not in msg and str(path) in msg and f": {key}: " in msg and words in msg, msg
+
+
 def test_good_file_and_unknown_names(tmp_path):
     r = load_robot(str(_write(tmp_path, GOOD)))
     assert r.dof == 2 and r.joint_names == ("j1", "j2") and r.a_max.tolist() == [3.0, 4.0]

@@ -76,8 +76,8 @@ def test_recordings_hold_every_case_and_trace_with_the_model_values(example_run)
     df = read_results(example_run)
     for row in df.itertuples():
         for derivative in ("position", "velocity", "acceleration", "jerk"):
-            ent = R.profile_entity(derivative, row.case_id, "homotopy")
-            got = rec[rec["entity"] == ent].sort_values("index", kind="stable")
+            mine = (rec["case_id"] == row.case_id) & (rec["quantity"] == derivative)
+            got = rec[mine & (rec["method"] == "homotopy")].sort_values("index", kind="stable")
             assert len(got) == row.samples + 1
             # the runner samples samples points on [0, t_s] plus t_v; times are stored in ns
             t = np.sort(np.append(np.linspace(0.0, row.t_s, row.samples), row.t_v))
@@ -85,10 +85,11 @@ def test_recordings_hold_every_case_and_trace_with_the_model_values(example_run)
             k = ("position", "velocity", "acceleration", "jerk").index(derivative)
             want = model.via_point(t, row.q0, row.S_v, row.final, row.t_v, row.t_s, row.n, row.a,
                                    row.n_v, row.a_v)[k]
-            np.testing.assert_allclose(got["value"].to_numpy(), want, rtol=1e-12,
+            # profiles are recorded rounded to float32 (the parquet keeps float64)
+            np.testing.assert_allclose(got["value"].to_numpy(), want, rtol=2.0**-23,
                                        atol=1e-12 * np.abs(want).max())
-            assert (rec["entity"] == R.profile_entity(derivative, row.case_id, "williams")).any()
-        trace = rec[rec["entity"] == R.trace_entity("S_v", row.case_id)]
+            assert (mine & (rec["method"] == "williams")).any()
+        trace = rec[(rec["case_id"] == row.case_id) & (rec["quantity"] == "S_v")]
         if row.method == "fixed-point":
             assert len(trace) == row.iterations + 1
             assert trace.sort_values("index")["value"].iloc[-1] == pytest.approx(row.S_v, rel=1e-12)
@@ -96,6 +97,10 @@ def test_recordings_hold_every_case_and_trace_with_the_model_values(example_run)
             assert trace.empty
     info = R.read_info(files)
     assert set(info) == set(df["case_id"])
+    from rerun.chunk import RrdReader
+
+    # the viewer's layout is in every file (whichever the viewer loads first)
+    assert [len(RrdReader(f).blueprints()) for f in files] == [1] * len(files)
 
 
 def test_no_stream_in_the_parent_and_rerun_cli_verifies(example_run):
@@ -151,7 +156,7 @@ def test_a_case_that_cannot_be_recorded_is_an_error_row_and_its_chunk_is_recorde
     pd.testing.assert_frame_equal(stable(others), stable(plain.drop(index=3)))
     R.verify(path)
     assert set(R.read_info([path])) == set(others["case_id"])
-    assert not R.read_recording([path])["entity"].str.contains(bad, regex=False).any()
+    assert bad not in set(R.read_recording([path])["case_id"])
 
 
 @pytest.mark.slow
@@ -374,7 +379,7 @@ def test_view_writes_a_subset_by_query_or_case_id(example_run):
     subset = Path(r.stdout.split()[-1])
     assert subset.exists() and subset.parent.name == "views"
     rec = R.read_recording([subset])
-    cases_in = {e.split("/")[2] for e in rec["entity"] if e.startswith("/position/")}
+    cases_in = set(rec["case_id"])
     assert cases_in == set(best)
     r = run_cli("view", "example", "--out", example_run, "--case", df["case_id"].iloc[0], "--print")
     assert r.returncode == 0 and R.read_info([Path(r.stdout.split()[-1])]).keys() == {

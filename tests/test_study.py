@@ -671,3 +671,89 @@ def test_valid_studies_expand_inside_the_domain(data):
         if r.a_v_rule == "c2":
             assert (r.n_v, r.a_v) == shapes.c2_via_shape(r.t_v) and r.n_v_rule == "c2"
     assert (df["a_v_rule"] != "").any() == (via and inputs["a_v"] in ("c1", "c2"))
+
+
+# ---------------------------------------------------------------- series names
+
+
+def _series(d) -> list[str]:
+    return parse_study(d).cases()["series"].tolist()
+
+
+def test_series_of_a_sweep_names_the_varied_inputs():
+    d = base()
+    del d["zip"], d["limits"]
+    d["inputs"].update(q0=30.0, via=180.0, n={"start": 2.0, "stop": 80.0, "num": 3, "log": True})
+    d["solver"]["method"] = "closed-form"
+    assert _series(d) == ["n=2", "n=12.65", "n=80"]
+    d["solver"]["method"] = ["closed-form", "fixed-point"]  # other varied columns follow
+    assert _series(d)[:2] == ["n=2 method=closed-form", "n=2 method=fixed-point"]
+    d["solver"]["method"] = "closed-form"
+    d["inputs"]["n"] = [2.00001, 2.00002, 3.0]  # 4 digits would not tell them apart
+    assert _series(d) == ["n=2.00001", "n=2.00002", "n=3"]
+
+
+def test_series_of_a_labelled_zip_is_its_label_and_what_varies_within_it():
+    study = load_study(EXAMPLE)  # labels fig8, low-via x n (3) x method (2)
+    cases = study.cases()
+    assert cases["series"].iloc[:2].tolist() == ["fig8 n=2 method=closed-form",
+                                                 "fig8 n=2 method=fixed-point"]
+    assert cases["series"].is_unique
+    d = base()
+    d["inputs"]["n"] = 2.0
+    d["solver"]["method"] = "closed-form"
+    del d["limits"]
+    assert _series(d) == ["x", "y"]
+
+
+def test_series_of_a_label_less_list_without_inputs_table():
+    d = {"name": "list", "zip": {"c": {
+        "q0": [0.0, 10.0], "via": [5.0, "none"], "final": [20.0, 30.0], "t_v": [1.5, "none"],
+        "t_s": [3.0, 4.0], "n": [2.0, 2.0], "a": [0.0, 1.0], "n_v": [2.0, "none"],
+        "a_v": [0.5, "none"]}}}
+    study = parse_study(d)
+    assert study.kind == "cases"
+    assert _series(d) == ["q0=0 via=5 final=20 t_v=1.5 t_s=3 a=0 n_v=2 a_v=0.5",
+                          "q0=10 via=none final=30 t_v=none t_s=4 a=1 n_v=none a_v=none"]
+    one = {"name": "one", "zip": {"c": {k: [v[0]] for k, v in d["zip"]["c"].items()}}}
+    cases = parse_study(one).cases()
+    assert cases["series"].tolist() == [cases["case_id"].iloc[0][:8]]
+
+
+def test_series_does_not_change_case_ids():
+    from pipeline.study import case_id
+
+    cases = load_study(EXAMPLE).cases()
+    assert [case_id(r) for r in cases.to_dict("records")] == cases["case_id"].tolist()
+
+
+def test_a_zip_group_that_sets_too_little_needs_the_inputs_table():
+    d = base()
+    del d["inputs"]
+    assert only(d) == ("study.toml: inputs: missing: required table of model inputs (the zip "
+                       "groups set q0, via, label; missing final, t_s, n, a, t_v, n_v, a_v)")
+
+
+def test_a_rule_inside_the_pole_margin_says_so():
+    d = base()
+    t_v = 4.0  # c1: a_v = t_v - ln t_v / ln n_v, just below the bound 3 (margin 4e-9)
+    d["inputs"].update(t_v=t_v, t_s=8.0, n_v=math.exp(math.log(t_v) / (1 + 5e-10)), n=2.0)
+    d["zip"]["wp"] = {"q0": [30.0], "via": [180.0]}
+    d["solver"]["method"] = "closed-form"
+    del d["limits"]
+    assert only(d) == ('study.toml: inputs.a_v: rule "c1" gives a_v = 2.999999999, within the '
+                       "rounding margin 4e-09 of the pole bound 3 for t_v = 4, n_v = 4 "
+                       "(case 1 of 1)")
+
+
+def test_report_cases_are_checked_against_the_study():
+    d = base()
+    d["report"] = {"cases": ["x", "nope"]}
+    assert only(d).startswith('study.toml: report.cases[1]: "nope" is not a label, case id or '
+                              "series name of this study")
+    ids = parse_study(base()).cases()["case_id"]
+    d["report"] = {"cases": ["y", ids.iloc[3]]}
+    assert parse_study(d).report == {"cases": ["y", ids.iloc[3]]}
+    d["report"] = {"cases": "x"}
+    assert only(d) == ("study.toml: report.cases: expected a list of labels or case ids, got a "
+                       'string ("x")')

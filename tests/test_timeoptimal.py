@@ -175,11 +175,12 @@ def assert_within_error(r, optimum, n):
     assert abs(rel(r.duration, optimum)) <= ERROR_COEF / n
 
 
+@pytest.mark.parametrize("parameter", ["s", "arc"])
 @pytest.mark.parametrize("n", [200, 1000])
-def test_retime_waypoints_spline(n):
-    r = retime_waypoints([0, 1.5, 3], [30, 180, 120], V, A, gridpoints=n)
+def test_retime_waypoints_spline(n, parameter):
+    r = retime_waypoints([0, 1.5, 3], [30, 180, 120], V, A, gridpoints=n, parameter=parameter)
     assert_within_error(r, SPLINE_OPTIMUM, n)
-    assert r.duration > r.optimum  # measured: +0.12 % (200), +0.023 % (1000)
+    assert r.duration > r.optimum  # measured: s +0.12 % (200), +0.023 % (1000); arc less
     assert r.gridpoints == n and r.solve_time > 0
     assert r.peak_velocity == pytest.approx(V, rel=1e-3)
     assert r.peak_acceleration == pytest.approx(A, rel=1e-3)
@@ -208,18 +209,27 @@ def test_retime_path_williams_under_its_own_peaks():
     peak = W(1.70089286)
     exact = float(optimal_duration([30, peak, 120], v, a))
     assert exact == pytest.approx(2.503936, abs=1e-6)
-    r = retime_path(t / 3, W(t), 3 * W.deriv()(t), v, a, gridpoints=500)
+    r = retime_path(t / 3, W(t), 3 * W.deriv()(t), v, a, gridpoints=500, parameter="s")
     assert_within_error(r, exact, 500)
     assert r.duration == pytest.approx(2.51071, abs=5e-4)
+    # in arc length (the polyline through 30, 185.6165, 120), with the optimum's switching
+    # points as gridpoints, toppra's answer is the optimum to rounding
+    arc = retime_path(t / 3, W(t), 3 * W.deriv()(t), v, a, gridpoints=500)
+    assert_within_error(arc, exact, 500)
+    certified = retime_path(t / 3, W(t), 3 * W.deriv()(t), v, a)
+    assert certified.status == "ok" and abs(certified.excess) < 1e-6
+    assert certified.gridpoints < 50 and certified.peak_acceleration <= a * (1 + 1e-9)
 
 
+@pytest.mark.parametrize("parameter", ["s", "arc"])
 @pytest.mark.parametrize("n", [300, 1000])
-def test_retime_path_flat_start(n):
-    """Every derivative 0 at the start (toppra failed there: the flat stretch is trimmed)."""
+def test_retime_path_flat_start(n, parameter):
+    """Every derivative 0 at the start (toppra failed there in s: the flat stretch is trimmed;
+    in arc length it has length 0)."""
     t = np.linspace(0, 3, 4001)
     q, dq, t_turn = flat_start(t)
     exact = float(optimal_duration([30, flat_start(t_turn)[0], 30], 120.0, 400.0))
-    r = retime_path(t / 3, q, 3 * dq, 120.0, 400.0, gridpoints=n)
+    r = retime_path(t / 3, q, 3 * dq, 120.0, 400.0, gridpoints=n, parameter=parameter)
     assert_within_error(r, exact, n)
     P = r.evaluate(np.linspace(0, r.duration, 2001))
     assert abs(P[0, 0] - 30) < 1e-12 and abs(P[0, -1] - 30) < 1e-9
@@ -229,14 +239,43 @@ def test_retime_path_flat_start(n):
 @pytest.mark.parametrize("turn", [False, True])
 def test_retime_path_kinks(turn):
     """A velocity jump given as two samples with equal s is joined exactly; given once, the
-    Hermite blip between samples makes toppra's motion infeasible: a LimitViolation."""
+    Hermite blip between samples makes toppra's motion in s infeasible: a LimitViolation. In
+    arc length only the breakpoints matter: both are the optimum."""
     v, a, n = 100.0, 300.0, 300
     exact = float(optimal_duration([30, 90, 50] if turn else [30, 135], v, a))
-    r = retime_path(*kinked(turn), v, a, gridpoints=n)
+    r = retime_path(*kinked(turn), v, a, gridpoints=n, parameter="s")
     assert_within_error(r, exact, n)
-    bad = retime_path(*kinked(turn, duplicate=False), v, a, gridpoints=n)
+    bad = retime_path(*kinked(turn, duplicate=False), v, a, gridpoints=n, parameter="s")
     assert bad.status == "LimitViolation" and math.isnan(bad.duration)
     assert bad.peak_acceleration > 100 * a
+    for duplicate in (True, False):
+        arc = retime_path(*kinked(turn, duplicate=duplicate), v, a)
+        assert arc.status == "ok" and arc.excess == pytest.approx(0.0, abs=1e-6), arc.status
+
+
+def test_arc_length_stops_at_a_stationary_point_and_resolves_a_tiny_reversal():
+    """In arc length every breakpoint is a rest: at a zero-slope inflection (q = x^3) the joint
+    stops as on the path in s (a pass without stopping would be 28 % below the optimum, and
+    flagged); a leg of 1.2e-10 of the range (a reversal of 1.6e-6 at the start, found by a
+    random search; toppra failed on it when legs had their length in sigma) is stretched to
+    its own optimal duration."""
+    x = np.linspace(-1.0, 1.0, 101)
+    r = retime_path(x, x**3, 3 * x**2, 2.0, 3.0)
+    exact = float(optimal_duration([-1.0, 0.0, 1.0], 2.0, 3.0))
+    assert r.status == "ok" and r.duration == pytest.approx(exact, rel=1e-7)
+    assert r.evaluate([r.via_time(0.0)], order=1)[1, 0] == pytest.approx(0.0, abs=1e-9)
+    assert exact > 1.38 * float(optimal_duration([-1.0, 1.0], 2.0, 3.0))
+    from pipeline import solve_batch
+    from pipeline.paths import case_path
+
+    c = dict(q0=27.742250955659642, via=8.967263315446076e-244, final=-188.85872638525046,
+             t_v=2.6802056362810536, t_s=2.821269090822162, n=1.1606191215402177,
+             a=-1.6663203201669927, n_v=1.1606191215402177, a_v=1.3242667186904942)
+    s, q, dq = case_path(solve_batch({k: [v] for k, v in c.items()}), 0)
+    bp = breakpoints(q, dq, s)
+    assert bp.size == 6 and 0 < abs(bp[1] - bp[0]) < 1e-9 * np.ptp(q)
+    r = retime_path(s, q, dq, 20185.514536855735, 147755.93449161225)
+    assert r.status == "ok" and abs(r.excess) <= 1e-6, r.status
 
 
 def test_retime_failures_are_statuses():
@@ -253,6 +292,7 @@ def test_retime_failures_are_statuses():
         retime_path(np.r_[0, 1, 1, 2.0], np.r_[0, 1, 2, 3.0], np.ones(4), 1.0, 1.0),  # jump in q
         retime_waypoints([0, 2, 1], [0, 1, 2], 1.0, 1.0),  # times not increasing
         retime_waypoints([0, 1.5, 3], [30, 180, 120], -1.0, 500.0),
+        retime_path(t, q, dq, 1.0, 1.0, parameter="time"),
     ]
     for r in cases:
         assert r.status.startswith("error: ") and math.isnan(r.duration), r.status
@@ -409,25 +449,28 @@ def test_toppra_path_is_certified_on_c1_rest_paths(cases):
 
 
 def test_toppra_path_refines_where_the_first_pass_misses():
-    """Figure 8's path under tighter limits than its own peaks: the first pass (START_GRIDPOINTS
-    placed by the optimum) and a refinement; the status says which, the result is within
-    CERT_RTOL of the exact optimum, and a fixed uniform count below the tolerance says
-    ``inaccurate``."""
+    """Figure 8's path under tighter limits than its own peaks, in s: the first pass
+    (START_GRIDPOINTS placed by the optimum) and a refinement; the status says which, the result
+    is within CERT_RTOL of the exact optimum, and a fixed uniform count below the tolerance says
+    ``inaccurate``. In arc length the first pass is the optimum to rounding."""
     from pipeline import solve_batch
     from pipeline.paths import case_path
 
     b = solve_batch(dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0], n=[81.7467],
                          a=[2.4], n_v=[1.91], a_v=[0.8734]))
     s, q, dq = case_path(b, 0)
-    r = retime_path(s, q, dq, 200.0, 500.0)
+    r = retime_path(s, q, dq, 200.0, 500.0, parameter="s")
     assert r.ok and r.status in TRUSTED and r.gridpoints < 1000
     assert 0 <= r.excess <= CERT_RTOL and r.duration == pytest.approx(r.optimum * (1 + r.excess))
     assert (r.status == "ok") == (r.passes == 1)
-    coarse = retime_path(s, q, dq, 200.0, 500.0, gridpoints=60)
+    coarse = retime_path(s, q, dq, 200.0, 500.0, gridpoints=60, parameter="s")
     assert coarse.status == f"inaccurate (+{100 * coarse.excess:.1f} %)" and not coarse.ok
     assert math.isnan(coarse.duration) and coarse.toppra_duration > coarse.optimum
-    tight = retime_path(s, q, dq, 200.0, 500.0, rtol=1e-3)
+    tight = retime_path(s, q, dq, 200.0, 500.0, rtol=1e-3, parameter="s")
     assert tight.status == "refined" and tight.passes > 1 and tight.excess <= 1e-3
+    arc = retime_path(s, q, dq, 200.0, 500.0, rtol=1e-6)
+    assert arc.status == "ok" and arc.passes == 1 and abs(arc.excess) <= 1e-6
+    assert arc.duration == pytest.approx(r.optimum, rel=1e-6) and arc.gridpoints < 60
 
 
 def test_a_sliver_after_t_v_does_not_stop_toppra():
@@ -446,7 +489,7 @@ def test_a_sliver_after_t_v_does_not_stop_toppra():
     gaps = np.diff(s)
     assert np.any((gaps > 0) & (gaps < 1e-12))  # the sliver is in the sampled path
     v, a = np.max(np.abs(dq)) / t_s, 3572.677602401701
-    r = retime_path(s, q, dq, v, a, gridpoints=2000)
+    r = retime_path(s, q, dq, v, a, gridpoints=2000, parameter="s")
     assert r.status == "ok" and r.excess < 0.005  # was +3.4 % (a stop at t_v)
     s2, Q2, dQ2 = drop_slivers(s, q[None], dq[None])
     assert s2.size == s.size - 1 and np.all((np.diff(s2) == 0) | (np.diff(s2) > 1e-12))
@@ -456,30 +499,51 @@ def test_a_sliver_after_t_v_does_not_stop_toppra():
                          n=[2.5], a=[rest_a(3.0, 2.5)], n_v=[10.5], a_v=[c1_a_v(1.8, 10.5)]))
     s, q, dq = case_path(b, 0)
     assert np.count_nonzero(np.diff(s) == 0) == 2
-    r = retime_path(s, q, dq, np.max(np.abs(dq)) / 3.0, 500.0)
-    assert r.ok, r.status
+    for parameter in ("s", "arc"):
+        r = retime_path(s, q, dq, np.max(np.abs(dq)) / 3.0, 500.0, parameter=parameter)
+        assert r.ok, r.status
 
 
-def test_a_flat_end_after_a_via_kink_is_flagged_not_trusted():
-    """The known limit (NOTES.md): a velocity jump at t_v with the end term still flat after it.
-    The old code reported +39.8 % over the exact optimum as ``ok``; refinement does not reach
-    the optimum there (toppra's sd^2 cap), so the status says ``inaccurate (+x.x %)`` and the
-    baseline gives no duration."""
+def _retimed_with_own_peaks(c, parameter):
     from pipeline import solve_batch
     from pipeline.metrics import trajectory_metrics
     from pipeline.paths import case_path
 
-    c = dict(q0=3.933448329915023e-42, via=5.0738900392073525, final=8.0, t_v=1.666907984276101,
-             t_s=5.0738900392073525, n=256.85370035031764, a=-1.5688306437243797,
-             n_v=256.85370035031764, a_v=-6.417824185477603)  # a random search, old code
-    b = solve_batch({k: [x] for k, x in c.items()})
+    b = solve_batch({k: [float(x)] for k, x in c.items()})
     p = b.inputs
     m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
-    assert m["continuity"][0] == "C0"
-    r = retime_path(*case_path(b, 0), float(m["v_peak"][0]), float(m["a_peak"][0]))
+    v, a = float(m["v_peak"][0]), float(m["a_peak"][0])
+    return m["continuity"][0], retime_path(*case_path(b, 0), v, a, parameter=parameter), v, a
+
+
+@pytest.mark.parametrize("continuity", ["C0", "C1"])
+def test_a_still_flat_end_term_after_t_v_is_within_tolerance_in_arc_length(continuity):
+    """The known limit of toppra in s (NOTES.md): after t_v the end term is still flat, so
+    dq/ds is small there and the optimum's path speed far above toppra's sd^2 cap; in s toppra
+    stays above the optimum at any grid (+39.5 % after a velocity jump, the case a random search
+    found; +5 % on a C1 path, the class of the 5 of 200 random C1 rest paths that s leaves
+    ``inaccurate``) and is flagged. In arc length dq/dsigma = 1: within tolerance at the first
+    pass, inside the limits."""
+    from pipeline.shapes import c1_a_v, rest_a
+
+    c = dict(q0=3.933448329915023e-42, via=5.0738900392073525, final=8.0, t_v=1.666907984276101,
+             t_s=5.0738900392073525, n=256.85370035031764, a=-1.5688306437243797,
+             n_v=256.85370035031764, a_v=-6.417824185477603) if continuity == "C0" else \
+        dict(q0=0.0, via=60.0, final=62.0, t_v=1.2, t_s=2.0, n=2.8, a=rest_a(2.0, 2.8),
+             n_v=13.64, a_v=c1_a_v(1.2, 13.64))
+    cls, r, v, a = _retimed_with_own_peaks(c, "s")
+    assert cls == continuity
     assert r.status.startswith("inaccurate (+") and not r.ok and math.isnan(r.duration)
-    assert r.excess > 0.3 and r.status == f"inaccurate (+{100 * r.excess:.1f} %)"
-    assert r.peak_acceleration <= 2.0 * float(m["a_peak"][0])  # a real motion, just slow
+    assert r.excess > (0.3 if continuity == "C0" else 0.03)
+    assert r.status == f"inaccurate (+{100 * r.excess:.1f} %)"
+    assert r.peak_acceleration <= 2.0 * a  # a real motion, just slow
+    _, arc, _, _ = _retimed_with_own_peaks(c, "arc")
+    assert arc.status == "ok" and arc.passes == 1 and abs(arc.excess) <= 1e-6, arc.status
+    assert arc.duration == pytest.approx(r.optimum, rel=1e-6)
+    assert arc.peak_velocity <= v * (1 + 1e-6) and arc.peak_acceleration <= a * (1 + 1e-6)
+    P = arc.evaluate(np.linspace(0.0, arc.duration, 2001))
+    assert P[0, 0] == c["q0"] and P[0, -1] == pytest.approx(c["final"], abs=1e-9)
+    assert np.max(np.abs(P[1])) <= v * (1 + 1e-6) and np.max(np.abs(P[2])) <= a * (1 + 1e-6)
 
 
 def test_toppra_waypoints_is_certified_by_its_spline_optimum():

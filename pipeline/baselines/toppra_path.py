@@ -3,9 +3,37 @@
 (:func:`retime_waypoints`, ``toppra_waypoints``); :func:`run_toppra_path` and
 :func:`run_toppra_waypoints` run them as baselines.
 
-The measures that make toppra reliable here (dimensionless units, sd^2 cap, trimmed flat ends,
-free sd at rest ends, kinks, retries) are in :mod:`pipeline.baselines.toppra_setup`; every
-result carries the exact optimum of the same samples (``optimum``) to compare with.
+toppra gets the path in one of two parameters (``parameter``):
+
+* ``"arc"`` (default): arc length. In 1-DOF the geometric path is the sequence of its
+  breakpoints (start, turning and stationary points, end:
+  :func:`~pipeline.baselines.optimum.breakpoints`), so in arc length it is the polyline through
+  them, with the robot at rest at every breakpoint (where dq/ds = 0 the joint is at rest for any
+  finite path speed). Each leg is stretched to its optimal duration (:func:`_arc_pieces`), so
+  dq/dsigma is constant on a leg and the optimal path speed between 1 and 2 everywhere: no flat
+  stretch asks for an unbounded path speed (the known limit of the ``"s"`` parameter, +31 %
+  after a via kink with a still-flat end term, :mod:`pipeline.baselines.toppra_setup`, is
+  gone), and no short leg (a reversal of 1e-10 of the range) for a vanishing one. On a leg the
+  optimal sd^2(sigma) is a trapezoid (linear pieces, kinks where the bang-bang motion
+  switches), which toppra's constant path acceleration per grid segment follows exactly when
+  those switching points are gridpoints (:func:`_arc_grid`): the first pass is ``ARC_POINTS``
+  uniform gridpoints a leg plus the switching points. The path toppra gets is then the
+  breakpoints, not the shape between them: the certificate checks toppra's solve, and
+  :func:`~pipeline.baselines.optimum.breakpoints` is checked against exact extrema on its own.
+* ``"s"``: the samples' own parameter (the cubic Hermite interpolant), with the measures of
+  :mod:`pipeline.baselines.toppra_setup` (dimensionless units, sd^2 cap, trimmed flat ends, free
+  sd at rest ends, kinks, retries); the first pass is ``START_GRIDPOINTS`` placed by the
+  optimum (:func:`_first_grid`). The ``gridpoints=1000`` call in this parameter is the one every
+  retiming made before certification.
+
+Every result carries the exact optimum of the same samples (``optimum``) and is certified
+against it (status ``ok``, ``refined`` or ``inaccurate (+x.x %)``). Measured in one run on the
+fig8 shape map's 1,200 paths: arc 0.10-0.13x the cost of the fixed 1000-point ``"s"`` call,
+all ok, |excess| <= 3e-8, 36 gridpoints on average (``"s"`` certified: 0.45-0.5x, 99 % ok, 1 %
+refined); on 200 random C1 rest paths (``tests/test_timeoptimal.py``'s generator,
+derandomized) arc 200 ok, ``"s"`` certified 164 ok, 31 refined, 5 inaccurate (+3.2 % to
++8.6 %); on 300 random via-point cases (``tests/strategies.via_cases``, 277 C0) arc 288 ok of
+288 with limits, ``"s"`` 164 ok, 68 refined, 52 inaccurate, 4 ``FailUncontrollable``.
 """
 
 from __future__ import annotations
@@ -14,10 +42,10 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.interpolate import CubicHermiteSpline, CubicSpline
+from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
 
 from .case import BaselineCase
-from .optimum import breakpoints, optimal_duration, optimal_times
+from .optimum import breakpoints, optimal_duration, optimal_times, rest_to_rest_time
 from .registry import BASELINES  # no cycle: the registry imports this module on first call
 from .result import TRUSTED, BaselineResult
 from .toppra_motion import (
@@ -40,15 +68,22 @@ from .toppra_setup import (
     vector_norm,
 )
 
-__all__ = ["CERT_RTOL", "GRIDPOINT_BUDGET", "START_GRIDPOINTS", "RetimeResult", "retime_path",
-           "retime_waypoints", "run_toppra_path", "run_toppra_waypoints"]
+__all__ = ["ARC_POINTS", "CERT_RTOL", "GRIDPOINT_BUDGET", "PARAMETERS", "START_GRIDPOINTS",
+           "RetimeResult", "retime_path", "retime_waypoints", "run_toppra_path",
+           "run_toppra_waypoints"]
+
+PARAMETERS = ("arc", "s")
+"""The path parameters toppra can be given: arc length (default) or the samples' own ``s``."""
 
 CERT_RTOL = 0.005
 """The stated tolerance: a retiming more than this (relative) above the exact optimum of its path
 is refined, and flagged ``inaccurate`` if it stays above."""
 
 START_GRIDPOINTS = 250
-"""Gridpoints of a certified retiming's first pass (placed by :func:`_first_grid`)."""
+"""Gridpoints of a certified ``"s"`` retiming's first pass (placed by :func:`_first_grid`)."""
+
+ARC_POINTS = 16
+"""Uniform gridpoints a leg of a certified ``"arc"`` retiming's first pass (:func:`_arc_grid`)."""
 
 GRIDPOINT_BUDGET = 6000
 """Gridpoints a certified retiming may spend over all its passes."""
@@ -73,7 +108,8 @@ class RetimeResult:
     status : str
         ``"ok"`` (within ``CERT_RTOL`` of the exact optimum at the first pass), ``"refined"``
         (within it after refinement), ``"inaccurate (+x.x %)"`` (still above it when the budget
-        was spent, or at the fixed gridpoint count asked for), a toppra return code
+        was spent, or at the fixed gridpoint count asked for; ``-x.x %`` below it), a toppra
+        return code
         (``"FailUncontrollable"``, ``"ErrForwardPassFail"``, ...), ``"LimitViolation"`` (sampled
         |v| or |a| above ``LIMIT_FACTOR`` times the limit: a velocity jump in the path not given
         as a kink) or ``"error: <message>"``.
@@ -175,6 +211,7 @@ class _Path:
     w_end: float | None
     q_last: float
     clock: object  # dimensionless s -> the exact optimum's dimensionless time there
+    stops: bool = False  # rest at every junction of pieces (arc length: every breakpoint)
 
 
 def _piece_values(pps, x):
@@ -187,11 +224,10 @@ def _piece_values(pps, x):
     return out
 
 
-def _clock(pps, s_all, q_all, dq_all, s_range, q_ref, scale_q, v, a, tau):
+def _clock(pps, bp, s_turn, s_range, q_ref, scale_q, v, a, tau):
     """``clock(x)``: when the exact optimum (:func:`~pipeline.baselines.optimum.optimal_times`)
-    is at the path point of dimensionless ``x``, in units of ``tau``."""
-    bp, idx = breakpoints(q_all, dq_all, s_all, return_index=True)
-    s_turn = s_all[idx[1:-1]]
+    through the breakpoints ``bp`` is at the path point of dimensionless ``x``, in units of
+    ``tau``; ``s_turn``: the path parameter of the interior breakpoints."""
     lo, hi = s_range
 
     def clock(x):
@@ -202,15 +238,13 @@ def _clock(pps, s_all, q_all, dq_all, s_range, q_ref, scale_q, v, a, tau):
     return clock
 
 
-def _prepare(pieces_q, s_all, q_all, dq_all, v, a, trimmed):
-    """The :class:`_Path` of the pieces (None if nothing moves). ``s_all, q_all, dq_all`` are
-    the untrimmed samples: they give the exact optimum (the time unit) and the range of q;
-    ``trimmed``: signed lengths of the trimmed end stretches."""
+def _prepare(pieces_q, q_all, bp, s_turn, tau, v, a, trimmed, stops):
+    """The :class:`_Path` of the pieces. ``q_all``: the untrimmed positions (the reference and
+    the range of q); ``bp``, ``s_turn``: the breakpoints and the path parameter of the interior
+    ones; ``tau`` (> 0): the exact optimum through them (the time unit); ``trimmed``: signed
+    lengths of the trimmed end stretches; ``stops``: rest at every junction of pieces."""
     scale_q = float(np.ptp(q_all))
     q_ref = float(q_all[0])
-    tau = float(optimal_duration(breakpoints(q_all, dq_all, s_all), v, a)) if scale_q > 0 else 0.0
-    if scale_q == 0 or tau == 0:
-        return None
     pps = scaled_pieces(pieces_q, q_ref, scale_q)
     vt, at = v * tau / scale_q, a * tau * tau / scale_q
     dist0, dist1 = (float(d) / scale_q for d in trimmed)
@@ -221,9 +255,41 @@ def _prepare(pieces_q, s_all, q_all, dq_all, v, a, trimmed):
     if dist1 != 0 and np.sign(pps[-1](1.0, 1)[0]) == np.sign(dist1):
         w_end = min(np.sqrt(2.0 * at * abs(dist1)), vt)
     s_range = (float(pieces_q[0].x[0]), float(pieces_q[-1].x[-1]))
-    clock = _clock(pps, s_all, q_all, dq_all, s_range, q_ref, scale_q, v, a, tau)
+    clock = _clock(pps, bp, s_turn, s_range, q_ref, scale_q, v, a, tau)
     return _Path(pps, v, a, tau, q_ref, scale_q, (dist0, dist1), w_start, w_end,
-                 float(q_all[-1]), clock)
+                 float(q_all[-1]), clock, stops)
+
+
+def _arc_pieces(bp, v, a):
+    """The 1-DOF path in arc length, each leg stretched to its optimal duration: per leg between
+    consecutive breakpoints ``bp`` (legs of length 0 left out) one linear piece q(sigma) that
+    spans the leg's rest-to-rest optimum t_k (:func:`~pipeline.baselines.optimum.rest_to_rest_time`),
+    slope D_k / t_k (its mean speed), so that the optimal path speed is between 1 and 2 on every
+    leg (1 + v^2 / (a D) on a trapezoid, 2 on a triangle) however short the leg. Returns the
+    pieces, the breakpoints kept and sigma at them (seconds; sigma[-1] is the optimum)."""
+    bp = bp[np.concatenate([[True], np.diff(bp) != 0])]
+    legs = np.diff(bp)
+    t_leg = rest_to_rest_time(legs, v, a)
+    sigma = np.concatenate([[0.0], np.cumsum(t_leg)])
+    return [PPoly(np.array([[d / tk], [q]]), sigma[k: k + 2])
+            for k, (d, tk, q) in enumerate(zip(legs, t_leg, bp[:-1], strict=True))], bp, sigma
+
+
+def _arc_grid(bp, sigma, v, a, n):
+    """``n`` uniform gridpoints a leg of the path of :func:`_arc_pieces` (dimensionless) plus
+    the points where the exact optimum switches: it accelerates at ``a`` over the first
+    ``d = min(v^2 / (2 a), D / 2)`` of a leg of length D and brakes over the last ``d``, so its
+    sd^2 is linear between those points (q is linear in sigma on a leg) and toppra's (linear
+    per grid segment) can follow it exactly."""
+    legs = np.abs(np.diff(bp))
+    x = sigma / sigma[-1]  # as scaled_pieces makes the pieces' ends
+    d_acc = np.diff(x) * np.minimum(v * v / (2.0 * a), legs / 2.0) / legs
+    grid = np.unique(np.concatenate([np.linspace(x[k], x[k + 1], n) for k in range(legs.size)]
+                                    + [x[:-1] + d_acc, x[1:] - d_acc]))
+    keep = np.concatenate([[True], np.diff(grid) > 1e-12])  # no sliver segments
+    keep[-1] = True
+    keep[-2] &= grid[-1] - grid[-2] > 1e-12
+    return grid[keep]
 
 
 def _solve(path: _Path, n, grid, t0, peaks=True) -> RetimeResult:
@@ -233,7 +299,7 @@ def _solve(path: _Path, n, grid, t0, peaks=True) -> RetimeResult:
     v, a, tau, scale_q, q_ref = path.v, path.a, path.tau, path.scale_q, path.q_ref
     vt, at = v * tau / scale_q, a * tau * tau / scale_q
     status, n_used, pieces = solve_scaled(path.pps, np.array([vt]), np.array([at]), n,
-                                          path.w_start, path.w_end, grid=grid)
+                                          path.w_start, path.w_end, grid=grid, stops=path.stops)
     if status != "ok":
         return _failure(status, n_used, t0, tau)
     arr, t_acc = motion_segments(pieces)
@@ -331,26 +397,31 @@ def _refined_grid(res: RetimeResult, path: _Path, rtol):
     return np.unique(np.concatenate([s0, s1, *new]))
 
 
-def _certified(path: _Path, rtol, start, budget, t0) -> RetimeResult:
-    """toppra from ``start`` gridpoints (:func:`_first_grid`), refined (:func:`_refined_grid`)
-    until within ``rtol`` of the exact optimum or ``budget`` gridpoints (all passes) are spent.
+def _inaccurate(excess):
+    return f"inaccurate ({100 * excess:+.1f} %)"
+
+
+def _certified(path: _Path, rtol, grid, budget, t0) -> RetimeResult:
+    """toppra from the first ``grid`` (:func:`_arc_grid` or :func:`_first_grid`), refined
+    (:func:`_refined_grid`) until within ``rtol`` of the exact optimum (either side) or
+    ``budget`` gridpoints (all passes) are spent.
 
     Status ``"ok"`` (first pass within ``rtol``), ``"refined"`` (a later pass) or
-    ``"inaccurate (+x.x %)"`` (the best pass, still above); a toppra failure on every pass
-    keeps the last pass's status. Peaks are computed for a pass within ``rtol`` (a
-    ``LimitViolation`` there is refined too) and for the result.
+    ``"inaccurate (+x.x %)"`` (the best pass, still outside; ``-`` if below the optimum: limits
+    broken between gridpoints); a toppra failure on every pass keeps the last pass's status.
+    Peaks are computed for a pass within ``rtol`` (a ``LimitViolation`` there is refined too)
+    and for the result.
     """
-    grid = _first_grid(path.clock, start)
     spent, passes, best = 0, 0, None
     while True:
         res = _solve(path, grid.size, grid, t0, peaks=False)
         spent, passes = spent + res.gridpoints, passes + 1
-        if res._motion is not None and res.excess <= rtol:
+        if res._motion is not None and abs(res.excess) <= rtol:
             res = _checked(res, path)
             if res.ok:
                 best = res
                 break
-        elif res._motion is not None and (best is None or res.excess < best.excess):
+        elif res._motion is not None and (best is None or abs(res.excess) < abs(best.excess)):
             best = res
         grid = _refined_grid(res, path, rtol) if res._motion is not None \
             else np.unique(np.concatenate([grid, 0.5 * (grid[1:] + grid[:-1])]))
@@ -358,40 +429,54 @@ def _certified(path: _Path, rtol, start, budget, t0) -> RetimeResult:
             break
     if best is None:
         return replace(res, passes=passes, solve_time=time.perf_counter() - t0)
-    if best.excess > rtol:
+    if abs(best.excess) > rtol:
         best = _checked(best, path)
         if not best.ok:
             return replace(best, passes=passes, solve_time=time.perf_counter() - t0)
-    status = "ok" if passes == 1 else "refined" if best.excess <= rtol \
-        else f"inaccurate (+{100 * best.excess:.1f} %)"
+    status = "ok" if passes == 1 else "refined" if abs(best.excess) <= rtol \
+        else _inaccurate(best.excess)
     duration = best.toppra_duration if status in TRUSTED else np.nan
     return replace(best, status=status, duration=duration, passes=passes,
                    solve_time=time.perf_counter() - t0)
 
 
-def _retime(pieces_q, s_all, q_all, dq_all, v_max, a_max, gridpoints, t0, trimmed=(0.0, 0.0),
-            rtol=CERT_RTOL, budget=GRIDPOINT_BUDGET):
-    """Check the limits, prepare, then one uniform pass at ``gridpoints`` or (None) a certified
-    retiming (:func:`_certified`). ``pieces_q``: PPoly q(s) per piece, physical."""
+def _retime(parameter, pieces_q, s_all, q_all, dq_all, v_max, a_max, gridpoints, t0,
+            trimmed=(0.0, 0.0), rtol=CERT_RTOL, budget=GRIDPOINT_BUDGET):
+    """Check the limits, prepare the path in ``parameter`` (``pieces_q``: PPoly q(s) per piece,
+    physical, for ``"s"``; built here for ``"arc"``), then one uniform pass at ``gridpoints``
+    or (None) a certified retiming (:func:`_certified`)."""
     v, a = float(v_max), float(a_max)
     if not (v > 0 and a > 0):
         return _failure(f"error: limits must be > 0 (v_max = {v_max}, a_max = {a_max})", 0, t0)
     if gridpoints is not None and int(gridpoints) < 2:
         return _failure(f"error: gridpoints = {gridpoints}: need >= 2", 0, t0)
-    path = _prepare(pieces_q, s_all, q_all, dq_all, v, a, trimmed)
-    if path is None:
+    bp, idx = breakpoints(q_all, dq_all, s_all, return_index=True)
+    tau = float(optimal_duration(bp, v, a)) if np.ptp(q_all) > 0 else 0.0
+    if tau == 0:
         motion = rest_motion(np.array([float(q_all[0])]))
         return RetimeResult(0.0, "ok", 0, time.perf_counter() - t0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
                             motion, excess=0.0)
+    if parameter == "arc":
+        pieces_q, bp, sigma = _arc_pieces(bp, v, a)
+        path = _prepare(pieces_q, q_all, bp, sigma[1:-1], tau, v, a, (0.0, 0.0), True)
+    else:
+        path = _prepare(pieces_q, q_all, bp, s_all[idx[1:-1]], tau, v, a, trimmed, False)
     if gridpoints is None:
-        return _certified(path, rtol, START_GRIDPOINTS, budget, t0)
+        grid = _arc_grid(bp, sigma, v, a, ARC_POINTS) if parameter == "arc" \
+            else _first_grid(path.clock, START_GRIDPOINTS)
+        return _certified(path, rtol, grid, budget, t0)
     res = _solve(path, int(gridpoints), None, t0)
-    if res.ok and res.excess > rtol:
-        return replace(res, status=f"inaccurate (+{100 * res.excess:.1f} %)", duration=np.nan)
+    if res.ok and abs(res.excess) > rtol:
+        return replace(res, status=_inaccurate(res.excess), duration=np.nan)
     return res
 
 
-def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
+def _check_parameter(parameter):
+    if parameter not in PARAMETERS:
+        raise ValueError(f"parameter = {parameter!r}: allowed {', '.join(map(repr, PARAMETERS))}")
+
+
+def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None, *, parameter="arc", rtol=CERT_RTOL,
                 budget=GRIDPOINT_BUDGET) -> RetimeResult:
     """Time-optimal retiming of a sampled 1-DOF path q(s) under |v| <= v_max, |a| <= a_max.
 
@@ -412,9 +497,12 @@ def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
     gridpoints : int, optional
         One pass at this many uniform gridpoints (status ``"ok"`` or ``"inaccurate"`` by
         ``rtol``, no refinement); default: certified against the exact optimum (``_certified``:
-        ``START_GRIDPOINTS`` placed where the optimum needs them, refined within ``budget``).
+        a first grid where the optimum needs it, refined within ``budget``).
+    parameter : str
+        The path parameter toppra gets: ``"arc"`` (arc length) or ``"s"`` (the samples'; see the
+        module docstring).
     rtol, budget : float, int
-        The tolerance on ``duration / optimum - 1`` and the gridpoints all passes may spend.
+        The tolerance on ``|duration / optimum - 1|`` and the gridpoints all passes may spend.
 
     Returns
     -------
@@ -424,6 +512,7 @@ def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
     toppra_classes()  # import toppra (~1 s the first time) outside the timed part
     t0 = time.perf_counter()
     try:
+        _check_parameter(parameter)
         s = np.asarray(s, dtype=float)
         q = np.asarray(q, dtype=float)
         dq = np.asarray(dq_ds, dtype=float)
@@ -432,19 +521,27 @@ def retime_path(s, q, dq_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
                              f"(got shapes {s.shape}, {q.shape}, {dq.shape})")
         s, Q, dQ, cuts = path_samples(s, q[None], dq[None], "q")
         q, dq = Q[0], dQ[0]
-        scale = float(np.ptp(q))
-        i0, i1 = trim_ends(q, cuts, TRIM_RTOL * scale) if scale > 0 else (0, s.size - 1)
-        bounds = np.concatenate([[i0], cuts[(cuts > i0) & (cuts <= i1)], [i1 + 1]])
-        pieces = [CubicHermiteSpline(s[i:j], q[i:j], dq[i:j])
-                  for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+        pieces, trimmed = _hermite_pieces(s, q, dq, cuts) if parameter == "s" else (None, None)
     except ValueError as e:
         return _failure(f"error: {e}", 0, t0)
-    return _retime(pieces, s, q, dq, v_max, a_max, gridpoints, t0,
-                   (q[i0] - q[0], q[-1] - q[i1]), rtol, budget)
+    return _retime(parameter, pieces, s, q, dq, v_max, a_max, gridpoints, t0, trimmed, rtol,
+                   budget)
 
 
-def retime_waypoints(times, positions, v_max, a_max, gridpoints=None, *, rtol=CERT_RTOL,
-                     budget=GRIDPOINT_BUDGET) -> RetimeResult:
+def _hermite_pieces(s, q, dq, cuts):
+    """The ``"s"`` path: cubic Hermite pieces between kinks after trimming the flat end
+    stretches (:func:`~pipeline.baselines.toppra_setup.trim_ends`), and the signed lengths of
+    those stretches."""
+    scale = float(np.ptp(q))
+    i0, i1 = trim_ends(q, cuts, TRIM_RTOL * scale) if scale > 0 else (0, s.size - 1)
+    bounds = np.concatenate([[i0], cuts[(cuts > i0) & (cuts <= i1)], [i1 + 1]])
+    pieces = [CubicHermiteSpline(s[i:j], q[i:j], dq[i:j])
+              for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+    return pieces, (q[i0] - q[0], q[-1] - q[i1])
+
+
+def retime_waypoints(times, positions, v_max, a_max, gridpoints=None, *, parameter="arc",
+                     rtol=CERT_RTOL, budget=GRIDPOINT_BUDGET) -> RetimeResult:
     """Time-optimal retiming of the clamped cubic spline through the waypoints.
 
     The path is ``CubicSpline(times, positions, bc_type="clamped")`` (zero end slopes: rest
@@ -460,12 +557,8 @@ def retime_waypoints(times, positions, v_max, a_max, gridpoints=None, *, rtol=CE
         Waypoint positions, e.g. ``(q0, via, final)``.
     v_max, a_max : float
         Positive limits.
-    gridpoints : int, optional
-        One pass at this many uniform gridpoints (status ``"ok"`` or ``"inaccurate"`` by
-        ``rtol``, no refinement); default: certified against the exact optimum (``_certified``:
-        ``START_GRIDPOINTS`` placed where the optimum needs them, refined within ``budget``).
-    rtol, budget : float, int
-        The tolerance on ``duration / optimum - 1`` and the gridpoints all passes may spend.
+    gridpoints, parameter, rtol, budget
+        As for :func:`retime_path`.
 
     Returns
     -------
@@ -474,6 +567,7 @@ def retime_waypoints(times, positions, v_max, a_max, gridpoints=None, *, rtol=CE
     toppra_classes()
     t0 = time.perf_counter()
     try:
+        _check_parameter(parameter)
         times = np.asarray(times, dtype=float)
         positions = np.asarray(positions, dtype=float)
         if times.ndim != 1 or times.shape != positions.shape or times.size < 2:
@@ -489,7 +583,8 @@ def retime_waypoints(times, positions, v_max, a_max, gridpoints=None, *, rtol=CE
     ss = np.union1d(np.linspace(0.0, 1.0, 2001), sw)  # for the exact optimum (time unit) only
     qs = cs(ss)
     qs[0], qs[-1] = positions[0], positions[-1]
-    return _retime([cs], ss, qs, cs(ss, 1), v_max, a_max, gridpoints, t0, (0.0, 0.0), rtol, budget)
+    return _retime(parameter, [cs], ss, qs, cs(ss, 1), v_max, a_max, gridpoints, t0, (0.0, 0.0),
+                   rtol, budget)
 
 
 

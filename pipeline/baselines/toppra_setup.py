@@ -42,14 +42,23 @@ motions). With the measures below: 99 ok, none below the optimum, median +0.20 %
 * **Known limit.** toppra keeps the path acceleration constant per grid segment; where the joint
   is fast while dq/ds grows by orders of magnitude over a short stretch (the end term's flat
   start just after a via kink) it cannot follow and slows the joint down: 12 of the 100 paths
-  over +1 %, at most +31 %. A larger cap, a pseudo-arc-length reparametrization, more
-  gridpoints and a cap from the optimum's own sd did not help. The 1-DOF retimings are
-  certified against the exact optimum (:mod:`pipeline.baselines.toppra_path`): such a result is
-  ``inaccurate (+x.x %)``, not a trusted duration.
+  over +1 %, at most +31 % (+39.5 % on a C0 path, +5 % on a C1 one, 5 of 200 random C1 rest
+  paths ``inaccurate`` even after refinement). A larger cap, a pseudo-arc-length
+  reparametrization, more gridpoints and a cap from the optimum's own sd did not help. 1-DOF
+  retimings in this parameter are certified against the exact optimum (such a result is
+  ``inaccurate (+x.x %)``, not a trusted duration); by default they are given the path in arc
+  length instead, where dq/dsigma = 1 and the limit does not arise
+  (:mod:`pipeline.baselines.toppra_path`). Multi-DOF paths keep it (their convergence estimate
+  flags it).
 * **Slivers.** Samples closer than ``SLIVER_RTOL`` (not a kink) are one sample
   (:func:`drop_slivers`).
 * **Failures** are retried with other gridpoint counts (``RETRY_FACTORS``) and otherwise returned
   as a status; nothing is raised.
+* **Cost.** seidel is the only solver wrapper installed here (qpOASES, ECOS, cvxpy are not;
+  toppra disables ECOS). A solve is toppra's Python stage loop, ~20 us a gridpoint (two 1-D LPs
+  back, one forward), plus ~0.7 ms a piece to build it, of which ``available_solvers()`` took
+  0.3-0.4 ms: :func:`toppra_classes`'s TOPPRA builds the seidel wrapper directly, and the two
+  constraint objects are built once per solve, not per piece.
 
 ``DEFAULT_GRIDPOINTS`` = 1000, uniform in s, for a single pass (time-uniform and Chebyshev
 grids were not better; a grid from the exact optimum's sd*^2 is, see ``toppra_path``).
@@ -143,6 +152,12 @@ def _toppra():
     return toppra
 
 
+def _seidel():
+    from toppra.solverwrapper import cy_seidel_solverwrapper  # lazy, as _toppra
+
+    return cy_seidel_solverwrapper
+
+
 def _make_classes():
     ta = _toppra()
 
@@ -182,10 +197,23 @@ def _make_classes():
             return tuple(out)
 
     class TOPPRA(ta.algorithm.TOPPRA):
-        """TOPPRA with a terminal *range* of sd, and controllable sets computed once."""
+        """TOPPRA with the seidel solver, a terminal *range* of sd, and controllable sets
+        computed once.
+
+        ``__init__`` is the ``solver_wrapper="seidel"`` branch of toppra's
+        ``ReachabilityAlgorithm.__init__`` without its ``available_solvers()``, which searches
+        the import path for qpoases and cvxpy on every construction (0.3-0.4 ms a call here,
+        more than toppra's stage loop on a 16-point grid). The solver is the same.
+        """
 
         end_range = (0.0, 0.0)
         K = None
+
+        def __init__(self, constraint_list, path, gridpoints, parametrizer):
+            ta.algorithm.algorithm.ParameterizationAlgorithm.__init__(
+                self, constraint_list, path, gridpoints=gridpoints, parametrizer=parametrizer)
+            self.solver_wrapper = _seidel().seidelWrapper(self.constraints, self.path,
+                                                          self.gridpoints, solve_lp1d=True)
 
         def compute_controllable_sets(self, sdmin, sdmax):
             if self.K is None:
@@ -267,27 +295,29 @@ def resample_grid(grid, n):
 
 def _piece_grid(x0, x1, n, grid):
     """Gridpoints of the piece [x0, x1]: ``n`` uniform ones, or those of the whole path's
-    ``grid`` inside it (ends added; uniform if fewer than ``_MIN_PIECE_POINTS``)."""
-    if grid is not None:
-        inner = grid[(grid > x0) & (grid < x1)]
-        if inner.size + 2 >= _MIN_PIECE_POINTS:
-            return np.concatenate([[x0], inner, [x1]])
-        n = _MIN_PIECE_POINTS
-    out = np.linspace(x0, x1, max(_MIN_PIECE_POINTS, n))
+    ``grid`` inside it (ends added; with ``_MIN_PIECE_POINTS`` uniform ones if fewer)."""
+    inner = np.empty(0) if grid is None else grid[(grid > x0) & (grid < x1)]
+    if grid is not None and inner.size + 2 >= _MIN_PIECE_POINTS:
+        return np.concatenate([[x0], inner, [x1]])
+    out = np.linspace(x0, x1, max(_MIN_PIECE_POINTS, n if grid is None else 0))
     out[0], out[-1] = x0, x1
-    return out
+    return np.union1d(out, inner) if inner.size else out
 
 
 def _solve_pieces(pieces, v, a, n_total, eps, w_start, w_end, sd_start=None, sd_end=None,
-                  grid=None):
+                  grid=None, stops=False):
     """toppra on consecutive pieces, joined exactly at their junctions.
 
     ``v, a, eps``: per joint, (dof,). ``w_start``/``w_end``: the largest joint speed (dq~/dt~,
     1-DOF) allowed where the path begins/ends (after a trimmed end stretch), or None for a joint
     at rest there. ``sd_start``/``sd_end``: the same as the largest path speed (multi-DOF).
     ``grid``: gridpoints over the whole path (dimensionless s), else ``n_total`` uniform ones.
+    ``stops``: the robot stops at every junction (else only where :func:`_passes` says so).
+    The two constraint objects depend on the limits only and serve every piece.
     """
     PPolyPath, CappedVelocity, TOPPRA = toppra_classes()
+    constraints = [CappedVelocity(np.stack([-v, v], axis=1), X_CAP),
+                   _toppra().constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1))]
     lengths = np.array([p.pp.x[-1] - p.pp.x[0] for p in pieces])
     for p, ln in zip(pieces, lengths, strict=True):
         grid_p = _piece_grid(p.pp.x[0], p.pp.x[-1], int(round(n_total * ln / lengths.sum())), grid)
@@ -300,15 +330,10 @@ def _solve_pieces(pieces, v, a, n_total, eps, w_start, w_end, sd_start=None, sd_
                                  float(np.min((v / np.abs(p.pp(grid_p[1], 1))) ** 2)))
             p.x_free_end = min(p.x_free_end,
                                float(np.min((v / np.abs(p.pp(grid_p[-2], 1))) ** 2)))
-        p.algo = TOPPRA(
-            [CappedVelocity(np.stack([-v, v], axis=1), X_CAP),
-             _toppra().constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1))],
-            PPolyPath(p.pp), gridpoints=grid_p, parametrizer="ParametrizeConstAccel",
-            solver_wrapper="seidel",
-        )
+        p.algo = TOPPRA(constraints, PPolyPath(p.pp), grid_p, "ParametrizeConstAccel")
 
     def passes(k):  # the robot keeps moving through the junction k | k+1
-        return _passes(pieces[k].d_end, pieces[k + 1].d_start, eps)
+        return not stops and _passes(pieces[k].d_end, pieces[k + 1].d_start, eps)
 
     last = len(pieces) - 1
     for k in range(last, -1, -1):  # backward: controllable sets
@@ -362,11 +387,12 @@ def scaled_pieces(pieces_q, q_ref, scale_q):
 
 
 def solve_scaled(pps, vt, at, n_req, w_start=None, w_end=None, sd_start=None, sd_end=None,
-                 grid=None):
+                 grid=None, stops=False):
     """toppra on the dimensionless pieces, retried with ``RETRY_FACTORS``.
 
     ``grid``: sorted gridpoints over [0, 1] (their density is kept on a retry), else ``n_req``
-    uniform ones. Returns ``(status, gridpoints used, solved pieces)``.
+    uniform ones; ``stops``: rest at every junction. Returns ``(status, gridpoints used, solved
+    pieces)``.
     """
     d_max = np.max([np.max(np.abs(pp(np.union1d(pp.x, np.linspace(pp.x[0], pp.x[-1], 1001)), 1)),
                            axis=0) for pp in pps], axis=0)
@@ -379,7 +405,7 @@ def solve_scaled(pps, vt, at, n_req, w_start=None, w_end=None, sd_start=None, sd
                 n_f = max(_MIN_PIECE_POINTS, round(n_req * f))
                 _solve_pieces(pieces, vt, at, n_f, eps, w_start, w_end, sd_start, sd_end,
                               None if grid is None else grid if f == 1.0
-                              else resample_grid(grid, round(grid.size * f)))
+                              else resample_grid(grid, round(grid.size * f)), stops)
         except _Fail as e:
             status = str(e)
         except Exception as e:  # toppra raising is a status too

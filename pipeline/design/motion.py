@@ -10,26 +10,50 @@ and all joints designed again: feasibility in ``t_s`` need not be monotone, the 
 time-unit invariant).  Otherwise each joint is designed at the given times with the study's
 objective.  The baseline is toppra's multi-DOF time-optimal retiming of the same joint-space path
 under the same per-joint |v|, |a| limits (:func:`pipeline.baselines.toppra_joints.retime_joint_path`).
+
+For a robot file with a dynamic model (``urdf``, ``tau_max``, ``tau_rate_max``) every multi-joint
+trajectory of the motion gets its joint torques (:func:`motion_dynamics`): the homotopy design,
+Williams' polynomial per joint at the same t_v, t_s, toppra's kinematic retiming, and toppra
+retiming the same path under the torque limits too
+(:func:`pipeline.baselines.toppra_torque.retime_torque_path`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
 
 from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
+from ..baselines.toppra_motion import segment_profiles
+from ..baselines.williams import polynomial_profile, williams_coefficients
+from ..domain import INPUTS
+from ..dynamics import arm_model, torque_summary
+from ..errors import RobotError, one_line
 from ..paths import joint_path
+from ..solvers import solve_batch
 from .evaluation import evaluate_one
 from .goals import Goals
 from .result import Design
 from .search import design
 
-__all__ = ["MotionDesign", "design_motion", "STRETCH", "RETRIES"]
+__all__ = ["MotionDesign", "design_motion", "motion_dynamics", "homotopy_profiles",
+           "williams_profiles", "retimed_profiles", "STRETCH", "RETRIES", "DYNAMICS_SAMPLES",
+           "DYNAMICS_METHODS"]
 
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every
 #: joint is designed again at STRETCH times that t_s, at most RETRIES times.
 STRETCH = 1.05
 RETRIES = 10
+
+#: Samples of [0, t_s] of the homotopy and Williams' polynomial for their torques (t_v twice).
+DYNAMICS_SAMPLES = 1001
+#: The motion's multi-joint trajectories whose torques are computed, by their column prefix.
+DYNAMICS_METHODS = ("homotopy", "williams", "toppra", "toppra_torque")
+#: dtau/dt on every RATE_EVERY-th of toppra's samples (9 a grid segment; ~5 RNEAs a sample).
+RATE_EVERY = 4
 
 
 @dataclass
@@ -61,6 +85,10 @@ class MotionDesign:
     message: str
     toppra: object = None
     lower_bound: float = math.nan
+    toppra_torque: object = None
+    dynamics: dict = field(default_factory=dict)
+    dynamics_status: str = "none: the robot file has no dynamic model"
+    dynamics_seconds: float = math.nan
 
 
 def _still(problem) -> bool:
@@ -132,4 +160,72 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     s, Q, dQ = joint_path([d.best for d in joints], Tv, T)
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
+    if robot.has_dynamics:
+        motion_dynamics(out, robot, waypoints, path=(s, Q, dQ))
     return out
+
+
+def homotopy_profiles(params, t_v: float, t_s: float, samples: int = DYNAMICS_SAMPLES):
+    """Times (m,) and profiles (4, dof, m) of a motion's joints from their model inputs (dicts
+    of :data:`INPUTS`), t_v sampled twice (left and right limits)."""
+    inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}
+    inputs["t_v"][:], inputs["t_s"][:] = t_v, t_s
+    b = solve_batch(inputs)
+    t = np.linspace(0.0, t_s, samples)
+    sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
+    K = len(params)
+    P = np.concatenate([b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=3)
+                        for side, tt in sides], axis=2)
+    return np.concatenate([tt for _, tt in sides]), P
+
+
+def williams_profiles(waypoints, t_v: float, t_s: float, samples: int = DYNAMICS_SAMPLES):
+    """Williams' polynomial per joint (``q0``, ``via``, ``final`` arrays) at the shared t_v, t_s:
+    times (m,) and profiles (4, dof, m)."""
+    c = williams_coefficients(*(np.asarray(waypoints[k], float) for k in ("q0", "via", "final")),
+                              t_v, t_s)
+    t = np.linspace(0.0, t_s, samples)
+    return t, polynomial_profile(c, np.broadcast_to(t, (c.shape[0], t.size)))
+
+
+def retimed_profiles(result):
+    """A toppra retiming (:class:`~pipeline.baselines.toppra_joints.JointRetimeResult`) sampled
+    9 times a grid segment, ends included: times (m,) and profiles (4, dof, m). A segment's end
+    and the next one's start share their time: the acceleration jumps there."""
+    motion = result._motion  # toppra's grid segments (no public accessor yet)
+    seg_t, seg_dt = motion.seg_t, motion.seg_dt
+    frac = np.linspace(0.0, 1.0, 9)
+    end = np.append(seg_t[1:], seg_t[-1] + seg_dt[-1])  # equal to the next start, exactly
+    t = motion.core_t0 + motion.tau * (seg_t[:, None] + (end - seg_t)[:, None] * frac)
+    P = segment_profiles(motion)
+    return t.ravel(), P.reshape(P.shape[0], P.shape[1], -1)
+
+
+def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesign:
+    """Joint torques of every trajectory of a designed motion (:data:`DYNAMICS_METHODS`) and the
+    torque-limited retiming of its path; fills ``m.dynamics`` (method -> TorqueSummary, missing
+    where that trajectory failed), ``m.toppra_torque``, ``m.dynamics_status`` and its cost.
+
+    Never raises: a missing or bad dynamic model is ``dynamics_status = "error: ..."``.
+    """
+    from ..baselines.toppra_torque import retime_torque_path  # lazy: toppra imports matplotlib
+
+    t0 = time.perf_counter()
+    try:
+        arm = arm_model(robot.urdf, robot.joint_names)
+    except RobotError as e:
+        m.dynamics_status = f"error: {one_line(e)}"
+        return m
+    s, Q, dQ = path if path is not None else joint_path([d.best for d in m.joints], m.t_v, m.t_s)
+    m.toppra_torque = retime_torque_path(s, Q, dQ, robot.v_max, robot.a_max, arm, robot.tau_max)
+    trajectories = {"homotopy": homotopy_profiles([d.best for d in m.joints], m.t_v, m.t_s),
+                    "williams": williams_profiles(waypoints, m.t_v, m.t_s)}
+    for name, r in (("toppra", m.toppra), ("toppra_torque", m.toppra_torque)):
+        if r is not None and r._motion is not None and r.toppra_duration > 0:
+            trajectories[name] = retimed_profiles(r)
+    m.dynamics = {name: torque_summary(arm, t, P, robot.tau_max, robot.tau_rate_max,
+                                       rate_every=RATE_EVERY if name.startswith("toppra") else 1)
+                  for name, (t, P) in trajectories.items()}
+    m.dynamics_status = "ok"
+    m.dynamics_seconds = time.perf_counter() - t0
+    return m

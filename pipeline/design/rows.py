@@ -14,22 +14,32 @@ import numpy as np
 import pandas as pd
 
 from ..domain import INPUTS, SHAPES, WAYPOINTS
+from ..dynamics import JOINT_KEYS, SUMMARY_KEYS
 from ..errors import one_line
 from ..robots import load_robot
 from .goals import Goals
-from .motion import design_motion
+from .motion import DYNAMICS_METHODS, design_motion
 from .search import design
 
-__all__ = ["DESIGN_RESULTS", "ROBOT_RESULTS", "expand_designs"]
+__all__ = ["DESIGN_RESULTS", "DYNAMICS_RESULTS", "ROBOT_RESULTS", "expand_designs"]
 
 #: Columns of design studies: each problem (a study case) becomes its reference row (the
 #: shapes given, if any), its best design and the points of its front, sharing ``problem_id``.
 DESIGN_RESULTS = ("problem_id", "role", "front_index", "design_status", "design_message",
                   "design_objective", "design_value", "design_evaluations", "design_seconds")
+#: Column prefix of each trajectory's torque columns (the homotopy's: none).
+_PREFIX = {name: "" if name == "homotopy" else f"{name}_" for name in DYNAMICS_METHODS}
+#: Torque columns (:func:`pipeline.dynamics.torque_summary`): per motion ``robot_<p><key>``,
+#: per joint (its own row) ``joint_<p><key>``, for each trajectory's prefix ``<p>``.
+DYNAMICS_RESULTS = tuple([f"robot_{p}{k}" for p in _PREFIX.values() for k in SUMMARY_KEYS]
+                         + [f"joint_{p}{k}" for p in _PREFIX.values() for k in JOINT_KEYS])
 #: Columns of robot studies (one row per joint; the motion's columns repeated on each).
 ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_max",
                  "slowest_joint", "robot_toppra_duration", "robot_toppra_ratio",
-                 "robot_toppra_status", "robot_lower_bound")
+                 "robot_toppra_status", "robot_lower_bound", "joint_tau_max", "joint_tau_rate_max",
+                 "robot_toppra_torque_duration", "robot_toppra_torque_ratio",
+                 "robot_toppra_torque_status", "robot_dynamics_status", "robot_dynamics_seconds",
+                 *DYNAMICS_RESULTS)
 
 
 def _shared_goals(row) -> dict:
@@ -94,6 +104,29 @@ def _problem_rows(row) -> list[dict]:
     return rows
 
 
+def _torque_columns(m, robot) -> dict:
+    """The motion's torque columns (nan where a trajectory has none) and the torque-limited T*."""
+    tt = m.toppra_torque
+    out = {"robot_dynamics_status": m.dynamics_status, "robot_dynamics_seconds": m.dynamics_seconds,
+           "robot_toppra_torque_status": tt.status if tt is not None else "",
+           "robot_toppra_torque_duration": tt.duration if tt is not None else np.nan,
+           "robot_toppra_torque_ratio": m.t_s / tt.duration if tt is not None and tt.ok else np.nan}
+    for name, p in _PREFIX.items():
+        summary = m.dynamics.get(name)
+        out.update({f"robot_{p}{k}": summary.motion[k] if summary else np.nan for k in SUMMARY_KEYS})
+    return out
+
+
+def _joint_torque_columns(m, robot, j) -> dict:
+    """Joint ``j``'s torque columns and limits (nan without a dynamic model)."""
+    out = {"joint_tau_max": robot.tau_max[j] if robot.has_dynamics else np.nan,
+           "joint_tau_rate_max": robot.tau_rate_max[j] if robot.has_dynamics else np.nan}
+    for name, p in _PREFIX.items():
+        summary = m.dynamics.get(name)
+        out.update({f"joint_{p}{k}": summary.joints[k][j] if summary else np.nan for k in JOINT_KEYS})
+    return out
+
+
 def _motion_rows(row) -> list[dict]:
     """One row per joint of a robot study's motion (:func:`pipeline.design.motion.design_motion`)."""
     robot = load_robot(row["robot"])
@@ -105,12 +138,13 @@ def _motion_rows(row) -> list[dict]:
     motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
               "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,
               "robot_toppra_ratio": m.t_s / tp.duration if tp.ok else np.nan,
-              "robot_lower_bound": m.lower_bound}
+              "robot_lower_bound": m.lower_bound, **_torque_columns(m, robot)}
     rows = []
     for j, d in enumerate(m.joints):
         r = _designed_row(row, f"{row['case_id']}-j{j}", "design", d.best, d, joint=j,
                           joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
-                          joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion)
+                          joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion,
+                          **_joint_torque_columns(m, robot, j))
         r["label"] = robot.joint_names[j]
         r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
         if m.status != "optimal" and d.status == "optimal":

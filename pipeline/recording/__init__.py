@@ -8,9 +8,11 @@ written), then ``os.replace`` gives it its final name.
 
 Modules:
 
-- :mod:`.entities`: what a file holds (:class:`CaseRecording`), the entity layout, colours, info text;
+- :mod:`.entities`: what a file holds (:class:`CaseRecording`), the entity layout, series names,
+  colours, info text;
+- :mod:`.batches`: the column batches (k series of one entity) written, read back and cut;
 - :mod:`.write`: :func:`write_chunk_recording`, the inputs checked (:func:`recording_problem`),
-  then logged column-wise;
+  then logged in column batches;
 - :mod:`.streams`: the one Rerun stream per process and thread, switched from file to file;
 - :mod:`.blueprint`: the viewer's default layout;
 - :mod:`.read`: the files read back with Rerun's reader;
@@ -28,15 +30,21 @@ from .entities import (
     DERIVATIVES,
     METHOD_COLORS,
     METHODS,
+    SHADE_RANGE,
     TRACE_QUANTITIES,
     CaseRecording,
-    case_entity_filters,
+    case_shades,
+    info_entity,
     profile_entity,
+    series_color,
+    series_name,
+    series_text,
+    shade,
     trace_entity,
 )
 from .executable import merge_recordings, rerun_cli, verify
 from .extract import extract_cases
-from .read import read_info, read_recording, recording_ids
+from .read import case_entity_filters, read_batches, read_info, read_recording, recording_ids
 from .viewer import open_viewer, viewer_command, web_viewer_url
 from .write import MAX_TIME, recording_problem, write_chunk_recording
 
@@ -46,6 +54,7 @@ __all__ = [
     "METHODS",
     "METHOD_COLORS",
     "TRACE_QUANTITIES",
+    "SHADE_RANGE",
     "CaseRecording",
     "RecordingError",
     "MAX_TIME",
@@ -53,12 +62,19 @@ __all__ = [
     "write_chunk_recording",
     "default_blueprint",
     "read_recording",
+    "read_batches",
     "read_info",
     "recording_ids",
     "extract_cases",
     "case_entity_filters",
     "profile_entity",
     "trace_entity",
+    "info_entity",
+    "series_text",
+    "series_name",
+    "series_color",
+    "case_shades",
+    "shade",
     "rerun_cli",
     "viewer_command",
     "web_viewer_url",

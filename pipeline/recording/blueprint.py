@@ -37,14 +37,15 @@ def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
 
     Tab "profiles" (timeline ``time``): a 2×2 grid of time-series views, one per derivative
     (``/position/**``, ``/velocity/**``, ``/acceleration/**``, ``/jerk/**``: all cases, all
-    methods, one color per method), and a text-log view of the cases (one line per case).
+    methods; a series per case named ``<method> <series>``, in a shade of its method's
+    colour), and a text-log view of the cases (one line per case, its series first).
     Tab "convergence" (timeline ``iteration``): one view per trace quantity (``S_v``, ``zeta``,
     ``zeta_v``, ``residual``, ``log10 |residual|``) and the same case list.
 
     All time-series views plot along the one active timeline of the time panel, and profiles
     and traces live on different timelines, so they are on separate tabs, and the convergence
-    views' titles say which timeline to select.  The full info of a case is the markdown
-    document at ``/info/<case_id>`` (select it to read it): a text-document view shows one
+    views' titles say which timeline to select.  The full info of a file's cases is the
+    markdown table at ``/info/<batch>`` (select it to read it): a text-document view shows one
     document only, so the list uses the one-line text logs.
 
     Parameters
@@ -58,7 +59,7 @@ def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
     """
     if tab not in ("profiles", "convergence"):
         raise ValueError(f"tab must be 'profiles' or 'convergence', got {tab!r}")
-    # The method colors are the same in the four views: one legend (position's) is the key;
+    # The series colours are the same in the four views: one legend (position's) is the key;
     # legends are toggled in the selection panel.
     legend = rrb.PlotLegend(corner="RightTop", visible=True)
     no_legend = rrb.PlotLegend(visible=False)

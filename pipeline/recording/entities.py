@@ -1,34 +1,40 @@
-"""What a recording holds: the cases, their entity paths, colours and info text.
+"""What a recording holds: the cases, the entity layout, series names, colours and info text.
 
-The viewer's entity path filters only support a trailing ``/**`` (no ``*`` inside a path,
-rerun 0.41), so every view's content must be a subtree.  The quantity therefore comes first and
-the case second::
+A chunk file logs its cases in column batches, one entity per quantity, method and batch (an
+``(M, k)`` array is k series of one entity: Rerun stores it at a fraction of k entities' size,
+rerun-sdk 0.41).  The viewer's entity path filters only support a trailing ``/**``, so the
+quantity comes first::
 
-    /position/<case_id>/<method>          Scalars on timeline "time" (duration, seconds)
-    /velocity/<case_id>/<method>
-    /acceleration/<case_id>/<method>
-    /jerk/<case_id>/<method>
-    /convergence/S_v/<case_id>            Scalars on timeline "iteration" (sequence)
-    /convergence/zeta/<case_id>
-    /convergence/zeta_v/<case_id>
-    /convergence/residual/<case_id>
-    /convergence/log10_abs_residual/<case_id>
-    /info/<case_id>                       static TextDocument (markdown table of the info),
-                                          and a one-line TextLog at time 0 / iteration 0
-                                          (a text-document view shows one document only, a
-                                          text-log view lists every case)
+    /position/<method>/<batch>        Scalars on timeline "time" (duration, seconds), one series
+    /velocity/<method>/<batch>        per case of the batch; static SeriesLines (a name and a
+    /acceleration/<method>/<batch>    colour per series) and AnyValues ``case_id`` (the series'
+    /jerk/<method>/<batch>            cases, in order)
+    /convergence/<quantity>/<batch>   Scalars on timeline "iteration" (sequence), quantities
+                                      S_v, zeta, zeta_v, residual, log10_abs_residual; static
+                                      SeriesLines, AnyValues ``case_id``, ``first``, ``count``
+                                      (each series' rows; NaN outside them)
+    /info/<batch>                     TextLog, one line per case at time 0 / iteration 0 (the
+                                      case list of both tabs); static TextDocument (the cases'
+                                      markdown tables) and AnyValues ``case_id``
 
-``<case_id>`` and ``<method>`` are single path parts, escaped with
-``rr.escape_entity_path_part``.  Every series entity has a static ``SeriesLines`` (color, name):
-one color per method (:data:`METHOD_COLORS`, from :mod:`pipeline.baselines.registry`);
-convergence series are colored per case.
+A profile batch is the cases of one file and method that share their sample times (every case
+of a sweep over shapes: ``n``, ``a``, ``n_v``, ``a_v``); a trace batch the traces of one file
+whose lengths are within a factor 2; the info batch every case of the file.  ``<batch>`` is the
+batch's first case id (unique in a run, case ids are), ``<method>`` the method's name, both
+escaped with ``rr.escape_entity_path_part``.
+
+A series is named by its method and its case's ``series`` text (the inputs that vary in the
+study, ``homotopy n=3``; else the label, else the case id's first 8 characters); its colour is
+a shade of the method's registry colour (:data:`METHOD_COLORS`) chosen by the case's position
+in its file (:func:`case_shades`: neighbours get well-separated shades, every method of a case
+the same one, the same in every worker and run), so that an overlay of a sweep reads as a
+family of curves of one hue.
 """
 
 from __future__ import annotations
 
 import re
 import zlib
-from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,8 +44,9 @@ import rerun as rr
 from ..baselines import registry
 
 __all__ = ["APP_ID", "DERIVATIVES", "METHODS", "METHOD_COLORS", "TRACE_QUANTITIES", "TRACE_COLUMNS",
-           "CaseRecording", "path_part", "unescape_part", "profile_entity", "trace_entity", "info_entity",
-           "case_entity_filters", "method_color", "stable_color", "info_line", "info_markdown"]
+           "TRACE_METHOD", "SHADE_RANGE", "CaseRecording", "path_part", "unescape_part",
+           "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
+           "case_shades", "series_color", "series_text", "series_name", "info_cells", "info_line"]
 
 APP_ID = "iostv-hf"
 """Application id of every recording written by the pipeline."""
@@ -51,7 +58,7 @@ METHODS = tuple(name for name, m in registry.METHODS.items() if m.profile)
 """The methods with profiles, in legend order (the registry's, without duration-only ones)."""
 
 METHOD_COLORS: dict[str, tuple[int, int, int]] = {name: registry.color(name) for name in METHODS}
-"""One color per method, used for every series of that method in every file."""
+"""One hue per method: every series of the method is a shade of it (:func:`series_color`)."""
 
 TRACE_QUANTITIES = ("S_v", "zeta", "zeta_v", "residual", "log10_abs_residual")
 """Entities under ``/convergence``: the trace columns and ``log10(|residual|)``."""
@@ -59,18 +66,18 @@ TRACE_QUANTITIES = ("S_v", "zeta", "zeta_v", "residual", "log10_abs_residual")
 TRACE_COLUMNS = ("i", "S_v", "zeta", "zeta_v", "residual")
 """Columns of a fixed-point convergence trace."""
 
-# Colors for unknown methods and for per-case convergence series (tab10 without the five above).
+TRACE_METHOD = "homotopy"
+"""The method whose iteration a trace is (its series are named and coloured as its profiles)."""
+
+SHADE_RANGE = (-0.45, 0.4)
+"""Shades of a method's colour: from 45 % darker (towards black) to 40 % lighter (towards white),
+narrow enough that the shades of two methods stay apart."""
+
+# Colors for methods not in the registry (tab10 without the registry's).
 _EXTRA_PALETTE = (
-    (140, 86, 75),
-    (227, 119, 194),
     (127, 127, 127),
     (188, 189, 34),
     (23, 190, 207),
-    (31, 119, 180),
-    (255, 127, 14),
-    (44, 160, 44),
-    (214, 39, 40),
-    (148, 103, 189),
 )
 
 
@@ -83,15 +90,16 @@ class CaseRecording:
     case_id : str
         Unique id of the case within the run (one entity path part; no control characters).
     info : dict[str, object]
-        Inputs and key results, shown as a static markdown table at ``/info/<case_id>``.
+        Inputs and key results, shown as a markdown table and a one-line entry of the case list.
+        ``info["series"]`` (else ``info["label"]``) names the case's series (:func:`series_text`).
     profiles : dict[str, tuple[numpy.ndarray, numpy.ndarray]]
-        Method name (``"homotopy"``, ``"williams"``, ``"toppra_path"``, ``"toppra_waypoints"``,
-        ``"ruckig"``, or another name) to ``(t, Y)``: ``t`` of shape ``(M,)`` in seconds,
-        ``Y`` of shape ``(4, M)`` (position, velocity, acceleration, jerk; fewer rows are
-        accepted and log the first derivatives only).
+        Method name (``"homotopy"``, ``"williams"``, ``"toppra_path"``, ``"ruckig"``, or another
+        name) to ``(t, Y)``: ``t`` of shape ``(M,)`` in seconds, ``Y`` of shape ``(4, M)``
+        (position, velocity, acceleration, jerk; fewer rows are accepted and log the first
+        derivatives only).
     trace : pandas.DataFrame or None
         Fixed-point convergence trace with columns ``i, S_v, zeta, zeta_v, residual``
-        (``i`` integer iteration numbers), or None.
+        (``i`` consecutive integer iteration numbers), or None.
     """
 
     case_id: str
@@ -104,11 +112,14 @@ class CaseRecording:
 # Entity paths
 
 
+_CONTROL = re.compile("[\x00-\x1f\x7f]")
+
+
 def path_part(name: str, what: str) -> str:
     """``name`` as one escaped entity path part; ``ValueError`` (naming ``what``) if unusable."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"{what} must be a non-empty string, got {name!r}")
-    if any(ord(c) < 32 or ord(c) == 127 for c in name):
+    if _CONTROL.search(name):
         raise ValueError(f"{what} must not contain control characters, got {name!r}")
     return rr.escape_entity_path_part(name)
 
@@ -117,95 +128,136 @@ _UNESCAPE = re.compile(r"\\(.)")
 
 
 def unescape_part(escaped: str) -> str:
-    """The name an escaped path part stands for (inverse of :func:`part`)."""
+    """The name an escaped path part stands for (inverse of :func:`path_part`)."""
     return _UNESCAPE.sub(r"\1", escaped)
 
 
-def profile_entity(derivative: str, case_id: str, method: str) -> str:
-    return f"/{derivative}/{path_part(case_id, 'case_id')}/{path_part(method, 'method')}"
+def split_entity(entity: str) -> list[str]:
+    """The names an entity path stands for, part by part (inverse of the escaped path)."""
+    parts, current, escaped = [], [], False
+    for c in entity.lstrip("/"):
+        if escaped:
+            current.append(c)
+            escaped = False
+        elif c == "\\":
+            escaped = True
+        elif c == "/":
+            parts.append("".join(current))
+            current = []
+        else:
+            current.append(c)
+    parts.append("".join(current))
+    return parts
 
 
-def trace_entity(quantity: str, case_id: str) -> str:
-    return f"/convergence/{quantity}/{path_part(case_id, 'case_id')}"
+def profile_entity(derivative: str, method: str, batch: str) -> str:
+    """``/<derivative>/<method>/<batch>``: one derivative of a method's profile batch."""
+    return f"/{derivative}/{path_part(method, 'method')}/{path_part(batch, 'batch')}"
 
 
-def info_entity(case_id: str) -> str:
-    return f"/info/{path_part(case_id, 'case_id')}"
+def trace_entity(quantity: str, batch: str) -> str:
+    """``/convergence/<quantity>/<batch>``: one trace quantity of a trace batch."""
+    return f"/convergence/{quantity}/{path_part(batch, 'batch')}"
 
 
-def case_entity_filters(case_ids: Iterable[str]) -> list[str]:
-    """Entity path filter expressions selecting everything recorded of the given cases.
-
-    Parameters
-    ----------
-    case_ids : iterable of str
-        Case ids.
-
-    Returns
-    -------
-    list of str
-        ``+ <subtree>/**`` expressions (profiles, convergence, info), usable as view contents or
-        with ``LazyChunkStream.filter(content=...)``.
-    """
-    out = []
-    for case_id in case_ids:
-        p = path_part(case_id, "case_id")
-        out += [f"+ /{d}/{p}/**" for d in DERIVATIVES]
-        out += [f"+ /convergence/{q}/{p}/**" for q in TRACE_QUANTITIES]
-        out.append(f"+ /info/{p}/**")
-    return out
+def info_entity(batch: str) -> str:
+    """``/info/<batch>``: the info texts of a file's cases."""
+    return f"/info/{path_part(batch, 'batch')}"
 
 
 # --------------------------------------------------------------------------------------------
-# Colors
+# Series names and colors
 
 
-def stable_color(key: str) -> tuple[int, int, int]:
-    """A palette color chosen by a hash of ``key``: the same in every file and process."""
-    return _EXTRA_PALETTE[zlib.crc32(key.encode()) % len(_EXTRA_PALETTE)]
+def series_text(case_id: str, info: dict) -> str:
+    """What distinguishes the case in its study: ``info["series"]`` (the varied inputs, e.g.
+    ``n=3 a_v=0.5``), else its label, else the case id's first 8 characters (one line)."""
+    for key in ("series", "label"):
+        value = info.get(key)
+        if isinstance(value, str) and value.strip():
+            return " ".join(value.split())
+    return case_id[:8]
+
+
+def series_name(method: str, case_id: str, info: dict) -> str:
+    """The legend entry of a case's series: ``<method> <series text>``."""
+    return f"{method} {series_text(case_id, info)}"
 
 
 def method_color(method: str) -> tuple[int, int, int]:
     """The method's registry color; a stable palette color for a method not recorded there."""
-    return METHOD_COLORS.get(method) or stable_color(method)
+    known = METHOD_COLORS.get(method)
+    if known is not None:
+        return known
+    return _EXTRA_PALETTE[zlib.crc32(method.encode()) % len(_EXTRA_PALETTE)]
+
+
+def shade(color: tuple[int, int, int], s: float) -> tuple[int, int, int]:
+    """``color`` darkened towards black (``s < 0``) or lightened towards white (``s > 0``) by
+    the fraction ``|s|``."""
+    c = np.asarray(color, dtype=np.float64)
+    out = c * (1.0 + s) if s < 0 else c + (255.0 - c) * s
+    return tuple(int(v) for v in np.clip(np.rint(out), 0, 255))
+
+
+_GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
+
+
+def case_shades(n: int, key: str) -> np.ndarray:
+    """The shades ``s`` (in :data:`SHADE_RANGE`) of a file's ``n`` cases, by position: a golden
+    ratio sequence started at a hash of ``key`` (the file's first case id), so that neighbours
+    in a sweep (consecutive cases of a file) always get well-separated shades and every
+    method of a case the same one, in every worker and run."""
+    lo, hi = SHADE_RANGE
+    u = (zlib.crc32(key.encode()) / 2**32 + _GOLDEN * np.arange(n)) % 1.0
+    return lo + (hi - lo) * u
+
+
+def series_color(method: str, s: float) -> tuple[int, int, int]:
+    """A series' colour: shade ``s`` of the method's colour (:func:`case_shades`)."""
+    return shade(method_color(method), float(s))
 
 
 # --------------------------------------------------------------------------------------------
 # Info text
 
 
-def _cell(value: object) -> str:
+def _texts(value: object) -> tuple[str, str]:
+    """A value as text on one line (the case list) and as a markdown table cell: floats at
+    full precision (``repr``), in one pass for both."""
     if isinstance(value, np.generic):
         value = value.item()
-    if isinstance(value, float):
+    if type(value) is float or type(value) is int or type(value) is bool:
         text = repr(value)
-    elif isinstance(value, np.ndarray):
-        text = np.array2string(value, separator=", ", max_line_width=10**6)
-    else:
-        text = str(value)
-    return text.replace("\\", "\\\\").replace("|", "\\|").replace("\n", " ")
+        return text, text  # nothing to escape
+    if isinstance(value, np.ndarray):
+        value = np.array2string(value, separator=", ", max_line_width=10**6)
+    line = " ".join(str(value).split())
+    return line, line.replace("\\", "\\\\").replace("|", "\\|")
 
 
-def _short(value: object) -> str:
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float):
-        return f"{value:.6g}"
-    return " ".join(str(value).split())
+def info_cells(case: CaseRecording) -> tuple[str, dict[str, str]]:
+    """The case's line in the viewer's case list and its markdown cells by key.
+
+    The line starts with the series text (the inputs that vary in the study), then the case
+    id, then every other ``key=value`` of the info at full precision (``series`` and a label
+    the series text repeats are left out of the line, kept in the cells).
+    """
+    text = series_text(case.case_id, case.info)
+    parts, cells = [], {}
+    for key, value in case.info.items():
+        line, cell = _texts(value)
+        cells[key] = cell
+        if key != "series" and not (key == "label" and line in ("", text)):
+            parts.append(f"{key}={line}")
+    methods = ", ".join(case.profiles) or "none"
+    cells["methods recorded"] = methods
+    if case.trace is not None:
+        cells["trace iterations"] = str(len(case.trace))
+    head = f"{text} | case {case.case_id}"
+    return (f"{head} | {', '.join(parts)}" if parts else head), cells
 
 
 def info_line(case: CaseRecording) -> str:
-    """One line per case for the viewer's case list: ``id: key=value, ...`` (6 digits)."""
-    fields = ", ".join(f"{k}={_short(v)}" for k, v in case.info.items())
-    return f"{case.case_id}: {fields}" if fields else case.case_id
-
-
-def info_markdown(case: CaseRecording) -> str:
-    """The case's full info as a markdown table (floats at full precision)."""
-    lines = [f"### case `{case.case_id}`", "", "| key | value |", "|---|---|"]
-    lines += [f"| {_cell(k)} | {_cell(v)} |" for k, v in case.info.items()]
-    methods = ", ".join(case.profiles) or "none"
-    lines += [f"| methods recorded | {methods} |"]
-    if case.trace is not None:
-        lines += [f"| trace iterations | {len(case.trace)} |"]
-    return "\n".join(lines) + "\n"
+    """The case's line in the viewer's case list (:func:`info_cells`)."""
+    return info_cells(case)[0]

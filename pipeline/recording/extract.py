@@ -9,9 +9,11 @@ from pathlib import Path
 import rerun as rr
 
 from ..errors import RecordingError
-from .entities import APP_ID, case_entity_filters
-from .read import Paths, open_store, read_info, recording_ids, rrd_files
+from .batches import subset, subset_info
+from .entities import APP_ID
+from .read import Paths, read_batches, recording_ids, rrd_files
 from .streams import write_rrd
+from .write import send_batches
 
 __all__ = ["extract_cases"]
 
@@ -25,9 +27,10 @@ def extract_cases(
 ) -> Path:
     """Write a small ``.rrd`` holding only the given cases (and the blueprint), atomically.
 
-    Reads the chunk files lazily with Rerun's reader, keeps the chunks under the cases'
-    subtrees (:func:`case_entity_filters`) and sends them to a new file with the same
-    application and recording id, so it can be opened alone or next to the full run.
+    Reads the batches holding the cases with Rerun's reader (only those entities), keeps
+    the cases' series and info (a batch cut to some cases gets a new name) and writes them with
+    the same layout to a new file with the same application and recording id, so it can be
+    opened alone or next to the full run.
 
     Parameters
     ----------
@@ -60,14 +63,15 @@ def extract_cases(
     ((app_id, recording_id),) = ids
     if app_id != APP_ID:
         raise RecordingError(f"application id {app_id!r} is not {APP_ID!r}")
-    present = {cid for cid in read_info(files)}
+    batches, infos = read_batches(files, wanted)
+    present = {cid for info in infos for cid in info.case_ids}
     absent = [c for c in wanted if c not in present]
     if absent:
         raise RecordingError(f"cases not found in the recording: {absent}")
-    filters = case_entity_filters(wanted)
+    kept = [b for b in (subset(b, wanted) for b in batches) if b is not None]
+    kept_infos = [i for i in (subset_info(i, wanted) for i in infos) if i is not None]
 
     def send(rec: rr.RecordingStream) -> None:
-        for path in files:
-            rr.send_chunks(open_store(path).stream().filter(content=filters), recording=rec)
+        send_batches(rec, kept, kept_infos)
 
     return write_rrd(out_path, recording_id, blueprint, send)

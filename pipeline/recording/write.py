@@ -1,40 +1,28 @@
-"""Writing one chunk's cases: every input checked, then logged column-wise to one file.
+"""Writing one chunk's cases: every input checked, then logged in column batches to one file.
 
 Non-finite samples (``zeta = ±inf`` before the iteration enters the domain, a zero residual's
 ``log10``) are logged as NaN: the row stays (the iteration index is kept) and the viewer draws a
-gap there.  Finite samples round-trip bit-exactly; times to 1 ns.  A case whose times are not
-finite or not representable in int64 nanoseconds (:data:`MAX_TIME`) cannot be recorded:
-:func:`recording_problem` says why, so that a chunk can leave it out and keep the others.
+gap there.  Trace samples round-trip bit-exactly, profile samples as their float32 rounding
+(:mod:`.batches`); times to 1 ns.  A case whose times are not finite or not representable in
+int64 nanoseconds (:data:`MAX_TIME`) cannot be recorded: :func:`recording_problem` says why, so
+that a chunk can leave it out and keep the others.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import rerun as rr
 
-from .entities import (
-    DERIVATIVES,
-    TRACE_COLUMNS,
-    TRACE_QUANTITIES,
-    CaseRecording,
-    info_entity,
-    info_line,
-    info_markdown,
-    method_color,
-    path_part,
-    profile_entity,
-    stable_color,
-    trace_entity,
-)
+from .batches import Batch, InfoBatch, info_batch, profile_batches, trace_batches
+from .entities import DERIVATIVES, TRACE_COLUMNS, CaseRecording, path_part
 from .streams import write_rrd
 
-__all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording"]
+__all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording", "send_batches"]
 
 #: Largest |t| (seconds) a recording holds: Rerun stores times as int64 nanoseconds (2**63 ns is
 #: 9.223e9 s; measured with rerun-sdk 0.41: 9.2234e9 s is written, 9.3e9 s makes the whole file fail
@@ -79,39 +67,42 @@ def write_chunk_recording(
     ValueError
         On a malformed case (shapes, duplicate ids, trace columns); nothing is written then.
     """
-    prepared = _prepare(cases)
-
-    def send(rec: rr.RecordingStream) -> None:
-        for entity, components in prepared.static:
-            rec.log(entity, *components, static=True, strict=True)
-        for entity, index, values in prepared.series:
-            rr.send_columns(
-                entity,
-                indexes=[index],
-                columns=rr.Scalars.columns(scalars=values),
-                recording=rec,
-                strict=True,
-            )
-        for entity, line in prepared.info_log:
-            rr.send_columns(
-                entity,
-                indexes=[
-                    rr.TimeColumn("time", duration=[0.0]),
-                    rr.TimeColumn("iteration", sequence=[0]),
-                ],
-                columns=rr.TextLog.columns(text=[line]),
-                recording=rec,
-                strict=True,
-            )
-
-    return write_rrd(path, recording_id, blueprint, send)
+    cases = list(cases)
+    checked = [_checked_case(case) for case in cases]
+    seen: set[str] = set()
+    for case in cases:
+        if case.case_id in seen:
+            raise ValueError(f"duplicate case_id {case.case_id!r}")
+        seen.add(case.case_id)
+    batches = profile_batches(cases, [p for p, _ in checked])
+    batches += trace_batches(cases, [t for _, t in checked])
+    info = info_batch(cases)
+    return write_rrd(path, recording_id, blueprint,
+                     lambda rec: send_batches(rec, batches, [info] if info else []))
 
 
-@dataclass
-class _Prepared:
-    static: list[tuple[str, tuple[object, ...]]]
-    series: list[tuple[str, rr.TimeColumn, np.ndarray]]
-    info_log: list[tuple[str, str]]
+def send_batches(rec: rr.RecordingStream, batches: Sequence[Batch], infos: Sequence[InfoBatch]) -> None:
+    """Log column batches and info batches to ``rec``: per entity one static chunk (series
+    names, colours, cases) and one chunk of samples."""
+    for b in batches:
+        meta = {"case_id": b.case_ids}
+        if b.kind == "trace":
+            meta.update(first=b.first, count=b.count)
+        rec.log(b.entity, rr.SeriesLines(colors=b.colors, names=b.names), rr.AnyValues(**meta),
+                static=True, strict=True)
+        index = (rr.TimeColumn("time", duration=b.index.astype("timedelta64[ns]"))
+                 if b.kind == "profile" else rr.TimeColumn("iteration", sequence=b.index))
+        rr.send_columns(b.entity, indexes=[index], columns=rr.Scalars.columns(scalars=b.values),
+                        recording=rec, strict=True)
+    for info in infos:
+        # The same case list on both timelines, for the text-log views of both tabs.
+        k = len(info.case_ids)
+        rec.log(info.entity, rr.TextDocument(info.document, media_type="text/markdown"),
+                rr.AnyValues(case_id=info.case_ids), static=True, strict=True)
+        rr.send_columns(info.entity,
+                        indexes=[rr.TimeColumn("time", duration=np.zeros(k, "timedelta64[ns]")),
+                                 rr.TimeColumn("iteration", sequence=np.zeros(k, np.int64))],
+                        columns=rr.TextLog.columns(text=info.lines), recording=rec, strict=True)
 
 
 def recording_problem(case: CaseRecording) -> str | None:
@@ -135,44 +126,6 @@ def _checked_case(case: CaseRecording) -> tuple[dict, dict | None]:
         profiles[method] = _checked_profile(case.case_id, method, profile)
     trace = None if case.trace is None else _checked_trace(case.case_id, case.trace)
     return profiles, trace
-
-
-def _prepare(cases: Sequence[CaseRecording]) -> _Prepared:
-    seen: set[str] = set()
-    static: list[tuple[str, tuple[object, ...]]] = []
-    series: list[tuple[str, rr.TimeColumn, np.ndarray]] = []
-    info_log: list[tuple[str, str]] = []
-    for case in cases:
-        profiles, columns = _checked_case(case)
-        cid = case.case_id
-        if cid in seen:
-            raise ValueError(f"duplicate case_id {cid!r}")
-        seen.add(cid)
-        static.append(
-            (
-                info_entity(cid),
-                (rr.TextDocument(info_markdown(case), media_type="text/markdown"),),
-            )
-        )
-        # The same case list on both timelines, for the text-log views of both tabs.
-        info_log.append((info_entity(cid), info_line(case)))
-        for method, (t, y) in profiles.items():
-            time = rr.TimeColumn("time", duration=t)
-            color = method_color(method)
-            for k in range(y.shape[0]):
-                entity = profile_entity(DERIVATIVES[k], cid, method)
-                style = rr.SeriesLines(colors=[color], names=[f"{method} {cid}"])
-                static.append((entity, (style,)))
-                series.append((entity, time, _finite_or_nan(y[k])))
-        if columns is not None:
-            iteration = rr.TimeColumn("iteration", sequence=columns["i"])
-            color = stable_color(cid)
-            for quantity in TRACE_QUANTITIES:
-                entity = trace_entity(quantity, cid)
-                style = rr.SeriesLines(colors=[color], names=[f"{quantity} {cid}"])
-                static.append((entity, (style,)))
-                series.append((entity, iteration, _finite_or_nan(columns[quantity])))
-    return _Prepared(static, series, info_log)
 
 
 # --------------------------------------------------------------------------------------------
@@ -208,7 +161,7 @@ def _checked_profile(case_id: str, method: str, profile: object) -> tuple[np.nda
     if t.size and np.abs(t).max() > MAX_TIME:
         raise ValueError(f"{where}: t = {np.abs(t).max():.6g} s is beyond what a recording holds "
                          f"(|t| <= {MAX_TIME:.6g} s: times are int64 nanoseconds)")
-    return t, y
+    return t, _finite_or_nan(y)
 
 
 def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
@@ -222,6 +175,9 @@ def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
     if not (np.isfinite(i).all() and np.array_equal(i, np.round(i))
             and (i.size == 0 or np.abs(i).max() <= _MAX_ITERATION)):
         raise ValueError(f"case {case_id!r}: trace column 'i' must hold integers")
+    if i.size and not np.array_equal(np.diff(i), np.ones(i.size - 1)):
+        raise ValueError(f"case {case_id!r}: trace column 'i' must hold consecutive integers "
+                         "(iterations i0, i0 + 1, ...)")
     columns = {"i": i.astype(np.int64)}
     for name in TRACE_COLUMNS[1:]:
         try:
@@ -230,4 +186,4 @@ def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
             raise ValueError(f"case {case_id!r}: trace column {name!r} must hold numbers") from None
     with np.errstate(divide="ignore", invalid="ignore"):
         columns["log10_abs_residual"] = np.log10(np.abs(columns["residual"]))
-    return columns
+    return {k: v if k == "i" else _finite_or_nan(v) for k, v in columns.items()}

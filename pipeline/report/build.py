@@ -17,6 +17,7 @@ from .plots import STYLE
 from .render import render_html, render_markdown
 from .run import Run, load_run
 from .sections import (
+    baselines,
     convergence,
     designs,
     failures,
@@ -25,24 +26,28 @@ from .sections import (
     overview,
     recordings,
     reproduction,
+    results,
     robot,
     sweeps,
 )
 
-__all__ = ["KIND_SECTIONS", "DATA_SECTIONS", "build_sections", "build_report", "main"]
+__all__ = ["KIND_SECTIONS", "DATA_SECTIONS", "COMPARISON", "build_sections", "build_report", "main"]
 
+#: How the homotopy compares with the baselines, case by case and in distribution: every kind
+#: whose rows are cases (a design or robot run's rows are designs and joints: their own sections).
+COMPARISON = (results.section, sweeps.section, baselines.section)
 #: The sections a kind of study gets after the overview, in report order (a robot run holds
 #: designs too, but its section is the per-joint one).
 KIND_SECTIONS = {
-    "paper": (reproduction.section, figures.section),
-    "limits": (limits.section,),
+    "paper": (reproduction.section, figures.section, *COMPARISON),
+    "limits": (limits.section, *COMPARISON),
     "design": (designs.section,),
     "robot": (robot.section,),
-    "cases": (),
-    "sweep": (),
+    "cases": COMPARISON,
+    "sweep": COMPARISON,
 }
 #: Sections of every kind, each shown when the run has its data, after the kind's own.
-DATA_SECTIONS = (convergence.section, sweeps.section, failures.section, recordings.section)
+DATA_SECTIONS = (convergence.section, failures.section, recordings.section)
 
 
 def build_sections(run: Run) -> list[Section]:

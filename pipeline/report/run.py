@@ -10,6 +10,7 @@ import re
 import shlex
 import tomllib
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -20,14 +21,17 @@ from ..domain import INPUTS
 from ..errors import ReportError, one_line
 from ..rundir import MANIFEST, RECORDINGS, SHARDS, read_manifest, read_results
 from ..study import parse_study
+from ..study.series import plan_of, series_names
 
 __all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "fig_num", "figure_cases",
-           "varying_inputs", "case_columns", "view_cmd"]
+           "varying_inputs", "case_columns", "view_cmd", "NAMING_COLUMNS"]
 
 OK_STATUS = ("exact", "converged")
 #: Columns :func:`pipeline.cases.case_profiles` needs.
 PROFILE_INPUTS = ("case_id", "label", *INPUTS, "method", "tol", "max_iter", "s_v0", "samples",
                   "v_max", "a_max", "j_max")
+#: Columns besides the inputs that may name a case of a run without a ``series`` column.
+NAMING_COLUMNS = ("method", "tol", "max_iter", "s_v0", "samples", "v_max", "a_max", "j_max")
 
 
 @dataclass
@@ -41,7 +45,8 @@ class Run:
         The study name (manifest), else the directory name.
     manifest : dict
     df : pandas.DataFrame
-        The results table in case order.
+        The results table in case order; ``series`` (each case's short name within its study,
+        :mod:`pipeline.study.series`) is always filled.
     study : pipeline.study.Study or None
         Re-parsed from the manifest's study text (None when that fails).
     recordings : list of Path
@@ -56,6 +61,11 @@ class Run:
     study: object | None
     recordings: list
     kind: str
+
+    @cached_property
+    def study_cases(self) -> pd.DataFrame | None:
+        """The re-parsed study's case table (None without a study), expanded once."""
+        return self.study.cases() if self.study is not None else None
 
     @property
     def baselines(self) -> list[str]:
@@ -105,8 +115,25 @@ def load_run(run_dir) -> Run:
     name = str(manifest.get("study") or path.name)
     study = _parse_study(manifest)
     kind = manifest.get("kind") or (study.kind if study is not None else _old_kind(name, df))
-    return Run(path=path, name=name, manifest=manifest, df=df, study=study,
-               recordings=sorted((path / RECORDINGS).glob("*.rrd")), kind=str(kind))
+    run = Run(path=path, name=name, manifest=manifest, df=df, study=study,
+              recordings=sorted((path / RECORDINGS).glob("*.rrd")), kind=str(kind))
+    df["series"] = _series(run)
+    return run
+
+
+def _series(run: Run) -> pd.Series:
+    """Each row's series name: the results' own, else the re-parsed study's (runs from before
+    the column), else named from the table itself."""
+    df = run.df
+    if "series" in df and not pd.api.types.is_numeric_dtype(df["series"]):
+        own = df["series"].fillna("").astype(str)
+        if own.ne("").all():
+            return own
+    if run.study is not None and run.kind not in ("design", "robot"):  # rows are cases
+        names = df["case_id"].map(run.study_cases.set_index("case_id")["series"])
+        if names.notna().all():
+            return names.astype(str)
+    return pd.Series(series_names(plan_of(df, NAMING_COLUMNS), df), index=df.index, dtype=object)
 
 
 def _parse_study(manifest: dict):

@@ -21,6 +21,7 @@ from ..domain import (
     domain_violations,
     in_domain,
     pole_bound,
+    pole_margin,
 )
 from .axes import _broadcast, _first_repeat, _held, _length, _lengths, _repeated
 from .messages import _SAFE, _join, _q, _show, _table, _tname
@@ -150,7 +151,7 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
     stand_in = {k: v for k, v in (placeholders or {}).items() if k not in raw}
     vals = {k: raw.get(k, stand_in.get(k)) for k in INPUTS}
     rules = dict.fromkeys(SHAPES, "")
-    issues, failed, rule_errors = [], set(), []
+    issues, failed, rule_errors, resolved = [], set(), [], []
     terms = [("n", "a")]
     if vals["via"] is None:  # point-to-point: the via keys do not apply
         vals.update(dict.fromkeys(VIA_INPUTS))
@@ -174,6 +175,7 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
             try:
                 for k, v in zip(keys, func(vals), strict=True):
                     vals[k], rules[k] = v, rule
+                resolved.append((rule, b_key, t_key, named))
             except DomainError as err:
                 rule_errors.append((rule, keys, b_key, t_key, named, err))
             except OverflowError:  # shapes.zero_curvature_shape: math.exp for T near 1
@@ -188,7 +190,8 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
         vals["q0"], vals["final"], vals["t_s"], vals["n"], vals["a"],
         via=vals["via"], t_v=vals["t_v"], n_v=vals["n_v"], a_v=vals["a_v"],
     )
-    errs = [e for e in errs if e.parameter not in failed]
+    margin = _in_margin(vals, resolved)
+    errs = [e for e in errs if e.parameter not in failed and e.parameter not in margin]
     reported = {e.parameter for e in errs}
     for rule, keys, b_key, t_key, named, err in rule_errors:
         if err.parameter not in keys and err.parameter in reported:
@@ -200,10 +203,24 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
         else:
             msg = f'rule "{rule}" cannot be met: {err}'
         issues.append((keys[-1], msg))
-    issues += [(e.parameter, str(e)) for e in errs]
+    issues += [(e.parameter, str(e)) for e in errs] + list(margin.items())
     seen = set()
     vals.update(dict.fromkeys(stand_in))
     return vals, rules, [(k, m) for k, m in issues if not (k in seen or seen.add(k))]
+
+
+def _in_margin(vals: dict, resolved: list) -> dict:
+    """``{shape: message}`` of the rules whose shape is below the pole bound but within its
+    rounding margin (:data:`pipeline.domain.POLE_MARGIN`): the rule is met, the domain is not."""
+    out = {}
+    for rule, b_key, t_key, named in resolved:
+        b, T = vals[b_key], vals[t_key]
+        bound, margin = float(pole_bound(T)), float(pole_margin(T))
+        if bound - margin < b < bound:
+            given = ", ".join(f"{k} = {vals[k]:g}" for k in named)
+            out[b_key] = (f'rule "{rule}" gives {b_key} = {b:.10g}, within the rounding margin '
+                          f"{margin:.3g} of the pole bound {bound:.10g} for {given}")
+    return out
 
 
 def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None) -> dict:

@@ -19,7 +19,9 @@ from .kinds import KINDS, _check_kind, _kind
 from .messages import _table, _tname
 from .names import name_problem
 from .options import _options, _other_table
+from .report import _check_report_cases, _report_table
 from .schema import INPUT_KEYS, MAX_CASES, TOP_KEYS
+from .series import series_plan
 from .study import Study
 from .values import _scalar, _values
 
@@ -93,14 +95,19 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
                            design=spec["design"] is not None, robot=spec["robot"])
     if probs:
         raise fail()
-    return Study(
+    study = Study(
         name=spec["name"], description=spec["description"], source_text=text,
         source_path=Path(path) if path is not None else None, axes=axes,
         kind=spec["kind"] or _kind(spec, axes),
         solver=spec["solver"], samples=spec["samples"], baselines=spec["baselines"],
         limits_first=spec["limits_first"], limits=spec["limits"],
-        design=spec["design"], robot=spec["robot"], _inputs=in_data, _others=ot_data,
+        design=spec["design"], robot=spec["robot"], report=spec["report"],
+        _series=series_plan(in_data, ot_data), _inputs=in_data, _others=ot_data,
     )
+    _check_report_cases(study, probs)
+    if probs:
+        raise fail()
+    return study
 
 
 def _structure(data, probs, base_dir=None) -> dict:
@@ -119,8 +126,6 @@ def _structure(data, probs, base_dir=None) -> dict:
     kind = top.get("kind")
     if kind is not None and kind not in KINDS:
         kind = _scalar(kind, "kind", probs, tuple(KINDS), number=False)
-    if "inputs" not in top:
-        probs.append(("inputs", "missing: required table of model inputs"))
     inputs = _table(top.get("inputs", {}), "inputs", INPUT_KEYS, probs) or {}
     entries, origin = {}, {}  # key -> parsed values, key -> key path
     for k, x in inputs.items():
@@ -131,8 +136,17 @@ def _structure(data, probs, base_dir=None) -> dict:
     spec = {"name": name, "description": description, "kind": kind, "origin": origin,
             "inputs": dict(entries), "groups": _zip_groups(top, entries, origin, probs)}
     spec.update(_options(top, probs))
+    spec["report"] = _report_table(top, probs)
     spec["robot"] = _robot_spec(top, origin, spec["design"], probs, base_dir)
     _check_kind(spec, probs)
-    if isinstance(top.get("inputs"), dict):
-        _check_required(origin, entries, probs, design="design" in top, robot="robot" in top)
+    if isinstance(top.get("inputs", {}), dict):
+        missing: list = []
+        _check_required(origin, entries, missing, design="design" in top, robot="robot" in top)
+        if "inputs" in top or not missing:
+            probs += missing
+        else:  # zip groups may set every input; these do not
+            given = f"the zip groups set {', '.join(origin)}" if origin else "no zip group"
+            probs.append(("inputs", f"missing: required table of model inputs ({given}; missing "
+                                    + ", ".join(dict.fromkeys(p.split(".")[-1] for p, _ in missing))
+                                    + ")"))
     return spec

@@ -14,10 +14,13 @@ from ..domain import INPUTS, SHAPES
 
 __all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
            "SAMPLES_DEFAULT", "MAX_ITER", "MAX_SAMPLES", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS",
-           "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_COLUMNS", "JOINT_KEYS", "COLUMNS", "MAX_CASES"]
+           "REPORT_KEYS", "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_COLUMNS", "JOINT_KEYS", "COLUMNS",
+           "MAX_CASES"]
 
 TOP_KEYS = ("name", "description", "kind", "inputs", "zip", "solver", "sampling", "baselines", "limits",
-            "design", "robot", "joints")
+            "design", "robot", "joints", "report")
+#: ``[report]`` keys: what the report shows beyond what it picks itself.
+REPORT_KEYS = ("cases",)
 #: ``[inputs]`` and ``[zip.<group>]`` keys: the model inputs and a free-text label.
 INPUT_KEYS = (*INPUTS, "label")
 #: Inputs every study gives (the end term); the via term is required when via is given.
@@ -46,9 +49,10 @@ DESIGN_AXES = ("continuity", "rest", "no_overshoot", "minimize", "v_max", "a_max
 DESIGN_COLUMNS = tuple(f"design_{k}" for k in DESIGN_DEFAULTS)
 #: ``[joints]`` keys of a robot study: one position per joint.
 JOINT_KEYS = ("q0", "via", "final")
-#: Columns of :meth:`pipeline.study.Study.cases`, in order.
+#: Columns of :meth:`pipeline.study.Study.cases`, in order (``series``: the case's short name
+#: within its study, :mod:`pipeline.study.series`).
 COLUMNS = (
-    "case_id", "label", *INPUTS, *(f"{k}_rule" for k in RULE_ORDER),
+    "case_id", "label", "series", *INPUTS, *(f"{k}_rule" for k in RULE_ORDER),
     "method", "tol", "max_iter", "s_v0", "samples", *LIMIT_KEYS,
 )
 #: Largest grid a study may expand to.

@@ -15,6 +15,7 @@ import pandas as pd
 
 from .ids import _hash, _inputs_jsons, _others_jsons
 from .schema import COLUMNS, DESIGN_COLUMNS
+from .series import SeriesPlan, series_names
 
 __all__ = ["Study"]
 
@@ -45,6 +46,9 @@ class Study:
         The ``[design]`` table as given (None: not a design study).
     robot : dict or None
         ``{"robot": name or file, "joints": JSON of the per-joint waypoints}`` (robot studies).
+    report : dict
+        The ``[report]`` table: ``cases``, the labels or case ids whose profiles the report
+        draws besides the ones it picks (empty list: none).
     """
 
     name: str
@@ -60,6 +64,8 @@ class Study:
     limits: dict = field(default_factory=dict)
     design: dict | None = None
     robot: dict | None = None
+    report: dict = field(default_factory=lambda: {"cases": []})
+    _series: SeriesPlan = field(default_factory=SeriesPlan, repr=False, compare=False)
     _inputs: dict = field(default_factory=dict, repr=False, compare=False)
     _others: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -82,10 +88,14 @@ class Study:
                                            _jsons(_others_jsons, self._others, i_ot), strict=True)]
         cols = {"case_id": ids}
         for c in self.columns[1:]:
+            if c == "series":
+                continue
             src, idx = (self._inputs, i_in) if c in self._inputs else (self._others, i_ot)
             col = src[c]
             cols[c] = col[1][col[0][idx]] if isinstance(col, tuple) else col[idx]  # (codes, values)
-        return pd.DataFrame(cols, columns=list(self.columns))
+        frame = pd.DataFrame(cols, columns=list(self.columns))
+        frame["series"] = series_names(self._series, frame)
+        return frame
 
     def cases(self) -> pd.DataFrame:
         """One row per case, in expansion order; the columns are :attr:`columns`."""

@@ -30,8 +30,7 @@ def section(run: Run) -> Section | None:
     cases = cases[cases["status"].isin(OK_STATUS)]
     if cases.empty:
         return None
-    baselines = {b: True for b in PROFILE_BASELINES if b in run.baselines}
-    _, recs = case_profiles(cases[list(PROFILE_INPUTS)], baselines)
+    _, recs = case_profiles(cases[list(PROFILE_INPUTS)], profile_baselines(run))
     by_id = {r.case_id: r for r in recs}
     blocks: list = [Text(
         "One figure per article figure (closed-form solution), laid out like the article: "
@@ -46,25 +45,38 @@ def section(run: Run) -> Section | None:
         if rec is None:
             continue
         r = row._asdict()
-        heading = _figure_title(r)
         blocks.append(Heading(f"Figure {fig_num(r['label'])} ({r['label']})"))
-        notes = _baseline_notes(r, run.baselines, rec.profiles)
-        fig = _profiles_figure(heading, rec.profiles, r, notes)
-        caption = f"{heading}. Case `{r['case_id']}`."
-        if notes:
-            caption += " Not drawn: " + "; ".join(notes) + "."
-        newer = [b for b in run.baselines if b in rec.profiles and r.get(f"{b}_status") not in TRUSTED]
-        if newer:
-            caption += (" Drawn although the run recorded a failure (the installed library "
-                        f"solves it now): {', '.join(newer)}; its table row is the run's.")
-        blocks.append(Figure(f"{r['label']}-profiles", png(fig), caption,
-                             f"profiles of {r['label']}"))
-        blocks.append(Table(_summary_table(r, run.baselines),
-                            f"{r['label']}: homotopy against the baselines"))
+        blocks += case_blocks(r, rec, run.baselines, r["label"], f"{r['label']}-profiles")
     return Section("The article's figures", "figures", blocks)
 
 
-def _figure_title(r: dict) -> str:
+def case_blocks(r: dict, rec, baselines: list[str], name: str, figure: str) -> list:
+    """One case's profile figure (every method that ran) and its table against the baselines.
+
+    ``r`` is the case's results row, ``rec`` its recomputed
+    :class:`pipeline.recording.CaseRecording`, ``name`` what the case is called in the report
+    (a label or series name) and ``figure`` the figure's file name."""
+    heading = case_title(r, name)
+    notes = _baseline_notes(r, baselines, rec.profiles)
+    fig = _profiles_figure(heading, rec.profiles, r, notes)
+    caption = f"{heading}. Case `{r['case_id']}`."
+    if notes:
+        caption += " Not drawn: " + "; ".join(notes) + "."
+    newer = [b for b in baselines if b in rec.profiles and r.get(f"{b}_status") not in TRUSTED]
+    if newer:
+        caption += (" Drawn although the run recorded a failure (the installed library "
+                    f"solves it now): {', '.join(newer)}; its table row is the run's.")
+    return [Figure(figure, png(fig), caption, f"profiles of {name}"),
+            Table(_summary_table(r, baselines), f"{name}: homotopy against the baselines")]
+
+
+def profile_baselines(run: Run) -> dict:
+    """The run's baselines that have a profile, as :func:`pipeline.cases.case_profiles` takes
+    them."""
+    return {b: True for b in PROFILE_BASELINES if b in run.baselines}
+
+
+def case_title(r: dict, name: str) -> str:
     via = r["via"]
     if np.isfinite(via):
         path = (f"q0 {fmt(r['q0'])}° → θv {fmt(via)}° at t_v {fmt(r['t_v'])} s → "
@@ -73,7 +85,7 @@ def _figure_title(r: dict) -> str:
     else:
         path = f"q0 {fmt(r['q0'])}° → S_f {fmt(r['final'])}° at t_s {fmt(r['t_s'])} s"
         shape = f"n {fmt(r['n'], 6)}, a {fmt(r['a'], 6)}"
-    return f"{r['label']}: {path}; {shape}"
+    return f"{name}: {path}; {shape}"
 
 
 def _baseline_notes(r: dict, baselines: list[str], profiles: dict) -> list[str]:

@@ -48,6 +48,25 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
     return fig
 
 
+#: The torque table's rows: each trajectory's title and its column prefix (design/rows.py).
+_TORQUE_ROWS = (("IOSTV-HF design", ""), ("Williams, same t_v, t_s", "williams_"),
+                ("toppra (|v|, |a|)", "toppra_"), ("toppra (|v|, |a|, |tau|)", "toppra_torque_"))
+
+
+def _torque_table(first: pd.Series) -> Table | None:
+    """Per trajectory of one motion: torques against the limits, rate, jump, RMS, energy."""
+    if first.get("robot_dynamics_status", "") != "ok":
+        return None
+    rows = [{"trajectory": title,
+             "max |tau|/tau_max": first[f"robot_{p}tau_peak_ratio"],
+             "max |dtau/dt| (N m/s)": first[f"robot_{p}tau_rate_peak"],
+             "/ limit": first[f"robot_{p}tau_rate_ratio"],
+             "max tau jump (N m)": first[f"robot_{p}tau_jump"],
+             "RMS |tau| (N m)": first[f"robot_{p}tau_rms"],
+             "energy (J)": first[f"robot_{p}energy"]} for title, p in _TORQUE_ROWS]
+    return Table(cells(pd.DataFrame(rows)), "Joint torques (Pinocchio RNEA, gravity included)")
+
+
 def section(run: Run) -> Section:
     """Robot studies: per motion, each joint's design against its limits; multi-DOF toppra."""
     df = run.df
@@ -58,7 +77,10 @@ def section(run: Run) -> Section:
         "goals, ≤ 1). toppra retimes the same joint-space path under the same per-joint |v|, "
         "|a| limits (no jerk limit); the lower bound is the slowest joint's exact 1-DOF optimum "
         "along the path. The C1 and rest rules need t_v > 1 and t_s > 1 (the method is not "
-        "time-unit invariant), which can bound t_s before any joint limit does.")]
+        "time-unit invariant), which can bound t_s before any joint limit does. Torques: RNEA "
+        "on the robot file's URDF (no friction); a torque jump is where the acceleration jumps "
+        "(a C1 via point, toppra's grid points: an unbounded torque rate there, left out of the "
+        "rate column).")]
     for pid, g in df.groupby("problem_id", sort=False):
         first = g.iloc[0]
         t = pd.DataFrame({
@@ -76,7 +98,15 @@ def section(run: Run) -> Section:
                    f"({first['robot_toppra_status']}), t_s / T* = "
                    f"{fmt(first['robot_toppra_ratio'])}; lower bound "
                    f"{fmt(first['robot_lower_bound'])} s.")
+        if first.get("robot_dynamics_status", "") == "ok":
+            summary += (f" Under the torque limits too, toppra T* = "
+                        f"{fmt(first['robot_toppra_torque_duration'])} s "
+                        f"({first['robot_toppra_torque_status']}), t_s / T* = "
+                        f"{fmt(first['robot_toppra_torque_ratio'])}.")
         blocks += [Text(summary), Table(cells(t), f"Joint designs of motion {pid}")]
+        torques = _torque_table(first)
+        if torques is not None:
+            blocks.append(torques)
         fig = _motion_figure(g)
         if fig is not None:
             blocks.append(Figure(f"motion-{pid}", png(fig),

@@ -1,5 +1,5 @@
-"""Sweeps: heat maps over the study's first two numeric axes, the t_s / T* distribution and
-the best cases by each metric."""
+"""Sweeps: heat maps over the study's first two numeric axes and the best cases by each metric
+(the grid's axes are also what the Results section plots a 1-D sweep against)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from matplotlib.patches import Patch
 from ...domain import INPUTS
 from ...paper import FIGURES
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt
-from ..plots import png, rgb
+from ..plots import png
 from ..run import OK_STATUS, Run, case_columns, view_cmd
 
 #: Baselines with a duration ratio t_s / T*, in the order the histogram shows them.
@@ -44,13 +44,13 @@ def _axis_column(name: str) -> str | None:
     return key if section in ("inputs", "limits", "solver") else None
 
 
-def _grid(run: Run) -> _Grid | None:
+def grid_of(run: Run) -> _Grid | None:
     """Axis positions of every case, from the study's expansion order (first slowest)."""
     study = run.study
     if study is None or not study.axes:
         return None
     axes = [(n, _axis_column(n), int(k)) for n, k in study.axes]
-    order = study.cases()["case_id"]
+    order = run.study_cases["case_id"]
     pos = pd.Series(np.arange(len(order)), index=order.to_numpy())
     k = run.df["case_id"].map(pos)
     if k.isna().any():
@@ -60,7 +60,7 @@ def _grid(run: Run) -> _Grid | None:
                                     index=run.df.index))
 
 
-def _sweep_axes(run: Run, grid: _Grid) -> list:
+def sweep_axes(run: Run, grid: _Grid) -> list:
     df = run.df
     out = []
     for name, col, n in grid.axes:
@@ -70,14 +70,14 @@ def _sweep_axes(run: Run, grid: _Grid) -> list:
 
 
 def section(run: Run) -> Section | None:
-    grid = _grid(run)
+    grid = grid_of(run)
     if grid is None:
         return None
-    axes = _sweep_axes(run, grid)
+    axes = sweep_axes(run, grid)
     if len(axes) < 2:
         return None
     (xa, xc, _), (ya, yc, _) = axes[:2]
-    mask, fixed = _fix_other_axes(run, grid, {xa, ya})
+    mask, fixed = fix_other_axes(run, grid, {xa, ya})
     blocks: list = [Text(
         f"Grid axes: {' × '.join(f'`{n}` ({k})' for n, _, k in grid.axes)}. Heat maps over "
         f"`{xc}` × `{yc}`" + (f", the other axes fixed at {', '.join(fixed)}" if fixed else "")
@@ -90,18 +90,12 @@ def section(run: Run) -> Section | None:
     if marks:
         caption += " Stars: the article's " + ", ".join(m[0] for m in marks) + " (same other inputs)."
     blocks.append(Figure("sweep-heatmaps", png(fig), caption))
-    ratios = [b for b in RATIO_BASELINES
-              if f"{b}_ratio" in run.df and np.isfinite(run.df[f"{b}_ratio"].to_numpy(float)).any()]
-    if ratios:
-        blocks.append(Figure("ratio-histogram", png(_ratio_histogram(run.df, ratios)),
-                             "Distribution of t_s / T* over all cases: the homotopy's duration "
-                             "over the time-optimal duration under the same peak |v|, |a|. "
-                             + RATIO_CAVEAT))
+    blocks.append(Text("The distribution of t_s / T* over all cases is in the Baselines section."))
     blocks += _best_tables(run)
     return Section("Sweeps", "sweeps", blocks)
 
 
-def _fix_other_axes(run: Run, grid: _Grid, keep: set) -> tuple[np.ndarray, list[str]]:
+def fix_other_axes(run: Run, grid: _Grid, keep: set) -> tuple[np.ndarray, list[str]]:
     """Rows with every other axis at its first position (the method axis: closed form)."""
     df = run.df
     mask = np.ones(len(df), bool)
@@ -163,14 +157,19 @@ def _axis_values(df: pd.DataFrame, pos: np.ndarray, col: str, n: int) -> np.ndar
     return vals
 
 
+def log_spaced(v: np.ndarray) -> bool:
+    """Whether sorted axis values are geometrically spaced (a log range): drawn on a log axis."""
+    if v.size < 2 or not np.all(v > 0):
+        return False
+    d = np.diff(np.log(v))
+    return bool(np.all(d > 0) and np.allclose(d, d[0], rtol=1e-3))
+
+
 def _edges(v: np.ndarray) -> tuple[np.ndarray, bool]:
     """Cell edges around sorted values; geometric spacing gives log edges (and a log axis)."""
     if v.size == 1:
         return np.array([v[0] - 0.5, v[0] + 0.5]), False
-    log = bool(np.all(v > 0))
-    if log:
-        d = np.diff(np.log(v))
-        log = bool(np.all(d > 0) and np.allclose(d, d[0], rtol=1e-3))
+    log = log_spaced(v)
     w = np.log(v) if log else v
     mid = (w[1:] + w[:-1]) / 2
     e = np.concatenate([[w[0] - (mid[0] - w[0])], mid, [w[-1] + (w[-1] - mid[-1])]])
@@ -247,25 +246,6 @@ def _category_map(ax, ex, ey, Z) -> None:
     handles = [Patch(color=CONTINUITY_COLORS[c], label={"-": "point to point"}.get(c, c))
                for c in present]
     ax.legend(handles=handles, loc="lower left", framealpha=0.9, fontsize=9)
-
-
-def _ratio_histogram(df: pd.DataFrame, names: list[str]) -> MplFigure:
-    fig = MplFigure(figsize=(8.5, 4.6), layout="constrained")
-    ax = fig.subplots()
-    vals = {b: df[f"{b}_ratio"].to_numpy(float) for b in names}
-    vals = {b: v[np.isfinite(v)] for b, v in vals.items()}
-    allv = np.concatenate(list(vals.values()))
-    bins = np.histogram_bin_edges(allv, bins=min(50, max(10, int(np.sqrt(allv.size)))))
-    for b, v in vals.items():
-        ax.hist(v, bins=bins, histtype="stepfilled", alpha=0.3, color=rgb(b))
-        ax.hist(v, bins=bins, histtype="step", lw=1.8, color=rgb(b),
-                label=f"{b} (median {np.median(v):.3f}, {v.size} cases)")
-    ax.axvline(1.0, color="0.3", ls="--", lw=1.0)
-    ax.set_xlabel("t_s / T*  (homotopy duration / time-optimal duration)")
-    ax.set_ylabel("cases")
-    ax.set_title("how far the homotopy is from time-optimal")
-    ax.legend()
-    return fig
 
 
 # ---------------------------------------------------------------------------------------------

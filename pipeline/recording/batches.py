@@ -1,0 +1,246 @@
+"""Column batches: the k series of one entity, as written, read back and cut to a subset.
+
+A :class:`Batch` is what one series entity holds (:mod:`.entities` has the layout): the index
+column of its rows and an ``(rows, k)`` array, column ``j`` the series of case ``case_ids[j]``
+on rows ``first[j] : first[j] + count[j]`` (NaN elsewhere: traces of different lengths share a
+batch).  An :class:`InfoBatch` holds a file's info texts.  The writer makes them from cases
+(:func:`profile_batches`, :func:`trace_batches`, :func:`info_batch`), the reader rebuilds them
+from a file, and :func:`subset` keeps some cases of one, so that a subset file has the same
+layout as a run's files.
+
+Profile values are rounded to float32 (24-bit significand, 6e-8 relative: far below a pixel
+of any plot) and stored as Rerun's float64 scalars, where the zero low bits compress (LZ4):
+about 5 bytes a sample instead of 8.  Traces keep float64 (a converging ``S_v`` differs in its
+last digits).  The results tables keep every value in float64.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .entities import (
+    DERIVATIVES,
+    TRACE_METHOD,
+    TRACE_QUANTITIES,
+    CaseRecording,
+    case_shades,
+    info_cells,
+    info_entity,
+    profile_entity,
+    series_color,
+    series_name,
+    trace_entity,
+)
+
+__all__ = ["Batch", "InfoBatch", "profile_batches", "trace_batches", "info_batch", "subset",
+           "subset_info", "float32_values"]
+
+#: Traces whose lengths are within this factor share a batch (bounds the NaN padding).
+_TRACE_LENGTH_FACTOR = 2
+
+
+@dataclass
+class Batch:
+    """k series of one entity.
+
+    Attributes
+    ----------
+    kind : {"profile", "trace"}
+    quantity : str
+        A derivative (profiles) or a trace quantity.
+    method : str
+        The method (traces: :data:`TRACE_METHOD`).
+    key : str
+        The batch's name in its entity path (its first case id).
+    index : numpy.ndarray
+        ``(rows,)`` int64: nanoseconds on timeline ``time`` (profiles), iteration numbers on
+        ``iteration`` (traces).
+    values : numpy.ndarray
+        ``(rows, k)`` float64.
+    case_ids, names : list of str
+        Each series' case and legend name.
+    colors : numpy.ndarray
+        ``(k, 3)`` uint8, each series' colour.
+    first, count : numpy.ndarray
+        ``(k,)`` int64: the rows of each series.
+    """
+
+    kind: str
+    quantity: str
+    method: str
+    key: str
+    index: np.ndarray
+    values: np.ndarray
+    case_ids: list[str]
+    names: list[str]
+    colors: np.ndarray
+    first: np.ndarray
+    count: np.ndarray
+
+    @property
+    def timeline(self) -> str:
+        return "time" if self.kind == "profile" else "iteration"
+
+    @property
+    def entity(self) -> str:
+        if self.kind == "profile":
+            return profile_entity(self.quantity, self.method, self.key)
+        return trace_entity(self.quantity, self.key)
+
+
+@dataclass
+class InfoBatch:
+    """A file's info texts: per case its line in the case list and its row of one markdown
+    table (``head``: the title, the header row and the separator)."""
+
+    key: str
+    case_ids: list[str]
+    lines: list[str]
+    head: str
+    rows: list[str]
+
+    @property
+    def entity(self) -> str:
+        return info_entity(self.key)
+
+    @property
+    def document(self) -> str:
+        return "\n".join([self.head, *self.rows]) + "\n"
+
+
+def _table_row(cells: Iterable[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
+def float32_values(values: np.ndarray) -> np.ndarray:
+    """``values`` rounded to float32, as float64; a finite value beyond float32's range keeps
+    its float64 value (it would round to infinity)."""
+    with np.errstate(over="ignore"):  # beyond float32's range: kept below
+        rounded = values.astype(np.float32).astype(np.float64)
+    overflow = np.isinf(rounded) & np.isfinite(values)
+    return np.where(overflow, values, rounded) if overflow.any() else rounded
+
+
+def _nanoseconds(t: np.ndarray) -> np.ndarray:
+    """Seconds as Rerun stores them on a duration timeline: int64 ns, truncated."""
+    return (t * 1e9).astype("timedelta64[ns]").astype(np.int64)
+
+
+def _shades(cases: Sequence[CaseRecording]) -> np.ndarray:
+    return case_shades(len(cases), cases[0].case_id if cases else "")
+
+
+def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) -> list[Batch]:
+    """One batch per method, derivative and set of sample times.
+
+    ``profiles[j]`` is case ``j``'s checked ``{method: (t, Y)}`` (``Y`` float64 with non-finite
+    values as NaN).  Cases join a batch when their times are equal to the nanosecond (what the
+    recording holds) and their profiles have as many derivatives.
+    """
+    shades = _shades(cases)
+    groups: dict[tuple, list[int]] = {}
+    times: dict[tuple, np.ndarray] = {}
+    for j, profs in enumerate(profiles):
+        for method, (t, y) in profs.items():
+            ns = _nanoseconds(t)
+            key = (method, y.shape[0], ns.tobytes())
+            groups.setdefault(key, []).append(j)
+            times[key] = ns
+    out = []
+    for (method, rows, _), members in groups.items():
+        ids = [cases[j].case_id for j in members]
+        names = [series_name(method, cases[j].case_id, cases[j].info) for j in members]
+        colors = np.array([series_color(method, shades[j]) for j in members], dtype=np.uint8)
+        stacked = float32_values(np.stack([profiles[j][method][1] for j in members], axis=2))
+        index = times[(method, rows, _)]
+        k = len(members)
+        for d in range(rows):
+            out.append(Batch("profile", DERIVATIVES[d], method, ids[0], index, stacked[d], ids,
+                             names, colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
+    return out
+
+
+def trace_batches(cases: Sequence[CaseRecording], traces: Sequence[dict | None]) -> list[Batch]:
+    """One batch per trace quantity for the traces of about the same length (within a factor
+    2), on the union of their iterations; each series is NaN outside its own rows.
+
+    ``traces[j]`` is case ``j``'s checked trace columns (``i`` consecutive int64) or None.
+    """
+    shades = _shades(cases)
+    groups: dict[int, list[int]] = {}
+    for j, tr in enumerate(traces):
+        if tr is not None:
+            groups.setdefault(int(np.log2(max(tr["i"].size, 1)) // np.log2(_TRACE_LENGTH_FACTOR)),
+                              []).append(j)
+    out = []
+    for members in groups.values():
+        starts = np.array([traces[j]["i"][0] if traces[j]["i"].size else 0 for j in members])
+        count = np.array([traces[j]["i"].size for j in members], dtype=np.int64)
+        lo, hi = int(starts.min()), int((starts + count).max())
+        index = np.arange(lo, hi, dtype=np.int64)
+        first = (starts - lo).astype(np.int64)
+        ids = [cases[j].case_id for j in members]
+        names = [series_name(TRACE_METHOD, cases[j].case_id, cases[j].info) for j in members]
+        colors = np.array([series_color(TRACE_METHOD, shades[j]) for j in members], dtype=np.uint8)
+        for quantity in TRACE_QUANTITIES:
+            values = np.full((index.size, len(members)), np.nan)
+            for col, j in enumerate(members):
+                values[first[col]:first[col] + count[col], col] = traces[j][quantity]
+            out.append(Batch("trace", quantity, TRACE_METHOD, ids[0], index, values, ids, names,
+                             colors, first, count))
+    return out
+
+
+def info_batch(cases: Sequence[CaseRecording]) -> InfoBatch | None:
+    """The file's info texts (:func:`pipeline.recording.entities.info_cells`), or None without
+    cases: the table's columns are the case id and every info key, in order of appearance."""
+    if not cases:
+        return None
+    texts = [info_cells(c) for c in cases]
+    keys = list(dict.fromkeys(k for _, cells in texts for k in cells))
+    head = "\n".join(["### cases", "", _table_row(["case", *keys]),
+                      _table_row(["---"] * (len(keys) + 1))])
+    rows = [_table_row([f"`{c.case_id}`", *(cells.get(k, "") for k in keys)])
+            for c, (_, cells) in zip(cases, texts, strict=True)]
+    return InfoBatch(cases[0].case_id, [c.case_id for c in cases], [line for line, _ in texts],
+                     head, rows)
+
+
+def _subset_key(kept: list[str]) -> str:
+    """The name of a cut batch: a new one (a whole batch keeps its own), so that a subset file
+    opened next to the run's files never shares an entity with other series."""
+    return f"{kept[0]}~{zlib.crc32(chr(10).join(kept).encode()):08x}"
+
+
+def subset(batch: Batch, case_ids: Iterable[str]) -> Batch | None:
+    """The series of the given cases (rows none of them uses dropped), or None."""
+    wanted = set(case_ids)
+    cols = [j for j, c in enumerate(batch.case_ids) if c in wanted]
+    if not cols:
+        return None
+    if len(cols) == len(batch.case_ids):
+        return batch
+    first, count = batch.first[cols], batch.count[cols]
+    lo, hi = int(first.min()), int((first + count).max())
+    kept = [batch.case_ids[j] for j in cols]
+    return replace(batch, key=_subset_key(kept), index=batch.index[lo:hi],
+                   values=batch.values[lo:hi][:, cols], case_ids=kept,
+                   names=[batch.names[j] for j in cols], colors=batch.colors[cols],
+                   first=first - lo, count=count)
+
+
+def subset_info(info: InfoBatch, case_ids: Iterable[str]) -> InfoBatch | None:
+    """The info texts of the given cases, or None."""
+    wanted = set(case_ids)
+    cols = [j for j, c in enumerate(info.case_ids) if c in wanted]
+    if not cols:
+        return None
+    if len(cols) == len(info.case_ids):
+        return info
+    kept = [info.case_ids[j] for j in cols]
+    return InfoBatch(_subset_key(kept), kept, [info.lines[j] for j in cols], info.head,
+                     [info.rows[j] for j in cols])
