@@ -5,7 +5,9 @@ A robot file holds ``name``, ``description``, ``source`` (where the numbers come
 equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``, ``j_max``.
 Optionally, for the joint torques (:mod:`pipeline.dynamics`): ``urdf`` (the arm's dynamic model,
 ``"<distribution>:<path in it>"`` or a file path) with ``[joints]`` arrays ``tau_max`` (N m) and
-``tau_rate_max`` (N m/s), all three or none.
+``tau_rate_max`` (N m/s), all three or none; with them, optionally, a ``[control]`` table of
+arrays ``kp`` (1/s^2) and ``kd`` (1/s), one per joint, the gains of the tracking simulation's
+computed-torque controller (:mod:`pipeline.simulation`).
 
 The shipped robots are package data (``pipeline/robot_files/<name>.toml``, read through
 :mod:`importlib.resources`), so a name works from an installed wheel as from a checkout; a user's
@@ -36,6 +38,7 @@ _TEXT_KEYS = ("name", "description", "source", "units")
 _LIMIT_KEYS = ("q_min", "q_max", "v_max", "a_max", "j_max")
 _TORQUE_KEYS = ("tau_max", "tau_rate_max")
 _POSITIVE = ("v_max", "a_max", "j_max", *_TORQUE_KEYS)
+_GAIN_KEYS = ("kp", "kd")
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +57,9 @@ class Robot:
         The arm's dynamic model (:func:`pipeline.dynamics.resolve_urdf`); None: no dynamics.
     tau_max, tau_rate_max : numpy.ndarray or None
         Positive torque (N m) and torque-rate (N m/s) limits, with ``urdf``.
+    kp, kd : numpy.ndarray or None
+        Positive gains of the computed-torque controller (1/s^2, 1/s; ``[control]``), with
+        ``urdf``; None: no tracking simulation.
     """
 
     name: str
@@ -69,6 +75,13 @@ class Robot:
     urdf: str | None = None
     tau_max: np.ndarray | None = None
     tau_rate_max: np.ndarray | None = None
+    kp: np.ndarray | None = None
+    kd: np.ndarray | None = None
+
+    @property
+    def has_control(self) -> bool:
+        """The file gives the tracking controller's gains (and so a dynamic model)."""
+        return self.kp is not None
 
     @property
     def has_dynamics(self) -> bool:
@@ -160,7 +173,7 @@ def _parse(data: dict, path) -> Robot:
     def fail(key, msg):
         raise RobotError(f"{path}: {key}: {msg}")
 
-    allowed = set(_TEXT_KEYS) | {"joints", "urdf"}
+    allowed = set(_TEXT_KEYS) | {"joints", "urdf", "control"}
     for key in data:
         if key not in allowed:
             fail(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
@@ -191,20 +204,36 @@ def _parse(data: dict, path) -> Robot:
     if len(set(names)) != len(names):
         fail("joints.names", "joint names must be distinct")
     dof = len(names)
-    arrays = {}
-    for key in (*_LIMIT_KEYS, *given):
-        values = joints.get(key)
+
+    def numbers(table, key, positive):
+        values = (joints if table == "joints" else control).get(key)
         if not isinstance(values, list):
-            fail(f"joints.{key}", f"must be an array of {dof} numbers (one per joint)")
+            fail(f"{table}.{key}", f"must be an array of {dof} numbers (one per joint)")
         if len(values) != dof:
-            fail(f"joints.{key}", f"has {len(values)} values, joints.names has {dof}: "
+            fail(f"{table}.{key}", f"has {len(values)} values, joints.names has {dof}: "
                  f"need one per joint")
         for j, x in enumerate(values):
             if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-                fail(f"joints.{key}[{j}]", f"{x!r} is not a finite number")
-            if key in _POSITIVE and not x > 0:
-                fail(f"joints.{key}[{j}]", f"{x!r} for joint {names[j]}: must be > 0")
-        arrays[key] = np.asarray(values, dtype=float)
+                fail(f"{table}.{key}[{j}]", f"{x!r} is not a finite number")
+            if positive and not x > 0:
+                fail(f"{table}.{key}[{j}]", f"{x!r} for joint {names[j]}: must be > 0")
+        return np.asarray(values, dtype=float)
+
+    arrays = {key: numbers("joints", key, key in _POSITIVE) for key in (*_LIMIT_KEYS, *given)}
+    control = data.get("control")
+    if control is not None:
+        if not isinstance(control, dict):
+            fail("control", f"must be a table with arrays {', '.join(_GAIN_KEYS)}")
+        for key in control:
+            if key not in _GAIN_KEYS:
+                fail(f"control.{key}", f"unknown key (allowed: {', '.join(_GAIN_KEYS)})")
+        if urdf is None:
+            fail("control", "needs urdf, joints.tau_max and joints.tau_rate_max (the tracking "
+                 "simulation runs on the dynamic model)")
+        for key in _GAIN_KEYS:
+            if key not in control:
+                fail(f"control.{key}", "missing: control.kp and control.kd go together")
+            arrays[key] = numbers("control", key, True)
     for j in range(dof):
         if not arrays["q_min"][j] < arrays["q_max"][j]:
             fail(f"joints.q_min[{j}]", f"{arrays['q_min'][j]:g} for joint {names[j]}: must be < "

@@ -13,7 +13,7 @@ from pipeline.baselines.toppra_joints import CERT_RTOL
 from pipeline.baselines.toppra_torque import TORQUE_RTOL, retime_torque_path
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients
 from pipeline.design.motion import homotopy_profiles, retimed_profiles, williams_profiles
-from pipeline.design.rows import DYNAMICS_RESULTS, ROBOT_RESULTS
+from pipeline.design.rows import DYNAMICS_RESULTS, ROBOT_RESULTS, TRACKING_RESULTS
 from pipeline.domain import INPUTS
 from pipeline.dynamics import (
     Arm,
@@ -26,6 +26,8 @@ from pipeline.dynamics import (
 )
 from pipeline.errors import RobotError
 from pipeline.paths import joint_path
+from pipeline.report import build_report
+from pipeline.report.blocks import fmt
 from pipeline.robots import load_robot
 from pipeline.shapes import c1_a_v, rest_a
 from pipeline.solvers import solve_batch
@@ -280,3 +282,17 @@ def test_the_panda_study_has_every_torque_column_finite(tmp_path):
     assert first["robot_toppra_torque_duration"] >= first["robot_toppra_duration"] * (1 - CERT_RTOL)
     assert first["robot_toppra_torque_ratio"] == pytest.approx(
         first["t_s"] / first["robot_toppra_torque_duration"])
+    # tracking (pipeline.simulation) and ruckig's multi-DOF motion, with their torques
+    assert df["robot_tracking_status"].eq("ok").all() and df["robot_ruckig_status"].eq("ok").all()
+    numeric = [*TRACKING_RESULTS, "robot_tracking_seconds", "robot_ruckig_duration",
+               "robot_ruckig_ratio", "joint_kp", "joint_kd"]
+    assert np.isfinite(df[numeric].to_numpy(float)).all()
+    for p in ("", "williams_", "toppra_", "toppra_torque_", "ruckig_"):
+        assert df[f"robot_{p}track_max"].iloc[0] == pytest.approx(df[f"joint_{p}track_max"].max())
+        assert df[f"robot_{p}track_rms"].iloc[0] == pytest.approx(df[f"joint_{p}track_rms"].max())
+        assert 0 < df[f"robot_{p}track_max"].iloc[0] < 1e-2 and df[f"robot_{p}tau_sat_peak"].iloc[0] < 1
+    assert first["robot_ruckig_duration"] < first["t_s"]
+    assert first["robot_ruckig_ratio"] == pytest.approx(first["t_s"] / first["robot_ruckig_duration"])
+    md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
+    assert "**Tracking (computed torque" in md and md.count(r"| ruckig (\|v\|, \|a\|, \|j\|) |") == 2
+    assert f"t_s / T* = {fmt(first['robot_ruckig_ratio'])}" in md

@@ -146,6 +146,40 @@ def test_bad_torque_keys_fail_in_one_line(tmp_path, old, new, key, words):
     assert "\n" not in msg and str(path) in msg and f": {key}: " in msg and words in msg, msg
 
 
+GOOD_CONTROL = GOOD_DYNAMICS + "\n[control]\nkp = [400.0, 100.0]\nkd = [40.0, 20.0]\n"
+
+
+def test_controller_gains_go_with_a_dynamic_model(tmp_path):
+    r = load_robot(_write(tmp_path, GOOD_CONTROL))
+    assert r.has_control and r.kp.tolist() == [400, 100] and r.kd.tolist() == [40, 20]
+    assert not load_robot(_write(tmp_path, GOOD_DYNAMICS)).has_control
+    panda = load_robot("panda")
+    assert panda.has_control and panda.kp.tolist() == [400.0] * 7 and panda.kd.tolist() == [40.0] * 7
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), [
+    ("kp = [400.0, 100.0]", "kp = [400.0, 0.0]", "control.kp[1]", "> 0"),
+    ("kd = [40.0, 20.0]", "kd = [40.0]", "control.kd", "names has 2"),
+    ("kd = [40.0, 20.0]", "", "control.kd", "go together"),
+    ("kd = [40.0, 20.0]", "kd = [40.0, 20.0]\nki = [1.0, 1.0]", "control.ki", "unknown key"),
+    ("kp = [400.0, 100.0]", 'kp = ["a", 1.0]', "control.kp[0]", "not a finite number"),
+    ('urdf = "arm.urdf"\n', "", "control", "needs urdf"),
+    ("[control]\nkp = [400.0, 100.0]\nkd = [40.0, 20.0]\n", "control = 3\n", "control", "must be a table"),
+])
+def test_bad_controller_gains_fail_in_one_line(tmp_path, old, new, key, words):
+    assert old in GOOD_CONTROL
+    text = GOOD_CONTROL.replace(old, new)
+    if key == "control" and words == "needs urdf":  # no dynamic model at all
+        text = text.replace("tau_max = [5.0, 6.0]\ntau_rate_max = [100.0, 200.0]\n", "")
+    if words == "must be a table":  # a top-level key, before the tables
+        text = text.replace("control = 3\n", "").replace('units = "rad"', 'units = "rad"\ncontrol = 3')
+    path = _write(tmp_path, text)
+    with pytest.raises(RobotError) as e:
+        load_robot(path)
+    msg = str(e.value)
+    assert "\n" not in msg and str(path) in msg and f": {key}: " in msg and words in msg, msg
+
+
 def test_good_file_and_unknown_names(tmp_path):
     r = load_robot(str(_write(tmp_path, GOOD)))
     assert r.dof == 2 and r.joint_names == ("j1", "j2") and r.a_max.tolist() == [3.0, 4.0]
@@ -273,3 +307,62 @@ def test_joint_path_failures_are_statuses():
         joint_lower_bound(S, Q, dQ, v[:6], a)
     rest = retime_joint_path(S, np.ones((3, S.size)), np.zeros((3, S.size)), v[:3], a[:3])
     assert rest.ok and rest.duration == 0 and rest.evaluate([0.0, 1.0])[0].tolist() == [[1, 1]] * 3
+
+
+# ----------------------------------------------------------------------------------------------
+# ruckig's multi-DOF motion through the via pose (baselines/jerk_joints.py)
+# ----------------------------------------------------------------------------------------------
+
+_P = load_robot("panda")
+
+
+def _pose(fracs):
+    return _P.q_min + np.asarray(fracs) * (_P.q_max - _P.q_min)
+
+
+_POSE = st.lists(st.floats(0.05, 0.95), min_size=7, max_size=7)
+
+
+@settings(max_examples=25, deadline=None)
+@given(_POSE, _POSE, _POSE)
+def test_ruckig_through_the_via_pose_passes_it_within_limits_and_never_slower_than_a_stop(a, b, c):
+    """Exact phases sampled densely: every waypoint passed (1e-9 rad), |v|, |a|, |j| within the
+    Panda's limits (relative 1e-9), the duration between the slowest joint's own 1-DOF optimum
+    through its via point (a lower bound: each joint alone) and the stop at the via pose."""
+    from pipeline.baselines.jerk import ruckig_free_via
+    from pipeline.baselines.jerk_joints import ruckig_joints
+
+    q0, via, final = _pose(a), _pose(b), _pose(c)
+    r = ruckig_joints(q0, via, final, _P.v_max, _P.a_max, _P.j_max)
+    assert r.ok, r.status
+    assert r.duration <= r.stop_duration and 0 <= r.scale <= 1 and 0 <= r.via_time <= r.duration
+    alone = max(ruckig_free_via(q0[i], via[i], final[i], _P.v_max[i], _P.a_max[i], _P.j_max[i]).duration
+                for i in range(7))
+    assert r.duration >= alone * (1 - 1e-9)
+    t = np.linspace(0.0, r.duration, 20001)
+    X = r.evaluate(t)
+    assert X.shape == (4, 7, t.size)
+    np.testing.assert_allclose(X[0, :, 0], q0, atol=1e-9)
+    np.testing.assert_allclose(X[0, :, -1], final, atol=1e-9)
+    np.testing.assert_allclose(X[1:3, :, -1], 0, atol=1e-9)
+    np.testing.assert_allclose(r.evaluate([r.via_time], order=0)[0, :, 0], via, atol=1e-9)
+    for k, lim in ((1, _P.v_max), (2, _P.a_max), (3, _P.j_max)):
+        assert np.all(np.abs(X[k]).max(axis=1) <= lim * (1 + 1e-9)), k
+    np.testing.assert_allclose(r.evaluate([r.via_time], order=2)[1:, :, 0],
+                               [r.via_velocity, r.via_acceleration], atol=1e-9)
+
+
+def test_ruckig_joints_on_the_panda_motion_and_its_failures_are_statuses():
+    """The shipped Panda motion: 0.769 s through the via pose against 1.029 s stopping there."""
+    from pipeline.baselines.jerk_joints import ruckig_joints
+
+    q0 = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+    via = [0.5, -0.3, 0.3, -1.8, 0.2, 1.9, 1.2]
+    final = [1.0, 0.2, 0.5, -1.5, -0.3, 2.2, 0.5]
+    r = ruckig_joints(q0, via, final, _P.v_max, _P.a_max, _P.j_max)
+    assert r.ok and r.duration == pytest.approx(0.76869, rel=1e-4)
+    assert r.stop_duration == pytest.approx(1.02900, rel=1e-4)
+    for bad in (ruckig_joints(q0, via, final[:3], _P.v_max, _P.a_max, _P.j_max),
+                ruckig_joints(q0, via, final, -_P.v_max, _P.a_max, _P.j_max)):
+        assert not bad.ok and np.isnan(bad.duration) and bad.status.startswith("error: ")
+        assert "\n" not in bad.status and bad.evaluate([0.0]).shape == (4, 0, 1)

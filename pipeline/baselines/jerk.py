@@ -35,8 +35,8 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 from .case import BaselineCase
 from .result import BaselineResult
 
-__all__ = ["JerkResult", "ruckig_through_via", "ruckig_best_via", "ruckig_free_via", "VARIANTS",
-           "run_ruckig", "run_ruckig_velocity", "run_ruckig_stop"]
+__all__ = ["JerkResult", "Segment", "golden", "phase_peaks", "ruckig_through_via", "ruckig_best_via",
+           "ruckig_free_via", "VARIANTS", "run_ruckig", "run_ruckig_velocity", "run_ruckig_stop"]
 
 #: Evaluations of the 1-D searches (fixed: bounded and deterministic): a grid, then golden
 #: section in the two cells around its best point.
@@ -47,7 +47,7 @@ _EDGE = 1e-12
 
 
 @dataclass(frozen=True)
-class _Segment:
+class Segment:
     t0: float  # start time of the segment
     t: np.ndarray  # (7,) phase durations
     p: np.ndarray  # (8,) states at the phase boundaries
@@ -136,12 +136,12 @@ def _segment_from(traj, t0):
     prof = traj.profiles[0][0]
     if prof.brake.duration > 0:  # never from rest; kept exact only for brake-free profiles
         raise RuntimeError("ruckig returned a brake pre-trajectory")
-    return _Segment(float(t0), np.array(prof.t, dtype=float), np.array(prof.p, dtype=float),
+    return Segment(float(t0), np.array(prof.t, dtype=float), np.array(prof.p, dtype=float),
                     np.array(prof.v, dtype=float), np.array(prof.a, dtype=float),
                     np.array(prof.j, dtype=float))
 
 
-def _peaks(segments, j_max):
+def phase_peaks(segments, j_max):
     """Exact peaks of |v|, |a| and |j| over the phases."""
     pv = pa = pj = 0.0
     for sg in segments:
@@ -239,7 +239,7 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max, via_velocity=0.0,
         return fail(f"error: {type(e).__name__}: {lines[-1] if lines else ''}".rstrip(": "))
     if isinstance(segments, str):
         return fail(segments)
-    pv, pa, pj = _peaks(segments, lim[2])
+    pv, pa, pj = phase_peaks(segments, lim[2])
     duration = segments[-1].t0 + segments[-1].duration
     return JerkResult(duration, "ok", solve, segments[0].duration, pv, pa, pj, v_via, a_via,
                       _segments=tuple(segments))
@@ -274,7 +274,7 @@ class _Legs:
         return first + self._leg(self.via, self.final, v, a, 0.0, 0.0) if first < math.inf else first
 
 
-def _golden(f: Callable[[float], float], lo: float, hi: float) -> tuple[float, float]:
+def golden(f: Callable[[float], float], lo: float, hi: float) -> tuple[float, float]:
     """Smallest ``(f(x), x)`` found on [lo, hi]: :data:`GRID` points, then
     :data:`GOLDEN_STEPS` of golden section over the two cells around the best one."""
     xs = np.linspace(lo, hi, GRID)
@@ -319,13 +319,13 @@ def ruckig_best_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
     if not stop.ok:
         return stop
     legs = _Legs(pts, lim)
-    _, v = min((stop.duration, 0.0), _golden(lambda v: legs(v, 0.0), -lim[0], lim[0]),
+    _, v = min((stop.duration, 0.0), golden(lambda v: legs(v, 0.0), -lim[0], lim[0]),
                key=lambda p: p[0])
     best = ruckig_through_via(*pts, *lim, via_velocity=v) if v != 0.0 else stop
     return replace(best, solve_time=time.perf_counter() - t_start)
 
 
-def _crossing_time(sg: _Segment, x: float) -> float:
+def _crossing_time(sg: Segment, x: float) -> float:
     """When the monotone segment ``sg`` reaches position ``x`` (between its ends): bisection on
     the phase polynomial that contains it."""
     s = 1.0 if sg.p[-1] >= sg.p[0] else -1.0
@@ -360,7 +360,7 @@ def _turning_point(pts, lim) -> JerkResult:
     legs = _Legs(pts, lim)
     a_lim = min(a_max, math.sqrt(2.0 * j_max * v_max) * (1 - _EDGE))
     lo, hi = (-a_lim, 0.0) if pts[1] > pts[0] else (0.0, a_lim)
-    _, a = _golden(lambda a: legs(0.0, a), lo, hi)
+    _, a = golden(lambda a: legs(0.0, a), lo, hi)
     return ruckig_through_via(*pts, *lim, via_velocity=0.0, via_acceleration=a)
 
 

@@ -9,13 +9,18 @@ limits (if some joint cannot meet its goals there, ``t_s`` is stretched by :data
 and all joints designed again: feasibility in ``t_s`` need not be monotone, the method is not
 time-unit invariant).  Otherwise each joint is designed at the given times with the study's
 objective.  The baseline is toppra's multi-DOF time-optimal retiming of the same joint-space path
-under the same per-joint |v|, |a| limits (:func:`pipeline.baselines.toppra_joints.retime_joint_path`).
+under the same per-joint |v|, |a| limits (:func:`pipeline.baselines.toppra_joints.retime_joint_path`);
+the jerk-limited one is ruckig's time-synchronized multi-DOF motion through the via pose under
+the robot's |v|, |a|, |j| limits (:func:`pipeline.baselines.jerk_joints.ruckig_joints`, its own
+path, not the design's).
 
 For a robot file with a dynamic model (``urdf``, ``tau_max``, ``tau_rate_max``) every multi-joint
 trajectory of the motion gets its joint torques (:func:`motion_dynamics`): the homotopy design,
 Williams' polynomial per joint at the same t_v, t_s, toppra's kinematic retiming, and toppra
 retiming the same path under the torque limits too
-(:func:`pipeline.baselines.toppra_torque.retime_torque_path`).
+(:func:`pipeline.baselines.toppra_torque.retime_torque_path`). With controller gains in the robot
+file (``[control]``) each of them is also tracked by the simulated arm under one computed-torque
+controller (:func:`motion_tracking`, :func:`pipeline.simulation.track`).
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..baselines.jerk_joints import ruckig_joints
 from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
 from ..baselines.toppra_motion import segment_profiles
 from ..baselines.williams import polynomial_profile, williams_coefficients
@@ -33,15 +39,16 @@ from ..domain import INPUTS
 from ..dynamics import arm_model, torque_summary
 from ..errors import RobotError, one_line
 from ..paths import joint_path
+from ..simulation import time_grid, track
 from ..solvers import solve_batch
 from .evaluation import evaluate_one
 from .goals import Goals
 from .result import Design
 from .search import design
 
-__all__ = ["MotionDesign", "design_motion", "motion_dynamics", "homotopy_profiles",
-           "williams_profiles", "retimed_profiles", "STRETCH", "RETRIES", "DYNAMICS_SAMPLES",
-           "DYNAMICS_METHODS"]
+__all__ = ["MotionDesign", "design_motion", "motion_dynamics", "motion_tracking",
+           "homotopy_profiles", "homotopy_reference", "williams_profiles", "williams_reference",
+           "retimed_profiles", "STRETCH", "RETRIES", "DYNAMICS_SAMPLES", "DYNAMICS_METHODS"]
 
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every
 #: joint is designed again at STRETCH times that t_s, at most RETRIES times.
@@ -51,7 +58,7 @@ RETRIES = 10
 #: Samples of [0, t_s] of the homotopy and Williams' polynomial for their torques (t_v twice).
 DYNAMICS_SAMPLES = 1001
 #: The motion's multi-joint trajectories whose torques are computed, by their column prefix.
-DYNAMICS_METHODS = ("homotopy", "williams", "toppra", "toppra_torque")
+DYNAMICS_METHODS = ("homotopy", "williams", "toppra", "toppra_torque", "ruckig")
 #: dtau/dt on every RATE_EVERY-th of toppra's samples (9 a grid segment; ~5 RNEAs a sample).
 RATE_EVERY = 4
 
@@ -75,6 +82,8 @@ class MotionDesign:
     toppra : JointRetimeResult or None
         Multi-DOF time-optimal retiming of the designed path; ``lower_bound`` its exact 1-DOF
         bound.
+    ruckig : JointJerkResult or None
+        ruckig's jerk-limited multi-DOF motion through the via pose.
     """
 
     t_v: float
@@ -86,9 +95,13 @@ class MotionDesign:
     toppra: object = None
     lower_bound: float = math.nan
     toppra_torque: object = None
+    ruckig: object = None
     dynamics: dict = field(default_factory=dict)
     dynamics_status: str = "none: the robot file has no dynamic model"
     dynamics_seconds: float = math.nan
+    tracking: dict = field(default_factory=dict)
+    tracking_status: str = "none: the robot file has no [control] gains"
+    tracking_seconds: float = math.nan
 
 
 def _still(problem) -> bool:
@@ -160,17 +173,40 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     s, Q, dQ = joint_path([d.best for d in joints], Tv, T)
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
+    out.ruckig = ruckig_joints(*(np.asarray(waypoints[k], float) for k in ("q0", "via", "final")),
+                               robot.v_max, robot.a_max, robot.j_max)
     if robot.has_dynamics:
         motion_dynamics(out, robot, waypoints, path=(s, Q, dQ))
     return out
 
 
+def _joint_solutions(params, t_v: float, t_s: float):
+    """The model solved for every joint (dicts of :data:`INPUTS`) at the shared t_v, t_s."""
+    inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}
+    inputs["t_v"][:], inputs["t_s"][:] = t_v, t_s
+    return solve_batch(inputs)
+
+
+def homotopy_reference(params, t_v: float, t_s: float):
+    """``f(t, order)``: profiles (order + 1, dof, m) of a motion's joints at sorted times ``t``,
+    the right limit at t = t_v (what a controller applies from t_v on)."""
+    b = _joint_solutions(params, t_v, t_s)
+    K = len(params)
+
+    def at(t, order=2):
+        t = np.asarray(t, dtype=float)
+        cut = int(np.searchsorted(t, t_v, side="left"))
+        parts = [(side, tt) for side, tt in (("left", t[:cut]), ("right", t[cut:])) if tt.size]
+        return np.concatenate([b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=order)
+                               for side, tt in parts], axis=2)
+
+    return at
+
+
 def homotopy_profiles(params, t_v: float, t_s: float, samples: int = DYNAMICS_SAMPLES):
     """Times (m,) and profiles (4, dof, m) of a motion's joints from their model inputs (dicts
     of :data:`INPUTS`), t_v sampled twice (left and right limits)."""
-    inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}
-    inputs["t_v"][:], inputs["t_s"][:] = t_v, t_s
-    b = solve_batch(inputs)
+    b = _joint_solutions(params, t_v, t_s)
     t = np.linspace(0.0, t_s, samples)
     sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
     K = len(params)
@@ -182,10 +218,20 @@ def homotopy_profiles(params, t_v: float, t_s: float, samples: int = DYNAMICS_SA
 def williams_profiles(waypoints, t_v: float, t_s: float, samples: int = DYNAMICS_SAMPLES):
     """Williams' polynomial per joint (``q0``, ``via``, ``final`` arrays) at the shared t_v, t_s:
     times (m,) and profiles (4, dof, m)."""
+    t = np.linspace(0.0, t_s, samples)
+    return t, williams_reference(waypoints, t_v, t_s)(t, order=3)
+
+
+def williams_reference(waypoints, t_v: float, t_s: float):
+    """``f(t, order)``: Williams' polynomial per joint at the shared t_v, t_s, (order + 1, dof, m)."""
     c = williams_coefficients(*(np.asarray(waypoints[k], float) for k in ("q0", "via", "final")),
                               t_v, t_s)
-    t = np.linspace(0.0, t_s, samples)
-    return t, polynomial_profile(c, np.broadcast_to(t, (c.shape[0], t.size)))
+
+    def at(t, order=2):
+        t = np.asarray(t, dtype=float)
+        return polynomial_profile(c, np.broadcast_to(t, (c.shape[0], t.size)))[: order + 1]
+
+    return at
 
 
 def retimed_profiles(result):
@@ -223,9 +269,39 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     for name, r in (("toppra", m.toppra), ("toppra_torque", m.toppra_torque)):
         if r is not None and r._motion is not None and r.toppra_duration > 0:
             trajectories[name] = retimed_profiles(r)
+    if m.ruckig is not None and m.ruckig.ok:  # C2: no sample twice
+        t = np.unique(np.append(np.linspace(0.0, m.ruckig.duration, DYNAMICS_SAMPLES), m.ruckig.via_time))
+        trajectories["ruckig"] = (t, m.ruckig.evaluate(t, order=3))
     m.dynamics = {name: torque_summary(arm, t, P, robot.tau_max, robot.tau_rate_max,
                                        rate_every=RATE_EVERY if name.startswith("toppra") else 1)
                   for name, (t, P) in trajectories.items()}
     m.dynamics_status = "ok"
     m.dynamics_seconds = time.perf_counter() - t0
+    if robot.has_control:
+        references = {"homotopy": (m.t_s, homotopy_reference([d.best for d in m.joints], m.t_v, m.t_s)),
+                      "williams": (m.t_s, williams_reference(waypoints, m.t_v, m.t_s))}
+        for name in ("toppra", "toppra_torque"):
+            if name in trajectories:
+                r = getattr(m, name)
+                references[name] = (r.toppra_duration, r.evaluate)
+        if "ruckig" in trajectories:
+            references["ruckig"] = (m.ruckig.duration, m.ruckig.evaluate)
+        motion_tracking(m, robot, arm, references)
+    return m
+
+
+def motion_tracking(m: MotionDesign, robot, arm, references) -> MotionDesign:
+    """Track every trajectory of a motion under the robot file's computed-torque controller
+    (:func:`pipeline.simulation.track`, saturated at tau_max); fills ``m.tracking`` (method ->
+    Tracking), ``m.tracking_status`` and ``m.tracking_seconds`` (all methods).
+
+    ``references`` maps a method to ``(duration, f)``, ``f(t, order)`` its profiles
+    (order + 1, dof, m), the right limit at an acceleration jump.
+    """
+    t0 = time.perf_counter()
+    for name, (T, f) in references.items():
+        t = time_grid(T)
+        m.tracking[name] = track(arm, t, f(t, order=2), robot.kp, robot.kd, robot.tau_max)
+    m.tracking_status = "ok"
+    m.tracking_seconds = time.perf_counter() - t0
     return m

@@ -17,11 +17,12 @@ from ..domain import INPUTS, SHAPES, WAYPOINTS
 from ..dynamics import JOINT_KEYS, SUMMARY_KEYS
 from ..errors import one_line
 from ..robots import load_robot
+from ..simulation import TRACK_JOINT_KEYS, TRACK_KEYS
 from .goals import Goals
 from .motion import DYNAMICS_METHODS, design_motion
 from .search import design
 
-__all__ = ["DESIGN_RESULTS", "DYNAMICS_RESULTS", "ROBOT_RESULTS", "expand_designs"]
+__all__ = ["DESIGN_RESULTS", "DYNAMICS_RESULTS", "TRACKING_RESULTS", "ROBOT_RESULTS", "expand_designs"]
 
 #: Columns of design studies: each problem (a study case) becomes its reference row (the
 #: shapes given, if any), its best design and the points of its front, sharing ``problem_id``.
@@ -33,13 +34,19 @@ _PREFIX = {name: "" if name == "homotopy" else f"{name}_" for name in DYNAMICS_M
 #: per joint (its own row) ``joint_<p><key>``, for each trajectory's prefix ``<p>``.
 DYNAMICS_RESULTS = tuple([f"robot_{p}{k}" for p in _PREFIX.values() for k in SUMMARY_KEYS]
                          + [f"joint_{p}{k}" for p in _PREFIX.values() for k in JOINT_KEYS])
+#: Tracking columns (:func:`pipeline.simulation.track`), per motion ``robot_<p><key>`` and per
+#: joint ``joint_<p><key>``, for each trajectory's prefix ``<p>``.
+TRACKING_RESULTS = tuple([f"robot_{p}{k}" for p in _PREFIX.values() for k in TRACK_KEYS]
+                         + [f"joint_{p}{k}" for p in _PREFIX.values() for k in TRACK_JOINT_KEYS])
 #: Columns of robot studies (one row per joint; the motion's columns repeated on each).
 ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_max",
                  "slowest_joint", "robot_toppra_duration", "robot_toppra_ratio",
-                 "robot_toppra_status", "robot_lower_bound", "joint_tau_max", "joint_tau_rate_max",
+                 "robot_toppra_status", "robot_lower_bound", "robot_ruckig_duration",
+                 "robot_ruckig_ratio", "robot_ruckig_status", "joint_tau_max", "joint_tau_rate_max",
                  "robot_toppra_torque_duration", "robot_toppra_torque_ratio",
                  "robot_toppra_torque_status", "robot_dynamics_status", "robot_dynamics_seconds",
-                 *DYNAMICS_RESULTS)
+                 *DYNAMICS_RESULTS, "joint_kp", "joint_kd", "robot_tracking_status",
+                 "robot_tracking_seconds", *TRACKING_RESULTS)
 
 
 def _shared_goals(row) -> dict:
@@ -105,15 +112,18 @@ def _problem_rows(row) -> list[dict]:
 
 
 def _torque_columns(m, robot) -> dict:
-    """The motion's torque columns (nan where a trajectory has none) and the torque-limited T*."""
+    """The motion's torque and tracking columns (nan where a trajectory has none) and the
+    torque-limited T*."""
     tt = m.toppra_torque
     out = {"robot_dynamics_status": m.dynamics_status, "robot_dynamics_seconds": m.dynamics_seconds,
            "robot_toppra_torque_status": tt.status if tt is not None else "",
            "robot_toppra_torque_duration": tt.duration if tt is not None else np.nan,
            "robot_toppra_torque_ratio": m.t_s / tt.duration if tt is not None and tt.ok else np.nan}
+    out.update(robot_tracking_status=m.tracking_status, robot_tracking_seconds=m.tracking_seconds)
     for name, p in _PREFIX.items():
-        summary = m.dynamics.get(name)
+        summary, run = m.dynamics.get(name), m.tracking.get(name)
         out.update({f"robot_{p}{k}": summary.motion[k] if summary else np.nan for k in SUMMARY_KEYS})
+        out.update({f"robot_{p}{k}": run.motion[k] if run else np.nan for k in TRACK_KEYS})
     return out
 
 
@@ -121,9 +131,12 @@ def _joint_torque_columns(m, robot, j) -> dict:
     """Joint ``j``'s torque columns and limits (nan without a dynamic model)."""
     out = {"joint_tau_max": robot.tau_max[j] if robot.has_dynamics else np.nan,
            "joint_tau_rate_max": robot.tau_rate_max[j] if robot.has_dynamics else np.nan}
+    out.update(joint_kp=robot.kp[j] if robot.has_control else np.nan,
+               joint_kd=robot.kd[j] if robot.has_control else np.nan)
     for name, p in _PREFIX.items():
-        summary = m.dynamics.get(name)
+        summary, run = m.dynamics.get(name), m.tracking.get(name)
         out.update({f"joint_{p}{k}": summary.joints[k][j] if summary else np.nan for k in JOINT_KEYS})
+        out.update({f"joint_{p}{k}": run.joints[k][j] if run else np.nan for k in TRACK_JOINT_KEYS})
     return out
 
 
@@ -138,7 +151,10 @@ def _motion_rows(row) -> list[dict]:
     motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
               "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,
               "robot_toppra_ratio": m.t_s / tp.duration if tp.ok else np.nan,
-              "robot_lower_bound": m.lower_bound, **_torque_columns(m, robot)}
+              "robot_lower_bound": m.lower_bound, "robot_ruckig_duration": m.ruckig.duration,
+              "robot_ruckig_status": m.ruckig.status,
+              "robot_ruckig_ratio": m.t_s / m.ruckig.duration if m.ruckig.ok else np.nan,
+              **_torque_columns(m, robot)}
     rows = []
     for j, d in enumerate(m.joints):
         r = _designed_row(row, f"{row['case_id']}-j{j}", "design", d.best, d, joint=j,

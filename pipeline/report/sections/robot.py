@@ -50,7 +50,8 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
 
 #: The torque table's rows: each trajectory's title and its column prefix (design/rows.py).
 _TORQUE_ROWS = (("IOSTV-HF design", ""), ("Williams, same t_v, t_s", "williams_"),
-                ("toppra (|v|, |a|)", "toppra_"), ("toppra (|v|, |a|, |tau|)", "toppra_torque_"))
+                ("toppra (|v|, |a|)", "toppra_"), ("toppra (|v|, |a|, |tau|)", "toppra_torque_"),
+                ("ruckig (|v|, |a|, |j|)", "ruckig_"))
 
 
 def _torque_table(first: pd.Series) -> Table | None:
@@ -67,6 +68,25 @@ def _torque_table(first: pd.Series) -> Table | None:
     return Table(cells(pd.DataFrame(rows)), "Joint torques (Pinocchio RNEA, gravity included)")
 
 
+def _tracking_table(g: pd.DataFrame) -> Table | None:
+    """Per trajectory of one motion: tracking error of the simulated arm, worst joint and which."""
+    first = g.iloc[0]
+    if first.get("robot_tracking_status", "") != "ok":
+        return None
+    names = g["joint_name"].to_numpy()
+    rows = []
+    for title, p in _TORQUE_ROWS:
+        per_joint = g[f"joint_{p}track_max"].to_numpy(float)
+        worst = names[int(np.nanargmax(per_joint))] if np.isfinite(per_joint).any() else ""
+        rows.append({"trajectory": title, "max |e| (rad)": first[f"robot_{p}track_max"],
+                     "worst joint": worst, "RMS e, worst joint (rad)": first[f"robot_{p}track_rms"],
+                     "peak |tau_cmd|/tau_max": first[f"robot_{p}tau_sat_peak"]})
+    kp, kd = (", ".join(fmt(x) for x in g[k].unique()) for k in ("joint_kp", "joint_kd"))
+    return Table(cells(pd.DataFrame(rows)),
+                 f"Tracking (computed torque, Kp = {kp} 1/s^2, Kd = {kd} 1/s, 1 kHz, saturated at "
+                 f"tau_max; simulated {fmt(first['robot_tracking_seconds'])} s)")
+
+
 def section(run: Run) -> Section:
     """Robot studies: per motion, each joint's design against its limits; multi-DOF toppra."""
     df = run.df
@@ -80,7 +100,10 @@ def section(run: Run) -> Section:
         "time-unit invariant), which can bound t_s before any joint limit does. Torques: RNEA "
         "on the robot file's URDF (no friction); a torque jump is where the acceleration jumps "
         "(a C1 via point, toppra's grid points: an unbounded torque rate there, left out of the "
-        "rate column).")]
+        "rate column). Tracking: Pinocchio's ABA at 1 kHz (semi-implicit Euler) under one "
+        "computed-torque controller for every trajectory, the controller's model the plant's "
+        "(the error is the 1 kHz hold's and saturation's); above 1, the peak commanded torque "
+        "was cut to tau_max.")]
     for pid, g in df.groupby("problem_id", sort=False):
         first = g.iloc[0]
         t = pd.DataFrame({
@@ -97,7 +120,9 @@ def section(run: Run) -> Section:
                    + f"; toppra multi-DOF T* = {fmt(first['robot_toppra_duration'])} s "
                    f"({first['robot_toppra_status']}), t_s / T* = "
                    f"{fmt(first['robot_toppra_ratio'])}; lower bound "
-                   f"{fmt(first['robot_lower_bound'])} s.")
+                   f"{fmt(first['robot_lower_bound'])} s; ruckig multi-DOF (|v|, |a|, |j|, its "
+                   f"own path through the via pose) T* = {fmt(first['robot_ruckig_duration'])} s "
+                   f"({first['robot_ruckig_status']}), t_s / T* = {fmt(first['robot_ruckig_ratio'])}.")
         if first.get("robot_dynamics_status", "") == "ok":
             summary += (f" Under the torque limits too, toppra T* = "
                         f"{fmt(first['robot_toppra_torque_duration'])} s "
@@ -107,6 +132,9 @@ def section(run: Run) -> Section:
         torques = _torque_table(first)
         if torques is not None:
             blocks.append(torques)
+        tracking = _tracking_table(g)
+        if tracking is not None:
+            blocks.append(tracking)
         fig = _motion_figure(g)
         if fig is not None:
             blocks.append(Figure(f"motion-{pid}", png(fig),
