@@ -59,7 +59,9 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
     p = b.inputs
     metrics = _timeit(lambda: trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"],
                                                  p["final"]), repeat=1) / n_batch
-    m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
+    b.metrics()  # compile or load the kernel outside the timing
+    compiled = _timeit(lambda: b.metrics(), repeat=1) / n_batch
+    m = b.metrics()
     samples = [case_path(b, i) for i in range(n_slow)]
 
     statuses = []
@@ -82,6 +84,7 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
         for i in range(n_slow):
             jerk.ruckig_free_via(30.0, 180.0, 120.0, m["v_peak"][i], m["a_peak"][i], m["j_peak"][i])
 
+    retime.retime_path(*samples[0], m["v_peak"][0], m["a_peak"][0])  # imports, first calls
     t_toppra = _timeit(toppra, repeat=1) / n_slow
     t_fixed = _timeit(toppra_fixed, repeat=1) / n_slow
     t_exact = _timeit(exact, repeat=1) / n_slow
@@ -90,7 +93,8 @@ def per_case_costs(n_batch: int = 2000, n_slow: int = 20) -> None:
           "baselines):")
     print(f"{'':34s}{'us/case':>12s}{'x closed form':>16s}")
     for name, t in [("closed form (solve_batch)", closed), ("fixed-point iteration (9)", fixed),
-                    ("metrics (refined extrema)", metrics), ("exact 1-DOF optimum", t_exact),
+                    ("metrics, numpy reference", metrics), ("metrics, compiled kernel", compiled),
+                    ("exact 1-DOF optimum", t_exact),
                     ("toppra, 1000 uniform gridpoints", t_fixed),
                     ("toppra certified (same path)", t_toppra), ("ruckig (via state free)", t_ruckig)]:
         print(f"{name:34s}{t * 1e6:12.1f}{t / closed:16.1f}")

@@ -25,7 +25,7 @@ from .design.rows import DESIGN_RESULTS, ROBOT_RESULTS, expand_designs
 from .domain import INPUTS
 from .errors import one_line
 from .limits import shortest_duration
-from .metrics import METRICS, trajectory_metrics
+from .metrics import METRICS
 from .recording import CaseRecording, recording_problem, write_chunk_recording
 from .solvers import solve_batch
 from .study import KINDS
@@ -235,8 +235,7 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
     m = nan_metrics(N)
     if ok.any():
         sub = b.subset(ok)
-        mm = trajectory_metrics(sub.profiles, p["t_v"][ok], p["t_s"][ok], p["q0"][ok],
-                                p["via"][ok], p["final"][ok])
+        mm = sub.metrics()
         for k in METRICS:
             m[k][ok] = mm[k]
     status, message = _checked_metrics(b.status.astype(object), b.messages(), m, p["via"])

@@ -23,7 +23,6 @@ import numpy as np
 
 from . import shapes
 from .domain import INPUTS, DomainError, in_domain
-from .metrics import trajectory_metrics
 from .solvers import solve_batch
 
 __all__ = ["GRID", "shortest_duration"]
@@ -61,9 +60,7 @@ def _feasible(p, rules, lam, v_max, a_max, j_max):
         good = b.status == "exact"
         if good.any():
             bb = b.subset(good)
-            sub = bb.inputs
-            m = trajectory_metrics(bb.profiles, sub["t_v"], sub["t_s"], sub["q0"], sub["via"],
-                                   sub["final"])
+            m = bb.metrics()
             lim = (1 + _SLACK)
             fit = (m["v_peak"] <= v_max[ok][good] * lim) & (m["a_peak"] <= a_max[ok][good] * lim)
             fit &= np.isnan(j_max[ok][good]) | (m["j_peak"] <= j_max[ok][good] * lim)

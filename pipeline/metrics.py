@@ -10,13 +10,19 @@ vectorized golden-section search on the bracket around its best sample, so peaks
 left limits, evaluated exactly.
 
 Point-to-point cases have ``t_v = NaN``: one side, no jumps, continuity ``"-"``.
+
+:func:`trajectory_metrics` takes any profile function (polynomials, baselines) and is the
+reference; :func:`step_metrics` computes the same metrics of sums of unit steps (the homotopy)
+with a compiled kernel and Newton refinement.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["METRICS", "trajectory_metrics", "continuity_class"]
+from . import model
+
+__all__ = ["METRICS", "trajectory_metrics", "step_metrics", "continuity_class"]
 
 #: Names of the metrics returned by :func:`trajectory_metrics` (suffix 1: [0, t_v], 2: [t_v, t_end]).
 METRICS = (
@@ -197,16 +203,30 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, re
     tv = np.where(has_via, t_v, t_end)  # point to point: the whole trajectory is side 1
     zero = np.zeros(N)
     sides = {1: (zero, tv, "left"), 2: (tv, t_end, "right")}
-    out: dict[str, np.ndarray] = {}
-    pos: dict[str, list] = {"max": [], "min": []}  # (t, q) of the position extremes per side
-    vals_v = []
-    for s, (lo, hi, side) in sides.items():
+    exts, vals_v = [], []
+    for lo, hi, side in sides.values():
         t = _grid(lo, hi, samples)
         Y = f(t, side)
         vals_v.append(Y[1])
+        exts.append(_extremes(f, side, t, Y, lo, hi, refine))
+    at_tv = tv[:, None]
+    jumps = f(at_tv, "right")[1:, :, 0] - f(at_tv, "left")[1:, :, 0]
+    end = f(t_end[:, None], "left")[:, :, 0]
+    out = _report(exts, has_via, q0, via, final, jumps, end[1:3], ctol)
+    out["sign_changes"] = _sign_changes(np.concatenate(vals_v, axis=1), out["v_peak"])
+    return {k: out[k] for k in METRICS}
+
+
+def _report(exts, has_via, q0, via, final, jumps, end, ctol):
+    """The metrics (all but ``sign_changes``) from each side's extrema ``exts[s - 1]``
+    (``{(k, sign): (t, y)}``, as :func:`_extremes` returns them), the jumps of v, a, j at t_v
+    (3, N) and v, a at the end (2, N)."""
+    zero = np.zeros(has_via.shape)
+    out: dict[str, np.ndarray] = {}
+    pos: dict[str, list] = {"max": [], "min": []}  # (t, q) of the position extremes per side
+    for s, ext in enumerate(exts, start=1):
         a_wp = q0 if s == 1 else np.where(has_via, via, final)
         b_wp = np.where(has_via, via, final) if s == 1 else final
-        ext = _extremes(f, side, t, Y, lo, hi, refine)
         pos["max"].append(ext[0, 1])
         pos["min"].append(ext[0, -1])
         q_hi, q_lo = pos["max"][-1][1], pos["min"][-1][1]
@@ -230,17 +250,56 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, re
         out[f"{name}_peak"] = np.fmax(out[f"{name}_peak_1"], out[f"{name}_peak_2"])
     out["jerk_max"] = np.fmax(out.pop("_j_max_1"), out.pop("_j_max_2"))
     out["jerk_min"] = np.fmin(out.pop("_j_min_1"), out.pop("_j_min_2"))
-
-    at_tv = tv[:, None]
-    jumps = f(at_tv, "right")[1:, :, 0] - f(at_tv, "left")[1:, :, 0]
     jumps = np.where(has_via, jumps, np.nan)
     out["dv_tv"], out["da_tv"], out["dj_tv"] = jumps
-    end = f(t_end[:, None], "left")[:, :, 0]
-    out["v_end"], out["a_end"] = end[1], end[2]
+    out["v_end"], out["a_end"] = end
     out["continuity"] = continuity_class(out["dv_tv"], out["da_tv"], out["v_peak"],
                                          out["a_peak"], ctol)
-    out["sign_changes"] = _sign_changes(np.concatenate(vals_v, axis=1), out["v_peak"])
+    return out
+
+
+def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40):
+    """:func:`trajectory_metrics` of sums of held unit steps, compiled (:mod:`pipeline.kernels`).
+
+    ``terms = (q0, c, T, m, b)`` as :func:`pipeline.model.via_point_terms` returns them.  The
+    samples and the candidates of every extremum are those of :func:`trajectory_metrics`; a
+    candidate whose neighbouring samples resolve its peak is refined by bracketed Newton on the
+    next two analytic derivatives (3-4 evaluations; the exact local maximum, its time to ~1e-12
+    of a sample spacing, where golden section resolves times only to ~sqrt(eps) of the peak's
+    width), one they do not resolve by the same ``refine`` golden-section steps as
+    :func:`trajectory_metrics` (:func:`pipeline.kernels._refine` says when).  Equal to
+    :func:`trajectory_metrics` to 1e-9 (``tests/test_kernels.py``), ~10x faster.  The other
+    arguments are those of :func:`trajectory_metrics`.
+    """
+    t_v, t_end, q0, via, final = (
+        np.atleast_1d(np.asarray(x, float)) for x in (t_v, t_end, q0, via, final)
+    )
+    has_via = ~np.isnan(t_v)
+    t_ext, y_ext, jumps, ends, signs = _step_extrema(terms, t_v, t_end, samples, refine)
+    sg = np.array([1.0 if s >= 0 else -1.0 for _, s in _TARGETS])
+    y_ext = y_ext * sg  # scores back to values (the minima were maximized as -y)
+    exts = [{tg: (t_ext[:, s, e], y_ext[:, s, e]) for e, tg in enumerate(_TARGETS)}
+            for s in range(2)]
+    out = _report(exts, has_via, q0, via, final, jumps.T, ends.T, ctol)
+    out["sign_changes"] = signs
     return {k: out[k] for k in METRICS}
+
+
+def _step_extrema(terms, t_v, t_end, samples, refine):
+    """:func:`pipeline.kernels.extrema` on the sides of :func:`trajectory_metrics`: per side
+    and target of ``_TARGETS`` the time and score (N, 2, 7), jumps, ends and sign changes."""
+    from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
+
+    offset, c, T, m, b = (np.ascontiguousarray(x, dtype=float) for x in terms)
+    with np.errstate(invalid="ignore", divide="ignore"):  # harmless parameters of empty terms
+        L, C = np.log(m), model.log_step_norm(T, m, b)
+    has_via = ~np.isnan(t_v)
+    tv = np.where(has_via, t_v, t_end)
+    knots = np.stack([np.zeros_like(t_end), tv, np.where(has_via, t_end, np.nan)], axis=1)
+    u = np.linspace(0.0, 1.0, samples)
+    g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples))) if GEOMETRIC else u[:0]
+    return kernels.extrema(offset, c, T, L, b, C, knots, np.where(has_via, 2, 1).astype(np.int64),
+                           u, g, 1e-9, int(refine))
 
 
 def _sign_changes(v, v_peak, rel=1e-9):

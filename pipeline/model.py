@@ -14,8 +14,9 @@ with ``P(T) = 1`` and ``P(0) = 0``.  It is evaluated in log space,
 
 so that ``m**g`` never overflows (n = 125 already overflows at t = 0.02), and the derivatives
 follow in closed form from ``P' = P h'``, ``P'' = P (h'' + h'**2)``,
-``P''' = P (h''' + 3 h' h'' + h'**3)``.  Where ``ln m * T / t >= 1e4`` the step and all its
-derivatives are below ``exp(-9000)`` times a polynomial in ``1/t``: exactly 0 in float64.
+``P''' = P (h''' + 3 h' h'' + h'**3)`` (the 4th and 5th, which the metrics' Newton refinement
+of the jerk needs, the same way: docs/model.md, "8. Numerics").  Where ``ln m * T / t >= 1e4`` the
+step and all its derivatives are below ``exp(-9000)`` times a polynomial in ``1/t``: exactly 0 in float64.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ import numpy as np
 
 __all__ = [
     "unit_step",
+    "log_step_norm",
+    "via_point_terms",
     "point_to_point",
     "via_point",
     "contraction_rate",
@@ -55,14 +58,14 @@ def unit_step(t, T, m, b, order: int = 3):
     T, m, b : array_like
         Duration, base (``m > 1``) and shape (below :func:`pipeline.domain.pole_bound` of ``T``).
     order : int
-        Highest derivative returned, 0 to 3.
+        Highest derivative returned, 0 to 5 (4 and 5 for Newton steps on peaks of the jerk).
 
     Returns
     -------
     ndarray, shape ``(order + 1,) + broadcast shape``
     """
-    if order not in (0, 1, 2, 3):
-        raise ValueError(f"order = {order!r}: allowed 0, 1, 2, 3")
+    if order not in (0, 1, 2, 3, 4, 5):
+        raise ValueError(f"order = {order!r}: allowed 0 to 5")
     t, T, m, b = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (t, T, m, b)))
     L = np.log(m)
     after = t > T
@@ -89,13 +92,58 @@ def unit_step(t, T, m, b, order: int = 3):
         w2 = w * (1.0 + w)
         h2 = -2.0 * LT * inv**3 + w2 * u1**2 - w * u2
         derivs.append(P * (h2 + h1**2))
-        if order == 3:
+        if order >= 3:
             u3 = -6.0 * LT * inv**4
             w3 = -w2 * (1.0 + 2.0 * w)
             h3 = 6.0 * LT * inv**4 + w3 * u1**3 + 3.0 * w2 * u1 * u2 - w * u3
             derivs.append(P * (h3 + 3.0 * h1 * h2 + h1**3))
+        if order >= 4:
+            derivs += _higher(P, LT, inv, u1, u2, u3, w, w2, w3, h1, h2, h3, order)
     out += [np.where(dead | after, 0.0, d) for d in derivs]
     return np.stack(out)
+
+
+def _higher(P, LT, inv, u1, u2, u3, w, w2, w3, h1, h2, h3, order):
+    """``P`` (and ``P'`` for order 5) from the lower terms of :func:`unit_step`: Faa di
+    Bruno on ``-log(1 - exp(-u))`` (derivatives ``-w, w2, w3, w4, w5`` in u) and ``P = exp(h)``."""
+    u4 = 24.0 * LT * inv**5
+    w4 = w2 * (1.0 + 6.0 * w2)
+    h4 = -u4 + w4 * u1**4 + 6.0 * w3 * u1**2 * u2 + w2 * (3.0 * u2**2 + 4.0 * u1 * u3) - w * u4
+    out = [P * (h4 + 4.0 * h1 * h3 + 3.0 * h2**2 + 6.0 * h1**2 * h2 + h1**4)]
+    if order == 5:
+        u5 = -120.0 * LT * inv**6
+        w5 = w3 * (1.0 + 12.0 * w2)
+        h5 = (-u5 + w5 * u1**5 + 10.0 * w4 * u1**3 * u2 + w3 * (15.0 * u1 * u2**2 + 10.0 * u1**2 * u3)
+              + w2 * (10.0 * u2 * u3 + 5.0 * u1 * u4) - w * u5)
+        out.append(P * (h5 + 5.0 * h1 * h4 + 10.0 * h2 * h3 + 10.0 * h1**2 * h3 + 15.0 * h1 * h2**2
+                        + 10.0 * h1**3 * h2 + h1**5))
+    return out
+
+
+def log_step_norm(T, m, b):
+    """``ln(1 - m**(b - T))``: the constant of ``h = log P`` (docs/model.md, "8. Numerics")."""
+    T, m, b = (np.asarray(x, dtype=float) for x in (T, m, b))
+    return _log1mexp((T - b) * np.log(m))
+
+
+def via_point_terms(q0, S_v, final, t_v, t_s, n, a, n_v, a_v):
+    """The trajectory of :func:`via_point` (or, where ``t_v`` is NaN, :func:`point_to_point`) as a
+    sum of held unit steps, ``S(t) = q0 + sum_i c_i P(min(t, T_i); T_i, m_i, b_i)`` (eqs. 7-8;
+    docs/model.md, "13. Several via points" has the same form for ``k`` via points).
+
+    Returns ``(q0, c, T, m, b)``: ``q0`` of shape ``(N,)``, the others ``(N, 2)`` with the via
+    term first and the end term last; point-to-point rows have ``c = 0`` and harmless parameters
+    for the via term (as :func:`pipeline.solvers.solve_batch`'s profiles use).
+    """
+    q0, S_v, final, t_v, t_s, n, a, n_v, a_v = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(x, dtype=float)) for x in (q0, S_v, final, t_v, t_s, n, a, n_v, a_v)))
+    via = ~np.isnan(t_v)
+    S_v = np.where(via, S_v, q0)
+    c = np.stack([S_v - q0, final - S_v], axis=1)
+    T = np.stack([np.where(via, t_v, 0.5 * t_s), t_s], axis=1)
+    m = np.stack([np.where(via, n_v, 2.0), n], axis=1)
+    b = np.stack([np.where(via, a_v, 0.0), a], axis=1)
+    return q0, c, T, m, b
 
 
 def point_to_point(t, q0, final, t_s, n, a, order: int = 3):

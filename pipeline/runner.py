@@ -221,6 +221,9 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     identity = study_identity(study, cases)
     history = _history(out, study, identity, resume, started)
     workers = workers or os.cpu_count() or 1
+    from . import kernels  # compiled (or loaded from numba's cache) once, before workers fork
+
+    kernels.warm_up()
     be = Backend(backend, workers, scheduler)
     be.connect()  # an unreachable scheduler fails before anything is written
     shards_dir, rec_dir = out / SHARDS, out / RECORDINGS

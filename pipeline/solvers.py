@@ -49,6 +49,7 @@ from .domain import (
     check_point_to_point,
     check_via,
 )
+from .metrics import step_metrics
 
 __all__ = [
     "METHODS",
@@ -152,6 +153,19 @@ class BatchSolution:
         The signature fits :func:`pipeline.metrics.trajectory_metrics`.
         """
         return _profiles(self.inputs, self.S_v, t, order, side)
+
+    def terms(self):
+        """The trajectories as sums of held unit steps (:func:`pipeline.model.via_point_terms`)."""
+        p = self.inputs
+        return model.via_point_terms(p["q0"], self.S_v, p["final"], p["t_v"], p["t_s"], p["n"],
+                                     p["a"], p["n_v"], p["a_v"])
+
+    def metrics(self, samples: int = 501, refine: int = 40) -> dict:
+        """Every :data:`pipeline.metrics.METRICS` of every case, by the compiled kernel
+        (:func:`pipeline.metrics.step_metrics`; docs/model.md, "10. Metrics")."""
+        p = self.inputs
+        return step_metrics(self.terms(), p["t_v"], p["t_s"], p["q0"], p["via"], p["final"],
+                            samples=samples, refine=refine)
 
     def messages(self) -> np.ndarray:
         """One line per case saying why it has no good solution ("" for the others)."""

@@ -18,7 +18,7 @@ import pipeline.errors
 ROOT = Path(pipeline.__file__).resolve().parent
 #: The pure numerical core: it imports only itself (and numpy, scipy, pandas).
 CORE = {"pipeline.errors", "pipeline.domain", "pipeline.model", "pipeline.shapes",
-        "pipeline.metrics", "pipeline.solvers", "pipeline.paths"}
+        "pipeline.metrics", "pipeline.kernels", "pipeline.solvers", "pipeline.paths"}
 
 
 def _module_name(path: Path) -> str:

@@ -5,10 +5,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import DomainError, shapes, solve, solve_batch
+from pipeline import DomainError, model, shapes, solve, solve_batch
 from pipeline.baselines.williams import EQ27, polynomial_profile, williams_coefficients
 from pipeline.domain import pole_bound
-from pipeline.metrics import METRICS, trajectory_metrics
+from pipeline.metrics import METRICS, step_metrics, trajectory_metrics
 from tests.strategies import margins, positions, via_cases, zero_slope_bases
 
 KEYS = ["q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v"]
@@ -173,7 +173,9 @@ def test_an_interior_peak_hidden_by_a_boundary_sample_is_found():
     q = b.profiles(t[None, :], "left")[0, 0]
     brute = float(np.max(q) - p["q0"])
     assert brute > 3e-7
-    m = trajectory_metrics(b.profiles, [p["t_v"]], [p["t_s"]], [p["q0"]], [p["via"]],
-                           [p["final"]])
-    assert m["overshoot_1"][0] == pytest.approx(brute, rel=1e-4)
-    assert m["overshoot_1"][0] >= brute
+    args = ([p["t_v"]], [p["t_s"]], [p["q0"]], [p["via"]], [p["final"]])
+    terms = model.via_point_terms(p["q0"], b.S_v, p["final"], p["t_v"], p["t_s"], p["n"], p["a"],
+                                  p["n_v"], p["a_v"])
+    for m in (trajectory_metrics(b.profiles, *args), step_metrics(terms, *args)):
+        assert m["overshoot_1"][0] == pytest.approx(brute, rel=1e-4)
+        assert m["overshoot_1"][0] >= brute

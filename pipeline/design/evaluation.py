@@ -1,7 +1,8 @@
 """Objectives and hard constraints of candidate designs, vectorized over the candidates.
 
-A candidate is solved (:func:`pipeline.solvers.solve_batch`) and measured
-(:func:`pipeline.metrics.trajectory_metrics`); the constraints are no overshoot, the joint limits
+A candidate is solved (:func:`pipeline.solvers.solve_batch`) and measured by the compiled
+metrics (:func:`pipeline.metrics.step_metrics`: the values of
+:func:`pipeline.metrics.trajectory_metrics`, ~10x faster); the constraints are no overshoot, the joint limits
 and the position range, relative, feasible where ``<= 0``.  The ``ratio`` objective compares
 ``t_s`` with the exact 1-DOF time-optimal duration along the same path
 (:func:`pipeline.baselines.optimum.path_optimal_duration`).
@@ -15,7 +16,6 @@ import numpy as np
 
 from ..baselines import path_optimal_duration
 from ..domain import in_domain
-from ..metrics import trajectory_metrics
 from ..paths import case_path
 from ..solvers import solve_batch
 from .goals import OBJECTIVES, Goals
@@ -32,8 +32,9 @@ LIMIT_SLACK = 1e-9
 #: peaks (SEARCH_SAMPLES, SEARCH_REFINE) can lie ~1e-7 below the full-sampling peaks of the final
 #: check, which then reported a design that touches its limit as infeasible.
 SEARCH_MARGIN = 1e-6
-#: Samples per side of t_v and golden-section steps per extremum while searching (the final
-#: designs are re-evaluated with the defaults of :func:`pipeline.metrics.trajectory_metrics`).
+#: Samples per side of t_v and golden-section steps per extremum the samples do not resolve
+#: while searching (the final designs are re-evaluated with the defaults of
+#: :func:`pipeline.metrics.trajectory_metrics`).
 SEARCH_SAMPLES = 101
 SEARCH_REFINE = 12
 FINAL_SAMPLES = 501
@@ -89,9 +90,7 @@ def _evaluate(params, goals, samples, refine, margin=0.0):
         ok[good] = True
         if good.size:
             bb = b.subset(b.status == "exact")
-            q = bb.inputs
-            m = trajectory_metrics(bb.profiles, q["t_v"], q["t_s"], q["q0"], q["via"], q["final"],
-                                   samples=samples, refine=refine)
+            m = _measure(bb, samples, refine)
             for k in _METRICS[:-1]:
                 metrics[k][good] = m[k]
             metrics["S_v"][good] = bb.S_v
@@ -104,6 +103,11 @@ def _evaluate(params, goals, samples, refine, margin=0.0):
     values["t_s"] = np.where(ok, p["t_s"], np.nan)
     values.update({k: v for k, v in metrics.items() if k not in values})
     return values, _constraints(values, p, goals, ok, margin)
+
+
+def _measure(bb, samples, refine):
+    """The metrics of solved candidates (the compiled path)."""
+    return bb.metrics(samples, refine)
 
 
 def evaluate_one(params: dict, goals: Goals):

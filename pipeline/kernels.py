@@ -1,0 +1,515 @@
+"""Compiled kernels (numba) for trajectories that are sums of held unit steps,
+
+    q(t) = q0 + sum_i c_i P(min(t, T_i); T_i, m_i, b_i)        (docs/model.md, §4 and §13),
+
+one via point today (:func:`pipeline.model.via_point_terms`), several tomorrow: a term is held
+after its time ``T_i`` (value ``c_i``, derivatives 0), and at a knot ``T_i`` that starts an
+interval its derivatives are the right limits (0).
+
+:func:`extrema` is the loop of :func:`pipeline.metrics.step_metrics`: per case, one pass over
+each interval's samples (q, v, a, j of every term, in log space as
+:func:`pipeline.model.unit_step`), the candidates of every extremum picked as
+:func:`pipeline.metrics.trajectory_metrics` picks them, each refined by bracketed Newton on the
+next two analytic derivatives (up to the step's 5th, for the jerk) where its samples resolve
+it, else by the reference's golden section (:func:`_refine`).  Cost on Figure 8's family:
+~0.7-1x one numpy evaluation of 201 samples (``benchmarks/bench_metrics.py``).
+
+This is the only module that imports numba (:mod:`pipeline.metrics` imports it on first use, so
+``python -m pipeline --help`` stays without it).  The functions compile on their first call and
+are cached on disk (``cache=True``: next to this file, or numba's user cache where that is not
+writable): the first compile takes ~6.5 s of CPU, a process that finds the cache loads them in
+~0.7 s (numba's import included).  :func:`warm_up` compiles or loads them: a runner's parent
+calls it before it forks its workers, which then inherit the machine code.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .model import _DEAD
+
+__all__ = ["TARGETS", "profile", "extrema", "warm_up"]
+
+#: The extrema per interval, (derivative, sign), sign 0 for the largest magnitude: those of
+#: :func:`pipeline.metrics.trajectory_metrics`, in its order.
+TARGETS = ((0, 1), (0, -1), (1, 0), (2, 0), (3, 0), (3, 1), (3, -1))
+_KS = (0, 0, 1, 2, 3, 3, 3)
+_SG = (1.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0)
+#: Newton stops after a step below this fraction of its bracket (two sample spacings); the next
+#: iterate, exact to ~(1e-6)**2 of it, is evaluated and ends the refinement.
+_STEP_TOL = 1e-6
+_MAX_STEPS = 60
+_LN2 = math.log(2.0)
+
+_jit = numba.njit(cache=True, error_model="numpy")
+#: The per-sample functions, inlined into their callers (numba does not inline across functions
+#: otherwise: twice the time a sample).
+_inline = numba.njit(cache=True, error_model="numpy", inline="always")
+
+
+@_inline
+def _step(t, T, L, b, C):
+    """``P`` and ``h', h'', h'''`` (``h = log P``) of one unit step at ``t`` in ``(0, T]``
+    above the underflow threshold, and the pieces the 4th and 5th derivatives reuse.
+
+    The log-space form of :func:`pipeline.model.unit_step` (docs/model.md, "8. Numerics"), with
+    ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u)`` (``-expm1(-u)`` below
+    ``u = ln 2``) serves both ``P`` and ``w = 1/(exp(u) - 1)``, two transcendentals a sample."""
+    inv = 1.0 / t
+    # u exactly as unit_step computes it: near the pole (g - b small) P and w amplify its
+    # rounding by 1/(g - b), so a different rounding would move the profiles there
+    u = ((t - b) + (T - t) / t) * L
+    if u < _LN2:
+        em = -math.expm1(-u)
+        e = 1.0 - em
+    else:
+        e = math.exp(-u)
+        em = 1.0 - e
+    r = 1.0 / em
+    w = e * r
+    P = math.exp((1.0 - T * inv) * L + C) * r
+    LT = L * T
+    i2 = inv * inv
+    u1 = L * (1.0 - T * i2)
+    u2 = 2.0 * LT * i2 * inv
+    u3 = -3.0 * u2 * inv
+    w2 = w * (1.0 + w)
+    w3 = -w2 * (1.0 + 2.0 * w)
+    h1 = LT * i2 - w * u1
+    h2 = -u2 + w2 * u1 * u1 - w * u2
+    h3 = -u3 + w3 * u1 * u1 * u1 + 3.0 * w2 * u1 * u2 - w * u3
+    return P, h1, h2, h3, u1, u2, u3, w, w2, w3, inv
+
+
+@_inline
+def _step3(t, T, L, b, C):
+    """``P`` and its first three derivatives: ``P`` times the complete Bell polynomials of the
+    derivatives of ``h`` (the sample loop)."""
+    P, h1, h2, h3, _, _, _, _, _, _, _ = _step(t, T, L, b, C)
+    h1s = h1 * h1
+    return P, P * h1, P * (h2 + h1s), P * (h3 + 3.0 * h1 * h2 + h1s * h1)
+
+
+@_inline
+def _step4(t, T, L, b, C):
+    """``P`` and its first four derivatives: ``P`` times the complete Bell polynomials of the
+    derivatives of ``h`` (``h''''`` as in :func:`_step5`)."""
+    P, h1, h2, h3, u1, u2, u3, w, w2, w3, inv = _step(t, T, L, b, C)
+    u4 = -4.0 * u3 * inv
+    w4 = w2 * (1.0 + 6.0 * w2)
+    u1s = u1 * u1
+    h4 = -u4 + w4 * u1s * u1s + 6.0 * w3 * u1s * u2 + w2 * (3.0 * u2 * u2 + 4.0 * u1 * u3) - w * u4
+    h1s = h1 * h1
+    return (P, P * h1, P * (h2 + h1s), P * (h3 + 3.0 * h1 * h2 + h1s * h1),
+            P * (h4 + 4.0 * h1 * h3 + 3.0 * h2 * h2 + 6.0 * h1s * h2 + h1s * h1s))
+
+
+@_inline
+def _step5(t, T, L, b, C):
+    """``P`` and its first five derivatives (docs/model.md, "8. Numerics"): ``h''''`` and
+    ``h'''''`` by Faa di Bruno on ``-log(1 - exp(-u))``, whose u-derivatives are ``-w, w2, w3``,
+    ``w4 = w2 (1 + 6 w2)``, ``w5 = w3 (1 + 12 w2)``, with ``u'''' = 24 L T/t^5``,
+    ``u''''' = -120 L T/t^6``."""
+    P, h1, h2, h3, u1, u2, u3, w, w2, w3, inv = _step(t, T, L, b, C)
+    u4 = -4.0 * u3 * inv
+    u5 = -5.0 * u4 * inv
+    w4 = w2 * (1.0 + 6.0 * w2)
+    w5 = w3 * (1.0 + 12.0 * w2)
+    u1s = u1 * u1
+    h4 = -u4 + w4 * u1s * u1s + 6.0 * w3 * u1s * u2 + w2 * (3.0 * u2 * u2 + 4.0 * u1 * u3) - w * u4
+    h5 = (-u5 + w5 * u1s * u1s * u1 + 10.0 * w4 * u1s * u1 * u2
+          + w3 * (15.0 * u1 * u2 * u2 + 10.0 * u1s * u3) + w2 * (10.0 * u2 * u3 + 5.0 * u1 * u4)
+          - w * u5)
+    h1s = h1 * h1
+    return (P, P * h1, P * (h2 + h1s), P * (h3 + 3.0 * h1 * h2 + h1s * h1),
+            P * (h4 + 4.0 * h1 * h3 + 3.0 * h2 * h2 + 6.0 * h1s * h2 + h1s * h1s),
+            P * (h5 + 5.0 * h1 * h4 + 10.0 * h2 * h3 + 10.0 * h1s * h3 + 15.0 * h1 * h2 * h2
+                 + 10.0 * h1s * h1 * h2 + h1s * h1s * h1))
+
+
+@_inline
+def _state(t, Ti, Li, knot):
+    """0: the term is held (``t > T_i``, or its right limit at ``t = T_i = knot``); 1: it has
+    underflowed to 0 with its derivatives (``t <= 0`` or ``t < 1e-4 T_i ln m_i``, as
+    :func:`pipeline.model.unit_step`); 2: evaluate it."""
+    if t > Ti or (t == Ti and Ti == knot):
+        return 0
+    if t <= 0.0 or t < _DEAD * Li * Ti:
+        return 1
+    return 2
+
+
+@_inline
+def _eval3(t, n, q0, c, T, L, b, C, knot):
+    """``q, v, a, j`` of case ``n`` at ``t``: :func:`_eval4` without the 4th derivative (the
+    sample loop; the jerk's candidates get theirs on demand)."""
+    q = v = a = j = 0.0
+    for i in range(c.shape[1]):
+        ci = c[n, i]
+        if ci == 0.0:
+            continue
+        st = _state(t, T[n, i], L[n, i], knot)
+        if st == 0:
+            q += ci
+        elif st == 2:
+            P0, P1, P2, P3 = _step3(t, T[n, i], L[n, i], b[n, i], C[n, i])
+            q += ci * P0
+            v += ci * P1
+            a += ci * P2
+            j += ci * P3
+    return q + q0[n], v, a, j
+
+
+@_inline
+def _eval4(t, n, q0, c, T, L, b, C, knot):
+    """``q, v, a, j`` and the 4th derivative of case ``n`` at ``t``; terms with ``T_i == knot``
+    give their right limits at ``t = knot`` (a knot no term has, e.g. -1: left limits)."""
+    q = v = a = j = d4 = 0.0
+    for i in range(c.shape[1]):
+        ci = c[n, i]
+        if ci == 0.0:  # an empty term (point to point, S_v = q0): exactly nothing
+            continue
+        st = _state(t, T[n, i], L[n, i], knot)
+        if st == 0:
+            q += ci
+        elif st == 2:
+            P0, P1, P2, P3, P4 = _step4(t, T[n, i], L[n, i], b[n, i], C[n, i])
+            q += ci * P0
+            v += ci * P1
+            a += ci * P2
+            j += ci * P3
+            d4 += ci * P4
+    return q + q0[n], v, a, j, d4
+
+
+@_jit
+def _point(t, n, q0, c, T, L, b, C, knot):
+    """:func:`_eval4`, not inlined: for the evaluations outside the sample loop."""
+    return _eval4(t, n, q0, c, T, L, b, C, knot)
+
+
+@_jit
+def _eval5(t, n, q0, c, T, L, b, C, knot, acc):
+    """:func:`_eval4` with the 5th derivative, into ``acc[:6]``."""
+    for k in range(6):
+        acc[k] = 0.0
+    for i in range(c.shape[1]):
+        ci = c[n, i]
+        if ci == 0.0:
+            continue
+        st = _state(t, T[n, i], L[n, i], knot)
+        if st == 0:
+            acc[0] += ci
+        elif st == 2:
+            P0, P1, P2, P3, P4, P5 = _step5(t, T[n, i], L[n, i], b[n, i], C[n, i])
+            acc[0] += ci * P0
+            acc[1] += ci * P1
+            acc[2] += ci * P2
+            acc[3] += ci * P3
+            acc[4] += ci * P4
+            acc[5] += ci * P5
+    acc[0] += q0[n]
+
+
+@_inline
+def _score(y, sign):
+    """What is maximized: ``sign * y``, ``|y|`` for sign 0, -inf for NaN."""
+    s = abs(y) if sign == 0.0 else sign * y
+    return -np.inf if s != s else s
+
+
+@_jit
+def _vertex(tt, ys, m, M):
+    """:func:`pipeline.metrics._vertex` at sample ``m``: the 3-point quadratic peak of a strict
+    sampled local maximum (the sample itself at the ends), -inf elsewhere; and the vertex time
+    (NaN where there is none)."""
+    y1 = ys[m]
+    if (m > 0 and y1 < ys[m - 1]) or (m < M - 1 and ys[m + 1] > y1):
+        return -np.inf, np.nan
+    if not ((m > 0 and y1 > ys[m - 1]) or (m < M - 1 and ys[m + 1] < y1)):
+        return -np.inf, np.nan  # inside a plateau
+    if m == 0 or m == M - 1:
+        return y1, np.nan
+    h1 = tt[m] - tt[m - 1]
+    h2 = tt[m + 1] - tt[m]
+    d1 = (y1 - ys[m - 1]) / h1
+    d2 = (ys[m + 1] - y1) / h2
+    a = (d2 - d1) / (h1 + h2)
+    bq = d2 - a * h2
+    top = y1 - bq * bq / (4.0 * a)
+    if a < 0.0 and math.isfinite(top):
+        return max(top, y1), tt[m] - bq / (2.0 * a)
+    return y1, np.nan
+
+
+@_jit
+def _candidates(tt, Y, k, sign, M, ys):
+    """Scores of target ``(k, sign)`` into ``ys``; the two strict sampled local maxima with the
+    highest :func:`_vertex` estimates (index 0 where there are fewer, as argmax does) and the
+    best sample, in one pass (sample ``m - 1`` is judged once ``m`` is scored)."""
+    top, y_top = 0, -np.inf
+    v1, i1, v2, i2 = -np.inf, 0, -np.inf, 0
+    prev, here = -np.inf, -np.inf  # scores of samples m - 2 and m - 1
+    for m in range(M + 1):
+        nxt = -np.inf
+        if m < M:
+            nxt = _score(Y[k, m], sign)
+            ys[m] = nxt
+            if nxt > y_top or m == 0:
+                top, y_top = m, nxt
+        j = m - 1
+        if j >= 0:
+            # a strict sampled local maximum: not below a neighbour, above one of them
+            left_ok = j == 0 or not here < prev
+            right_ok = j == M - 1 or not nxt > here
+            strict = (j > 0 and here > prev) or (j < M - 1 and nxt < here)
+            if left_ok and right_ok and strict:
+                est, _ = _vertex(tt, ys, j, M)
+                if est > v1:
+                    v2, i2 = v1, i1
+                    v1, i1 = est, j
+                elif est > v2:
+                    v2, i2 = est, j
+        prev, here = here, nxt
+    return i1, i2, top
+
+
+@_jit
+def _golden(n, k, sign, a, b, iters, knot, q0, c, T, L, bs, C):
+    """The golden section of :func:`pipeline.metrics.trajectory_metrics` on ``[a, b]``, step
+    for step: the refinement where the samples do not resolve a peak.  Returns ``(t, score)``."""
+    G = (math.sqrt(5.0) - 1.0) / 2.0
+    x, y = b - G * (b - a), a + G * (b - a)
+    fx = _score(_point(x, n, q0, c, T, L, bs, C, knot)[k], sign)
+    fy = _score(_point(y, n, q0, c, T, L, bs, C, knot)[k], sign)
+    for _ in range(iters):
+        if fx >= fy:  # keep [a, y]
+            b, y, fy = y, x, fx
+            x = b - G * (b - a)
+            fx = _score(_point(x, n, q0, c, T, L, bs, C, knot)[k], sign)
+        else:  # keep [x, b]
+            a, x, fx = x, y, fy
+            y = a + G * (b - a)
+            fy = _score(_point(y, n, q0, c, T, L, bs, C, knot)[k], sign)
+    return (x, fx) if fx >= fy else (y, fy)
+
+
+@_jit
+def _resolved(tt, Y, k, s, i, j):
+    """Do samples ``i, j`` resolve ``s * y_k`` between them: its change within a tenth of the
+    trapezoid rule on the sampled ``s * y_(k+1)`` (exact for a parabola; a peak, dip or kink
+    narrower than the spacing breaks it)?"""
+    dy = s * (Y[k, j] - Y[k, i])
+    trap = 0.5 * s * (Y[k + 1, i] + Y[k + 1, j]) * (tt[j] - tt[i])
+    return abs(dy - trap) <= 0.1 * (abs(dy) + abs(trap))
+
+
+@_jit
+def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc):
+    """The local maximum of ``sign * y_k`` (``|y_k|`` for sign 0) next to sample ``i``, never
+    below the sample's: ``(t, score)``.
+
+    Where the samples resolve the peak (:func:`_resolved`) and the sampled ``y_(k+1)`` changes
+    sign from + to - between sample ``i`` and the neighbour it points to: Newton on
+    ``y_(k+1) = 0`` with ``y_(k+2)``, started at the sampled vertex and kept inside the sign
+    change (bisection where a step would leave it).  Where
+    ``y_(k+1)`` has no such sign change although sample ``i`` is above that neighbour, or is far
+    from linear over the bracket of both neighbours (its slope there against ``y_(k+2)`` at the
+    root outside [1/3, 3]), or where the peak is off the samples' 3-point parabola by more than
+    a tenth of its rise above the neighbours, the samples do not resolve it: then also the golden
+    section of :func:`pipeline.metrics.trajectory_metrics` on that bracket, ``refine`` steps."""
+    best_t, best_y = tt[i], ys[i]
+    ia, ib = max(i - 1, 0), min(i + 1, M - 1)
+    lo_b, hi_b = max(tt[ia], lo), min(tt[ib], hi)
+    if not (hi_b > lo_b):
+        return best_t, best_y
+    s = sign
+    if s == 0.0:
+        s = 1.0 if Y[k, i] > 0.0 else (-1.0 if Y[k, i] < 0.0 else 0.0)
+    if k == 3:
+        for j in (ia, i, ib):
+            if Y[4, j] != Y[4, j]:
+                Y[4, j] = _point(tt[j], n, q0, c, T, L, b, C, lo)[4]
+    fa, fi, fb = s * Y[k + 1, ia], s * Y[k + 1, i], s * Y[k + 1, ib]
+    if s == 0.0 or not (fi > 0.0 or fi < 0.0):  # a zero or stationary sample (or NaN)
+        if ys[ia] == ys[i] == ys[ib] and fa == fi == fb == 0.0:
+            return best_t, best_y  # flat (an underflowed start): nothing between the samples
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        return (t, y) if y > best_y else (best_t, best_y)
+    if not (_resolved(tt, Y, k, s, ia, i) and _resolved(tt, Y, k, s, i, ib)):
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        return (t, y) if y > best_y else (best_t, best_y)
+    if fi > 0.0:
+        left, right, other, change = tt[i], hi_b, ib, fb < 0.0
+    else:
+        left, right, other, change = lo_b, tt[i], ia, fa > 0.0
+    if not change:
+        if ys[other] >= ys[i]:  # monotone towards that neighbour: its sample is the maximum
+            return (tt[other], ys[other]) if ys[other] > best_y else (best_t, best_y)
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        return (t, y) if y > best_y else (best_t, best_y)
+    width = hi_b - lo_b
+    x = 0.5 * (left + right)
+    if 0 < i < M - 1:
+        _, xv = _vertex(tt, ys, i, M)
+        if left < xv < right:
+            x = xv
+    done = False
+    fpp = np.nan
+    for _ in range(_MAX_STEPS):
+        _eval5(x, n, q0, c, T, L, b, C, lo, acc)
+        f = _score(acc[k], sign)
+        if f > best_y:
+            best_t, best_y = x, f
+        fp = s * acc[k + 1]
+        fpp = s * acc[k + 2]
+        if done:
+            break
+        if fp > 0.0:
+            left = x
+        elif fp < 0.0:
+            right = x
+        else:
+            break  # stationary (or NaN)
+        xn = x - fp / fpp if fpp < 0.0 else np.nan
+        if not (left < xn < right):
+            xn = 0.5 * (left + right)
+        if xn == x:
+            break
+        done = abs(xn - x) <= _STEP_TOL * width
+        x = xn
+    rho = (fa - fb) / (-fpp * (tt[ib] - tt[ia]))
+    est, _ = _vertex(tt, ys, i, M) if 0 < i < M - 1 else (best_y, 0.0)
+    depth = best_y - min(ys[ia], ys[ib])  # how far the peak rises above its neighbours
+    if not (1.0 / 3.0 <= rho <= 3.0 and abs(best_y - est) <= 0.1 * depth):
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        if y > best_y:
+            best_t, best_y = t, y
+    return best_t, best_y
+
+
+@_jit
+def _grid(lo, hi, u, g, tt):
+    """:func:`pipeline.metrics._grid`: ``lo + (hi - lo) u``, merged with ``hi g`` where lo = 0
+    (both sorted) into ``tt``; returns the number of samples."""
+    S = u.shape[0]
+    if lo != 0.0 or g.shape[0] == 0:
+        for j in range(S):
+            tt[j] = lo + (hi - lo) * u[j]
+        return S
+    G = g.shape[0]
+    iu = 0
+    ig = 0
+    for j in range(S + G):
+        if ig >= G or (iu < S and lo + (hi - lo) * u[iu] <= hi * g[ig]):
+            tt[j] = lo + (hi - lo) * u[iu]
+            iu += 1
+        else:
+            tt[j] = hi * g[ig]
+            ig += 1
+    return S + G
+
+
+@_jit
+def profile(t, q0, c, T, L, b, C, knot, order):
+    """Profiles of sums of held unit steps, ``(order + 1, N, M)`` at times ``t`` (N, M),
+    ``order`` 3 or 5; ``knot`` (N,) where right limits are taken (-1: left limits)."""
+    N, Mt = t.shape
+    out = np.empty((order + 1, N, Mt))
+    acc = np.empty(6)
+    for n in range(N):
+        for m in range(Mt):
+            if order <= 3:
+                acc[0], acc[1], acc[2], acc[3], _ = _point(t[n, m], n, q0, c, T, L, b, C,
+                                                           knot[n])
+            else:
+                _eval5(t[n, m], n, q0, c, T, L, b, C, knot[n], acc)
+            for k in range(order + 1):
+                out[k, n, m] = acc[k]
+    return out
+
+
+@_jit
+def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
+    """Extrema, jumps and velocity sign changes of ``N`` sums of held unit steps.
+
+    ``q0`` (N,), ``c, T, L = ln m, b, C = ln(1 - m**(b - T))`` (N, K) are the terms;
+    ``knots`` (N, I + 1) the interval ends ``0 = k_0 < k_1 < ...``, of which case ``n`` uses the
+    first ``nint[n] + 1``.  Interval ``s`` is sampled at ``lo + (hi - lo) u`` (and ``hi g`` where
+    it starts at 0), with right limits at ``lo``.  Returns ``(t_ext, y_ext, jumps, ends,
+    signs)``: per interval and target of :data:`TARGETS`, the time and score (``sign * y`` or
+    ``|y|``) of the extremum (N, I, 7; NaN for unused intervals); the jumps (right minus left)
+    of v, a, j at ``k_1`` (N, 3; NaN for one interval); v and a at the end (N, 2); the velocity
+    sign changes over all samples, ignoring ``|v| <= rel * max |v|`` (N,).
+    """
+    N = q0.shape[0]
+    I = knots.shape[1] - 1
+    Mmax = u.shape[0] + g.shape[0]
+    t_ext = np.full((N, I, 7), np.nan)
+    y_ext = np.full((N, I, 7), np.nan)
+    jumps = np.full((N, 3), np.nan)
+    ends = np.empty((N, 2))
+    signs = np.zeros(N, dtype=np.int64)
+    tt = np.empty(Mmax)
+    Y = np.empty((5, Mmax))
+    ys = np.empty(Mmax)
+    vel = np.empty(I * Mmax)
+    acc = np.empty(6)
+    for n in range(N):
+        nv = 0
+        for s in range(nint[n]):
+            lo, hi = knots[n, s], knots[n, s + 1]
+            M = _grid(lo, hi, u, g, tt)
+            for m in range(M):
+                Y[0, m], Y[1, m], Y[2, m], Y[3, m] = _eval3(tt[m], n, q0, c, T, L, b, C, lo)
+                Y[4, m] = np.nan  # the 4th derivative: computed where a jerk candidate needs it
+                vel[nv] = Y[1, m]
+                nv += 1
+            for e in range(7):
+                k, sign = _KS[e], _SG[e]
+                i1, i2, top = _candidates(tt, Y, k, sign, M, ys)
+                bt, by = _refine(n, k, sign, i1, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
+                                 C, acc)
+                t2, y2 = _refine(n, k, sign, i2, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
+                                 C, acc)
+                if y2 > by or by != by:  # the first candidate wins ties, as argmax
+                    bt, by = t2, y2
+                if not (by >= ys[top]):  # never below the best sample
+                    bt, by = tt[top], ys[top]
+                t_ext[n, s, e] = bt
+                y_ext[n, s, e] = by
+        v_peak = np.nan  # the largest |v| of the intervals (NaN ignored, as np.fmax)
+        for s in range(nint[n]):
+            if v_peak != v_peak or y_ext[n, s, 2] > v_peak:
+                v_peak = y_ext[n, s, 2]
+        last = 0.0
+        count = 0
+        for j in range(nv):
+            vj = vel[j]
+            sj = 0.0 if abs(vj) <= rel * v_peak else (np.sign(vj) if vj == vj else np.nan)
+            if sj != 0.0 and last != 0.0 and sj != last:
+                count += 1
+            if sj != 0.0:
+                last = sj
+        signs[n] = count
+        if nint[n] > 1:
+            k1 = knots[n, 1]
+            right = _point(k1, n, q0, c, T, L, b, C, k1)
+            left = _point(k1, n, q0, c, T, L, b, C, -1.0)
+            jumps[n, 0] = right[1] - left[1]
+            jumps[n, 1] = right[2] - left[2]
+            jumps[n, 2] = right[3] - left[3]
+        _, ends[n, 0], ends[n, 1], _, _ = _point(knots[n, nint[n]], n, q0, c, T, L, b, C, -1.0)
+    return t_ext, y_ext, jumps, ends, signs
+
+
+def warm_up() -> None:
+    """Compile :func:`extrema` (or load it from the on-disk cache) for the types the metrics
+    pass; :func:`profile` compiles on its own first call."""
+    one = np.ones((1, 2))
+    extrema(np.zeros(1), one, 2.0 * one, one, np.zeros((1, 2)), np.zeros((1, 2)),
+            np.array([[0.0, 1.0, 2.0]]), np.array([2], dtype=np.int64), np.linspace(0.0, 1.0, 3),
+            np.array([0.5, 1.0]), 1e-9, 40)

@@ -1,0 +1,346 @@
+"""The compiled metrics (pipeline.kernels, pipeline.metrics.step_metrics) against the numpy
+reference (pipeline.metrics.trajectory_metrics on BatchSolution.profiles, golden section), the
+step's 4th and 5th derivatives against 40-digit differentiation, and the kernel's life cycle
+(lazy import, fork)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import subprocess
+import sys
+
+import mpmath as mp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from pipeline import kernels, model, solve_batch
+from pipeline.domain import INPUTS, pole_bound
+from pipeline.metrics import METRICS, _step_extrema, step_metrics, trajectory_metrics
+from tests.strategies import domain_cases, point_cases, via_cases
+
+#: Relative agreement of every value metric; times of the position extremes to this times t_s
+#: (golden section resolves a time only to ~sqrt(eps) of the peak's width).
+REL, TIME_REL = 1e-9, 1e-7
+#: Extrema the new path found beyond the reference's (verified genuine), for the record.
+IMPROVED: list = []
+
+
+def batch(cases):
+    p = {k: np.array([c.get(k, np.nan) for c in cases], float) for k in INPUTS}
+    return solve_batch(p)
+
+
+def terms_of(b):
+    p = b.inputs
+    return model.via_point_terms(p["q0"], b.S_v, p["final"], p["t_v"], p["t_s"], p["n"], p["a"],
+                                 p["n_v"], p["a_v"])
+
+
+def both(b, **kw):
+    """(reference, new) metrics of a batch."""
+    p = b.inputs
+    args = (p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
+    with np.errstate(all="ignore"):  # the reference may over/underflow at the domain's corners
+        ref = trajectory_metrics(b.profiles, *args, **kw)
+    return ref, step_metrics(terms_of(b), *args, **kw)
+
+
+def rounding_noise(b, i):
+    """The model's own rounding next to each extremum of case ``i``: the spread of its
+    derivative over +-32 ulps of the extremum's time (as :func:`pipeline.metrics._step_extrema`
+    finds it), shape (2 sides, 7 targets of :data:`pipeline.kernels.TARGETS`).
+
+    Where the step's derivatives cancel (a base within ~1e-8 of 1, near the pole) the float64
+    profile is noisy at ~1e-9: golden section picks the highest noise, Newton the root of the
+    (noisy) next derivative, both right to this noise."""
+    p = b.inputs
+    sub = b.subset(np.array([i]))
+    t_ext = _step_extrema(terms_of(sub), p["t_v"][i:i + 1], p["t_s"][i:i + 1], 501, 40)[0][0]
+    noise = np.zeros((2, 7))
+    jitter = 1.0 + 4 * np.finfo(float).eps * np.arange(-8, 9)
+    tv = p["t_v"][i] if np.isfinite(p["t_v"][i]) else p["t_s"][i]
+    for s, (side, lo, hi) in enumerate((("left", 0.0, tv), ("right", tv, p["t_s"][i]))):
+        for e, (k, _) in enumerate(kernels.TARGETS):
+            if np.isfinite(t_ext[s, e]):
+                t = np.clip(t_ext[s, e] * jitter, lo, hi)  # within the side: no jump at t_v
+                noise[s, e] = np.ptp(sub.profiles(t[None], side)[k, 0])
+    return noise
+
+
+#: The extrema (target indices of pipeline.kernels.TARGETS) each value metric is made of.
+MADE_OF = {"q_max": [0], "q_min": [1], "overshoot": [0, 1], "v_peak": [2], "a_peak": [3],
+           "j_peak": [4], "jerk_max": [5], "jerk_min": [6]}
+
+
+#: The direction in which each extremum metric is better (a larger max, a smaller min).
+BETTER = {"q_max": 1, "q_min": -1, "overshoot": 1, "v_peak": 1, "a_peak": 1, "j_peak": 1,
+          "jerk_max": 1, "jerk_min": -1}
+
+
+def genuine(b, i):
+    """Is every extremum the new path reports for case ``i`` the model's value at its reported
+    time (numpy profiles, to REL and the rounding noise there)?  Then a new extremum beyond the
+    reference's is a peak the reference missed between its samples, not an error."""
+    p = b.inputs
+    sub = b.subset(np.array([i]))
+    t_ext, y_ext = _step_extrema(terms_of(sub), p["t_v"][i:i + 1], p["t_s"][i:i + 1], 501, 40)[:2]
+    noise = rounding_noise(b, i)
+    for s, side in enumerate(("left", "right")):
+        for e, (k, sign) in enumerate(kernels.TARGETS):
+            t, y = t_ext[0, s, e], y_ext[0, s, e]
+            if not np.isfinite(t):
+                continue
+            v = sub.profiles(np.array([[t]]), side)[k, 0, 0]
+            v = abs(v) if sign == 0 else sign * v
+            if not abs(v - y) <= REL * abs(y) + 2 * noise[s, e]:
+                return False
+    return True
+
+
+def floor_i(floor, i):
+    return floor[i] if np.ndim(floor) else floor
+
+
+def mismatches(b, ref, new):
+    """Every metric where the new path differs from the reference: a list of (name, case, ref,
+    new).  Values to REL relative, plus the rounding of the sums they are made of (positions: the
+    terms' sizes; v, a at the end and the jumps, which cancel to ~0 by design: the peaks; every
+    value: the profile's own rounding noise there, :func:`rounding_noise`); continuity and sign
+    changes exactly; the time of a position extreme to TIME_REL * t_s, or the extreme attained
+    at both times (a plateau: the time is not unique)."""
+    p = b.inputs
+    q0, c, _, _, _ = terms_of(b)
+    size = np.abs(q0) + np.abs(c).sum(axis=1)
+    out = []
+    for k in METRICS:
+        r, n = ref[k], new[k]
+        if k in ("continuity", "sign_changes"):
+            bad = r != n
+        elif k.startswith("t_q_"):
+            bad = ~(np.abs(r - n) <= TIME_REL * p["t_s"])
+            value = k[2:]  # q_max, q_min: judged with the value below (a missed peak moves it)
+            better = BETTER[value] * (new[value] - ref[value]) > REL * np.abs(ref[value]) + 1e-13 * size
+            bad &= ~better
+            for i in np.flatnonzero(bad):
+                side = "right" if n[i] > p["t_v"][i] or r[i] > p["t_v"][i] else "left"
+                sub = b.subset(np.array([i]))
+                q = sub.profiles(np.array([[r[i], n[i]]]), side)[0, 0]
+                if abs(q[0] - q[1]) <= REL * abs(q[1]) + 1e-13 * size[i]:
+                    bad[i] = False
+        else:
+            floor = 1e-13 * size if k.startswith(("q_", "overshoot")) else 0.0
+            peak = {"v_end": "v_peak", "a_end": "a_peak", "dv_tv": "v_peak", "da_tv": "a_peak",
+                    "dj_tv": "j_peak"}.get(k)
+            if peak:
+                floor = 1e-12 * np.nan_to_num(new[peak])
+            with np.errstate(invalid="ignore"):
+                same = (np.abs(r - n) <= REL * np.abs(r) + floor) | (r == n)
+            bad = ~(same | (np.isnan(r) & np.isnan(n)))
+            base, _, side = k.rpartition("_") if k[-1] in "12" else (k, "", "")
+            for i in np.flatnonzero(bad):
+                if base in MADE_OF:
+                    noise = rounding_noise(b, i)[[int(side) - 1] if side else [0, 1]]
+                    bad[i] = abs(r[i] - n[i]) > REL * abs(r[i]) + floor_i(floor, i) \
+                        + 2 * noise[:, MADE_OF[base]].max()
+                    if bad[i] and BETTER[base] * (n[i] - r[i]) > 0 and genuine(b, i):
+                        bad[i] = False  # a peak the reference missed between its samples
+                        IMPROVED.append((k, {key: float(v[i]) for key, v in p.items()}, r[i], n[i]))
+        out += [(k, int(i), r[i], n[i]) for i in np.flatnonzero(bad)]
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.05, 0.95), st.floats(0.2, 20.0), st.floats(1.05, 300.0), st.floats(0.05, 8.0))
+def test_the_fourth_and_fifth_derivatives_match_40_digit_differentiation(x, T, m, gap):
+    """``unit_step(order=5)`` against mpmath differentiation of ``P`` (docs/model.md, eq. of §2)."""
+    b = float(pole_bound(T)) - gap
+    t = x * T
+    mp.mp.dps = 40
+    Tm, mm, bm = mp.mpf(T), mp.mpf(m), mp.mpf(b)
+
+    def P(s):
+        return mm ** (s - Tm) * abs(mm**Tm - mm**bm) / abs(mm ** (s + Tm / s - 1) - mm**bm)
+
+    ours = model.unit_step(t, T, m, b, order=5)
+    exact = [float(mp.diff(P, mp.mpf(t), k)) for k in range(6)]
+    rate = np.log(m) * (1 + T / t**2) + 1 / t  # the scale of d/dt log P: floor at a zero crossing
+    for k in range(6):
+        assert abs(ours[k] - exact[k]) <= 1e-10 * abs(exact[k]) + 1e-14 * exact[0] * rate**k, k
+
+
+def test_unit_step_orders_up_to_3_are_unchanged():
+    t = np.linspace(0.0, 2.0, 101)
+    five = model.unit_step(t, 1.5, 1.91, 0.8734, order=5)
+    assert np.array_equal(model.unit_step(t, 1.5, 1.91, 0.8734, order=3), five[:4])
+    with pytest.raises(ValueError, match="order = 6"):
+        model.unit_step(t, 1.5, 1.91, 0.8734, order=6)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(st.one_of(via_cases(), point_cases()), min_size=1, max_size=4))
+def test_kernel_profiles_equal_the_numpy_model_on_both_sides(cases):
+    b = batch(cases)
+    p = b.inputs
+    q0, c, T, m, bb = terms_of(b)
+    L, C = np.log(m), model.log_step_norm(T, m, bb)
+    tv = np.where(np.isnan(p["t_v"]), p["t_s"], p["t_v"])
+    t = np.concatenate([np.linspace(0.0, 1.0, 41)[None] * tv[:, None],
+                        tv[:, None] + np.linspace(0.0, 1.0, 41)[None] * (p["t_s"] - tv)[:, None]],
+                       axis=1)
+    right = np.where(np.isnan(p["t_v"]), -1.0, tv)  # point to point has no knot
+    for side, knot in (("left", np.full(len(cases), -1.0)), ("right", right)):
+        ref = b.profiles(t, side, order=5)
+        got = kernels.profile(t, q0, c, T, L, bb, C, knot, 5)
+        scale = np.abs(ref).max(axis=2, keepdims=True)
+        assert np.all(np.abs(got - ref) <= 1e-12 * np.abs(ref) + 1e-13 * scale)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.one_of(via_cases(), point_cases()), min_size=20, max_size=40))
+def test_new_metrics_equal_the_reference_on_random_cases(cases):
+    b = batch(cases)
+    assert mismatches(b, *both(b)) == []
+
+
+@settings(max_examples=8, deadline=None)
+@given(st.lists(domain_cases(), min_size=30, max_size=30))
+def test_new_metrics_equal_the_reference_across_the_numerical_domain(cases):
+    b = batch(cases)
+    b = b.subset(b.status == "exact")
+    assert mismatches(b, *both(b)) == []
+
+
+@pytest.mark.slow
+def test_new_metrics_equal_the_reference_on_10000_random_cases():
+    """Issue 12's acceptance: 10,000 cases, half ordinary (via_cases), half anywhere in the
+    numerical domain (domain_cases, the solver's `exact` ones)."""
+    found, seen = [], []
+
+    @settings(max_examples=250, deadline=None, database=None,
+              suppress_health_check=[HealthCheck.large_base_example, HealthCheck.data_too_large,
+                                     HealthCheck.too_slow])
+    @given(st.lists(via_cases(), min_size=20, max_size=20),
+           st.lists(domain_cases(), min_size=20, max_size=20))
+    def check(ordinary, extreme):
+        b = batch(ordinary + extreme)
+        b = b.subset(b.status == "exact")
+        seen.append(b.S_v.size)
+        found.extend(mismatches(b, *both(b)))
+
+    check()
+    assert sum(seen) >= 9000  # 10,000 drawn, the `exact` ones compared
+    assert found == []
+
+
+def _high_precision_extremum(case, S_v, k, sign, lo, hi, side):
+    """max of ``sign * S^(k)`` (|S^(k)| for sign 0) on [lo, hi]: a dense float64 grid for the
+    bracket, then 40-digit arithmetic (mpmath differentiation of the closed form, a root of
+    ``S^(k+1)`` or the bracket's ends)."""
+    b = batch([case])
+    t = np.unique(np.concatenate([np.linspace(lo, hi, 20001), hi * np.geomspace(1e-7, 1, 2001)]))
+    t = t[(t >= lo) & (t <= hi)]
+    y = b.profiles(t[None], side)[k, 0]
+    y = np.abs(y) if sign == 0 else sign * y
+    i = int(np.argmax(y))
+    mp.mp.dps = 40
+    f = {key: mp.mpf(case[key]) for key in INPUTS}
+    Sv = mp.mpf(S_v)
+
+    def P(s, T, m, bb):
+        if s <= 0:
+            return mp.mpf(0)  # held at 0 before t = 0
+        return m ** (s - T) * abs(m**T - m**bb) / abs(m ** (s + T / s - 1) - m**bb)
+
+    def S(s):
+        via = (Sv - f["q0"]) * P(s, f["t_v"], f["n_v"], f["a_v"]) if side == "left" else Sv - f["q0"]
+        return f["q0"] + via + (f["final"] - Sv) * P(s, f["t_s"], f["n"], f["a"])
+
+    def score(s):
+        v = mp.diff(S, s, k)
+        return abs(v) if sign == 0 else sign * v
+
+    a, z = mp.mpf(t[max(i - 1, 0)]), mp.mpf(t[min(i + 1, t.size - 1)])
+    best = max(score(a), score(z))
+    try:
+        r = mp.findroot(lambda s: mp.diff(S, s, k + 1), (a, z), solver="anderson")
+        if a <= r <= z:
+            best = max(best, score(r))
+    except (ValueError, ZeroDivisionError):
+        pass
+    return float(best)
+
+
+@settings(max_examples=6, deadline=None)
+@given(via_cases(t_s=st.floats(0.5, 10.0)))
+def test_new_peaks_hold_against_a_dense_high_precision_reference(case):
+    b = batch([case])
+    m = step_metrics(terms_of(b), [case["t_v"]], [case["t_s"]], [case["q0"]], [case["via"]],
+                     [case["final"]])
+    sides = {1: (0.0, case["t_v"], "left"), 2: (case["t_v"], case["t_s"], "right")}
+    for s, (lo, hi, side) in sides.items():
+        for k, name in ((1, "v"), (2, "a"), (3, "j")):
+            exact = _high_precision_extremum(case, b.S_v[0], k, 0, lo, hi, side)
+            assert m[f"{name}_peak_{s}"][0] == pytest.approx(exact, rel=1e-10)
+
+
+#: A design found during a search (tests/test_metrics.py): q starts flat at q0 = 0, dips, and
+#: comes back up to 3.07e-7 above q0 between two samples.
+HIDDEN = {"q0": 0.0, "via": -4.921875, "final": -9.84375, "t_v": 5.125, "t_s": 25.224609375,
+          "n_v": 1.5812482098916525, "a_v": 1.4084814647557478, "n": 1.086064563852084,
+          "a": -13.871730916330897}
+#: A base near 1: a narrow jerk spike within t ~ t_v ln n_v of 0 (docs/model.md, §10).
+SPIKE = {"q0": 0.0, "via": 90.0, "final": 60.0, "t_v": 1.0, "t_s": 2.5, "n_v": 1.0086,
+         "a_v": 0.5, "n": 2.0, "a": 1.2}
+
+
+@pytest.mark.parametrize("case", [HIDDEN, SPIKE], ids=["hidden-overshoot", "jerk-spike"])
+def test_the_regression_cases_equal_the_reference_and_brute_force(case):
+    b = batch([case])
+    ref, new = both(b)
+    assert mismatches(b, ref, new) == []
+    t = np.unique(np.concatenate([np.linspace(0.0, case["t_v"], 400_001),
+                                  np.geomspace(1e-9 * case["t_v"], case["t_v"], 40_001)]))
+    Y = b.profiles(t[None], "left")[:, 0]
+    assert new["overshoot_1"][0] >= max(0.0, Y[0].max() - max(case["q0"], case["via"]))
+    assert new["j_peak_1"][0] >= np.abs(Y[3]).max() * (1 - 1e-9)
+    assert new["j_peak_1"][0] <= np.abs(Y[3]).max() * (1 + 1e-6)
+
+
+def test_point_to_point_and_mixed_batches():
+    cases = [dict(q0=0.0, final=4.0, t_s=3.0, n=2.0, a=0.0),
+             dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=81.7467, a=2.4, n_v=1.91,
+                  a_v=0.8734)]
+    b = batch(cases)
+    ref, new = both(b)
+    assert mismatches(b, ref, new) == []
+    assert np.isnan(new["v_peak_2"][0]) and new["continuity"][0] == "-"
+    assert new["continuity"][1] == "C1"
+
+
+def test_python_m_pipeline_help_and_importing_the_metrics_do_not_import_numba():
+    code = ("import sys, runpy; sys.argv = ['pipeline', '--help']\n"
+            "try:\n    runpy.run_module('pipeline', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "import pipeline.metrics, pipeline.design.evaluation\n"
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
+def _metrics_in_worker(cases):
+    b = batch(cases)
+    return both(b)[1]
+
+
+def test_forked_workers_use_the_parents_compiled_kernel():
+    kernels.warm_up()
+    chunks = [[dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=n, a=2.4, n_v=1.91,
+                    a_v=0.8734)] for n in (10.0, 40.0, 81.7467)]
+    with multiprocessing.get_context("fork").Pool(2) as pool:
+        got = pool.map(_metrics_in_worker, chunks)
+    for cases, m in zip(chunks, got, strict=True):
+        want = _metrics_in_worker(cases)
+        assert all(np.array_equal(m[k], want[k]) for k in METRICS)
