@@ -149,9 +149,11 @@ def sweep(n_cases: int) -> None:
 
 def designs(n_designs: int = 6) -> None:
     """Designs per second for single-joint goal sets; time to a 100-point front; a motion."""
+    from pipeline import kernels
     from pipeline.design import Goals, design, design_motion, pareto_front
     from pipeline.robots import load_robot
 
+    kernels.warm_up()  # the compiled metrics, loaded once (as the runner does before forking)
     fig8 = {"q0": 30.0, "via": 180.0, "final": 120.0, "t_v": 1.5, "t_s": 3.0}
     rng = np.random.default_rng(1)
     problems = [{**fig8, "via": float(v)} for v in rng.uniform(60.0, 200.0, n_designs)]

@@ -21,12 +21,13 @@ from .baselines.case import baseline_cases
 from .baselines.columns import baseline_columns, nan_metrics
 from .baselines.registry import BASELINES
 from .baselines.result import recording_times
-from .design.rows import DESIGN_RESULTS, ROBOT_RESULTS, expand_designs
+from .design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_designs
 from .domain import INPUTS
 from .errors import one_line
 from .limits import shortest_duration
 from .metrics import METRICS
 from .recording import CaseRecording, recording_problem, write_chunk_recording
+from .recording.signals import joint_series_text, joint_signals
 from .solvers import solve_batch
 from .study import KINDS
 
@@ -282,19 +283,29 @@ def _checked_metrics(status, message, m, via):
 
 def _recordings(group, rows, b, profiles, per_case):
     """The :class:`pipeline.recording.CaseRecording` of each case: the homotopy's profiles
-    (``profiles``: arrays over the group) and each baseline's (``per_case``: one per case)."""
+    (``profiles``: arrays over the group) and each baseline's (``per_case``: one per case); a
+    robot study's joints are named by joint and carry their torques and tracking errors."""
     info_cols = ["label", "series", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
                  "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity"]
     out = []
     infos = rows[[k for k in info_cols if k in rows]].to_dict("records")  # one pass, not per cell
+    robot = JOINT_SERIES in rows  # a robot study's joints: named by joint, with their signals
     for i, info in enumerate(infos):
         prof = {name: (t[i], Y[:, i]) for name, (t, Y) in profiles.items()
                 if np.all(np.isfinite(Y[:, i]))}  # an infeasible case has no profile
         for name, profs in per_case.items():
             if profs[i] is not None:
                 prof[name] = profs[i]
+        signals = {}
+        if robot:
+            info["series"] = joint_series_text(info.get("series"), rows["joint_name"].iloc[i],
+                                               rows["problem_id"].iloc[i])
+            series = rows[JOINT_SERIES].iloc[i]
+            if isinstance(series, dict):
+                signals = joint_signals(series, float(rows["joint_tau_max"].iloc[i]),
+                                        int(rows["samples"].iloc[i]))
         out.append(CaseRecording(case_id=str(group["case_id"].iloc[i]), info=info,
-                                 profiles=prof, trace=b.traces[i]))
+                                 profiles=prof, trace=b.traces[i], signals=signals))
     return out
 
 

@@ -278,6 +278,54 @@ def test_blueprint_optional(tmp_path: Path) -> None:
     assert RrdReader(path).blueprints() == []
 
 
+def _robot_cases(rng: np.random.Generator, k: int = 3) -> list[R.CaseRecording]:
+    """k joints of one motion: shared times per method, torques and tracking errors."""
+    t = {"homotopy": _times(rng, 120), "toppra": np.repeat(_times(rng, 40), 2)}  # toppra: jumps
+    cases = []
+    for j in range(k):
+        sig = {"torque": {m: (tt, rng.normal(scale=30.0, size=tt.size)) for m, tt in t.items()},
+               "tracking_error": {"homotopy": (t["homotopy"], rng.normal(scale=1e-4, size=120))}}
+        sig["torque"]["tau_max"] = (np.array([0.0, 2.0]), np.full(2, 87.0))
+        cases.append(R.CaseRecording(f"m-j{j}", {"series": f"joint{j}"}, {}, None, sig))
+    return cases
+
+
+def test_robot_signals_round_trip_in_one_batch_per_method_and_get_the_robot_tabs(tmp_path: Path) -> None:
+    cases = _robot_cases(np.random.default_rng(5))
+    path = R.write_chunk_recording(tmp_path / "robot.rrd", RID, cases)
+    R.verify(path)
+    batches, _ = R.read_batches(path)
+    assert sorted((b.quantity, b.method, len(b.case_ids)) for b in batches) == [
+        ("torque", "homotopy", 3), ("torque", "tau_max", 3), ("torque", "toppra", 3),
+        ("tracking_error", "homotopy", 3)]
+    for b in batches:
+        assert b.entity.startswith(f"/{b.quantity}/{b.method}/")
+        assert b.names == [f"{b.method} joint{j}" for j in range(3)]
+        for j, case in enumerate(cases):
+            t, y = case.signals[b.quantity][b.method]
+            assert b.index.tolist() == (t * 1e9).astype("timedelta64[ns]").astype(np.int64).tolist()
+            assert b.values[:, j].tolist() == y.astype(np.float32).astype(np.float64).tolist()
+    # the robot tabs only where there are signals: the plain layout stays as it was
+    assert os.path.getsize(path) > os.path.getsize(
+        R.write_chunk_recording(tmp_path / "plain.rrd", RID, [
+            R.CaseRecording(c.case_id, c.info, c.profiles, None) for c in cases]))
+    assert [c.name for c in R.default_blueprint(robot=True).root_container.contents] == [
+        "profiles", "convergence", "torques", "tracking"]
+    assert [c.name for c in R.default_blueprint().root_container.contents] == ["profiles", "convergence"]
+
+
+def test_a_signal_must_be_a_known_quantity_with_one_row(tmp_path: Path) -> None:
+    case = _robot_cases(np.random.default_rng(6), 1)[0]
+    case.signals["speed"] = case.signals.pop("tracking_error")
+    with pytest.raises(ValueError, match="signal 'speed' is not one of torque, tracking_error"):
+        R.write_chunk_recording(tmp_path / "x.rrd", RID, [case])
+    case = _robot_cases(np.random.default_rng(6), 1)[0]
+    t, y = case.signals["torque"]["homotopy"]
+    case.signals["torque"]["homotopy"] = (t, np.stack([y, y]))
+    assert "must have shape" in R.recording_problem(case)
+    assert list(tmp_path.iterdir()) == []
+
+
 # --------------------------------------------------------------------------------------------
 # Errors
 

@@ -84,6 +84,11 @@ class MotionDesign:
         bound.
     ruckig : JointJerkResult or None
         ruckig's jerk-limited multi-DOF motion through the via pose.
+    dynamics : dict
+        Method (:data:`DYNAMICS_METHODS`) to its :class:`pipeline.dynamics.TorqueSummary`, whose
+        ``tau`` (dof, m) is sampled at ``torque_times[method]`` (m,).
+    tracking : dict
+        Method to its :class:`pipeline.simulation.Tracking` (``t``, ``error``: the series).
     """
 
     t_v: float
@@ -97,6 +102,7 @@ class MotionDesign:
     toppra_torque: object = None
     ruckig: object = None
     dynamics: dict = field(default_factory=dict)
+    torque_times: dict = field(default_factory=dict)
     dynamics_status: str = "none: the robot file has no dynamic model"
     dynamics_seconds: float = math.nan
     tracking: dict = field(default_factory=dict)
@@ -250,7 +256,8 @@ def retimed_profiles(result):
 def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesign:
     """Joint torques of every trajectory of a designed motion (:data:`DYNAMICS_METHODS`) and the
     torque-limited retiming of its path; fills ``m.dynamics`` (method -> TorqueSummary, missing
-    where that trajectory failed), ``m.toppra_torque``, ``m.dynamics_status`` and its cost.
+    where that trajectory failed) and its sample times ``m.torque_times``, ``m.toppra_torque``,
+    ``m.dynamics_status`` and its cost.
 
     Never raises: a missing or bad dynamic model is ``dynamics_status = "error: ..."``.
     """
@@ -275,6 +282,7 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     m.dynamics = {name: torque_summary(arm, t, P, robot.tau_max, robot.tau_rate_max,
                                        rate_every=RATE_EVERY if name.startswith("toppra") else 1)
                   for name, (t, P) in trajectories.items()}
+    m.torque_times = {name: t for name, (t, _) in trajectories.items()}
     m.dynamics_status = "ok"
     m.dynamics_seconds = time.perf_counter() - t0
     if robot.has_control:

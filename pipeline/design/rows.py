@@ -22,7 +22,8 @@ from .goals import Goals
 from .motion import DYNAMICS_METHODS, design_motion
 from .search import design
 
-__all__ = ["DESIGN_RESULTS", "DYNAMICS_RESULTS", "TRACKING_RESULTS", "ROBOT_RESULTS", "expand_designs"]
+__all__ = ["DESIGN_RESULTS", "DYNAMICS_RESULTS", "TRACKING_RESULTS", "ROBOT_RESULTS", "JOINT_SERIES",
+           "expand_designs"]
 
 #: Columns of design studies: each problem (a study case) becomes its reference row (the
 #: shapes given, if any), its best design and the points of its front, sharing ``problem_id``.
@@ -47,6 +48,10 @@ ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_m
                  "robot_toppra_torque_status", "robot_dynamics_status", "robot_dynamics_seconds",
                  *DYNAMICS_RESULTS, "joint_kp", "joint_kd", "robot_tracking_status",
                  "robot_tracking_seconds", *TRACKING_RESULTS)
+#: A robot study's joint rows carry this column until they are recorded: the joint's series,
+#: ``{"torque": {method: (t, tau_j)}, "tracking_error": {method: (t, e_j)}}`` (the motion's
+#: arrays, not copies). It is not a results column (the shards leave it out).
+JOINT_SERIES = "joint_series"
 
 
 def _shared_goals(row) -> dict:
@@ -140,6 +145,14 @@ def _joint_torque_columns(m, robot, j) -> dict:
     return out
 
 
+def _joint_series(m, j) -> dict:
+    """Joint ``j``'s torque and tracking-error series of every trajectory of the motion."""
+    out = {"torque": {name: (m.torque_times[name], summary.tau[j])
+                      for name, summary in m.dynamics.items()},
+           "tracking_error": {name: (run.t, run.error[j]) for name, run in m.tracking.items()}}
+    return {k: v for k, v in out.items() if v}
+
+
 def _motion_rows(row) -> list[dict]:
     """One row per joint of a robot study's motion (:func:`pipeline.design.motion.design_motion`)."""
     robot = load_robot(row["robot"])
@@ -161,6 +174,7 @@ def _motion_rows(row) -> list[dict]:
                           joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
                           joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion,
                           **_joint_torque_columns(m, robot, j))
+        r[JOINT_SERIES] = _joint_series(m, j)
         r["label"] = robot.joint_names[j]
         r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
         if m.status != "optimal" and d.status == "optimal":

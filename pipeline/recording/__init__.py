@@ -11,6 +11,7 @@ Modules:
 - :mod:`.entities`: what a file holds (:class:`CaseRecording`), the entity layout, series names,
   colours, info text;
 - :mod:`.batches`: the column batches (k series of one entity) written, read back and cut;
+- :mod:`.signals`: a robot joint's torques, their limits and tracking errors, thinned;
 - :mod:`.write`: :func:`write_chunk_recording`, the inputs checked (:func:`recording_problem`),
   then logged in column batches;
 - :mod:`.streams`: the one Rerun stream per process and thread, switched from file to file;
@@ -28,9 +29,13 @@ from .blueprint import default_blueprint
 from .entities import (
     APP_ID,
     DERIVATIVES,
+    LIMIT_METHODS,
     METHOD_COLORS,
     METHODS,
+    ROBOT_COLORS,
     SHADE_RANGE,
+    SIGNAL_UNITS,
+    SIGNALS,
     TRACE_QUANTITIES,
     CaseRecording,
     case_shades,
@@ -51,8 +56,12 @@ from .write import MAX_TIME, recording_problem, write_chunk_recording
 __all__ = [
     "APP_ID",
     "DERIVATIVES",
+    "SIGNALS",
+    "SIGNAL_UNITS",
+    "LIMIT_METHODS",
     "METHODS",
     "METHOD_COLORS",
+    "ROBOT_COLORS",
     "TRACE_QUANTITIES",
     "SHADE_RANGE",
     "CaseRecording",

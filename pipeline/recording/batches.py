@@ -4,11 +4,12 @@ A :class:`Batch` is what one series entity holds (:mod:`.entities` has the layou
 column of its rows and an ``(rows, k)`` array, column ``j`` the series of case ``case_ids[j]``
 on rows ``first[j] : first[j] + count[j]`` (NaN elsewhere: traces of different lengths share a
 batch).  An :class:`InfoBatch` holds a file's info texts.  The writer makes them from cases
-(:func:`profile_batches`, :func:`trace_batches`, :func:`info_batch`), the reader rebuilds them
+(:func:`profile_batches`, :func:`signal_batches`, :func:`trace_batches`,
+:func:`info_batch`), the reader rebuilds them
 from a file, and :func:`subset` keeps some cases of one, so that a subset file has the same
 layout as a run's files.
 
-Profile values are rounded to float32 (24-bit significand, 6e-8 relative: far below a pixel
+Profile and signal values are rounded to float32 (24-bit significand, 6e-8 relative: far below a pixel
 of any plot) and stored as Rerun's float64 scalars, where the zero low bits compress (LZ4):
 about 5 bytes a sample instead of 8.  Traces keep float64 (a converging ``S_v`` differs in its
 last digits).  The results tables keep every value in float64.
@@ -36,7 +37,7 @@ from .entities import (
     trace_entity,
 )
 
-__all__ = ["Batch", "InfoBatch", "profile_batches", "trace_batches", "info_batch", "subset",
+__all__ = ["Batch", "InfoBatch", "profile_batches", "signal_batches", "trace_batches", "info_batch", "subset",
            "subset_info", "float32_values"]
 
 #: Traces whose lengths are within this factor share a batch (bounds the NaN padding).
@@ -50,8 +51,9 @@ class Batch:
     Attributes
     ----------
     kind : {"profile", "trace"}
+        On timeline ``time`` (profiles and a robot's signals) or ``iteration`` (traces).
     quantity : str
-        A derivative (profiles) or a trace quantity.
+        A derivative or a signal (profiles), or a trace quantity.
     method : str
         The method (traces: :data:`TRACE_METHOD`).
     key : str
@@ -134,6 +136,24 @@ def _shades(cases: Sequence[CaseRecording]) -> np.ndarray:
     return case_shades(len(cases), cases[0].case_id if cases else "")
 
 
+def _group_by_times(items) -> dict[tuple, tuple[np.ndarray, list]]:
+    """``(key, j, t, y)`` items grouped by key and sample times to the nanosecond (what the
+    recording holds): ``{(key, ns bytes): (ns, [(j, y), ...])}``."""
+    groups: dict[tuple, tuple[np.ndarray, list]] = {}
+    for key, j, t, y in items:
+        ns = _nanoseconds(t)
+        groups.setdefault((key, ns.tobytes()), (ns, []))[1].append((j, y))
+    return groups
+
+
+def _series_of(cases, shades, method, members) -> tuple[list[str], list[str], np.ndarray]:
+    """Case ids, legend names and colours of the series of ``method`` for cases ``members``."""
+    ids = [cases[j].case_id for j in members]
+    names = [series_name(method, cases[j].case_id, cases[j].info) for j in members]
+    colors = np.array([series_color(method, shades[j]) for j in members], dtype=np.uint8)
+    return ids, names, colors
+
+
 def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) -> list[Batch]:
     """One batch per method, derivative and set of sample times.
 
@@ -142,25 +162,37 @@ def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) ->
     recording holds) and their profiles have as many derivatives.
     """
     shades = _shades(cases)
-    groups: dict[tuple, list[int]] = {}
-    times: dict[tuple, np.ndarray] = {}
-    for j, profs in enumerate(profiles):
-        for method, (t, y) in profs.items():
-            ns = _nanoseconds(t)
-            key = (method, y.shape[0], ns.tobytes())
-            groups.setdefault(key, []).append(j)
-            times[key] = ns
+    items = [((method, y.shape[0]), j, t, y) for j, profs in enumerate(profiles)
+             for method, (t, y) in profs.items()]
     out = []
-    for (method, rows, _), members in groups.items():
-        ids = [cases[j].case_id for j in members]
-        names = [series_name(method, cases[j].case_id, cases[j].info) for j in members]
-        colors = np.array([series_color(method, shades[j]) for j in members], dtype=np.uint8)
-        stacked = float32_values(np.stack([profiles[j][method][1] for j in members], axis=2))
-        index = times[(method, rows, _)]
+    for ((method, rows), _), (index, cols) in _group_by_times(items).items():
+        members = [j for j, _ in cols]
+        ids, names, colors = _series_of(cases, shades, method, members)
+        stacked = float32_values(np.stack([y for _, y in cols], axis=2))
         k = len(members)
         for d in range(rows):
             out.append(Batch("profile", DERIVATIVES[d], method, ids[0], index, stacked[d], ids,
                              names, colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
+    return out
+
+
+def signal_batches(cases: Sequence[CaseRecording], signals: Sequence[dict]) -> list[Batch]:
+    """One batch per signal (:data:`pipeline.recording.entities.SIGNALS`), method and set of
+    sample times (a robot motion's joints: one batch of ``dof`` series), float32 as profiles.
+
+    ``signals[j]`` is case ``j``'s checked ``{quantity: {method: (t, y)}}``.
+    """
+    shades = _shades(cases)
+    items = [((quantity, method), j, t, y) for j, sig in enumerate(signals)
+             for quantity, methods in sig.items() for method, (t, y) in methods.items()]
+    out = []
+    for ((quantity, method), _), (index, cols) in _group_by_times(items).items():
+        members = [j for j, _ in cols]
+        ids, names, colors = _series_of(cases, shades, method, members)
+        k = len(members)
+        out.append(Batch("profile", quantity, method, ids[0], index,
+                         float32_values(np.stack([y for _, y in cols], axis=1)), ids, names,
+                         colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
     return out
 
 

@@ -1,4 +1,5 @@
-"""The viewer's default layout, embedded in every file: two tabs, one per timeline."""
+"""The viewer's default layout, embedded in every file: two tabs, one per timeline (and two more,
+torques and tracking errors, in a robot study's files)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import uuid
 
 import rerun.blueprint as rrb
 
-from .entities import DERIVATIVES, TRACE_QUANTITIES
+from .entities import DERIVATIVES, SIGNAL_UNITS, TRACE_QUANTITIES
 
 __all__ = ["default_blueprint"]
 
@@ -32,7 +33,12 @@ def _fix_ids(container: rrb.Container, prefix: str = "root") -> None:
             sub.id = uuid.uuid5(_BLUEPRINT_NAMESPACE, name)
 
 
-def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
+#: The robot tabs: signal, tab name, view title.
+_ROBOT_TABS = (("torque", "torques", "joint torque tau_i, limits ±tau_max"),
+               ("tracking_error", "tracking", "tracking error e_i = q_ref,i - q_i"))
+
+
+def default_blueprint(tab: str = "profiles", *, robot: bool = False) -> rrb.Blueprint:
     """The default layout: two tabs, one per timeline.
 
     Tab "profiles" (timeline ``time``): a 2×2 grid of time-series views, one per derivative
@@ -48,17 +54,26 @@ def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
     markdown table at ``/info/<batch>`` (select it to read it): a text-document view shows one
     document only, so the list uses the one-line text logs.
 
+    With ``robot`` (a robot study's files), two more tabs on timeline ``time``: "torques"
+    (``/torque/**``: a series per method and joint named ``<method> <joint>``, and each joint's
+    limits ``tau_max``, ``-tau_max`` as constant lines) and "tracking" (``/tracking_error/**``),
+    each one view with its legend next to the case list.  Other files keep the two tabs.
+
     Parameters
     ----------
-    tab : {"profiles", "convergence"}, optional
-        The tab shown first, and the time panel's timeline accordingly.
+    tab : {"profiles", "convergence", "torques", "tracking"}, optional
+        The tab shown first, and the time panel's timeline accordingly (the last two with
+        ``robot`` only).
+    robot : bool, optional
+        Add the robot tabs.
 
     Returns
     -------
     rerun.blueprint.Blueprint
     """
-    if tab not in ("profiles", "convergence"):
-        raise ValueError(f"tab must be 'profiles' or 'convergence', got {tab!r}")
+    tabs = ["profiles", "convergence", *(name for _, name, _ in _ROBOT_TABS if robot)]
+    if tab not in tabs:
+        raise ValueError(f"tab must be one of {', '.join(map(repr, tabs))}, got {tab!r}")
     # The series colours are the same in the four views: one legend (position's) is the key;
     # legends are toggled in the selection panel.
     legend = rrb.PlotLegend(corner="RightTop", visible=True)
@@ -81,6 +96,16 @@ def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
         )
         for q in TRACE_QUANTITIES
     ]
+    robot_tabs = [
+        rrb.Horizontal(
+            rrb.TimeSeriesView(origin=f"/{signal}", contents="$origin/**",
+                               name=f"{title} ({SIGNAL_UNITS[signal]})", plot_legend=legend),
+            rrb.TextLogView(origin="/info", contents="$origin/**", name=f"cases ({name})"),
+            column_shares=[3, 1],
+            name=name,
+        )
+        for signal, name, title in _ROBOT_TABS if robot
+    ]
     root = rrb.Tabs(
         rrb.Horizontal(
             rrb.Grid(*profiles, grid_columns=2),
@@ -94,13 +119,14 @@ def default_blueprint(tab: str = "profiles") -> rrb.Blueprint:
             column_shares=[3, 1],
             name="convergence",
         ),
-        active_tab=0 if tab == "profiles" else 1,
+        *robot_tabs,
+        active_tab=tabs.index(tab),
         name="iostv-hf",
     )
     _fix_ids(root)
     return rrb.Blueprint(
         root,
-        rrb.TimePanel(timeline="time" if tab == "profiles" else "iteration", state="collapsed"),
+        rrb.TimePanel(timeline="iteration" if tab == "convergence" else "time", state="collapsed"),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
         auto_layout=False,

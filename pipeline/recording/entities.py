@@ -9,6 +9,12 @@ quantity comes first::
     /velocity/<method>/<batch>        per case of the batch; static SeriesLines (a name and a
     /acceleration/<method>/<batch>    colour per series) and AnyValues ``case_id`` (the series'
     /jerk/<method>/<batch>            cases, in order)
+    /torque/<method>/<batch>          robot studies (:data:`SIGNALS`): joint torques (N m) and
+    /tracking_error/<method>/<batch>  the simulated arm's tracking errors (rad) on timeline
+                                      "time", a series per joint case; methods the motion's
+                                      trajectories (:data:`pipeline.design.motion.DYNAMICS_METHODS`)
+                                      and, under /torque, the limits ``tau_max``, ``-tau_max``
+                                      (:data:`LIMIT_METHODS`: two samples, a constant line)
     /convergence/<quantity>/<batch>   Scalars on timeline "iteration" (sequence), quantities
                                       S_v, zeta, zeta_v, residual, log10_abs_residual; static
                                       SeriesLines, AnyValues ``case_id``, ``first``, ``count``
@@ -43,7 +49,8 @@ import rerun as rr
 
 from ..baselines import registry
 
-__all__ = ["APP_ID", "DERIVATIVES", "METHODS", "METHOD_COLORS", "TRACE_QUANTITIES", "TRACE_COLUMNS",
+__all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", "METHODS",
+           "METHOD_COLORS", "ROBOT_COLORS", "TRACE_QUANTITIES", "TRACE_COLUMNS",
            "TRACE_METHOD", "SHADE_RANGE", "CaseRecording", "path_part", "unescape_part",
            "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
            "case_shades", "series_color", "series_text", "series_name", "info_cells", "info_line"]
@@ -54,11 +61,28 @@ APP_ID = "iostv-hf"
 DERIVATIVES = ("position", "velocity", "acceleration", "jerk")
 """Names of the rows of a profile ``Y`` (shape ``(4, M)``), and top-level entity of each."""
 
+SIGNALS = ("torque", "tracking_error")
+"""Series of a robot motion's joints besides their profiles (:attr:`CaseRecording.signals`), each
+the top-level entity of its own tab."""
+
+SIGNAL_UNITS = {"torque": "N m", "tracking_error": "rad"}
+"""Units of :data:`SIGNALS`."""
+
+LIMIT_METHODS = ("tau_max", "-tau_max")
+"""The torque limits, recorded as two more "methods" of ``torque``: each joint's ±tau_max."""
+
 METHODS = tuple(name for name, m in registry.METHODS.items() if m.profile)
 """The methods with profiles, in legend order (the registry's, without duration-only ones)."""
 
 METHOD_COLORS: dict[str, tuple[int, int, int]] = {name: registry.color(name) for name in METHODS}
 """One hue per method: every series of the method is a shade of it (:func:`series_color`)."""
+
+ROBOT_COLORS: dict[str, tuple[int, int, int]] = {
+    "toppra": registry.color("toppra_path"), "toppra_torque": (188, 189, 34),
+    **{name: (64, 64, 64) for name in LIMIT_METHODS}}
+"""A robot motion's trajectories that are not in the registry, and the torque limits: toppra's
+multi-DOF retiming has the colour of toppra on the same path, its torque-limited variant its own
+(tab10's olive), the limits dark grey."""
 
 TRACE_QUANTITIES = ("S_v", "zeta", "zeta_v", "residual", "log10_abs_residual")
 """Entities under ``/convergence``: the trace columns and ``log10(|residual|)``."""
@@ -100,12 +124,16 @@ class CaseRecording:
     trace : pandas.DataFrame or None
         Fixed-point convergence trace with columns ``i, S_v, zeta, zeta_v, residual``
         (``i`` consecutive integer iteration numbers), or None.
+    signals : dict[str, dict[str, tuple[numpy.ndarray, numpy.ndarray]]]
+        A robot joint's series (:data:`SIGNALS`): quantity to method to ``(t, y)``, both of shape
+        ``(M,)`` (:mod:`.signals` makes them from a motion's trajectories).
     """
 
     case_id: str
     info: dict[str, object] = field(default_factory=dict)
     profiles: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     trace: pd.DataFrame | None = None
+    signals: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
 
 
 # --------------------------------------------------------------------------------------------
@@ -186,7 +214,7 @@ def series_name(method: str, case_id: str, info: dict) -> str:
 
 def method_color(method: str) -> tuple[int, int, int]:
     """The method's registry color; a stable palette color for a method not recorded there."""
-    known = METHOD_COLORS.get(method)
+    known = METHOD_COLORS.get(method) or ROBOT_COLORS.get(method)
     if known is not None:
         return known
     return _EXTRA_PALETTE[zlib.crc32(method.encode()) % len(_EXTRA_PALETTE)]
@@ -252,6 +280,8 @@ def info_cells(case: CaseRecording) -> tuple[str, dict[str, str]]:
             parts.append(f"{key}={line}")
     methods = ", ".join(case.profiles) or "none"
     cells["methods recorded"] = methods
+    if case.signals:
+        cells["signals recorded"] = ", ".join(case.signals)
     if case.trace is not None:
         cells["trace iterations"] = str(len(case.trace))
     head = f"{text} | case {case.case_id}"

@@ -13,7 +13,7 @@ from .batches import subset, subset_info
 from .entities import APP_ID
 from .read import Paths, read_batches, recording_ids, rrd_files
 from .streams import write_rrd
-from .write import send_batches
+from .write import has_signals, send_batches
 
 __all__ = ["extract_cases"]
 
@@ -41,7 +41,8 @@ def extract_cases(
     out_path : str or os.PathLike
         Output ``.rrd`` file.
     blueprint : bool, optional
-        Embed :func:`default_blueprint` (default True).
+        Embed :func:`default_blueprint` (default True; with the robot tabs when the cases have
+        a robot's signals).
 
     Returns
     -------
@@ -74,4 +75,4 @@ def extract_cases(
     def send(rec: rr.RecordingStream) -> None:
         send_batches(rec, kept, kept_infos)
 
-    return write_rrd(out_path, recording_id, blueprint, send)
+    return write_rrd(out_path, recording_id, blueprint, send, robot=has_signals(kept))

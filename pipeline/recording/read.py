@@ -15,7 +15,7 @@ from rerun.chunk import LazyStore, RrdReader
 
 from ..errors import RecordingError
 from .batches import Batch, InfoBatch
-from .entities import split_entity
+from .entities import DERIVATIVES, SIGNALS, split_entity
 
 __all__ = ["Paths", "rrd_files", "rrd_reader", "open_store", "read_batches", "read_recording",
            "read_info", "recording_ids", "case_entity_filters"]
@@ -23,6 +23,8 @@ __all__ = ["Paths", "rrd_files", "rrd_reader", "open_store", "read_batches", "re
 Paths = str | os.PathLike[str] | Iterable[str | os.PathLike[str]]
 """One ``.rrd`` file or several."""
 
+#: The top-level entities holding series and info texts.
+_SERIES_PREFIXES = tuple(f"/{q}/" for q in (*DERIVATIVES, *SIGNALS, "convergence", "info"))
 _SAMPLE_COLUMNS = ("entity", "quantity", "method", "case_id", "timeline", "index", "value")
 
 
@@ -69,8 +71,7 @@ def _static(store: LazyStore) -> dict[str, dict[str, pa.Array]]:
     out: dict[str, dict[str, pa.Array]] = {}
     for chunk in store.stream().filter(is_static=True):
         entity = chunk.entity_path
-        if not entity.startswith(("/position/", "/velocity/", "/acceleration/", "/jerk/",
-                                  "/convergence/", "/info/")):
+        if not entity.startswith(_SERIES_PREFIXES):
             continue
         batch = chunk.to_record_batch()
         fields = out.setdefault(entity, {})
@@ -231,8 +232,8 @@ def read_recording(paths: Paths) -> pd.DataFrame:
     Returns
     -------
     pandas.DataFrame
-        Columns ``entity`` (the batch entity holding the series), ``quantity`` (a derivative
-        or a trace quantity), ``method``, ``case_id``, ``timeline`` (``"time"`` or
+        Columns ``entity`` (the batch entity holding the series), ``quantity`` (a derivative,
+        a robot's signal or a trace quantity), ``method``, ``case_id``, ``timeline`` (``"time"`` or
         ``"iteration"``), ``index`` (int64: nanoseconds on ``time``, iteration number on
         ``iteration``) and ``value`` (float64, NaN where a non-finite value was logged), sorted
         by case, method, quantity and index.

@@ -41,11 +41,12 @@ class _Streams:
         self.pid = os.getpid()
         self.recording_id = recording_id
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-        self.blueprint: rrb.Blueprint | None = None
+        self.blueprints: dict[bool, rrb.Blueprint] = {}
         self.bp_stream: rr.RecordingStream | None = None
 
-    def _blueprint_storage(self) -> object | None:
-        """A fresh in-memory blueprint for one file, from the reused blueprint stream.
+    def _blueprint_storage(self, robot: bool) -> object | None:
+        """A fresh in-memory blueprint for one file, from the reused blueprint stream (the
+        robot tabs with ``robot``).
 
         Returns None if this rerun-sdk lacks the internals used (then the public, leaking
         ``rec.save(path, default_blueprint=...)`` is used).
@@ -62,17 +63,18 @@ class _Streams:
                 )
                 self.bp_stream = rr.RecordingStream._from_native(native)
                 self.bp_stream.set_time("blueprint", sequence=0)
-                self.blueprint = default_blueprint()
+            if robot not in self.blueprints:
+                self.blueprints[robot] = default_blueprint(robot=robot)
             storage = self.bp_stream.memory_recording().storage
-            self.blueprint._log_to_stream(self.bp_stream)  # type: ignore[union-attr]
+            self.blueprints[robot]._log_to_stream(self.bp_stream)
             return storage
         except (AttributeError, TypeError):  # pragma: no cover - other rerun-sdk
             return None
 
-    def attach(self, path: Path, blueprint: bool) -> None:
+    def attach(self, path: Path, blueprint: bool, robot: bool = False) -> None:
         """Send everything logged from now on to ``path`` (with the blueprint if asked)."""
         if blueprint:
-            storage = self._blueprint_storage()
+            storage = self._blueprint_storage(robot)
             if storage is not None:
                 _bindings.save(
                     path=str(path),
@@ -81,7 +83,7 @@ class _Streams:
                     write_footer=True,
                 )
                 return
-            self.rec.save(path, default_blueprint=default_blueprint())  # pragma: no cover
+            self.rec.save(path, default_blueprint=default_blueprint(robot=robot))  # pragma: no cover
         else:
             self.rec.save(path)
 
@@ -111,12 +113,15 @@ def write_rrd(
     recording_id: str,
     blueprint: bool,
     send: Callable[[rr.RecordingStream], None],
+    *,
+    robot: bool = False,
 ) -> Path:
     """Write a complete ``.rrd`` atomically: ``send(rec)`` logs to this thread's stream.
 
     The file is the stream's sink from a temporary name until ``send`` returns, then closed
     (footer written), synced and renamed to ``path``; if anything raises, nothing is left.
-    ``blueprint`` embeds :func:`default_blueprint` as the file's default blueprint.
+    ``blueprint`` embeds :func:`default_blueprint` as the file's default blueprint (with the
+    robot tabs if ``robot``).
     """
     path = Path(path)
     if path.suffix != ".rrd":
@@ -125,7 +130,7 @@ def write_rrd(
     streams = _streams(str(recording_id))
 
     def write(tmp: Path) -> None:
-        streams.attach(tmp, blueprint)
+        streams.attach(tmp, blueprint, robot)
         try:
             send(streams.rec)
         finally:

@@ -18,11 +18,11 @@ import numpy as np
 import pandas as pd
 import rerun as rr
 
-from .batches import Batch, InfoBatch, info_batch, profile_batches, trace_batches
-from .entities import DERIVATIVES, TRACE_COLUMNS, CaseRecording, path_part
+from .batches import Batch, InfoBatch, info_batch, profile_batches, signal_batches, trace_batches
+from .entities import DERIVATIVES, SIGNALS, TRACE_COLUMNS, CaseRecording, path_part
 from .streams import write_rrd
 
-__all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording", "send_batches"]
+__all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording", "send_batches", "has_signals"]
 
 #: Largest |t| (seconds) a recording holds: Rerun stores times as int64 nanoseconds (2**63 ns is
 #: 9.223e9 s; measured with rerun-sdk 0.41: 9.2234e9 s is written, 9.3e9 s makes the whole file fail
@@ -55,7 +55,8 @@ def write_chunk_recording(
     cases : sequence of CaseRecording
         The chunk's cases; case ids must be unique.
     blueprint : bool, optional
-        Embed :func:`default_blueprint` as the default blueprint (default True).
+        Embed :func:`default_blueprint` as the default blueprint (default True); with its robot
+        tabs when a case has signals (:attr:`CaseRecording.signals`).
 
     Returns
     -------
@@ -74,11 +75,18 @@ def write_chunk_recording(
         if case.case_id in seen:
             raise ValueError(f"duplicate case_id {case.case_id!r}")
         seen.add(case.case_id)
-    batches = profile_batches(cases, [p for p, _ in checked])
-    batches += trace_batches(cases, [t for _, t in checked])
+    batches = profile_batches(cases, [p for p, _, _ in checked])
+    batches += signal_batches(cases, [s for _, _, s in checked])
+    batches += trace_batches(cases, [t for _, t, _ in checked])
     info = info_batch(cases)
     return write_rrd(path, recording_id, blueprint,
-                     lambda rec: send_batches(rec, batches, [info] if info else []))
+                     lambda rec: send_batches(rec, batches, [info] if info else []),
+                     robot=has_signals(batches))
+
+
+def has_signals(batches: Sequence[Batch]) -> bool:
+    """Whether the batches hold a robot's signals (the file then gets the robot tabs)."""
+    return any(b.quantity in SIGNALS for b in batches)
 
 
 def send_batches(rec: rr.RecordingStream, batches: Sequence[Batch], infos: Sequence[InfoBatch]) -> None:
@@ -115,8 +123,9 @@ def recording_problem(case: CaseRecording) -> str | None:
     return None
 
 
-def _checked_case(case: CaseRecording) -> tuple[dict, dict | None]:
-    """The case's profiles ``{method: (t, Y)}`` and trace columns, checked and converted."""
+def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict]:
+    """The case's profiles ``{method: (t, Y)}``, trace columns and signals ``{quantity:
+    {method: (t, y)}}``, checked and converted."""
     if not isinstance(case, CaseRecording):
         raise TypeError(f"cases must be CaseRecording objects, got {type(case).__name__}")
     path_part(case.case_id, "case_id")
@@ -125,7 +134,19 @@ def _checked_case(case: CaseRecording) -> tuple[dict, dict | None]:
         path_part(method, "method")
         profiles[method] = _checked_profile(case.case_id, method, profile)
     trace = None if case.trace is None else _checked_trace(case.case_id, case.trace)
-    return profiles, trace
+    signals: dict[str, dict] = {}
+    for quantity, methods in case.signals.items():
+        if quantity not in SIGNALS:
+            raise ValueError(f"case {case.case_id!r}: signal {quantity!r} is not one of "
+                             f"{', '.join(SIGNALS)}")
+        for method, series in methods.items():
+            path_part(method, "method")
+            t, y = _checked_profile(case.case_id, f"{method}, {quantity}", series)
+            if y.shape[0] != 1:
+                raise ValueError(f"case {case.case_id!r}, method {method!r}, {quantity}: y must "
+                                 f"have shape ({t.size},), got {y.shape}")
+            signals.setdefault(quantity, {})[method] = (t, y[0])
+    return profiles, trace, signals
 
 
 # --------------------------------------------------------------------------------------------

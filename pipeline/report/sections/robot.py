@@ -7,10 +7,14 @@ import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 
 from ...baselines import retime_joint_path
+from ...design.motion import DYNAMICS_METHODS
 from ...domain import INPUTS
+from ...errors import RecordingError
 from ...paths import joint_path
+from ...recording.entities import SIGNAL_UNITS
+from ...recording.read import read_batches
 from ..blocks import Figure, Section, Table, Text, cells, fmt
-from ..plots import png
+from ..plots import joint_grid, legend_cell, png, series_rgb
 from ..run import Run
 from .designs import goal_text
 
@@ -52,6 +56,70 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
 _TORQUE_ROWS = (("IOSTV-HF design", ""), ("Williams, same t_v, t_s", "williams_"),
                 ("toppra (|v|, |a|)", "toppra_"), ("toppra (|v|, |a|, |tau|)", "toppra_torque_"),
                 ("ruckig (|v|, |a|, |j|)", "ruckig_"))
+
+
+_TITLES = dict(zip(DYNAMICS_METHODS, (title for title, _ in _TORQUE_ROWS), strict=True))
+
+
+def _signals(run: Run, g: pd.DataFrame) -> dict:
+    """The motion's recorded signals: ``{quantity: {method: (t (m,), Y (dof, m))}}``, joints in
+    the rows' order (empty without recordings or signals)."""
+    if not run.recordings:
+        return {}
+    ids = list(g["case_id"].astype(str))
+    try:
+        batches, _ = read_batches(run.recordings, ids)
+    except RecordingError:
+        return {}
+    out: dict = {}
+    for b in batches:
+        if b.quantity not in SIGNAL_UNITS or b.method not in DYNAMICS_METHODS:
+            continue
+        cols = [b.case_ids.index(c) if c in b.case_ids else -1 for c in ids]
+        if min(cols) < 0:
+            continue  # not every joint of the motion in this batch
+        out.setdefault(b.quantity, {})[b.method] = (b.index * 1e-9, b.values[:, cols].T)
+    return out
+
+
+def _signal_figure(g: pd.DataFrame, series: dict, quantity: str, title: str) -> MplFigure:
+    """One subplot per joint: each trajectory's signal in its colour (torques: ±tau_max dashed)."""
+    names = list(g["joint_name"].astype(str))
+    fig, axs = joint_grid(len(names), title)
+    unit = SIGNAL_UNITS[quantity]
+    for method in DYNAMICS_METHODS:
+        if method in series:
+            t, Y = series[method]
+            for j, ax in enumerate(axs[:len(names)]):
+                ax.plot(t, Y[j], color=series_rgb(method), lw=1.0, label=_TITLES[method])
+    for j, ax in enumerate(axs[:len(names)]):
+        if quantity == "torque":
+            tau_max = float(g["joint_tau_max"].iloc[j])
+            for sign in (1, -1):
+                ax.axhline(sign * tau_max, color="black", ls="--", lw=0.8,
+                           label="±tau_max" if sign == 1 else None)
+        ax.set_title(names[j], fontsize=10)
+        ax.set_ylabel(unit)
+    legend_cell(fig, axs, len(names))
+    return fig
+
+
+def _signal_figures(run: Run, pid: str, g: pd.DataFrame) -> list:
+    """The motion's torque and tracking-error figures, from the run's recordings."""
+    series = _signals(run, g)
+    out = []
+    if "torque" in series:
+        out.append(Figure(f"torques-{pid}", png(_signal_figure(
+            g, series["torque"], "torque", f"Joint torques of motion {pid}")),
+            f"Motion {pid}: joint torques tau_i(t) (Pinocchio RNEA, gravity included) of each "
+            "trajectory, one plot per joint, ±tau_max dashed (from the recordings: about "
+            "[sampling] samples a trajectory)."))
+    if "tracking_error" in series:
+        out.append(Figure(f"tracking-{pid}", png(_signal_figure(
+            g, series["tracking_error"], "tracking_error", f"Tracking errors of motion {pid}")),
+            f"Motion {pid}: tracking error e_i(t) = q_ref,i - q_i of the simulated arm "
+            "(computed torque at 1 kHz) following each trajectory, one plot per joint."))
+    return out
 
 
 def _torque_table(first: pd.Series) -> Table | None:
@@ -135,6 +203,10 @@ def section(run: Run) -> Section:
         tracking = _tracking_table(g)
         if tracking is not None:
             blocks.append(tracking)
+        if torques is not None:
+            figures = _signal_figures(run, str(pid), g)
+            blocks += figures or [Text("Torque and tracking-error figures: from the run's "
+                                       "recordings (run without `--no-recordings`).")]
         fig = _motion_figure(g)
         if fig is not None:
             blocks.append(Figure(f"motion-{pid}", png(fig),
