@@ -27,6 +27,7 @@ __all__ = [
     "WAYPOINTS",
     "SHAPES",
     "VIA_INPUTS",
+    "via_columns",
     "DomainError",
     "InfeasibleError",
     "T_MIN",
@@ -100,23 +101,32 @@ def _move_ok(start, stop, W):
     return (d == 0) | (d >= MOVE_MIN * W)
 
 
+def via_columns(p: dict) -> dict:
+    """The via inputs of arrays of cases as ``(N, k)`` (``(N,)`` is one via point)."""
+    return {k: p[k] if p[k].ndim == 2 else p[k][:, None] for k in VIA_INPUTS}
+
+
 def in_domain(p: dict) -> np.ndarray:
-    """Vectorized domain test of arrays of cases (a dict of :data:`INPUTS`, shape ``(N,)``).
+    """Vectorized domain test of arrays of cases (a dict of :data:`INPUTS`, shape ``(N,)``; the
+    via inputs ``(N, k)`` for ``k`` via points, docs/model.md "13. Several via points").
 
     ``via = NaN`` marks a point-to-point case, whose via inputs are not checked.  True where the
     case is finite on ``[0, t_s]``; :func:`domain_violations` says why a case is not.
     """
     p = {k: np.asarray(p[k], float) for k in INPUTS}
-    via = ~np.isnan(p["via"])
+    w = via_columns(p)
+    via = ~np.isnan(w["via"][:, 0])
     with np.errstate(invalid="ignore", over="ignore"):
         W = np.fmax(np.abs(p["q0"]), np.abs(p["final"]))
         end = (np.isfinite(np.stack([p[k] for k in ("q0", "final", "t_s", "n", "a")])).all(0)
                & _times_ok(p["t_s"]) & (p["n"] > 1) & _shape_ok(p["a"], p["t_s"]) & (W <= Q_MAX))
-        term = (np.isfinite(np.stack([p[k] for k in VIA_INPUTS])).all(0)
-                & _times_ok(p["t_v"]) & (p["t_v"] < p["t_s"]) & (p["n_v"] > 1)
-                & _shape_ok(p["a_v"], p["t_v"]) & (np.abs(p["via"]) <= Q_MAX))
-        W = np.fmax(W, np.abs(p["via"]))
-        moves = np.where(via, _move_ok(p["q0"], p["via"], W) & _move_ok(p["via"], p["final"], W),
+        later = np.concatenate([w["t_v"][:, 1:], p["t_s"][:, None]], axis=1)  # the next time
+        term = (np.isfinite(np.stack([w[k] for k in VIA_INPUTS])).all(0)
+                & _times_ok(w["t_v"]) & (w["t_v"] < later) & (w["n_v"] > 1)
+                & _shape_ok(w["a_v"], w["t_v"]) & (np.abs(w["via"]) <= Q_MAX)).all(1)
+        W = np.fmax(W, np.abs(w["via"]).max(1))
+        path = np.concatenate([p["q0"][:, None], w["via"], p["final"][:, None]], axis=1)
+        moves = np.where(via, _move_ok(path[:, :-1], path[:, 1:], W[:, None]).all(1),
                          _move_ok(p["q0"], p["final"], W))
     return end & moves & (term | ~via)
 
@@ -127,8 +137,9 @@ def check_batch(p: dict) -> None:
     if not bad.size:
         return
     k = bad[0]
-    row = {key: float(np.asarray(p[key], float)[k]) for key in INPUTS}
-    if np.isnan(row["via"]):
+    row = {key: np.asarray(p[key], float)[k] for key in INPUTS}
+    row = {key: (float(v) if v.ndim == 0 else [float(x) for x in v]) for key, v in row.items()}
+    if np.isnan(np.atleast_1d(row["via"])[0]):
         row.update(dict.fromkeys(VIA_INPUTS))
     errors = domain_violations(**row)
     raise errors[0] if errors else DomainError("via", row["via"], "a finite real number")
@@ -149,8 +160,10 @@ def domain_violations(
     """Every domain violation of one parameter set, in a stable order (no exception raised).
 
     ``via is None`` means a point-to-point trajectory; then ``t_v``, ``n_v`` and ``a_v`` are
-    ignored.  Used by :func:`check_via`/:func:`check_point_to_point` and by study validation,
-    which reports all problems at once.
+    ignored.  Sequences for ``via, t_v`` (and ``n_v, a_v``, or one number for all) are ``k`` via
+    points (errors name the 0-based index: ``t_v[1]`` is the second).  Used by
+    :func:`check_via`/:func:`check_point_to_point` and by study validation, which reports all
+    problems at once.
     """
     errors: list[DomainError] = []
 
@@ -201,20 +214,61 @@ def domain_violations(
     if via is None:
         _moves(errors, [("final", "q0", q0, final)], [q0, final])
         return errors
-    via = position("via", via)
-    t_v = finite("t_v", t_v)
-    n_v = finite("n_v", n_v)
-    a_v = finite("a_v", a_v)
-    if t_v is not None:
-        if t_v <= 0 or (t_s is not None and t_v >= t_s):
-            bound = f"{t_s:g}" if t_s is not None else "t_s"
-            errors.append(DomainError("t_v", t_v, f"0 < t_v < t_s = {bound}"))
-            t_v = None
-    t_v = time("t_v", t_v)
-    if n_v is not None and n_v <= 1:
-        errors.append(DomainError("n_v", n_v, "n_v > 1"))
-    shape("a_v", a_v, "t_v", t_v)
-    _moves(errors, [("via", "q0", q0, via), ("final", "via", via, final)], [q0, via, final])
+    if np.ndim(via) == 0:
+        via = position("via", via)
+        t_v = finite("t_v", t_v)
+        n_v = finite("n_v", n_v)
+        a_v = finite("a_v", a_v)
+        if t_v is not None:
+            if t_v <= 0 or (t_s is not None and t_v >= t_s):
+                bound = f"{t_s:g}" if t_s is not None else "t_s"
+                errors.append(DomainError("t_v", t_v, f"0 < t_v < t_s = {bound}"))
+                t_v = None
+        t_v = time("t_v", t_v)
+        if n_v is not None and n_v <= 1:
+            errors.append(DomainError("n_v", n_v, "n_v > 1"))
+        shape("a_v", a_v, "t_v", t_v)
+        _moves(errors, [("via", "q0", q0, via), ("final", "via", via, final)], [q0, via, final])
+        return errors
+    return _via_points(errors, position, finite, time, shape, q0, final, t_s, via, t_v, n_v, a_v)
+
+
+def _via_points(errors, position, finite, time, shape, q0, final, t_s, via, t_v, n_v, a_v):
+    """:func:`domain_violations` of ``k`` via points (sequences; ``n_v``, ``a_v`` may be one
+    number for all): each value named with its index (``t_v[1]``), the times sorted in
+    ``(0, t_s)``, every term below its pole bound, every move resolvable."""
+    k = len(via)
+    values = {}
+    for name, seq in (("via", via), ("t_v", t_v), ("n_v", n_v), ("a_v", a_v)):
+        if name in ("n_v", "a_v") and np.ndim(seq) == 0:
+            seq = [seq] * k
+        if np.ndim(seq) != 1 or len(seq) != k or k == 0:
+            errors.append(DomainError(name, seq, f"a sequence of k = {k} values, one per via point "
+                                                 f"(via has {k}; k >= 1)" if k else
+                                      "a sequence of k >= 1 values, one per via point"))
+            return errors
+        values[name] = seq
+    via = [position(f"via[{j}]", x) for j, x in enumerate(values["via"])]
+    t_v = [finite(f"t_v[{j}]", x) for j, x in enumerate(values["t_v"])]
+    n_v = [finite(f"n_v[{j}]", x) for j, x in enumerate(values["n_v"])]
+    a_v = [finite(f"a_v[{j}]", x) for j, x in enumerate(values["a_v"])]
+    for j in range(k):
+        name, T = f"t_v[{j}]", t_v[j]
+        if T is None:
+            continue
+        before = t_v[j - 1] if j else 0.0  # the earlier time (None if it is itself bad)
+        if T <= 0 or (before is not None and T <= before) or (t_s is not None and T >= t_s):
+            lo = "0" if not j else f"t_v[{j - 1}] = {before:g}" if before is not None else f"t_v[{j - 1}]"
+            hi = "t_s" + (f" = {t_s:g}" if t_s is not None else "")
+            errors.append(DomainError(name, T, f"{lo} < {name} < {hi} (via times increasing, before t_s)"))
+            t_v[j] = None
+        t_v[j] = time(name, t_v[j])
+        if n_v[j] is not None and n_v[j] <= 1:
+            errors.append(DomainError(f"n_v[{j}]", n_v[j], f"n_v[{j}] > 1"))
+        shape(f"a_v[{j}]", a_v[j], name, t_v[j])
+    path = [("q0", q0), *((f"via[{j}]", x) for j, x in enumerate(via)), ("final", final)]
+    moves = [(path[j + 1][0], path[j][0], path[j][1], path[j + 1][1]) for j in range(k + 1)]
+    _moves(errors, moves, [x for _, x in path])
     return errors
 
 

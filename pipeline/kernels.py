@@ -2,7 +2,8 @@
 
     q(t) = q0 + sum_i c_i P(min(t, T_i); T_i, m_i, b_i)        (docs/model.md, §4 and §13),
 
-one via point today (:func:`pipeline.model.via_point_terms`), several tomorrow: a term is held
+one via point (:func:`pipeline.model.via_point_terms`) or ``k`` (:func:`pipeline.model.via_points_terms`,
+one interval between consecutive waypoints, jumps at every via time): a term is held
 after its time ``T_i`` (value ``c_i``, derivatives 0), and at a knot ``T_i`` that starts an
 interval its derivatives are the right limits (0).
 
@@ -442,7 +443,8 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
     it starts at 0), with right limits at ``lo``.  Returns ``(t_ext, y_ext, jumps, ends,
     signs)``: per interval and target of :data:`TARGETS`, the time and score (``sign * y`` or
     ``|y|``) of the extremum (N, I, 7; NaN for unused intervals); the jumps (right minus left)
-    of v, a, j at ``k_1`` (N, 3; NaN for one interval); v and a at the end (N, 2); the velocity
+    of v, a, j at every interior knot ``k_1 .. k_(I-1)`` (N, max(I - 1, 1), 3; NaN where a case
+    has fewer intervals); v and a at the end (N, 2); the velocity
     sign changes over all samples, ignoring ``|v| <= rel * max |v|`` (N,).
     """
     N = q0.shape[0]
@@ -450,7 +452,7 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
     Mmax = u.shape[0] + g.shape[0]
     t_ext = np.full((N, I, 7), np.nan)
     y_ext = np.full((N, I, 7), np.nan)
-    jumps = np.full((N, 3), np.nan)
+    jumps = np.full((N, max(I - 1, 1), 3), np.nan)
     ends = np.empty((N, 2))
     signs = np.zeros(N, dtype=np.int64)
     tt = np.empty(Mmax)
@@ -495,13 +497,13 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
             if sj != 0.0:
                 last = sj
         signs[n] = count
-        if nint[n] > 1:
-            k1 = knots[n, 1]
-            right = _point(k1, n, q0, c, T, L, b, C, k1)
-            left = _point(k1, n, q0, c, T, L, b, C, -1.0)
-            jumps[n, 0] = right[1] - left[1]
-            jumps[n, 1] = right[2] - left[2]
-            jumps[n, 2] = right[3] - left[3]
+        for s in range(1, nint[n]):  # every interior knot: a via time
+            ks = knots[n, s]
+            right = _point(ks, n, q0, c, T, L, b, C, ks)
+            left = _point(ks, n, q0, c, T, L, b, C, -1.0)
+            jumps[n, s - 1, 0] = right[1] - left[1]
+            jumps[n, s - 1, 1] = right[2] - left[2]
+            jumps[n, s - 1, 2] = right[3] - left[3]
         _, ends[n, 0], ends[n, 1], _, _ = _point(knots[n, nint[n]], n, q0, c, T, L, b, C, -1.0)
     return t_ext, y_ext, jumps, ends, signs
 

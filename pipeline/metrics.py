@@ -22,7 +22,8 @@ import numpy as np
 
 from . import model
 
-__all__ = ["METRICS", "trajectory_metrics", "step_metrics", "continuity_class"]
+__all__ = ["METRICS", "MULTI_METRICS", "trajectory_metrics", "step_metrics", "multi_via_metrics",
+           "continuity_class"]
 
 #: Names of the metrics returned by :func:`trajectory_metrics` (suffix 1: [0, t_v], 2: [t_v, t_end]).
 METRICS = (
@@ -280,26 +281,97 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
     y_ext = y_ext * sg  # scores back to values (the minima were maximized as -y)
     exts = [{tg: (t_ext[:, s, e], y_ext[:, s, e]) for e, tg in enumerate(_TARGETS)}
             for s in range(2)]
-    out = _report(exts, has_via, q0, via, final, jumps.T, ends.T, ctol)
+    out = _report(exts, has_via, q0, via, final, jumps[:, 0, :].T, ends.T, ctol)
     out["sign_changes"] = signs
     return {k: out[k] for k in METRICS}
 
 
 def _step_extrema(terms, t_v, t_end, samples, refine):
     """:func:`pipeline.kernels.extrema` on the sides of :func:`trajectory_metrics`: per side
-    and target of ``_TARGETS`` the time and score (N, 2, 7), jumps, ends and sign changes."""
+    and target of ``_TARGETS`` the time and score (N, 2, 7), jumps, ends and sign changes.
+    ``t_v`` of shape ``(N, k)``: the ``k + 1`` intervals between consecutive waypoints."""
+    has_via = ~np.isnan(t_v if t_v.ndim == 1 else t_v[:, 0])
+    if t_v.ndim == 1:
+        tv = np.where(has_via, t_v, t_end)
+        knots = np.stack([np.zeros_like(t_end), tv, np.where(has_via, t_end, np.nan)], axis=1)
+    else:
+        N, k = t_v.shape
+        knots = np.full((N, k + 2), np.nan)
+        knots[:, 0] = 0.0
+        knots[has_via, 1:k + 1] = t_v[has_via]
+        knots[has_via, k + 1] = t_end[has_via]
+        knots[~has_via, 1] = t_end[~has_via]
+    nint = np.where(has_via, knots.shape[1] - 1, 1).astype(np.int64)
+    return _kernel_extrema(terms, knots, nint, samples, refine)
+
+
+def _kernel_extrema(terms, knots, nint, samples, refine):
+    """:func:`pipeline.kernels.extrema` of the terms on the intervals between ``knots``."""
     from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
 
     offset, c, T, m, b = (np.ascontiguousarray(x, dtype=float) for x in terms)
     with np.errstate(invalid="ignore", divide="ignore"):  # harmless parameters of empty terms
         L, C = np.log(m), model.log_step_norm(T, m, b)
-    has_via = ~np.isnan(t_v)
-    tv = np.where(has_via, t_v, t_end)
-    knots = np.stack([np.zeros_like(t_end), tv, np.where(has_via, t_end, np.nan)], axis=1)
     u = np.linspace(0.0, 1.0, samples)
     g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples))) if GEOMETRIC else u[:0]
-    return kernels.extrema(offset, c, T, L, b, C, knots, np.where(has_via, 2, 1).astype(np.int64),
-                           u, g, 1e-9, int(refine))
+    return kernels.extrema(offset, c, T, L, b, C, np.ascontiguousarray(knots), nint, u, g, 1e-9,
+                           int(refine))
+
+
+#: Names of :func:`multi_via_metrics`: overall values (N,) as in :data:`METRICS`, per segment
+#: between consecutive waypoints (``_seg``, N x (k + 1)) and per via point (N x k).
+MULTI_METRICS = (
+    "q_max", "t_q_max", "q_min", "t_q_min", "q_max_seg", "q_min_seg", "overshoot", "overshoot_seg",
+    "v_peak", "v_peak_seg", "a_peak", "a_peak_seg", "j_peak", "j_peak_seg", "jerk_max", "jerk_min",
+    "dv_tv", "da_tv", "dj_tv", "continuity", "v_end", "a_end", "sign_changes",
+)
+
+
+def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40):
+    """The metrics of ``k`` via points (docs/model.md, "13. Several via points"), compiled as
+    :func:`step_metrics`: segment ``s`` is ``[t_s, t_(s+1)]`` between consecutive waypoints
+    (``t_0 = 0``, ``t_(k+1) = t_end``; left limits at its end, right limits at its start).
+
+    ``terms`` from :func:`pipeline.model.via_points_terms`; ``t_v, via`` of shape ``(N, k)`` (a
+    row of NaN: point to point, one segment).  Returns :data:`MULTI_METRICS`: per segment the
+    position extremes, overshoot between its two waypoints and peaks of ``|v|, |a|, |j|``
+    (``(N, k + 1)``, NaN for segments a case lacks); the jumps (right minus left) and the
+    :func:`continuity_class` at each via time (``(N, k)``, NaN / ``"-"`` point to point); the
+    overall values as :data:`METRICS` names them.  For ``k = 1`` the values equal
+    :func:`step_metrics`'s (``overshoot_seg`` = ``overshoot_1, overshoot_2``, ...).
+    """
+    t_v, via = (np.asarray(x, float) for x in (t_v, via))
+    t_end, q0, final = (np.atleast_1d(np.asarray(x, float)) for x in (t_end, q0, final))
+    N, k = t_v.shape
+    has_via = ~np.isnan(t_v[:, 0])
+    t_ext, y_ext, jumps, ends, signs = _step_extrema(terms, t_v, t_end, samples, refine)
+    y_ext = y_ext * np.array([1.0 if s >= 0 else -1.0 for _, s in _TARGETS])
+    ext = {tg: (t_ext[:, :, e], y_ext[:, :, e]) for e, tg in enumerate(_TARGETS)}
+    path = np.concatenate([q0[:, None], np.where(has_via[:, None], via, np.nan), final[:, None]], axis=1)
+    path[~has_via, 1] = final[~has_via]  # point to point: one segment q0 -> final
+    lo_wp, hi_wp = np.fmin(path[:, :-1], path[:, 1:]), np.fmax(path[:, :-1], path[:, 1:])
+    out = {"q_max_seg": ext[0, 1][1], "q_min_seg": ext[0, -1][1]}
+    with np.errstate(invalid="ignore"):
+        over = np.fmax(np.fmax(out["q_max_seg"] - hi_wp, lo_wp - out["q_min_seg"]), 0.0)
+    out["overshoot_seg"] = np.where(np.isnan(out["q_max_seg"]), np.nan, over)
+    for key, (d, sign) in {"v": (1, 0), "a": (2, 0), "j": (3, 0)}.items():
+        out[f"{key}_peak_seg"] = ext[d, sign][1]
+    for name, (tg, pick) in {"q_max": ((0, 1), 1.0), "q_min": ((0, -1), -1.0)}.items():
+        t, y = ext[tg]
+        s = np.where(np.isnan(y), -np.inf, pick * y).argmax(axis=1)  # the first segment on ties
+        out[name], out[f"t_{name}"] = y[np.arange(N), s], t[np.arange(N), s]
+    for name in ("overshoot", "v_peak", "a_peak", "j_peak"):
+        seg = out["overshoot_seg" if name == "overshoot" else f"{name}_seg"]
+        out[name] = np.fmax.reduce(seg, axis=1)
+    out["jerk_max"] = np.fmax.reduce(ext[3, 1][1], axis=1)
+    out["jerk_min"] = np.fmin.reduce(ext[3, -1][1], axis=1)
+    jumps = np.where(has_via[:, None, None], jumps[:, :k, :], np.nan)
+    out["dv_tv"], out["da_tv"], out["dj_tv"] = jumps[..., 0], jumps[..., 1], jumps[..., 2]
+    out["continuity"] = continuity_class(out["dv_tv"], out["da_tv"], out["v_peak"][:, None],
+                                         out["a_peak"][:, None], ctol)
+    out["v_end"], out["a_end"] = ends.T
+    out["sign_changes"] = signs
+    return {key: out[key] for key in MULTI_METRICS}
 
 
 def _sign_changes(v, v_peak, rel=1e-9):

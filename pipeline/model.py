@@ -29,7 +29,11 @@ __all__ = [
     "via_point_terms",
     "point_to_point",
     "via_point",
+    "via_points",
+    "via_points_terms",
     "contraction_rate",
+    "contraction_rates",
+    "step_matrix",
     "fixed_point",
     "zeta",
     "via_jumps",
@@ -128,8 +132,7 @@ def log_step_norm(T, m, b):
 
 def via_point_terms(q0, S_v, final, t_v, t_s, n, a, n_v, a_v):
     """The trajectory of :func:`via_point` (or, where ``t_v`` is NaN, :func:`point_to_point`) as a
-    sum of held unit steps, ``S(t) = q0 + sum_i c_i P(min(t, T_i); T_i, m_i, b_i)`` (eqs. 7-8;
-    docs/model.md, "13. Several via points" has the same form for ``k`` via points).
+    sum of held unit steps, ``S(t) = q0 + sum_i c_i P(min(t, T_i); T_i, m_i, b_i)`` (eqs. 7-8).
 
     Returns ``(q0, c, T, m, b)``: ``q0`` of shape ``(N,)``, the others ``(N, 2)`` with the via
     term first and the end term last; point-to-point rows have ``c = 0`` and harmless parameters
@@ -137,12 +140,28 @@ def via_point_terms(q0, S_v, final, t_v, t_s, n, a, n_v, a_v):
     """
     q0, S_v, final, t_v, t_s, n, a, n_v, a_v = np.broadcast_arrays(
         *(np.atleast_1d(np.asarray(x, dtype=float)) for x in (q0, S_v, final, t_v, t_s, n, a, n_v, a_v)))
-    via = ~np.isnan(t_v)
-    S_v = np.where(via, S_v, q0)
-    c = np.stack([S_v - q0, final - S_v], axis=1)
-    T = np.stack([np.where(via, t_v, 0.5 * t_s), t_s], axis=1)
-    m = np.stack([np.where(via, n_v, 2.0), n], axis=1)
-    b = np.stack([np.where(via, a_v, 0.0), a], axis=1)
+    return via_points_terms(q0, S_v[:, None], final, t_v[:, None], t_s, n, a, n_v[:, None],
+                            a_v[:, None])
+
+
+def via_points_terms(q0, S, final, t_v, t_s, n, a, n_v, a_v):
+    """``k`` via points as a sum of ``k + 1`` held unit steps (docs/model.md, "13. Several via
+    points"): ``S(t) = q0 + sum_i (S_i - S_(i-1)) P(min(t, t_i); t_i, n_i, a_i)
+    + (S_f - S_k) P(t; t_s, n, a)``.
+
+    ``S, t_v, n_v, a_v`` have shape ``(N, k)``, the others ``(N,)``.  Returns ``(q0, c, T, m, b)``,
+    ``q0`` (N,) and the others ``(N, k + 1)``, the end term last; a row whose ``t_v`` is NaN is
+    point to point (``c = 0`` and harmless parameters for its via terms).
+    """
+    q0, final, t_s, n, a = np.broadcast_arrays(
+        *(np.atleast_1d(np.asarray(x, dtype=float)) for x in (q0, final, t_s, n, a)))
+    S, t_v, n_v, a_v = (np.asarray(x, dtype=float) for x in (S, t_v, n_v, a_v))
+    via = ~np.isnan(t_v[:, :1])
+    S = np.where(via, S, q0[:, None])
+    c = np.diff(np.concatenate([q0[:, None], S, final[:, None]], axis=1), axis=1)
+    T = np.concatenate([np.where(via, t_v, 0.5 * t_s[:, None]), t_s[:, None]], axis=1)
+    m = np.concatenate([np.where(via, n_v, 2.0), n[:, None]], axis=1)
+    b = np.concatenate([np.where(via, a_v, 0.0), a[:, None]], axis=1)
     return q0, c, T, m, b
 
 
@@ -163,18 +182,34 @@ def via_point(t, q0, S_v, final, t_v, t_s, n, a, n_v, a_v, order: int = 3, side:
     derivatives are the left limits (``side="left"``, the article's ``0 < t <= t_v`` branch) or
     the right limits (``side="right"``).
     """
+    return via_points(t, q0, [S_v], final, [t_v], t_s, n, a, [n_v], [a_v], order, side)
+
+
+def via_points(t, q0, S, final, t_v, t_s, n, a, n_v, a_v, order: int = 3, side: str = "left"):
+    """``k`` via points (docs/model.md, "13. Several via points"): ``S, t_v, n_v, a_v`` are
+    sequences of ``k`` values (each broadcasting with ``t``), ``S_0 = q0``:
+
+        S(t) = q0 + sum_i (S_i - S_(i-1)) P(min(t, t_i); t_i, n_i, a_i) + (S_f - S_k) P(t; t_s, n, a).
+
+    Term ``i`` is held after ``t_i``; at ``t = t_i`` its derivatives are the left limits
+    (``side="left"``) or zero (``side="right"``).  ``k = 1`` is :func:`via_point`.
+    """
     if side not in ("left", "right"):
         raise ValueError(f"side = {side!r}: allowed 'left', 'right'")
     t = np.asarray(t, dtype=float)
-    t_v = np.asarray(t_v, dtype=float)
-    V = unit_step(np.minimum(t, t_v), t_v, n_v, a_v, order)
-    if order > 0:
-        held = (t > t_v) if side == "left" else (t >= t_v)
-        V[1:] = np.where(held, 0.0, V[1:])
-    E = unit_step(t, t_s, n, a, order)
     q0 = np.asarray(q0, dtype=float)
-    S_v = np.asarray(S_v, dtype=float)
-    out = (S_v - q0) * V + (np.asarray(final, dtype=float) - S_v) * E
+    start, out = q0, None
+    for S_i, t_i, n_i, a_i in zip(S, t_v, n_v, a_v, strict=True):
+        t_i, S_i = np.asarray(t_i, dtype=float), np.asarray(S_i, dtype=float)
+        V = unit_step(np.minimum(t, t_i), t_i, n_i, a_i, order)
+        if order > 0:
+            held = (t > t_i) if side == "left" else (t >= t_i)
+            V[1:] = np.where(held, 0.0, V[1:])
+        term = (S_i - start) * V
+        out = term if out is None else out + term
+        start = S_i
+    E = unit_step(t, t_s, n, a, order)
+    out = out + (np.asarray(final, dtype=float) - start) * E
     out[0] += q0
     return out
 
@@ -182,6 +217,27 @@ def via_point(t, q0, S_v, final, t_v, t_s, n, a, n_v, a_v, order: int = 3, side:
 def contraction_rate(t_v, t_s, n, a):
     """``r = P(t_v; t_s, n, a)``: ``S(t_v) = S_v + r (S_f - S_v)``; the rate of iteration (9)."""
     return unit_step(t_v, t_s, n, a, order=0)[0]
+
+
+def contraction_rates(t_v, t_s, n, a, n_v, a_v):
+    """``r_j = P(t_j; T_(j+1))`` of ``k`` via points, the diagonal of the triangular system
+    (docs/model.md, "13. Several via points"): the next term's time and shape, the end term's
+    for ``j = k``.  ``t_v, n_v, a_v`` of shape ``(N, k)``, the others ``(N,)``; returns ``(N, k)``.
+    ``k = 1`` is :func:`contraction_rate`."""
+    return np.stack([P[j + 1] for j, P in enumerate(step_matrix(t_v, t_s, n, a, n_v, a_v))], axis=1)
+
+
+def step_matrix(t_v, t_s, n, a, n_v, a_v):
+    """``P(t_j; T_i)`` for every via time ``t_j`` and every later term ``i > j`` (term ``k`` is
+    the end term): a list over ``j`` of dicts ``{i: (N,)}``; shapes as :func:`contraction_rates`.
+
+    ``S(t_j) = S_j + sum_(i > j) (S_i - S_(i-1)) P(t_j; T_i)`` (``S_k`` the final position)."""
+    t_v, n_v, a_v = (np.asarray(x, dtype=float) for x in (t_v, n_v, a_v))
+    k = t_v.shape[1]
+    col = [tuple(np.ascontiguousarray(x[:, i]) for x in (t_v, n_v, a_v)) for i in range(k)]
+    col.append((np.asarray(t_s, float), np.asarray(n, float), np.asarray(a, float)))
+    return [{i: unit_step(col[j][0], *col[i], order=0)[0] for i in range(j + 1, k + 1)}
+            for j in range(k)]
 
 
 def fixed_point(via, final, r):

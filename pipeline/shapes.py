@@ -12,7 +12,8 @@ at ``t_v``: the jumps there are ``-V'``, ``-V''`` (left limits).  Applied to the
 (``T = t_s``, shape ``(n, a)``) they give rest at ``t_s``: ``v = 0`` or ``v = a = 0``.
 
 Study files name these rules: ``a_v = "c1"``, ``n_v = a_v = "c2"``, ``a = "rest"``,
-``n = a = "rest2"``.
+``n = a = "rest2"``.  With ``k`` via points each term has its own rule: continuity at ``t_i``
+depends on term ``i`` alone (docs/model.md, "13. Several via points"; :func:`via_shapes`).
 """
 
 from __future__ import annotations
@@ -35,6 +36,8 @@ __all__ = [
     "slope_shape",
     "curvature_shape",
     "max_slope_log_base",
+    "term_shape",
+    "via_shapes",
 ]
 
 
@@ -134,3 +137,49 @@ RULES = {
     "a": ("rest", "rest2"),
     "n": ("rest2",),
 }
+
+
+#: The rule of one term: (the rule that sets ``b`` alone, the rule that sets ``m`` and ``b``).
+_TERM_RULES = {"via": ("c1", "c2"), "end": ("rest", "rest2")}
+
+
+def term_shape(T, m, b, names=("b", "T", "m"), kind: str = "via") -> tuple[float, float]:
+    """``(m, b)`` of one term with its rule applied: ``b = "c1"`` (``"rest"`` for the end term)
+    is the zero-slope shape for the given ``m``; ``b = "c2"`` (``"rest2"``) sets both, and ``m``
+    must then name the same rule or be None.  Numbers pass unchanged (no domain check)."""
+    bname, tname, mname = names
+    slope, curvature = _TERM_RULES[kind]
+    if isinstance(m, str) and m != curvature:
+        raise DomainError(mname, m, f"a number > 1 or {curvature!r} (with {bname} = {curvature!r})")
+    if isinstance(b, str):
+        if b == slope:
+            if m is None or isinstance(m, str):
+                raise DomainError(mname, m, f"a number > 1: the {slope!r} rule of {bname} needs the base")
+            return m, zero_slope_shape(T, m, names)
+        if b == curvature:
+            if not (m is None or m == curvature):
+                raise DomainError(mname, m, f"{curvature!r} or omitted: the {curvature!r} rule of {bname} "
+                                            f"sets {mname} too")
+            return zero_curvature_shape(T, names)
+        raise DomainError(bname, b, f"a number or one of {slope!r}, {curvature!r}")
+    if isinstance(m, str):
+        raise DomainError(mname, m, f"a number > 1: {curvature!r} goes with {bname} = {curvature!r}")
+    return m, b
+
+
+def via_shapes(t_v, n_v, a_v) -> tuple[list, list]:
+    """The shapes of ``k`` via terms, rules applied per term (:func:`term_shape`, names
+    ``a_v[j]``): ``n_v`` and ``a_v`` are one value for every via point or a sequence of ``k``.
+    Returns ``(n_v, a_v)`` as lists of ``k``."""
+    k = len(t_v)
+    out = []
+    for name, v in (("n_v", n_v), ("a_v", a_v)):
+        if np.ndim(v) == 0:
+            v = [v] * k
+        if len(v) != k:
+            raise DomainError(name, v, f"one value for all or a sequence of k = {k} (t_v has {k})")
+        out.append(list(v))
+    pairs = [term_shape(t_v[j], out[0][j], out[1][j], (f"a_v[{j}]", f"t_v[{j}]", f"n_v[{j}]"))
+             if isinstance(out[1][j], str) or isinstance(out[0][j], str) else (out[0][j], out[1][j])
+             for j in range(k)]
+    return [m for m, _ in pairs], [b for _, b in pairs]

@@ -43,13 +43,16 @@ import pandas as pd
 from . import model
 from .domain import (
     INPUTS,
+    VIA_INPUTS,
     DomainError,
     InfeasibleError,
     check_batch,
     check_point_to_point,
     check_via,
+    via_columns,
 )
-from .metrics import step_metrics
+from .metrics import multi_via_metrics, step_metrics
+from .shapes import via_shapes
 
 __all__ = [
     "METHODS",
@@ -82,17 +85,27 @@ def stop_threshold(tol, q0, via, final, S_v):
     """The stopping rule's bound on ``|S(t_v) - via|``: ``max(tol D, 64 eps max(|via|, |S_f|, |S_v|))``.
 
     ``D`` is the shorter nonzero move of ``|via - q0|``, ``|final - via|`` (0 if both are 0).
+    ``via`` and ``S_v`` of shape ``(N, k)`` are ``k`` via points: ``D`` is the shortest nonzero
+    move between consecutive waypoints, the maxima run over every via point and feedback value.
     """
     via, final, S_v = (np.asarray(x, float) for x in (via, final, S_v))
-    floor = _RESIDUAL_FLOOR * np.maximum(np.maximum(np.abs(via), np.abs(final)), np.abs(S_v))
+    top_via, top_S = np.abs(via), np.abs(S_v)
+    if via.ndim == 2:
+        top_via, top_S = top_via.max(axis=1), top_S.max(axis=1)
+    floor = _RESIDUAL_FLOOR * np.maximum(np.maximum(top_via, np.abs(final)), top_S)
     out = np.maximum(tol * _motion(q0, via, final), floor)
     return out[()] if out.ndim == 0 else out
 
 
 def _motion(q0, via, final):
-    """The shorter nonzero move of ``|via - q0|``, ``|final - via|`` (0 if both are 0)."""
+    """The shorter nonzero move of ``|via - q0|``, ``|final - via|`` (0 if both are 0); for
+    ``via`` of shape ``(N, k)`` the shortest nonzero move between consecutive waypoints."""
     q0, via, final = (np.asarray(x, float) for x in (q0, via, final))
-    moves = np.abs(np.stack(np.broadcast_arrays(via - q0, final - via)))
+    if via.ndim == 2:
+        path = np.concatenate([q0[:, None], via, final[:, None]], axis=1)
+        moves = np.abs(np.diff(path, axis=1)).T
+    else:
+        moves = np.abs(np.stack(np.broadcast_arrays(via - q0, final - via)))
     D = np.where(moves > 0, moves, np.inf).min(axis=0)
     return np.where(np.isfinite(D), D, 0.0)
 
@@ -115,6 +128,10 @@ def predicted_iterations(r, S_v0, S_v_star, threshold):
 class BatchSolution:
     """Solutions of ``N`` cases (arrays of shape ``(N,)``); ``traces[k]`` is None or a DataFrame.
 
+    With ``k`` via points (via inputs of shape ``(N, k)``) ``S_v``, ``zeta_v`` and ``r`` have shape
+    ``(N, k)``: one feedback value, via term and rate per via point (docs/model.md, "13. Several
+    via points").
+
     ``miss`` is ``|S(t) - waypoint|`` at the waypoint (``q0``, the via point, ``S_f``) furthest
     beyond its tolerance ``allowed`` (NaN where there is no trajectory, inf where it is not
     finite; at the via point plus ``4 eps |S_v - S_f|``, what the rounding of ``r`` leaves);
@@ -134,8 +151,18 @@ class BatchSolution:
     allowed: np.ndarray
 
     @property
+    def k(self) -> int:
+        """Via points per case (1 for one via point or point to point)."""
+        return via_columns(self.inputs)["via"].shape[1]
+
+    @property
+    def multi(self) -> bool:
+        """Were the via inputs given per via point, as ``(N, k)``?"""
+        return np.ndim(self.inputs["via"]) == 2
+
+    @property
     def is_via(self) -> np.ndarray:
-        return ~np.isnan(self.inputs["via"])
+        return ~np.isnan(via_columns(self.inputs)["via"][:, 0])
 
     def subset(self, mask) -> BatchSolution:
         """The cases selected by a boolean mask or an index array (profiles only need these)."""
@@ -155,55 +182,141 @@ class BatchSolution:
         return _profiles(self.inputs, self.S_v, t, order, side)
 
     def terms(self):
-        """The trajectories as sums of held unit steps (:func:`pipeline.model.via_point_terms`)."""
+        """The trajectories as sums of held unit steps (:func:`pipeline.model.via_point_terms`;
+        :func:`pipeline.model.via_points_terms` for ``k`` via points)."""
         p = self.inputs
-        return model.via_point_terms(p["q0"], self.S_v, p["final"], p["t_v"], p["t_s"], p["n"],
-                                     p["a"], p["n_v"], p["a_v"])
+        if not self.multi:
+            return model.via_point_terms(p["q0"], self.S_v, p["final"], p["t_v"], p["t_s"], p["n"],
+                                         p["a"], p["n_v"], p["a_v"])
+        return model.via_points_terms(p["q0"], self.S_v, p["final"], p["t_v"], p["t_s"], p["n"],
+                                      p["a"], p["n_v"], p["a_v"])
 
     def metrics(self, samples: int = 501, refine: int = 40) -> dict:
         """Every :data:`pipeline.metrics.METRICS` of every case, by the compiled kernel
-        (:func:`pipeline.metrics.step_metrics`; docs/model.md, "10. Metrics")."""
+        (:func:`pipeline.metrics.step_metrics`; docs/model.md, "10. Metrics"); for via inputs
+        given per via point, :data:`pipeline.metrics.MULTI_METRICS`
+        (:func:`pipeline.metrics.multi_via_metrics`)."""
         p = self.inputs
-        return step_metrics(self.terms(), p["t_v"], p["t_s"], p["q0"], p["via"], p["final"],
-                            samples=samples, refine=refine)
+        run = multi_via_metrics if self.multi else step_metrics
+        return run(self.terms(), p["t_v"], p["t_s"], p["q0"], p["via"], p["final"],
+                   samples=samples, refine=refine)
 
     def messages(self) -> np.ndarray:
         """One line per case saying why it has no good solution ("" for the others)."""
         out = np.full(self.status.shape, "", dtype=object)
-        out[self.status == "infeasible"] = "r = 1 and via != final: no trajectory through the via point"
+        if self.multi:
+            out[self.status == "infeasible"] = ("a rate r_j = 1 with a nonzero right-hand side: no "
+                                                "trajectory through the via points")
+        else:
+            out[self.status == "infeasible"] = "r = 1 and via != final: no trajectory through the via point"
+        r = self.r.max(axis=1) if self.multi else self.r
         for k in np.flatnonzero(self.status == "inaccurate"):
             out[k] = (f"inaccurate: the trajectory misses a waypoint by {self.miss[k]:.3g} "
-                      f"(allowed {self.allowed[k]:.3g}; r = {self.r[k]:.6g})")
+                      f"(allowed {self.allowed[k]:.3g}; {'max r' if self.multi else 'r'} = {r[k]:.6g})")
         return out
 
 
 def pass_tolerance(p: dict, k=slice(None)):
-    """How close a solution must pass its waypoints: ``PASS_TOL * max(|q0|, |via|, |final|)``."""
+    """How close a solution must pass its waypoints: ``PASS_TOL * max(|q0|, |via|, |final|)``
+    (every via point's, for via inputs of shape ``(N, k)``)."""
+    via = np.abs(np.asarray(p["via"], float))
     with np.errstate(invalid="ignore"):
-        W = np.fmax(np.fmax(np.abs(p["q0"][k]), np.abs(p["final"][k])), np.abs(p["via"][k]))
+        top = np.fmax.reduce(via, axis=1)[k] if via.ndim == 2 else via[k]
+        W = np.fmax(np.fmax(np.abs(p["q0"][k]), np.abs(p["final"][k])), top)
     return PASS_TOL * W
 
 
-def _misses(p: dict, S_v, via_slack) -> tuple[np.ndarray, np.ndarray]:
-    """``|S(t) - waypoint|`` at ``0, t_v, t_s`` (point to point: ``0, t_s``) and its tolerance,
-    at the waypoint furthest beyond it: ``(miss, allowed)``, miss inf where not finite.
+def _target(S, final, i):
+    """``S_i`` of the triangular system: the feedback value ``i``, ``S_f`` for ``i = k``."""
+    return S[:, i] if i < S.shape[1] else final
 
-    ``via_slack`` widens the via point's tolerance (the stopping rule's bound)."""
-    via = ~np.isnan(p["via"])
-    N = p["t_s"].shape[0]
-    t = np.stack([np.zeros(N), np.where(via, p["t_v"], p["t_s"]), p["t_s"]], axis=1)
-    want = np.stack([p["q0"], np.where(via, p["via"], p["final"]), p["final"]], axis=1)
-    tol = pass_tolerance(p)[:, None] + np.stack([np.zeros(N), via_slack, np.zeros(N)], axis=1)
+
+def _later(S, final, P, j):
+    """``sum_(i > j + 1) (S_i - S_(i-1)) P(t_j; T_i)``: what the terms after the next one add at
+    ``t_j`` (None for the last via point, so that ``k = 1`` is today's arithmetic)."""
+    out = None
+    for i in range(j + 2, S.shape[1] + 1):
+        term = (_target(S, final, i) - S[:, i - 1]) * P[j][i]
+        out = term if out is None else out + term
+    return out
+
+
+def _residuals(S, theta, final, r, P):
+    """``S(t_j) - theta_j`` for every via point: ``S_j + r_j (S_(j+1) - S_j) + later_j - theta_j``
+    (``k = 1``: ``S_v + r (S_f - S_v) - theta_v``)."""
+    out = np.empty_like(S)
+    for j in range(S.shape[1]):
+        x = S[:, j] + r[:, j] * (_target(S, final, j + 1) - S[:, j])
+        later = _later(S, final, P, j)
+        out[:, j] = (x if later is None else x + later) - theta[:, j]
+    return out
+
+
+def _step(S, theta, final, r, P):
+    """One step of the generalized iteration ``S_j <- S_j + (theta_j - S(t_j))`` for all ``j`` at
+    once, ``theta_j - r_j (S_(j+1) - S_j) - later_j`` (``k = 1``: eq. 9)."""
+    out = np.empty_like(S)
+    for j in range(S.shape[1]):
+        x = theta[:, j] - r[:, j] * (_target(S, final, j + 1) - S[:, j])
+        later = _later(S, final, P, j)
+        out[:, j] = x if later is None else x - later
+    return out
+
+
+def _back_substitute(theta, final, r, P, via):
+    """The exact solution of the triangular system (docs/model.md, "13. Several via points"),
+    from ``j = k``: ``S_j = (theta'_j - r_j S_(j+1)) / (1 - r_j)``, ``theta'_j = theta_j - later_j``
+    (:func:`pipeline.model.fixed_point`).  Returns ``(S, singular, level)``: ``singular`` where
+    ``|1 - r_j| <= 8 eps`` (a zero diagonal), ``level`` where ``theta'_j = S_(j+1)``, which gives
+    ``S_j = S_(j+1)`` exactly (term ``j + 1`` empty; with a zero diagonal the one solution kept)."""
+    N, k = theta.shape
+    S = np.full((N, k), np.nan)
+    singular = np.zeros((N, k), bool)
+    level = np.zeros((N, k), bool)
+    for j in reversed(range(k)):
+        nxt = _target(S, final, j + 1)
+        later = _later(S, final, P, j)
+        th = theta[:, j] if later is None else theta[:, j] - later
+        # r within a few ulps of 1 makes 1 - r pure rounding noise: treated as r = 1
+        singular[:, j] = via & (np.abs(1.0 - r[:, j]) <= _SINGULAR)
+        level[:, j] = via & (th == nxt)
+        S[:, j] = np.where(level[:, j], nxt, np.where(
+            singular[:, j], np.nan, model.fixed_point(th, nxt, np.where(singular[:, j], 0.0, r[:, j]))))
+    return S, singular, level
+
+
+def _misses(p: dict, S_v, via_slack) -> tuple[np.ndarray, np.ndarray]:
+    """``|S(t) - waypoint|`` at ``0, t_v, t_s`` (point to point: ``0, t_s``; ``k`` via points:
+    ``0, t_1, .., t_k, t_s``) and its tolerance, at the waypoint furthest beyond it:
+    ``(miss, allowed)``, miss inf where not finite.
+
+    ``via_slack`` widens the via points' tolerance (the stopping rule's bound)."""
+    w = via_columns(p)
+    S = S_v if S_v.ndim == 2 else S_v[:, None]
+    N, k = w["via"].shape
+    via = ~np.isnan(w["via"][:, :1])
+    one = np.ones((N, 1))
+    t = np.concatenate([0.0 * one, np.where(via, w["t_v"], p["t_s"][:, None]), p["t_s"][:, None]],
+                       axis=1)
+    want = np.concatenate([p["q0"][:, None], np.where(via, w["via"], p["final"][:, None]),
+                           p["final"][:, None]], axis=1)
+    slack = np.concatenate([0.0 * one, np.repeat(via_slack[:, None], k, axis=1), 0.0 * one], axis=1)
+    tol = pass_tolerance(p)[:, None] + slack
     with np.errstate(all="ignore"):  # a non-finite trajectory is a miss, reported as inf
-        q = _profiles(p, np.where(via, S_v, p["q0"]), t, 0, "left")[0]
+        q = _profiles(p, np.where(via, S, p["q0"][:, None]), t, 0, "left")[0]
         miss = np.abs(q - want)
         # r is rounded (<= 2.2 eps against 50-digit arithmetic, measured) and the evaluation shares
         # it, so it cannot see the via miss (r_true - r)(S_v - S_f) that this leaves: add a bound
-        miss[:, 1] += np.where(via, _ROUNDING * np.abs(S_v - p["final"]), 0.0)
+        # (k via points: each later term's rounded step times its length)
+        for j in range(k):
+            spread = np.abs(S[:, j] - _target(S, p["final"], j + 1))
+            for i in range(j + 2, k + 1):
+                spread = spread + np.abs(_target(S, p["final"], i) - S[:, i - 1])
+            miss[:, 1 + j] += np.where(via[:, 0], _ROUNDING * spread, 0.0)
         miss = np.where(np.isfinite(miss), miss, np.inf)
         worst = np.argmax(np.where(tol > 0, miss / tol, np.where(miss > 0, np.inf, 0.0)), axis=1)
-    k = np.arange(N)
-    return miss[k, worst], tol[k, worst]
+    n = np.arange(N)
+    return miss[n, worst], tol[n, worst]
 
 
 def _as_mask(mask, n):
@@ -213,19 +326,23 @@ def _as_mask(mask, n):
 
 
 def _profiles(p: dict, S_v, t, order, side):
-    col = {k: np.asarray(v, float)[:, None] for k, v in p.items()}
-    S_v = np.asarray(S_v, float)[:, None]
-    via = ~np.isnan(col["via"])
+    col = {k: np.asarray(v, float)[:, None] for k, v in p.items() if k not in VIA_INPUTS}
+    w = via_columns({k: np.asarray(p[k], float) for k in VIA_INPUTS})
+    S = np.asarray(S_v, float)
+    S = S if S.ndim == 2 else S[:, None]
+    via = ~np.isnan(w["via"][:, :1])
     ptp = None
     if not via.all():
         ptp = model.point_to_point(t, col["q0"], col["final"], col["t_s"], col["n"], col["a"], order)
         if not via.any():
             return ptp
     # point-to-point rows get harmless via-term parameters (masked out below)
-    vp = model.via_point(
-        t, col["q0"], np.where(via, S_v, col["q0"]), col["final"],
-        np.where(via, col["t_v"], 0.5 * col["t_s"]), col["t_s"], col["n"], col["a"],
-        np.where(via, col["n_v"], 2.0), np.where(via, col["a_v"], 0.0), order, side,
+    k = S.shape[1]
+    vp = model.via_points(
+        t, col["q0"], [np.where(via, S[:, j:j + 1], col["q0"]) for j in range(k)], col["final"],
+        [np.where(via, w["t_v"][:, j:j + 1], 0.5 * col["t_s"]) for j in range(k)], col["t_s"],
+        col["n"], col["a"], [np.where(via, w["n_v"][:, j:j + 1], 2.0) for j in range(k)],
+        [np.where(via, w["a_v"][:, j:j + 1], 0.0) for j in range(k)], order, side,
     )
     return vp if ptp is None else np.where(via, vp, ptp)
 
@@ -238,7 +355,8 @@ class Solution:
     ----------
     S_v, zeta, zeta_v, r : float
         Feedback value, eq. (10)'s zeta and zeta_v, and the contraction rate (NaN for
-        point-to-point except ``zeta``).
+        point-to-point except ``zeta``).  With ``k`` via points (sequences given), ``S_v``,
+        ``zeta_v`` and ``r`` are arrays of ``k`` and ``via, t_v, n_v, a_v`` tuples.
     iterations : int
         Steps of iteration (9) taken (0 for the closed form).
     status : str
@@ -246,7 +364,8 @@ class Solution:
         misses a waypoint by more than :func:`pass_tolerance`: ``miss``), ``"diverged"`` or
         ``"max-iter"``.
     trace : pandas.DataFrame or None
-        Fixed-point only: columns ``i, S_v, zeta, zeta_v, residual`` (``residual = S(t_v) - via``).
+        Fixed-point only: columns ``i, S_v, zeta, zeta_v, residual`` (``residual = S(t_v) - via``);
+        ``k`` via points: ``i, S_v[j].., zeta, zeta_v[j].., residual[j]..``.
     predicted_iterations : float
         :func:`predicted_iterations` for this case (NaN for the closed form).
     miss, allowed : float
@@ -255,19 +374,19 @@ class Solution:
     """
 
     q0: float
-    via: float | None
+    via: float | tuple | None
     final: float
-    t_v: float | None
+    t_v: float | tuple | None
     t_s: float
     n: float
     a: float
-    n_v: float | None
-    a_v: float | None
+    n_v: float | tuple | None
+    a_v: float | tuple | None
     method: str
-    S_v: float
+    S_v: float | np.ndarray
     zeta: float
-    zeta_v: float
-    r: float
+    zeta_v: float | np.ndarray
+    r: float | np.ndarray
     iterations: int
     status: str
     trace: pd.DataFrame | None = field(repr=False)
@@ -280,10 +399,15 @@ class Solution:
         return self.profile(t, derivative, side)[derivative]
 
     def profile(self, t, order: int = 3, side: str = "left"):
-        """All derivatives up to ``order`` at times ``t``: shape ``(order + 1,) + t.shape``."""
+        """All derivatives up to ``order`` at times ``t``: shape ``(order + 1,) + t.shape``.
+
+        At a via time the derivatives are the left limits (``side="right"``: the right limits)."""
         t = np.asarray(t, dtype=float)
         if self.via is None:
             return model.point_to_point(t, self.q0, self.final, self.t_s, self.n, self.a, order)
+        if isinstance(self.via, tuple):
+            return model.via_points(t, self.q0, self.S_v, self.final, self.t_v, self.t_s, self.n,
+                                    self.a, self.n_v, self.a_v, order, side)
         return model.via_point(
             t, self.q0, self.S_v, self.final, self.t_v, self.t_s, self.n, self.a, self.n_v,
             self.a_v, order, side,
@@ -296,29 +420,64 @@ def solve(
 ) -> Solution:
     """Solve one IOSTV-HF trajectory; ``via=None`` (and ``t_v=None``) for point to point.
 
+    Sequences for ``via`` and ``t_v`` (equal lengths ``k >= 1``, ``0 < t_1 < ... < t_k < t_s``)
+    are ``k`` via points, each with its own term: ``n_v`` and ``a_v`` are then one value for all
+    or a sequence of ``k``, numbers or the rules ``a_v = "c1"``, ``n_v = a_v = "c2"``
+    (:func:`pipeline.shapes.via_shapes`; docs/model.md, "13. Several via points").
+
     Raises :class:`DomainError` outside the validity domain and :class:`InfeasibleError` when
-    ``r == 1`` and ``via != final``; a solution that misses its waypoints is returned with
-    status ``"inaccurate"``.
+    ``r == 1`` and ``via != final`` (``k`` via points: a zero diagonal ``1 - r_j`` with a nonzero
+    right-hand side); a solution that misses its waypoints is returned with status
+    ``"inaccurate"``.
     """
-    if via is None:
+    multi = via is not None and np.ndim(via) == 1
+    if multi:
+        if np.ndim(t_v) != 1 or len(t_v) != len(via) or not len(via):
+            raise DomainError("t_v", t_v, f"a sequence of k = {len(via)} times, one per via point "
+                                          f"(via has {len(via)}; k >= 1)")
+        n_v, a_v = via_shapes(t_v, n_v, a_v)
+        check_via(q0, list(via), final, list(t_v), t_s, n, a, n_v, a_v)
+        if s_v0 is not None and (np.ndim(s_v0) != 1 or len(s_v0) != len(via)):
+            raise DomainError("s_v0", s_v0, f"a sequence of k = {len(via)} values (or None)")
+    elif via is None:
         check_point_to_point(q0, final, t_s, n, a)
     else:
         check_via(q0, via, final, t_v, t_s, n, a, n_v, a_v)
     _check_solver(method, tol, max_iter, s_v0)
     nan = float("nan")
-    inputs = dict(
-        q0=[q0], via=[nan if via is None else via], final=[final],
-        t_v=[nan if t_v is None else t_v], t_s=[t_s], n=[n], a=[a],
-        n_v=[nan if n_v is None else n_v], a_v=[nan if a_v is None else a_v],
-    )
+    if multi:
+        inputs = dict(q0=[q0], via=[list(via)], final=[final], t_v=[list(t_v)], t_s=[t_s], n=[n],
+                      a=[a], n_v=[n_v], a_v=[a_v])
+    else:
+        inputs = dict(
+            q0=[q0], via=[nan if via is None else via], final=[final],
+            t_v=[nan if t_v is None else t_v], t_s=[t_s], n=[n], a=[a],
+            n_v=[nan if n_v is None else n_v], a_v=[nan if a_v is None else a_v],
+        )
     b = solve_batch(inputs, method, tol, max_iter, None if s_v0 is None else [s_v0])
     if b.status[0] == "infeasible":
+        if multi:
+            j = int(np.flatnonzero(np.abs(1.0 - b.r[0]) <= _SINGULAR)[0])
+            raise InfeasibleError(
+                f"r[{j}] = P(t_v[{j}]; the next term) = 1 and via[{j}] = {via[j]!r} is not reached "
+                "by the later terms: no trajectory through the via points exists for these times "
+                "and shapes")
         raise InfeasibleError(
             f"r = P(t_v; t_s, n, a) = 1 and via = {via!r} != final = {final!r}: no trajectory "
             "through the via point exists for these t_v, t_s, n, a"
         )
     def f(x):
         return float(x[0])
+    if multi:
+        def seq(x):
+            return tuple(float(v) for v in x)
+        return Solution(
+            q0=float(q0), via=seq(via), final=float(final), t_v=seq(t_v), t_s=float(t_s),
+            n=float(n), a=float(a), n_v=seq(n_v), a_v=seq(a_v), method=method,
+            S_v=b.S_v[0].copy(), zeta=f(b.zeta), zeta_v=b.zeta_v[0].copy(), r=b.r[0].copy(),
+            iterations=int(b.iterations[0]), status=str(b.status[0]), trace=b.traces[0],
+            predicted_iterations=f(b.predicted), miss=f(b.miss), allowed=f(b.allowed),
+        )
     return Solution(
         q0=float(q0), via=None if via is None else float(via), final=float(final),
         t_v=None if t_v is None else float(t_v), t_s=float(t_s), n=float(n), a=float(a),
@@ -343,6 +502,20 @@ def _check_solver(method, tol, max_iter, s_v0):
         raise DomainError("s_v0", s_v0, "a finite real number (or None: start at the via point)")
 
 
+def _batch_inputs(inputs: dict) -> dict:
+    """The inputs as float arrays, ``(N,)`` each (via inputs ``(N, k)`` for ``k`` via points)."""
+    missing = [k for k in INPUTS if k not in inputs]
+    if missing:
+        raise KeyError(f"inputs lack {', '.join(missing)}")
+    p = {k: np.atleast_1d(np.asarray(inputs[k], dtype=float)) for k in INPUTS}
+    N = p["q0"].shape[0]
+    via_shape = p["via"].shape if p["via"].ndim == 2 and p["via"].shape[1] >= 1 else (N,)
+    if via_shape[0] != N or any(v.shape != (via_shape if k in VIA_INPUTS else (N,))
+                                for k, v in p.items()):
+        raise ValueError("every input must have the same shape (N,), the via inputs (N,) or (N, k)")
+    return p
+
+
 def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000, s_v0=None,
                 divergence_steps: int = 25) -> BatchSolution:
     """Solve ``N`` cases at once.
@@ -351,38 +524,38 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     ----------
     inputs : dict of array_like
         ``q0, via, final, t_v, t_s, n, a, n_v, a_v``, each of shape ``(N,)``; ``via = NaN``
-        marks a point-to-point case (its ``t_v, n_v, a_v`` are ignored).
+        marks a point-to-point case (its ``t_v, n_v, a_v`` are ignored).  ``via, t_v, n_v, a_v``
+        of shape ``(N, k)`` are ``k`` via points per case (docs/model.md, "13. Several via
+        points"; a row of NaN ``via`` is point to point); ``S_v, zeta_v, r`` are then ``(N, k)``.
     method : {"closed-form", "fixed-point"}
     s_v0 : array_like or None
-        Starting values of the iteration; None or NaN entries start at the via point.
+        Starting values of the iteration (``(N, k)`` for ``k`` via points); None or NaN entries
+        start at the via point.
 
     Returns
     -------
     BatchSolution
-        Cases with ``r == 1`` and ``via != final`` get status ``"infeasible"`` and NaN results.
+        Cases with ``r == 1`` and ``via != final`` (a zero diagonal ``1 - r_j`` with a nonzero
+        right-hand side) get status ``"infeasible"`` and NaN results.
     """
-    missing = [k for k in INPUTS if k not in inputs]
-    if missing:
-        raise KeyError(f"inputs lack {', '.join(missing)}")
-    p = {k: np.atleast_1d(np.asarray(inputs[k], dtype=float)) for k in INPUTS}
+    p = _batch_inputs(inputs)
     N = p["q0"].shape[0]
-    if any(v.shape != (N,) for v in p.values()):
-        raise ValueError("every input must have the same shape (N,)")
+    multi = p["via"].ndim == 2
     _check_solver(method, tol, max_iter, None)
     check_batch(p)
-    via_mask = ~np.isnan(p["via"])
+    w = via_columns(p)
+    k = w["via"].shape[1]
+    via_mask = ~np.isnan(w["via"][:, 0])
 
-    r = np.full(N, np.nan)
-    r[via_mask] = model.contraction_rate(
-        p["t_v"][via_mask], p["t_s"][via_mask], p["n"][via_mask], p["a"][via_mask]
-    )
-    # r within a few ulps of 1 makes 1 - r pure rounding noise: treated as r = 1
-    singular = via_mask & (np.abs(1.0 - r) <= _SINGULAR)
-    on_final = via_mask & (p["via"] == p["final"])
-    # via == final: S_v* = S_f exactly (the formula's rounding would leave an end term of 1e-14)
-    exact = np.where(on_final, p["final"], np.where(
-        singular, np.nan, model.fixed_point(p["via"], p["final"], np.where(singular, 0.0, r))))
-    infeasible = singular & ~on_final
+    # P(t_j; T_i) of every via time and later term (r_j = P(t_j; T_(j+1))), NaN point to point
+    sub = model.step_matrix(w["t_v"][via_mask], p["t_s"][via_mask], p["n"][via_mask],
+                            p["a"][via_mask], w["n_v"][via_mask], w["a_v"][via_mask])
+    P = [{i: _scatter(x, via_mask) for i, x in row.items()} for row in sub]
+    r = np.stack([P[j][j + 1] for j in range(k)], axis=1)
+    # level: S_j = S_(j+1) exactly (k = 1: via == final gives S_v* = S_f, where the formula's
+    # rounding would leave an end term of 1e-14)
+    exact, singular, level = _back_substitute(w["via"], p["final"], r, P, via_mask)
+    infeasible = (singular & ~level).any(axis=1)
 
     status = np.full(N, "exact", dtype=object)
     iterations = np.zeros(N, dtype=np.int64)
@@ -391,35 +564,37 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     if method == "closed-form":
         S_v = exact
     else:
-        start = np.asarray(p["via"] if s_v0 is None else np.broadcast_to(s_v0, (N,)), float)
-        start = np.where(np.isnan(start), p["via"], start)
+        start = w["via"] if s_v0 is None else np.asarray(s_v0, float).reshape(-1, k)
+        start = np.broadcast_to(start, (N, k))
+        start = np.where(np.isnan(start), w["via"], start)
         run = via_mask & ~infeasible
-        S_v = np.where(run, start, np.nan)
+        S_v = np.where(run[:, None], start, np.nan)
+        r_max = r.max(axis=1)
         if tol > 0:
-            q = {k: v[run] for k, v in p.items()}
-            predicted[run] = predicted_iterations(
-                r[run], start[run], exact[run],
-                stop_threshold(tol, q["q0"], q["via"], q["final"], exact[run]))
-        it, st, log = _iterate(p, r, S_v, run, tol, max_iter, divergence_steps)
+            q = {key: v[run] for key, v in p.items()}
+            thr = stop_threshold(tol, q["q0"], q["via"], q["final"], exact[run] if multi else exact[run, 0])
+            e0 = np.abs(start[run] - exact[run]).max(axis=1)
+            predicted[run] = predicted_iterations(r_max[run], e0, 0.0, thr)
+        it, st, log = _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps)
         iterations[run] = it[run]
         status[run] = st[run]
-        traces = _traces(p, r, log, N)
+        traces = _traces(p, w, r, P, log, N, multi)
 
     status[infeasible] = "infeasible"
-    S_v = np.where(infeasible | ~via_mask, np.nan, S_v)
+    S_v = np.where((infeasible | ~via_mask)[:, None], np.nan, S_v)
     zeta_end = np.where(
         via_mask,
-        model.zeta(np.where(via_mask, S_v, p["q0"]), p["final"], p["t_s"], p["n"], p["a"]),
+        model.zeta(np.where(via_mask, S_v[:, -1], p["q0"]), p["final"], p["t_s"], p["n"], p["a"]),
         model.zeta(p["q0"], p["final"], p["t_s"], p["n"], p["a"]),
     )
-    zeta_v = np.full(N, np.nan)
-    zeta_v[via_mask] = model.zeta(
-        p["q0"][via_mask], S_v[via_mask], p["t_v"][via_mask], p["n_v"][via_mask],
-        p["a_v"][via_mask],
-    )
-    # a term that is empty in the exact solution has zeta = inf in both solvers (convention)
-    zeta_end[on_final] = np.inf
-    zeta_v[via_mask & (exact == p["q0"])] = np.inf
+    zeta_v = np.full((N, k), np.nan)
+    for j in range(k):
+        prev = p["q0"] if j == 0 else S_v[:, j - 1]
+        zeta_v[via_mask, j] = model.zeta(prev[via_mask], S_v[via_mask, j], w["t_v"][via_mask, j],
+                                         w["n_v"][via_mask, j], w["a_v"][via_mask, j])
+        # a term that is empty in the exact solution has zeta = inf in both solvers (convention)
+        zeta_v[via_mask & (exact[:, j] == (p["q0"] if j == 0 else exact[:, j - 1])), j] = np.inf
+    zeta_end[level[:, -1]] = np.inf
     zeta_end[infeasible] = np.nan
     zeta_v[infeasible] = np.nan
     # the iteration passes the via point to what was asked (tol x the motion), not to its
@@ -430,30 +605,41 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     miss[infeasible] = np.nan
     solved = (status == "exact") | (status == "converged")
     status[solved & ~(miss <= allowed)] = "inaccurate"
+    if not multi:
+        S_v, zeta_v, r = S_v[:, 0], zeta_v[:, 0], r[:, 0]
     return BatchSolution(
         inputs=p, S_v=S_v, zeta=zeta_end, zeta_v=zeta_v, r=r, iterations=iterations,
         status=status, traces=traces, predicted=predicted, miss=miss, allowed=allowed,
     )
 
 
-def _iterate(p, r, S_v, run, tol, max_iter, divergence_steps):
-    """Run iteration (9) on the cases in ``run``, vectorized over the still-active ones."""
+def _scatter(x, mask):
+    out = np.full(mask.shape, np.nan)
+    out[mask] = x
+    return out
+
+
+def _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps):
+    """Run the iteration (eq. 9; ``k`` via points: ``S_j <- S_j + (theta_j - S(t_j))`` for all
+    ``j``, :func:`_step`) on the cases in ``run``, vectorized over the still-active ones."""
     N = S_v.shape[0]
     iterations = np.zeros(N, dtype=np.int64)
     status = np.full(N, "", dtype=object)
+    r_max = r.max(axis=1)
     idx = np.flatnonzero(run)
     S = S_v[idx].copy()
-    prev = np.full(idx.size, np.nan)
+    prev = np.full(S.shape, np.nan)
     log_idx, log_S = [idx], [S.copy()]
     k = 0
     while idx.size:
-        resid = S + r[idx] * (p["final"][idx] - S) - p["via"][idx]
+        q0, final, theta, rr = p["q0"][idx], p["final"][idx], w["via"][idx], r[idx]
+        Pi = [{i: x[idx] for i, x in row.items()} for row in P]
+        resid = _residuals(S, theta, final, rr, Pi)
         if tol > 0:
-            done = np.abs(resid) <= stop_threshold(tol, p["q0"][idx], p["via"][idx],
-                                                   p["final"][idx], S)
+            done = (np.abs(resid) <= stop_threshold(tol, q0, theta, final, S)[:, None]).all(axis=1)
         else:  # tol = 0: stop once a step leaves S_v unchanged in float64
-            done = S == prev
-        diverging = ~done & (r[idx] >= 1.0) & ((k >= divergence_steps) | (np.abs(S) > 1e150))
+            done = (S == prev).all(axis=1)
+        diverging = ~done & (r_max[idx] >= 1.0) & ((k >= divergence_steps) | (np.abs(S).max(axis=1) > 1e150))
         limit = ~done & ~diverging & (k >= max_iter)
         stop = done | diverging | limit
         if stop.any():
@@ -462,20 +648,23 @@ def _iterate(p, r, S_v, run, tol, max_iter, divergence_steps):
             status[j] = np.where(done[stop], "converged",
                                  np.where(diverging[stop], "diverged", "max-iter"))
             S_v[j] = S[stop]
-            idx, S = idx[~stop], S[~stop]
-            prev = prev[~stop]
+            keep = ~stop
+            idx, S, prev = idx[keep], S[keep], prev[keep]
             if not idx.size:
                 break
+            theta, final, rr = theta[keep], final[keep], rr[keep]
+            Pi = [{i: x[keep] for i, x in row.items()} for row in Pi]
         prev = S
-        S = p["via"][idx] - r[idx] * (p["final"][idx] - S)  # eq. (9)
+        S = _step(S, theta, final, rr, Pi)
         k += 1
         log_idx.append(idx)
         log_S.append(S.copy())
     return iterations, status, (log_idx, log_S)
 
 
-def _traces(p, r, log, N):
-    """Per-case trace DataFrames from the per-step logs of :func:`_iterate`."""
+def _traces(p, w, r, P, log, N, multi):
+    """Per-case trace DataFrames from the per-step logs of :func:`_iterate` (columns per via
+    point ``S_v[j]``, ``zeta_v[j]``, ``residual[j]`` for via inputs given per via point)."""
     log_idx, log_S = log
     if len(log_idx) == 0 or not any(len(x) for x in log_idx):
         return [None] * N
@@ -484,18 +673,27 @@ def _traces(p, r, log, N):
     step = np.concatenate([np.full(len(x), i) for i, x in enumerate(log_idx)])
     order = np.argsort(idx, kind="stable")
     idx, S, step = idx[order], S[order], step[order]
-    q = {k: v[idx] for k, v in p.items()}
+    q = {key: v[idx] for key, v in p.items()}
+    wq = {key: v[idx] for key, v in w.items()}
     with np.errstate(over="ignore", invalid="ignore"):
-        resid = S + r[idx] * (q["final"] - S) - q["via"]
-        zeta_e = model.zeta(S, q["final"], q["t_s"], q["n"], q["a"])
-        zeta_v = model.zeta(q["q0"], S, q["t_v"], q["n_v"], q["a_v"])
+        resid = _residuals(S, wq["via"], q["final"], r[idx], [{i: x[idx] for i, x in row.items()}
+                                                             for row in P])
+        zeta_e = model.zeta(S[:, -1], q["final"], q["t_s"], q["n"], q["a"])
+        zeta_v = np.stack([model.zeta(q["q0"] if j == 0 else S[:, j - 1], S[:, j], wq["t_v"][:, j],
+                                      wq["n_v"][:, j], wq["a_v"][:, j]) for j in range(S.shape[1])],
+                          axis=1)
     counts = np.bincount(idx, minlength=N)
     bounds = np.concatenate([[0], np.cumsum(counts)])
+    K = S.shape[1]
     traces: list = [None] * N
-    for k in np.flatnonzero(counts):
-        s = slice(bounds[k], bounds[k + 1])
-        traces[k] = pd.DataFrame(
-            {"i": step[s], "S_v": S[s], "zeta": zeta_e[s], "zeta_v": zeta_v[s],
-             "residual": resid[s]}
-        )
+    for n in np.flatnonzero(counts):
+        s = slice(bounds[n], bounds[n + 1])
+        if multi:
+            cols = {"i": step[s], **{f"S_v[{j}]": S[s, j] for j in range(K)}, "zeta": zeta_e[s],
+                    **{f"zeta_v[{j}]": zeta_v[s, j] for j in range(K)},
+                    **{f"residual[{j}]": resid[s, j] for j in range(K)}}
+        else:
+            cols = {"i": step[s], "S_v": S[s, 0], "zeta": zeta_e[s], "zeta_v": zeta_v[s, 0],
+                    "residual": resid[s, 0]}
+        traces[n] = pd.DataFrame(cols)
     return traces
