@@ -25,11 +25,12 @@ from .design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_des
 from .domain import INPUTS
 from .errors import one_line
 from .limits import shortest_duration
-from .metrics import METRICS
+from .metrics import METRICS, MULTI_METRICS
 from .recording import CaseRecording, recording_problem, write_chunk_recording
 from .recording.signals import joint_series_text, joint_signals
 from .solvers import solve_batch
 from .study import KINDS
+from .study.vias import via_arrays, via_count
 
 __all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns",
            "FAULT_ENV"]
@@ -46,10 +47,11 @@ _LIMITS = ("t_s_ref", "t_v_ref", "limits_scale", "limits_status")
 #: motion, a limits-first study's rows keep the times they were given.
 _KIND_COLUMNS = {"design": (DESIGN_RESULTS, ()), "robot": (DESIGN_RESULTS + ROBOT_RESULTS, ()),
                  "limits": ((), _LIMITS)}
-_STRINGS = {"case_id", "label", "series", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method", "status",
-            "message", "continuity", "limits_status", "problem_id", "role", "design_message",
-            "design_objective", "design_continuity", "design_rest", "design_minimize",
-            "design_pareto", "robot", "joints", "joint_name", "slowest_joint"}
+_STRINGS = {"case_id", "label", "series", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method",
+            "status", "message", "continuity", "limits_status", "problem_id", "role",
+            "design_message", "design_objective", "design_continuity", "design_rest",
+            "design_minimize", "design_pareto", "design_tau_max", "robot", "joints", "joint_name",
+            "slowest_joint"}
 _INTEGERS = {"max_iter", "samples", "iterations", "sign_changes", "front_index",
              "design_evaluations", "design_front_size", "design_population",
              "design_generations", "design_seed", "joint"}
@@ -60,10 +62,32 @@ def _check_kind(kind: str) -> None:
         raise ValueError(f"kind = {kind!r}: one of {', '.join(KINDS)}")
 
 
-def result_columns(baselines: dict | None, kind: str = "cases") -> list[str]:
-    """Columns a chunk adds to its cases, in order, for the given baselines and study kind."""
+#: Per via point results of ``k`` via points (``S_v_0`` ...; the one-via ``S_v, zeta_v, r`` NaN).
+_VIA_RESULTS = ("S_v", "zeta_v", "r")
+
+
+def _multi_columns(k: int) -> list[str]:
+    """The result and metric columns ``k`` via points add: per via point ``S_v_j, zeta_v_j,
+    r_j`` and :data:`pipeline.metrics.MULTI_METRICS` flattened (``v_peak_seg_1``, ``dv_tv_0``)
+    after those of :data:`METRICS` (NaN where they name one via point)."""
+    cols = [f"{n}_{j}" for n in _VIA_RESULTS for j in range(k)]
+    for name in MULTI_METRICS:
+        if name.endswith("_seg"):
+            cols += [f"{name}_{s}" for s in range(k + 1)]
+        elif name in _PER_VIA:
+            cols += [f"{name}_{j}" for j in range(k)]
+    return cols
+
+
+#: :data:`MULTI_METRICS` given per via point (the others: per segment ``_seg`` or overall).
+_PER_VIA = ("dv_tv", "da_tv", "dj_tv", "continuity")
+
+
+def result_columns(baselines: dict | None, kind: str = "cases", k: int = 0) -> list[str]:
+    """Columns a chunk adds to its cases, in order, for the given baselines and study kind
+    (``k > 0``: a study of ``k`` via points, :mod:`pipeline.study.vias`)."""
     before, after = _KIND_COLUMNS.get(kind, ((), ()))
-    cols = [*before, *_RESULTS, *after, *METRICS]
+    cols = [*before, *_RESULTS, *after, *METRICS, *(_multi_columns(k) if k else ())]
     for name, method in BASELINES.items():
         if (baselines or {}).get(name):
             cols += method.result_columns()
@@ -75,11 +99,13 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None,
     """The fixed schema of a results shard: every column present, in order, with one dtype
     (strings, nullable Int64, float64), so shards with failed rows concatenate cleanly."""
     out = {}
-    for col in [*input_columns, *result_columns(baselines, kind)]:
+    input_columns = list(input_columns)
+    for col in [*input_columns, *result_columns(baselines, kind, via_count(input_columns))]:
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
         if col == "design_no_overshoot":
             out[col] = v.astype("boolean")
-        elif col in _STRINGS or col.endswith("_status") or col.endswith("_continuity"):
+        elif (col in _STRINGS or col.endswith("_status") or col.endswith("_continuity")
+              or col.startswith("continuity_")):
             out[col] = v if _is_str(v) else v.astype(object).where(v.notna(), "").astype(str)
         elif col in _INTEGERS or col.endswith("_sign_changes"):
             if v.dtype == np.int64:  # the common case, without pandas' per-value coercion
@@ -101,12 +127,15 @@ def _is_str(v: pd.Series) -> bool:
 def _homotopy(group: pd.DataFrame):
     """Solve one group of cases with equal solver options; returns (BatchSolution, seconds)."""
     first = group.iloc[0]
+    inputs = {k: group[k].to_numpy(float) for k in INPUTS}
+    s_v0 = group["s_v0"].to_numpy(float)
+    k = via_count(group.columns)
+    if k:  # k via points: (N, k) via inputs, one start value for every S_j
+        inputs.update(via_arrays(group, k))
+        s_v0 = np.repeat(s_v0[:, None], k, axis=1)
     t0 = time.perf_counter()
-    b = solve_batch(
-        {k: group[k].to_numpy(float) for k in INPUTS}, method=first["method"],
-        tol=float(first["tol"]), max_iter=int(first["max_iter"]),
-        s_v0=group["s_v0"].to_numpy(float),
-    )
+    b = solve_batch(inputs, method=first["method"], tol=float(first["tol"]),
+                    max_iter=int(first["max_iter"]), s_v0=s_v0)
     return b, time.perf_counter() - t0
 
 
@@ -234,25 +263,33 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
     p = b.inputs
     ok = b.status != "infeasible"
     m = nan_metrics(N)
-    if ok.any():
-        sub = b.subset(ok)
-        mm = sub.metrics()
-        for k in METRICS:
-            m[k][ok] = mm[k]
-    status, message = _checked_metrics(b.status.astype(object), b.messages(), m, p["via"])
+    if b.multi:
+        m.update(_multi_metrics(b, ok))
+        status, message = _checked_multi(b.status.astype(object), b.messages(), m, b.k)
+    else:
+        if ok.any():
+            mm = b.subset(ok).metrics()
+            for k in METRICS:
+                m[k][ok] = mm[k]
+        status, message = _checked_metrics(b.status.astype(object), b.messages(), m, p["via"])
     if limits:  # no duration meets the limits: the row answers nothing (its t_s is the given one)
         none = group["limits_status"].astype(str).str.startswith("no feasible").to_numpy()
         status[none] = "infeasible"
         message[none] = "limits: " + group["limits_status"][none].astype(str)
+    per_via = {}
+    if b.multi:  # k via points: S_v_j, zeta_v_j, r_j; the one-via columns NaN
+        per_via = {f"{n}_{j}": getattr(b, n)[:, j] for n in _VIA_RESULTS for j in range(b.k)}
+    one = {n: np.full(N, np.nan) if b.multi else getattr(b, n) for n in _VIA_RESULTS}
     cols = dict(
         status=status, message=message,
-        S_v=b.S_v, zeta=b.zeta, zeta_v=b.zeta_v, r=b.r, iterations=b.iterations,
+        S_v=one["S_v"], zeta=b.zeta, zeta_v=one["zeta_v"], r=one["r"], iterations=b.iterations,
         predicted_iterations=b.predicted, solve_time=np.full(N, seconds / N),
     )
+    cols.update(per_via)
     cols.update(m)
     profiles = {}
     if record:
-        t = recording_times(p["t_v"], p["t_s"], int(group["samples"].iloc[0]))
+        t = _recording_times(p, int(group["samples"].iloc[0]))
         profiles["homotopy"] = (t, b.profiles(t))
     per_case = {}
     if baselines:
@@ -262,6 +299,54 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
     rows = pd.concat([group, pd.DataFrame(cols)], axis=1)
     recs = _recordings(group, rows, b, profiles, per_case) if record else []
     return rows, recs
+
+
+def _recording_times(p: dict, samples: int) -> np.ndarray:
+    """:func:`recording_times` with every via time of ``k`` via points (left limits)."""
+    t_v = np.asarray(p["t_v"], float)
+    if t_v.ndim == 1:
+        return recording_times(t_v, p["t_s"], samples)
+    return np.sort(np.concatenate([recording_times(t_v[:, 0], p["t_s"], samples), t_v[:, 1:]],
+                                  axis=1), axis=1)
+
+
+def _multi_metrics(b, ok) -> dict:
+    """:data:`MULTI_METRICS` of ``k`` via points as columns (:func:`_multi_columns`): the
+    overall values under their :data:`METRICS` names, ``continuity`` the weakest class of the
+    via points; the metrics :data:`METRICS` gives per one via point stay NaN."""
+    N, k = len(ok), b.k
+    results = {f"{n}_{j}" for n in _VIA_RESULTS for j in range(k)}
+    out = {c: np.full(N, "-", object) if c.startswith("continuity") else np.full(N, np.nan)
+           for c in _multi_columns(k) if c not in results}
+    if not ok.any():
+        return out
+    mm = b.subset(ok).metrics()
+    for name, v in mm.items():
+        v = np.asarray(v)
+        if v.ndim == 1:
+            if name in out or name in METRICS:
+                out[name] = np.full(N, np.nan) if name not in out else out[name]
+                out[name][ok] = v
+            continue
+        for j in range(v.shape[1]):
+            out[f"{name}_{j}"][ok] = v[:, j]
+    cont = np.full(N, "-", object)
+    cont[ok] = [min(row) for row in mm["continuity"].tolist()]  # "C0" < "C1" < "C2"
+    out["continuity"] = cont
+    return out
+
+
+def _checked_multi(status, message, m, k):
+    """:func:`_checked_metrics` of ``k`` via points: every numeric column of
+    :func:`_multi_metrics` must be finite."""
+    solved = np.isin(status, ("exact", "converged"))
+    names = [c for c in m if not c.startswith("continuity") and c not in METRICS
+             or c in ("q_max", "q_min", "overshoot", "v_peak", "a_peak", "j_peak")]
+    bad = np.stack([~np.isfinite(np.asarray(m[c], float)) for c in names], axis=1)
+    for i in np.flatnonzero(solved & bad.any(axis=1)):
+        status[i] = "inaccurate"
+        message[i] = f"inaccurate: {names[bad[i].argmax()]} is not finite"
+    return status, message
 
 
 #: Metrics a point-to-point case (no via point) has none of: NaN there by definition.

@@ -12,6 +12,7 @@ import argparse
 import hashlib
 import shlex
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -152,6 +153,13 @@ def _results(out: Path):
         raise UsageError(f"{out / SHARDS}: unreadable: {one_line(err)}") from None
 
 
+def _interrupted(command, code: int) -> int:
+    after = {None: ": nothing was written",
+             "run": ": complete chunks are kept; continue with --resume"}.get(command, "")
+    print(f"interrupted{after}", file=sys.stderr)
+    return code
+
+
 def _interrupt_code(err: KeyboardInterrupt) -> int:
     return 143 if isinstance(err, Terminated) else 130
 
@@ -221,8 +229,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_SIGINT = {"seen": False}
+
+
+def _on_sigint(signum, frame):
+    """Ctrl-C: a KeyboardInterrupt as usual, remembered, because an extension module being
+    imported at that moment (numpy's C core) turns it into an ImportError."""
+    _SIGINT["seen"] = True
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     command = None
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        try:
+            signal.signal(signal.SIGINT, _on_sigint)
+        except ValueError:  # not the main thread: Python's own handling stays
+            pass
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -233,9 +256,10 @@ def main(argv: list[str] | None = None) -> int:
             print(err.prefix + line, file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
-        after = {None: ": nothing was written",
-                 "run": ": complete chunks are kept; continue with --resume"}.get(command, "")
-        print(f"interrupted{after}", file=sys.stderr)
-        return _interrupt_code(err)
+        return _interrupted(command, _interrupt_code(err))
+    except ImportError:
+        if _SIGINT["seen"]:  # Ctrl-C while an extension module was being imported
+            return _interrupted(command, 130)
+        raise
     except BrokenPipeError:
         return 1

@@ -3,7 +3,9 @@
 The path-following baselines (toppra on the same path, the exact 1-DOF optimum, toppra's
 multi-DOF retiming of a joint-space motion) take a trajectory's geometry, not its timing.  The
 time ``t_v`` is sampled twice, as its left and its right limit, so that a velocity jump at the
-via point is a kink of the path (``docs/model.md``, "Left and right limits at t_v").
+via point is a kink of the path (``docs/model.md``, "Left and right limits at t_v"); with ``k``
+via points every ``t_i`` is (the knots ``0, t_1, .., t_k, t_s``: left limits at an interval's
+end, right limits at its start, as :func:`pipeline.metrics.multi_via_metrics` takes them).
 """
 
 from __future__ import annotations
@@ -21,12 +23,16 @@ PATH_SAMPLES = 1001
 
 def sampled_path(b: BatchSolution, samples: int = PATH_SAMPLES):
     """The paths of ``K`` solved cases that share ``t_v`` and ``t_s`` (the joints of a motion,
-    or one case): ``s`` (M,), ``Q`` and ``dQ/ds`` (K, M)."""
-    t_s, t_v = float(b.inputs["t_s"][0]), float(b.inputs["t_v"][0])
+    or one case; ``k`` via points: every ``t_i``): ``s`` (M,), ``Q`` and ``dQ/ds`` (K, M)."""
+    t_s = float(b.inputs["t_s"][0])
+    t_v = np.atleast_1d(np.asarray(b.inputs["t_v"][0], float))
     t = np.linspace(0.0, t_s, samples)
     sides = [("left", t)]
-    if np.isfinite(t_v):
-        sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
+    if np.isfinite(t_v[0]):
+        sides = [("left", np.append(t[t < t_v[0]], t_v[0]))]
+        for lo, hi in zip(t_v[:-1], t_v[1:], strict=True):  # k = 1: none
+            sides += [("right", np.insert(t[(t > lo) & (t < hi)], 0, lo)), ("left", np.array([hi]))]
+        sides.append(("right", np.insert(t[t > t_v[-1]], 0, t_v[-1])))
     K = b.S_v.shape[0]
     parts = [b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=1) for side, tt in sides]
     s = np.concatenate([tt for _, tt in sides]) / t_s

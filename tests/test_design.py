@@ -22,8 +22,9 @@ from hypothesis.extra.numpy import arrays
 from pipeline import model, shapes
 from pipeline.cases import solve_chunk
 from pipeline.design import Goals, design, design_motion, evaluate, non_dominated, pareto_front
-from pipeline.design.evaluation import violation
-from pipeline.design.space import attainable, decode, search_space
+from pipeline.design.evaluation import SEARCH_MARGIN, violation
+from pipeline.design.search import _polish
+from pipeline.design.space import attainable, decode, prepare, search_space
 from pipeline.domain import domain_violations, pole_bound
 from pipeline.metrics import trajectory_metrics
 from pipeline.robots import ROBOTS_DIR, load_robot
@@ -274,6 +275,32 @@ def test_reported_peak_jerk_is_the_real_one():
     dense = max(float(np.max(np.abs(j))), side2)
     assert d.values["j_peak"] >= dense * (1 - 1e-9)
     assert d.values["j_peak"] <= dense * (1 + 1e-3)
+
+
+@pytest.mark.parametrize("seed", [0, 3])
+def test_polish_batched_ahead_takes_the_path_of_one_batch_per_round(seed):
+    # the rounds evaluated ahead (assuming the ones before them fail) must not change the path:
+    # the same point, bit for bit, as one batch per round, in fewer batches
+    goals = Goals(continuity="C1", rest="v")
+    decode_x, _, _, names, bounds = prepare(FIG8, goals)
+    box = np.array(bounds, float).T
+    batches = []
+
+    def run(X):
+        batches.append(X.shape[0])
+        values, G = evaluate(decode_x(X), goals, margin=SEARCH_MARGIN)
+        return np.where(np.isfinite(values["j_peak"]), values["j_peak"], np.inf), G
+
+    x0 = box[0] + np.array([0.3, 0.6]) * (box[1] - box[0])
+    f0 = run(x0[None, :])[0][0]
+    out = {}
+    for ahead in (1, 3, 4, 9):
+        batches.clear()
+        out[ahead] = _polish(run, x0, f0, box, seed, ahead=ahead), len(batches)
+    for ahead in (3, 4, 9):
+        assert np.array_equal(out[ahead][0], out[1][0])
+        assert out[ahead][1] < out[1][1]
+    assert run(out[1][0][None, :])[0][0] < f0
 
 
 def test_an_impossible_goal_set_is_infeasible_with_the_closest_design():

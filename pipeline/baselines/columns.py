@@ -64,8 +64,16 @@ def _method_columns(method: Method, results: Sequence[BaselineResult], rows: pd.
             for i in idx:
                 t = results[i].sample_times(int(rows["samples"].iloc[i]))
                 profiles[i] = (t, results[i].evaluate(t))
+    if "via_0" in rows:  # k > 1 via points: the one-via splits and overshoot do not apply
+        for k in _ONE_VIA_METRICS:
+            mets[k] = np.full(N, np.nan)
     cols.update({f"{n}_{k}": np.asarray(v) for k, v in mets.items()})
     return cols, profiles
+
+
+#: Metrics of a baseline that assume one via point (a split at t_v, overshoot between q0, via and
+#: S_f): NaN for a study with several via points, whose rows carry ``via_0, via_1, ...``.
+_ONE_VIA_METRICS = tuple(k for k in METRICS if k.endswith(("_1", "_2")) or k.startswith("overshoot"))
 
 
 def baseline_columns(cases: Sequence[BaselineCase], rows: pd.DataFrame, baselines, record: bool):

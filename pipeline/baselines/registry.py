@@ -22,7 +22,7 @@ from .optimum import run_optimal_path
 from .result import BaselineResult
 from .williams import run_williams
 
-__all__ = ["Method", "HOMOTOPY", "BASELINES", "METHODS", "method", "color", "title"]
+__all__ = ["Method", "MULTI_NA", "HOMOTOPY", "BASELINES", "METHODS", "method", "color", "title"]
 
 
 def _on_first_call(module: str, function: str) -> Callable:
@@ -57,6 +57,9 @@ class Method:
     run_batch : callable or None
         ``run_batch(cases) -> [BaselineResult]`` on a group at once (vectorized), instead of
         ``run``; runs on every case.
+    multi : bool
+        Runs on cases of ``k > 1`` via points (those that follow the homotopy's path); the
+        others get status :data:`MULTI_NA` there.
     columns : tuple of str
         The method's extra result columns in order, by suffix (``gridpoints`` ->
         ``<name>_gridpoints``), filled from ``BaselineResult.extras``.
@@ -70,6 +73,7 @@ class Method:
     run: Callable[[BaselineCase], BaselineResult] | None = None
     run_batch: Callable[[Sequence[BaselineCase]], list[BaselineResult]] | None = None
     columns: tuple[str, ...] = ()
+    multi: bool = False
 
     def result_columns(self) -> list[str]:
         """The method's columns in a results table, in order: duration, ratio, status, its
@@ -80,6 +84,8 @@ class Method:
 
     def results(self, cases: Sequence[BaselineCase]) -> list[BaselineResult]:
         """The method on every case of a group; never raises."""
+        if cases and cases[0].batch.multi and not self.multi:
+            return [BaselineResult(status=MULTI_NA) for _ in cases]
         if self.run_batch is not None:
             return self.run_batch(cases)
         return [self._run_one(c) for c in cases]
@@ -92,6 +98,9 @@ class Method:
         except Exception as err:  # a baseline failure is a status on its row, never fatal
             return BaselineResult(status=f"error: {one_line(err)}")
 
+
+#: Status of a baseline that does not handle several via points yet, on such a case.
+MULTI_NA = "n/a: k > 1 via points"
 
 #: toppra's own result columns: gridpoints used, wall time, excess over the exact optimum of its
 #: path (relative), refinement passes.
@@ -116,7 +125,8 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
            description="toppra's time-optimal retiming of the homotopy's own path under its "
                        "peak |v|, |a|, certified against the exact optimum of the same path to "
                        "0.5 % (status ok, refined, or inaccurate: no ratio)",
-           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=_TOPPRA_COLUMNS),
+           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=_TOPPRA_COLUMNS,
+           multi=True),
     Method("toppra_waypoints", "TOPP-RA, through the waypoints", (214, 39, 40),
            description="toppra's time-optimal retiming of a clamped spline through the waypoints, "
                        "certified against the exact optimum along that spline to 0.5 %",
@@ -124,7 +134,7 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("optimal_path", "exact time-optimal on the path", (140, 86, 75), profile=False,
            description="the exact 1-DOF time-optimal duration along the homotopy's path "
                        "(a duration only)",
-           run=run_optimal_path),
+           run=run_optimal_path, multi=True),
     Method("ruckig", "Ruckig, jerk-limited", (148, 103, 189),
            description=_RUCKIG + "velocity and acceleration (the optimal via state)",
            run=run_ruckig, columns=_RUCKIG_COLUMNS),

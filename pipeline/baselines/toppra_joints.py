@@ -33,7 +33,8 @@ from .toppra_setup import (
     trim_ends,
 )
 
-__all__ = ["CERT_RTOL", "JOINT_BUDGET", "JointRetimeResult", "joint_lower_bound", "retime_joint_path"]
+__all__ = ["CERT_RTOL", "JOINT_BUDGET", "JointRetimeResult", "Stretch", "cut_piece", "joint_failure",
+           "joint_lower_bound", "joint_result", "retime_joint_path", "stretch_speed"]
 
 CERT_RTOL = 0.005
 """The stated tolerance on the estimated excess over the optimum (as for 1-DOF toppra)."""
@@ -114,7 +115,7 @@ class JointRetimeResult:
         return self._motion.time_at(s)
 
 
-def _joint_failure(status, n, t0, dof, lower=np.nan):
+def joint_failure(status, n, t0, dof, lower=np.nan):
     nan = np.full(dof, np.nan)
     return JointRetimeResult(np.nan, status, int(n), time.perf_counter() - t0, lower, nan, nan, nan,
                              nan, dof=dof)
@@ -140,7 +141,7 @@ def _joint_samples(s, Q, dQ_ds, v_max=None, a_max=None):
 
 
 @dataclass
-class _Stretch:
+class Stretch:
     """A trimmed end stretch solved outside toppra: one segment of constant path acceleration
     between rest and toppra's path speed (read by :func:`motion_segments` like a solved _Piece)."""
 
@@ -148,7 +149,7 @@ class _Stretch:
     sd: np.ndarray
 
 
-def _cut(pp, x):
+def cut_piece(pp, x):
     """The PPoly ``pp`` split at ``x`` (inside its range): the parts on either side."""
     i = int(np.clip(np.searchsorted(pp.x, x, side="right") - 1, 0, pp.x.size - 2))
     if x == pp.x[i]:
@@ -160,7 +161,7 @@ def _cut(pp, x):
                   np.concatenate([[x], pp.x[i + 1:]])))
 
 
-def _stretch_speed(pp, vt, at, start):
+def stretch_speed(pp, vt, at, start):
     """Largest path speed at the inner end of a trimmed stretch ``pp`` (dimensionless).
 
     On the stretch sd^2 is linear in s, from 0 at the outer end (start of the path if ``start``)
@@ -297,12 +298,12 @@ def _joint_once(s, Q, dQ_ds, v_max, a_max, gridpoints) -> JointRetimeResult:
         s_a, s_b = min(s[i0], s[0] + ds_max), max(s[i1], s[-1] - ds_max)
         pre, post = [], []
         if s[0] < s_a < min(s_b, pieces_q[0].x[-1]):
-            pre, pieces_q[0] = _cut(pieces_q[0], s_a)
+            pre, pieces_q[0] = cut_piece(pieces_q[0], s_a)
         if max(s_a, pieces_q[-1].x[0]) < s_b < s[-1]:
-            pieces_q[-1], post = _cut(pieces_q[-1], s_b)
+            pieces_q[-1], post = cut_piece(pieces_q[-1], s_b)
         pre, post = [pre] if pre else [], [post] if post else []
     except ValueError as e:
-        return _joint_failure(f"error: {e}", 0, t0, dof)
+        return joint_failure(f"error: {e}", 0, t0, dof)
     if tau == 0:
         zero = np.zeros(dof)
         return JointRetimeResult(0.0, "ok", 0, time.perf_counter() - t0, 0.0, zero, zero, zero,
@@ -312,21 +313,30 @@ def _joint_once(s, Q, dQ_ds, v_max, a_max, gridpoints) -> JointRetimeResult:
     scale_q = np.where(scale_q > 0, scale_q, 1.0)
     pps = scaled_pieces(pre + pieces_q + post, q_ref, scale_q)
     vt, at = v * tau / scale_q, a * tau * tau / scale_q
-    sd_start = _stretch_speed(pps[0], vt, at, True) if pre else None
-    sd_end = _stretch_speed(pps[-1], vt, at, False) if post else None
+    sd_start = stretch_speed(pps[0], vt, at, True) if pre else None
+    sd_end = stretch_speed(pps[-1], vt, at, False) if post else None
     status, n_used, pieces = solve_scaled(pps[len(pre): len(pps) - len(post)], vt, at, n_req,
                                     sd_start=sd_start, sd_end=sd_end)
     if status != "ok":
-        return _joint_failure(status, n_used, t0, dof, tau)
+        return joint_failure(status, n_used, t0, dof, tau)
+    return joint_result(pieces, pps, bool(pre), bool(post), q_ref, scale_q, tau, Q, s, v, a,
+                        n_used, t0, dof)
+
+
+def joint_result(pieces, pps, pre: bool, post: bool, q_ref, scale_q, tau, Q, s, v, a, n_used, t0,
+                 dof) -> JointRetimeResult:
+    """The retimed motion from toppra's solved ``pieces`` of the scaled path ``pps`` (the trimmed
+    end stretches ``pre``/``post`` added as segments from and to rest), checked against the
+    limits ``v``, ``a`` (status ``LimitViolation`` beyond :data:`LIMIT_FACTOR`)."""
     if pre:
-        pieces.insert(0, _Stretch(pps[0].x[[0, -1]], np.array([0.0, pieces[0].sd[0]])))
+        pieces.insert(0, Stretch(pps[0].x[[0, -1]], np.array([0.0, pieces[0].sd[0]])))
     if post:
-        pieces.append(_Stretch(pps[-1].x[[0, -1]], np.array([pieces[-1].sd[-1], 0.0])))
+        pieces.append(Stretch(pps[-1].x[[0, -1]], np.array([pieces[-1].sd[-1], 0.0])))
     arr, t_acc = motion_segments(pieces)
     if arr is None:
-        return _joint_failure("error: zero path speed on a segment", n_used, t0, dof, tau)
+        return joint_failure("error: zero path speed on a segment", n_used, t0, dof, tau)
     motion = core_motion(arr, t_acc, pps, q_ref, scale_q, tau, q_first=q_ref,
-                          q_last=Q[:, -1].copy(), s_range=(s[0], s[-1]))
+                         q_last=Q[:, -1].copy(), s_range=(s[0], s[-1]))
     peak_v, peak_a, peak_j, jump = motion_peaks(motion)
     T = motion.duration
     bad = np.any(peak_v > LIMIT_FACTOR * v) or np.any(peak_a > LIMIT_FACTOR * a)

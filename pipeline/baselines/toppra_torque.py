@@ -28,14 +28,15 @@ from .toppra_joints import (  # shared with the kinematic retiming
     CERT_RTOL,
     JOINT_BUDGET,
     JointRetimeResult,
-    _cut,
-    _stretch_speed,
+    Stretch,
+    cut_piece,
+    joint_failure,
     joint_lower_bound,
+    joint_result,
+    stretch_speed,
 )
-from .toppra_motion import core_motion, motion_peaks, motion_segments
 from .toppra_setup import (
     DEFAULT_GRIDPOINTS,
-    LIMIT_FACTOR,
     RETRY_FACTORS,
     STRETCH_SEGMENTS,
     TRIM_RTOL,
@@ -56,13 +57,6 @@ SAME_SLOPE_RTOL = 1e-9
 """A kink whose left and right slopes differ by at most this times max |dq/ds| is no kink."""
 
 
-class _Solved:
-    """One piece's toppra answer, read by :func:`motion_segments`."""
-
-    def __init__(self, ss, sd):
-        self.ss, self.sd = ss, sd
-
-
 def _merge_smooth_kinks(s, Q, dQ):
     """Drop the second sample of every repeated s whose two slopes agree (see the module)."""
     same = np.flatnonzero(np.diff(s) == 0)
@@ -78,7 +72,7 @@ def _end_speed(pp, vt, at, start, inv_dyn, tau_max):
     kinematic retiming's, and within the torque limits: on the stretch sd^2 = x w(s) is linear
     from 0 at the outer end, the accelerations are x times ``acc(s)``, the torques ``g(q) + x
     M(q) acc(s)`` (velocity terms x times too, bounded on 65 samples)."""
-    x = _stretch_speed(pp, vt, at, start) ** 2
+    x = stretch_speed(pp, vt, at, start) ** 2
     if inv_dyn is None:
         return float(np.sqrt(x))
     s0, s1 = float(pp.x[0]), float(pp.x[-1])
@@ -111,12 +105,6 @@ def _inverse_dynamics(arm, q_ref, scale_q, tau):
     return inv_dyn
 
 
-def _failure(status, n, t0, dof, lower=np.nan):
-    nan = np.full(dof, np.nan)
-    return JointRetimeResult(np.nan, status, int(n), time.perf_counter() - t0, lower, nan, nan,
-                             nan, nan, dof=dof)
-
-
 def _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, gridpoints) -> JointRetimeResult:
     """One solve at ``gridpoints`` (split over the pieces by length), retried on failure."""
     t0 = time.perf_counter()
@@ -133,9 +121,9 @@ def _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, gridpoints) -> JointRetimeRes
         if arm is not None and (np.shape(tau_max) != (dof,) or arm.dof != dof):
             raise ValueError(f"tau_max and the arm need {dof} joints")
     except ValueError as e:
-        return _failure(f"error: {e}", 0, t0, dof)
+        return joint_failure(f"error: {e}", 0, t0, dof)
     if tau == 0:
-        return _failure("error: the path does not move", 0, t0, dof, 0.0)
+        return joint_failure("error: the path does not move", 0, t0, dof, 0.0)
     bounds = np.concatenate([[0], cuts, [s.size]])
     pieces_q = [CubicHermiteSpline(s[i:j], Q[:, i:j].T, dQ[:, i:j].T)
                 for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
@@ -146,9 +134,9 @@ def _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, gridpoints) -> JointRetimeRes
     s_a, s_b = min(s[i0], s[0] + ds_max), max(s[i1], s[-1] - ds_max)
     pre = post = None
     if s[0] < s_a < min(s_b, pieces_q[0].x[-1]):
-        pre, pieces_q[0] = _cut(pieces_q[0], s_a)
+        pre, pieces_q[0] = cut_piece(pieces_q[0], s_a)
     if max(s_a, pieces_q[-1].x[0]) < s_b < s[-1]:
-        pieces_q[-1], post = _cut(pieces_q[-1], s_b)
+        pieces_q[-1], post = cut_piece(pieces_q[-1], s_b)
     q_ref = Q[:, 0].copy()
     scale_q = np.ptp(Q, axis=1)
     scale_q = np.where(scale_q > 0, scale_q, 1.0)
@@ -189,28 +177,14 @@ def _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, gridpoints) -> JointRetimeRes
                 status = code
                 break
             data = algo.problem_data
-            solved.append(_Solved(np.asarray(data.gridpoints, float),
+            solved.append(Stretch(np.asarray(data.gridpoints, float),
                                   np.maximum(np.asarray(data.sd_vec, float), 0.0)))
         if status == "ok":
             break
     if status != "ok":
-        return _failure(status, used, t0, dof, tau)
-    if pre:
-        solved.insert(0, _Solved(pps[0].x[[0, -1]], np.array([0.0, solved[0].sd[0]])))
-    if post:
-        solved.append(_Solved(pps[-1].x[[0, -1]], np.array([solved[-1].sd[-1], 0.0])))
-    arr, t_acc = motion_segments(solved)
-    if arr is None:
-        return _failure("error: zero path speed on a segment", used, t0, dof, tau)
-    motion = core_motion(arr, t_acc, pps, q_ref, scale_q, tau, q_first=q_ref,
-                         q_last=Q[:, -1].copy(), s_range=(s[0], s[-1]))
-    peak_v, peak_a, peak_j, jump = motion_peaks(motion)
-    T = motion.duration
-    bad = np.any(peak_v > LIMIT_FACTOR * v) or np.any(peak_a > LIMIT_FACTOR * a)
-    status = "LimitViolation" if bad else "ok"
-    return JointRetimeResult(T if status == "ok" else np.nan, status, used,
-                             time.perf_counter() - t0, tau, peak_v, peak_a, peak_j, jump, T, dof,
-                             motion)
+        return joint_failure(status, used, t0, dof, tau)
+    return joint_result(solved, pps, bool(pre), bool(post), q_ref, scale_q, tau, Q, s, v, a, used,
+                        t0, dof)
 
 
 def retime_torque_path(s, Q, dQ_ds, v_max, a_max, arm=None, tau_max=None, gridpoints=None, *,

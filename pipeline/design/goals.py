@@ -7,7 +7,8 @@ from dataclasses import dataclass, fields
 
 from ..errors import DesignError
 
-__all__ = ["CONTINUITY", "REST", "OBJECTIVES", "Goals", "goal_problems", "level"]
+__all__ = ["CONTINUITY", "REST", "OBJECTIVES", "MOTION_OBJECTIVES", "TAU_MAX", "TAU_MARGIN", "Goals",
+           "goal_problems", "motion_goal_problems", "level"]
 
 CONTINUITY = ("C0", "C1", "C2")
 REST = ("none", "v", "va")
@@ -22,6 +23,19 @@ OBJECTIVES = {
     "ratio": "t_s / T* (T*: exact time-optimal duration along the same path)",
     "t_s": "t_s under the limits (t_v / t_s fixed)",
 }
+#: What a robot study can minimise besides :data:`OBJECTIVES`: figures of the whole motion's joint
+#: torques (:func:`pipeline.dynamics.torque_summary`), which couple all joints.
+MOTION_OBJECTIVES = {
+    "tau_peak": "worst peak |tau_i| / tau_max_i over the joints",
+    "tau_rate_peak": "worst peak |dtau_i/dt| / tau_rate_max_i over the joints",
+    "energy": "mechanical energy, integral of |tau . qdot| dt (J)",
+}
+#: Values of a robot study's ``tau_max`` goal: ``"none"``, or ``"robot"`` (every joint within
+#: TAU_MARGIN times the robot file's torque limit, hard).
+TAU_MAX = ("none", "robot")
+#: ``tau_max = "robot"`` holds |tau_i| <= TAU_MARGIN * tau_max_i: room for what the rigid-body
+#: model leaves out (friction, payload, tracking corrections).
+TAU_MARGIN = 0.95
 
 
 @dataclass(frozen=True)
@@ -105,6 +119,28 @@ def goal_problems(continuity="C0", rest="none", no_overshoot=False, v_max=math.i
                            "one t_s can shrink without bound"))
     if no_overshoot and "overshoot" in objectives:
         out.append(("no_overshoot", "a hard goal: do not also minimise overshoot"))
+    return out
+
+
+def motion_goal_problems(minimize="j_peak", tau_max="none", robot=None) -> list[tuple[str, str]]:
+    """``(goal, message)`` per motion-level goal that cannot hold: a dynamic objective
+    (:data:`MOTION_OBJECTIVES`) or ``tau_max = "robot"`` needs a robot with a dynamic model.
+
+    ``robot``: the study's :class:`pipeline.robots.Robot`, or None outside a robot study.
+    """
+    out = []
+    if tau_max not in TAU_MAX:
+        out.append(("tau_max", f"{tau_max!r}: allowed {', '.join(map(repr, TAU_MAX))}"))
+    needs = [(k, repr(v)) for k, v in (("minimize", minimize), ("tau_max", tau_max))
+             if (k == "minimize" and v in MOTION_OBJECTIVES) or (k == "tau_max" and v == "robot")]
+    for k, v in needs:
+        if robot is None:
+            out.append((k, f"{v}: joint torques need a robot study (robot = \"<name>\" with a "
+                           "urdf); allowed here: " + (", ".join(OBJECTIVES) if k == "minimize"
+                                                      else "'none'")))
+        elif not robot.has_dynamics:
+            out.append((k, f"{v}: the robot file {robot.name!r} has no dynamic model (add urdf, "
+                           "joints.tau_max, joints.tau_rate_max)"))
     return out
 
 

@@ -21,6 +21,22 @@ retiming the same path under the torque limits too
 (:func:`pipeline.baselines.toppra_torque.retime_torque_path`). With controller gains in the robot
 file (``[control]``) each of them is also tracked by the simulated arm under one computed-torque
 controller (:func:`motion_tracking`, :func:`pipeline.simulation.track`).
+
+Goals with dynamics (robot file with a dynamic model): ``tau_max = "robot"`` (hard: every joint
+within :data:`~pipeline.design.goals.TAU_MARGIN` of its torque limit) and the motion objectives
+``tau_peak``, ``tau_rate_peak``, ``energy`` (:data:`~pipeline.design.goals.MOTION_OBJECTIVES`).
+Torques couple all joints, the per-joint search does not see them: each joint is first designed
+for its kinematic goals as above (for a dynamic objective: lowest peak jerk), then the motion is
+chosen among candidates by :func:`choose_dynamic` -- per joint the designs of
+:data:`CANDIDATE_OBJECTIVES` at the same times, combined by coordinate descent over the joints
+(at most :data:`SWEEPS` sweeps, starting from the kinematic design, so never worse than it),
+ranked by the torque-limit violation first and the dynamic objective second, each combination
+measured by :func:`pipeline.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples.  When no
+combination meets ``tau_max``, ``t_v`` and ``t_s`` are stretched together by the factor that
+would bring the inertial torque (``tau - g(q)``, ~ 1 / stretch^2 at fixed shapes) within the
+limit left by gravity at every sample, clipped to [:data:`STRETCH`, :data:`STRETCH_TORQUE`], and
+every joint designed again, at most :data:`RETRIES` times (t_s is then feasible, not the
+shortest feasible); gravity alone above the limit on the designed path is an infeasible status.
 """
 
 from __future__ import annotations
@@ -36,24 +52,29 @@ from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
 from ..baselines.toppra_motion import segment_profiles
 from ..baselines.williams import polynomial_profile, williams_coefficients
 from ..domain import INPUTS
-from ..dynamics import arm_model, torque_summary
-from ..errors import RobotError, one_line
+from ..dynamics import arm_model, gravity, torque_summary
+from ..errors import DesignError, RobotError, one_line
 from ..paths import joint_path
 from ..simulation import time_grid, track
 from ..solvers import solve_batch
 from .evaluation import evaluate_one
-from .goals import Goals
+from .goals import MOTION_OBJECTIVES, TAU_MARGIN, Goals, motion_goal_problems
 from .result import Design
 from .search import design
 
 __all__ = ["MotionDesign", "design_motion", "motion_dynamics", "motion_tracking",
            "homotopy_profiles", "homotopy_reference", "williams_profiles", "williams_reference",
-           "retimed_profiles", "STRETCH", "RETRIES", "DYNAMICS_SAMPLES", "DYNAMICS_METHODS"]
+           "retimed_profiles", "choose_dynamic", "STRETCH", "STRETCH_TORQUE", "RETRIES", "DYNAMICS_SAMPLES",
+           "DYNAMICS_METHODS", "CANDIDATE_OBJECTIVES", "SWEEPS"]
 
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every
 #: joint is designed again at STRETCH times that t_s, at most RETRIES times.
 STRETCH = 1.05
 RETRIES = 10
+
+#: tau_max = "robot": the largest stretch of t_v, t_s a retry takes (the estimate keeps the
+#: shapes, the redesigned ones are often gentler: smaller steps find a shorter feasible t_s).
+STRETCH_TORQUE = STRETCH**3
 
 #: Samples of [0, t_s] of the homotopy and Williams' polynomial for their torques (t_v twice).
 DYNAMICS_SAMPLES = 1001
@@ -61,6 +82,13 @@ DYNAMICS_SAMPLES = 1001
 DYNAMICS_METHODS = ("homotopy", "williams", "toppra", "toppra_torque", "ruckig")
 #: dtau/dt on every RATE_EVERY-th of toppra's samples (9 a grid segment; ~5 RNEAs a sample).
 RATE_EVERY = 4
+#: Dynamic goals: each joint's candidate shapes are its designs for these kinematic objectives
+#: (at the motion's times, under its kinematic goals); the first is the default design.
+CANDIDATE_OBJECTIVES = ("j_peak", "a_peak", "v_peak")
+#: Coordinate-descent sweeps over the joints when choosing among the candidates.
+SWEEPS = 2
+#: The motion-level torque figure (:data:`pipeline.dynamics.SUMMARY_KEYS`) of each objective.
+_DYNAMIC_VALUE = {"tau_peak": "tau_peak_ratio", "tau_rate_peak": "tau_rate_ratio", "energy": "energy"}
 
 
 @dataclass
@@ -89,6 +117,8 @@ class MotionDesign:
         ``tau`` (dof, m) is sampled at ``torque_times[method]`` (m,).
     tracking : dict
         Method to its :class:`pipeline.simulation.Tracking` (``t``, ``error``: the series).
+    tau_max : {"none", "robot"}
+        The torque goal; ``candidates``: the candidate motions measured by the dynamic goals.
     """
 
     t_v: float
@@ -108,6 +138,8 @@ class MotionDesign:
     tracking: dict = field(default_factory=dict)
     tracking_status: str = "none: the robot file has no [control] gains"
     tracking_seconds: float = math.nan
+    tau_max: str = "none"
+    candidates: int = 0
 
 
 def _still(problem) -> bool:
@@ -121,7 +153,8 @@ def _constant(problem, goals) -> Design:
 
 
 def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", rest="none",
-                  no_overshoot=False, minimize="j_peak", names=None, **search) -> MotionDesign:
+                  no_overshoot=False, minimize="j_peak", tau_max="none", names=None,
+                  **search) -> MotionDesign:
     """Design every joint of a motion through a via pose.
 
     Parameters
@@ -133,12 +166,25 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     robot : pipeline.robots.Robot
         Each joint's limits and position range (hard goals of its design).
     continuity, rest, no_overshoot, minimize :
-        The shared goals (:class:`pipeline.design.Goals`).
+        The shared goals (:class:`pipeline.design.Goals`); ``minimize`` may also be a motion
+        objective (:data:`~pipeline.design.goals.MOTION_OBJECTIVES`).
+    tau_max : {"none", "robot"}
+        ``"robot"``: every joint's torque within TAU_MARGIN of the robot file's limit (hard).
     names : sequence of str, optional
         Joint names for messages (default: the robot's).
     **search
         Passed to :func:`pipeline.design.design` (seed, population, generations).
+
+    Raises
+    ------
+    DesignError
+        A dynamic goal without a robot dynamic model, or an unknown ``tau_max``.
     """
+    wrong = motion_goal_problems(minimize, tau_max, robot)
+    if wrong:
+        raise DesignError("{}: {}".format(*wrong[0]))
+    dynamic = minimize in MOTION_OBJECTIVES or tau_max == "robot"
+    objective, minimize = minimize, "j_peak" if minimize in MOTION_OBJECTIVES else minimize
     names = list(names or robot.joint_names)
     dof = robot.dof
     problems = [{"q0": float(waypoints["q0"][j]), "via": float(waypoints["via"][j]),
@@ -172,10 +218,19 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     else:
         T, Tv = float(t_s), float(t_v)
         joints = [one(j, Tv, T, joint_goals[j]) for j in range(dof)]
+    torque, count = "", 0
+    if dynamic:
+        cands = [objective] if objective in MOTION_OBJECTIVES else []
+        fixed = [replace(g, minimize="j_peak" if minimize == "t_s" else minimize) for g in joint_goals]
+        joints, Tv, T, torque, count = _dynamic_stage(
+            robot, names, joints, Tv, T, objective, tau_max, fixed[0].minimize,
+            lambda at_t_v, at_t_s, j, o: one(j, at_t_v, at_t_s, replace(fixed[j], minimize=o)),
+            extra=CANDIDATE_OBJECTIVES if cands else ())
     bad = [f"{names[j]}: {d.message or d.status}" for j, d in enumerate(joints)
-           if d.status != "optimal"]
+           if d.status != "optimal"] + ([torque] if torque else [])
     out = MotionDesign(t_v=Tv, t_s=T, joints=joints, slowest=slowest,
-                       status="infeasible" if bad else "optimal", message="; ".join(bad))
+                       status="infeasible" if bad else "optimal", message="; ".join(bad),
+                       tau_max=tau_max, candidates=count)
     s, Q, dQ = joint_path([d.best for d in joints], Tv, T)
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
@@ -184,6 +239,99 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     if robot.has_dynamics:
         motion_dynamics(out, robot, waypoints, path=(s, Q, dQ))
     return out
+
+
+def _dynamic_stage(robot, names, joints, t_v, t_s, objective, tau_max, first, redesign, extra=()):
+    """The dynamic goals' choice (module docstring): ``(joints, t_v, t_s, message, count)``,
+    ``message`` empty when ``tau_max`` holds (or is not a goal), ``count`` the motions measured.
+
+    ``redesign(t_v, t_s, j, objective)`` designs joint ``j`` at those times for a kinematic
+    objective; ``first`` is the objective the given ``joints`` were designed for (again so after
+    a stretch), ``extra`` the other candidates' objectives."""
+    arm = arm_model(robot.urdf, robot.joint_names)
+    limit = TAU_MARGIN * np.asarray(robot.tau_max, float) if tau_max == "robot" else None
+    count = 0
+    for attempt in range(RETRIES + 1):
+        if attempt:
+            joints = [redesign(t_v, t_s, j, first) for j in range(len(joints))]
+        cands = [_distinct([d] + [c for o in extra if o != first
+                                  for c in [redesign(t_v, t_s, j, o)] if c.status == "optimal"])
+                 for j, d in enumerate(joints)]
+        choice, summary, t, P, n = choose_dynamic(arm, robot, cands, t_v, t_s, objective, limit)
+        count += n
+        joints = [cands[j][k] for j, k in enumerate(choice)]
+        if limit is None or np.all(summary.joints["tau_peak"] <= limit):
+            return joints, t_v, t_s, "", count
+        g = gravity(arm, P[0])
+        g_peak = np.max(np.abs(g), axis=1)
+        if np.any(g_peak >= limit):
+            j = int(np.argmax(g_peak / limit))
+            return joints, t_v, t_s, (
+                f"tau_max = robot: gravity alone needs {g_peak[j]:.4g} N m at {names[j]} on the "
+                f"designed path, above {TAU_MARGIN:g} tau_max = {limit[j]:.4g} N m"), count
+        r, L = summary.tau - g, limit[:, None]  # g + r / s^2 within [-L, L] at every sample
+        stretch = float(np.sqrt(np.max(np.where(r > 0, r / (L - g), -r / (L + g)))))
+        if attempt < RETRIES:
+            stretch = min(max(stretch, STRETCH), STRETCH_TORQUE)
+            t_v, t_s = t_v * stretch, t_s * stretch
+    j = int(np.argmax(summary.joints["tau_peak"] / limit))
+    return joints, t_v, t_s, (
+        f"tau_max = robot: {names[j]} peaks at {summary.joints['tau_peak'][j]:.4g} N m above "
+        f"{TAU_MARGIN:g} tau_max = {limit[j]:.4g} N m after {RETRIES} stretches of t_s"), count
+
+
+def _distinct(designs) -> list:
+    """The designs with different shapes, in order (a still joint's are all the same)."""
+    seen, out = set(), []
+    for d in designs:
+        key = tuple(round(float(d.best[k]), 12) for k in ("n", "a", "n_v", "a_v"))
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+    return out
+
+
+def choose_dynamic(arm, robot, candidates, t_v: float, t_s: float, objective: str, limit=None):
+    """Choose one design per joint among ``candidates`` (per joint a list of Designs, the first
+    the default) by the motion's torques: ``(choice, summary, t, P, evaluations)``.
+
+    Coordinate descent from the defaults: for each joint in turn, every candidate with the others
+    held, kept when it lowers ``(violation, value)``: ``violation`` = max_i peak |tau_i| / limit_i
+    - 1 (0 within ``limit``, or without one), ``value`` the motion figure of ``objective``
+    (:data:`_DYNAMIC_VALUE`; 0 for a kinematic objective); at most :data:`SWEEPS` sweeps, stopping
+    at a sweep that changes nothing.  Deterministic; ``sum(len(c) - 1) * SWEEPS + 1`` torque
+    evaluations at most.  ``summary`` (:func:`pipeline.dynamics.torque_summary`), times ``t`` and
+    profiles ``P`` (4, dof, m) are the chosen motion's.
+    """
+    flat = [c.best for cands in candidates for c in cands]
+    start = np.cumsum([0] + [len(c) for c in candidates])
+    t, P_all = homotopy_profiles(flat, t_v, t_s)
+    every = 1 if objective == "tau_rate_peak" else t.size  # dtau/dt only where it is the goal
+    key_of = _DYNAMIC_VALUE.get(objective)
+
+    def measure(choice):
+        P = P_all[:, start[:-1] + np.asarray(choice)]
+        s = torque_summary(arm, t, P, robot.tau_max, robot.tau_rate_max, rate_every=every)
+        worst = float(np.max(s.joints["tau_peak"] / limit)) if limit is not None else 0.0
+        return (max(worst - 1.0, 0.0), s.motion[key_of] if key_of else 0.0), s, P
+
+    choice = [0] * len(candidates)
+    best, summary, P = measure(choice)
+    n = 1
+    for _ in range(SWEEPS):
+        changed = False
+        for j, cands in enumerate(candidates):
+            for k in range(len(cands)):
+                if k == choice[j]:
+                    continue
+                trial = [*choice[:j], k, *choice[j + 1:]]
+                key, s, Pk = measure(trial)
+                n += 1
+                if key < best:
+                    choice, best, summary, P, changed = trial, key, s, Pk, True
+        if not changed:
+            break
+    return choice, summary, t, P, n
 
 
 def _joint_solutions(params, t_v: float, t_s: float):

@@ -159,7 +159,7 @@ def _motion_rows(row) -> list[dict]:
     joints = json.loads(row["joints"])
     goals = _shared_goals(row)  # the limits: the robot's, per joint
     m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot, **goals,
-                      **_search_options(row))
+                      tau_max=str(row.get("design_tau_max", "none")), **_search_options(row))
     tp = m.toppra
     motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
               "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,

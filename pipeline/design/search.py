@@ -22,6 +22,9 @@ from .space import check_search, prepare
 
 __all__ = ["design"]
 
+#: Polish rounds evaluated per batch (:func:`_polish`).
+_AHEAD = 4
+
 
 def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
            generations: int = 100, polish: bool = True, front_size: int = 100) -> Design:
@@ -90,24 +93,39 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
                   goals=searched)
 
 
-def _polish(run, x, f, bounds, seed, rounds=60):
-    """Local polish of a feasible point: a compass search with random directions, each round
-    one vectorized batch; a step that finds no feasible improvement halves the radius."""
+def _polish(run, x, f, bounds, seed, rounds=60, ahead=_AHEAD):
+    """Local polish of a feasible point: a compass search with random directions; a step that
+    finds no feasible improvement halves the radius.
+
+    The rounds are evaluated ``ahead`` at a time in one vectorized batch, each assuming that
+    the ones before it fail (their radii halving, their random directions drawn in order): the
+    first round that improves is taken and the later ones are dropped, so the path is that of
+    one batch per round, with fewer, larger batches (the per-batch cost dominates small ones).
+    """
     lo, hi = bounds
     h = 0.02 * (hi - lo)
     d = x.size
     rng = np.random.default_rng(seed)
     compass = np.vstack([np.eye(d), -np.eye(d)])
-    for _ in range(rounds):
-        steps = np.vstack([compass, rng.standard_normal((4 * d, d))]) * h
-        cand = np.clip(x + steps, lo, hi)
+    normals = [rng.standard_normal((4 * d, d)) for _ in range(rounds)]  # the draws of each round
+    done = 1e-9 * (hi - lo)
+    r = 0
+    while r < rounds:
+        radii = [h]  # the rounds of this batch, each after the failure of the one before
+        while len(radii) < ahead and r + len(radii) < rounds and not np.all(radii[-1] / 2 <= done):
+            radii.append(radii[-1] / 2)
+        cand = np.vstack([np.clip(x + np.vstack([compass, normals[r + i]]) * hr, lo, hi)
+                          for i, hr in enumerate(radii)])
         fc, G = run(cand)
-        fc = np.where(violation(G) > 0, np.inf, fc)
-        j = int(np.argmin(fc))
-        if fc[j] < f:
-            x, f = cand[j], fc[j]
-        else:
-            h = h / 2
-            if np.all(h <= 1e-9 * (hi - lo)):
+        fc = np.where(violation(G) > 0, np.inf, fc).reshape(len(radii), -1)
+        cand = cand.reshape(len(radii), -1, d)
+        for i in range(len(radii)):
+            r += 1
+            j = int(np.argmin(fc[i]))
+            if fc[i, j] < f:
+                x, f, h = cand[i, j], fc[i, j], radii[i]
                 break
+            h = radii[i] / 2
+            if np.all(h <= done):
+                return x
     return x

@@ -26,7 +26,6 @@ import numpy as np
 from .entities import (
     DERIVATIVES,
     TRACE_METHOD,
-    TRACE_QUANTITIES,
     CaseRecording,
     case_shades,
     info_cells,
@@ -34,6 +33,7 @@ from .entities import (
     profile_entity,
     series_color,
     series_name,
+    split_quantity,
     trace_entity,
 )
 
@@ -197,19 +197,22 @@ def signal_batches(cases: Sequence[CaseRecording], signals: Sequence[dict]) -> l
 
 
 def trace_batches(cases: Sequence[CaseRecording], traces: Sequence[dict | None]) -> list[Batch]:
-    """One batch per trace quantity for the traces of about the same length (within a factor
-    2), on the union of their iterations; each series is NaN outside its own rows.
+    """One batch per trace quantity for the traces of one layout (one via point, or ``k``:
+    a series per via point of ``S_v[j]``, ``zeta_v[j]``, ...) and about the same length
+    (within a factor 2), on the union of their iterations; each series is NaN outside its own
+    rows.
 
-    ``traces[j]`` is case ``j``'s checked trace columns (``i`` consecutive int64) or None.
+    ``traces[j]`` is case ``j``'s checked trace columns (``i`` consecutive int64, then its
+    quantities in order) or None.
     """
     shades = _shades(cases)
-    groups: dict[int, list[int]] = {}
+    groups: dict[tuple, list[int]] = {}
     for j, tr in enumerate(traces):
         if tr is not None:
-            groups.setdefault(int(np.log2(max(tr["i"].size, 1)) // np.log2(_TRACE_LENGTH_FACTOR)),
-                              []).append(j)
+            length = int(np.log2(max(tr["i"].size, 1)) // np.log2(_TRACE_LENGTH_FACTOR))
+            groups.setdefault((tuple(tr), length), []).append(j)
     out = []
-    for members in groups.values():
+    for (quantities, _), members in groups.items():
         starts = np.array([traces[j]["i"][0] if traces[j]["i"].size else 0 for j in members])
         count = np.array([traces[j]["i"].size for j in members], dtype=np.int64)
         lo, hi = int(starts.min()), int((starts + count).max())
@@ -218,11 +221,13 @@ def trace_batches(cases: Sequence[CaseRecording], traces: Sequence[dict | None])
         ids = [cases[j].case_id for j in members]
         names = [series_name(TRACE_METHOD, cases[j].case_id, cases[j].info) for j in members]
         colors = np.array([series_color(TRACE_METHOD, shades[j]) for j in members], dtype=np.uint8)
-        for quantity in TRACE_QUANTITIES:
+        for quantity in quantities[1:]:
             values = np.full((index.size, len(members)), np.nan)
             for col, j in enumerate(members):
                 values[first[col]:first[col] + count[col], col] = traces[j][quantity]
-            out.append(Batch("trace", quantity, TRACE_METHOD, ids[0], index, values, ids, names,
+            # via point j's series share a view with the others': the name says which
+            named = names if split_quantity(quantity)[1] is None else [f"{n} ({quantity})" for n in names]
+            out.append(Batch("trace", quantity, TRACE_METHOD, ids[0], index, values, ids, named,
                              colors, first, count))
     return out
 

@@ -19,6 +19,9 @@ quantity comes first::
                                       S_v, zeta, zeta_v, residual, log10_abs_residual; static
                                       SeriesLines, AnyValues ``case_id``, ``first``, ``count``
                                       (each series' rows; NaN outside them)
+    /convergence/<quantity>/<batch>/<j>  k via points (:func:`trace_columns`): via point j's
+                                      S_v[j], zeta_v[j], residual[j], log10_abs_residual[j],
+                                      series named ``... (S_v[j])``; zeta stays one entity
     /info/<batch>                     TextLog, one line per case at time 0 / iteration 0 (the
                                       case list of both tabs); static TextDocument (the cases'
                                       markdown tables) and AnyValues ``case_id``
@@ -51,7 +54,8 @@ from ..baselines import registry
 
 __all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", "METHODS",
            "METHOD_COLORS", "ROBOT_COLORS", "TRACE_QUANTITIES", "TRACE_COLUMNS",
-           "TRACE_METHOD", "SHADE_RANGE", "CaseRecording", "path_part", "unescape_part",
+           "TRACE_METHOD", "SHADE_RANGE", "trace_columns", "trace_quantities", "trace_via_count",
+           "split_quantity", "CaseRecording", "path_part", "unescape_part",
            "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
            "case_shades", "series_color", "series_text", "series_name", "info_cells", "info_line"]
 
@@ -88,7 +92,41 @@ TRACE_QUANTITIES = ("S_v", "zeta", "zeta_v", "residual", "log10_abs_residual")
 """Entities under ``/convergence``: the trace columns and ``log10(|residual|)``."""
 
 TRACE_COLUMNS = ("i", "S_v", "zeta", "zeta_v", "residual")
-"""Columns of a fixed-point convergence trace."""
+"""Columns of a fixed-point convergence trace of one via point given as scalars."""
+
+#: Trace quantities with one series per via point when the via inputs are given per via point.
+_PER_VIA = ("S_v", "zeta_v", "residual", "log10_abs_residual")
+_INDEXED = re.compile(r"^(\w+)\[(\d+)\]$")
+
+
+def _indexed(names: tuple[str, ...], k: int) -> list[str]:
+    return [f"{q}[{j}]" if q in _PER_VIA else q for q in names for j in range(k if q in _PER_VIA else 1)]
+
+
+def trace_columns(k: int | None) -> tuple[str, ...]:
+    """Columns of a convergence trace: :data:`TRACE_COLUMNS` (``k`` None: one via point given
+    as scalars), else ``i, S_v[0] .. S_v[k-1], zeta, zeta_v[0] .., residual[0] ..`` (the
+    iteration of ``k`` via points, traced per ``S_j``; docs/model.md, section 13)."""
+    return TRACE_COLUMNS if k is None else ("i", *_indexed(TRACE_COLUMNS[1:], k))
+
+
+def trace_quantities(k: int | None) -> tuple[str, ...]:
+    """The recorded quantities of a trace with :func:`trace_columns` ``(k)``: its columns and
+    ``log10_abs_residual`` (per via point: ``log10_abs_residual[j]``)."""
+    return TRACE_QUANTITIES if k is None else tuple(_indexed(TRACE_QUANTITIES, k))
+
+
+def trace_via_count(columns) -> int | None:
+    """``k`` of a trace whose columns are given per via point (``S_v[0]`` ...), None for the
+    scalar layout :data:`TRACE_COLUMNS` (or a table with neither)."""
+    k = sum(1 for c in columns if re.fullmatch(r"S_v\[\d+\]", str(c)))
+    return None if "S_v" in columns or k == 0 else k
+
+
+def split_quantity(quantity: str) -> tuple[str, int | None]:
+    """``("S_v", 1)`` for ``"S_v[1]"``, ``(quantity, None)`` for an unindexed quantity."""
+    m = _INDEXED.match(quantity)
+    return (m.group(1), int(m.group(2))) if m else (quantity, None)
 
 TRACE_METHOD = "homotopy"
 """The method whose iteration a trace is (its series are named and coloured as its profiles)."""
@@ -122,8 +160,9 @@ class CaseRecording:
         (position, velocity, acceleration, jerk; fewer rows are accepted and log the first
         derivatives only).
     trace : pandas.DataFrame or None
-        Fixed-point convergence trace with columns ``i, S_v, zeta, zeta_v, residual``
-        (``i`` consecutive integer iteration numbers), or None.
+        Fixed-point convergence trace with columns ``i, S_v, zeta, zeta_v, residual``, or
+        for via inputs given per via point ``i, S_v[j].., zeta, zeta_v[j].., residual[j]..``
+        (:func:`trace_columns`; ``i`` consecutive integer iteration numbers), or None.
     signals : dict[str, dict[str, tuple[numpy.ndarray, numpy.ndarray]]]
         A robot joint's series (:data:`SIGNALS`): quantity to method to ``(t, y)``, both of shape
         ``(M,)`` (:mod:`.signals` makes them from a motion's trajectories).
@@ -184,8 +223,11 @@ def profile_entity(derivative: str, method: str, batch: str) -> str:
 
 
 def trace_entity(quantity: str, batch: str) -> str:
-    """``/convergence/<quantity>/<batch>``: one trace quantity of a trace batch."""
-    return f"/convergence/{quantity}/{path_part(batch, 'batch')}"
+    """``/convergence/<quantity>/<batch>``: one trace quantity of a trace batch; a quantity of
+    via point ``j`` (``S_v[j]``) is ``/convergence/S_v/<batch>/<j>``, in the view of ``S_v``."""
+    base, j = split_quantity(quantity)
+    entity = f"/convergence/{base}/{path_part(batch, 'batch')}"
+    return entity if j is None else f"{entity}/{j}"
 
 
 def info_entity(batch: str) -> str:

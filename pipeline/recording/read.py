@@ -15,7 +15,7 @@ from rerun.chunk import LazyStore, RrdReader
 
 from ..errors import RecordingError
 from .batches import Batch, InfoBatch
-from .entities import DERIVATIVES, SIGNALS, split_entity
+from .entities import DERIVATIVES, SIGNALS, TRACE_METHOD, split_entity
 
 __all__ = ["Paths", "rrd_files", "rrd_reader", "open_store", "read_batches", "read_recording",
            "read_info", "recording_ids", "case_entity_filters"]
@@ -156,7 +156,8 @@ def _series_batch(entity: str, fields: dict, parts: list) -> Batch:
     colors = np.stack([(rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255], axis=1)
     p = split_entity(entity)
     if p[0] == "convergence":
-        kind, quantity, method, key = "trace", p[1], "homotopy", p[2]
+        quantity = p[1] if len(p) == 3 else f"{p[1]}[{p[3]}]"  # via point p[3]'s series
+        kind, method, key = "trace", TRACE_METHOD, p[2]
         first = fields["first"].to_numpy(zero_copy_only=False).astype(np.int64)
         count = fields["count"].to_numpy(zero_copy_only=False).astype(np.int64)
     else:

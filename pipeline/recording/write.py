@@ -19,7 +19,7 @@ import pandas as pd
 import rerun as rr
 
 from .batches import Batch, InfoBatch, info_batch, profile_batches, signal_batches, trace_batches
-from .entities import DERIVATIVES, SIGNALS, TRACE_COLUMNS, CaseRecording, path_part
+from .entities import DERIVATIVES, SIGNALS, CaseRecording, path_part, trace_columns, trace_via_count
 from .streams import write_rrd
 
 __all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording", "send_batches", "has_signals"]
@@ -186,7 +186,11 @@ def _checked_profile(case_id: str, method: str, profile: object) -> tuple[np.nda
 
 
 def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
-    missing = [c for c in TRACE_COLUMNS if c not in trace.columns]
+    """The trace's columns (:func:`pipeline.recording.entities.trace_columns`, one via point or
+    ``k`` of them) and ``log10_abs_residual`` (per via point), in order, checked."""
+    k = trace_via_count(trace.columns)
+    names = trace_columns(k)
+    missing = [c for c in names if c not in trace.columns]
     if missing:
         raise ValueError(f"case {case_id!r}: trace lacks columns {missing}")
     try:
@@ -200,11 +204,12 @@ def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
         raise ValueError(f"case {case_id!r}: trace column 'i' must hold consecutive integers "
                          "(iterations i0, i0 + 1, ...)")
     columns = {"i": i.astype(np.int64)}
-    for name in TRACE_COLUMNS[1:]:
+    for name in names[1:]:
         try:
             columns[name] = trace[name].to_numpy(dtype=np.float64, na_value=np.nan)
         except (TypeError, ValueError):
             raise ValueError(f"case {case_id!r}: trace column {name!r} must hold numbers") from None
     with np.errstate(divide="ignore", invalid="ignore"):
-        columns["log10_abs_residual"] = np.log10(np.abs(columns["residual"]))
+        for name in [c for c in names if c.startswith("residual")]:
+            columns["log10_abs_" + name] = np.log10(np.abs(columns[name]))
     return {k: v if k == "i" else _finite_or_nan(v) for k, v in columns.items()}

@@ -22,14 +22,32 @@ from ..errors import ReportError, one_line
 from ..rundir import MANIFEST, RECORDINGS, SHARDS, read_manifest, read_results
 from ..study import parse_study
 from ..study.series import plan_of, series_names
+from ..study.vias import components, via_count
 
-__all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "fig_num", "figure_cases",
-           "varying_inputs", "case_columns", "view_cmd", "NAMING_COLUMNS"]
+__all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "profile_inputs", "via_points", "fig_num",
+           "figure_cases", "varying_inputs", "case_columns", "view_cmd", "NAMING_COLUMNS"]
 
 OK_STATUS = ("exact", "converged")
 #: Columns :func:`pipeline.cases.case_profiles` needs.
 PROFILE_INPUTS = ("case_id", "label", *INPUTS, "method", "tol", "max_iter", "s_v0", "samples",
                   "v_max", "a_max", "j_max")
+
+
+def profile_inputs(df: pd.DataFrame) -> list[str]:
+    """:data:`PROFILE_INPUTS` and, for a run of ``k > 1`` via points, their columns ``via_0 ..
+    a_v_<k-1>`` (without them a case would be solved as point-to-point)."""
+    return [*PROFILE_INPUTS, *components(via_count(df.columns))]
+
+
+def via_points(r: dict) -> list[tuple[float, float]]:
+    """A results row's waypoints between q0 and S_f as ``(t_i, theta_i)``: the ``k`` of a
+    ``k > 1`` run (``t_v_j``, ``via_j``), else ``(t_v, via)``, none point-to-point."""
+    k = via_count(r)
+    pairs = ([(r[f"t_v_{j}"], r[f"via_{j}"]) for j in range(k)] if k
+             else [(r.get("t_v", np.nan), r.get("via", np.nan))])
+    return [(float(t), float(q)) for t, q in pairs if np.isfinite(q)]
+
+
 #: Columns besides the inputs that may name a case of a run without a ``series`` column.
 NAMING_COLUMNS = ("method", "tol", "max_iter", "s_v0", "samples", "v_max", "a_max", "j_max")
 
@@ -184,8 +202,9 @@ def figure_cases(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def varying_inputs(df: pd.DataFrame) -> list[str]:
-    """The inputs (and ``method``) that take more than one value in the run."""
-    cols = [c for c in (*INPUTS, "method") if c in df.columns]
+    """The inputs (and ``method``) that take more than one value in the run; with ``k`` via
+    points their columns ``via_0 .. a_v_<k-1>`` stand for the NaN ``via, t_v, n_v, a_v``."""
+    cols = [c for c in (*INPUTS, *components(via_count(df.columns)), "method") if c in df.columns]
     return [c for c in cols if df[c].astype(str).nunique() > 1]
 
 

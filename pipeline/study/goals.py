@@ -6,10 +6,13 @@ goals are checked with :func:`pipeline.design.goal_problems`.
 
 from __future__ import annotations
 
+import functools
 import math
 
 from ..design import CONTINUITY, OBJECTIVES, REST, goal_problems
+from ..design.goals import MOTION_OBJECTIVES, TAU_MAX, motion_goal_problems
 from ..design.space import SEARCH_MINIMA
+from ..robots import load_robot
 from .messages import _did_you_mean, _q, _table, _tname
 from .schema import DESIGN_AXES, DESIGN_DEFAULTS, LIMIT_KEYS
 from .values import _BAD, _integer, _positive, _scalar, _values
@@ -26,7 +29,8 @@ def _design_table(top, others, section, probs) -> dict | None:
     t = _table(top["design"], "design", tuple(DESIGN_DEFAULTS), probs)
     if t is None:
         return None
-    strings = {"continuity": CONTINUITY, "rest": REST, "minimize": tuple(OBJECTIVES)}
+    strings = {"continuity": CONTINUITY, "rest": REST, "minimize": (*OBJECTIVES, *MOTION_OBJECTIVES),
+               "tau_max": TAU_MAX}
     given = {}
     for k, x in t.items():
         path = f"design.{k}"
@@ -86,11 +90,22 @@ def _pareto(x, path, objectives, probs):
     return ",".join(x)
 
 
+@functools.lru_cache(maxsize=8)
+def _robot(ref):
+    return load_robot(ref)
+
+
 def _goal_problems(row, robot) -> list[tuple[str, str]]:
-    """Problems of one combination's design goals (limits from the robot count as given)."""
+    """Problems of one combination's design goals (limits from the robot count as given); the
+    motion goals (a dynamic objective, ``tau_max``) need a robot with a dynamic model
+    (:func:`pipeline.design.goals.motion_goal_problems`)."""
     lim = {k: (1.0 if robot is not None else row[f"design_{k}"]) for k in LIMIT_KEYS}
-    return goal_problems(
+    minimize = row["design_minimize"]
+    motion = motion_goal_problems(minimize, row.get("design_tau_max", "none"),
+                                  _robot(robot["robot"]) if robot is not None else None)
+    return motion + goal_problems(
         continuity=row["design_continuity"], rest=row["design_rest"],
-        no_overshoot=bool(row["design_no_overshoot"]), minimize=row["design_minimize"],
+        no_overshoot=bool(row["design_no_overshoot"]),
+        minimize="j_peak" if minimize in MOTION_OBJECTIVES else minimize,
         pareto=tuple(p for p in row["design_pareto"].split(",") if p),
         **{k: math.inf if math.isnan(v) else v for k, v in lim.items()})

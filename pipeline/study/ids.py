@@ -9,11 +9,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from functools import reduce
 
 import numpy as np
 
-from ..domain import INPUTS
-from .schema import DESIGN_COLUMNS, DESIGN_DEFAULTS, LIMIT_KEYS
+from ..domain import INPUTS, VIA_INPUTS
+from .schema import DESIGN_COLUMNS, DESIGN_DEFAULTS, DESIGN_LATER, LIMIT_KEYS
+from .vias import component, via_count
 
 __all__ = ["case_id"]
 
@@ -28,6 +30,10 @@ def _f(v):
 
 
 def _inputs_json(row) -> str:
+    k = via_count(row)
+    if k:  # k via points: the via inputs as lists of k
+        return _canon({key: ([_f(row[component(key, j)]) for j in range(k)] if key in VIA_INPUTS
+                             else _f(row[key])) for key in INPUTS})
     return _canon({k: _f(row[k]) for k in INPUTS})
 
 
@@ -37,7 +43,12 @@ def _others_json(row) -> str:
         design = ',"design":' + _canon({k: (_f(row[c]) if isinstance(row[c], float | np.floating)
                                            else row[c].item() if hasattr(row[c], "item")
                                            else row[c]) for k, c in
-                                       zip(DESIGN_DEFAULTS, DESIGN_COLUMNS, strict=True)})
+                                       zip(DESIGN_DEFAULTS, DESIGN_COLUMNS, strict=True)
+                                       if k not in DESIGN_LATER})
+        for k in DESIGN_LATER:  # newer keys: only where they differ from their default
+            v = row.get(f"design_{k}", DESIGN_DEFAULTS[k])
+            if v != DESIGN_DEFAULTS[k]:
+                design += f',"design_{k}":' + _canon(_plain(v))
         if row.get("robot", ""):
             design += ',"robot":' + _canon({"robot": row["robot"], "joints": row["joints"]})
     return (design + ',"limits":' + _canon({k: _f(row[k]) for k in LIMIT_KEYS})
@@ -60,17 +71,23 @@ def _texts(column) -> np.ndarray:
 
 
 def _json_rows(columns: dict) -> np.ndarray:
-    """``_canon({key: column[i]})`` for every row ``i`` of equal-length columns."""
+    """``_canon({key: column[i]})`` for every row ``i`` of equal-length columns (a list of
+    columns: a JSON list per row)."""
     out = None
     for n, k in enumerate(sorted(columns)):
-        text = ("{" if n == 0 else ",") + json.dumps(k) + ":" + _texts(columns[k])
+        col = columns[k]
+        value = (_texts(col) if not isinstance(col, list) else
+                 "[" + reduce(lambda a, b: a + "," + b, [_texts(c) for c in col]) + "]")
+        text = ("{" if n == 0 else ",") + json.dumps(k) + ":" + value
         out = text if out is None else out + text
     return out + "}"
 
 
 def _inputs_jsons(columns: dict) -> np.ndarray:
     """:func:`_inputs_json` of every row of the input columns (the same text)."""
-    return _json_rows({k: columns[k] for k in INPUTS})
+    k = via_count(columns)
+    return _json_rows({key: [columns[component(key, j)] for j in range(k)] if k and key in VIA_INPUTS
+                       else columns[key] for key in INPUTS})
 
 
 def _others_jsons(columns: dict) -> np.ndarray:
@@ -78,7 +95,13 @@ def _others_jsons(columns: dict) -> np.ndarray:
     text = ""
     if "design_continuity" in columns:  # design studies only
         text = ',"design":' + _json_rows({k: columns[c] for k, c in
-                                          zip(DESIGN_DEFAULTS, DESIGN_COLUMNS, strict=True)})
+                                          zip(DESIGN_DEFAULTS, DESIGN_COLUMNS, strict=True)
+                                          if k not in DESIGN_LATER})
+        for k in DESIGN_LATER:  # as in _others_json: only where they differ from their default
+            col = np.asarray(columns.get(f"design_{k}", np.full(len(text), DESIGN_DEFAULTS[k])),
+                             dtype=object)
+            extra = np.where(col == DESIGN_DEFAULTS[k], "", f',"design_{k}":' + _texts(col))
+            text = text + extra
         if "robot" in columns:
             text = text + ',"robot":' + _json_rows({k: columns[k] for k in ("robot", "joints")})
     return (text + ',"limits":' + _json_rows({k: columns[k] for k in LIMIT_KEYS})
@@ -97,7 +120,8 @@ def case_id(row) -> str:
     The JSON (sorted keys, no spaces, NaN as null, -0.0 as 0.0, floats by shortest repr) is
     ``{"inputs": {q0, via, final, t_v, t_s, n, a, n_v, a_v}, "limits": {a_max, j_max, v_max},
     "samples": int, "solver": {max_iter, method, s_v0, tol}}`` with the resolved values; labels,
-    rule names and the study do not enter it.
+    rule names and the study do not enter it.  With ``k`` via points (columns ``via_0`` ...,
+    :mod:`.vias`) ``via, t_v, n_v, a_v`` are lists of ``k``.
 
     Parameters
     ----------

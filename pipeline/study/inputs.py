@@ -37,15 +37,19 @@ _RULES = {
 
 
 def _input_parser(key, probs):
-    """Parser of one value of input ``key``: a number, a rule name, "none" (via inputs)."""
+    """Parser of one value of input ``key``: a number, a rule name, "none" (via inputs); a via
+    point's column (``a_v_1``, :mod:`.vias`) takes its via input's rules."""
     if key == "label":
         return lambda x, p: _label(x, p, probs)
+    if key not in INPUTS:
+        return lambda x, p: _scalar(x, p, probs, shapes.RULES.get(key.rsplit("_", 1)[0], ()))
     strings = (("none",) if key in VIA_INPUTS else ()) + shapes.RULES.get(key, ())
     return lambda x, p: _scalar(x, p, probs, strings)
 
 
-def _zip_groups(top, entries, origin, probs) -> list:
-    """``(zip.<group>, {key: parsed})`` per valid zip group; fills ``entries`` and ``origin``."""
+def _zip_groups(top, entries, origin, probs, extra=()) -> list:
+    """``(zip.<group>, {key: parsed})`` per valid zip group; fills ``entries`` and ``origin``.
+    ``extra``: the via points' columns a group may set (their ``"zip"`` entries, :mod:`.vias`)."""
     zips, groups = top.get("zip", {}), []
     if not isinstance(zips, dict):
         probs.append(("zip", f"expected a table of zip groups, got {_tname(zips)}"))
@@ -54,7 +58,7 @@ def _zip_groups(top, entries, origin, probs) -> list:
         gpath = _join("zip", g)
         if not _SAFE.fullmatch(str(g)):
             probs.append((gpath, f"group name {_q(g)} may only use letters, digits, _ and -"))
-        t = _table(t, gpath, INPUT_KEYS, probs)
+        t = _table(t, gpath, (*INPUT_KEYS, *extra), probs)
         if t is None:
             continue
         if not t:
@@ -223,8 +227,11 @@ def _in_margin(vals: dict, resolved: list) -> dict:
     return out
 
 
-def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None) -> dict:
+def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_table=None) -> dict:
     """Resolve and check every combination of the input axes, vectorized: the columns.
+
+    ``via_table(num, held, const, shape)`` gives the columns of ``k`` via points
+    (:func:`pipeline.study.vias._via_table`) and their rule names.
 
     Input combination ``i`` is cases ``i * n_ot + 1 ... (i + 1) * n_ot`` (1-based).  The rules
     and the domain (:func:`pipeline.domain.in_domain`) are applied to whole columns; only the
@@ -251,15 +258,23 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None) -> d
         _report(attention, const, held, shape, origin, n_ot, size, probs, placeholders)
     for k in stand_in:
         num[k][:] = np.nan
+    vias, via_rules = via_table(num, held, const, shape) if via_table is not None else ({}, {})
     # only the columns that vary can tell two cases apart
     count, pair = _first_repeat([num[k] for k in INPUTS
-                                 if k in held or (k in rules and rules[k].any())])
+                                 if k in held or (k in rules and rules[k].any())]
+                                + [v for c, v in vias.items() if c in held or len(np.unique(v)) > 1])
     if count:
         _repeated(count, pair, _lengths(axes), lambda i: i * n_ot + 1, n_ot, size, probs)
     if probs:
         return {}
     out = dict(num)
     out.update({f"{k}_rule": (rules[k], _RULE_COLUMN) for k in RULE_ORDER})
+    out.update(vias)
+    for k, per in via_rules.items():  # k via points: the rule of every term, joined by ","
+        names = np.stack([_RULE_COLUMN[r] for r in per], axis=1)
+        joined = np.array([",".join(row) if any(row) else "" for row in names.tolist()], object)
+        codes, values = np.unique(joined, return_inverse=True)
+        out[f"{k}_rule"] = (values.reshape(-1).astype(np.int32), codes.astype(object))
     if "label" in held:
         j, labels = held["label"]
         out["label"] = (_broadcast(np.arange(len(labels), dtype=np.int32), j, shape),

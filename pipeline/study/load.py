@@ -24,6 +24,7 @@ from .schema import INPUT_KEYS, MAX_CASES, TOP_KEYS
 from .series import series_plan
 from .study import Study
 from .values import _scalar, _values
+from .vias import _check_zipped, _via_points, _via_table
 
 __all__ = ["load_study", "parse_study"]
 
@@ -78,7 +79,7 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
     spec = _structure(data, probs, Path(path).parent if path is not None else None)
     if probs:
         raise fail()
-    in_const, in_axes = _split(spec["inputs"], lambda k: f"inputs.{k}")
+    in_const, in_axes = _split(spec["inputs"], lambda k: spec["origin"].get(k, f"inputs.{k}"))
     in_axes += spec["groups"]
     ot_const, ot_axes = _split(spec["others"],
                                lambda k: f"{spec['section'][k]}.{k.removeprefix('design_')}")
@@ -89,8 +90,12 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         probs.append((biggest, f"the grid has {size} cases, more than the limit of {MAX_CASES}"))
         raise fail()
     n_ot = math.prod(n for _, n in axes[len(in_axes):])
+    vias = spec["vias"]
+    via_table = None if vias is None else (
+        lambda num, held, const, shape: _via_table(num, held, const, shape, vias["k"],
+                                                   spec["origin"], n_ot, size, probs))
     in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs,
-                           _placeholders(spec))
+                           _placeholders(spec), via_table)
     ot_data = _other_table(ot_const, ot_axes, spec["samples"], size // n_ot, size, probs,
                            design=spec["design"] is not None, robot=spec["robot"])
     if probs:
@@ -133,8 +138,16 @@ def _structure(data, probs, base_dir=None) -> dict:
         parsed = _values(x, origin[k], _input_parser(k, probs), probs, ranges=k != "label")
         if parsed:
             entries[k] = parsed
+    vias = _via_points(top, entries, origin, probs)
     spec = {"name": name, "description": description, "kind": kind, "origin": origin,
-            "inputs": dict(entries), "groups": _zip_groups(top, entries, origin, probs)}
+            "vias": vias, "inputs": dict(entries),
+            "groups": _zip_groups(top, entries, origin, probs, () if vias is None else vias["zip"])}
+    if vias is not None:
+        _check_zipped(vias, origin, probs)
+        for table in ("design", "limits", "robot"):
+            if table in top:
+                probs.append(("via_points", f"several via points with [{table}] are not supported "
+                                            "yet: give one via point in [inputs]"))
     spec.update(_options(top, probs))
     spec["report"] = _report_table(top, probs)
     spec["robot"] = _robot_spec(top, origin, spec["design"], probs, base_dir)

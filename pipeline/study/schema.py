@@ -14,11 +14,11 @@ from ..domain import INPUTS, SHAPES
 
 __all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
            "SAMPLES_DEFAULT", "MAX_ITER", "MAX_SAMPLES", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS",
-           "REPORT_KEYS", "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_COLUMNS", "JOINT_KEYS", "COLUMNS",
-           "MAX_CASES"]
+           "REPORT_KEYS", "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_LATER", "DESIGN_COLUMNS",
+           "JOINT_KEYS", "COLUMNS", "MAX_CASES"]
 
-TOP_KEYS = ("name", "description", "kind", "inputs", "zip", "solver", "sampling", "baselines", "limits",
-            "design", "robot", "joints", "report")
+TOP_KEYS = ("name", "description", "kind", "inputs", "via_points", "zip", "solver", "sampling",
+            "baselines", "limits", "design", "robot", "joints", "report")
 #: ``[report]`` keys: what the report shows beyond what it picks itself.
 REPORT_KEYS = ("cases",)
 #: ``[inputs]`` and ``[zip.<group>]`` keys: the model inputs and a free-text label.
@@ -43,9 +43,13 @@ RANGE_KEYS = ("start", "stop", "num", "log")
 DESIGN_DEFAULTS = {
     "continuity": "C0", "rest": "none", "no_overshoot": False, "minimize": "j_peak",
     "v_max": math.nan, "a_max": math.nan, "j_max": math.nan, "pareto": "", "front_size": 100,
-    "population": 15, "generations": 100, "seed": 0,
+    "population": 15, "generations": 100, "seed": 0, "tau_max": "none",
 }
-DESIGN_AXES = ("continuity", "rest", "no_overshoot", "minimize", "v_max", "a_max", "j_max")
+DESIGN_AXES = ("continuity", "rest", "no_overshoot", "minimize", "v_max", "a_max", "j_max",
+               "tau_max")
+#: ``[design]`` keys newer than the case ids: in a case's id only where they differ from their
+#: default, so that the ids of earlier studies stay what they were.
+DESIGN_LATER = ("tau_max",)
 DESIGN_COLUMNS = tuple(f"design_{k}" for k in DESIGN_DEFAULTS)
 #: ``[joints]`` keys of a robot study: one position per joint.
 JOINT_KEYS = ("q0", "via", "final")

@@ -125,7 +125,8 @@ def series_plan(inputs: dict, others: dict) -> SeriesPlan:
     or ``(codes, values)``; a case table's columns work too, :func:`plan_of`)."""
     labels = _values(inputs["label"]).astype(object) if "label" in inputs else None
     unlabelled, labelled = [], []
-    for k in INPUTS:
+    vias = [c for c in inputs if c not in INPUTS and c[:1] in "vtna" and c[-1:].isdigit()]
+    for k in (*INPUTS, *vias):
         if k not in inputs:
             continue
         v = _values(inputs[k])

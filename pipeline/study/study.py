@@ -16,6 +16,7 @@ import pandas as pd
 from .ids import _hash, _inputs_jsons, _others_jsons
 from .schema import COLUMNS, DESIGN_COLUMNS
 from .series import SeriesPlan, series_names
+from .vias import components, via_count
 
 __all__ = ["Study"]
 
@@ -76,9 +77,11 @@ class Study:
 
     @property
     def columns(self) -> tuple:
-        """Columns of :meth:`cases`: :data:`COLUMNS`, then :data:`DESIGN_COLUMNS` in a design
+        """Columns of :meth:`cases`: :data:`COLUMNS`, the via points' (``via_0`` ..., a study with
+        ``[via_points]``), then :data:`DESIGN_COLUMNS` in a design
         study, then ``robot, joints`` in a robot study."""
-        return (COLUMNS + (DESIGN_COLUMNS if self.design is not None else ())
+        return (COLUMNS + tuple(components(via_count(self._inputs)))
+                + (DESIGN_COLUMNS if self.design is not None else ())
                 + (("robot", "joints") if self.robot is not None else ()))
 
     def _frame(self, index: np.ndarray) -> pd.DataFrame:

@@ -15,7 +15,7 @@ from ...baselines.result import TRUSTED
 from ...cases import case_profiles
 from ..blocks import Figure, Heading, Section, Table, Text, fmt, short
 from ..plots import png, rgb
-from ..run import OK_STATUS, PROFILE_INPUTS, Run, figure_cases
+from ..run import OK_STATUS, Run, figure_cases, profile_inputs
 from .figures import case_blocks, profile_baselines
 from .results import reference_ratio, trusted_ratio
 from .sweeps import RATIO_CAVEAT
@@ -169,7 +169,7 @@ def _profiles(run: Run) -> list:
     if not picks:
         return []
     cases = run.df.loc[[i for i, _ in picks]]
-    _, recs = case_profiles(cases[list(PROFILE_INPUTS)], profile_baselines(run))
+    _, recs = case_profiles(cases[profile_inputs(cases)], profile_baselines(run))
     by_id = {r.case_id: r for r in recs}
     small = all(not why for _, why in picks)
     blocks: list = [Heading("Profiles of representative cases"), Text(

@@ -12,7 +12,7 @@ from ...cases import case_profiles
 from ...paper import ARTICLE_ITERATIONS
 from ..blocks import Figure, Section, Text
 from ..plots import png, rgb
-from ..run import PROFILE_INPUTS, Run
+from ..run import Run, profile_inputs
 
 #: At most this many traces are drawn, evenly spread over r.
 MAX_TRACES = 12
@@ -30,7 +30,7 @@ def section(run: Run) -> Section | None:
         "the tolerance.")]
     sample = _trace_sample(fp)
     if not sample.empty:
-        _, recs = case_profiles(sample[list(PROFILE_INPUTS)], {})
+        _, recs = case_profiles(sample[profile_inputs(sample)], {})
         traces = {r.case_id: r.trace for r in recs if r.trace is not None and len(r.trace)}
         if traces:
             n_all = len(_iterating(fp))

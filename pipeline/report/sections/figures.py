@@ -10,9 +10,10 @@ from matplotlib.lines import Line2D
 from ...baselines.registry import BASELINES, METHODS, title
 from ...baselines.result import TRUSTED
 from ...cases import case_profiles
+from ...study.vias import via_count
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt, short
 from ..plots import png, rgb
-from ..run import OK_STATUS, PROFILE_INPUTS, Run, fig_num, figure_cases
+from ..run import OK_STATUS, Run, fig_num, figure_cases, profile_inputs, via_points
 from .sweeps import RATIO_CAVEAT
 
 #: Baselines with a profile, in legend order (``optimal_path`` has a duration only).
@@ -30,7 +31,7 @@ def section(run: Run) -> Section | None:
     cases = cases[cases["status"].isin(OK_STATUS)]
     if cases.empty:
         return None
-    _, recs = case_profiles(cases[list(PROFILE_INPUTS)], profile_baselines(run))
+    _, recs = case_profiles(cases[profile_inputs(cases)], profile_baselines(run))
     by_id = {r.case_id: r for r in recs}
     blocks: list = [Text(
         "One figure per article figure (closed-form solution), laid out like the article: "
@@ -77,14 +78,18 @@ def profile_baselines(run: Run) -> dict:
 
 
 def case_title(r: dict, name: str) -> str:
-    via = r["via"]
-    if np.isfinite(via):
-        path = (f"q0 {fmt(r['q0'])}° → θv {fmt(via)}° at t_v {fmt(r['t_v'])} s → "
-                f"S_f {fmt(r['final'])}° at t_s {fmt(r['t_s'])} s")
-        shape = f"n {fmt(r['n'], 6)}, a {fmt(r['a'], 6)}, n_v {fmt(r['n_v'], 6)}, a_v {fmt(r['a_v'], 6)}"
+    """The case's path (every waypoint) and shape, on one line."""
+    vias = via_points(r)
+    end = f"S_f {fmt(r['final'])}° at t_s {fmt(r['t_s'])} s"
+    shape = f"n {fmt(r['n'], 6)}, a {fmt(r['a'], 6)}"
+    if len(vias) == 1 and np.isfinite(r.get("via", np.nan)):
+        path = f"q0 {fmt(r['q0'])}° → θv {fmt(vias[0][1])}° at t_v {fmt(vias[0][0])} s → {end}"
+        shape += f", n_v {fmt(r['n_v'], 6)}, a_v {fmt(r['a_v'], 6)}"
+    elif vias:  # k via points: their shapes are in the series name and the table
+        path = " → ".join([f"q0 {fmt(r['q0'])}°", *(f"θ{j + 1} {fmt(q)}° at t_{j + 1} {fmt(t)} s"
+                                                     for j, (t, q) in enumerate(vias)), end])
     else:
-        path = f"q0 {fmt(r['q0'])}° → S_f {fmt(r['final'])}° at t_s {fmt(r['t_s'])} s"
-        shape = f"n {fmt(r['n'], 6)}, a {fmt(r['a'], 6)}"
+        path = f"q0 {fmt(r['q0'])}° → {end}"
     return f"{name}: {path}; {shape}"
 
 
@@ -116,15 +121,18 @@ def _profiles_figure(heading: str, profiles: dict, r: dict, notes: list[str]) ->
         handles.append(Line2D([], [], color=rgb(method), lw=lw, ls=ls,
                               label=f"{title(method)}: {t[-1]:.3f} s"))
     _clip_jerk(axs[3], profiles, jerk_scale)
-    t_v, via = r["t_v"], r["via"]
-    wp_t = [0.0, r["t_s"]] if not np.isfinite(via) else [0.0, t_v, r["t_s"]]
-    wp_q = [r["q0"], r["final"]] if not np.isfinite(via) else [r["q0"], via, r["final"]]
+    vias = via_points(r)
+    wp_t = [0.0, *(t for t, _ in vias), r["t_s"]]
+    wp_q = [r["q0"], *(q for _, q in vias), r["final"]]
     axs[0].plot(wp_t, wp_q, "o", color="black", ms=6, zorder=5)
     handles.append(Line2D([], [], marker="o", ls="", color="black", label="waypoints"))
-    if np.isfinite(t_v):
+    for t, _ in vias:
         for ax in axs:
-            ax.axvline(t_v, color="0.35", ls="--", lw=1.0, zorder=1)
-        handles.append(Line2D([], [], color="0.35", ls="--", lw=1.0, label=f"t_v = {fmt(t_v)} s"))
+            ax.axvline(t, color="0.35", ls="--", lw=1.0, zorder=1)
+    if vias:
+        times = ", ".join(fmt(t) for t, _ in vias)
+        label = f"t_v = {times} s" if len(vias) == 1 else f"t_1 .. t_{len(vias)} = {times} s"
+        handles.append(Line2D([], [], color="0.35", ls="--", lw=1.0, label=label))
     for k, (ax, (name, unit)) in enumerate(zip(axs, DERIVATIVES, strict=True)):
         ax.set_ylabel(f"{name} ({unit})")
         if k:  # not on the position panel: it would stretch its range to 0
@@ -155,14 +163,19 @@ def _clip_jerk(ax, profiles: dict, scale: float) -> None:
 
 
 def _summary_table(r: dict, baselines: list[str]) -> pd.DataFrame:
-    """Rows: methods; columns: status, duration, t_s / T, overshoot, peaks, continuity."""
+    """Rows: methods; columns: status, duration, t_s / T, overshoot, peaks, continuity (at
+    t_v; with ``k`` via points the weakest and, for the homotopy, the class at each t_j)."""
+    k = via_count(r)
     head = ["method", "status", "duration (s)", "t_s / T", "overshoot (deg)", "peak |v| (deg/s)",
-            "peak |a| (deg/s²)", "peak |j| (deg/s³)", "continuity at t_v"]
+            "peak |a| (deg/s²)", "peak |j| (deg/s³)",
+            "continuity at t_v" if not k else "continuity (weakest t_j)"]
+    head += [f"continuity at t_{j + 1}" for j in range(k)]
     rows = [["homotopy", r["status"], r["t_s"], 1.0, r.get("overshoot"), r.get("v_peak"),
-             r.get("a_peak"), r.get("j_peak"), r.get("continuity")]]
+             r.get("a_peak"), r.get("j_peak"), r.get("continuity"),
+             *(r.get(f"continuity_{j}") for j in range(k))]]
     for b in baselines:
         status = str(r.get(f"{b}_status") or "")
         rows.append([b, short(status, 60), r.get(f"{b}_duration"), r.get(f"{b}_ratio"),
-                     *(r.get(f"{b}_{k}") for k in ("overshoot", "v_peak", "a_peak", "j_peak",
-                                                   "continuity"))])
+                     *(r.get(f"{b}_{c}") for c in ("overshoot", "v_peak", "a_peak", "j_peak",
+                                                   "continuity")), *([None] * k)])
     return cells(pd.DataFrame(rows, columns=head))

@@ -10,6 +10,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from ...baselines.registry import title
 from ...baselines.result import TRUSTED
+from ...study.vias import via_count
 from ..blocks import Figure, Section, Table, Text, cells, fmt, short
 from ..plots import png, rgb
 from ..run import Run, varying_inputs
@@ -95,6 +96,7 @@ def _case_tables(run: Run) -> list:
     inputs = [c for c in varying_inputs(run.df) if c in shown]
     metrics = [c for c, _ in MAIN_METRICS if c in shown] + (["continuity"] if "continuity" in
                                                             shown else [])
+    metrics += [f"continuity_{j}" for j in range(via_count(shown.columns))]  # at each t_j
     cases = pd.DataFrame({"case": shown["series"], "shown": shown["_why"]})[lead]
     cases = pd.concat([cases, cells(shown[["case_id", *inputs, "status", *metrics]])], axis=1)
     blocks: list = [Text(note)] if note else []
