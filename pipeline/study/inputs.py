@@ -242,13 +242,7 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
     held = _held(axes)
     num, code = {}, {}
     for k in INPUTS:
-        if k in held:
-            j, values = held[k]
-            v, c = _encode(values)
-            num[k], code[k] = _broadcast(v, j, shape), _broadcast(c, j, shape)
-        else:
-            v, c = _encode([const.get(k)])
-            num[k], code[k] = np.full(n_in, v[0]), np.full(n_in, c[0], np.int8)
+        num[k], code[k] = input_column(k, held, const, shape, n_in)
     stand_in = [k for k in (placeholders or {}) if k not in const and k not in held]
     for k in stand_in:
         num[k][:], code[k][:] = placeholders[k], _NUM
@@ -293,6 +287,17 @@ _RULE_COLUMN = np.array(["", "", *_RULE_NAMES], dtype=object)
 _TERMS = (("n", "a"), ("n_v", "a_v"))
 _BLOCK = 1_000_000  # cases per call of in_domain (bounds its temporaries)
 _WORDED = 100_000  # input combinations worded one by one, at most (see _report)
+
+
+def input_column(key, held: dict, const: dict, shape, n_in: int) -> tuple[np.ndarray, np.ndarray]:
+    """One input's values and rule codes over every input combination: an axis (``held``:
+    its position and values) broadcast over the grid, or a constant repeated."""
+    if key in held:
+        j, values = held[key]
+        v, c = _encode(values)
+        return _broadcast(v, j, shape), _broadcast(c, j, shape)
+    v, c = _encode([const.get(key)])
+    return np.full(n_in, v[0]), np.full(n_in, c[0], np.int8)
 
 
 def _encode(values) -> tuple[np.ndarray, np.ndarray]:

@@ -25,8 +25,7 @@ import numpy as np
 
 from .. import shapes
 from ..domain import INPUTS, VIA_INPUTS, DomainError, domain_violations, in_domain
-from .axes import _broadcast
-from .inputs import _NUM, _encode, _resolve_columns
+from .inputs import _NUM, _resolve_columns, input_column
 from .messages import _table, _tname
 from .values import _scalar, _values
 
@@ -130,13 +129,7 @@ def _via_table(num: dict, held: dict, const: dict, shape, k: int, origin: dict, 
     n_in = len(num["q0"])
     cols, rules = {}, {}
     for col in components(k):
-        if col in held:
-            j, values = held[col]
-            v, c = _encode(values)
-            cols[col], rules[col] = _broadcast(v, j, shape), _broadcast(c, j, shape)
-        else:
-            v, c = _encode([const.get(col)])
-            cols[col], rules[col] = np.full(n_in, v[0]), np.full(n_in, c[0], np.int8)
+        cols[col], rules[col] = input_column(col, held, const, shape, n_in)
     attention = np.zeros(n_in, bool)
     rule_names = {key: [] for key in ("n_v", "a_v")}
     for j in range(k):
