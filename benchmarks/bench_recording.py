@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
+from bench import STUDY  # the sweep of bench.py: Figure 8 with n x a varied
 
 from pipeline.cases import case_profiles
 from pipeline.recording import write_chunk_recording
@@ -28,22 +29,6 @@ from pipeline.recording.entities import DERIVATIVES, method_color, path_part
 from pipeline.recording.streams import write_rrd
 from pipeline.runner import chunk_size_for, run_study
 from pipeline.study import parse_study
-
-STUDY = """
-name = "bench-recording"
-[inputs]
-q0 = 30.0
-via = 180.0
-final = 120.0
-t_v = 1.5
-t_s = 3.0
-n = {{ start = 2.0, stop = 100.0, num = {num_n}, log = true }}
-a = {{ start = 0.0, stop = 2.4, num = 200 }}
-n_v = 1.91
-a_v = "c1"
-[sampling]
-samples = 201
-"""
 
 
 def _study(n_cases: int):

@@ -34,7 +34,7 @@ from .toppra_setup import (
 )
 
 __all__ = ["CERT_RTOL", "JOINT_BUDGET", "JointRetimeResult", "Stretch", "cut_piece", "joint_failure",
-           "joint_lower_bound", "joint_result", "retime_joint_path", "stretch_speed"]
+           "certify_by_doubling", "joint_lower_bound", "joint_result", "retime_joint_path", "stretch_speed"]
 
 CERT_RTOL = 0.005
 """The stated tolerance on the estimated excess over the optimum (as for 1-DOF toppra)."""
@@ -261,9 +261,18 @@ def retime_joint_path(s, Q, dQ_ds, v_max, a_max, gridpoints=None, *, rtol=CERT_R
     coarse = _joint_once(s, Q, dQ_ds, v_max, a_max, max(2, n // 2))
     if coarse.status.startswith("error") or coarse.toppra_duration == 0:
         return coarse
+    return certify_by_doubling(lambda k: _joint_once(s, Q, dQ_ds, v_max, a_max, k), coarse, n,
+                               rtol, budget, t0)
+
+
+def certify_by_doubling(once, coarse: JointRetimeResult, n: int, rtol: float, budget: int,
+                        t0: float) -> JointRetimeResult:
+    """The solve ``once(n)`` checked against ``coarse`` (at ``n / 2``), ``n`` doubled while the
+    estimate ``|T(n/2) / T(n) - 1|`` (or ``T(n) / lower bound - 1``, if smaller) is above
+    ``rtol`` and ``budget`` gridpoints allow: status ``ok`` / ``refined`` / ``inaccurate``."""
     spent, passes = coarse.gridpoints, 1
     while True:
-        fine = _joint_once(s, Q, dQ_ds, v_max, a_max, n)
+        fine = once(n)
         spent, passes = spent + fine.gridpoints, passes + 1
         if not fine.ok:
             return replace(fine, solve_time=time.perf_counter() - t0)

@@ -19,7 +19,6 @@ that one, the same discrete problem with more constraints.
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
@@ -29,6 +28,7 @@ from .toppra_joints import (  # shared with the kinematic retiming
     JOINT_BUDGET,
     JointRetimeResult,
     Stretch,
+    certify_by_doubling,
     cut_piece,
     joint_failure,
     joint_lower_bound,
@@ -217,18 +217,5 @@ def retime_torque_path(s, Q, dQ_ds, v_max, a_max, arm=None, tau_max=None, gridpo
     coarse = _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, max(16, n // 2))
     if coarse.status.startswith("error"):
         return coarse
-    spent, passes = coarse.gridpoints, 1
-    while True:
-        fine = _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, n)
-        spent, passes = spent + fine.gridpoints, passes + 1
-        if not fine.ok:
-            return replace(fine, solve_time=time.perf_counter() - t0)
-        est = abs(coarse.duration / fine.duration - 1.0) if coarse.ok else np.inf
-        est = min(est, fine.duration / fine.lower_bound - 1.0)
-        if est <= rtol or spent + 2 * n > budget:
-            break
-        coarse, n = fine, 2 * n
-    status = "ok" if est <= rtol and passes == 2 else "refined" if est <= rtol \
-        else f"inaccurate (+{100 * est:.1f} %)"
-    return replace(fine, duration=fine.duration if est <= rtol else np.nan, status=status,
-                   error_estimate=float(est), solve_time=time.perf_counter() - t0)
+    return certify_by_doubling(lambda k: _once(s, Q, dQ_ds, v_max, a_max, arm, tau_max, k),
+                               coarse, n, rtol, budget, t0)
