@@ -1,8 +1,9 @@
 """Benchmarks (``nox -s bench``): figures printed, nothing asserted.
 
 1. Cost per case of each solver and baseline, measured in one run, as ratios to the closed form.
-2. Throughput of a sweep (default 100,000 cases) on this machine: solve + metrics only with 1
-   and 2 workers (the speed-up), and with recordings at 201 samples per profile (bytes per case).
+2. Throughput of a sweep (default 48,000 cases) on this machine: solve + metrics only with 1
+   and 2 workers (the speed-up), and with recordings at 201 samples per profile on a tenth of
+   them (bytes per case).
 3. Automatic design (:mod:`pipeline.design`): designs per second for single-joint goal sets, the
    time to a Pareto front of 100 points, and a 7-joint Panda motion.
 4. Worker deaths: a run with one injected case that kills every worker it runs on, against the
@@ -120,40 +121,76 @@ samples = 201
 """
 
 
-def sweep(n_cases: int) -> None:
+def sweep(n_cases: int) -> dict:
+    """The sweep through :func:`pipeline.runner.run_study`: tables only with 1 and 2 workers on
+    ``n_cases``, and with recordings (2 workers) on a tenth of them."""
     import tomllib
 
-    num_n = max(1, n_cases // 200)
-    study = parse_study(tomllib.loads(STUDY.format(num_n=num_n)), "bench.toml")
-    print(f"\nSweep of {study.size} cases (closed form, metrics, no baselines):")
+    def study_of(n):
+        return parse_study(tomllib.loads(STUDY.format(num_n=max(1, n // 200))), "bench.toml")
+
+    study, small = study_of(n_cases), study_of(max(200, n_cases // 10))
+    print(f"\nSweep (closed form, metrics, no baselines; {study.size} cases, {small.size} with "
+          "recordings):")
     tmp = Path(tempfile.mkdtemp(prefix="bench-"))
+    figures = {}
     try:
         rates = {}
-        for label, workers, rec in [("1 worker, tables only", 1, False),
-                                    ("2 workers, tables only", 2, False),
-                                    ("2 workers, with recordings (201 samples)", 2, True)]:
+        for label, s, workers, rec in [("1 worker, tables only", study, 1, False),
+                                       ("2 workers, tables only", study, 2, False),
+                                       ("2 workers, with recordings (201 samples)", small, 2, True)]:
             out = tmp / label.replace(" ", "_").replace(",", "")
             t0 = time.perf_counter()
-            run_study(study, out, workers=workers, recordings=rec, progress_stream=open("/dev/null", "w"))
+            run_study(s, out, workers=workers, recordings=rec, progress_stream=open("/dev/null", "w"))
             dt = time.perf_counter() - t0
-            rates[label] = study.size / dt
+            rates[label] = s.size / dt
             size = sum(f.stat().st_size for f in (out / "recordings").glob("*.rrd")) if rec else 0
-            extra = f", {size / study.size / 1024:.1f} KiB of recording per case" if rec else ""
-            print(f"  {label:44s} {dt:8.1f} s  {rates[label]:9.0f} cases/s{extra}")
+            extra = f", {size / s.size / 1024:.1f} KiB of recording per case" if rec else ""
+            if rec:
+                figures["recording KiB"] = size / s.size / 1024
+            print(f"  {label:44s}{s.size:8d} cases {dt:7.1f} s {rates[label]:9.0f} cases/s{extra}")
             shutil.rmtree(out)
         print(f"  speed-up of 2 workers over 1: "
               f"{rates['2 workers, tables only'] / rates['1 worker, tables only']:.2f}x")
+        figures["sweep"] = rates["2 workers, tables only"]
+        figures["sweep, recordings"] = rates["2 workers, with recordings (201 samples)"]
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    return figures
 
 
-def designs(n_designs: int = 6) -> None:
+#: The speed targets: (what, unit, must reach, goal, higher is better).
+TARGETS = {
+    "sweep": ("sweep, solve + metrics, no recordings, 2 workers", "cases/s", 20_000, 50_000, True),
+    "sweep, recordings": ("sweep with recordings, 2 workers", "cases/s", 5_000, 10_000, True),
+    "recording KiB": ("recording size per case (201 samples)", "KiB", 10.0, 6.5, False),
+    "design": ("single-joint design (C1 + rest v)", "designs/s", 5.0, 10.0, True),
+    "panda": ("7-joint Panda motion (C1, rest v, min t_s)", "s", 10.0, 5.0, False),
+    "metrics": ("metrics cost / one 201-sample profile evaluation", "x", 2.0, 1.2, False),
+}
+
+
+def summary(figures: dict) -> None:
+    """The figures of this run next to their targets."""
+    rows = [(k, figures[k]) for k in TARGETS if k in figures]
+    if not rows:
+        return
+    print(f"\nSpeed figures of this run against the targets:\n  {'figure':52s}{'measured':>12s}"
+          f"{'must':>9s}{'goal':>9s}  unit")
+    for k, x in rows:
+        what, unit, must, goal, higher = TARGETS[k]
+        met = (x >= must) if higher else (x <= must)
+        print(f"  {what:52s}{x:12,.2f}{must:9,g}{goal:9,g}  {unit}{'' if met else '  (below must)'}")
+
+
+def designs(n_designs: int = 6) -> dict:
     """Designs per second for single-joint goal sets; time to a 100-point front; a motion."""
     from pipeline import kernels
     from pipeline.design import Goals, design, design_motion, pareto_front
     from pipeline.robots import load_robot
 
     kernels.warm_up()  # the compiled metrics, loaded once (as the runner does before forking)
+    figures = {}
     fig8 = {"q0": 30.0, "via": 180.0, "final": 120.0, "t_v": 1.5, "t_s": 3.0}
     rng = np.random.default_rng(1)
     problems = [{**fig8, "via": float(v)} for v in rng.uniform(60.0, 200.0, n_designs)]
@@ -173,6 +210,8 @@ def designs(n_designs: int = 6) -> None:
                 + (", |v|, |a| limits" if goals.limited else "") + f"; min {goals.minimize}")
         evals = np.mean([d.evaluations for d in out])
         print(f"  {what:52s}{free:5d}{len(out) / dt:11.2f}{evals:14.0f}")
+        if (goals.continuity, goals.rest, goals.minimize) == ("C1", "v", "j_peak"):
+            figures["design"] = len(out) / dt
     goals = Goals(continuity="C1", pareto=("overshoot", "j_peak"))
     t0 = time.perf_counter()
     d = pareto_front(fig8, goals, size=100, generations=100)
@@ -188,6 +227,8 @@ def designs(n_designs: int = 6) -> None:
     dt = time.perf_counter() - t0
     print(f"  Panda motion (7 joints, C1, rest v, min t_s): {dt:.1f} s, t_s = {m.t_s:.4f} s, "
           f"toppra T* = {m.toppra.duration:.4f} s (t_s / T* = {m.t_s / m.toppra.duration:.3f})")
+    figures["panda"] = dt
+    return figures
 
 
 def worker_deaths(n_cases: int = 2000) -> None:
@@ -226,35 +267,38 @@ def worker_deaths(n_cases: int = 2000) -> None:
 PARTS = ("bench_metrics", "bench_toppra", "bench_recording")
 
 
-def _part(name: str) -> None:
-    """Run ``benchmarks/<name>.py``'s ``run()``."""
+def _part(name: str) -> dict:
+    """Run ``benchmarks/<name>.py``'s ``run()``; its figures (a dict, or none)."""
     import importlib
     import sys
 
     sys.path.insert(0, str(Path(__file__).parent))
     try:
-        importlib.import_module(name).run()
+        return importlib.import_module(name).run() or {}
     finally:
         sys.path.pop(0)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=100_000, help="sweep size (default 100000)")
+    ap.add_argument("--cases", type=int, default=48_000,
+                    help="sweep size (default 48000; a tenth of it with recordings)")
     ap.add_argument("--only", choices=("costs", "sweep", "design", "deaths", *PARTS),
                     help="run one part")
     args = ap.parse_args()
+    figures: dict = {}
     if args.only in (None, "costs"):
         per_case_costs()
     if args.only in (None, "sweep"):
-        sweep(args.cases)
+        figures.update(sweep(args.cases))
     if args.only in (None, "design"):
-        designs()
+        figures.update(designs())
     if args.only in (None, "deaths"):
         worker_deaths()
     for name in PARTS:
         if args.only in (None, name) and (Path(__file__).parent / f"{name}.py").exists():
-            _part(name)
+            figures.update(_part(name))
+    summary(figures)
 
 
 if __name__ == "__main__":

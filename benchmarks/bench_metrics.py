@@ -59,7 +59,7 @@ def _metrics(b, reference: bool = False):
     return step_metrics(_terms(b), *args)
 
 
-def metrics_cost(n_cases: int = 2000) -> None:
+def metrics_cost(n_cases: int = 2000) -> float:
     b = solve_batch(_family(40, n_cases // 40))
     N = b.S_v.size
     t = recording_times(b.inputs["t_v"], b.inputs["t_s"], 201)
@@ -76,6 +76,7 @@ def metrics_cost(n_cases: int = 2000) -> None:
                     ("metrics, compiled (Newton)", new)):
         print(f"  {name:44s}{x * 1e6:10.1f}{x / grid:12.2f}")
     print(f"  compiled / reference: {ref / new:.1f}x faster")
+    return new / grid
 
 
 def solve_and_metrics(n_cases: int = 48_000, chunk: int = 500) -> None:
@@ -122,10 +123,11 @@ def designs(n_designs: int = 4) -> None:
           f"metrics ({ref / new:.1f}x)")
 
 
-def run() -> None:
-    metrics_cost()
+def run() -> dict:
+    figures = {"metrics": metrics_cost()}
     solve_and_metrics()
     designs()
+    return figures
 
 
 if __name__ == "__main__":

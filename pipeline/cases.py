@@ -22,11 +22,11 @@ from .baselines.columns import baseline_columns, nan_metrics
 from .baselines.registry import BASELINES
 from .baselines.result import recording_times
 from .design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_designs
-from .domain import INPUTS
+from .domain import INPUTS, VIA_INPUTS
 from .errors import one_line
 from .limits import shortest_duration
 from .metrics import METRICS, MULTI_METRICS
-from .recording import CaseRecording, recording_problem, write_chunk_recording
+from .recording import CaseRecording, recordable_cases, write_chunk_recording
 from .recording.signals import joint_series_text, joint_signals
 from .solvers import solve_batch
 from .study import KINDS
@@ -50,8 +50,8 @@ _KIND_COLUMNS = {"design": (DESIGN_RESULTS, ()), "robot": (DESIGN_RESULTS + ROBO
 _STRINGS = {"case_id", "label", "series", "a_rule", "a_v_rule", "n_rule", "n_v_rule", "method",
             "status", "message", "continuity", "limits_status", "problem_id", "role",
             "design_message", "design_objective", "design_continuity", "design_rest",
-            "design_minimize", "design_pareto", "design_tau_max", "robot", "joints", "joint_name",
-            "slowest_joint"}
+            "design_minimize", "design_pareto", "design_tau_max", "design_time_unit", "robot",
+            "joints", "joint_name", "slowest_joint"}
 _INTEGERS = {"max_iter", "samples", "iterations", "sign_changes", "front_index",
              "design_evaluations", "design_front_size", "design_population",
              "design_generations", "design_seed", "joint"}
@@ -128,6 +128,9 @@ def _homotopy(group: pd.DataFrame):
     """Solve one group of cases with equal solver options; returns (BatchSolution, seconds)."""
     first = group.iloc[0]
     inputs = {k: group[k].to_numpy(float) for k in INPUTS}
+    unit = group["time_unit"].to_numpy(float) if "time_unit" in group else None
+    if unit is not None and (unit != 1.0).any():  # the model in t / time_unit (else as before)
+        inputs["time_unit"] = unit
     s_v0 = group["s_v0"].to_numpy(float)
     k = via_count(group.columns)
     if k:  # k via points: (N, k) via inputs, one start value for every S_j
@@ -160,7 +163,7 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     recording : (path, recording_id) or None
         Write the chunk's profiles and traces to this ``.rrd`` file (atomically).  A case that
         cannot be recorded is left out of it and its row gets status ``"error"`` with the
-        reason (:func:`pipeline.recording.recording_problem`).
+        reason (:func:`pipeline.recording.recordable_cases`).
     kind : str
         The study's kind (:data:`pipeline.study.KINDS`): a design or robot study's cases are
         problems, designed first; a limits study's get their shortest feasible times first.
@@ -180,24 +183,22 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     rows = conform(rows, cases.columns, baselines, kind)
     if recording is not None:
         path, recording_id = recording
-        write_chunk_recording(path, recording_id, _recordable(rows, recs), blueprint=blueprint)
+        recs, checked = _recordable(rows, recs)
+        write_chunk_recording(path, recording_id, recs, blueprint=blueprint, checked=checked)
     return rows
 
 
-def _recordable(rows: pd.DataFrame, recs: list) -> list:
-    """The recordings that can be written; a case whose recording cannot (times beyond what
-    Rerun holds, say) is left out and its row (every row of it) becomes an ``"error"`` saying
-    why, so that one case does not cost its chunk's recording."""
-    keep = []
-    for rec in recs:
-        problem = recording_problem(rec)
-        if problem is None:
-            keep.append(rec)
-            continue
-        mine = rows["case_id"] == rec.case_id
+def _recordable(rows: pd.DataFrame, recs: list) -> tuple[list, list]:
+    """The recordings that can be written and their checked contents
+    (:func:`pipeline.recording.recordable_cases`); a case whose recording cannot (times beyond
+    what Rerun holds, say) is left out and its row (every row of it) becomes an ``"error"``
+    saying why, so that one case does not cost its chunk's recording."""
+    keep, checked, problems = recordable_cases(recs)
+    for case_id, problem in problems.items():
+        mine = rows["case_id"] == case_id
         rows.loc[mine, "status"] = "error"
         rows.loc[mine, "message"] = f"not recorded: {problem}"
-    return keep
+    return keep, checked
 
 
 def case_profiles(cases: pd.DataFrame, baselines: dict | None = None):
@@ -240,11 +241,15 @@ def _solve(cases, baselines, kind, record):
     for _, group in cases.groupby(["method", "tol", "max_iter"], sort=False):
         parts.append(_solve_group(group.reset_index(drop=True), baselines, kind == "limits",
                                   record))
+    if len(parts) == 1:  # one group of solver options and nothing failed: already in order
+        return parts[0][0].reset_index(drop=True), list(parts[0][1])
     rows = pd.concat([p[0] for p in parts], ignore_index=True)
-    recs = {r.case_id: r for p in parts for r in p[1]}
     order = {cid: k for k, cid in enumerate(pd.concat([failed["case_id"], cases["case_id"]]))}
     rows = rows.sort_values("case_id", key=lambda s: s.map(order), kind="stable")
     rows = rows.reset_index(drop=True)
+    if not record:
+        return rows, []
+    recs = {r.case_id: r for p in parts for r in p[1]}
     return rows, [recs[c] for c in rows["case_id"] if c in recs]
 
 
@@ -290,7 +295,7 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
     profiles = {}
     if record:
         t = _recording_times(p, int(group["samples"].iloc[0]))
-        profiles["homotopy"] = (t, b.profiles(t))
+        profiles["homotopy"] = (t, b.profiles(t, compiled=True))  # float32 in the recording
     per_case = {}
     if baselines:
         c, per_case = baseline_columns(baseline_cases(group, b, m, np.full(N, limits)), group,
@@ -368,16 +373,24 @@ def _checked_metrics(status, message, m, via):
 
 def _recordings(group, rows, b, profiles, per_case):
     """The :class:`pipeline.recording.CaseRecording` of each case: the homotopy's profiles
-    (``profiles``: arrays over the group) and each baseline's (``per_case``: one per case); a
-    robot study's joints are named by joint and carry their torques and tracking errors."""
-    info_cols = ["label", "series", *INPUTS, "method", "status", "S_v", "zeta", "zeta_v", "r",
-                 "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity"]
+    (``profiles``: arrays over the group; with ``k`` via points each t_j once from each side,
+    :func:`_one_per_side`), each baseline's (``per_case``: one per case), the waypoints and
+    the info (:func:`_info_columns`); a robot study's joints are named by joint and carry their
+    torques and tracking errors."""
     out = []
-    infos = rows[[k for k in info_cols if k in rows]].to_dict("records")  # one pass, not per cell
+    infos = rows[[k for k in _info_columns(b.k if b.multi else 0) if k in rows]].to_dict("records")
     robot = JOINT_SERIES in rows  # a robot study's joints: named by joint, with their signals
+    t_w, q_w = _waypoints(b.inputs)
+    right = None
+    if b.multi and "homotopy" in profiles:  # the right limits at every t_j, (4, N, k)
+        right = b.profiles(b.inputs["t_v"], side="right")
+    case_ids = [str(c) for c in group["case_id"]]  # one pass, not per cell
+    finite = {name: np.isfinite(Y).all(axis=(0, 2)) for name, (_, Y) in profiles.items()}
     for i, info in enumerate(infos):
         prof = {name: (t[i], Y[:, i]) for name, (t, Y) in profiles.items()
-                if np.all(np.isfinite(Y[:, i]))}  # an infeasible case has no profile
+                if finite[name][i]}  # an infeasible case has no profile
+        if right is not None and "homotopy" in prof:
+            prof["homotopy"] = _one_per_side(*prof["homotopy"], b.inputs["t_v"][i], right[:, i])
         for name, profs in per_case.items():
             if profs[i] is not None:
                 prof[name] = profs[i]
@@ -389,9 +402,56 @@ def _recordings(group, rows, b, profiles, per_case):
             if isinstance(series, dict):
                 signals = joint_signals(series, float(rows["joint_tau_max"].iloc[i]),
                                         int(rows["samples"].iloc[i]))
-        out.append(CaseRecording(case_id=str(group["case_id"].iloc[i]), info=info,
-                                 profiles=prof, trace=b.traces[i], signals=signals))
+        known = np.isfinite(q_w[i])
+        out.append(CaseRecording(case_id=case_ids[i], info=info,
+                                 profiles=prof, trace=b.traces[i], signals=signals,
+                                 waypoints=(t_w[i][known], q_w[i][known])))
     return out
+
+
+#: What the recording's info shows of a case (:func:`_info_columns`).
+_INFO = ("label", "series", *INPUTS, "time_unit", "method", "status", "S_v", "zeta", "zeta_v", "r",
+         "iterations", "overshoot", "v_peak", "a_peak", "j_peak", "continuity")
+
+
+def _info_columns(k: int) -> list[str]:
+    """The info columns of a case: :data:`_INFO`, with ``k`` via points each per-via column
+    (``via``, ``t_v``, ``n_v``, ``a_v``, ``S_v``, ``zeta_v``, ``r``) as its ``k`` columns
+    ``via_0 ..`` and ``continuity_0 ..`` before the weakest class ``continuity``."""
+    if not k:
+        return list(_INFO)
+    per_via = (*VIA_INPUTS, *_VIA_RESULTS)
+    out = []
+    for c in _INFO:
+        if c in per_via or c == "continuity":
+            out += [f"{c}_{j}" for j in range(k)]
+        if c not in per_via:
+            out.append(c)
+    return out
+
+
+def _waypoints(p: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Times and positions of every case's waypoints, ``(N, k + 2)`` each: ``0, t_1 .. t_k,
+    t_s`` and ``q0, theta_1 .. theta_k, S_f`` (a point-to-point case's via position NaN)."""
+    t_v, via = (np.asarray(p[c], float) for c in ("t_v", "via"))
+    t_v, via = (x if x.ndim == 2 else x[:, None] for x in (t_v, via))
+    t_s, q0, final = (np.asarray(p[c], float)[:, None] for c in ("t_s", "q0", "final"))
+    return (np.concatenate([np.zeros_like(t_s), t_v, t_s], axis=1),
+            np.concatenate([q0, via, final], axis=1))
+
+
+def _one_per_side(t: np.ndarray, Y: np.ndarray, t_v: np.ndarray, right: np.ndarray):
+    """A profile of ``k`` via points sampled at each ``t_j`` exactly twice, its left limit
+    then its right limit (``right``: ``(4, k)``), as a path samples it: a jump is drawn
+    vertically.  Grid samples that the recording cannot tell from ``t_j`` (the same
+    nanosecond) are dropped, so a ``t_j`` on the uniform grid is not recorded three times."""
+    ns, at = (np.trunc(x * 1e9) for x in (t, t_v))
+    first = np.zeros(t.size, bool)
+    first[np.searchsorted(t, t_v, side="left")] = True  # t sorted: the left limit at t_j
+    keep = ~np.isin(ns, at) | (first & np.isin(t, t_v))
+    t, Y = t[keep], Y[:, keep]
+    at = np.searchsorted(t, t_v, side="right")
+    return np.insert(t, at, t_v), np.insert(Y, at, right, axis=1)
 
 
 def _error_rows(group, message):

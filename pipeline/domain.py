@@ -12,6 +12,10 @@ The numerical domain (``docs/model.md``, "Numerical domain", measured) narrows i
 solves and samples reliably: times in ``[T_MIN, T_MAX]``, positions up to ``Q_MAX``, each
 waypoint move either zero or at least ``MOVE_MIN`` times the largest position, and shapes at
 least ``POLE_MARGIN * max(1, T)`` below their pole bound.
+
+With a ``time_unit`` ``u`` (seconds per model time unit, docs/model.md "15. Time scale") the
+model runs in ``tau = t / u``: the pole bounds apply to the model times ``t_v / u``, ``t_s / u``,
+and both the given times and the model times must lie in ``[T_MIN, T_MAX]``.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ __all__ = [
     "POLE_MARGIN",
     "pole_bound",
     "pole_margin",
+    "check_time_unit",
+    "model_times",
     "check_point_to_point",
     "check_via",
     "domain_violations",
@@ -101,6 +107,30 @@ def _move_ok(start, stop, W):
     return (d == 0) | (d >= MOVE_MIN * W)
 
 
+_TIME_UNIT = "a finite number > 0 (seconds per model time unit; 1: the article's seconds)"
+
+
+def check_time_unit(time_unit) -> float:
+    """``time_unit`` as a float: seconds per model time unit, finite and > 0 (else DomainError)."""
+    if isinstance(time_unit, bool) or not isinstance(time_unit, int | float | np.integer | np.floating) \
+            or not (math.isfinite(time_unit) and time_unit > 0):
+        raise DomainError("time_unit", time_unit, _TIME_UNIT)
+    return float(time_unit)
+
+
+def model_times(p: dict) -> dict:
+    """Arrays of cases with their times in the model's unit: ``t_v / u``, ``t_s / u`` for
+    ``u = p["time_unit"]`` (``(N,)``); ``p`` itself when it has no ``time_unit``."""
+    if "time_unit" not in p:
+        return p
+    u = np.asarray(p["time_unit"], float)
+    out = dict(p)
+    out["t_s"] = np.asarray(p["t_s"], float) / u
+    t_v = np.asarray(p["t_v"], float)
+    out["t_v"] = t_v / (u.reshape(-1, 1) if t_v.ndim == 2 and u.ndim else u)
+    return out
+
+
 def via_columns(p: dict) -> dict:
     """The via inputs of arrays of cases as ``(N, k)`` (``(N,)`` is one via point)."""
     return {k: p[k] if p[k].ndim == 2 else p[k][:, None] for k in VIA_INPUTS}
@@ -113,17 +143,25 @@ def in_domain(p: dict) -> np.ndarray:
     ``via = NaN`` marks a point-to-point case, whose via inputs are not checked.  True where the
     case is finite on ``[0, t_s]``; :func:`domain_violations` says why a case is not.
     """
-    p = {k: np.asarray(p[k], float) for k in INPUTS}
-    w = via_columns(p)
-    via = ~np.isnan(w["via"][:, 0])
-    with np.errstate(invalid="ignore", over="ignore"):
+    scaled = "time_unit" in p
+    p = {k: np.asarray(p[k], float) for k in (*INPUTS, "time_unit") if k in p}
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        m = model_times(p)  # the model's times: pole bounds there (p itself without a time_unit)
+        w, wm = via_columns(p), via_columns(m)
+        via = ~np.isnan(w["via"][:, 0])
         W = np.fmax(np.abs(p["q0"]), np.abs(p["final"]))
         end = (np.isfinite(np.stack([p[k] for k in ("q0", "final", "t_s", "n", "a")])).all(0)
-               & _times_ok(p["t_s"]) & (p["n"] > 1) & _shape_ok(p["a"], p["t_s"]) & (W <= Q_MAX))
+               & _times_ok(p["t_s"]) & (p["n"] > 1) & _shape_ok(p["a"], m["t_s"]) & (W <= Q_MAX))
         later = np.concatenate([w["t_v"][:, 1:], p["t_s"][:, None]], axis=1)  # the next time
         term = (np.isfinite(np.stack([w[k] for k in VIA_INPUTS])).all(0)
                 & _times_ok(w["t_v"]) & (w["t_v"] < later) & (w["n_v"] > 1)
-                & _shape_ok(w["a_v"], w["t_v"]) & (np.abs(w["via"]) <= Q_MAX)).all(1)
+                & _shape_ok(w["a_v"], wm["t_v"]) & (np.abs(w["via"]) <= Q_MAX))
+        if scaled:
+            u = p["time_unit"]
+            end &= np.isfinite(u) & (u > 0) & _times_ok(m["t_s"])
+            later_m = np.concatenate([wm["t_v"][:, 1:], m["t_s"][:, None]], axis=1)
+            term &= _times_ok(wm["t_v"]) & (wm["t_v"] < later_m)
+        term = term.all(1)
         W = np.fmax(W, np.abs(w["via"]).max(1))
         path = np.concatenate([p["q0"][:, None], w["via"], p["final"][:, None]], axis=1)
         moves = np.where(via, _move_ok(path[:, :-1], path[:, 1:], W[:, None]).all(1),
@@ -137,7 +175,7 @@ def check_batch(p: dict) -> None:
     if not bad.size:
         return
     k = bad[0]
-    row = {key: np.asarray(p[key], float)[k] for key in INPUTS}
+    row = {key: np.asarray(p[key], float)[k] for key in (*INPUTS, "time_unit") if key in p}
     row = {key: (float(v) if v.ndim == 0 else [float(x) for x in v]) for key, v in row.items()}
     if np.isnan(np.atleast_1d(row["via"])[0]):
         row.update(dict.fromkeys(VIA_INPUTS))
@@ -155,17 +193,23 @@ def _finite(name: str, value) -> float:
 
 
 def domain_violations(
-    q0, final, t_s, n, a, via=None, t_v=None, n_v=None, a_v=None
+    q0, final, t_s, n, a, via=None, t_v=None, n_v=None, a_v=None, time_unit=1.0
 ) -> list[DomainError]:
     """Every domain violation of one parameter set, in a stable order (no exception raised).
 
     ``via is None`` means a point-to-point trajectory; then ``t_v``, ``n_v`` and ``a_v`` are
     ignored.  Sequences for ``via, t_v`` (and ``n_v, a_v``, or one number for all) are ``k`` via
-    points (errors name the 0-based index: ``t_v[1]`` is the second).  Used by
-    :func:`check_via`/:func:`check_point_to_point` and by study validation, which reports all
-    problems at once.
+    points (errors name the 0-based index: ``t_v[1]`` is the second).  ``time_unit`` ``u``: the
+    pole bounds at the model times ``T / u``, which must also lie in ``[T_MIN, T_MAX]`` (errors
+    name ``t_v / time_unit``).  Used by :func:`check_via`/:func:`check_point_to_point` and by
+    study validation, which reports all problems at once.
     """
     errors: list[DomainError] = []
+    try:
+        u = check_time_unit(time_unit)
+    except DomainError as err:
+        errors.append(err)
+        u = None
 
     def finite(name, value):
         try:
@@ -182,8 +226,10 @@ def domain_violations(
         return v
 
     def shape(name, b, T_name, T):
-        if b is None or T is None:
+        if b is None or T is None or u is None:
             return
+        if u != 1.0:  # the pole bound of the model's time
+            T, T_name = T / u, f"{T_name} / time_unit"
         bound = float(pole_bound(T))
         if not b < bound:
             errors.append(DomainError(name, b, f"{name} < {bound:.6g} (the pole bound for "
@@ -196,6 +242,11 @@ def domain_violations(
     def time(name, T):
         if T is not None and not T_MIN <= T <= T_MAX:
             errors.append(DomainError(name, T, f"{T_MIN:g} <= {name} <= {T_MAX:g} s (numerical domain)"))
+            return None
+        if T is not None and u is not None and u != 1.0 and not T_MIN <= T / u <= T_MAX:
+            errors.append(DomainError(name, T, f"{T_MIN:g} <= {name} / time_unit <= {T_MAX:g} "
+                                               f"(numerical domain; it is {T / u:g} for time_unit "
+                                               f"= {u:g})"))
             return None
         return T
 
@@ -286,15 +337,16 @@ def _moves(errors: list, moves, positions) -> None:
                             f"{W:.3g})"))
 
 
-def check_point_to_point(q0, final, t_s, n, a) -> None:
+def check_point_to_point(q0, final, t_s, n, a, time_unit=1.0) -> None:
     """Raise the first :class:`DomainError` of a point-to-point parameter set."""
-    errors = domain_violations(q0, final, t_s, n, a)
+    errors = domain_violations(q0, final, t_s, n, a, time_unit=time_unit)
     if errors:
         raise errors[0]
 
 
-def check_via(q0, via, final, t_v, t_s, n, a, n_v, a_v) -> None:
+def check_via(q0, via, final, t_v, t_s, n, a, n_v, a_v, time_unit=1.0) -> None:
     """Raise the first :class:`DomainError` of a via-point parameter set."""
-    errors = domain_violations(q0, final, t_s, n, a, via=via, t_v=t_v, n_v=n_v, a_v=a_v)
+    errors = domain_violations(q0, final, t_s, n, a, via=via, t_v=t_v, n_v=n_v, a_v=a_v,
+                               time_unit=time_unit)
     if errors:
         raise errors[0]

@@ -203,7 +203,9 @@ class Backend:
         self.client = self.cluster = self._config = None
 
 
-#: ``submit(executor, chunk index, cases, part) -> Future`` of ``(index, rows)``.
+#: ``submit(executor, chunk index, cases, part) -> Future`` of ``(index, rows)``; ``rows`` is
+#: whatever ``finish`` takes (a whole chunk's worker may have written them itself), and a piece
+#: (``part`` not None) returns the rows themselves, to be joined.
 Submit = Callable[[Executor, int, pd.DataFrame, "int | None"], object]
 
 

@@ -30,9 +30,9 @@ import math
 import numba
 import numpy as np
 
-from .model import _DEAD
+from .model import _DEAD, log_step_norm
 
-__all__ = ["TARGETS", "profile", "extrema", "warm_up"]
+__all__ = ["TARGETS", "profile", "extrema", "prepared", "step_profiles", "warm_up"]
 
 #: The extrema per interval, (derivative, sign), sign 0 for the largest magnitude: those of
 #: :func:`pipeline.metrics.trajectory_metrics`, in its order.
@@ -52,14 +52,14 @@ _inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
 
 @_inline
-def _step(t, T, L, b, C):
+def _step(t, inv, T, L, b, C):
     """``P`` and ``h', h'', h'''`` (``h = log P``) of one unit step at ``t`` in ``(0, T]``
-    above the underflow threshold, and the pieces the 4th and 5th derivatives reuse.
+    above the underflow threshold (``inv = 1/t``, computed once for all terms), and the pieces
+    the 4th and 5th derivatives reuse.
 
     The log-space form of :func:`pipeline.model.unit_step` (docs/model.md, "8. Numerics"), with
     ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u)`` (``-expm1(-u)`` below
     ``u = ln 2``) serves both ``P`` and ``w = 1/(exp(u) - 1)``, two transcendentals a sample."""
-    inv = 1.0 / t
     # u exactly as unit_step computes it: near the pole (g - b small) P and w amplify its
     # rounding by 1/(g - b), so a different rounding would move the profiles there
     u = ((t - b) + (T - t) / t) * L
@@ -82,23 +82,23 @@ def _step(t, T, L, b, C):
     h1 = LT * i2 - w * u1
     h2 = -u2 + w2 * u1 * u1 - w * u2
     h3 = -u3 + w3 * u1 * u1 * u1 + 3.0 * w2 * u1 * u2 - w * u3
-    return P, h1, h2, h3, u1, u2, u3, w, w2, w3, inv
+    return P, h1, h2, h3, u1, u2, u3, w, w2, w3
 
 
 @_inline
-def _step3(t, T, L, b, C):
+def _step3(t, inv, T, L, b, C):
     """``P`` and its first three derivatives: ``P`` times the complete Bell polynomials of the
     derivatives of ``h`` (the sample loop)."""
-    P, h1, h2, h3, _, _, _, _, _, _, _ = _step(t, T, L, b, C)
+    P, h1, h2, h3, _, _, _, _, _, _ = _step(t, inv, T, L, b, C)
     h1s = h1 * h1
     return P, P * h1, P * (h2 + h1s), P * (h3 + 3.0 * h1 * h2 + h1s * h1)
 
 
 @_inline
-def _step4(t, T, L, b, C):
+def _step4(t, inv, T, L, b, C):
     """``P`` and its first four derivatives: ``P`` times the complete Bell polynomials of the
     derivatives of ``h`` (``h''''`` as in :func:`_step5`)."""
-    P, h1, h2, h3, u1, u2, u3, w, w2, w3, inv = _step(t, T, L, b, C)
+    P, h1, h2, h3, u1, u2, u3, w, w2, w3 = _step(t, inv, T, L, b, C)
     u4 = -4.0 * u3 * inv
     w4 = w2 * (1.0 + 6.0 * w2)
     u1s = u1 * u1
@@ -109,12 +109,12 @@ def _step4(t, T, L, b, C):
 
 
 @_inline
-def _step5(t, T, L, b, C):
+def _step5(t, inv, T, L, b, C):
     """``P`` and its first five derivatives (docs/model.md, "8. Numerics"): ``h''''`` and
     ``h'''''`` by Faa di Bruno on ``-log(1 - exp(-u))``, whose u-derivatives are ``-w, w2, w3``,
     ``w4 = w2 (1 + 6 w2)``, ``w5 = w3 (1 + 12 w2)``, with ``u'''' = 24 L T/t^5``,
     ``u''''' = -120 L T/t^6``."""
-    P, h1, h2, h3, u1, u2, u3, w, w2, w3, inv = _step(t, T, L, b, C)
+    P, h1, h2, h3, u1, u2, u3, w, w2, w3 = _step(t, inv, T, L, b, C)
     u4 = -4.0 * u3 * inv
     u5 = -5.0 * u4 * inv
     w4 = w2 * (1.0 + 6.0 * w2)
@@ -148,6 +148,7 @@ def _eval3(t, n, q0, c, T, L, b, C, knot):
     """``q, v, a, j`` of case ``n`` at ``t``: :func:`_eval4` without the 4th derivative (the
     sample loop; the jerk's candidates get theirs on demand)."""
     q = v = a = j = 0.0
+    inv = 1.0 / t
     for i in range(c.shape[1]):
         ci = c[n, i]
         if ci == 0.0:
@@ -156,7 +157,7 @@ def _eval3(t, n, q0, c, T, L, b, C, knot):
         if st == 0:
             q += ci
         elif st == 2:
-            P0, P1, P2, P3 = _step3(t, T[n, i], L[n, i], b[n, i], C[n, i])
+            P0, P1, P2, P3 = _step3(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
             q += ci * P0
             v += ci * P1
             a += ci * P2
@@ -169,6 +170,7 @@ def _eval4(t, n, q0, c, T, L, b, C, knot):
     """``q, v, a, j`` and the 4th derivative of case ``n`` at ``t``; terms with ``T_i == knot``
     give their right limits at ``t = knot`` (a knot no term has, e.g. -1: left limits)."""
     q = v = a = j = d4 = 0.0
+    inv = 1.0 / t
     for i in range(c.shape[1]):
         ci = c[n, i]
         if ci == 0.0:  # an empty term (point to point, S_v = q0): exactly nothing
@@ -177,7 +179,7 @@ def _eval4(t, n, q0, c, T, L, b, C, knot):
         if st == 0:
             q += ci
         elif st == 2:
-            P0, P1, P2, P3, P4 = _step4(t, T[n, i], L[n, i], b[n, i], C[n, i])
+            P0, P1, P2, P3, P4 = _step4(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
             q += ci * P0
             v += ci * P1
             a += ci * P2
@@ -197,6 +199,7 @@ def _eval5(t, n, q0, c, T, L, b, C, knot, acc):
     """:func:`_eval4` with the 5th derivative, into ``acc[:6]``."""
     for k in range(6):
         acc[k] = 0.0
+    inv = 1.0 / t
     for i in range(c.shape[1]):
         ci = c[n, i]
         if ci == 0.0:
@@ -205,7 +208,7 @@ def _eval5(t, n, q0, c, T, L, b, C, knot, acc):
         if st == 0:
             acc[0] += ci
         elif st == 2:
-            P0, P1, P2, P3, P4, P5 = _step5(t, T[n, i], L[n, i], b[n, i], C[n, i])
+            P0, P1, P2, P3, P4, P5 = _step5(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
             acc[0] += ci * P0
             acc[1] += ci * P1
             acc[2] += ci * P2
@@ -246,35 +249,43 @@ def _vertex(tt, ys, m, M):
     return y1, np.nan
 
 
-@_jit
-def _candidates(tt, Y, k, sign, M, ys):
-    """Scores of target ``(k, sign)`` into ``ys``; the two strict sampled local maxima with the
-    highest :func:`_vertex` estimates (index 0 where there are fewer, as argmax does) and the
-    best sample, in one pass (sample ``m - 1`` is judged once ``m`` is scored)."""
-    top, y_top = 0, -np.inf
+@_inline
+def _scores(Y, M, YS):
+    """The score (:func:`_score`) of every target of :data:`TARGETS` at every sample, into the
+    rows of ``YS``, in one pass over the samples."""
+    for m in range(M):
+        q, v, a, j = Y[0, m], Y[1, m], Y[2, m], Y[3, m]
+        YS[0, m] = _score(q, 1.0)
+        YS[1, m] = _score(q, -1.0)
+        YS[2, m] = _score(v, 0.0)
+        YS[3, m] = _score(a, 0.0)
+        YS[4, m] = _score(j, 0.0)
+        YS[5, m] = _score(j, 1.0)
+        YS[6, m] = _score(j, -1.0)
+
+
+@_inline
+def _candidates(tt, ys, M):
+    """The two strict sampled local maxima of the scores ``ys`` with the highest
+    :func:`_vertex` estimates (index 0 where there are fewer, as argmax does) and the best
+    sample (the first of equal ones)."""
+    top = 0
     v1, i1, v2, i2 = -np.inf, 0, -np.inf, 0
-    prev, here = -np.inf, -np.inf  # scores of samples m - 2 and m - 1
-    for m in range(M + 1):
-        nxt = -np.inf
-        if m < M:
-            nxt = _score(Y[k, m], sign)
-            ys[m] = nxt
-            if nxt > y_top or m == 0:
-                top, y_top = m, nxt
-        j = m - 1
-        if j >= 0:
-            # a strict sampled local maximum: not below a neighbour, above one of them
-            left_ok = j == 0 or not here < prev
-            right_ok = j == M - 1 or not nxt > here
-            strict = (j > 0 and here > prev) or (j < M - 1 and nxt < here)
-            if left_ok and right_ok and strict:
-                est, _ = _vertex(tt, ys, j, M)
-                if est > v1:
-                    v2, i2 = v1, i1
-                    v1, i1 = est, j
-                elif est > v2:
-                    v2, i2 = est, j
-        prev, here = here, nxt
+    for j in range(M):
+        y = ys[j]
+        if y > ys[top]:
+            top = j
+        prev = ys[j - 1] if j > 0 else -np.inf
+        nxt = ys[j + 1] if j < M - 1 else -np.inf
+        if y < prev or y < nxt:  # below a neighbour (an end has none on its outer side)
+            continue
+        if (j > 0 and y > prev) or (j < M - 1 and y > nxt):  # strict: above one of them
+            est, _ = _vertex(tt, ys, j, M)
+            if est > v1:
+                v2, i2 = v1, i1
+                v1, i1 = est, j
+            elif est > v2:
+                v2, i2 = est, j
     return i1, i2, top
 
 
@@ -457,7 +468,7 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
     signs = np.zeros(N, dtype=np.int64)
     tt = np.empty(Mmax)
     Y = np.empty((5, Mmax))
-    ys = np.empty(Mmax)
+    YS = np.empty((7, Mmax))
     vel = np.empty(I * Mmax)
     acc = np.empty(6)
     for n in range(N):
@@ -470,9 +481,11 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
                 Y[4, m] = np.nan  # the 4th derivative: computed where a jerk candidate needs it
                 vel[nv] = Y[1, m]
                 nv += 1
+            _scores(Y, M, YS)
             for e in range(7):
                 k, sign = _KS[e], _SG[e]
-                i1, i2, top = _candidates(tt, Y, k, sign, M, ys)
+                ys = YS[e]
+                i1, i2, top = _candidates(tt, ys, M)
                 bt, by = _refine(n, k, sign, i1, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
                                  C, acc)
                 t2, y2 = _refine(n, k, sign, i2, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
@@ -506,6 +519,24 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
             jumps[n, s - 1, 2] = right[3] - left[3]
         _, ends[n, 0], ends[n, 1], _, _ = _point(knots[n, nint[n]], n, q0, c, T, L, b, C, -1.0)
     return t_ext, y_ext, jumps, ends, signs
+
+
+def prepared(terms) -> tuple:
+    """``(q0, c, T, L, b, C)`` of :func:`extrema` and :func:`profile` from ``terms = (q0, c, T,
+    m, b)`` (:func:`pipeline.model.via_point_terms`): contiguous float64, ``L = ln m`` and
+    ``C = ln(1 - m**(b - T))``."""
+    q0, c, T, m, b = (np.ascontiguousarray(x, dtype=float) for x in terms)
+    with np.errstate(invalid="ignore", divide="ignore"):  # harmless parameters of empty terms
+        return q0, c, T, np.log(m), b, log_step_norm(T, m, b)
+
+
+def step_profiles(terms, t, order: int = 3) -> np.ndarray:
+    """Profiles ``(order + 1, N, M)`` of sums of held unit steps at times ``t`` (N, M), left
+    limits at every term's time: :meth:`pipeline.BatchSolution.profiles` compiled, equal to
+    ~1e-14 relative and ~9x faster (what a recording draws)."""
+    q0, c, T, L, b, C = prepared(terms)
+    t = np.ascontiguousarray(np.broadcast_to(np.asarray(t, float), (q0.size, np.shape(t)[-1])))
+    return profile(t, q0, c, T, L, b, C, np.full(q0.size, -1.0), int(order))
 
 
 def warm_up() -> None:

@@ -20,8 +20,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import model
-
 __all__ = ["METRICS", "MULTI_METRICS", "trajectory_metrics", "step_metrics", "multi_via_metrics",
            "continuity_class"]
 
@@ -309,13 +307,10 @@ def _kernel_extrema(terms, knots, nint, samples, refine):
     """:func:`pipeline.kernels.extrema` of the terms on the intervals between ``knots``."""
     from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
 
-    offset, c, T, m, b = (np.ascontiguousarray(x, dtype=float) for x in terms)
-    with np.errstate(invalid="ignore", divide="ignore"):  # harmless parameters of empty terms
-        L, C = np.log(m), model.log_step_norm(T, m, b)
     u = np.linspace(0.0, 1.0, samples)
     g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples))) if GEOMETRIC else u[:0]
-    return kernels.extrema(offset, c, T, L, b, C, np.ascontiguousarray(knots), nint, u, g, 1e-9,
-                           int(refine))
+    return kernels.extrema(*kernels.prepared(terms), np.ascontiguousarray(knots), nint, u, g,
+                           1e-9, int(refine))
 
 
 #: Names of :func:`multi_via_metrics`: overall values (N,) as in :data:`METRICS`, per segment

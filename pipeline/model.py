@@ -37,6 +37,7 @@ __all__ = [
     "fixed_point",
     "zeta",
     "via_jumps",
+    "time_scaled",
 ]
 
 #: Below this ``t / (T ln m)`` the step underflows to 0 with all its derivatives.
@@ -267,3 +268,12 @@ def via_jumps(q0, S_v, t_v, n_v, a_v):
     """
     V = unit_step(t_v, t_v, n_v, a_v, order=3)[1:]
     return -(np.asarray(S_v, dtype=float) - np.asarray(q0, dtype=float)) * V
+
+
+def time_scaled(Y, time_unit):
+    """Profiles ``Y`` (order + 1, ...) of the model time ``tau = t / u`` as profiles of ``t``:
+    ``d^k q / dt^k = (d^k q / dtau^k) / u**k`` (docs/model.md, "15. Time scale"); ``time_unit``
+    ``u`` broadcasts against ``Y[0]``."""
+    Y = np.asarray(Y, dtype=float)
+    k = np.arange(Y.shape[0], dtype=float).reshape((-1,) + (1,) * (Y.ndim - 1))
+    return Y / np.asarray(time_unit, dtype=float) ** k

@@ -15,7 +15,7 @@ import numpy as np
 from .domain import INPUTS
 from .solvers import BatchSolution, solve_batch
 
-__all__ = ["PATH_SAMPLES", "sampled_path", "case_path", "joint_path"]
+__all__ = ["PATH_SAMPLES", "sampled_path", "case_path", "joint_inputs", "joint_path"]
 
 #: Samples of ``[0, t_s]`` in a path (``t_v`` added twice).
 PATH_SAMPLES = 1001
@@ -47,9 +47,20 @@ def case_path(b: BatchSolution, i: int, samples: int = PATH_SAMPLES):
     return s, Q[0], dQ[0]
 
 
-def joint_path(params, t_v: float, t_s: float, samples: int = PATH_SAMPLES):
-    """A motion's joint-space path from each joint's model inputs (dicts of :data:`INPUTS`,
-    sharing ``t_v`` and ``t_s``): ``s`` (M,), ``Q`` and ``dQ/ds`` (dof, M)."""
+def joint_inputs(params, t_v, t_s: float, time_unit: float | None = None) -> dict:
+    """The :func:`pipeline.solvers.solve_batch` inputs of a motion's joints (dicts of
+    :data:`INPUTS`) at the shared ``t_v`` (one time, or ``k``) and ``t_s``; with ``time_unit``
+    (seconds per model time unit, docs/model.md "15. Time scale") where it is given."""
     inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}
     inputs["t_v"][:], inputs["t_s"][:] = t_v, t_s
-    return sampled_path(solve_batch(inputs), samples)
+    if time_unit is not None:
+        inputs["time_unit"] = np.full(len(params), float(time_unit))
+    return inputs
+
+
+def joint_path(params, t_v: float, t_s: float, samples: int = PATH_SAMPLES,
+               time_unit: float | None = None):
+    """A motion's joint-space path from each joint's model inputs (dicts of :data:`INPUTS`,
+    sharing ``t_v``, ``t_s`` and ``time_unit``): ``s`` (M,), ``Q`` and ``dQ/ds`` (dof, M); the
+    path is the same at any unit, ``dQ/ds = t_s dQ/dt`` in seconds."""
+    return sampled_path(solve_batch(joint_inputs(params, t_v, t_s, time_unit)), samples)

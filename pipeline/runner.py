@@ -5,7 +5,8 @@ second run or resume of the same directory is refused in one line.  The chunking
 number of cases only (one problem per chunk in a design study), so ``--resume`` with other
 workers or another backend skips exactly the complete chunks.  A chunk is complete when its
 shard exists and reads back; the worker renames the chunk's recording into place before the
-driver writes the shard, so the shard marks completion.  Ctrl-C, SIGTERM or ``kill -9`` lose at
+shard is written (by the worker on this machine, by the driver for a remote dask cluster and
+for bisected chunks), so the shard marks completion.  Ctrl-C, SIGTERM or ``kill -9`` lose at
 most the chunks in flight; the workers end with the driver.  A chunk that raises (an I/O error)
 gets no shard: the run ends with :class:`pipeline.errors.RunFailed` and ``--resume`` redoes it.
 Where chunks run, and what happens when a worker dies, is :mod:`pipeline.executors`.
@@ -117,13 +118,31 @@ def recording_id_for(study) -> str:
     return str(uuid.uuid5(uuid.NAMESPACE_URL, f"iostv-hf:{study.name}:{_study_hash(study)}"))
 
 
+@dataclass(frozen=True)
+class Written:
+    """What a worker returns for a chunk whose shard it wrote itself: its row counts."""
+    rows: int
+    bad: int
+
+
+def _bad(rows: pd.DataFrame) -> int:
+    return int((~rows["status"].isin(OK_STATUS)).sum())
+
+
 def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
-               rec_path: str | None, recording_id: str) -> tuple[int, pd.DataFrame]:
+               rec_path: str | None, recording_id: str,
+               shard: str | None = None) -> tuple[int, pd.DataFrame | Written]:
     """Worker entry point: solve one chunk (and write its recording, with the viewer's layout
     in every file: the web viewer loads files in any order, and one without it first gets
-    Rerun's automatic layout)."""
+    Rerun's automatic layout).  Given ``shard``, the worker writes the shard too (after the
+    recording) and returns only the counts: the driver neither unpickles nor writes the rows,
+    and the worker does not wait for it between chunks."""
     recording = (rec_path, recording_id) if rec_path else None
-    return index, solve_chunk(cases, baselines, recording, kind)
+    rows = solve_chunk(cases, baselines, recording, kind)
+    if shard is None:
+        return index, rows
+    write_shard(Path(shard), rows)
+    return index, Written(len(rows), _bad(rows))
 
 
 def _failed_rows(cases: pd.DataFrame, message: str, study) -> pd.DataFrame:
@@ -260,13 +279,22 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     prog = Progress(N, done_cases, progress_stream)
     rid = manifest["recording_id"]
 
+    # On this machine (processes, a LocalCluster) a whole chunk's worker writes its shard; a
+    # remote cluster's rows come back to the driver (its nodes need not share the directory),
+    # and so do a bisected piece's, to be joined.
+    local = backend == "process" or not scheduler
+
     def submit(ex, i, frame, part):
         path = str(recording_path(out, i, part)) if recordings else None
-        return ex.submit(_run_chunk, i, frame, study.baselines, study.kind, path, rid)
+        shard = str(shard_path(out, i)) if part is None and local else None
+        return ex.submit(_run_chunk, i, frame, study.baselines, study.kind, path, rid, shard)
 
     def finish(i, rows):
-        write_shard(shard_path(out, i), rows)
-        bad = int((~rows["status"].isin(OK_STATUS)).sum())
+        if isinstance(rows, Written):
+            bad = rows.bad
+        else:
+            write_shard(shard_path(out, i), rows)
+            bad = _bad(rows)
         prog.update(len(chunks[i]), bad)  # a design study's chunk has more rows than cases
 
     try:

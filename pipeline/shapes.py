@@ -14,6 +14,8 @@ at ``t_v``: the jumps there are ``-V'``, ``-V''`` (left limits).  Applied to the
 Study files name these rules: ``a_v = "c1"``, ``n_v = a_v = "c2"``, ``a = "rest"``,
 ``n = a = "rest2"``.  With ``k`` via points each term has its own rule: continuity at ``t_i``
 depends on term ``i`` alone (docs/model.md, "13. Several via points"; :func:`via_shapes`).
+``T`` is always the model's time: with a time unit ``u`` the callers pass ``t_v / u``, ``t_s / u``
+(docs/model.md, "15. Time scale"), so C1 needs ``u < t_v``, C2 ``u < t_v / 1.003``, rest ``u < t_s``.
 """
 
 from __future__ import annotations

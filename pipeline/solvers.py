@@ -30,6 +30,11 @@ iteration, to that plus ``tol * D``), else its status is ``"inaccurate"`` and
 ``miss`` and ``allowed`` say by how much (``docs/model.md``, "Numerical domain").  An empty
 term (``theta_v == S_f``: ``S_v* = S_f``; or ``S_v* == q0``) has ``zeta = +inf`` in both solvers,
 whatever rounding the iterate carries.
+
+A ``time_unit`` ``u`` (seconds per model time unit; 1, the article's seconds, by default) solves
+the model in ``tau = t / u`` (docs/model.md, "15. Time scale"): the domain and the shape rules see
+``t_v / u``, ``t_s / u``; ``S_v``, ``r``, ``zeta`` are the model's; profiles at times ``t`` are
+``S(t / u)`` with the ``k``-th derivative divided by ``u**k``, and metrics come back in seconds.
 """
 
 from __future__ import annotations
@@ -48,11 +53,13 @@ from .domain import (
     InfeasibleError,
     check_batch,
     check_point_to_point,
+    check_time_unit,
     check_via,
+    model_times,
     via_columns,
 )
-from .metrics import multi_via_metrics, step_metrics
-from .shapes import via_shapes
+from .metrics import METRICS, MULTI_METRICS, multi_via_metrics, step_metrics
+from .shapes import term_shape, via_shapes
 
 __all__ = [
     "METHODS",
@@ -79,6 +86,12 @@ _ROUNDING = 4 * _EPS  # error of a rounded r (measured <= 2.2 eps), relative to 
 #: The stopping rule's floor, relative to the positions the residual combines: its rounding is a
 #: few ulps of |S_v|, and a bound of only a few ulps stalls the iteration (Fig. 4: 7 extra steps)
 _RESIDUAL_FLOOR = 64 * _EPS
+#: How each metric scales with the time unit ``u``: times by ``u``, the ``k``-th derivative (its
+#: peaks and jumps) by ``u**-k``; positions, ``continuity`` and ``sign_changes`` not at all.
+_TIME_POWER = {name: 1 if name.startswith("t_") else -1 if name.startswith(("v_", "dv_"))
+               else -2 if name.startswith(("a_", "da_"))
+               else -3 if name.startswith(("j_", "jerk_", "dj_")) else 0
+               for name in (*METRICS, *MULTI_METRICS)}
 
 
 def stop_threshold(tol, q0, via, final, S_v):
@@ -136,6 +149,10 @@ class BatchSolution:
     beyond its tolerance ``allowed`` (NaN where there is no trajectory, inf where it is not
     finite; at the via point plus ``4 eps |S_v - S_f|``, what the rounding of ``r`` leaves);
     ``status`` is ``"inaccurate"`` where ``miss > allowed``.
+
+    ``inputs`` are the times as given (seconds); with a ``time_unit`` (``inputs["time_unit"]``,
+    ``(N,)``) the model runs in ``tau = t / u`` (:attr:`model_inputs`), and :meth:`profiles` and
+    :meth:`metrics` are in seconds again.
     """
 
     inputs: dict
@@ -164,6 +181,16 @@ class BatchSolution:
     def is_via(self) -> np.ndarray:
         return ~np.isnan(via_columns(self.inputs)["via"][:, 0])
 
+    @property
+    def time_unit(self) -> np.ndarray:
+        """Seconds per model time unit of every case, ``(N,)`` (ones unless given)."""
+        return self.inputs.get("time_unit", np.ones(self.status.shape))
+
+    @property
+    def model_inputs(self) -> dict:
+        """The inputs with ``t_v / u``, ``t_s / u``: what the model is solved with."""
+        return model_times(self.inputs)
+
     def subset(self, mask) -> BatchSolution:
         """The cases selected by a boolean mask or an index array (profiles only need these)."""
         return replace(self, inputs={k: v[mask] for k, v in self.inputs.items()},
@@ -174,32 +201,58 @@ class BatchSolution:
                        traces=[t for t, keep in zip(self.traces, _as_mask(mask, len(self.traces)),
                                                     strict=True) if keep])
 
-    def profiles(self, t, side: str = "left", order: int = 3):
+    def profiles(self, t, side: str = "left", order: int = 3, compiled: bool = False):
         """Profiles of all cases on times ``t`` of shape ``(N, M)``: ``(order + 1, N, M)``.
 
-        The signature fits :func:`pipeline.metrics.trajectory_metrics`.
+        The signature fits :func:`pipeline.metrics.trajectory_metrics`.  With a time unit ``u``:
+        ``S(t / u)`` and its derivatives divided by ``u**k`` (:func:`pipeline.model.time_scaled`).
+        ``compiled`` (left limits, ``order`` 3 or 5): the same numbers to ~1e-14 relative from
+        the compiled kernel (:func:`pipeline.kernels.step_profiles`), ~9x faster (recordings).
         """
-        return _profiles(self.inputs, self.S_v, t, order, side)
+        if compiled and side == "left" and order in (3, 5):
+            from . import kernels  # numba: kept out of ``python -m pipeline --help``
+
+            def run(p, S_v, tau, order, side):
+                return kernels.step_profiles(self.terms(), tau, order)
+        else:
+            run = _profiles
+        if "time_unit" not in self.inputs:
+            return run(self.inputs, self.S_v, t, order, side)
+        u = self.inputs["time_unit"][:, None]
+        tau = np.asarray(t, float) / u
+        return model.time_scaled(run(self.model_inputs, self.S_v, tau, order, side), u)
 
     def terms(self):
         """The trajectories as sums of held unit steps (:func:`pipeline.model.via_point_terms`;
-        :func:`pipeline.model.via_points_terms` for ``k`` via points)."""
-        p = self.inputs
+        :func:`pipeline.model.via_points_terms` for ``k`` via points), in model time ``t / u``;
+        a point-to-point case (``via`` NaN) has an empty via term whatever its ``t_v``."""
+        p = self.model_inputs
+        t_v = np.where(np.isnan(p["via"]), np.nan, p["t_v"])
         if not self.multi:
-            return model.via_point_terms(p["q0"], self.S_v, p["final"], p["t_v"], p["t_s"], p["n"],
+            return model.via_point_terms(p["q0"], self.S_v, p["final"], t_v, p["t_s"], p["n"],
                                          p["a"], p["n_v"], p["a_v"])
-        return model.via_points_terms(p["q0"], self.S_v, p["final"], p["t_v"], p["t_s"], p["n"],
+        return model.via_points_terms(p["q0"], self.S_v, p["final"], t_v, p["t_s"], p["n"],
                                       p["a"], p["n_v"], p["a_v"])
 
     def metrics(self, samples: int = 501, refine: int = 40) -> dict:
         """Every :data:`pipeline.metrics.METRICS` of every case, by the compiled kernel
         (:func:`pipeline.metrics.step_metrics`; docs/model.md, "10. Metrics"); for via inputs
         given per via point, :data:`pipeline.metrics.MULTI_METRICS`
-        (:func:`pipeline.metrics.multi_via_metrics`)."""
-        p = self.inputs
+        (:func:`pipeline.metrics.multi_via_metrics`).  The kernel measures in model time; with a
+        time unit ``u`` times come back multiplied by ``u``, derivatives divided by ``u**k``."""
+        p = self.model_inputs
         run = multi_via_metrics if self.multi else step_metrics
-        return run(self.terms(), p["t_v"], p["t_s"], p["q0"], p["via"], p["final"],
-                   samples=samples, refine=refine)
+        t_v = np.where(np.isnan(p["via"]), np.nan, p["t_v"])  # point to point: one side
+        out = run(self.terms(), t_v, p["t_s"], p["q0"], p["via"], p["final"],
+                  samples=samples, refine=refine)
+        if "time_unit" not in p:
+            return out
+        for name, power in _TIME_POWER.items():
+            if power and name in out:
+                v = out[name]
+                u = p["time_unit"].reshape((-1,) + (1,) * (v.ndim - 1))
+                out[name] = v * u if power > 0 else v / u ** -power
+        return out
 
     def messages(self) -> np.ndarray:
         """One line per case saying why it has no good solution ("" for the others)."""
@@ -371,6 +424,9 @@ class Solution:
     miss, allowed : float
         ``|S(t) - waypoint|`` at the waypoint furthest beyond its tolerance, and that tolerance
         (:class:`BatchSolution`).
+    time_unit : float
+        Seconds per model time unit: the model runs in ``t / time_unit``; ``t_v``, ``t_s`` and
+        the times of :meth:`profile` are seconds.
     """
 
     q0: float
@@ -393,6 +449,7 @@ class Solution:
     predicted_iterations: float
     miss: float = math.nan
     allowed: float = math.nan
+    time_unit: float = 1.0
 
     def evaluate(self, t, derivative: int = 0, side: str = "left"):
         """Position (``derivative=0``) or its ``derivative``-th time derivative at times ``t``."""
@@ -401,7 +458,13 @@ class Solution:
     def profile(self, t, order: int = 3, side: str = "left"):
         """All derivatives up to ``order`` at times ``t``: shape ``(order + 1,) + t.shape``.
 
-        At a via time the derivatives are the left limits (``side="right"``: the right limits)."""
+        At a via time the derivatives are the left limits (``side="right"``: the right limits).
+        With a time unit ``u``: ``S(t / u)``, the ``k``-th derivative divided by ``u**k``."""
+        u = self.time_unit
+        if u != 1.0:
+            return model.time_scaled(replace(self, time_unit=1.0, t_v=_scaled(self.t_v, u),
+                                             t_s=self.t_s / u).profile(np.asarray(t, float) / u,
+                                                                       order, side), u)
         t = np.asarray(t, dtype=float)
         if self.via is None:
             return model.point_to_point(t, self.q0, self.final, self.t_s, self.n, self.a, order)
@@ -414,35 +477,52 @@ class Solution:
         )
 
 
+def _scaled(t_v, u):
+    """Via time(s) in the model's unit: ``t_v / u`` (None point to point, a tuple of ``k``)."""
+    if t_v is None:
+        return None
+    return tuple(t / u for t in t_v) if isinstance(t_v, tuple) else t_v / u
+
+
 def solve(
     q0, via, final, t_v, t_s, n, a, n_v=None, a_v=None, method="closed-form", tol=1e-12,
-    max_iter=100_000, s_v0=None,
+    max_iter=100_000, s_v0=None, time_unit=1.0,
 ) -> Solution:
     """Solve one IOSTV-HF trajectory; ``via=None`` (and ``t_v=None``) for point to point.
 
     Sequences for ``via`` and ``t_v`` (equal lengths ``k >= 1``, ``0 < t_1 < ... < t_k < t_s``)
     are ``k`` via points, each with its own term: ``n_v`` and ``a_v`` are then one value for all
     or a sequence of ``k``, numbers or the rules ``a_v = "c1"``, ``n_v = a_v = "c2"``
-    (:func:`pipeline.shapes.via_shapes`; docs/model.md, "13. Several via points").
+    (:func:`pipeline.shapes.via_shapes`; docs/model.md, "13. Several via points").  One via point
+    takes the rules too, and the end term ``a = "rest"``, ``n = a = "rest2"``.
+
+    ``time_unit`` (seconds per model time unit, > 0; 1: the article's seconds) solves the model
+    in ``tau = t / time_unit``: rules and domain at ``t_v / time_unit``, ``t_s / time_unit``
+    (docs/model.md, "15. Time scale"); the solution's times and profiles are seconds.
 
     Raises :class:`DomainError` outside the validity domain and :class:`InfeasibleError` when
     ``r == 1`` and ``via != final`` (``k`` via points: a zero diagonal ``1 - r_j`` with a nonzero
     right-hand side); a solution that misses its waypoints is returned with status
     ``"inaccurate"``.
     """
+    u = check_time_unit(time_unit)
     multi = via is not None and np.ndim(via) == 1
+    if isinstance(n, str) or isinstance(a, str):  # the end term's rule, at the model's t_s
+        n, a = term_shape(_model_time(t_s, u, "t_s"), n, a, ("a", "t_s", "n"), kind="end")
     if multi:
         if np.ndim(t_v) != 1 or len(t_v) != len(via) or not len(via):
             raise DomainError("t_v", t_v, f"a sequence of k = {len(via)} times, one per via point "
                                           f"(via has {len(via)}; k >= 1)")
-        n_v, a_v = via_shapes(t_v, n_v, a_v)
-        check_via(q0, list(via), final, list(t_v), t_s, n, a, n_v, a_v)
+        n_v, a_v = via_shapes([_model_time(t, u, f"t_v[{j}]") for j, t in enumerate(t_v)], n_v, a_v)
+        check_via(q0, list(via), final, list(t_v), t_s, n, a, n_v, a_v, time_unit=u)
         if s_v0 is not None and (np.ndim(s_v0) != 1 or len(s_v0) != len(via)):
             raise DomainError("s_v0", s_v0, f"a sequence of k = {len(via)} values (or None)")
     elif via is None:
-        check_point_to_point(q0, final, t_s, n, a)
+        check_point_to_point(q0, final, t_s, n, a, time_unit=u)
     else:
-        check_via(q0, via, final, t_v, t_s, n, a, n_v, a_v)
+        if isinstance(n_v, str) or isinstance(a_v, str):
+            n_v, a_v = term_shape(_model_time(t_v, u, "t_v"), n_v, a_v, ("a_v", "t_v", "n_v"))
+        check_via(q0, via, final, t_v, t_s, n, a, n_v, a_v, time_unit=u)
     _check_solver(method, tol, max_iter, s_v0)
     nan = float("nan")
     if multi:
@@ -454,6 +534,8 @@ def solve(
             t_v=[nan if t_v is None else t_v], t_s=[t_s], n=[n], a=[a],
             n_v=[nan if n_v is None else n_v], a_v=[nan if a_v is None else a_v],
         )
+    if u != 1.0:
+        inputs["time_unit"] = [u]
     b = solve_batch(inputs, method, tol, max_iter, None if s_v0 is None else [s_v0])
     if b.status[0] == "infeasible":
         if multi:
@@ -476,7 +558,7 @@ def solve(
             n=float(n), a=float(a), n_v=seq(n_v), a_v=seq(a_v), method=method,
             S_v=b.S_v[0].copy(), zeta=f(b.zeta), zeta_v=b.zeta_v[0].copy(), r=b.r[0].copy(),
             iterations=int(b.iterations[0]), status=str(b.status[0]), trace=b.traces[0],
-            predicted_iterations=f(b.predicted), miss=f(b.miss), allowed=f(b.allowed),
+            predicted_iterations=f(b.predicted), miss=f(b.miss), allowed=f(b.allowed), time_unit=u,
         )
     return Solution(
         q0=float(q0), via=None if via is None else float(via), final=float(final),
@@ -485,8 +567,16 @@ def solve(
         method=method, S_v=f(b.S_v), zeta=f(b.zeta), zeta_v=f(b.zeta_v), r=f(b.r),
         iterations=int(b.iterations[0]), status=str(b.status[0]), trace=b.traces[0],
         predicted_iterations=f(b.predicted), miss=f(b.miss),
-        allowed=f(b.allowed),
+        allowed=f(b.allowed), time_unit=u,
     )
+
+
+def _model_time(t, u, name):
+    """A time given to a shape rule, in the model's unit (``t / u``); a non-number is a
+    :class:`DomainError` naming ``name``."""
+    if isinstance(t, bool) or not isinstance(t, int | float | np.integer | np.floating):
+        raise DomainError(name, t, "a finite real number is required")
+    return float(t) / u
 
 
 def _check_solver(method, tol, max_iter, s_v0):
@@ -513,6 +603,12 @@ def _batch_inputs(inputs: dict) -> dict:
     if via_shape[0] != N or any(v.shape != (via_shape if k in VIA_INPUTS else (N,))
                                 for k, v in p.items()):
         raise ValueError("every input must have the same shape (N,), the via inputs (N,) or (N, k)")
+    if inputs.get("time_unit") is not None:  # one for all or one per case
+        u = np.asarray(inputs["time_unit"], dtype=float)
+        if u.shape not in ((), (1,), (N,)):
+            raise ValueError(f"time_unit must be one number or one per case (N = {N},), "
+                             f"got shape {u.shape}")
+        p["time_unit"] = np.broadcast_to(u, (N,)).copy()
     return p
 
 
@@ -527,6 +623,8 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
         marks a point-to-point case (its ``t_v, n_v, a_v`` are ignored).  ``via, t_v, n_v, a_v``
         of shape ``(N, k)`` are ``k`` via points per case (docs/model.md, "13. Several via
         points"; a row of NaN ``via`` is point to point); ``S_v, zeta_v, r`` are then ``(N, k)``.
+        An optional ``time_unit`` (one number or ``(N,)``, seconds per model time unit, > 0)
+        solves the model in ``t / time_unit`` (docs/model.md, "15. Time scale").
     method : {"closed-form", "fixed-point"}
     s_v0 : array_like or None
         Starting values of the iteration (``(N, k)`` for ``k`` via points); None or NaN entries
@@ -538,11 +636,12 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
         Cases with ``r == 1`` and ``via != final`` (a zero diagonal ``1 - r_j`` with a nonzero
         right-hand side) get status ``"infeasible"`` and NaN results.
     """
-    p = _batch_inputs(inputs)
-    N = p["q0"].shape[0]
-    multi = p["via"].ndim == 2
+    given = _batch_inputs(inputs)
+    N = given["q0"].shape[0]
+    multi = given["via"].ndim == 2
     _check_solver(method, tol, max_iter, None)
-    check_batch(p)
+    check_batch(given)
+    p = model_times(given)  # the model's times (given itself without a time_unit)
     w = via_columns(p)
     k = w["via"].shape[1]
     via_mask = ~np.isnan(w["via"][:, 0])
@@ -608,7 +707,7 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     if not multi:
         S_v, zeta_v, r = S_v[:, 0], zeta_v[:, 0], r[:, 0]
     return BatchSolution(
-        inputs=p, S_v=S_v, zeta=zeta_end, zeta_v=zeta_v, r=r, iterations=iterations,
+        inputs=given, S_v=S_v, zeta=zeta_end, zeta_v=zeta_v, r=r, iterations=iterations,
         status=status, traces=traces, predicted=predicted, miss=miss, allowed=allowed,
     )
 

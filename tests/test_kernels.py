@@ -198,6 +198,30 @@ def test_kernel_profiles_equal_the_numpy_model_on_both_sides(cases):
 
 
 @settings(max_examples=25, deadline=None)
+@given(st.lists(st.one_of(via_cases(), point_cases()), min_size=1, max_size=6),
+       st.sampled_from([None, 0.37, 2.5]), st.booleans())
+def test_compiled_profiles_equal_the_numpy_profiles(cases, unit, via_nan_only):
+    """``BatchSolution.profiles(compiled=True)`` (what recordings draw) against the numpy path,
+    with a time unit, and for point-to-point cases marked by ``via = NaN`` alone (``t_v`` set)."""
+    p = {k: np.array([c.get(k, np.nan) for c in cases], float) for k in INPUTS}
+    if via_nan_only:  # a point-to-point case keeps a t_v, as solve_batch allows
+        p["t_v"], p["n_v"], p["a_v"] = (np.where(np.isnan(p[k]), v, p[k])
+                                        for k, v in (("t_v", 0.5 * p["t_s"]), ("n_v", 2.0),
+                                                     ("a_v", 0.0)))
+    if unit is not None:
+        p.update(t_v=p["t_v"] * unit, t_s=p["t_s"] * unit, time_unit=np.full(len(cases), unit))
+    b = solve_batch(p)
+    t = np.linspace(0.0, 1.0, 57)[None] * b.inputs["t_s"][:, None]
+    ref, got = b.profiles(t), b.profiles(t, compiled=True)
+    assert np.array_equal(np.isfinite(ref), np.isfinite(got))
+    scale = np.abs(ref).max(axis=2, keepdims=True)
+    assert np.all(np.abs(got - ref) <= 1e-12 * np.abs(ref) + 1e-13 * scale)
+    m = b.metrics(samples=101)  # and the metrics of such a point-to-point case are one side's
+    point = np.isnan(b.inputs["via"])
+    assert np.isnan(m["dv_tv"][point]).all() and np.isfinite(m["v_peak"]).all()
+
+
+@settings(max_examples=25, deadline=None)
 @given(st.lists(st.one_of(via_cases(), point_cases()), min_size=20, max_size=40))
 def test_new_metrics_equal_the_reference_on_random_cases(cases):
     b = batch(cases)

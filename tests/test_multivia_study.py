@@ -38,15 +38,15 @@ def test_the_shipped_multi_via_study_solves_every_case_exactly_as_pipeline_solve
 
 
 @pytest.mark.slow
-def test_path_baselines_run_through_every_via_point_and_the_others_say_n_a(results):
+def test_every_baseline_runs_through_every_via_point(results):
     rows, _ = results
     for name in ("optimal_path", "toppra_path"):
         assert np.isfinite(rows[f"{name}_duration"]).all()
         assert (rows[f"{name}_duration"] < rows["t_s"]).all()
     # toppra on the same path is never faster than the exact optimum of that path
     assert (rows["toppra_path_duration"] >= rows["optimal_path_duration"] * (1 - 1e-6)).all()
-    assert (rows["williams_status"] == "n/a: k > 1 via points").all()
-    assert rows["williams_duration"].isna().all()
+    # Williams' polynomial of degree 5 + k at the same times
+    assert (rows["williams_status"] == "ok").all() and (rows["williams_ratio"] == 1.0).all()
 
 
 @pytest.mark.slow

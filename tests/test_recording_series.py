@@ -49,10 +49,12 @@ def _files(run: Path) -> list[Path]:
 
 
 def _static_series(files) -> list[tuple[str, list[str], list[int]]]:
-    """(entity, names, rgba colours) of every position entity, read with Rerun's reader alone."""
+    """(entity, names, rgba colours) of every homotopy position entity, read with Rerun's reader
+    alone (the waypoints, ``/position/waypoints/**``, are points: read below)."""
     out = []
     for f in files:
-        stream = RrdReader(f).store().stream().filter(content="/position/**", is_static=True)
+        stream = RrdReader(f).store().stream().filter(content="/position/homotopy/**",
+                                                      is_static=True)
         for chunk in stream:
             batch = chunk.to_record_batch()
             names = batch.column("SeriesLines:names").to_pylist()[0]
@@ -75,8 +77,27 @@ def test_series_are_named_by_the_varied_input_and_the_id_stays_in_the_info(sweep
     for row in df.itertuples():
         assert info[row.case_id].startswith(f"{row.series} | case {row.case_id} | ")
         assert f"n={row.n!r}" in info[row.case_id]
-        (b,) = [b for b in batches if b.quantity == "position" and row.case_id in b.case_ids]
+        (b,) = [b for b in batches if b.quantity == "position" and b.method == "homotopy"
+                and row.case_id in b.case_ids]
         assert b.names[b.case_ids.index(row.case_id)] == f"homotopy {row.series}"
+
+
+def test_every_case_records_its_three_waypoints_as_named_points(sweep):
+    df = _results(sweep)
+    rec = R.read_recording(_files(sweep))
+    wp = rec[rec["method"] == "waypoints"]
+    assert set(wp["quantity"]) == {"position"}
+    for row in df.itertuples():
+        mine = wp[wp["case_id"] == row.case_id].sort_values("index")
+        np.testing.assert_array_equal(mine["index"], np.trunc(np.array([0.0, row.t_v, row.t_s]) * 1e9))
+        np.testing.assert_array_equal(mine["value"], [row.q0, row.via, row.final])  # float64
+    points = []
+    for f in _files(sweep):
+        stream = RrdReader(f).store().stream().filter(content="/position/waypoints/**",
+                                                      is_static=True)
+        points += [chunk.to_record_batch().column("SeriesPoints:names").to_pylist()[0]
+                   for chunk in stream]
+    assert sorted(n for ns in points for n in ns) == sorted(f"waypoints {s}" for s in df["series"])
 
 
 def test_cases_of_a_method_get_distinct_shades_of_its_colour(sweep):
@@ -93,7 +114,9 @@ def test_cases_of_a_method_get_distinct_shades_of_its_colour(sweep):
 def test_homotopy_values_round_trip_at_float32_precision(sweep):
     df = _results(sweep)
     rec = R.read_recording(_files(sweep))
-    assert set(rec["case_id"]) == set(df["case_id"]) and set(rec["method"]) == {"homotopy"}
+    assert set(rec["case_id"]) == set(df["case_id"])
+    assert set(rec["method"]) == {"homotopy", "waypoints"}
+    rec = rec[rec["method"] == "homotopy"]
     for row in df.itertuples():
         t = np.sort(np.append(np.linspace(0.0, row.t_s, row.samples), row.t_v))
         want = model.via_point(t, row.q0, row.S_v, row.final, row.t_v, row.t_s, row.n, row.a,
@@ -137,7 +160,7 @@ def test_a_sweep_recording_is_below_10_kib_a_case(tmp_path):
     assert rows["status"].eq("exact").all() and len(rows) == 200
     per_case = path.stat().st_size / len(rows)
     assert per_case < 10 * 1024, f"{per_case / 1024:.2f} KiB a case"
-    assert len(R.read_recording(path)) == 200 * 4 * 202  # every sample
+    assert len(R.read_recording(path)) == 200 * (4 * 202 + 3)  # every sample and waypoint
 
 
 @settings(max_examples=20, deadline=None)
@@ -183,7 +206,7 @@ def test_web_viewer_shows_a_legend_of_the_sweep(sweep, tmp_path):
     order of the sweep, each row's dot in its series' own shade."""
     files = _files(sweep)
     colors = [tuple(int(v) for v in c) for b in R.read_batches(files)[0]
-              if b.quantity == "position" for c in b.colors]
+              if b.quantity == "position" and b.method == "homotopy" for c in b.colors]
     shot = browser.screenshot_dir(tmp_path) / "recording_sweep_legend.png"
     browser.viewer_screenshot(files, shot, ["homotopy"], budget=90)
     dots = _legend_dots(shot, colors)

@@ -12,11 +12,24 @@ and :mod:`~pipeline.baselines.toppra_motion`), :mod:`~pipeline.baselines.toppra_
 import importlib
 
 from .case import NO_TRAJECTORY, BaselineCase, baseline_cases
-from .jerk import VARIANTS, JerkResult, ruckig_best_via, ruckig_free_via, ruckig_through_via
+from .jerk import (
+    VARIANTS,
+    JerkResult,
+    ruckig_best_via,
+    ruckig_free_via,
+    ruckig_through_via,
+    ruckig_through_waypoints,
+)
 from .optimum import path_optimal_duration
 from .registry import BASELINES, HOMOTOPY, METHODS, Method
 from .result import BaselineResult
-from .williams import EQ27, polynomial_profile, williams_coefficients, williams_shortest_duration
+from .williams import (
+    EQ27,
+    polynomial_profile,
+    williams_coefficients,
+    williams_shortest_duration,
+    williams_through,
+)
 
 #: Imported on first use: toppra's modules import scipy (~0.6 s), and this package is imported for
 #: the registry's names and colours alone.
@@ -29,7 +42,7 @@ __all__ = [
     "EQ27", "polynomial_profile", "williams_coefficients", "williams_shortest_duration",
     "path_optimal_duration", "RetimeResult", "retime_path", "retime_waypoints", "JointRetimeResult",
     "retime_joint_path", "joint_lower_bound", "JerkResult", "ruckig_through_via", "ruckig_best_via",
-    "ruckig_free_via", "VARIANTS",
+    "ruckig_free_via", "VARIANTS", "williams_through", "ruckig_through_waypoints",
 ]
 
 

@@ -2,7 +2,9 @@
 
 The limits are the study's own in limits-first mode (``v_max, a_max, j_max``), a design study's
 hard goals (``design_v_max`` ...), else the homotopy trajectory's own peaks: the baselines are
-then as fast as they can be under what the homotopy needs.
+then as fast as they can be under what the homotopy needs.  Everything here is in seconds, also
+for a case with a ``time_unit``: the row's times are the given ones, and the batch evaluates the
+model at ``t / time_unit`` and its metrics and path in seconds (docs/model.md, "15. Time scale").
 """
 
 from __future__ import annotations

@@ -20,6 +20,10 @@ leg rest to rest at a stop, :func:`pipeline.baselines.optimum.rest_to_rest_time`
 -> 120 under |v| <= 200, |a| <= 500: 1.84282 s with jerk unlimited, 2.0500 s with |j| <= 5000
 (stop), 1.95223 s (free). A leg costs a few us; :func:`ruckig_free_via` at most ~340 of them,
 about 1 ms a case. On a point-to-point case the via point is the final one.
+
+Through ``k`` via points the motion is ``k + 1`` legs (:func:`ruckig_through_waypoints`); the
+searches over their via states, and the baselines' ``run`` functions for any ``k``, are
+:mod:`pipeline.baselines.jerk_waypoints`.
 """
 
 from __future__ import annotations
@@ -32,18 +36,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
-from .case import BaselineCase
-from .result import BaselineResult
-
 __all__ = ["JerkResult", "Segment", "golden", "phase_peaks", "ruckig_through_via", "ruckig_best_via",
-           "ruckig_free_via", "VARIANTS", "run_ruckig", "run_ruckig_velocity", "run_ruckig_stop"]
+           "ruckig_free_via", "ruckig_through_waypoints", "VARIANTS", "Legs", "crossing_time", "EDGE"]
 
 #: Evaluations of the 1-D searches (fixed: bounded and deterministic): a grid, then golden
 #: section in the two cells around its best point.
 GRID, GOLDEN_STEPS = 41, 40
 #: Relative margin kept from |a| = sqrt(2 j_max v_max), where a state at rest at the via point
 #: reaches v_max (roundoff there makes ruckig brake or reject).
-_EDGE = 1e-12
+EDGE = 1e-12
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,9 @@ class JerkResult:
         acceleration then jumps: its jerk is a Dirac impulse).
     via_velocity, via_acceleration : float
         The state at the via point (given, searched or, for a via point on the way, read from
-        the motion).
+        the motion); the first via point's for k via points.
+    via_times, via_velocities, via_accelerations : tuple of float
+        Time and state at each of the ``k`` via points (:func:`ruckig_through_waypoints`).
     """
 
     duration: float
@@ -94,6 +97,9 @@ class JerkResult:
     peak_jerk: float = np.nan
     via_velocity: float = 0.0
     via_acceleration: float = 0.0
+    via_times: tuple = ()
+    via_velocities: tuple = ()
+    via_accelerations: tuple = ()
     _segments: tuple = field(default=(), repr=False, compare=False)
 
     @property
@@ -162,15 +168,17 @@ def phase_peaks(segments, j_max):
     return pv, pa, pj
 
 
-def _solve_legs(pts, lim, v_via, a_via):
-    """The two legs through the via state, ruckig's exact phases: ``(segments, solve time)``."""
+def _solve_legs(pts, lim, v_vias, a_vias):
+    """The legs through the via states (one per interior point of ``pts``), ruckig's exact
+    phases: ``(segments, solve time)``, or ``(status, solve time)`` if a leg fails."""
     otg, inp = Ruckig(1), InputParameter(1)
     inp.max_velocity, inp.max_acceleration, inp.max_jerk = [lim[0]], [lim[1]], [lim[2]]
+    vs, as_ = [0.0, *v_vias, 0.0], [0.0, *a_vias, 0.0]
     segments, t0, solve = [], 0.0, 0.0
-    for a, b, va, aa, vb, ab in ((pts[0], pts[1], 0.0, 0.0, v_via, a_via),
-                                 (pts[1], pts[2], v_via, a_via, 0.0, 0.0)):
-        inp.current_position, inp.current_velocity, inp.current_acceleration = [a], [va], [aa]
-        inp.target_position, inp.target_velocity, inp.target_acceleration = [b], [vb], [ab]
+    for i in range(len(pts) - 1):
+        inp.current_position, inp.current_velocity, inp.current_acceleration = [pts[i]], [vs[i]], [as_[i]]
+        inp.target_position, inp.target_velocity, inp.target_acceleration = ([pts[i + 1]], [vs[i + 1]],
+                                                                             [as_[i + 1]])
         traj = Trajectory(1)
         tic = time.perf_counter()
         res = otg.calculate(inp, traj)
@@ -196,7 +204,7 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max, via_velocity=0.0,
                        via_acceleration=0.0) -> JerkResult:
     """Time-optimal jerk-limited motion q0 -> via -> final, at rest at both ends and with
     velocity ``via_velocity`` and acceleration ``via_acceleration`` at the via point (default
-    0, 0: a stop).
+    0, 0: a stop): :func:`ruckig_through_waypoints` through one via point.
 
     Parameters
     ----------
@@ -214,26 +222,57 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max, via_velocity=0.0,
     JerkResult
         Never raises: invalid input and ruckig errors are statuses.
     """
+    return ruckig_through_waypoints((q0, via, final), v_max, a_max, j_max, (via_velocity,),
+                                    (via_acceleration,))
+
+
+def ruckig_through_waypoints(positions, v_max, a_max, j_max, via_velocities=None,
+                             via_accelerations=None) -> JerkResult:
+    """Time-optimal jerk-limited motion through ``positions`` (q0, theta_1, .., theta_k, S_f),
+    at rest at both ends, one ruckig leg between consecutive waypoints, with the given states
+    at the via points (default 0, 0 at each: a stop at every waypoint).
+
+    Parameters
+    ----------
+    positions : sequence of float
+        The waypoints, at least two.
+    v_max, a_max, j_max : float
+        As for :func:`ruckig_through_via`.
+    via_velocities, via_accelerations : sequence of float, optional
+        ``k`` via states, each keeping the limits.
+
+    Returns
+    -------
+    JerkResult
+        ``via_time``, ``via_velocity``, ``via_acceleration`` of the first via point; all of
+        them in ``via_times``, ``via_velocities``, ``via_accelerations``. Never raises.
+    """
     t_start = time.perf_counter()
 
     def fail(status):
         return JerkResult(np.nan, status, time.perf_counter() - t_start)
 
     try:
-        pts = [float(q0), float(via), float(final)]
+        pts = [float(x) for x in positions]
         lim = [float(v_max), float(a_max), float(j_max)]
-        v_via, a_via = float(via_velocity), float(via_acceleration)
+        k = len(pts) - 2
+        vs = [0.0] * k if via_velocities is None else [float(x) for x in via_velocities]
+        as_ = [0.0] * k if via_accelerations is None else [float(x) for x in via_accelerations]
     except (TypeError, ValueError) as e:
         return fail(f"error: {e}")
+    if k < 0 or len(vs) != k or len(as_) != k:
+        return fail(f"error: {len(pts)} positions need {max(k, 0)} via states (got {len(vs)} "
+                    f"velocities, {len(as_)} accelerations)")
     if not all(math.isfinite(x) for x in pts):
         return fail(f"error: positions must be finite (got {pts})")
     for name, x in zip(("v_max", "a_max", "j_max"), lim, strict=True):
         if not x > 0:
             return fail(f"error: {name} must be > 0 (got {x})")
-    if problem := _state_problem(*lim, v_via, a_via):
-        return fail(problem)
+    for v_via, a_via in zip(vs, as_, strict=True):
+        if problem := _state_problem(*lim, v_via, a_via):
+            return fail(problem)
     try:
-        segments, solve = _solve_legs(pts, lim, v_via, a_via)
+        segments, solve = _solve_legs(pts, lim, vs, as_)
     except Exception as e:  # RuckigError and friends: first informative line
         lines = [x for x in str(e).splitlines() if x.strip() and not x.startswith("inp.")]
         return fail(f"error: {type(e).__name__}: {lines[-1] if lines else ''}".rstrip(": "))
@@ -241,22 +280,25 @@ def ruckig_through_via(q0, via, final, v_max, a_max, j_max, via_velocity=0.0,
         return fail(segments)
     pv, pa, pj = phase_peaks(segments, lim[2])
     duration = segments[-1].t0 + segments[-1].duration
-    return JerkResult(duration, "ok", solve, segments[0].duration, pv, pa, pj, v_via, a_via,
+    times = tuple(sg.t0 + sg.duration for sg in segments[:-1])
+    return JerkResult(duration, "ok", solve, times[0] if k else segments[0].duration, pv, pa, pj,
+                      vs[0] if k else 0.0, as_[0] if k else 0.0, times, tuple(vs), tuple(as_),
                       _segments=tuple(segments))
 
 
-class _Legs:
-    """The total duration through a via state, for the searches: one solver reused, no result
-    built. ``inf`` where ruckig rejects the state or would need a brake pre-trajectory (a state
-    from which the limits cannot be kept): such states are infeasible, not errors."""
+class Legs:
+    """The total duration through a via state (or ``k``: :meth:`chain`), for the searches
+    (here and :mod:`pipeline.baselines.jerk_waypoints`): one solver reused, no result built.
+    ``inf`` where ruckig rejects the state or would need a brake pre-trajectory (a state from
+    which the limits cannot be kept): such states are infeasible, not errors."""
 
     def __init__(self, pts, lim):
-        self.q0, self.via, self.final = pts
+        self.pts = pts
         self.otg, self.inp, self.traj = Ruckig(1), InputParameter(1), Trajectory(1)
         self.inp.max_velocity, self.inp.max_acceleration, self.inp.max_jerk = ([x] for x in lim)
         self.calls = 0
 
-    def _leg(self, a, b, va, aa, vb, ab) -> float:
+    def leg(self, a, b, va, aa, vb, ab) -> float:
         inp = self.inp
         inp.current_position, inp.current_velocity, inp.current_acceleration = [a], [va], [aa]
         inp.target_position, inp.target_velocity, inp.target_acceleration = [b], [vb], [ab]
@@ -270,8 +312,18 @@ class _Legs:
         return float(self.traj.duration)
 
     def __call__(self, v, a) -> float:
-        first = self._leg(self.q0, self.via, 0.0, 0.0, v, a)
-        return first + self._leg(self.via, self.final, v, a, 0.0, 0.0) if first < math.inf else first
+        q0, via, final = self.pts
+        first = self.leg(q0, via, 0.0, 0.0, v, a)
+        return first + self.leg(via, final, v, a, 0.0, 0.0) if first < math.inf else first
+
+    def chain(self, vs, as_) -> float:
+        """The total through ``k`` via states (any ``k``), ``inf`` as soon as one leg is."""
+        v, a, total = [0.0, *vs, 0.0], [0.0, *as_, 0.0], 0.0
+        for i in range(len(self.pts) - 1):
+            total += self.leg(self.pts[i], self.pts[i + 1], v[i], a[i], v[i + 1], a[i + 1])
+            if total == math.inf:
+                break
+        return total
 
 
 def golden(f: Callable[[float], float], lo: float, hi: float) -> tuple[float, float]:
@@ -318,14 +370,14 @@ def ruckig_best_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
     stop, pts, lim = _limits_or_status(q0, via, final, v_max, a_max, j_max)
     if not stop.ok:
         return stop
-    legs = _Legs(pts, lim)
+    legs = Legs(pts, lim)
     _, v = min((stop.duration, 0.0), golden(lambda v: legs(v, 0.0), -lim[0], lim[0]),
                key=lambda p: p[0])
     best = ruckig_through_via(*pts, *lim, via_velocity=v) if v != 0.0 else stop
     return replace(best, solve_time=time.perf_counter() - t_start)
 
 
-def _crossing_time(sg: Segment, x: float) -> float:
+def crossing_time(sg: Segment, x: float) -> float:
     """When the monotone segment ``sg`` reaches position ``x`` (between its ends): bisection on
     the phase polynomial that contains it."""
     s = 1.0 if sg.p[-1] >= sg.p[0] else -1.0
@@ -346,10 +398,11 @@ def _direct(pts, lim) -> JerkResult:
     r = ruckig_through_via(pts[0], pts[2], pts[2], *lim)
     if not r.ok:
         return r
-    t = _crossing_time(r._segments[0], pts[1])
+    t = crossing_time(r._segments[0], pts[1])
     _, v, a = r.evaluate([t], order=2)[:, 0]  # within the limits but for roundoff (a cruise)
     v, a = (float(np.clip(x, -m, m)) for x, m in ((v, lim[0]), (a, lim[1])))
-    return replace(r, via_time=t, via_velocity=v, via_acceleration=a)
+    return replace(r, via_time=t, via_velocity=v, via_acceleration=a, via_times=(t,),
+                   via_velocities=(v,), via_accelerations=(a,))
 
 
 def _turning_point(pts, lim) -> JerkResult:
@@ -357,8 +410,8 @@ def _turning_point(pts, lim) -> JerkResult:
     over [-a_lim, 0] for a maximum at the via point, [0, a_lim] for a minimum, with
     ``a_lim = min(a_max, sqrt(2 j_max v_max))`` (beyond, the velocity would pass v_max)."""
     v_max, a_max, j_max = lim
-    legs = _Legs(pts, lim)
-    a_lim = min(a_max, math.sqrt(2.0 * j_max * v_max) * (1 - _EDGE))
+    legs = Legs(pts, lim)
+    a_lim = min(a_max, math.sqrt(2.0 * j_max * v_max) * (1 - EDGE))
     lo, hi = (-a_lim, 0.0) if pts[1] > pts[0] else (0.0, a_lim)
     _, a = golden(lambda a: legs(0.0, a), lo, hi)
     return ruckig_through_via(*pts, *lim, via_velocity=0.0, via_acceleration=a)
@@ -403,36 +456,7 @@ def ruckig_free_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
     return replace(best, solve_time=time.perf_counter() - t_start)
 
 
-#: The ``ruckig`` baselines by name: what is free at the via point.
+#: The ``ruckig`` baselines' algorithms through one via point, by name: what is free there
+#: (:data:`pipeline.baselines.jerk_waypoints.WAYPOINT_VARIANTS` for any number).
 VARIANTS: dict[str, Callable[..., JerkResult]] = {
     "ruckig": ruckig_free_via, "ruckig_velocity": ruckig_best_via, "ruckig_stop": ruckig_through_via}
-
-
-def _run(solve, case: BaselineCase) -> BaselineResult:
-    """A ruckig variant on a case: extras ``solve_time`` (if ok), ``via_velocity`` and
-    ``via_acceleration`` (with a via point)."""
-    j_max = np.inf if np.isnan(case.j_max) else case.j_max
-    via = case.via if case.has_via else case.final
-    r = solve(case.q0, via, case.final, case.v_max, case.a_max, j_max)
-    extras = {"solve_time": r.solve_time} if r.ok else {}
-    if case.has_via:
-        extras.update(via_velocity=r.via_velocity, via_acceleration=r.via_acceleration)
-    if not r.ok:
-        return BaselineResult(status=str(r.status), solve_time=r.solve_time, extras=extras)
-    return BaselineResult(r.duration, "ok", r.solve_time, r.via_time if case.has_via else np.nan,
-                          extras, profile=r.evaluate)
-
-
-def run_ruckig(case: BaselineCase) -> BaselineResult:
-    """The ``ruckig`` baseline: the via state (velocity and acceleration) free."""
-    return _run(ruckig_free_via, case)
-
-
-def run_ruckig_velocity(case: BaselineCase) -> BaselineResult:
-    """The ``ruckig_velocity`` baseline: the via velocity free, the acceleration 0."""
-    return _run(ruckig_best_via, case)
-
-
-def run_ruckig_stop(case: BaselineCase) -> BaselineResult:
-    """The ``ruckig_stop`` baseline: a stop at the via point."""
-    return _run(ruckig_through_via, case)

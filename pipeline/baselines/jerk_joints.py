@@ -19,6 +19,15 @@ limits (``|v| + a^2 / (2 j_max) <= v_max`` holds at lambda = 1, so at any smalle
 candidates: the result is never slower than stopping. Not a certified optimum over all via
 states (a 2 dof-dimensional problem); ~85 durations, two ``calculate()`` calls of ~10 us each
 on the Panda, ~2 ms a motion.
+
+Through ``k`` via poses (``via`` of shape ``(k, dof)``, :func:`ruckig_joints`): ``k + 1``
+synchronized legs, the via states ``lambda_j (v*_ij, a*_ij)`` with one ``lambda_j`` per pose,
+``(v*_ij, a*_ij)`` joint i's own 1-DOF chain optimum
+(:func:`pipeline.baselines.jerk_waypoints.ruckig_free_waypoints`); the ``lambda_j`` are
+searched as the 1-DOF chain's (dynamic programming over a grid, then the pattern search:
+:func:`~pipeline.baselines.jerk_waypoints.programme`,
+:func:`~pipeline.baselines.jerk_waypoints.pattern`), ``lambda = 0`` (a stop at each pose) a
+candidate. docs/model.md, "13.x Baselines through k via points".
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
 from .jerk import JerkResult, Segment, golden, phase_peaks, ruckig_free_via
+from .jerk_waypoints import pattern, programme, ruckig_free_waypoints, total
 
 __all__ = ["JointJerkResult", "ruckig_joints"]
 
@@ -48,15 +58,17 @@ class JointJerkResult:
     solve_time : float
         Wall time of the whole search.
     via_time : float
-        When the joints pass the via pose.
+        When the joints pass the (first) via pose.
     scale : float
-        The chosen lambda (0: a stop at the via pose).
+        The chosen lambda (0: a stop at the via pose; nan for k > 1 poses: ``scales``).
     stop_duration : float
         The duration with a stop at the via pose (lambda = 0).
     via_velocity, via_acceleration : numpy.ndarray
-        The joints' state at the via pose.
+        The joints' state at the via pose (``(k, dof)`` for k > 1 via poses).
     peak_velocity, peak_acceleration, peak_jerk : numpy.ndarray
         Exact per-joint peaks (phase boundaries and in-phase extrema).
+    via_times, scales : tuple of float
+        Per via pose: when it is passed and its lambda (one entry for one via pose).
     """
 
     duration: float
@@ -70,6 +82,8 @@ class JointJerkResult:
     peak_velocity: np.ndarray | None = None
     peak_acceleration: np.ndarray | None = None
     peak_jerk: np.ndarray | None = None
+    via_times: tuple = ()
+    scales: tuple = ()
     _joints: tuple = field(default=(), repr=False, compare=False)
 
     @property
@@ -86,6 +100,22 @@ class JointJerkResult:
         return np.stack([r.evaluate(t, order) for r in self._joints], axis=1)
 
 
+def _leg(otg, inp, traj, a, sa, b, sb) -> float:
+    """One synchronized ruckig leg from pose ``a`` in state ``sa = (v, a)`` to ``b`` in ``sb``,
+    into ``traj``: its duration, ``inf`` where ruckig rejects it or needs a brake
+    pre-trajectory (infeasible, not an error)."""
+    inp.current_position, inp.current_velocity, inp.current_acceleration = a, *sa
+    inp.target_position, inp.target_velocity, inp.target_acceleration = b, *sb
+    try:
+        res = otg.calculate(inp, traj)
+    except RuckigError:
+        return math.inf
+    if res not in (Result.Working, Result.Finished) or any(
+            p.brake.duration > 0 for p in traj.profiles[0]):
+        return math.inf
+    return float(traj.duration)
+
+
 class _Legs:
     """Both legs through a via state for all joints: one solver reused, ``inf`` where ruckig
     rejects the state or needs a brake pre-trajectory (infeasible, not an error)."""
@@ -99,17 +129,7 @@ class _Legs:
         self.trajs = (Trajectory(dof), Trajectory(dof))
 
     def _leg(self, k, a, b, va, aa, vb, ab) -> float:
-        inp, traj = self.inp, self.trajs[k]
-        inp.current_position, inp.current_velocity, inp.current_acceleration = a, va, aa
-        inp.target_position, inp.target_velocity, inp.target_acceleration = b, vb, ab
-        try:
-            res = self.otg.calculate(inp, traj)
-        except RuckigError:
-            return math.inf
-        if res not in (Result.Working, Result.Finished) or any(
-                p.brake.duration > 0 for p in traj.profiles[0]):
-            return math.inf
-        return float(traj.duration)
+        return _leg(self.otg, self.inp, self.trajs[k], a, (va, aa), b, (vb, ab))
 
     def __call__(self, v, a) -> float:
         """Total duration through the via state ``(v, a)`` (lists of dof); keeps the two
@@ -161,6 +181,9 @@ def ruckig_joints(q0, via, final, v_max, a_max, j_max) -> JointJerkResult:
         lim = [np.asarray(x, dtype=float).reshape(-1) for x in (v_max, a_max, j_max)]
     except (TypeError, ValueError) as e:
         return fail(f"error: {e}")
+    poses = np.asarray(via, dtype=float)
+    if poses.ndim == 2 and poses.shape[0] > 1:  # k via poses
+        return _chain(pts[0], poses, pts[2], lim, t_start)
     dof = pts[0].size
     if dof == 0 or any(x.size != dof for x in (*pts, *lim)):
         return fail(f"error: waypoints and limits need one value per joint (shapes "
@@ -188,4 +211,85 @@ def ruckig_joints(q0, via, final, v_max, a_max, j_max) -> JointJerkResult:
     return JointJerkResult(T, "ok", time.perf_counter() - t_start, joints[0].via_time, s, stop,
                            v_via, a_via, *(np.array([getattr(r, k) for r in joints]) for k in
                                           ("peak_velocity", "peak_acceleration", "peak_jerk")),
-                           _joints=joints)
+                           (joints[0].via_time,), (s,), _joints=joints)
+
+
+class _Poses:
+    """A multi-DOF chain through ``k`` via poses for :func:`~pipeline.baselines.jerk_waypoints.
+    programme` and :func:`~pipeline.baselines.jerk_waypoints.pattern`: one coordinate per pose,
+    its ``lambda`` (the state ``lambda (v*_j, a*_j)``), synchronized legs between poses."""
+
+    dims = 1
+
+    def __init__(self, poses, lim, v_star, a_star):
+        dof = poses.shape[1]
+        self.poses, self.v_star, self.a_star = [list(map(float, p)) for p in poses], v_star, a_star
+        self.rest = ([0.0] * dof, [0.0] * dof)
+        self.otg, self.inp, self.traj = Ruckig(dof), InputParameter(dof), Trajectory(dof)
+        self.inp.max_velocity, self.inp.max_acceleration, self.inp.max_jerk = (
+            list(map(float, x)) for x in lim)
+
+    def state(self, j, x):
+        return list(float(x[0]) * self.v_star[j]), list(float(x[0]) * self.a_star[j])
+
+    def leg(self, i, s0, s1, traj=None) -> float:
+        """Leg ``i`` (pose ``i`` -> ``i + 1``) between states ``s0``, ``s1``; ``inf`` where
+        ruckig rejects it or needs a brake; into ``traj`` if given."""
+        return _leg(self.otg, self.inp, self.traj if traj is None else traj, self.poses[i], s0,
+                    self.poses[i + 1], s1)
+
+
+def _chain(q0, poses, final, lim, t_start) -> JointJerkResult:
+    """:func:`ruckig_joints` through ``k > 1`` via poses ``poses`` (k, dof) (module docstring)."""
+    def fail(status):
+        return JointJerkResult(np.nan, status, time.perf_counter() - t_start)
+
+    dof = q0.size
+    if dof == 0 or poses.shape[1] != dof or any(x.size != dof for x in (final, *lim)):
+        return fail(f"error: waypoints and limits need one value per joint (shapes "
+                    f"{[x.shape for x in (q0, poses, final, *lim)]})")
+    if not all(np.all(np.isfinite(x)) for x in (q0, poses, final)) or not all(np.all(x > 0) for x in lim):
+        return fail("error: positions must be finite and limits > 0")
+    pts = np.concatenate([q0[None], poses, final[None]])  # (k + 2, dof)
+    best = [ruckig_free_waypoints(list(pts[:, i]), *(float(x[i]) for x in lim)) for i in range(dof)]
+    if bad := next((r for r in best if not r.ok), None):
+        return fail(bad.status)
+    k = poses.shape[0]
+    v_star = np.array([r.via_velocities for r in best]).T  # (k, dof)
+    a_star = np.array([r.via_accelerations for r in best]).T
+    chain = _Poses(pts, lim, v_star, a_star)
+    stop = total(chain, np.zeros((k, 1)))
+    if stop == math.inf:
+        return fail("error: ruckig found no motion stopping at the via poses")
+    x = pattern(chain, programme(chain, np.ones((k, 1, 1))))  # lambda = 0 on the grid: <= stop
+    T = total(chain, x)
+    states = [chain.rest, *(chain.state(j, row) for j, row in enumerate(x)), chain.rest]
+    trajs = [Trajectory(dof) for _ in range(k + 1)]
+    for i, traj in enumerate(trajs):
+        chain.leg(i, states[i], states[i + 1], traj)
+    joints = _joint_results(trajs, lim[2])
+    via_times = tuple(float(t) for t in np.cumsum([t.duration for t in trajs])[:-1])
+    return JointJerkResult(
+        T, "ok", time.perf_counter() - t_start, via_times[0], np.nan, stop, v_star * x,
+        a_star * x, *(np.array([getattr(r, k) for r in joints]) for k in
+                      ("peak_velocity", "peak_acceleration", "peak_jerk")),
+        via_times, tuple(float(s) for s in x[:, 0]), _joints=joints)
+
+
+def _joint_results(trajs, j_max) -> tuple:
+    """The chained legs ``trajs`` as one :class:`~pipeline.baselines.jerk.JerkResult` per joint
+    (exact phases; each leg starts where the joint's previous one ends)."""
+    out = []
+    for i in range(len(j_max)):
+        segs, t0 = [], 0.0
+        for traj in trajs:
+            sg = Segment(t0, *(np.array(getattr(traj.profiles[0][i], x), float) for x in "tpvaj"))
+            segs.append(sg)
+            t0 += sg.duration
+        pv, pa, pj = phase_peaks(segs, float(j_max[i]))
+        times = tuple(sg.t0 + sg.duration for sg in segs[:-1])
+        out.append(JerkResult(segs[-1].t0 + segs[-1].duration, "ok", 0.0, times[0], pv, pa, pj,
+                              float(segs[0].v[-1]), float(segs[0].a[-1]), times,
+                              tuple(float(sg.v[-1]) for sg in segs[:-1]),
+                              tuple(float(sg.a[-1]) for sg in segs[:-1]), _segments=tuple(segs)))
+    return tuple(out)

@@ -17,12 +17,12 @@ from dataclasses import dataclass
 from ..errors import one_line
 from ..metrics import METRICS
 from .case import BaselineCase
-from .jerk import run_ruckig, run_ruckig_stop, run_ruckig_velocity
+from .jerk_waypoints import run_ruckig, run_ruckig_stop, run_ruckig_velocity
 from .optimum import run_optimal_path
 from .result import BaselineResult
 from .williams import run_williams
 
-__all__ = ["Method", "MULTI_NA", "HOMOTOPY", "BASELINES", "METHODS", "method", "color", "title"]
+__all__ = ["Method", "HOMOTOPY", "BASELINES", "METHODS", "method", "color", "title"]
 
 
 def _on_first_call(module: str, function: str) -> Callable:
@@ -57,9 +57,6 @@ class Method:
     run_batch : callable or None
         ``run_batch(cases) -> [BaselineResult]`` on a group at once (vectorized), instead of
         ``run``; runs on every case.
-    multi : bool
-        Runs on cases of ``k > 1`` via points (those that follow the homotopy's path); the
-        others get status :data:`MULTI_NA` there.
     columns : tuple of str
         The method's extra result columns in order, by suffix (``gridpoints`` ->
         ``<name>_gridpoints``), filled from ``BaselineResult.extras``.
@@ -73,7 +70,6 @@ class Method:
     run: Callable[[BaselineCase], BaselineResult] | None = None
     run_batch: Callable[[Sequence[BaselineCase]], list[BaselineResult]] | None = None
     columns: tuple[str, ...] = ()
-    multi: bool = False
 
     def result_columns(self) -> list[str]:
         """The method's columns in a results table, in order: duration, ratio, status, its
@@ -83,9 +79,7 @@ class Method:
                 *(f"{n}_{m}" for m in METRICS if self.profile)]
 
     def results(self, cases: Sequence[BaselineCase]) -> list[BaselineResult]:
-        """The method on every case of a group; never raises."""
-        if cases and cases[0].batch.multi and not self.multi:
-            return [BaselineResult(status=MULTI_NA) for _ in cases]
+        """The method on every case of a group (any number of via points); never raises."""
         if self.run_batch is not None:
             return self.run_batch(cases)
         return [self._run_one(c) for c in cases]
@@ -99,9 +93,6 @@ class Method:
             return BaselineResult(status=f"error: {one_line(err)}")
 
 
-#: Status of a baseline that does not handle several via points yet, on such a case.
-MULTI_NA = "n/a: k > 1 via points"
-
 #: toppra's own result columns: gridpoints used, wall time, excess over the exact optimum of its
 #: path (relative), refinement passes.
 _TOPPRA_COLUMNS = ("gridpoints", "solve_time", "excess", "passes")
@@ -112,21 +103,22 @@ HOMOTOPY = Method("homotopy", "IOSTV-HF (homotopy)", (31, 119, 180),
 
 #: The ruckig variants (:mod:`pipeline.baselines.jerk`) differ in what is free at the via point.
 _RUCKIG = ("ruckig's jerk-limited time-optimal motion through the waypoints under |v|, |a|, |j| "
-           "(no |j| without j_max); free at the via point: ")
-_RUCKIG_COLUMNS = ("solve_time", "via_velocity", "via_acceleration")
+           "(no |j| without j_max), one leg between consecutive waypoints; free at the via point "
+           "(at each): ")
+_RUCKIG_COLUMNS = ("solve_time", "via_velocity", "via_acceleration")  # the via state: k = 1 only
 
 #: The baselines, in legend order.
 BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("williams", "Williams 6th-order polynomial", (255, 127, 14),
            description="Williams 2013: one sixth-order polynomial through the waypoints at the "
-                       "same times, at rest at both ends (the article's eq. 27)",
+                       "same times, at rest at both ends (the article's eq. 27; degree 5 + k "
+                       "through k via points)",
            run_batch=run_williams),
     Method("toppra_path", "TOPP-RA, same path", (44, 160, 44),
            description="toppra's time-optimal retiming of the homotopy's own path under its "
                        "peak |v|, |a|, certified against the exact optimum of the same path to "
                        "0.5 % (status ok, refined, or inaccurate: no ratio)",
-           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=_TOPPRA_COLUMNS,
-           multi=True),
+           run=_on_first_call(".toppra_path", "run_toppra_path"), columns=_TOPPRA_COLUMNS),
     Method("toppra_waypoints", "TOPP-RA, through the waypoints", (214, 39, 40),
            description="toppra's time-optimal retiming of a clamped spline through the waypoints, "
                        "certified against the exact optimum along that spline to 0.5 %",
@@ -134,7 +126,7 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("optimal_path", "exact time-optimal on the path", (140, 86, 75), profile=False,
            description="the exact 1-DOF time-optimal duration along the homotopy's path "
                        "(a duration only)",
-           run=run_optimal_path, multi=True),
+           run=run_optimal_path),
     Method("ruckig", "Ruckig, jerk-limited", (148, 103, 189),
            description=_RUCKIG + "velocity and acceleration (the optimal via state)",
            run=run_ruckig, columns=_RUCKIG_COLUMNS),

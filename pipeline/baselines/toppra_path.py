@@ -67,6 +67,7 @@ from .toppra_setup import (
     trim_ends,
     vector_norm,
 )
+from .waypoints import single_via, waypoints
 
 __all__ = ["ARC_POINTS", "CERT_RTOL", "GRIDPOINT_BUDGET", "PARAMETERS", "START_GRIDPOINTS",
            "RetimeResult", "retime_path", "retime_waypoints", "run_toppra_path",
@@ -605,13 +606,14 @@ def _baseline(res: RetimeResult, via: float, name: str) -> BaselineResult:
 def run_toppra_path(case: BaselineCase) -> BaselineResult:
     """The ``toppra_path`` baseline: the homotopy's own path (cached on the case), retimed and
     certified against its exact optimum (status ``ok``, ``refined`` or ``inaccurate``)."""
-    return _baseline(retime_path(*case.path, case.v_max, case.a_max), case.via, "toppra_path")
+    return _baseline(retime_path(*case.path, case.v_max, case.a_max), single_via(case),
+                     "toppra_path")
 
 
 def run_toppra_waypoints(case: BaselineCase) -> BaselineResult:
-    """The ``toppra_waypoints`` baseline: the clamped spline through the waypoints, retimed and
-    certified against the exact optimum along that spline (as ``toppra_path``)."""
-    times = [0.0, case.t_v, case.t_s] if case.has_via else [0.0, case.t_s]
-    pos = [case.q0, case.via, case.final] if case.has_via else [case.q0, case.final]
-    return _baseline(retime_waypoints(times, pos, case.v_max, case.a_max), case.via,
+    """The ``toppra_waypoints`` baseline: the clamped spline through every waypoint (any number
+    of via points, :func:`~pipeline.baselines.waypoints.waypoints`), retimed and certified
+    against the exact optimum along that spline (as ``toppra_path``)."""
+    times, pos = waypoints(case)
+    return _baseline(retime_waypoints(times, pos, case.v_max, case.a_max), single_via(case),
                      "toppra_waypoints")

@@ -14,14 +14,20 @@ the best parameters").  Here a user states :class:`Goals` and the search does th
 - one objective: differential evolution then a compass-search polish
   (:mod:`~pipeline.design.search`); two or three objectives: NSGA-II, the front filtered with
   :func:`non_dominated` (:mod:`~pipeline.design.front`);
-- a robot's motion: a design per joint with shared times (:mod:`~pipeline.design.motion`);
+- ``k`` via points: ``via`` and ``t_v`` as sequences, a continuity goal per term (at every via
+  time), every term's shape searched (:mod:`~pipeline.design.vias`, docs/model.md "13.y");
+- a robot's motion: a design per joint with shared times, through one via pose or ``k``
+  (:mod:`~pipeline.design.motion`);
+- any time scale: a problem's ``time_unit`` (a number: the model in ``t / time_unit``), or
+  ``"scale"`` with ``minimize = "t_s"``: the unit tied to the duration, the shortest motion of a
+  shape closed form (:mod:`~pipeline.design.scale`, docs/model.md "15.1");
 - the rows design and robot studies add to the results table: :mod:`~pipeline.design.rows`.
 
 Hard constraints are no overshoot and the joint limits; a goal set that cannot be met is returned
 with ``status = "infeasible"``, what is violated and by how much, and the closest trade-off found
 (the least violation), never as a silent best effort.  Continuity rules that cannot hold at the
-given times (C1 or C2 need ``t_v > 1``, rest needs ``t_s > 1``: the method is not time-unit
-invariant) are relaxed to the nearest attainable level and reported the same way.
+given times (C1 or C2 need ``t_v / time_unit > 1``, rest needs ``t_s / time_unit > 1``: the method
+is not time-unit invariant) are relaxed to the nearest attainable level and reported the same way.
 """
 
 import importlib

@@ -6,6 +6,10 @@ metrics (:func:`pipeline.metrics.step_metrics`: the values of
 and the position range, relative, feasible where ``<= 0``.  The ``ratio`` objective compares
 ``t_s`` with the exact 1-DOF time-optimal duration along the same path
 (:func:`pipeline.baselines.optimum.path_optimal_duration`).
+
+With ``k`` via points (via inputs ``(K, k)``) the metrics are
+:func:`pipeline.metrics.multi_via_metrics`'s: peaks and overshoot over every segment, the jumps
+the largest of the via points (docs/model.md, "13.y Designs through k via points").
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from ..domain import in_domain
 from ..paths import case_path
 from ..solvers import solve_batch
 from .goals import OBJECTIVES, Goals
+from .vias import batch_count, row
 
 __all__ = ["OVERSHOOT_TOL", "LIMIT_SLACK", "SEARCH_MARGIN", "SEARCH_SAMPLES", "SEARCH_REFINE",
            "FINAL_SAMPLES", "FINAL_REFINE", "evaluate", "evaluate_one", "constraint_names",
@@ -46,6 +51,10 @@ _METRICS = ("overshoot", "v_peak", "a_peak", "j_peak", "dv_tv", "da_tv", "dj_tv"
 
 
 def _span(p) -> np.ndarray:
+    """The largest move between consecutive waypoints."""
+    if p["via"].ndim == 2:
+        path = np.concatenate([p["q0"][:, None], p["via"], p["final"][:, None]], axis=1)
+        return np.abs(np.diff(path, axis=1)).max(axis=1)
     return np.maximum(np.abs(p["via"] - p["q0"]), np.abs(p["final"] - p["via"]))
 
 
@@ -83,6 +92,8 @@ def _evaluate(params, goals, samples, refine, margin=0.0):
     values = {k: np.full(K, np.nan) for k in OBJECTIVES}
     ok = in_domain(p)
     metrics = {k: np.full(K, np.nan) for k in _METRICS}
+    if batch_count(p):
+        metrics["S_v"] = np.full(p["via"].shape, np.nan)
     if ok.any():
         b = solve_batch({k: v[ok] for k, v in p.items()})
         good = np.flatnonzero(ok)[b.status == "exact"]
@@ -106,16 +117,22 @@ def _evaluate(params, goals, samples, refine, margin=0.0):
 
 
 def _measure(bb, samples, refine):
-    """The metrics of solved candidates (the compiled path)."""
-    return bb.metrics(samples, refine)
+    """The metrics of solved candidates (the compiled path); of ``k`` via points the overall
+    ones, and the jump of largest magnitude over the via points for ``dv_tv, da_tv, dj_tv``."""
+    m = bb.metrics(samples, refine)
+    if bb.multi:
+        for key in ("dv_tv", "da_tv", "dj_tv"):
+            jumps = np.asarray(m[key], float)
+            m[key] = np.take_along_axis(jumps, np.abs(jumps).argmax(axis=1)[:, None], 1)[:, 0]
+    return m
 
 
 def evaluate_one(params: dict, goals: Goals):
     """:func:`evaluate` of one design at the full sampling of
     :func:`pipeline.metrics.trajectory_metrics`: ``(values as floats, constraint row)``."""
-    values, G = evaluate({k: np.array([float(v)]) for k, v in params.items()}, goals,
+    values, G = evaluate({k: np.asarray(v, float)[None] for k, v in params.items()}, goals,
                          FINAL_SAMPLES, FINAL_REFINE)
-    return {k: float(v[0]) for k, v in values.items()}, G[0]
+    return row(values, 0), G[0]
 
 
 def constraint_names(goals: Goals) -> list[str]:

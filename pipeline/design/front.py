@@ -14,6 +14,7 @@ from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one,
 from .goals import Goals
 from .result import Design, violation_message
 from .space import check_search, prepare
+from .vias import batch_count, flatten, gather
 
 __all__ = ["pareto_front", "non_dominated"]
 
@@ -43,6 +44,7 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
                  seed: int = 0) -> Design:
     """Non-dominated designs for the two or three objectives of ``goals.pareto`` (NSGA-II).
 
+    With ``k`` via points the front's via inputs are flat columns (``via_0 .. a_v_<k-1>``).
     The front holds only feasible designs (hard constraints as in
     :func:`pipeline.design.search.design`); when no feasible design is found the status is
     ``"infeasible"`` and the front holds the least violating ones.
@@ -89,11 +91,14 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
     pick = feasible if feasible.any() else viol <= viol.min()
     keep = np.flatnonzero(pick)[non_dominated(F[pick])]
     keep = keep[np.argsort(F[keep, 0], kind="stable")]
-    front = pd.DataFrame({k: p[k][keep] for k in (*WAYPOINTS, *SHAPES)})
+    keys = (*WAYPOINTS, *SHAPES, *(("time_unit",) if "time_unit" in p else ()))  # a numeric unit
+    front = pd.DataFrame(flatten({k: p[k][keep] for k in keys}))
     for k in dict.fromkeys([*objs, "overshoot", "j_peak", "a_peak", "v_peak", "da_tv", "dj_tv"]):
         front[k] = values[k][keep]
     front["violation"] = viol[keep]
-    best = {k: float(front[k].iloc[0]) for k in (*WAYPOINTS, *SHAPES)}
+    inputs = list(flatten({k: p[k][:1] for k in keys}))
+    best = gather({c: float(front[c].iloc[0]) for c in inputs}, batch_count(p))
+    best = {k: best[k] for k in keys}
     bv, bG = evaluate_one(best, goals)
     ok = bool(feasible.any()) and not notes
     message = "" if ok else violation_message(bG if not feasible.any() else np.minimum(bG, 0),

@@ -17,8 +17,8 @@ OBJECTIVES = {
     "j_peak": "peak |jerk|",
     "a_peak": "peak |acceleration|",
     "v_peak": "peak |velocity|",
-    "da_tv": "|acceleration jump at t_v|",
-    "dj_tv": "|jerk jump at t_v|",
+    "da_tv": "|acceleration jump at t_v| (k via points: the largest)",
+    "dj_tv": "|jerk jump at t_v| (k via points: the largest)",
     "overshoot": "overshoot beyond the waypoints",
     "ratio": "t_s / T* (T*: exact time-optimal duration along the same path)",
     "t_s": "t_s under the limits (t_v / t_s fixed)",
@@ -44,8 +44,9 @@ class Goals:
 
     Attributes
     ----------
-    continuity : {"C0", "C1", "C2"}
-        Continuity at ``t_v`` (C1, C2 by the closed-form rules).
+    continuity : {"C0", "C1", "C2"} or tuple of them
+        Continuity at ``t_v``, at every via time of ``k`` via points (C1, C2 by the closed-form
+        rules, per term: docs/model.md, section 13), or one class per via point.
     rest : {"none", "v", "va"}
         At ``t_s``: nothing, zero velocity, zero velocity and acceleration (closed form).
     no_overshoot : bool
@@ -98,8 +99,10 @@ def goal_problems(continuity="C0", rest="none", no_overshoot=False, v_max=math.i
     where = "pareto" if pareto else "minimize"
     limited = any(isinstance(x, int | float) and math.isfinite(x) for x in (v_max, a_max, j_max))
     out = []
-    if continuity not in CONTINUITY:
-        out.append(("continuity", f"{continuity!r}: allowed {', '.join(CONTINUITY)}"))
+    classes = continuity if isinstance(continuity, tuple) else (continuity,)
+    if not classes or any(c not in CONTINUITY for c in classes):
+        out.append(("continuity", f"{continuity!r}: allowed {', '.join(CONTINUITY)} (or a tuple "
+                                  "of them, one per via point)"))
     if rest not in REST:
         out.append(("rest", f"{rest!r}: allowed {', '.join(REST)}"))
     for k, v in (("v_max", v_max), ("a_max", a_max), ("j_max", j_max)):

@@ -2,14 +2,26 @@
 
 Each joint ``j`` has its own waypoints ``q0_j -> via_j -> final_j`` and its own limits (a
 :class:`pipeline.robots.Robot`); all joints share ``t_v`` and ``t_s`` so they pass the via pose
-together.  With ``minimize = "t_s"`` every moving joint's shortest feasible ``t_s`` is designed
+together.  With ``k`` via poses (``via`` of shape ``(k, dof)``, ``t_v`` one time per pose) every
+joint passes its ``k`` via angles at the shared via times (its design has ``k`` via terms,
+docs/model.md "13.y Designs through k via points"); Williams' polynomial is then its degree
+5 + k generalization, and ruckig's multi-DOF motion passes every via pose.
+
+With ``minimize = "t_s"`` every moving joint's shortest feasible ``t_s`` is designed
 (:func:`pipeline.design.design`, ``t_v / t_s`` fixed), the slowest joint sets the motion's
 ``t_s`` and every other joint is designed again at that ``t_s`` for the lowest peak jerk under its
 limits (if some joint cannot meet its goals there, ``t_s`` is stretched by :data:`STRETCH`
 and all joints designed again: feasibility in ``t_s`` need not be monotone, the method is not
 time-unit invariant).  Otherwise each joint is designed at the given times with the study's
-objective.  The baseline is toppra's multi-DOF time-optimal retiming of the same joint-space path
-under the same per-joint |v|, |a| limits (:func:`pipeline.baselines.toppra_joints.retime_joint_path`);
+objective.  ``time_unit``: a number ``u`` is every joint's (the model in ``t / u``, docs/model.md
+"15. Time scale"); ``"scale"`` (with ``minimize = "t_s"``) ties the unit to the duration: the
+given times are the model's, each moving joint's shortest scale ``lambda*_j`` is closed form
+(:mod:`pipeline.design.scale`), the slowest sets ``lambda = max_j lambda*_j`` and every other
+joint is designed again at ``lambda t_v, lambda t_s`` with ``time_unit = lambda`` for the lowest
+peak jerk under its limits ("15.1"); a stretch then scales the unit with the times.
+
+The baseline is toppra's multi-DOF time-optimal retiming of the same joint-space path under the
+same per-joint |v|, |a| limits (:func:`pipeline.baselines.toppra_joints.retime_joint_path`);
 the jerk-limited one is ruckig's time-synchronized multi-DOF motion through the via pose under
 the robot's |v|, |a|, |j| limits (:func:`pipeline.baselines.jerk_joints.ruckig_joints`, its own
 path, not the design's).
@@ -50,17 +62,18 @@ import numpy as np
 from ..baselines.jerk_joints import ruckig_joints
 from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
 from ..baselines.toppra_motion import segment_profiles
-from ..baselines.williams import polynomial_profile, williams_coefficients
-from ..domain import INPUTS
+from ..baselines.williams import polynomial_profile, williams_coefficients, williams_through
 from ..dynamics import arm_model, gravity, torque_summary
 from ..errors import DesignError, RobotError, one_line
-from ..paths import joint_path
+from ..paths import joint_inputs, joint_path
 from ..simulation import time_grid, track
 from ..solvers import solve_batch
 from .evaluation import evaluate_one
 from .goals import MOTION_OBJECTIVES, TAU_MARGIN, Goals, motion_goal_problems
 from .result import Design
+from .scale import SCALE
 from .search import design
+from .space import check_unit
 
 __all__ = ["MotionDesign", "design_motion", "motion_dynamics", "motion_tracking",
            "homotopy_profiles", "homotopy_reference", "williams_profiles", "williams_reference",
@@ -98,7 +111,7 @@ class MotionDesign:
     Attributes
     ----------
     t_v, t_s : float
-        The shared times.
+        The shared times (``t_v``: an array of ``k`` for ``k`` via poses).
     joints : list of Design
         Per joint (a joint that does not move has a constant trajectory and status
         ``"optimal"``).
@@ -119,6 +132,8 @@ class MotionDesign:
         Method to its :class:`pipeline.simulation.Tracking` (``t``, ``error``: the series).
     tau_max : {"none", "robot"}
         The torque goal; ``candidates``: the candidate motions measured by the dynamic goals.
+    time_unit : float or None
+        Every joint's seconds per model time unit (None: the article's, 1).
     """
 
     t_v: float
@@ -140,21 +155,47 @@ class MotionDesign:
     tracking_seconds: float = math.nan
     tau_max: str = "none"
     candidates: int = 0
+    time_unit: float | None = None
 
 
 def _still(problem) -> bool:
-    return problem["q0"] == problem["via"] == problem["final"]
+    return problem["q0"] == problem["final"] and bool(np.all(np.asarray(problem["via"]) == problem["q0"]))
 
 
 def _constant(problem, goals) -> Design:
-    """A joint that does not move: any valid shape gives the constant trajectory."""
-    best = {**problem, "n": 2.0, "a": 0.0, "n_v": 2.0, "a_v": 0.0}
+    """A joint that does not move: any valid shape gives the constant trajectory (``time_unit =
+    "scale"``: at the model's times)."""
+    k = np.size(problem["via"]) if np.ndim(problem["via"]) else 0
+    via_shape = {"n_v": [2.0] * k, "a_v": [0.0] * k} if k else {"n_v": 2.0, "a_v": 0.0}
+    best = {**problem, "n": 2.0, "a": 0.0, **via_shape}
+    if best.get("time_unit") == SCALE:
+        del best["time_unit"]
     return Design("optimal", "", best, evaluate_one(best, goals)[0], goals=goals)
+
+
+def _times(t_v):
+    """The shared via time (a float) or via times (a float array of ``k``)."""
+    return float(t_v) if np.ndim(t_v) == 0 else np.asarray(t_v, float)
+
+
+def _poses(waypoints, t_v) -> tuple:
+    """``(q0, via, final)`` as float arrays, ``via`` of shape ``(dof,)`` or ``(k, dof)`` with one
+    time per via pose; DesignError for unequal lengths."""
+    q0, via, final = (np.asarray(waypoints[k], float) for k in ("q0", "via", "final"))
+    k = via.shape[0] if via.ndim == 2 else 0
+    if via.ndim > 2 or (k and np.ndim(t_v) != 1) or (k and len(t_v) != k) or \
+            (not k and np.ndim(t_v) != 0):
+        raise DesignError(f"t_v = {t_v!r}: one time per via pose (via has "
+                          f"{k or 'one pose'}{' poses' if k else ''})")
+    if via.shape[-1] != q0.shape[0] or final.shape != q0.shape:
+        raise DesignError(f"via: {via.shape[-1]} positions a pose, q0 has {q0.shape[0]} and final "
+                          f"{final.shape[0]}: give one position per joint")
+    return q0, via, final
 
 
 def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", rest="none",
                   no_overshoot=False, minimize="j_peak", tau_max="none", names=None,
-                  **search) -> MotionDesign:
+                  time_unit=None, **search) -> MotionDesign:
     """Design every joint of a motion through a via pose.
 
     Parameters
@@ -170,6 +211,9 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
         objective (:data:`~pipeline.design.goals.MOTION_OBJECTIVES`).
     tau_max : {"none", "robot"}
         ``"robot"``: every joint's torque within TAU_MARGIN of the robot file's limit (hard).
+    time_unit : float or "scale", optional
+        Seconds per model time unit of every joint; ``"scale"`` with ``minimize = "t_s"``: the
+        given times are the model's and the unit scales with the duration (module docstring).
     names : sequence of str, optional
         Joint names for messages (default: the robot's).
     **search
@@ -178,17 +222,26 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     Raises
     ------
     DesignError
-        A dynamic goal without a robot dynamic model, or an unknown ``tau_max``.
+        A dynamic goal without a robot dynamic model, an unknown ``tau_max``, a bad
+        ``time_unit`` or ``"scale"`` without ``minimize = "t_s"``.
     """
     wrong = motion_goal_problems(minimize, tau_max, robot)
     if wrong:
         raise DesignError("{}: {}".format(*wrong[0]))
+    scaled = time_unit is not None and check_unit(time_unit) == SCALE
+    if scaled and minimize != "t_s":
+        raise DesignError(f"time_unit = {SCALE!r} with minimize = {minimize!r}: the unit scales "
+                          'with the duration only for minimize = "t_s"')
+    unit = None if time_unit is None or scaled else check_unit(time_unit)
     dynamic = minimize in MOTION_OBJECTIVES or tau_max == "robot"
     objective, minimize = minimize, "j_peak" if minimize in MOTION_OBJECTIVES else minimize
     names = list(names or robot.joint_names)
     dof = robot.dof
-    problems = [{"q0": float(waypoints["q0"][j]), "via": float(waypoints["via"][j]),
-                 "final": float(waypoints["final"][j]), "t_v": float(t_v), "t_s": float(t_s)}
+    q0, via, final = _poses(waypoints, t_v)
+    k = via.shape[0] if via.ndim == 2 else 0
+    t_v = _times(t_v)
+    problems = [{"q0": float(q0[j]), "via": [float(x) for x in via[:, j]] if k else float(via[j]),
+                 "final": float(final[j]), "t_v": t_v.tolist() if k else t_v, "t_s": float(t_s)}
                 for j in range(dof)]
     joint_goals = [Goals(continuity=continuity, rest=rest, no_overshoot=no_overshoot,
                          minimize=minimize, v_max=float(robot.v_max[j]),
@@ -196,77 +249,90 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
                          q_min=float(robot.q_min[j]), q_max=float(robot.q_max[j]))
                    for j in range(dof)]
 
-    def one(j, at_t_v, at_t_s, g):
-        p = {**problems[j], "t_v": at_t_v, "t_s": at_t_s}
+    def one(j, at_t_v, at_t_s, g, u):
+        p = {**problems[j], "t_v": at_t_v.tolist() if k else at_t_v, "t_s": at_t_s}
+        if u is not None:
+            p["time_unit"] = u
         return _constant(p, g) if _still(p) else design(p, g, **search)
+
+    def at(x):
+        """``(t_v, t_s, time_unit)`` at the slowest joint's scale ``x``: ``lambda`` (scaled), or
+        its ``t_s`` (a fixed unit)."""
+        return (t_v * x, float(t_s) * x, x) if scaled else (x * t_v / t_s, x, unit)
 
     slowest = None
     if minimize == "t_s":
-        first = [one(j, t_v, t_s, joint_goals[j]) for j in range(dof)]
+        first = [one(j, t_v, t_s, joint_goals[j], SCALE if scaled else unit) for j in range(dof)]
         moving = [j for j in range(dof) if not _still(problems[j])]
         slowest = max(moving, key=lambda j: first[j].best["t_s"]) if moving else 0
-        T = first[slowest].best["t_s"] if moving else float(t_s)
+        x = (first[slowest].best["time_unit" if scaled else "t_s"] if moving else
+             1.0 if scaled else float(t_s))
+        Tv, T, u = at(x)
         fixed = [replace(g, minimize="j_peak") for g in joint_goals]
-        joints = [first[j] if j == slowest else one(j, T * t_v / t_s, T, fixed[j])
-                  for j in range(dof)]
+        joints = [first[j] if j == slowest else one(j, Tv, T, fixed[j], u) for j in range(dof)]
         for _ in range(RETRIES):  # feasibility in t_s need not be monotone: stretch and retry
             if all(d.status == "optimal" for d in joints):
                 break
-            T *= STRETCH
-            joints = [one(j, T * t_v / t_s, T, fixed[j]) for j in range(dof)]
-        Tv = T * t_v / t_s
+            x *= STRETCH
+            Tv, T, u = at(x)
+            joints = [one(j, Tv, T, fixed[j], u) for j in range(dof)]
     else:
-        T, Tv = float(t_s), float(t_v)
-        joints = [one(j, Tv, T, joint_goals[j]) for j in range(dof)]
+        T, Tv, u = float(t_s), t_v, unit
+        joints = [one(j, Tv, T, joint_goals[j], u) for j in range(dof)]
     torque, count = "", 0
     if dynamic:
         cands = [objective] if objective in MOTION_OBJECTIVES else []
         fixed = [replace(g, minimize="j_peak" if minimize == "t_s" else minimize) for g in joint_goals]
-        joints, Tv, T, torque, count = _dynamic_stage(
-            robot, names, joints, Tv, T, objective, tau_max, fixed[0].minimize,
-            lambda at_t_v, at_t_s, j, o: one(j, at_t_v, at_t_s, replace(fixed[j], minimize=o)),
-            extra=CANDIDATE_OBJECTIVES if cands else ())
+        joints, Tv, T, u, torque, count = _dynamic_stage(
+            robot, names, joints, (Tv, T, u), objective, tau_max, fixed[0].minimize,
+            lambda at_t_v, at_t_s, at_u, j, o: one(j, at_t_v, at_t_s, replace(fixed[j], minimize=o),
+                                                   at_u),
+            extra=CANDIDATE_OBJECTIVES if cands else (), scaled=scaled)
     bad = [f"{names[j]}: {d.message or d.status}" for j, d in enumerate(joints)
            if d.status != "optimal"] + ([torque] if torque else [])
     out = MotionDesign(t_v=Tv, t_s=T, joints=joints, slowest=slowest,
                        status="infeasible" if bad else "optimal", message="; ".join(bad),
-                       tau_max=tau_max, candidates=count)
-    s, Q, dQ = joint_path([d.best for d in joints], Tv, T)
+                       tau_max=tau_max, candidates=count, time_unit=u)
+    s, Q, dQ = joint_path([d.best for d in joints], Tv, T, time_unit=u)
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
-    out.ruckig = ruckig_joints(*(np.asarray(waypoints[k], float) for k in ("q0", "via", "final")),
-                               robot.v_max, robot.a_max, robot.j_max)
+    out.ruckig = ruckig_joints(q0, via, final, robot.v_max, robot.a_max, robot.j_max)
     if robot.has_dynamics:
         motion_dynamics(out, robot, waypoints, path=(s, Q, dQ))
     return out
 
 
-def _dynamic_stage(robot, names, joints, t_v, t_s, objective, tau_max, first, redesign, extra=()):
-    """The dynamic goals' choice (module docstring): ``(joints, t_v, t_s, message, count)``,
-    ``message`` empty when ``tau_max`` holds (or is not a goal), ``count`` the motions measured.
+def _dynamic_stage(robot, names, joints, times, objective, tau_max, first, redesign, extra=(),
+                   scaled=False):
+    """The dynamic goals' choice (module docstring): ``(joints, t_v, t_s, time_unit, message,
+    count)``, ``message`` empty when ``tau_max`` holds (or is not a goal), ``count`` the motions
+    measured.
 
-    ``redesign(t_v, t_s, j, objective)`` designs joint ``j`` at those times for a kinematic
-    objective; ``first`` is the objective the given ``joints`` were designed for (again so after
-    a stretch), ``extra`` the other candidates' objectives."""
+    ``times`` is ``(t_v, t_s, time_unit)`` (unit None: 1); ``redesign(t_v, t_s, time_unit, j,
+    objective)`` designs joint ``j`` at those times for a kinematic objective; ``first`` is the
+    objective the given ``joints`` were designed for (again so after a stretch), ``extra`` the
+    other candidates' objectives; ``scaled``: a stretch scales the unit with the times."""
+    t_v, t_s, unit = times
     arm = arm_model(robot.urdf, robot.joint_names)
     limit = TAU_MARGIN * np.asarray(robot.tau_max, float) if tau_max == "robot" else None
     count = 0
     for attempt in range(RETRIES + 1):
         if attempt:
-            joints = [redesign(t_v, t_s, j, first) for j in range(len(joints))]
+            joints = [redesign(t_v, t_s, unit, j, first) for j in range(len(joints))]
         cands = [_distinct([d] + [c for o in extra if o != first
-                                  for c in [redesign(t_v, t_s, j, o)] if c.status == "optimal"])
+                                  for c in [redesign(t_v, t_s, unit, j, o)] if c.status == "optimal"])
                  for j, d in enumerate(joints)]
-        choice, summary, t, P, n = choose_dynamic(arm, robot, cands, t_v, t_s, objective, limit)
+        choice, summary, t, P, n = choose_dynamic(arm, robot, cands, t_v, t_s, objective, limit,
+                                                  time_unit=unit)
         count += n
         joints = [cands[j][k] for j, k in enumerate(choice)]
         if limit is None or np.all(summary.joints["tau_peak"] <= limit):
-            return joints, t_v, t_s, "", count
+            return joints, t_v, t_s, unit, "", count
         g = gravity(arm, P[0])
         g_peak = np.max(np.abs(g), axis=1)
         if np.any(g_peak >= limit):
             j = int(np.argmax(g_peak / limit))
-            return joints, t_v, t_s, (
+            return joints, t_v, t_s, unit, (
                 f"tau_max = robot: gravity alone needs {g_peak[j]:.4g} N m at {names[j]} on the "
                 f"designed path, above {TAU_MARGIN:g} tau_max = {limit[j]:.4g} N m"), count
         r, L = summary.tau - g, limit[:, None]  # g + r / s^2 within [-L, L] at every sample
@@ -274,8 +340,9 @@ def _dynamic_stage(robot, names, joints, t_v, t_s, objective, tau_max, first, re
         if attempt < RETRIES:
             stretch = min(max(stretch, STRETCH), STRETCH_TORQUE)
             t_v, t_s = t_v * stretch, t_s * stretch
+            unit = unit * stretch if scaled else unit  # scaled: the model times stay
     j = int(np.argmax(summary.joints["tau_peak"] / limit))
-    return joints, t_v, t_s, (
+    return joints, t_v, t_s, unit, (
         f"tau_max = robot: {names[j]} peaks at {summary.joints['tau_peak'][j]:.4g} N m above "
         f"{TAU_MARGIN:g} tau_max = {limit[j]:.4g} N m after {RETRIES} stretches of t_s"), count
 
@@ -284,16 +351,19 @@ def _distinct(designs) -> list:
     """The designs with different shapes, in order (a still joint's are all the same)."""
     seen, out = set(), []
     for d in designs:
-        key = tuple(round(float(d.best[k]), 12) for k in ("n", "a", "n_v", "a_v"))
+        key = tuple(round(float(x), 12) for k in ("n", "a", "n_v", "a_v")
+                    for x in np.atleast_1d(d.best[k]))
         if key not in seen:
             seen.add(key)
             out.append(d)
     return out
 
 
-def choose_dynamic(arm, robot, candidates, t_v: float, t_s: float, objective: str, limit=None):
+def choose_dynamic(arm, robot, candidates, t_v: float, t_s: float, objective: str, limit=None,
+                   time_unit=None):
     """Choose one design per joint among ``candidates`` (per joint a list of Designs, the first
-    the default) by the motion's torques: ``(choice, summary, t, P, evaluations)``.
+    the default) by the motion's torques: ``(choice, summary, t, P, evaluations)``; every
+    candidate solved with ``time_unit`` (None: 1).
 
     Coordinate descent from the defaults: for each joint in turn, every candidate with the others
     held, kept when it lowers ``(violation, value)``: ``violation`` = max_i peak |tau_i| / limit_i
@@ -305,7 +375,7 @@ def choose_dynamic(arm, robot, candidates, t_v: float, t_s: float, objective: st
     """
     flat = [c.best for cands in candidates for c in cands]
     start = np.cumsum([0] + [len(c) for c in candidates])
-    t, P_all = homotopy_profiles(flat, t_v, t_s)
+    t, P_all = homotopy_profiles(flat, t_v, t_s, time_unit=time_unit)
     every = 1 if objective == "tau_rate_peak" else t.size  # dtau/dt only where it is the goal
     key_of = _DYNAMIC_VALUE.get(objective)
 
@@ -334,22 +404,23 @@ def choose_dynamic(arm, robot, candidates, t_v: float, t_s: float, objective: st
     return choice, summary, t, P, n
 
 
-def _joint_solutions(params, t_v: float, t_s: float):
-    """The model solved for every joint (dicts of :data:`INPUTS`) at the shared t_v, t_s."""
-    inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}
-    inputs["t_v"][:], inputs["t_s"][:] = t_v, t_s
-    return solve_batch(inputs)
+def _joint_solutions(params, t_v, t_s: float, time_unit=None):
+    """The model solved for every joint (dicts of :data:`INPUTS`) at the shared t_v, t_s
+    (``t_v``: one time, or ``k`` for ``k`` via poses) and ``time_unit`` (None: 1)."""
+    return solve_batch(joint_inputs(params, t_v, t_s, time_unit))
 
 
-def homotopy_reference(params, t_v: float, t_s: float):
+def homotopy_reference(params, t_v, t_s: float, time_unit=None):
     """``f(t, order)``: profiles (order + 1, dof, m) of a motion's joints at sorted times ``t``,
-    the right limit at t = t_v (what a controller applies from t_v on)."""
-    b = _joint_solutions(params, t_v, t_s)
+    the right limit at t = t_v (at every via time: what a controller applies from there on);
+    in seconds with ``time_unit``."""
+    b = _joint_solutions(params, t_v, t_s, time_unit)
     K = len(params)
+    first = float(np.atleast_1d(t_v)[0])
 
     def at(t, order=2):
         t = np.asarray(t, dtype=float)
-        cut = int(np.searchsorted(t, t_v, side="left"))
+        cut = int(np.searchsorted(t, first, side="left"))
         parts = [(side, tt) for side, tt in (("left", t[:cut]), ("right", t[cut:])) if tt.size]
         return np.concatenate([b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=order)
                                for side, tt in parts], axis=2)
@@ -357,12 +428,23 @@ def homotopy_reference(params, t_v: float, t_s: float):
     return at
 
 
-def homotopy_profiles(params, t_v: float, t_s: float, samples: int = DYNAMICS_SAMPLES):
+def _sides(t, t_v) -> list:
+    """``(side, times)`` pieces of the samples ``t`` with every via time twice: the left limit
+    at the end of a piece, the right limit at the start of the next."""
+    knots = np.atleast_1d(t_v)
+    sides = [("left", np.append(t[t < knots[0]], knots[0]))]
+    for lo, hi in zip(knots[:-1], knots[1:], strict=True):  # one via point: none
+        sides += [("right", np.insert(t[(t > lo) & (t < hi)], 0, lo)), ("left", np.array([hi]))]
+    return sides + [("right", np.insert(t[t > knots[-1]], 0, knots[-1]))]
+
+
+def homotopy_profiles(params, t_v, t_s: float, samples: int = DYNAMICS_SAMPLES, time_unit=None):
     """Times (m,) and profiles (4, dof, m) of a motion's joints from their model inputs (dicts
-    of :data:`INPUTS`), t_v sampled twice (left and right limits)."""
-    b = _joint_solutions(params, t_v, t_s)
+    of :data:`INPUTS`), every via time sampled twice (left and right limits); in seconds with
+    ``time_unit`` (None: 1)."""
+    b = _joint_solutions(params, t_v, t_s, time_unit)
     t = np.linspace(0.0, t_s, samples)
-    sides = [("left", np.append(t[t < t_v], t_v)), ("right", np.insert(t[t > t_v], 0, t_v))]
+    sides = _sides(t, t_v)
     K = len(params)
     P = np.concatenate([b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=3)
                         for side, tt in sides], axis=2)
@@ -376,14 +458,19 @@ def williams_profiles(waypoints, t_v: float, t_s: float, samples: int = DYNAMICS
     return t, williams_reference(waypoints, t_v, t_s)(t, order=3)
 
 
-def williams_reference(waypoints, t_v: float, t_s: float):
-    """``f(t, order)``: Williams' polynomial per joint at the shared t_v, t_s, (order + 1, dof, m)."""
-    c = williams_coefficients(*(np.asarray(waypoints[k], float) for k in ("q0", "via", "final")),
-                              t_v, t_s)
+def williams_reference(waypoints, t_v, t_s: float):
+    """``f(t, order)``: Williams' polynomial per joint at the shared t_v, t_s, (order + 1, dof, m);
+    through ``k`` via poses (``via`` (k, dof)) the degree 5 + k one."""
+    q0, via, final = (np.asarray(waypoints[k], float) for k in ("q0", "via", "final"))
+    if via.ndim == 2:
+        c, center = williams_through(q0, via.T, final, np.broadcast_to(t_v, via.T.shape), t_s)
+    else:
+        c, center = williams_coefficients(q0, via, final, t_v, t_s), np.zeros(q0.shape)
 
     def at(t, order=2):
         t = np.asarray(t, dtype=float)
-        return polynomial_profile(c, np.broadcast_to(t, (c.shape[0], t.size)))[: order + 1]
+        return polynomial_profile(c, np.broadcast_to(t, (c.shape[0], t.size)) - center[:, None]
+                                  )[: order + 1]
 
     return at
 
@@ -417,9 +504,11 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     except RobotError as e:
         m.dynamics_status = f"error: {one_line(e)}"
         return m
-    s, Q, dQ = path if path is not None else joint_path([d.best for d in m.joints], m.t_v, m.t_s)
+    s, Q, dQ = path if path is not None else joint_path([d.best for d in m.joints], m.t_v, m.t_s,
+                                                        time_unit=m.time_unit)
     m.toppra_torque = retime_torque_path(s, Q, dQ, robot.v_max, robot.a_max, arm, robot.tau_max)
-    trajectories = {"homotopy": homotopy_profiles([d.best for d in m.joints], m.t_v, m.t_s),
+    trajectories = {"homotopy": homotopy_profiles([d.best for d in m.joints], m.t_v, m.t_s,
+                                                  time_unit=m.time_unit),
                     "williams": williams_profiles(waypoints, m.t_v, m.t_s)}
     for name, r in (("toppra", m.toppra), ("toppra_torque", m.toppra_torque)):
         if r is not None and r._motion is not None and r.toppra_duration > 0:
@@ -434,7 +523,8 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     m.dynamics_status = "ok"
     m.dynamics_seconds = time.perf_counter() - t0
     if robot.has_control:
-        references = {"homotopy": (m.t_s, homotopy_reference([d.best for d in m.joints], m.t_v, m.t_s)),
+        references = {"homotopy": (m.t_s, homotopy_reference([d.best for d in m.joints], m.t_v, m.t_s,
+                                                             m.time_unit)),
                       "williams": (m.t_s, williams_reference(waypoints, m.t_v, m.t_s))}
         for name in ("toppra", "toppra_torque"):
             if name in trajectories:

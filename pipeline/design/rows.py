@@ -1,9 +1,13 @@
 """The rows a design study or a robot study adds to the results table.
 
 Each case of a design study is a problem: it becomes its reference row (the shapes given, if
-any), its best design and the points of its front, sharing ``problem_id``.  A robot study's
+any), its best design and the points of its front, sharing ``problem_id``.  A study of ``k`` via
+points (``[via_points]``) holds its via inputs in flat columns (``via_0 .. a_v_<k-1>``): the
+problem takes them as lists and its rows get the designed shapes there, rules per term.  A robot study's
 case is a motion: one row per joint (:func:`pipeline.design.motion.design_motion`).  The rows are
-then solved like any other case.
+then solved like any other case.  A design's ``time_unit`` (the case's, or with ``[design]
+time_unit = "scale"`` the scale found) is its rows' ``time_unit`` column, so the rows are solved,
+measured and recorded in seconds (docs/model.md "15.1 Designs at any time scale").
 """
 
 from __future__ import annotations
@@ -13,14 +17,16 @@ import json
 import numpy as np
 import pandas as pd
 
-from ..domain import INPUTS, SHAPES, WAYPOINTS
+from ..domain import INPUTS, SHAPES, VIA_INPUTS, WAYPOINTS
 from ..dynamics import JOINT_KEYS, SUMMARY_KEYS
 from ..errors import one_line
 from ..robots import load_robot
 from ..simulation import TRACK_JOINT_KEYS, TRACK_KEYS
 from .goals import Goals
 from .motion import DYNAMICS_METHODS, design_motion
+from .scale import SCALE
 from .search import design
+from .vias import column, gather, row_count
 
 __all__ = ["DESIGN_RESULTS", "DYNAMICS_RESULTS", "TRACKING_RESULTS", "ROBOT_RESULTS", "JOINT_SERIES",
            "expand_designs"]
@@ -78,15 +84,68 @@ _RULE_OF = {"continuity": {"C1": {"a_v": "c1"}, "C2": {"n_v": "c2", "a_v": "c2"}
             "rest": {"v": {"a": "rest"}, "va": {"n": "rest2", "a": "rest2"}}}
 
 
+def _time_unit(row):
+    """A case's design time unit: ``"scale"`` (``[design] time_unit``), its ``time_unit`` input
+    where it is not 1, else None (the article's seconds, the code path before the unit)."""
+    if row.get("design_time_unit", "none") == SCALE:
+        return SCALE
+    u = float(row.get("time_unit", 1.0))
+    return None if u == 1.0 else u
+
+
+def _problem(row) -> dict:
+    """The waypoints and times of a design study's case: the via inputs as lists of ``k`` for a
+    study with ``[via_points]``; its ``time_unit`` (:func:`_time_unit`) where there is one."""
+    k = row_count(row)
+    unit = _time_unit(row)
+    out = {key: row[key] for key in WAYPOINTS} if not k else {
+        key: [float(row[column(key, j)]) for j in range(k)] if key in VIA_INPUTS else row[key]
+        for key in WAYPOINTS}
+    return out if unit is None else {**out, "time_unit": unit}
+
+
+def _shapes_given(row) -> bool:
+    """Whether a case gives every shape (its reference design)."""
+    k = row_count(row)
+    keys = [key for key in SHAPES if not k or key not in VIA_INPUTS]
+    keys += [column(key, j) for key in ("n_v", "a_v") for j in range(k)]
+    return all(np.isfinite(float(row[key])) for key in keys)
+
+
+def _rules(d, k: int) -> dict:
+    """The ``*_rule`` columns of a design's levels; with ``k`` via points in flat columns (a
+    study with ``[via_points]``) the via terms' rules joined by ",", as a case states them."""
+    out = dict.fromkeys((f"{key}_rule" for key in SHAPES), "")
+    for key, rule in _RULE_OF["rest"].get(d.goals.rest, {}).items():
+        out[f"{key}_rule"] = rule
+    classes = d.goals.continuity
+    if not k:
+        for key, rule in _RULE_OF["continuity"].get(classes, {}).items():
+            out[f"{key}_rule"] = rule
+        return out
+    classes = classes if isinstance(classes, tuple) else (classes,) * k
+    for key in ("n_v", "a_v"):
+        per = [_RULE_OF["continuity"].get(c, {}).get(key, "") for c in classes]
+        out[f"{key}_rule"] = ",".join(per) if any(per) else ""
+    return out
+
+
 def _designed_row(row, case_id, role, params, d, index=None, **extra) -> dict:
-    """One output row of a design: the problem's columns with the designed inputs."""
+    """One output row of a design: the problem's columns with the designed inputs (in the flat
+    via columns for a study of ``k`` via points)."""
     out = dict(row)
-    out.update({k: float(params[k]) for k in INPUTS if k in params})
-    for k in SHAPES:
-        out[f"{k}_rule"] = ""
-    for key, level in (("continuity", d.goals.continuity), ("rest", d.goals.rest)):
-        for k, rule in _RULE_OF[key].get(level, {}).items():
-            out[f"{k}_rule"] = rule
+    k = row_count(row)
+    for key in INPUTS:
+        if key not in params:
+            continue
+        if k and key in VIA_INPUTS:
+            values = np.atleast_1d(np.asarray(params[key], float))
+            out.update({column(key, j): float(values[j]) for j in range(k)})
+        else:
+            out[key] = float(params[key])
+    if "time_unit" in params:  # the design's unit: its rows are solved in seconds with it
+        out["time_unit"] = float(params["time_unit"])
+    out.update(_rules(d, k))
     objective = ",".join(d.goals.objectives)
     out.update(case_id=case_id, problem_id=row["case_id"], role=role, front_index=index,
                design_status=d.status, design_message=d.message, design_objective=objective,
@@ -98,19 +157,20 @@ def _designed_row(row, case_id, role, params, d, index=None, **extra) -> dict:
 def _problem_rows(row) -> list[dict]:
     """Reference (the shapes given, if any), best design and front of one design problem."""
     goals = _goals_of(row)
-    d = design({k: row[k] for k in WAYPOINTS}, goals,
-               front_size=int(row["design_front_size"]), **_search_options(row))
+    d = design(_problem(row), goals, front_size=int(row["design_front_size"]),
+               **_search_options(row))
     cid = row["case_id"]
     rows = []
-    if all(np.isfinite(float(row[k])) for k in SHAPES):
+    if _shapes_given(row):
         ref = dict(row)
         ref.update(problem_id=cid, role="reference", case_id=f"{cid}-ref",
                    design_objective=",".join(goals.objectives))
         rows.append(ref)
     rows.append(_designed_row(row, f"{cid}-design", "design", d.best, d))
     if d.front is not None:
-        for k, params in enumerate(d.front.to_dict("records")):
-            r = _designed_row(row, f"{cid}-f{k:03d}", "front", params, d, index=k)
+        k = row_count(row)
+        for i, params in enumerate(d.front.to_dict("records")):
+            r = _designed_row(row, f"{cid}-f{i:03d}", "front", gather(params, k), d, index=i)
             r["design_value"] = params[goals.objectives[0]]
             rows.append(r)
     return rows
@@ -154,12 +214,15 @@ def _joint_series(m, j) -> dict:
 
 
 def _motion_rows(row) -> list[dict]:
-    """One row per joint of a robot study's motion (:func:`pipeline.design.motion.design_motion`)."""
+    """One row per joint of a robot study's motion (:func:`pipeline.design.motion.design_motion`);
+    ``joints["via"]`` is one pose, or a list of ``k`` poses with ``[via_points] t_v``."""
     robot = load_robot(row["robot"])
     joints = json.loads(row["joints"])
     goals = _shared_goals(row)  # the limits: the robot's, per joint
-    m = design_motion(joints, float(row["t_v"]), float(row["t_s"]), robot, **goals,
-                      tau_max=str(row.get("design_tau_max", "none")), **_search_options(row))
+    t_v = _problem(row)["t_v"]  # k via poses: their times, in the flat columns t_v_0 ..
+    m = design_motion(joints, t_v if row_count(row) else float(t_v), float(row["t_s"]), robot, **goals,
+                      tau_max=str(row.get("design_tau_max", "none")), time_unit=_time_unit(row),
+                      **_search_options(row))
     tp = m.toppra
     motion = {"slowest_joint": robot.joint_names[m.slowest] if m.slowest is not None else "",
               "robot_toppra_duration": tp.duration, "robot_toppra_status": tp.status,

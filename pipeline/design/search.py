@@ -18,7 +18,9 @@ from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one,
 from .front import pareto_front
 from .goals import Goals
 from .result import Design, violation_message
+from .scale import SCALE, at_scale, shortest_scale, unlimited
 from .space import check_search, prepare
+from .vias import row
 
 __all__ = ["design"]
 
@@ -28,11 +30,16 @@ _AHEAD = 4
 
 def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
            generations: int = 100, polish: bool = True, front_size: int = 100) -> Design:
-    """Shape parameters for ``problem`` (``q0, via, final, t_v, t_s``) meeting ``goals``.
+    """Shape parameters for ``problem`` (``q0, via, final, t_v, t_s``) meeting ``goals``;
+    ``via`` and ``t_v`` may be sequences of ``k`` via points (every term's shape is searched,
+    the continuity goal holds at every via time; ``best`` then has lists for the via inputs).
 
     One objective: differential evolution over the free coordinates (``population`` times
     their number per generation, at most ``generations``), then a local polish
-    (:func:`_polish`, derivative-free and vectorized).
+    (:func:`_polish`, derivative-free and vectorized).  ``problem["time_unit"]``: a number (the
+    model in ``t / time_unit``), or ``"scale"`` with ``minimize = "t_s"``: the shapes at the
+    problem's (model) times minimising the closed-form ``lambda*``, ``best`` at that scale
+    (:mod:`pipeline.design.scale`).
     A front (``goals.pareto``): :func:`pipeline.design.front.pareto_front` with ``front_size``
     points.
 
@@ -49,12 +56,14 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     t0 = time.perf_counter()
     decode, notes, searched, names, bounds = prepare(problem, goals)
     objective = goals.minimize
+    scaled = problem.get("time_unit") == SCALE
+    measured = unlimited(goals) if scaled else goals  # scaled: the limits hold at lambda*
     count = [0]
 
     def run(X):
         count[0] += X.shape[0]
-        values, G = evaluate(decode(X), goals, margin=SEARCH_MARGIN)
-        f = values[objective]
+        values, G = evaluate(decode(X), measured, margin=SEARCH_MARGIN)
+        f = shortest_scale(values, goals) if scaled else values[objective]
         return np.where(np.isfinite(f), f, np.inf), G
 
     if not names:
@@ -82,7 +91,11 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
         f0, G0 = run(x_best[None, :])
         if polish and violation(G0)[0] == 0 and np.isfinite(f0[0]):
             x_best = _polish(run, x_best, f0[0], np.array(bounds, float).T, seed)
-    best = {k: float(v[0]) for k, v in decode(x_best[None, :]).items()}
+    best = row(decode(x_best[None, :]), 0)
+    if scaled:  # lambda* of the full-sampling peaks: the binding limit holds to rounding
+        lam = float(shortest_scale(evaluate_one(best, measured)[0], goals))
+        best = at_scale(best, lam if np.isfinite(lam) and lam > 0 else 1.0)
+        count[0] += 1
     values, G = evaluate_one(best, goals)
     count[0] += 1
     feasible = violation(G[None, :])[0] <= 0 and not notes

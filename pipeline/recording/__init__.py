@@ -12,8 +12,8 @@ Modules:
   colours, info text;
 - :mod:`.batches`: the column batches (k series of one entity) written, read back and cut;
 - :mod:`.signals`: a robot joint's torques, their limits and tracking errors, thinned;
-- :mod:`.write`: :func:`write_chunk_recording`, the inputs checked (:func:`recording_problem`),
-  then logged in column batches;
+- :mod:`.write`: :func:`write_chunk_recording`, the inputs checked once (:func:`recordable_cases`,
+  :func:`recording_problem`), then logged in column batches;
 - :mod:`.streams`: the one Rerun stream per process and thread, switched from file to file;
 - :mod:`.blueprint`: the viewer's default layout;
 - :mod:`.read`: the files read back with Rerun's reader;
@@ -37,6 +37,7 @@ from .entities import (
     SIGNAL_UNITS,
     SIGNALS,
     TRACE_QUANTITIES,
+    WAYPOINTS,
     CaseRecording,
     case_shades,
     info_entity,
@@ -51,7 +52,7 @@ from .executable import merge_recordings, rerun_cli, verify
 from .extract import extract_cases
 from .read import case_entity_filters, read_batches, read_info, read_recording, recording_ids
 from .viewer import open_viewer, viewer_command, web_viewer_url
-from .write import MAX_TIME, recording_problem, write_chunk_recording
+from .write import MAX_TIME, recordable_cases, recording_problem, write_chunk_recording
 
 __all__ = [
     "APP_ID",
@@ -63,11 +64,13 @@ __all__ = [
     "METHOD_COLORS",
     "ROBOT_COLORS",
     "TRACE_QUANTITIES",
+    "WAYPOINTS",
     "SHADE_RANGE",
     "CaseRecording",
     "RecordingError",
     "MAX_TIME",
     "recording_problem",
+    "recordable_cases",
     "write_chunk_recording",
     "default_blueprint",
     "read_recording",

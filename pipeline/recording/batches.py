@@ -5,7 +5,7 @@ column of its rows and an ``(rows, k)`` array, column ``j`` the series of case `
 on rows ``first[j] : first[j] + count[j]`` (NaN elsewhere: traces of different lengths share a
 batch).  An :class:`InfoBatch` holds a file's info texts.  The writer makes them from cases
 (:func:`profile_batches`, :func:`signal_batches`, :func:`trace_batches`,
-:func:`info_batch`), the reader rebuilds them
+:func:`waypoint_batches`, :func:`info_batch`), the reader rebuilds them
 from a file, and :func:`subset` keeps some cases of one, so that a subset file has the same
 layout as a run's files.
 
@@ -26,6 +26,7 @@ import numpy as np
 from .entities import (
     DERIVATIVES,
     TRACE_METHOD,
+    WAYPOINTS,
     CaseRecording,
     case_shades,
     info_cells,
@@ -37,8 +38,8 @@ from .entities import (
     trace_entity,
 )
 
-__all__ = ["Batch", "InfoBatch", "profile_batches", "signal_batches", "trace_batches", "info_batch", "subset",
-           "subset_info", "float32_values"]
+__all__ = ["Batch", "InfoBatch", "profile_batches", "signal_batches", "trace_batches",
+           "waypoint_batches", "info_batch", "subset", "subset_info", "float32_values"]
 
 #: Traces whose lengths are within this factor share a batch (bounds the NaN padding).
 _TRACE_LENGTH_FACTOR = 2
@@ -50,8 +51,9 @@ class Batch:
 
     Attributes
     ----------
-    kind : {"profile", "trace"}
-        On timeline ``time`` (profiles and a robot's signals) or ``iteration`` (traces).
+    kind : {"profile", "waypoints", "trace"}
+        On timeline ``time`` (profiles, a robot's signals and the waypoints, drawn as points) or
+        ``iteration`` (traces).
     quantity : str
         A derivative or a signal (profiles), or a trace quantity.
     method : str
@@ -85,11 +87,11 @@ class Batch:
 
     @property
     def timeline(self) -> str:
-        return "time" if self.kind == "profile" else "iteration"
+        return "iteration" if self.kind == "trace" else "time"
 
     @property
     def entity(self) -> str:
-        if self.kind == "profile":
+        if self.kind != "trace":
             return profile_entity(self.quantity, self.method, self.key)
         return trace_entity(self.quantity, self.key)
 
@@ -229,6 +231,26 @@ def trace_batches(cases: Sequence[CaseRecording], traces: Sequence[dict | None])
             named = names if split_quantity(quantity)[1] is None else [f"{n} ({quantity})" for n in names]
             out.append(Batch("trace", quantity, TRACE_METHOD, ids[0], index, values, ids, named,
                              colors, first, count))
+    return out
+
+
+def waypoint_batches(cases: Sequence[CaseRecording],
+                     waypoints: Sequence[tuple[np.ndarray, np.ndarray] | None]) -> list[Batch]:
+    """One batch of the cases' waypoints (:data:`WAYPOINTS`, quantity ``position``) per set of
+    waypoint times, float64 (a waypoint is an exact input, and there are few).
+
+    ``waypoints[j]`` is case ``j``'s checked ``(t, q)`` or None.
+    """
+    shades = _shades(cases)
+    items = [(WAYPOINTS, j, *wp) for j, wp in enumerate(waypoints) if wp is not None]
+    out = []
+    for _, (index, cols) in _group_by_times(items).items():
+        members = [j for j, _ in cols]
+        ids, names, colors = _series_of(cases, shades, WAYPOINTS, members)
+        k = len(members)
+        out.append(Batch("waypoints", "position", WAYPOINTS, ids[0], index,
+                         np.stack([q for _, q in cols], axis=1), ids, names, colors,
+                         np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
     return out
 
 

@@ -44,7 +44,8 @@ def default_blueprint(tab: str = "profiles", *, robot: bool = False) -> rrb.Blue
     Tab "profiles" (timeline ``time``): a 2×2 grid of time-series views, one per derivative
     (``/position/**``, ``/velocity/**``, ``/acceleration/**``, ``/jerk/**``: all cases, all
     methods; a series per case named ``<method> <series>``, in a shade of its method's
-    colour), and a text-log view of the cases (one line per case, its series first).
+    colour; in the position view each case's waypoints as points, ``waypoints <series>``), and a
+    text-log view of the cases (one line per case, its series first).
     Tab "convergence" (timeline ``iteration``): one view per trace quantity (``S_v``, ``zeta``,
     ``zeta_v``, ``residual``, ``log10 |residual|``) and the same case list.
 

@@ -9,6 +9,9 @@ quantity comes first::
     /velocity/<method>/<batch>        per case of the batch; static SeriesLines (a name and a
     /acceleration/<method>/<batch>    colour per series) and AnyValues ``case_id`` (the series'
     /jerk/<method>/<batch>            cases, in order)
+    /position/waypoints/<batch>       the cases' waypoints (q0 at 0, theta_j at every t_j, S_f at
+                                      t_s) as points (static SeriesPoints), float64; in the
+                                      position view with the profiles (:data:`WAYPOINTS`)
     /torque/<method>/<batch>          robot studies (:data:`SIGNALS`): joint torques (N m) and
     /tracking_error/<method>/<batch>  the simulated arm's tracking errors (rad) on timeline
                                       "time", a series per joint case; methods the motion's
@@ -54,7 +57,8 @@ from ..baselines import registry
 
 __all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", "METHODS",
            "METHOD_COLORS", "ROBOT_COLORS", "TRACE_QUANTITIES", "TRACE_COLUMNS",
-           "TRACE_METHOD", "SHADE_RANGE", "trace_columns", "trace_quantities", "trace_via_count",
+           "TRACE_METHOD", "WAYPOINTS", "SHADE_RANGE", "trace_columns", "trace_quantities",
+           "trace_via_count",
            "split_quantity", "CaseRecording", "path_part", "unescape_part",
            "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
            "case_shades", "series_color", "series_text", "series_name", "info_cells", "info_line"]
@@ -80,6 +84,10 @@ METHODS = tuple(name for name, m in registry.METHODS.items() if m.profile)
 
 METHOD_COLORS: dict[str, tuple[int, int, int]] = {name: registry.color(name) for name in METHODS}
 """One hue per method: every series of the method is a shade of it (:func:`series_color`)."""
+
+WAYPOINTS = "waypoints"
+"""The "method" of a case's waypoints, drawn as points under ``/position``: black, each case's
+points in its shade (dark to mid grey), as the report's black dots."""
 
 ROBOT_COLORS: dict[str, tuple[int, int, int]] = {
     "toppra": registry.color("toppra_path"), "toppra_torque": (188, 189, 34),
@@ -166,6 +174,9 @@ class CaseRecording:
     signals : dict[str, dict[str, tuple[numpy.ndarray, numpy.ndarray]]]
         A robot joint's series (:data:`SIGNALS`): quantity to method to ``(t, y)``, both of shape
         ``(M,)`` (:mod:`.signals` makes them from a motion's trajectories).
+    waypoints : tuple[numpy.ndarray, numpy.ndarray] or None
+        ``(t, q)`` of shape ``(m,)``: the positions the trajectory passes and their times
+        (``0, t_1 .. t_k, t_s``; ``m = k + 2``, 2 point to point), or None.
     """
 
     case_id: str
@@ -173,6 +184,7 @@ class CaseRecording:
     profiles: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     trace: pd.DataFrame | None = None
     signals: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
+    waypoints: tuple[np.ndarray, np.ndarray] | None = None
 
 
 # --------------------------------------------------------------------------------------------
@@ -255,7 +267,10 @@ def series_name(method: str, case_id: str, info: dict) -> str:
 
 
 def method_color(method: str) -> tuple[int, int, int]:
-    """The method's registry color; a stable palette color for a method not recorded there."""
+    """The method's registry color (the waypoints: black); a stable palette color for a
+    method not recorded there."""
+    if method == WAYPOINTS:
+        return (0, 0, 0)
     known = METHOD_COLORS.get(method) or ROBOT_COLORS.get(method)
     if known is not None:
         return known
@@ -265,9 +280,8 @@ def method_color(method: str) -> tuple[int, int, int]:
 def shade(color: tuple[int, int, int], s: float) -> tuple[int, int, int]:
     """``color`` darkened towards black (``s < 0``) or lightened towards white (``s > 0``) by
     the fraction ``|s|``."""
-    c = np.asarray(color, dtype=np.float64)
-    out = c * (1.0 + s) if s < 0 else c + (255.0 - c) * s
-    return tuple(int(v) for v in np.clip(np.rint(out), 0, 255))
+    out = [c * (1.0 + s) if s < 0 else c + (255.0 - c) * s for c in map(float, color)]
+    return tuple(min(255, max(0, round(v))) for v in out)  # round: half to even, as np.rint
 
 
 _GOLDEN = (np.sqrt(5.0) - 1.0) / 2.0
@@ -295,7 +309,7 @@ def series_color(method: str, s: float) -> tuple[int, int, int]:
 def _texts(value: object) -> tuple[str, str]:
     """A value as text on one line (the case list) and as a markdown table cell: floats at
     full precision (``repr``), in one pass for both."""
-    if isinstance(value, np.generic):
+    if type(value) is not float and isinstance(value, np.generic):
         value = value.item()
     if type(value) is float or type(value) is int or type(value) is bool:
         text = repr(value)

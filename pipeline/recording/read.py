@@ -15,7 +15,7 @@ from rerun.chunk import LazyStore, RrdReader
 
 from ..errors import RecordingError
 from .batches import Batch, InfoBatch
-from .entities import DERIVATIVES, SIGNALS, TRACE_METHOD, split_entity
+from .entities import DERIVATIVES, SIGNALS, TRACE_METHOD, WAYPOINTS, split_entity
 
 __all__ = ["Paths", "rrd_files", "rrd_reader", "open_store", "read_batches", "read_recording",
            "read_info", "recording_ids", "case_entity_filters"]
@@ -150,18 +150,20 @@ def _series_batch(entity: str, fields: dict, parts: list) -> Batch:
     values = np.concatenate(value_parts) if value_parts else np.zeros((0, k))
     order = np.argsort(index, kind="stable")
     index, values = index[order], values[order]
-    names = fields["SeriesLines:names"].to_pylist() if "SeriesLines:names" in fields else [""] * k
-    rgba = (fields["SeriesLines:colors"].to_numpy(zero_copy_only=False).astype(np.uint32)
-            if "SeriesLines:colors" in fields else np.zeros(k, np.uint32))
-    colors = np.stack([(rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255], axis=1)
     p = split_entity(entity)
+    style = "SeriesPoints" if p[0] != "convergence" and p[1] == WAYPOINTS else "SeriesLines"
+    names = fields[f"{style}:names"].to_pylist() if f"{style}:names" in fields else [""] * k
+    rgba = (fields[f"{style}:colors"].to_numpy(zero_copy_only=False).astype(np.uint32)
+            if f"{style}:colors" in fields else np.zeros(k, np.uint32))
+    colors = np.stack([(rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255], axis=1)
     if p[0] == "convergence":
         quantity = p[1] if len(p) == 3 else f"{p[1]}[{p[3]}]"  # via point p[3]'s series
         kind, method, key = "trace", TRACE_METHOD, p[2]
         first = fields["first"].to_numpy(zero_copy_only=False).astype(np.int64)
         count = fields["count"].to_numpy(zero_copy_only=False).astype(np.int64)
     else:
-        kind, quantity, method, key = "profile", p[0], p[1], p[2]
+        kind = "waypoints" if style == "SeriesPoints" else "profile"
+        quantity, method, key = p[0], p[1], p[2]
         first, count = np.zeros(k, np.int64), np.full(k, index.size, np.int64)
     return Batch(kind, quantity, method, key, index, values, case_ids, names,
                  colors.astype(np.uint8), first, count)
@@ -234,7 +236,8 @@ def read_recording(paths: Paths) -> pd.DataFrame:
     -------
     pandas.DataFrame
         Columns ``entity`` (the batch entity holding the series), ``quantity`` (a derivative,
-        a robot's signal or a trace quantity), ``method``, ``case_id``, ``timeline`` (``"time"`` or
+        a robot's signal or a trace quantity), ``method`` (``"waypoints"`` for the waypoints,
+        quantity ``position``), ``case_id``, ``timeline`` (``"time"`` or
         ``"iteration"``), ``index`` (int64: nanoseconds on ``time``, iteration number on
         ``iteration``) and ``value`` (float64, NaN where a non-finite value was logged), sorted
         by case, method, quantity and index.

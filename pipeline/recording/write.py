@@ -18,11 +18,28 @@ import numpy as np
 import pandas as pd
 import rerun as rr
 
-from .batches import Batch, InfoBatch, info_batch, profile_batches, signal_batches, trace_batches
-from .entities import DERIVATIVES, SIGNALS, CaseRecording, path_part, trace_columns, trace_via_count
+from .batches import (
+    Batch,
+    InfoBatch,
+    info_batch,
+    profile_batches,
+    signal_batches,
+    trace_batches,
+    waypoint_batches,
+)
+from .entities import (
+    DERIVATIVES,
+    SIGNALS,
+    WAYPOINTS,
+    CaseRecording,
+    path_part,
+    trace_columns,
+    trace_via_count,
+)
 from .streams import write_rrd
 
-__all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording", "send_batches", "has_signals"]
+__all__ = ["MAX_TIME", "recording_problem", "recordable_cases", "write_chunk_recording", "send_batches",
+           "has_signals"]
 
 #: Largest |t| (seconds) a recording holds: Rerun stores times as int64 nanoseconds (2**63 ns is
 #: 9.223e9 s; measured with rerun-sdk 0.41: 9.2234e9 s is written, 9.3e9 s makes the whole file fail
@@ -30,6 +47,8 @@ __all__ = ["MAX_TIME", "recording_problem", "write_chunk_recording", "send_batch
 MAX_TIME = 9.2e9
 #: Largest |iteration| on the sequence timeline (int64, with room to spare).
 _MAX_ITERATION = 2**62
+#: Marker radius of the waypoints in the viewer (ui points).
+_WAYPOINT_SIZE = 4.0
 
 
 def write_chunk_recording(
@@ -38,6 +57,7 @@ def write_chunk_recording(
     cases: Sequence[CaseRecording],
     *,
     blueprint: bool = True,
+    checked: Sequence[tuple] | None = None,
 ) -> Path:
     """Write one chunk's cases to a complete ``.rrd`` file, atomically.
 
@@ -57,6 +77,8 @@ def write_chunk_recording(
     blueprint : bool, optional
         Embed :func:`default_blueprint` as the default blueprint (default True); with its robot
         tabs when a case has signals (:attr:`CaseRecording.signals`).
+    checked : sequence, optional
+        The cases' checked contents from :func:`recordable_cases` (they are not checked again).
 
     Returns
     -------
@@ -69,15 +91,16 @@ def write_chunk_recording(
         On a malformed case (shapes, duplicate ids, trace columns); nothing is written then.
     """
     cases = list(cases)
-    checked = [_checked_case(case) for case in cases]
+    checked = [_checked_case(case) for case in cases] if checked is None else list(checked)
     seen: set[str] = set()
     for case in cases:
         if case.case_id in seen:
             raise ValueError(f"duplicate case_id {case.case_id!r}")
         seen.add(case.case_id)
-    batches = profile_batches(cases, [p for p, _, _ in checked])
-    batches += signal_batches(cases, [s for _, _, s in checked])
-    batches += trace_batches(cases, [t for _, t, _ in checked])
+    batches = profile_batches(cases, [p for p, _, _, _ in checked])
+    batches += waypoint_batches(cases, [w for _, _, _, w in checked])
+    batches += signal_batches(cases, [s for _, _, s, _ in checked])
+    batches += trace_batches(cases, [t for _, t, _, _ in checked])
     info = info_batch(cases)
     return write_rrd(path, recording_id, blueprint,
                      lambda rec: send_batches(rec, batches, [info] if info else []),
@@ -91,15 +114,18 @@ def has_signals(batches: Sequence[Batch]) -> bool:
 
 def send_batches(rec: rr.RecordingStream, batches: Sequence[Batch], infos: Sequence[InfoBatch]) -> None:
     """Log column batches and info batches to ``rec``: per entity one static chunk (series
-    names, colours, cases) and one chunk of samples."""
+    names, colours, cases; the waypoints as points, the other series as lines) and one chunk
+    of samples."""
     for b in batches:
         meta = {"case_id": b.case_ids}
         if b.kind == "trace":
             meta.update(first=b.first, count=b.count)
-        rec.log(b.entity, rr.SeriesLines(colors=b.colors, names=b.names), rr.AnyValues(**meta),
-                static=True, strict=True)
-        index = (rr.TimeColumn("time", duration=b.index.astype("timedelta64[ns]"))
-                 if b.kind == "profile" else rr.TimeColumn("iteration", sequence=b.index))
+        style = (rr.SeriesPoints(colors=b.colors, names=b.names, markers="circle",
+                                 marker_sizes=np.full(len(b.names), _WAYPOINT_SIZE))
+                 if b.kind == "waypoints" else rr.SeriesLines(colors=b.colors, names=b.names))
+        rec.log(b.entity, style, rr.AnyValues(**meta), static=True, strict=True)
+        index = (rr.TimeColumn("iteration", sequence=b.index) if b.kind == "trace"
+                 else rr.TimeColumn("time", duration=b.index.astype("timedelta64[ns]")))
         rr.send_columns(b.entity, indexes=[index], columns=rr.Scalars.columns(scalars=b.values),
                         recording=rec, strict=True)
     for info in infos:
@@ -113,6 +139,21 @@ def send_batches(rec: rr.RecordingStream, batches: Sequence[Batch], infos: Seque
                         columns=rr.TextLog.columns(text=info.lines), recording=rec, strict=True)
 
 
+def recordable_cases(cases: Sequence[CaseRecording]) -> tuple[list, list, dict[str, str]]:
+    """``(cases, checked, problems)``: the cases :func:`write_chunk_recording` takes, their
+    checked contents (its ``checked``), and why each other case is refused (one line by case
+    id): every case checked once."""
+    kept, checked, problems = [], [], {}
+    for case in cases:
+        try:
+            checked.append(_checked_case(case))
+        except (TypeError, ValueError) as err:
+            problems[str(getattr(case, "case_id", "?"))] = str(err)
+            continue
+        kept.append(case)
+    return kept, checked, problems
+
+
 def recording_problem(case: CaseRecording) -> str | None:
     """Why :func:`write_chunk_recording` would refuse ``case`` (one line), or None if it is
     recordable: the same checks, without writing anything."""
@@ -123,9 +164,9 @@ def recording_problem(case: CaseRecording) -> str | None:
     return None
 
 
-def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict]:
-    """The case's profiles ``{method: (t, Y)}``, trace columns and signals ``{quantity:
-    {method: (t, y)}}``, checked and converted."""
+def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict, tuple | None]:
+    """The case's profiles ``{method: (t, Y)}``, trace columns, signals ``{quantity:
+    {method: (t, y)}}`` and waypoints ``(t, q)``, checked and converted."""
     if not isinstance(case, CaseRecording):
         raise TypeError(f"cases must be CaseRecording objects, got {type(case).__name__}")
     path_part(case.case_id, "case_id")
@@ -146,7 +187,14 @@ def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict]:
                 raise ValueError(f"case {case.case_id!r}, method {method!r}, {quantity}: y must "
                                  f"have shape ({t.size},), got {y.shape}")
             signals.setdefault(quantity, {})[method] = (t, y[0])
-    return profiles, trace, signals
+    waypoints = None
+    if case.waypoints is not None:
+        t, q = _checked_profile(case.case_id, WAYPOINTS, case.waypoints)
+        if q.shape[0] != 1 or not np.isfinite(q).all():
+            raise ValueError(f"case {case.case_id!r}, waypoints: q must be {t.size} finite "
+                             f"positions, got shape {q.shape}")
+        waypoints = (t, q[0])
+    return profiles, trace, signals, waypoints
 
 
 # --------------------------------------------------------------------------------------------

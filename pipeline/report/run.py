@@ -25,7 +25,8 @@ from ..study.series import plan_of, series_names
 from ..study.vias import components, via_count
 
 __all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "profile_inputs", "via_points", "fig_num",
-           "figure_cases", "varying_inputs", "case_columns", "view_cmd", "NAMING_COLUMNS"]
+           "figure_cases", "varying_inputs", "case_columns", "view_cmd", "NAMING_COLUMNS",
+           "rate_columns", "rates", "largest_rate"]
 
 OK_STATUS = ("exact", "converged")
 #: Columns :func:`pipeline.cases.case_profiles` needs.
@@ -46,6 +47,25 @@ def via_points(r: dict) -> list[tuple[float, float]]:
     pairs = ([(r[f"t_v_{j}"], r[f"via_{j}"]) for j in range(k)] if k
              else [(r.get("t_v", np.nan), r.get("via", np.nan))])
     return [(float(t), float(q)) for t, q in pairs if np.isfinite(q)]
+
+
+def rate_columns(df) -> list[str]:
+    """The columns of the contraction rates: ``r_0 .. r_<k-1>`` of a ``k > 1`` run (one per
+    via point, docs/model.md section 13), else ``r``."""
+    k = via_count(df.columns)
+    return [f"r_{j}" for j in range(k)] if k else ["r"]
+
+
+def rates(df: pd.DataFrame) -> np.ndarray:
+    """Every row's rates ``(N, k)`` (:func:`rate_columns`; ``k = 1`` for ``r``, NaN point to
+    point)."""
+    return np.stack([df[c].to_numpy(float) for c in rate_columns(df)], axis=1)
+
+
+def largest_rate(df: pd.DataFrame) -> np.ndarray:
+    """``max_j r_j`` of every row, the iteration's asymptotic rate (its spectral radius: it
+    converges iff below 1, docs/model.md section 13); ``r`` itself for one via point."""
+    return rates(df).max(axis=1)  # NaN where a rate is (point to point, a failed case)
 
 
 #: Columns besides the inputs that may name a case of a run without a ``series`` column.

@@ -1,7 +1,9 @@
 """``[design]``: the goals and search options of a design study, and each case's goal check.
 
 Values of :data:`~pipeline.study.schema.DESIGN_AXES` may be lists (axes); every combination's
-goals are checked with :func:`pipeline.design.goal_problems`.
+goals are checked with :func:`pipeline.design.goal_problems`.  ``time_unit = "scale"`` ties the
+model's time unit to the duration (docs/model.md "15.1 Designs at any time scale"): with
+``minimize = "t_s"`` only.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import math
 
 from ..design import CONTINUITY, OBJECTIVES, REST, goal_problems
 from ..design.goals import MOTION_OBJECTIVES, TAU_MAX, motion_goal_problems
+from ..design.scale import SCALE
 from ..design.space import SEARCH_MINIMA
 from ..robots import load_robot
 from .messages import _did_you_mean, _q, _table, _tname
@@ -20,6 +23,9 @@ from .values import _BAD, _integer, _positive, _scalar, _values
 _MINIMUM = {k: SEARCH_MINIMA[k] for k in ("front_size", "population", "generations", "seed")}
 _MAXIMUM = {"front_size": 100_000, "population": 100_000, "generations": 1_000_000,
             "seed": 2**63 - 1}
+#: Values of ``[design] time_unit``: "none" (the cases' own ``time_unit``, 1 unless given) or
+#: "scale" (the unit scales with the duration, minimize = "t_s").
+TIME_UNITS = ("none", SCALE)
 
 
 def _design_table(top, others, section, probs) -> dict | None:
@@ -30,7 +36,7 @@ def _design_table(top, others, section, probs) -> dict | None:
     if t is None:
         return None
     strings = {"continuity": CONTINUITY, "rest": REST, "minimize": (*OBJECTIVES, *MOTION_OBJECTIVES),
-               "tau_max": TAU_MAX}
+               "tau_max": TAU_MAX, "time_unit": TIME_UNITS}
     given = {}
     for k, x in t.items():
         path = f"design.{k}"
@@ -103,6 +109,10 @@ def _goal_problems(row, robot) -> list[tuple[str, str]]:
     minimize = row["design_minimize"]
     motion = motion_goal_problems(minimize, row.get("design_tau_max", "none"),
                                   _robot(robot["robot"]) if robot is not None else None)
+    if row.get("design_time_unit", "none") == SCALE and (minimize != "t_s" or row["design_pareto"]):
+        what = f"pareto = {row['design_pareto']!r}" if row["design_pareto"] else f"minimize = {minimize!r}"
+        motion.append(("time_unit", f"{SCALE!r} with {what}: the unit scales with the duration only "
+                                    'for minimize = "t_s" (the shortest motion)'))
     return motion + goal_problems(
         continuity=row["design_continuity"], rest=row["design_rest"],
         no_overshoot=bool(row["design_no_overshoot"]),

@@ -14,7 +14,7 @@ from functools import reduce
 import numpy as np
 
 from ..domain import INPUTS, VIA_INPUTS
-from .schema import DESIGN_COLUMNS, DESIGN_DEFAULTS, DESIGN_LATER, LIMIT_KEYS
+from .schema import DESIGN_COLUMNS, DESIGN_DEFAULTS, DESIGN_LATER, LIMIT_KEYS, TIME_UNIT
 from .vias import component, via_count
 
 __all__ = ["case_id"]
@@ -32,9 +32,18 @@ def _f(v):
 def _inputs_json(row) -> str:
     k = via_count(row)
     if k:  # k via points: the via inputs as lists of k
-        return _canon({key: ([_f(row[component(key, j)]) for j in range(k)] if key in VIA_INPUTS
+        text = _canon({key: ([_f(row[component(key, j)]) for j in range(k)] if key in VIA_INPUTS
                              else _f(row[key])) for key in INPUTS})
-    return _canon({k: _f(row[k]) for k in INPUTS})
+    else:
+        text = _canon({k: _f(row[k]) for k in INPUTS})
+    unit = row.get(TIME_UNIT, 1.0)
+    return text if unit == 1.0 else text[:-1] + _unit_json(unit) + "}"
+
+
+def _unit_json(unit) -> str:
+    """The time unit's part of the inputs' JSON: only where it is not 1, so that the ids of the
+    studies before it (every time in seconds) stay what they were."""
+    return f',"{TIME_UNIT}":' + _canon(_f(unit))
 
 
 def _others_json(row) -> str:
@@ -86,8 +95,16 @@ def _json_rows(columns: dict) -> np.ndarray:
 def _inputs_jsons(columns: dict) -> np.ndarray:
     """:func:`_inputs_json` of every row of the input columns (the same text)."""
     k = via_count(columns)
-    return _json_rows({key: [columns[component(key, j)] for j in range(k)] if k and key in VIA_INPUTS
+    text = _json_rows({key: [columns[component(key, j)] for j in range(k)] if k and key in VIA_INPUTS
                        else columns[key] for key in INPUTS})
+    unit = columns.get(TIME_UNIT)
+    if unit is None or (unit == 1.0).all():
+        return text
+    other = np.flatnonzero(unit != 1.0)
+    text = np.array(text, dtype=object)
+    text[other] = [t[:-1] + _unit_json(u) + "}" for t, u in
+                   zip(text[other].tolist(), unit[other].tolist(), strict=True)]
+    return text
 
 
 def _others_jsons(columns: dict) -> np.ndarray:
@@ -119,7 +136,8 @@ def case_id(row) -> str:
 
     The JSON (sorted keys, no spaces, NaN as null, -0.0 as 0.0, floats by shortest repr) is
     ``{"inputs": {q0, via, final, t_v, t_s, n, a, n_v, a_v}, "limits": {a_max, j_max, v_max},
-    "samples": int, "solver": {max_iter, method, s_v0, tol}}`` with the resolved values; labels,
+    "samples": int, "solver": {max_iter, method, s_v0, tol}}`` with the resolved values (the
+    inputs end with ``"time_unit"`` where it is not 1); labels,
     rule names and the study do not enter it.  With ``k`` via points (columns ``via_0`` ...,
     :mod:`.vias`) ``via, t_v, n_v, a_v`` are lists of ``k``.
 

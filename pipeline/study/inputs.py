@@ -3,7 +3,9 @@
 Every input combination is resolved (shape rules, :mod:`pipeline.shapes`) and checked against
 the model's domain, column-wise (:func:`pipeline.domain.in_domain`); the combinations that may
 hold a problem are worded one by one (:func:`pipeline.domain.domain_violations`) and the
-problems summarized to one line per key.
+problems summarized to one line per key.  ``time_unit`` (seconds per model time unit, 1 unless
+given) is an input like the others: the rules and the domain see ``t_v / time_unit``,
+``t_s / time_unit`` (docs/model.md, "15. Time scale").
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from ..domain import (
 )
 from .axes import _broadcast, _first_repeat, _held, _length, _lengths, _repeated
 from .messages import _SAFE, _join, _q, _show, _table, _tname
-from .schema import INPUT_KEYS, REQUIRED, RULE_ORDER
+from .schema import INPUT_KEYS, REQUIRED, RULE_ORDER, TIME_UNIT
 from .values import _label, _scalar, _values
 
 # rule -> (resolved keys, duration key, shape function, inputs named in messages)
@@ -41,6 +43,8 @@ def _input_parser(key, probs):
     point's column (``a_v_1``, :mod:`.vias`) takes its via input's rules."""
     if key == "label":
         return lambda x, p: _label(x, p, probs)
+    if key == TIME_UNIT:  # a number (> 0: checked with the domain, ranges too)
+        return lambda x, p: _scalar(x, p, probs)
     if key not in INPUTS:
         return lambda x, p: _scalar(x, p, probs, shapes.RULES.get(key.rsplit("_", 1)[0], ()))
     strings = (("none",) if key in VIA_INPUTS else ()) + shapes.RULES.get(key, ())
@@ -154,6 +158,8 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
     """
     stand_in = {k: v for k, v in (placeholders or {}).items() if k not in raw}
     vals = {k: raw.get(k, stand_in.get(k)) for k in INPUTS}
+    unit = raw.get(TIME_UNIT, 1.0)
+    scale = unit if isinstance(unit, float) and math.isfinite(unit) and unit > 0 else math.nan
     rules = dict.fromkeys(SHAPES, "")
     issues, failed, rule_errors, resolved = [], set(), [], []
     terms = [("n", "a")]
@@ -175,9 +181,9 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
             owner = b_key if wrong[0] == m_key else m_key
             issues.append((owner, f'rule "{rule}" needs {wrong[0]} = "{rule}" too '
                                   f"(got {wrong[0]} = {_show(vals[wrong[0]])})"))
-        elif all(vals[k] is not None for k in named):
+        elif all(vals[k] is not None for k in named) and not math.isnan(scale):
             try:
-                for k, v in zip(keys, func(vals), strict=True):
+                for k, v in zip(keys, func(_model(vals, t_key, scale)), strict=True):
                     vals[k], rules[k] = v, rule
                 resolved.append((rule, b_key, t_key, named))
             except DomainError as err:
@@ -192,18 +198,18 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
                 failed.add(k)
     errs = domain_violations(
         vals["q0"], vals["final"], vals["t_s"], vals["n"], vals["a"],
-        via=vals["via"], t_v=vals["t_v"], n_v=vals["n_v"], a_v=vals["a_v"],
+        via=vals["via"], t_v=vals["t_v"], n_v=vals["n_v"], a_v=vals["a_v"], time_unit=unit,
     )
-    margin = _in_margin(vals, resolved)
+    margin = _in_margin(vals, resolved, scale)
     errs = [e for e in errs if e.parameter not in failed and e.parameter not in margin]
     reported = {e.parameter for e in errs}
     for rule, keys, b_key, t_key, named, err in rule_errors:
         if err.parameter not in keys and err.parameter in reported:
             continue  # an input of the rule is itself outside the domain
         if err.parameter == b_key:
-            given = ", ".join(f"{k} = {vals[k]:g}" for k in named)
+            given = _given_times(vals, named, t_key, scale)
             msg = (f'rule "{rule}" gives {b_key} = {err.value:.6g} at or above the pole bound '
-                   f"{float(pole_bound(vals[t_key])):.6g} for {given}")
+                   f"{float(pole_bound(vals[t_key] / scale)):.6g} for {given}")
         else:
             msg = f'rule "{rule}" cannot be met: {err}'
         issues.append((keys[-1], msg))
@@ -213,15 +219,26 @@ def _resolve(raw: dict, placeholders=None) -> tuple[dict, dict, list]:
     return vals, rules, [(k, m) for k, m in issues if not (k in seen or seen.add(k))]
 
 
-def _in_margin(vals: dict, resolved: list) -> dict:
+def _model(vals: dict, t_key: str, scale: float) -> dict:
+    """The values a rule sees: its duration in the model's unit, ``t / time_unit``."""
+    return vals if scale == 1.0 else {**vals, t_key: vals[t_key] / scale}
+
+
+def _given_times(vals: dict, named, t_key: str, scale: float) -> str:
+    """``t_v = 0.6, n_v = 1.9`` (with a time unit: ``t_v / time_unit = 1.5``) for a message."""
+    return ", ".join(f"{k} / {TIME_UNIT} = {vals[k] / scale:g}" if k == t_key and scale != 1.0
+                     else f"{k} = {vals[k]:g}" for k in named)
+
+
+def _in_margin(vals: dict, resolved: list, scale: float = 1.0) -> dict:
     """``{shape: message}`` of the rules whose shape is below the pole bound but within its
     rounding margin (:data:`pipeline.domain.POLE_MARGIN`): the rule is met, the domain is not."""
     out = {}
     for rule, b_key, t_key, named in resolved:
-        b, T = vals[b_key], vals[t_key]
+        b, T = vals[b_key], vals[t_key] / scale
         bound, margin = float(pole_bound(T)), float(pole_margin(T))
         if bound - margin < b < bound:
-            given = ", ".join(f"{k} = {vals[k]:g}" for k in named)
+            given = _given_times(vals, named, t_key, scale)
             out[b_key] = (f'rule "{rule}" gives {b_key} = {b:.10g}, within the rounding margin '
                           f"{margin:.3g} of the pole bound {bound:.10g} for {given}")
     return out
@@ -243,6 +260,8 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
     num, code = {}, {}
     for k in INPUTS:
         num[k], code[k] = input_column(k, held, const, shape, n_in)
+    if TIME_UNIT in held or TIME_UNIT in const:  # else 1: the columns as before
+        num[TIME_UNIT] = input_column(TIME_UNIT, held, const, shape, n_in)[0]
     stand_in = [k for k in (placeholders or {}) if k not in const and k not in held]
     for k in stand_in:
         num[k][:], code[k][:] = placeholders[k], _NUM
@@ -254,7 +273,7 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
         num[k][:] = np.nan
     vias, via_rules = via_table(num, held, const, shape) if via_table is not None else ({}, {})
     # only the columns that vary can tell two cases apart
-    count, pair = _first_repeat([num[k] for k in INPUTS
+    count, pair = _first_repeat([num[k] for k in (*INPUTS, TIME_UNIT)
                                  if k in held or (k in rules and rules[k].any())]
                                 + [v for c, v in vias.items() if c in held or len(np.unique(v)) > 1])
     if count:
@@ -262,6 +281,7 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
     if probs:
         return {}
     out = dict(num)
+    out.setdefault(TIME_UNIT, np.ones(n_in))
     out.update({f"{k}_rule": (rules[k], _RULE_COLUMN) for k in RULE_ORDER})
     out.update(vias)
     for k, per in via_rules.items():  # k via points: the rule of every term, joined by ","
@@ -342,8 +362,11 @@ def _resolve_columns(num: dict, code: dict) -> tuple[dict, np.ndarray]:
 def _rule_values(rule: str, num: dict, go: np.ndarray, t_key: str, m_key: str) -> list:
     """The values a rule gives where ``go``, equal to those of :mod:`pipeline.shapes` to the last
     bit (they enter the case ids): logarithms and exponentials per distinct value (NaN where
-    the rule cannot be met; the domain check catches values at or above the pole bound)."""
-    T, t_inv = np.unique(num[t_key][go], return_inverse=True)
+    the rule cannot be met; the domain check catches values at or above the pole bound).  The
+    rule's duration is in the model's unit: ``t / time_unit`` (exact for a unit of 1)."""
+    with np.errstate(divide="ignore", invalid="ignore"):  # a bad unit: worded by the domain
+        T = num[t_key][go] if TIME_UNIT not in num else num[t_key][go] / num[TIME_UNIT][go]
+    T, t_inv = np.unique(T, return_inverse=True)
     if rule in ("c2", "rest2"):
         pairs = [_curvature(t) for t in T.tolist()]
         return [np.array([p[0] for p in pairs])[t_inv], np.array([p[1] for p in pairs])[t_inv]]

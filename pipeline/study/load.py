@@ -11,6 +11,7 @@ import math
 import tomllib
 from pathlib import Path
 
+from ..domain import VIA_INPUTS
 from ..errors import StudyError
 from .axes import _lengths, _split
 from .inputs import _check_required, _input_parser, _input_table, _placeholders, _zip_groups
@@ -24,7 +25,7 @@ from .schema import INPUT_KEYS, MAX_CASES, TOP_KEYS
 from .series import series_plan
 from .study import Study
 from .values import _scalar, _values
-from .vias import _check_zipped, _via_points, _via_table
+from .vias import _check_zipped, _via_points, _via_table, component
 
 __all__ = ["load_study", "parse_study"]
 
@@ -91,11 +92,14 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         raise fail()
     n_ot = math.prod(n for _, n in axes[len(in_axes):])
     vias = spec["vias"]
+    holders = _placeholders(spec)
     via_table = None if vias is None else (
         lambda num, held, const, shape: _via_table(num, held, const, shape, vias["k"],
-                                                   spec["origin"], n_ot, size, probs))
-    in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs,
-                           _placeholders(spec), via_table)
+                                                   spec["origin"], n_ot, size, probs, holders))
+    # with [via_points] the one-via inputs are unused: no stand-in via point for them
+    one_via = {k: v for k, v in holders.items() if k != "via" or vias is None}
+    in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs, one_via,
+                           via_table)
     ot_data = _other_table(ot_const, ot_axes, spec["samples"], size // n_ot, size, probs,
                            design=spec["design"] is not None, robot=spec["robot"])
     if probs:
@@ -144,7 +148,7 @@ def _structure(data, probs, base_dir=None) -> dict:
             "groups": _zip_groups(top, entries, origin, probs, () if vias is None else vias["zip"])}
     if vias is not None:
         _check_zipped(vias, origin, probs)
-        for table in ("design", "limits", "robot"):
+        for table in ("limits",):
             if table in top:
                 probs.append(("via_points", f"several via points with [{table}] are not supported "
                                             "yet: give one via point in [inputs]"))
@@ -154,7 +158,11 @@ def _structure(data, probs, base_dir=None) -> dict:
     _check_kind(spec, probs)
     if isinstance(top.get("inputs", {}), dict):
         missing: list = []
-        _check_required(origin, entries, missing, design="design" in top, robot="robot" in top)
+        given = dict(origin)
+        if vias is not None:  # a via input given in [via_points] (via_0 ...) is given
+            given.update({key: f"via_points.{key}" for key in VIA_INPUTS
+                          if component(key, 0) in origin})
+        _check_required(given, entries, missing, design="design" in top, robot="robot" in top)
         if "inputs" in top or not missing:
             probs += missing
         else:  # zip groups may set every input; these do not

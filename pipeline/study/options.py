@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 
+from ..design.scale import SCALE
 from ..solvers import METHODS
 from .axes import _broadcast, _first_repeat, _held, _lengths, _repeated
 from .goals import _design_table, _goal_problems
@@ -22,6 +23,7 @@ from .schema import (
     SAMPLES_DEFAULT,
     SOLVER_DEFAULTS,
     SOLVER_KEYS,
+    TIME_UNIT,
 )
 from .values import _integer, _positive, _s_v0, _scalar, _values
 
@@ -66,9 +68,28 @@ def _options(top, probs) -> dict:
     if "design" in top and "limits" in top:
         probs.append(("limits", "a design study takes its limits in [design] (v_max, a_max, "
                                 "j_max); [limits] is the limits-first mode for given shapes"))
+    _time_unit_scope(top, probs)
     return {"solver": solver, "others": others, "section": section, "samples": samples,
             "baselines": baselines, "limits_first": "limits" in top, "limits": limits,
             "design": design}
+
+
+def _time_unit_scope(top, probs) -> None:
+    """``time_unit`` is not yet taken by limits-first searches, which solve in seconds, nor with
+    ``[design] time_unit = "scale"``, which sets the unit itself: one line where a study
+    combines them."""
+    design = top.get("design") if isinstance(top.get("design"), dict) else {}
+    scaled = SCALE in np.ravel(np.asarray(design.get(TIME_UNIT, "none"), dtype=object)).tolist()
+    if "limits" not in top and not scaled:
+        return
+    zips = top.get("zip") if isinstance(top.get("zip"), dict) else {}
+    places = [("inputs", top.get("inputs")), *((f"zip.{g}", t) for g, t in zips.items())]
+    for place, table in places:
+        if isinstance(table, dict) and TIME_UNIT in table:
+            probs.append((f"{place}.{TIME_UNIT}", "not supported with [limits] yet (its search "
+                                                  "solves in seconds): remove it" if "limits" in top
+                          else f'not with [design] time_unit = "{SCALE}", which sets the unit '
+                               "itself (t_v and t_s are then the model's times): remove it"))
 
 
 def _other_table(const, axes, samples, n_in, size, probs, design=False, robot=None) -> dict:

@@ -15,14 +15,17 @@ from ..domain import INPUTS, SHAPES
 __all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
            "SAMPLES_DEFAULT", "MAX_ITER", "MAX_SAMPLES", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS",
            "REPORT_KEYS", "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_LATER", "DESIGN_COLUMNS",
-           "JOINT_KEYS", "COLUMNS", "MAX_CASES"]
+           "JOINT_KEYS", "TIME_UNIT", "COLUMNS", "MAX_CASES"]
 
 TOP_KEYS = ("name", "description", "kind", "inputs", "via_points", "zip", "solver", "sampling",
             "baselines", "limits", "design", "robot", "joints", "report")
 #: ``[report]`` keys: what the report shows beyond what it picks itself.
 REPORT_KEYS = ("cases",)
-#: ``[inputs]`` and ``[zip.<group>]`` keys: the model inputs and a free-text label.
-INPUT_KEYS = (*INPUTS, "label")
+#: The input that sets the model's time unit (seconds per model time unit, docs/model.md "15. Time
+#: scale"): a number > 0, an axis or a zip entry like the model inputs; 1 (the article) by default.
+TIME_UNIT = "time_unit"
+#: ``[inputs]`` and ``[zip.<group>]`` keys: the model inputs, a free-text label and the time unit.
+INPUT_KEYS = (*INPUTS, "label", TIME_UNIT)
 #: Inputs every study gives (the end term); the via term is required when via is given.
 REQUIRED = ("q0", "final", "t_s", "n", "a")
 #: The shapes in alphabetical order: the order of the ``*_rule`` columns and of the messages
@@ -43,20 +46,20 @@ RANGE_KEYS = ("start", "stop", "num", "log")
 DESIGN_DEFAULTS = {
     "continuity": "C0", "rest": "none", "no_overshoot": False, "minimize": "j_peak",
     "v_max": math.nan, "a_max": math.nan, "j_max": math.nan, "pareto": "", "front_size": 100,
-    "population": 15, "generations": 100, "seed": 0, "tau_max": "none",
+    "population": 15, "generations": 100, "seed": 0, "tau_max": "none", "time_unit": "none",
 }
 DESIGN_AXES = ("continuity", "rest", "no_overshoot", "minimize", "v_max", "a_max", "j_max",
-               "tau_max")
+               "tau_max", "time_unit")
 #: ``[design]`` keys newer than the case ids: in a case's id only where they differ from their
 #: default, so that the ids of earlier studies stay what they were.
-DESIGN_LATER = ("tau_max",)
+DESIGN_LATER = ("tau_max", "time_unit")
 DESIGN_COLUMNS = tuple(f"design_{k}" for k in DESIGN_DEFAULTS)
 #: ``[joints]`` keys of a robot study: one position per joint.
 JOINT_KEYS = ("q0", "via", "final")
 #: Columns of :meth:`pipeline.study.Study.cases`, in order (``series``: the case's short name
 #: within its study, :mod:`pipeline.study.series`).
 COLUMNS = (
-    "case_id", "label", "series", *INPUTS, *(f"{k}_rule" for k in RULE_ORDER),
+    "case_id", "label", "series", *INPUTS, TIME_UNIT, *(f"{k}_rule" for k in RULE_ORDER),
     "method", "tol", "max_iter", "s_v0", "samples", *LIMIT_KEYS,
 )
 #: Largest grid a study may expand to.

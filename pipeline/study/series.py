@@ -21,6 +21,7 @@ import numpy as np
 import pandas as pd
 
 from ..domain import INPUTS
+from .schema import TIME_UNIT
 
 __all__ = ["SeriesPlan", "series_plan", "series_names", "DIGITS", "ID_CHARS"]
 
@@ -126,7 +127,7 @@ def series_plan(inputs: dict, others: dict) -> SeriesPlan:
     labels = _values(inputs["label"]).astype(object) if "label" in inputs else None
     unlabelled, labelled = [], []
     vias = [c for c in inputs if c not in INPUTS and c[:1] in "vtna" and c[-1:].isdigit()]
-    for k in (*INPUTS, *vias):
+    for k in (*INPUTS, TIME_UNIT, *vias):
         if k not in inputs:
             continue
         v = _values(inputs[k])
@@ -147,7 +148,7 @@ def series_plan(inputs: dict, others: dict) -> SeriesPlan:
 def plan_of(cases: pd.DataFrame, other_columns) -> SeriesPlan:
     """:func:`series_plan` of a whole case table (e.g. an old run's results, all its cases):
     ``other_columns`` are the non-input columns that may name a case."""
-    inputs = {c: cases[c].to_numpy() for c in ("label", *INPUTS) if c in cases}
+    inputs = {c: cases[c].to_numpy() for c in ("label", *INPUTS, TIME_UNIT) if c in cases}
     return series_plan(inputs, {c: cases[c].to_numpy() for c in other_columns if c in cases})
 
 

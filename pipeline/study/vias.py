@@ -69,7 +69,8 @@ def _via_points(top, entries, origin, probs) -> dict | None:
     t = _table(top["via_points"], "via_points", VIA_INPUTS, probs)
     if t is None:
         return None
-    for key in ("via", "t_v"):
+    robot = "robot" in top  # a robot study: only the via times (the poses are in [joints])
+    for key in ("t_v",) if robot else ("via", "t_v"):
         if key not in t:
             probs.append((f"via_points.{key}", "missing: a list of one entry per via point"))
     for key in VIA_INPUTS:
@@ -81,14 +82,15 @@ def _via_points(top, entries, origin, probs) -> dict | None:
         if key in t and key not in lists:
             probs.append((f"via_points.{key}", f"expected a list of one entry per via point, "
                                                f"got {_tname(t[key])}"))
-    if "via" not in lists or not lists["via"]:
-        if "via" in lists:
-            probs.append(("via_points.via", "empty list: give at least one via point"))
+    first = "t_v" if robot and "via" not in t else "via"
+    if first not in lists or not lists[first]:
+        if first in lists:
+            probs.append((f"via_points.{first}", "empty list: give at least one via point"))
         return None
-    k = len(lists["via"])
+    k = len(lists[first])
     for key, x in lists.items():
         if len(x) != k:
-            probs.append((f"via_points.{key}", f"{len(x)} entries but via has {k}: give one "
+            probs.append((f"via_points.{key}", f"{len(x)} entries but {first} has {k}: give one "
                                                "entry per via point"))
     zipped = {}
     for key in VIA_INPUTS:
@@ -108,7 +110,7 @@ def _via_points(top, entries, origin, probs) -> dict | None:
             origin[col] = path
             if parsed:
                 entries[col] = parsed
-    for key in ("n_v", "a_v"):
+    for key in () if "design" in top else ("n_v", "a_v"):  # a design study designs them
         if key not in t:
             probs.append((f"via_points.{key}", "missing: one value for all via points or a list "
                                                "of one entry per via point"))
@@ -123,13 +125,23 @@ def _check_zipped(vias, origin, probs) -> None:
 
 
 def _via_table(num: dict, held: dict, const: dict, shape, k: int, origin: dict, n_ot: int,
-               size: int, probs) -> tuple[dict, np.ndarray]:
+               size: int, probs, placeholders=None) -> tuple[dict, np.ndarray]:
     """The via columns of every input combination, rules applied per term, and the
-    combinations outside the domain (worded into ``probs``, one line per key)."""
+    combinations outside the domain (worded into ``probs``, one line per key).
+
+    ``placeholders`` stand in, for the checks, for what a design or robot study leaves open
+    (:func:`pipeline.study.inputs._placeholders`: shapes, waypoints); their columns stay NaN."""
     n_in = len(num["q0"])
-    cols, rules = {}, {}
+    placeholders = placeholders or {}
+    num = {key: np.where(np.isnan(v), placeholders.get(key, np.nan), v) if key in placeholders
+           else v for key, v in num.items()}
+    cols, rules, open_ = {}, {}, []
     for col in components(k):
         cols[col], rules[col] = input_column(col, held, const, shape, n_in)
+        key = col.rsplit("_", 1)[0]
+        if col not in held and col not in const and key in placeholders:
+            cols[col][:], rules[col][:] = placeholders[key], _NUM
+            open_.append(col)
     attention = np.zeros(n_in, bool)
     rule_names = {key: [] for key in ("n_v", "a_v")}
     for j in range(k):
@@ -137,6 +149,8 @@ def _via_table(num: dict, held: dict, const: dict, shape, k: int, origin: dict, 
         code = {key: rules[component(key, j)].copy() for key in VIA_INPUTS}
         for key in ("q0", "final", "t_s", "n", "a"):
             term[key], code[key] = num[key].copy(), np.full(n_in, _NUM, np.int8)
+        if "time_unit" in num:  # the rules at t / time_unit
+            term["time_unit"] = num["time_unit"]
         found, marked = _resolve_columns(term, code)
         attention |= marked
         for key in ("n_v", "a_v"):
@@ -145,9 +159,15 @@ def _via_table(num: dict, held: dict, const: dict, shape, k: int, origin: dict, 
     p = {key: num[key] for key in INPUTS if key not in VIA_INPUTS}
     p.update({key: np.stack([cols[component(key, j)] for j in range(k)], axis=1)
               for key in VIA_INPUTS})
+    if "time_unit" in num:
+        p["time_unit"] = num["time_unit"]
     attention |= ~in_domain(p)
     if attention.any():
-        _word(np.flatnonzero(attention), held, const, shape, k, num, origin, n_ot, size, probs)
+        stand_in = {col: placeholders[col.rsplit("_", 1)[0]] for col in open_}
+        _word(np.flatnonzero(attention), held, {**stand_in, **const}, shape, k, num, origin, n_ot,
+              size, probs)
+    for col in open_:
+        cols[col] = np.full(n_in, np.nan)
     return cols, rule_names
 
 
@@ -167,12 +187,13 @@ def _word(marked, held, const, shape, k, num, origin, n_ot, size, probs) -> None
             else:
                 raw[col] = const.get(col)
         seq = {key: [raw[component(key, j)] for j in range(k)] for key in VIA_INPUTS}
+        u = float(num["time_unit"][i]) if "time_unit" in num else 1.0
         try:
-            n_v, a_v = shapes.via_shapes(seq["t_v"], seq["n_v"], seq["a_v"])
+            n_v, a_v = shapes.via_shapes([t / u for t in seq["t_v"]], seq["n_v"], seq["a_v"])
             errs = domain_violations(
                 float(num["q0"][i]), float(num["final"][i]), float(num["t_s"][i]),
                 float(num["n"][i]), float(num["a"][i]), via=seq["via"], t_v=seq["t_v"],
-                n_v=n_v, a_v=a_v)
+                n_v=n_v, a_v=a_v, time_unit=u)
         except DomainError as err:
             errs = [err]
         except OverflowError:

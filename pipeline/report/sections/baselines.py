@@ -13,6 +13,7 @@ from matplotlib.ticker import MaxNLocator
 from ...baselines.registry import BASELINES
 from ...baselines.result import TRUSTED
 from ...cases import case_profiles
+from ...study.vias import via_count
 from ..blocks import Figure, Heading, Section, Table, Text, fmt, short
 from ..plots import png, rgb
 from ..run import OK_STATUS, Run, figure_cases, profile_inputs
@@ -172,13 +173,16 @@ def _profiles(run: Run) -> list:
     _, recs = case_profiles(cases[profile_inputs(cases)], profile_baselines(run))
     by_id = {r.case_id: r for r in recs}
     small = all(not why for _, why in picks)
+    k = via_count(run.df.columns)
     blocks: list = [Heading("Profiles of representative cases"), Text(
         ("Every case of the run" if small else "The cases with the smallest (nearest "
          "time-optimal), the median and the largest t_s / T, and those the study names in "
          "`[report] cases`,")
         + " against every baseline with a profile: position, velocity, acceleration and jerk, "
-        "each method on its own time axis (its duration in the legend); the dashed line is "
-        "t_v. Profiles are recomputed with the installed library; the tables are the run's."
+        "each method on its own time axis (its duration in the legend); "
+        + ("the dashed line is t_v." if not k else f"the dashed lines are the via times t_1 .. "
+           f"t_{k}, the black dots every waypoint.")
+        + " Profiles are recomputed with the installed library; the tables are the run's."
         + (" The article's figures are in their own section." if run.kind == "paper" else ""))]
     skip = set(figure_cases(run.df)["case_id"]) if run.kind == "paper" else set()
     for k, (i, why) in enumerate(picks):

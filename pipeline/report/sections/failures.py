@@ -5,8 +5,9 @@ from __future__ import annotations
 import pandas as pd
 
 from ...baselines.result import TRUSTED
+from ...study.vias import via_count
 from ..blocks import Section, Table, Text, cells, short
-from ..run import OK_STATUS, Run, varying_inputs
+from ..run import OK_STATUS, Run, rate_columns, varying_inputs
 
 #: Failed cases listed at most (the rest are counted).
 MAX_FAILURE_ROWS = 200
@@ -19,7 +20,8 @@ def section(run: Run) -> Section | None:
     if not bad.empty:
         ids = ["case_id", "label"] if df["label"].ne("").any() else ["case_id"]
         cols = list(dict.fromkeys([*ids, "method", "status",
-                                   *(c for c in ("r", "iterations") if c in df), "message",
+                                   *(c for c in (*rate_columns(df), "iterations") if c in df),
+                                   "message",
                                    *varying_inputs(df)]))
         cols = [c for c in cols if c in df]
         shown = bad.head(MAX_FAILURE_ROWS)
@@ -32,7 +34,9 @@ def section(run: Run) -> Section | None:
         blocks.append(Table(cells(t), "Cases that did not solve"))
         if bad["status"].eq("diverged").any():
             blocks.append(Text("`diverged`: r > 1, the article's iteration (9) moves away from "
-                               "S_v*; the closed form solves these inputs."))
+                               "S_v*; the closed form solves these inputs." if not via_count(df.columns)
+                               else "`diverged`: a rate r_j >= 1, the iteration moves away from "
+                               "the exact S_j; the closed form solves these inputs."))
     bt = _baseline_failures(run)
     if bt is not None:
         blocks.append(Table(bt, "Baselines that did not produce a trajectory (grouped by status)"))

@@ -8,6 +8,7 @@ import pandas as pd
 
 from ...baselines.registry import BASELINES, HOMOTOPY
 from ...baselines.result import TRUSTED
+from ...study.vias import via_count
 from ..blocks import Section, Table, Text
 from ..run import OK_STATUS, Run
 
@@ -30,6 +31,7 @@ def section(run: Run) -> Section:
         ("run time", f"{m['seconds']} s" if m.get("seconds") is not None else "–"),
         ("backend", f"{m.get('backend') or '–'}, {workers if workers else '–'} workers"),
         ("cases", f"{len(df)} in {m.get('n_chunks', '–')} chunks of {m.get('chunk_size', '–')}"),
+        *_via_rows(df),
         ("run directory", str(run.path)),
     ]
     blocks: list = []
@@ -51,6 +53,17 @@ def section(run: Run) -> Section:
     if run.baselines:
         blocks.append(_methods_table(run))
     return Section("Overview", "overview", blocks)
+
+
+def _via_rows(df: pd.DataFrame) -> list[tuple[str, str]]:
+    """A run of ``k > 1`` via points: how many, and the columns that hold them (none else)."""
+    k = via_count(df.columns)
+    if not k:
+        return []
+    last = k - 1
+    return [("via points", f"k = {k} a case (docs/model.md, section 13): inputs via_j, t_v_j, "
+                           f"n_v_j, a_v_j; results S_v_j, zeta_v_j, r_j, continuity_j "
+                           f"(j = 0 .. {last}) and per segment *_seg_s (s = 0 .. {k})")]
 
 
 def _methods_table(run: Run) -> Table:

@@ -26,7 +26,9 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
     first = g.iloc[0]
     t_s = float(first["t_s"])
     v_max, a_max = g["joint_v_max"].to_numpy(float), g["joint_a_max"].to_numpy(float)
-    s, Q, dQ = joint_path(g[list(INPUTS)].to_dict("records"), float(first["t_v"]), t_s)
+    unit = float(first["time_unit"]) if "time_unit" in g else 1.0  # the design's model time
+    s, Q, dQ = joint_path(g[list(INPUTS)].to_dict("records"), float(first["t_v"]), t_s,
+                          time_unit=None if unit == 1.0 else unit)
     t, Y = s * t_s, np.stack([Q, dQ / t_s])  # the path is the design itself, s = t / t_s
     tp = retime_joint_path(s, Q, dQ, v_max, a_max)
     if tp.ok:
@@ -164,8 +166,10 @@ def section(run: Run) -> Section:
         "there for the lowest peak jerk. The ratios are peak over the joint's limit (hard "
         "goals, ≤ 1). toppra retimes the same joint-space path under the same per-joint |v|, "
         "|a| limits (no jerk limit); the lower bound is the slowest joint's exact 1-DOF optimum "
-        "along the path. The C1 and rest rules need t_v > 1 and t_s > 1 (the method is not "
-        "time-unit invariant), which can bound t_s before any joint limit does. Torques: RNEA "
+        "along the path. The C1 and rest rules need t_v > 1 and t_s > 1 in the model's time "
+        "unit (the method is not time-unit invariant), which can bound t_s before any joint "
+        "limit does unless the time unit scales with the duration (`time_unit = \"scale\"`). "
+        "Torques: RNEA "
         "on the robot file's URDF (no friction); a torque jump is where the acceleration jumps "
         "(a C1 via point, toppra's grid points: an unbounded torque rate there, left out of the "
         "rate column). Tracking: Pinocchio's ABA at 1 kHz (semi-implicit Euler) under one "
@@ -185,6 +189,8 @@ def section(run: Run) -> Section:
                    f"t_s = {fmt(first['t_s'])} s"
                    + (f" (slowest joint: {first['slowest_joint']})" if first["slowest_joint"]
                       else "")
+                   + (f", time unit {fmt(first['time_unit'])} s"
+                      if "time_unit" in g and float(first["time_unit"]) != 1.0 else "")
                    + f"; toppra multi-DOF T* = {fmt(first['robot_toppra_duration'])} s "
                    f"({first['robot_toppra_status']}), t_s / T* = "
                    f"{fmt(first['robot_toppra_ratio'])}; lower bound "

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import re
 import shlex
 from dataclasses import dataclass
 
@@ -15,6 +16,7 @@ from matplotlib.patches import Patch
 
 from ...domain import INPUTS
 from ...paper import FIGURES
+from ...study.vias import component, via_count
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt
 from ..plots import png
 from ..run import OK_STATUS, Run, case_columns, view_cmd
@@ -39,8 +41,17 @@ class _Grid:
     index: pd.DataFrame  # one column per axis (positions), aligned with the results
 
 
+#: An axis over one via point's entry of a ``[via_points]`` table: ``a_v[1]`` (or ``a_v``: one
+#: value for every via point, the same in each column).
+_VIA_ENTRY = re.compile(r"^(via|t_v|n_v|a_v)(?:\[(\d+)\])?$")
+
+
 def _axis_column(name: str) -> str | None:
+    """The results column an axis of the study runs along (None: a zip group, a design's)."""
     section, _, key = name.partition(".")
+    if section == "via_points":
+        m = _VIA_ENTRY.match(key)
+        return component(m.group(1), int(m.group(2) or 0)) if m else None
     return key if section in ("inputs", "limits", "solver") else None
 
 
@@ -146,7 +157,9 @@ def _heat_metrics(df: pd.DataFrame) -> list:
         out.append(("toppra_path_ratio", "t_s / T* (toppra_path)", "num"))
     elif "optimal_path_ratio" in df:
         out.append(("optimal_path_ratio", "t_s / T* (optimal_path)", "num"))
-    out.append(("continuity", "continuity class at t_v", "cat"))
+    k = via_count(df.columns)
+    out.append(("continuity", "continuity class at t_v" if not k else
+                f"weakest continuity class of t_1 .. t_{k}", "cat"))
     return [m for m in out if m[0] in df]
 
 
