@@ -194,7 +194,10 @@ def designs(n_designs: int = 6) -> dict:
     fig8 = {"q0": 30.0, "via": 180.0, "final": 120.0, "t_v": 1.5, "t_s": 3.0}
     rng = np.random.default_rng(1)
     problems = [{**fig8, "via": float(v)} for v in rng.uniform(60.0, 200.0, n_designs)]
-    print("\nAutomatic design (Figure 8's times, random via points; default search settings):")
+    t0 = time.perf_counter()
+    design(fig8, Goals(continuity="C1", rest="v"))  # first call: scipy's optimizers imported
+    print(f"\nAutomatic design (Figure 8's times, random via points; default search settings; "
+          f"the first design of a process {time.perf_counter() - t0:.2f} s):")
     print(f"  {'goal set':52s}{'free':>5s}{'designs/s':>11s}{'evals/design':>14s}")
     for goals in (Goals(continuity="C2", rest="va"), Goals(continuity="C1", rest="v"),
                   Goals(continuity="C1"), Goals(continuity="C0", no_overshoot=True),

@@ -61,11 +61,12 @@ OK_STATUS = ("exact", "converged")
 def chunk_size_for(n_cases: int, cheap: bool = False) -> int:
     """Cases per chunk: about 64 chunks of 8 to 500 cases (a chunk amortizes its fixed costs:
     the metrics' refinement passes, its table and one recording file); for ``cheap`` cases (the
-    homotopy alone, ~0.1 ms a case) about 16 chunks of up to 4,000, so that those fixed costs
-    (~20 ms a chunk) stay small next to the solving.  Depends only on the study, so that
-    ``--resume`` with other workers or backends finds the same chunks."""
+    homotopy alone, ~0.1 ms a case) about 8 chunks of up to 4,000, so that those fixed costs
+    (~20 ms a chunk, ~20 ms more with a recording file) stay small next to the solving.  Depends
+    only on the study, so that ``--resume`` with other workers or backends finds the same chunks
+    (a resumed run keeps the chunk size its manifest states)."""
     if cheap:
-        return max(8, min(4000, math.ceil(n_cases / 16)))
+        return max(8, min(4000, math.ceil(n_cases / 8)))
     return max(8, min(500, math.ceil(n_cases / 64)))
 
 
@@ -194,7 +195,10 @@ def _history(out: Path, study, identity: str, resume: bool, started: str) -> dic
         raise RunError(f"--resume: {out} holds a run of a different study "
                        f"({old.get('study_file') or old.get('study')}): resume needs the same "
                        "cases, baselines and settings")
-    return {"started": old.get("started", started), "resumed": [*old.get("resumed", []), started]}
+    out_ = {"started": old.get("started", started), "resumed": [*old.get("resumed", []), started]}
+    if isinstance(old.get("chunk_size"), int) and old["chunk_size"] > 0:
+        out_["chunk_size"] = old["chunk_size"]  # its chunks, whatever today's chunking rule
+    return out_
 
 
 def run_study(study, out=None, *, workers: int | None = None, backend: str = "process",
@@ -236,9 +240,10 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     N = len(cases)
     cheap = study.kind in ("cases", "sweep") and not any(study.baselines.values())
     size = 1 if study.design is not None else chunk_size_for(N, cheap)  # a design takes seconds
-    n_chunks = math.ceil(N / size)
     identity = study_identity(study, cases)
     history = _history(out, study, identity, resume, started)
+    size = history.pop("chunk_size", None) or size  # a resumed run keeps its own chunks
+    n_chunks = math.ceil(N / size)
     workers = workers or os.cpu_count() or 1
     from . import kernels  # compiled (or loaded from numba's cache) once, before workers fork
 

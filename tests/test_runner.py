@@ -185,6 +185,28 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
     R.verify(sorted((part / "recordings").glob("chunk-*.rrd")))
 
 
+def test_a_resumed_run_keeps_the_chunks_its_manifest_states(tmp_path, monkeypatch):
+    """A run started under another chunking rule (an older version's) resumes in its own
+    chunks: the shard it misses is redone for exactly its cases, none twice."""
+    from pipeline import runner
+
+    study = load_study(_sweep(tmp_path, num_n=2))  # 32 cases
+    out = tmp_path / "run"
+    monkeypatch.setattr(runner, "chunk_size_for", lambda n, cheap=False: 5)
+    runner.run_study(study, out, workers=1, recordings=False, progress_stream=io.StringIO())
+    monkeypatch.undo()
+    assert runner.chunk_size_for(study.size) != 5  # today's rule chunks otherwise
+    full = read_results(out)
+    (out / "results.parquet" / "chunk-00002.parquet").unlink()
+    progress = io.StringIO()
+    runner.run_study(study, out, workers=1, resume=True, recordings=False, progress_stream=progress)
+    assert "7 chunks of 5, 6 chunks already complete" in progress.getvalue()
+    again = read_results(out)
+    assert again["case_id"].is_unique and len(again) == study.size
+    pd.testing.assert_frame_equal(stable(again), stable(full))
+    assert json.loads((out / "manifest.json").read_text())["chunk_size"] == 5
+
+
 @pytest.mark.slow
 def test_a_case_that_kills_its_worker_is_retried_then_failed(tmp_path):
     study = _sweep(tmp_path, num_n=4)  # 64 cases
