@@ -7,18 +7,18 @@
 - single-joint designs per second (C1 + rest v, min peak jerk, Figure 8's times), the design
   search on the compiled metrics against the same search on the reference metrics.
 
-``python -m benchmarks.bench_metrics`` or :func:`run` (``benchmarks/bench.py`` calls it).
+``python benchmarks/bench_metrics.py`` or :func:`run` (``benchmarks/bench.py`` calls it).
 """
 
 from __future__ import annotations
 
 import contextlib
-import math
 import time
 
 import numpy as np
+from bench import _timeit as _best  # benchmarks/ is on the path: bench.py runs this part
 
-from pipeline import kernels, model, shapes, solve_batch
+from pipeline import kernels, shapes, solve_batch
 from pipeline.cases import recording_times
 from pipeline.design import Goals, design, evaluation
 from pipeline.metrics import step_metrics, trajectory_metrics
@@ -36,27 +36,12 @@ def _family(n_n: int, n_a: int) -> dict:
     return out
 
 
-def _best(fn, repeat: int = 3) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def _terms(b):
-    p = b.inputs
-    return model.via_point_terms(p["q0"], b.S_v, p["final"], p["t_v"], p["t_s"], p["n"], p["a"],
-                                 p["n_v"], p["a_v"])
-
-
 def _metrics(b, reference: bool = False):
     p = b.inputs
     args = (p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
     if reference:
         return trajectory_metrics(b.profiles, *args)
-    return step_metrics(_terms(b), *args)
+    return step_metrics(b.terms(), *args)
 
 
 def metrics_cost(n_cases: int = 2000) -> float:

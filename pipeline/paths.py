@@ -15,10 +15,21 @@ import numpy as np
 from .domain import INPUTS
 from .solvers import BatchSolution, solve_batch
 
-__all__ = ["PATH_SAMPLES", "sampled_path", "case_path", "joint_inputs", "joint_path"]
+__all__ = ["PATH_SAMPLES", "via_sides", "sampled_path", "case_path", "joint_inputs", "joint_path"]
 
 #: Samples of ``[0, t_s]`` in a path (``t_v`` added twice).
 PATH_SAMPLES = 1001
+
+
+def via_sides(t, t_v) -> list:
+    """``(side, times)`` pieces of the sorted samples ``t`` with every via time ``t_v`` (one or
+    ``k``) twice: the left limit at the end of a piece, the right limit at the start of the next
+    (a velocity jump is a kink of the path)."""
+    knots = np.atleast_1d(t_v)
+    sides = [("left", np.append(t[t < knots[0]], knots[0]))]
+    for lo, hi in zip(knots[:-1], knots[1:], strict=True):  # one via point: none
+        sides += [("right", np.insert(t[(t > lo) & (t < hi)], 0, lo)), ("left", np.array([hi]))]
+    return sides + [("right", np.insert(t[t > knots[-1]], 0, knots[-1]))]
 
 
 def sampled_path(b: BatchSolution, samples: int = PATH_SAMPLES):
@@ -27,12 +38,7 @@ def sampled_path(b: BatchSolution, samples: int = PATH_SAMPLES):
     t_s = float(b.inputs["t_s"][0])
     t_v = np.atleast_1d(np.asarray(b.inputs["t_v"][0], float))
     t = np.linspace(0.0, t_s, samples)
-    sides = [("left", t)]
-    if np.isfinite(t_v[0]):
-        sides = [("left", np.append(t[t < t_v[0]], t_v[0]))]
-        for lo, hi in zip(t_v[:-1], t_v[1:], strict=True):  # k = 1: none
-            sides += [("right", np.insert(t[(t > lo) & (t < hi)], 0, lo)), ("left", np.array([hi]))]
-        sides.append(("right", np.insert(t[t > t_v[-1]], 0, t_v[-1])))
+    sides = via_sides(t, t_v) if np.isfinite(t_v[0]) else [("left", t)]
     K = b.S_v.shape[0]
     parts = [b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=1) for side, tt in sides]
     s = np.concatenate([tt for _, tt in sides]) / t_s

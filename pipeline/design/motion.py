@@ -65,7 +65,7 @@ from ..baselines.toppra_motion import segment_profiles
 from ..baselines.williams import polynomial_profile, williams_coefficients, williams_through
 from ..dynamics import arm_model, gravity, torque_summary
 from ..errors import DesignError, RobotError, one_line
-from ..paths import joint_inputs, joint_path
+from ..paths import joint_inputs, joint_path, via_sides
 from ..simulation import time_grid, track
 from ..solvers import solve_batch
 from .evaluation import evaluate_one
@@ -428,23 +428,13 @@ def homotopy_reference(params, t_v, t_s: float, time_unit=None):
     return at
 
 
-def _sides(t, t_v) -> list:
-    """``(side, times)`` pieces of the samples ``t`` with every via time twice: the left limit
-    at the end of a piece, the right limit at the start of the next."""
-    knots = np.atleast_1d(t_v)
-    sides = [("left", np.append(t[t < knots[0]], knots[0]))]
-    for lo, hi in zip(knots[:-1], knots[1:], strict=True):  # one via point: none
-        sides += [("right", np.insert(t[(t > lo) & (t < hi)], 0, lo)), ("left", np.array([hi]))]
-    return sides + [("right", np.insert(t[t > knots[-1]], 0, knots[-1]))]
-
-
 def homotopy_profiles(params, t_v, t_s: float, samples: int = DYNAMICS_SAMPLES, time_unit=None):
     """Times (m,) and profiles (4, dof, m) of a motion's joints from their model inputs (dicts
     of :data:`INPUTS`), every via time sampled twice (left and right limits); in seconds with
     ``time_unit`` (None: 1)."""
     b = _joint_solutions(params, t_v, t_s, time_unit)
     t = np.linspace(0.0, t_s, samples)
-    sides = _sides(t, t_v)
+    sides = via_sides(t, t_v)
     K = len(params)
     P = np.concatenate([b.profiles(np.broadcast_to(tt, (K, tt.size)), side, order=3)
                         for side, tt in sides], axis=2)

@@ -24,6 +24,8 @@ import re
 import numpy as np
 
 from .. import shapes
+from ..design.vias import column as component  # ``t_v_1``: entry 1 of ``t_v``
+from ..design.vias import columns as components
 from ..domain import INPUTS, VIA_INPUTS, DomainError, domain_violations, in_domain
 from .inputs import _NUM, _resolve_columns, input_column
 from .messages import _table, _tname
@@ -33,16 +35,6 @@ __all__ = ["component", "components", "via_count", "via_arrays"]
 
 _ZIP = "zip"
 _COMPONENT = re.compile(r"^(via|t_v|n_v|a_v)_(\d+)$")
-
-
-def component(key: str, j: int) -> str:
-    """The column of entry ``j`` of via input ``key``: ``t_v_1``."""
-    return f"{key}_{j}"
-
-
-def components(k: int) -> list[str]:
-    """Every column of ``k`` via points, by via input then index."""
-    return [component(key, j) for key in VIA_INPUTS for j in range(k)]
 
 
 def via_count(columns) -> int:
