@@ -29,6 +29,9 @@ import math
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from .model import _DEAD, log_step_norm
 
@@ -43,12 +46,92 @@ _SG = (1.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0)
 #: iterate, exact to ~(1e-6)**2 of it, is evaluated and ends the refinement.
 _STEP_TOL = 1e-6
 _MAX_STEPS = 60
-_LN2 = math.log(2.0)
 
 _jit = numba.njit(cache=True, error_model="numpy")
 #: The per-sample functions, inlined into their callers (numba does not inline across functions
 #: otherwise: twice the time a sample).
 _inline = numba.njit(cache=True, error_model="numpy", inline="always")
+
+
+@intrinsic
+def _as_float(typingctx, x):
+    """The float64 whose bits are the int64 ``x`` (a bit cast: vectorizes)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
+@intrinsic
+def _as_int(typingctx, x):
+    """The int64 whose bits are the float64 ``x``."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+if numba.config.DISABLE_JIT:  # pure Python (NUMBA_DISABLE_JIT=1, e.g. to debug): the same casts
+    def _as_float(x):
+        return np.int64(x).view(np.float64)
+
+    def _as_int(x):
+        return np.float64(x).view(np.int64)
+
+
+_INV_LN2 = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01  # ln 2 in two parts (Cody and Waite): k * _LN2_HI is exact
+_LN2_LO = 1.90821492927058770002e-10
+_ROUND = 6755399441055744.0  # 1.5 * 2**52: x + _ROUND - _ROUND rounds x to an integer
+#: ``expm1`` on ``|r| <= ln 2 / 2``: its Taylor coefficients ``1/k!``, k = 13 down to 2 (the
+#: remainder below 2e-18 of ``|r|``).
+_EXPM1 = tuple(1.0 / math.factorial(k) for k in range(13, 1, -1))
+
+
+@_inline
+def _exp_parts(x):
+    """``exp(x) = (1 + p) s1 s2`` with ``p = expm1(r)`` of the remainder ``r = x - k ln 2``
+    (``|r| <= ln 2 / 2``) and ``s1 s2 = 2**k`` as two normal powers of two (subnormal and zero
+    results come out of the last product): ``exp`` and ``expm1`` of one argument from one
+    polynomial, without a call or a branch, so that the sample loop vectorizes (AVX2: 4 lanes).
+    Within ~1 ulp of libm's; NaN stays NaN."""
+    x = -1100.0 if x < -1100.0 else (710.0 if x > 710.0 else x)
+    y = x * _INV_LN2 + _ROUND
+    k = y - _ROUND
+    r = (x - k * _LN2_HI) - k * _LN2_LO
+    c = _EXPM1
+    p = ((((((((((c[0] * r + c[1]) * r + c[2]) * r + c[3]) * r + c[4]) * r + c[5]) * r + c[6]) * r
+               + c[7]) * r + c[8]) * r + c[9]) * r + c[10]) * r + c[11]
+    p = r + r * r * p
+    ki = _as_int(y) - _as_int(_ROUND)  # k as an integer (the low bits of y)
+    h = ki >> 1
+    return p, _as_float((h + 1023) << 52), _as_float((ki - h + 1023) << 52)
+
+
+@_inline
+def _exp(x):
+    """``exp(x)`` by :func:`_exp_parts`."""
+    p, s1, s2 = _exp_parts(x)
+    return ((1.0 + p) * s1) * s2
+
+
+@_inline
+def _exp_expm1(x):
+    """``exp(x)`` and ``expm1(x) = (2**k - 1) + 2**k p`` by :func:`_exp_parts` (to ~1 ulp near
+    0, where k = 0, too; ``exp(x) - 1`` where 2**k overflows)."""
+    p, s1, s2 = _exp_parts(x)
+    s = s1 * s2
+    e = ((1.0 + p) * s1) * s2
+    return e, (e - 1.0 if x > 700.0 else (s - 1.0) + s * p)
+
+
+@_inline
+def _value(t, inv, T, L, b, C):
+    """``P`` and ``w = 1/(exp(u) - 1)`` of :func:`_step`."""
+    # u exactly as unit_step computes it: near the pole (g - b small) P and w amplify its
+    # rounding by 1/(g - b), so a different rounding would move the profiles there
+    u = ((t - b) + (T - t) / t) * L
+    e, e1 = _exp_expm1(-u)  # exp(-u), expm1(-u)
+    r = -1.0 / e1
+    return _exp((1.0 - T * inv) * L + C) * r, e * r
 
 
 @_inline
@@ -58,20 +141,10 @@ def _step(t, inv, T, L, b, C):
     the 4th and 5th derivatives reuse.
 
     The log-space form of :func:`pipeline.model.unit_step` (docs/model.md, "8. Numerics"), with
-    ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u)`` (``-expm1(-u)`` below
-    ``u = ln 2``) serves both ``P`` and ``w = 1/(exp(u) - 1)``, two transcendentals a sample."""
-    # u exactly as unit_step computes it: near the pole (g - b small) P and w amplify its
-    # rounding by 1/(g - b), so a different rounding would move the profiles there
-    u = ((t - b) + (T - t) / t) * L
-    if u < _LN2:
-        em = -math.expm1(-u)
-        e = 1.0 - em
-    else:
-        e = math.exp(-u)
-        em = 1.0 - e
-    r = 1.0 / em
-    w = e * r
-    P = math.exp((1.0 - T * inv) * L + C) * r
+    ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u) = -expm1(-u)`` serves both
+    ``P`` and ``w = 1/(exp(u) - 1)``; ``exp(-u)`` and ``expm1(-u)`` come from one
+    :func:`_exp_parts`, two exponentials a sample in all, without a branch."""
+    P, w = _value(t, inv, T, L, b, C)
     LT = L * T
     i2 = inv * inv
     u1 = L * (1.0 - T * i2)
@@ -189,16 +262,58 @@ def _eval4(t, n, q0, c, T, L, b, C, knot):
 
 
 @_jit
+def _add_term(tt, inv, yq, yv, ya, yj, ci, T, L, b, C):
+    """``c P`` of one term and its derivatives added at the samples ``tt`` (slices: a loop from
+    0, which LLVM vectorizes, as it does not one from ``m0`` or inside :func:`_sample`'s)."""
+    for m in range(tt.shape[0]):
+        P0, P1, P2, P3 = _step3(tt[m], inv[m], T, L, b, C)
+        yq[m] += ci * P0
+        yv[m] += ci * P1
+        ya[m] += ci * P2
+        yj[m] += ci * P3
+
+
+@_jit
+def _sample(tt, M, n, q0, c, T, L, b, C, knot, Y, inv):
+    """:func:`_eval3` at the samples ``tt[:M]`` into ``Y[:4, :M]`` (the same sums, term by
+    term): a term is held on a suffix of the samples and underflowed on a prefix, and the loop
+    over the samples between has no call and no branch, so it vectorizes."""
+    yq, yv, ya, yj = Y[0], Y[1], Y[2], Y[3]
+    for m in range(M):
+        inv[m] = 1.0 / tt[m]
+        yq[m] = yv[m] = ya[m] = yj[m] = 0.0
+    for i in range(c.shape[1]):
+        ci = c[n, i]
+        if ci == 0.0:
+            continue
+        Ti, Li, bi, Ci = T[n, i], L[n, i], b[n, i], C[n, i]
+        m1 = M  # the held samples: m1 .. M - 1
+        while m1 > 0 and _state(tt[m1 - 1], Ti, Li, knot) == 0:
+            m1 -= 1
+        m0 = 0  # the underflowed ones: 0 .. m0 - 1
+        while m0 < m1 and _state(tt[m0], Ti, Li, knot) == 1:
+            m0 += 1
+        _add_term(tt[m0:m1], inv[m0:m1], yq[m0:m1], yv[m0:m1], ya[m0:m1], yj[m0:m1], ci, Ti,
+                  Li, bi, Ci)
+        for m in range(m1, M):
+            yq[m] += ci
+    for m in range(M):
+        yq[m] += q0[n]
+
+
+@_jit
 def _point(t, n, q0, c, T, L, b, C, knot):
     """:func:`_eval4`, not inlined: for the evaluations outside the sample loop."""
     return _eval4(t, n, q0, c, T, L, b, C, knot)
 
 
 @_jit
-def _eval5(t, n, q0, c, T, L, b, C, knot, acc):
-    """:func:`_eval4` with the 5th derivative, into ``acc[:6]``."""
+def _evaluate(t, n, q0, c, T, L, b, C, knot, acc, order):
+    """:func:`_eval4` up to the derivative ``order`` (0 .. 5) into ``acc[:order + 1]``, the rest
+    of ``acc[:6]`` NaN: the golden section of ``q`` needs ``P`` alone, Newton on ``y_k`` the
+    derivatives to ``k + 2`` (each value the same as the full evaluation's)."""
     for k in range(6):
-        acc[k] = 0.0
+        acc[k] = 0.0 if k <= order else np.nan
     inv = 1.0 / t
     for i in range(c.shape[1]):
         ci = c[n, i]
@@ -207,6 +322,22 @@ def _eval5(t, n, q0, c, T, L, b, C, knot, acc):
         st = _state(t, T[n, i], L[n, i], knot)
         if st == 0:
             acc[0] += ci
+        elif st == 2 and order == 0:
+            P0, _ = _value(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
+            acc[0] += ci * P0
+        elif st == 2 and order <= 3:
+            P0, P1, P2, P3 = _step3(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
+            acc[0] += ci * P0
+            acc[1] += ci * P1
+            acc[2] += ci * P2
+            acc[3] += ci * P3
+        elif st == 2 and order == 4:
+            P0, P1, P2, P3, P4 = _step4(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
+            acc[0] += ci * P0
+            acc[1] += ci * P1
+            acc[2] += ci * P2
+            acc[3] += ci * P3
+            acc[4] += ci * P4
         elif st == 2:
             P0, P1, P2, P3, P4, P5 = _step5(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
             acc[0] += ci * P0
@@ -249,19 +380,19 @@ def _vertex(tt, ys, m, M):
     return y1, np.nan
 
 
-@_inline
-def _scores(Y, M, YS):
-    """The score (:func:`_score`) of every target of :data:`TARGETS` at every sample, into the
-    rows of ``YS``, in one pass over the samples."""
-    for m in range(M):
-        q, v, a, j = Y[0, m], Y[1, m], Y[2, m], Y[3, m]
-        YS[0, m] = _score(q, 1.0)
-        YS[1, m] = _score(q, -1.0)
-        YS[2, m] = _score(v, 0.0)
-        YS[3, m] = _score(a, 0.0)
-        YS[4, m] = _score(j, 0.0)
-        YS[5, m] = _score(j, 1.0)
-        YS[6, m] = _score(j, -1.0)
+@_jit
+def _scores(q, v, a, j, s0, s1, s2, s3, s4, s5, s6):
+    """The score (:func:`_score`) of every target of :data:`TARGETS` at every sample of the
+    rows ``q, v, a, j`` into the rows ``s0 .. s6`` (slices of one length: a loop that
+    vectorizes)."""
+    for m in range(q.shape[0]):
+        s0[m] = _score(q[m], 1.0)
+        s1[m] = _score(q[m], -1.0)
+        s2[m] = _score(v[m], 0.0)
+        s3[m] = _score(a[m], 0.0)
+        s4[m] = _score(j[m], 0.0)
+        s5[m] = _score(j[m], 1.0)
+        s6[m] = _score(j[m], -1.0)
 
 
 @_inline
@@ -289,23 +420,31 @@ def _candidates(tt, ys, M):
     return i1, i2, top
 
 
+@_inline
+def _at(t, n, k, sign, knot, q0, c, T, L, b, C, acc):
+    """The score of ``y_k`` at ``t``."""
+    _evaluate(t, n, q0, c, T, L, b, C, knot, acc, k)
+    return _score(acc[k], sign)
+
+
 @_jit
-def _golden(n, k, sign, a, b, iters, knot, q0, c, T, L, bs, C):
+def _golden(n, k, sign, a, b, iters, knot, q0, c, T, L, bs, C, acc):
     """The golden section of :func:`pipeline.metrics.trajectory_metrics` on ``[a, b]``, step
-    for step: the refinement where the samples do not resolve a peak.  Returns ``(t, score)``."""
+    for step (each point evaluated to derivative ``k`` only): the refinement where the samples
+    do not resolve a peak.  Returns ``(t, score)``."""
     G = (math.sqrt(5.0) - 1.0) / 2.0
     x, y = b - G * (b - a), a + G * (b - a)
-    fx = _score(_point(x, n, q0, c, T, L, bs, C, knot)[k], sign)
-    fy = _score(_point(y, n, q0, c, T, L, bs, C, knot)[k], sign)
+    fx = _at(x, n, k, sign, knot, q0, c, T, L, bs, C, acc)
+    fy = _at(y, n, k, sign, knot, q0, c, T, L, bs, C, acc)
     for _ in range(iters):
         if fx >= fy:  # keep [a, y]
             b, y, fy = y, x, fx
             x = b - G * (b - a)
-            fx = _score(_point(x, n, q0, c, T, L, bs, C, knot)[k], sign)
+            fx = _at(x, n, k, sign, knot, q0, c, T, L, bs, C, acc)
         else:  # keep [x, b]
             a, x, fx = x, y, fy
             y = a + G * (b - a)
-            fy = _score(_point(y, n, q0, c, T, L, bs, C, knot)[k], sign)
+            fy = _at(y, n, k, sign, knot, q0, c, T, L, bs, C, acc)
     return (x, fx) if fx >= fy else (y, fy)
 
 
@@ -349,10 +488,10 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     if s == 0.0 or not (fi > 0.0 or fi < 0.0):  # a zero or stationary sample (or NaN)
         if ys[ia] == ys[i] == ys[ib] and fa == fi == fb == 0.0:
             return best_t, best_y  # flat (an underflowed start): nothing between the samples
-        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C, acc)
         return (t, y) if y > best_y else (best_t, best_y)
     if not (_resolved(tt, Y, k, s, ia, i) and _resolved(tt, Y, k, s, i, ib)):
-        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C, acc)
         return (t, y) if y > best_y else (best_t, best_y)
     if fi > 0.0:
         left, right, other, change = tt[i], hi_b, ib, fb < 0.0
@@ -361,7 +500,7 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     if not change:
         if ys[other] >= ys[i]:  # monotone towards that neighbour: its sample is the maximum
             return (tt[other], ys[other]) if ys[other] > best_y else (best_t, best_y)
-        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C, acc)
         return (t, y) if y > best_y else (best_t, best_y)
     width = hi_b - lo_b
     x = 0.5 * (left + right)
@@ -372,7 +511,7 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     done = False
     fpp = np.nan
     for _ in range(_MAX_STEPS):
-        _eval5(x, n, q0, c, T, L, b, C, lo, acc)
+        _evaluate(x, n, q0, c, T, L, b, C, lo, acc, k + 2)
         f = _score(acc[k], sign)
         if f > best_y:
             best_t, best_y = x, f
@@ -397,7 +536,7 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     est, _ = _vertex(tt, ys, i, M) if 0 < i < M - 1 else (best_y, 0.0)
     depth = best_y - min(ys[ia], ys[ib])  # how far the peak rises above its neighbours
     if not (1.0 / 3.0 <= rho <= 3.0 and abs(best_y - est) <= 0.1 * depth):
-        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C)
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C, acc)
         if y > best_y:
             best_t, best_y = t, y
     return best_t, best_y
@@ -438,7 +577,7 @@ def profile(t, q0, c, T, L, b, C, knot, order):
                 acc[0], acc[1], acc[2], acc[3], _ = _point(t[n, m], n, q0, c, T, L, b, C,
                                                            knot[n])
             else:
-                _eval5(t[n, m], n, q0, c, T, L, b, C, knot[n], acc)
+                _evaluate(t[n, m], n, q0, c, T, L, b, C, knot[n], acc, 5)
             for k in range(order + 1):
                 out[k, n, m] = acc[k]
     return out
@@ -468,6 +607,7 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
     signs = np.zeros(N, dtype=np.int64)
     tt = np.empty(Mmax)
     Y = np.empty((5, Mmax))
+    inv = np.empty(Mmax)
     YS = np.empty((7, Mmax))
     vel = np.empty(I * Mmax)
     acc = np.empty(6)
@@ -476,12 +616,13 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
         for s in range(nint[n]):
             lo, hi = knots[n, s], knots[n, s + 1]
             M = _grid(lo, hi, u, g, tt)
+            _sample(tt, M, n, q0, c, T, L, b, C, lo, Y, inv)
             for m in range(M):
-                Y[0, m], Y[1, m], Y[2, m], Y[3, m] = _eval3(tt[m], n, q0, c, T, L, b, C, lo)
                 Y[4, m] = np.nan  # the 4th derivative: computed where a jerk candidate needs it
                 vel[nv] = Y[1, m]
                 nv += 1
-            _scores(Y, M, YS)
+            _scores(Y[0, :M], Y[1, :M], Y[2, :M], Y[3, :M], YS[0, :M], YS[1, :M], YS[2, :M],
+                    YS[3, :M], YS[4, :M], YS[5, :M], YS[6, :M])
             for e in range(7):
                 k, sign = _KS[e], _SG[e]
                 ys = YS[e]

@@ -590,8 +590,10 @@ def test_bad_robot_studies(change, key, words):
 
 
 #: Case ids of studies/fig8-shape-map.toml computed with the code before design studies
-#: (commit eff1a6d): sha256 of the newline-joined ids, first and last id.
-FIG8_MAP_IDS = ("9a289600dc972766", "b395504aa018047d", "0da2374204a576d3")
+#: (commit eff1a6d): sha256 of the newline-joined ids, first and last id.  Its log axis over n
+#: is computed by the C library's pow since the 2026-12-23 session: numpy's geomspace gave other
+#: last bits on AVX-512 machines (the digest pinned before, 9a289600dc972766, was one of those).
+FIG8_MAP_IDS = ("81e7c2db0bfdcbed", "b395504aa018047d", "0da2374204a576d3")
 
 
 def test_non_design_case_ids_are_unchanged():

@@ -151,6 +151,48 @@ def mismatches(b, ref, new):
     return out
 
 
+@pytest.fixture(scope="module")
+def exp_expm1():
+    """The kernel's branch-free ``exp``/``expm1`` over an array (compiled: its bit casts)."""
+    import numba
+
+    @numba.njit
+    def both(x):
+        e, e1 = np.empty_like(x), np.empty_like(x)
+        for i in range(x.size):
+            e[i], e1[i] = kernels._exp_expm1(x[i])
+        return e, e1
+
+    return both
+
+
+def _ulps(ours, exact):
+    """Error in units of the last place of the exact value (subnormals: of the smallest one);
+    0 where both are the same infinity."""
+    same = ours == exact
+    with np.errstate(invalid="ignore"):
+        err = np.abs(ours - exact) / np.maximum(np.spacing(np.abs(exact)), 5e-324)
+    return np.where(same, 0.0, err)
+
+
+def test_the_kernels_exp_and_expm1_are_within_2_ulps_of_mpmath_over_their_range(exp_expm1):
+    """Over every argument the kernel meets (-1100 .. 710: subnormal and zero results, overflow)
+    and densely near 0, where ``expm1`` must keep its relative accuracy; NaN stays NaN."""
+    rng = np.random.default_rng(7)
+    x = np.concatenate([rng.uniform(-1100.0, 710.0, 3000), rng.uniform(-1.0, 1.0, 3000),
+                        np.geomspace(1e-300, 0.7, 500) * rng.choice([-1.0, 1.0], 500),
+                        [0.0, -0.0, -708.4, -745.1, -745.2, -800.0, 709.7, 709.8, 1e4, -1e4]])
+    e, e1 = exp_expm1(x)
+    mp.mp.dps = 40
+    exact = np.array([float(mp.exp(mp.mpf(v))) for v in x])
+    exact1 = np.array([float(mp.expm1(mp.mpf(v))) for v in x])
+    assert _ulps(e, exact).max() <= 2.0
+    assert _ulps(e1, exact1).max() <= 2.0
+    assert np.array_equal(np.isinf(e), np.isinf(exact)) and (e >= 0).all()
+    e, e1 = exp_expm1(np.array([np.nan]))
+    assert np.isnan(e[0]) and np.isnan(e1[0])
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.floats(0.05, 0.95), st.floats(0.2, 20.0), st.floats(1.05, 300.0), st.floats(0.05, 8.0))
 def test_the_fourth_and_fifth_derivatives_match_40_digit_differentiation(x, T, m, gap):

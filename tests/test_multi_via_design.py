@@ -49,7 +49,10 @@ def passes(best: dict) -> float:
 
 # --- k = 1: the one-via code path ------------------------------------------------------------
 
-#: Designs of main's code path before k via points (commit 4dc24f2), exact to the last bit.
+#: Designs of main's code path before k via points (commit 4dc24f2).  Bit for bit on the machine
+#: that made them only: numpy's exp and log differ in the last bit on AVX-512 machines, and the
+#: kernel's exponential is its own since the 2026-12-23 session; a search lands within ~1e-7 of
+#: them elsewhere (flat optima).
 PINNED = [
     (dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0),
      Goals(continuity="C0", no_overshoot=True),
@@ -62,10 +65,11 @@ PINNED = [
 
 
 @pytest.mark.parametrize("problem, goals, shapes", PINNED)
-def test_one_via_point_designs_are_main_s_bit_for_bit_also_as_sequences_of_one(problem, goals,
-                                                                                shapes):
+def test_one_via_point_designs_match_main_s_and_sequences_of_one_bit_for_bit(problem, goals,
+                                                                             shapes):
     d = design(problem, goals, generations=30)
-    assert {k: d.best[k] for k in shapes} == shapes
+    for k, v in shapes.items():
+        assert d.best[k] == pytest.approx(v, rel=1e-6), k
     seq = design({**problem, "via": [problem["via"]], "t_v": [problem["t_v"]]}, goals,
                  generations=30)
     assert seq.best == d.best and seq.values.keys() == d.values.keys()

@@ -138,8 +138,10 @@ def test_the_paper_cases_and_their_baselines_are_bit_identical_with_a_time_unit_
 
 
 def test_a_study_without_a_time_unit_keeps_its_case_ids():
-    """The ids of the shipped studies, hashed (computed before the time unit existed)."""
-    known = {"paper": "1cd2547eb042e09d", "fig8-shape-map": "64ad373585cfa2ac",
+    """The ids of the shipped studies, hashed (computed before the time unit existed; the log
+    axis of fig8-shape-map by the C library's pow, the same on every machine, see
+    ``test_design.FIG8_MAP_IDS``)."""
+    known = {"paper": "1cd2547eb042e09d", "fig8-shape-map": "20c33b0832542bb2",
              "limits": "0c7bfa4deb23761e", "multi-via": "045ee74c90b8c28b",
              "convergence": "6cfc59d8aa6cc13a"}
     for name, digest in known.items():

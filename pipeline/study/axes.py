@@ -7,6 +7,8 @@ product in order, the first axis varying slowest.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 
@@ -27,8 +29,21 @@ def _materialize(parsed):
     if kind != "range":
         return v
     start, stop, num, log = v
-    with np.errstate(all="ignore"):
-        return (np.geomspace if log else np.linspace)(start, stop, num)
+    return _geomspace(start, stop, num) if log else np.linspace(start, stop, num)
+
+
+def _geomspace(start: float, stop: float, num: int) -> np.ndarray:
+    """``np.geomspace`` (``10**linspace(log10 start, log10 stop)``, the ends exact) by the C
+    library's ``log10`` and ``pow``, one value at a time: numpy's own calls SIMD versions on
+    AVX-512 machines, which differ from these in the last bit at some points, and the values
+    enter the case ids, which must not depend on the machine."""
+    exps = np.linspace(math.log10(start), math.log10(stop), num).tolist()
+    out = np.array([math.pow(10.0, e) for e in exps], dtype=float)
+    if num:
+        out[0] = start
+    if num > 1:
+        out[-1] = stop
+    return out
 
 
 def _held(axes) -> dict:
