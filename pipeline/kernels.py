@@ -584,7 +584,7 @@ def profile(t, q0, c, T, L, b, C, knot, order):
 
 
 @_jit
-def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
+def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
     """Extrema, jumps and velocity sign changes of ``N`` sums of held unit steps.
 
     ``q0`` (N,), ``c, T, L = ln m, b, C = ln(1 - m**(b - T))`` (N, K) are the terms;
@@ -595,7 +595,8 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
     ``|y|``) of the extremum (N, I, 7; NaN for unused intervals); the jumps (right minus left)
     of v, a, j at every interior knot ``k_1 .. k_(I-1)`` (N, max(I - 1, 1), 3; NaN where a case
     has fewer intervals); v and a at the end (N, 2); the velocity
-    sign changes over all samples, ignoring ``|v| <= rel * max |v|`` (N,).
+    sign changes over all samples, ignoring ``|v| <= rel * max |v|`` (N,).  ``want`` (7,
+    bool): the targets refined (the others NaN; ``|v|``, which the sign changes need, always).
     """
     N = q0.shape[0]
     I = knots.shape[1] - 1
@@ -624,6 +625,8 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine):
             _scores(Y[0, :M], Y[1, :M], Y[2, :M], Y[3, :M], YS[0, :M], YS[1, :M], YS[2, :M],
                     YS[3, :M], YS[4, :M], YS[5, :M], YS[6, :M])
             for e in range(7):
+                if not (want[e] or e == 2):
+                    continue
                 k, sign = _KS[e], _SG[e]
                 ys = YS[e]
                 i1, i2, top = _candidates(tt, ys, M)
@@ -686,4 +689,4 @@ def warm_up() -> None:
     one = np.ones((1, 2))
     extrema(np.zeros(1), one, 2.0 * one, one, np.zeros((1, 2)), np.zeros((1, 2)),
             np.array([[0.0, 1.0, 2.0]]), np.array([2], dtype=np.int64), np.linspace(0.0, 1.0, 3),
-            np.array([0.5, 1.0]), 1e-9, 40)
+            np.array([0.5, 1.0]), 1e-9, 40, np.ones(7, dtype=np.bool_))

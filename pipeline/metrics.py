@@ -257,7 +257,8 @@ def _report(exts, has_via, q0, via, final, jumps, end, ctol):
     return out
 
 
-def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40):
+def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40,
+                 targets=None):
     """:func:`trajectory_metrics` of sums of held unit steps, compiled (:mod:`pipeline.kernels`).
 
     ``terms = (q0, c, T, m, b)`` as :func:`pipeline.model.via_point_terms` returns them.  The
@@ -267,14 +268,16 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
     of a sample spacing, where golden section resolves times only to ~sqrt(eps) of the peak's
     width), one they do not resolve by the same ``refine`` golden-section steps as
     :func:`trajectory_metrics` (:func:`pipeline.kernels._refine` says when).  Equal to
-    :func:`trajectory_metrics` to 1e-9 (``tests/test_kernels.py``), ~10x faster.  The other
-    arguments are those of :func:`trajectory_metrics`.
+    :func:`trajectory_metrics` to 1e-9 (``tests/test_kernels.py``), ~10x faster.  ``targets``:
+    the metrics wanted (names of :data:`TARGETS_OF`; None: all), the extrema no wanted metric
+    needs are not searched and their metrics are NaN (the design search reads one or two).
+    The other arguments are those of :func:`trajectory_metrics`.
     """
     t_v, t_end, q0, via, final = (
         np.atleast_1d(np.asarray(x, float)) for x in (t_v, t_end, q0, via, final)
     )
     has_via = ~np.isnan(t_v)
-    t_ext, y_ext, jumps, ends, signs = _step_extrema(terms, t_v, t_end, samples, refine)
+    t_ext, y_ext, jumps, ends, signs = _step_extrema(terms, t_v, t_end, samples, refine, targets)
     sg = np.array([1.0 if s >= 0 else -1.0 for _, s in _TARGETS])
     y_ext = y_ext * sg  # scores back to values (the minima were maximized as -y)
     exts = [{tg: (t_ext[:, s, e], y_ext[:, s, e]) for e, tg in enumerate(_TARGETS)}
@@ -284,7 +287,22 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
     return {k: out[k] for k in METRICS}
 
 
-def _step_extrema(terms, t_v, t_end, samples, refine):
+#: The extrema (indices into ``_TARGETS``) each metric needs; the others need none.
+TARGETS_OF = {"q_max": (0,), "q_min": (1,), "overshoot": (0, 1), "v_peak": (2,), "a_peak": (3,),
+              "j_peak": (4,), "jerk_max": (5,), "jerk_min": (6,)}
+
+
+def _wanted(targets) -> np.ndarray:
+    """The kernel's ``want`` (7,) for metric names ``targets`` (None: every extremum)."""
+    if targets is None:
+        return np.ones(len(_TARGETS), dtype=bool)
+    want = np.zeros(len(_TARGETS), dtype=bool)
+    for name in targets:
+        want[list(TARGETS_OF.get(name, ()))] = True
+    return want
+
+
+def _step_extrema(terms, t_v, t_end, samples, refine, targets=None):
     """:func:`pipeline.kernels.extrema` on the sides of :func:`trajectory_metrics`: per side
     and target of ``_TARGETS`` the time and score (N, 2, 7), jumps, ends and sign changes.
     ``t_v`` of shape ``(N, k)``: the ``k + 1`` intervals between consecutive waypoints."""
@@ -300,17 +318,17 @@ def _step_extrema(terms, t_v, t_end, samples, refine):
         knots[has_via, k + 1] = t_end[has_via]
         knots[~has_via, 1] = t_end[~has_via]
     nint = np.where(has_via, knots.shape[1] - 1, 1).astype(np.int64)
-    return _kernel_extrema(terms, knots, nint, samples, refine)
+    return _kernel_extrema(terms, knots, nint, samples, refine, _wanted(targets))
 
 
-def _kernel_extrema(terms, knots, nint, samples, refine):
+def _kernel_extrema(terms, knots, nint, samples, refine, want):
     """:func:`pipeline.kernels.extrema` of the terms on the intervals between ``knots``."""
     from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
 
     u = np.linspace(0.0, 1.0, samples)
     g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples))) if GEOMETRIC else u[:0]
     return kernels.extrema(*kernels.prepared(terms), np.ascontiguousarray(knots), nint, u, g,
-                           1e-9, int(refine))
+                           1e-9, int(refine), want)
 
 
 #: Names of :func:`multi_via_metrics`: overall values (N,) as in :data:`METRICS`, per segment
@@ -322,7 +340,8 @@ MULTI_METRICS = (
 )
 
 
-def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40):
+def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40,
+                      targets=None):
     """The metrics of ``k`` via points (docs/model.md, "13. Several via points"), compiled as
     :func:`step_metrics`: segment ``s`` is ``[t_s, t_(s+1)]`` between consecutive waypoints
     (``t_0 = 0``, ``t_(k+1) = t_end``; left limits at its end, right limits at its start).
@@ -333,13 +352,14 @@ def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4,
     (``(N, k + 1)``, NaN for segments a case lacks); the jumps (right minus left) and the
     :func:`continuity_class` at each via time (``(N, k)``, NaN / ``"-"`` point to point); the
     overall values as :data:`METRICS` names them.  For ``k = 1`` the values equal
-    :func:`step_metrics`'s (``overshoot_seg`` = ``overshoot_1, overshoot_2``, ...).
+    :func:`step_metrics`'s (``overshoot_seg`` = ``overshoot_1, overshoot_2``, ...);
+    ``targets`` as there.
     """
     t_v, via = (np.asarray(x, float) for x in (t_v, via))
     t_end, q0, final = (np.atleast_1d(np.asarray(x, float)) for x in (t_end, q0, final))
     N, k = t_v.shape
     has_via = ~np.isnan(t_v[:, 0])
-    t_ext, y_ext, jumps, ends, signs = _step_extrema(terms, t_v, t_end, samples, refine)
+    t_ext, y_ext, jumps, ends, signs = _step_extrema(terms, t_v, t_end, samples, refine, targets)
     y_ext = y_ext * np.array([1.0 if s >= 0 else -1.0 for _, s in _TARGETS])
     ext = {tg: (t_ext[:, :, e], y_ext[:, :, e]) for e, tg in enumerate(_TARGETS)}
     path = np.concatenate([q0[:, None], np.where(has_via[:, None], via, np.nan), final[:, None]], axis=1)

@@ -234,17 +234,18 @@ class BatchSolution:
         return model.via_points_terms(p["q0"], self.S_v, p["final"], t_v, p["t_s"], p["n"],
                                       p["a"], p["n_v"], p["a_v"])
 
-    def metrics(self, samples: int = 501, refine: int = 40) -> dict:
+    def metrics(self, samples: int = 501, refine: int = 40, targets=None) -> dict:
         """Every :data:`pipeline.metrics.METRICS` of every case, by the compiled kernel
         (:func:`pipeline.metrics.step_metrics`; docs/model.md, "10. Metrics"); for via inputs
         given per via point, :data:`pipeline.metrics.MULTI_METRICS`
         (:func:`pipeline.metrics.multi_via_metrics`).  The kernel measures in model time; with a
-        time unit ``u`` times come back multiplied by ``u``, derivatives divided by ``u**k``."""
+        time unit ``u`` times come back multiplied by ``u``, derivatives divided by ``u**k``.
+        ``targets``: only the extrema these metrics need (the others NaN; None: all)."""
         p = self.model_inputs
         run = multi_via_metrics if self.multi else step_metrics
         t_v = np.where(np.isnan(p["via"]), np.nan, p["t_v"])  # point to point: one side
         out = run(self.terms(), t_v, p["t_s"], p["q0"], p["via"], p["final"],
-                  samples=samples, refine=refine)
+                  samples=samples, refine=refine, targets=targets)
         if "time_unit" not in p:
             return out
         for name, power in _TIME_POWER.items():
@@ -338,25 +339,46 @@ def _back_substitute(theta, final, r, P, via):
     return S, singular, level
 
 
-def _misses(p: dict, S_v, via_slack) -> tuple[np.ndarray, np.ndarray]:
+def _waypoint_positions(p: dict, w: dict, S: np.ndarray, P: list, via: np.ndarray) -> np.ndarray:
+    """``S(t)`` at ``0, t_1, .., t_k, t_s`` (N, k + 2; point to point at ``0, t_s, t_s``) from the
+    steps at the waypoints: a term is 0 at t = 0 and 1 from its own time on (exactly: h = 0
+    there), a later one ``P(t_j; T_i)`` (``P``, :func:`pipeline.model.step_matrix`).  The
+    products and sums of :func:`pipeline.model.via_points` in its order, so the same bits as
+    evaluating the profile there, without evaluating a step again."""
+    N, k = S.shape
+    q0, final = p["q0"], p["final"]
+    cols = []
+    for j in range(-1, k + 1):  # t = 0, t_1 .. t_k, t_s
+        out, start = None, q0
+        for i in range(k + 1):
+            stop = S[:, i] if i < k else final
+            V = 0.0 if j < 0 else 1.0 if i <= j or j == k else P[j][i]
+            term = (stop - start) * V
+            out = term if out is None else out + term
+            start = stop
+        ptp = (final - q0) * (0.0 if j < 0 else 1.0)
+        cols.append(np.where(via[:, 0], out, ptp) + q0)
+    return np.stack(cols, axis=1)
+
+
+def _misses(p: dict, S_v, via_slack, P: list) -> tuple[np.ndarray, np.ndarray]:
     """``|S(t) - waypoint|`` at ``0, t_v, t_s`` (point to point: ``0, t_s``; ``k`` via points:
     ``0, t_1, .., t_k, t_s``) and its tolerance, at the waypoint furthest beyond it:
     ``(miss, allowed)``, miss inf where not finite.
 
-    ``via_slack`` widens the via points' tolerance (the stopping rule's bound)."""
+    ``via_slack`` widens the via points' tolerance (the stopping rule's bound); ``P`` are the
+    steps at the via times (:func:`pipeline.model.step_matrix`, scattered over the cases)."""
     w = via_columns(p)
     S = S_v if S_v.ndim == 2 else S_v[:, None]
     N, k = w["via"].shape
     via = ~np.isnan(w["via"][:, :1])
     one = np.ones((N, 1))
-    t = np.concatenate([0.0 * one, np.where(via, w["t_v"], p["t_s"][:, None]), p["t_s"][:, None]],
-                       axis=1)
     want = np.concatenate([p["q0"][:, None], np.where(via, w["via"], p["final"][:, None]),
                            p["final"][:, None]], axis=1)
     slack = np.concatenate([0.0 * one, np.repeat(via_slack[:, None], k, axis=1), 0.0 * one], axis=1)
     tol = pass_tolerance(p)[:, None] + slack
     with np.errstate(all="ignore"):  # a non-finite trajectory is a miss, reported as inf
-        q = _profiles(p, np.where(via, S, p["q0"][:, None]), t, 0, "left")[0]
+        q = _waypoint_positions(p, w, np.where(via, S, p["q0"][:, None]), P, via)
         miss = np.abs(q - want)
         # r is rounded (<= 2.2 eps against 50-digit arithmetic, measured) and the evaluation shares
         # it, so it cannot see the via miss (r_true - r)(S_v - S_f) that this leaves: add a bound
@@ -613,7 +635,7 @@ def _batch_inputs(inputs: dict) -> dict:
 
 
 def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000, s_v0=None,
-                divergence_steps: int = 25) -> BatchSolution:
+                divergence_steps: int = 25, checked: bool = False) -> BatchSolution:
     """Solve ``N`` cases at once.
 
     Parameters
@@ -629,6 +651,9 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     s_v0 : array_like or None
         Starting values of the iteration (``(N, k)`` for ``k`` via points); None or NaN entries
         start at the via point.
+    checked : bool
+        The caller has found every case in the domain (:func:`pipeline.domain.in_domain`, as
+        the design search filters its candidates): the domain check is not repeated.
 
     Returns
     -------
@@ -640,7 +665,8 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     N = given["q0"].shape[0]
     multi = given["via"].ndim == 2
     _check_solver(method, tol, max_iter, None)
-    check_batch(given)
+    if not checked:
+        check_batch(given)
     p = model_times(given)  # the model's times (given itself without a time_unit)
     w = via_columns(p)
     k = w["via"].shape[1]
@@ -700,7 +726,7 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     # rounding floor: near r = 1 that floor is as inaccurate as the closed form
     slack = np.where(via_mask, tol * _motion(p["q0"], p["via"], p["final"]), 0.0)
     slack = slack if method == "fixed-point" else np.zeros(N)
-    miss, allowed = _misses(p, S_v, slack)
+    miss, allowed = _misses(p, S_v, slack, P)
     miss[infeasible] = np.nan
     solved = (status == "exact") | (status == "converged")
     status[solved & ~(miss <= allowed)] = "inaccurate"

@@ -16,8 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pipeline import kernels, model, solve_batch
-from pipeline.domain import INPUTS, pole_bound
-from pipeline.metrics import METRICS, _step_extrema, step_metrics, trajectory_metrics
+from pipeline.domain import INPUTS, VIA_INPUTS, pole_bound
+from pipeline.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
 from tests.strategies import domain_cases, point_cases, via_cases
 
 #: Relative agreement of every value metric; times of the position extremes to this times t_s
@@ -383,6 +383,24 @@ def test_point_to_point_and_mixed_batches():
     assert mismatches(b, ref, new) == []
     assert np.isnan(new["v_peak_2"][0]) and new["continuity"][0] == "-"
     assert new["continuity"][1] == "C1"
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(via_cases(), min_size=5, max_size=5), st.sampled_from(sorted(TARGETS_OF)),
+       st.booleans())
+def test_metrics_of_chosen_targets_equal_the_full_ones_bit_for_bit(cases, name, multi):
+    """The design search asks for one or two peaks: each equals the full run's to the bit (a
+    target is refined on its own), the peaks no target needs are NaN."""
+    b = batch(cases)
+    b = b.subset(b.status == "exact")
+    if multi:  # the k-via path, with one via point
+        b = solve_batch({**{k: v[:, None] if k in VIA_INPUTS else v for k, v in b.inputs.items()}})
+    full, some = b.metrics(samples=101, refine=12), b.metrics(samples=101, refine=12, targets=[name])
+    assert np.array_equal(np.asarray(some[name], float), np.asarray(full[name], float))
+    assert np.array_equal(some["sign_changes"], full["sign_changes"])  # |v| is always searched
+    others = [k for k, need in TARGETS_OF.items() if not set(need) & set(TARGETS_OF[name])
+              and k != "v_peak"]
+    assert all(np.isnan(np.asarray(some[k], float)).all() for k in others)
 
 
 def test_python_m_pipeline_help_and_importing_the_metrics_do_not_import_numba():

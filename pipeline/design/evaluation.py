@@ -26,8 +26,8 @@ from .goals import OBJECTIVES, Goals
 from .vias import batch_count, row
 
 __all__ = ["OVERSHOOT_TOL", "LIMIT_SLACK", "SEARCH_MARGIN", "SEARCH_SAMPLES", "SEARCH_REFINE",
-           "FINAL_SAMPLES", "FINAL_REFINE", "evaluate", "evaluate_one", "constraint_names",
-           "violation"]
+           "FINAL_SAMPLES", "FINAL_REFINE", "evaluate", "evaluate_one", "search_metrics",
+           "constraint_names", "violation"]
 
 #: Overshoot at most this times the waypoint span counts as none.
 OVERSHOOT_TOL = 1e-9
@@ -58,8 +58,28 @@ def _span(p) -> np.ndarray:
     return np.maximum(np.abs(p["via"] - p["q0"]), np.abs(p["final"] - p["via"]))
 
 
+def search_metrics(goals: Goals, scale_goals: Goals | None = None) -> tuple[str, ...]:
+    """The peak metrics a single-objective search reads of ``goals``: its objective's and its
+    constraints' (and, with ``scale_goals``, the peaks of their limits, which ``lambda*`` is
+    taken of): the extrema the others need are not searched (:func:`evaluate`'s ``targets``)."""
+    out = [goals.minimize]
+    if goals.minimize == "ratio":
+        out += ["v_peak", "a_peak"]
+    if goals.no_overshoot:
+        out.append("overshoot")
+    out += [peak for limit, peak in _LIMITS if math.isfinite(getattr(goals, limit))]
+    out += [k for k in ("q_min", "q_max") if math.isfinite(getattr(goals, k))]
+    if scale_goals is not None:
+        out += [peak for limit, peak in _LIMITS if math.isfinite(getattr(scale_goals, limit))]
+    return tuple(dict.fromkeys(out))
+
+
+#: Each limit of a goal set and the peak it bounds.
+_LIMITS = (("v_max", "v_peak"), ("a_max", "a_peak"), ("j_max", "j_peak"))
+
+
 def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
-             refine: int = SEARCH_REFINE, margin: float = 0.0):
+             refine: int = SEARCH_REFINE, margin: float = 0.0, targets=None):
     """Objectives and constraint values of candidate designs.
 
     Parameters
@@ -72,6 +92,9 @@ def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
         (:func:`pipeline.metrics.trajectory_metrics`).
     margin : float
         Relative margin below the limits (the search uses :data:`SEARCH_MARGIN`).
+    targets : sequence of str, optional
+        Only the peaks these metrics need are searched (:func:`search_metrics`); the metrics
+        no target gives are NaN.  None: all.
 
     Returns
     -------
@@ -83,10 +106,10 @@ def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
         named by :func:`constraint_names`.
     """
     with np.errstate(all="ignore"):  # extreme candidates overflow to inf/NaN: infeasible
-        return _evaluate(params, goals, samples, refine, margin)
+        return _evaluate(params, goals, samples, refine, margin, targets)
 
 
-def _evaluate(params, goals, samples, refine, margin=0.0):
+def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
     p = {k: np.asarray(v, float) for k, v in params.items()}
     K = p["q0"].shape[0]
     values = {k: np.full(K, np.nan) for k in OBJECTIVES}
@@ -95,13 +118,13 @@ def _evaluate(params, goals, samples, refine, margin=0.0):
     if batch_count(p):
         metrics["S_v"] = np.full(p["via"].shape, np.nan)
     if ok.any():
-        b = solve_batch({k: v[ok] for k, v in p.items()})
+        b = solve_batch({k: v[ok] for k, v in p.items()}, checked=True)
         good = np.flatnonzero(ok)[b.status == "exact"]
         ok[:] = False
         ok[good] = True
         if good.size:
             bb = b.subset(b.status == "exact")
-            m = _measure(bb, samples, refine)
+            m = _measure(bb, samples, refine, targets)
             for k in _METRICS[:-1]:
                 metrics[k][good] = m[k]
             metrics["S_v"][good] = bb.S_v
@@ -116,10 +139,10 @@ def _evaluate(params, goals, samples, refine, margin=0.0):
     return values, _constraints(values, p, goals, ok, margin)
 
 
-def _measure(bb, samples, refine):
+def _measure(bb, samples, refine, targets=None):
     """The metrics of solved candidates (the compiled path); of ``k`` via points the overall
     ones, and the jump of largest magnitude over the via points for ``dv_tv, da_tv, dj_tv``."""
-    m = bb.metrics(samples, refine)
+    m = bb.metrics(samples, refine, targets)
     if bb.multi:
         for key in ("dv_tv", "da_tv", "dj_tv"):
             jumps = np.asarray(m[key], float)
@@ -149,7 +172,7 @@ def _constraints(values, p, goals, ok, margin=0.0):
     cols = [np.where(ok, -1.0, 1.0)]  # a candidate without a trajectory is infeasible
     if goals.no_overshoot:
         cols.append(values["overshoot"] / np.maximum(_span(p), 1e-300) - OVERSHOOT_TOL)
-    for k, peak in (("v_max", "v_peak"), ("a_max", "a_peak"), ("j_max", "j_peak")):
+    for k, peak in _LIMITS:
         limit = getattr(goals, k)
         if math.isfinite(limit):
             cols.append(values[peak] / (limit * (1 + LIMIT_SLACK - margin)) - 1.0)

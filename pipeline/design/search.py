@@ -14,7 +14,7 @@ import time
 import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution
 
-from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one, violation
+from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one, search_metrics, violation
 from .front import pareto_front
 from .goals import Goals
 from .result import Design, violation_message
@@ -59,10 +59,11 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     scaled = problem.get("time_unit") == SCALE
     measured = unlimited(goals) if scaled else goals  # scaled: the limits hold at lambda*
     count = [0]
+    targets = search_metrics(measured, goals if scaled else None)
 
     def run(X):
         count[0] += X.shape[0]
-        values, G = evaluate(decode(X), measured, margin=SEARCH_MARGIN)
+        values, G = evaluate(decode(X), measured, margin=SEARCH_MARGIN, targets=targets)
         f = shortest_scale(values, goals) if scaled else values[objective]
         return np.where(np.isfinite(f), f, np.inf), G
 
