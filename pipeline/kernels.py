@@ -261,10 +261,12 @@ def _eval4(t, n, q0, c, T, L, b, C, knot):
     return q + q0[n], v, a, j, d4
 
 
-@_jit
+@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
 def _add_term(tt, inv, yq, yv, ya, yj, ci, T, L, b, C):
     """``c P`` of one term and its derivatives added at the samples ``tt`` (slices: a loop from
-    0, which LLVM vectorizes, as it does not one from ``m0`` or inside :func:`_sample`'s)."""
+    0, which LLVM vectorizes, as it does not one from ``m0`` or inside :func:`_sample`'s).
+    Multiply-adds fused (``contract``: one rounding instead of two, 5-10 % of the kernel), so a
+    sample can differ from :func:`_evaluate` at the same time in the last bits."""
     for m in range(tt.shape[0]):
         P0, P1, P2, P3 = _step3(tt[m], inv[m], T, L, b, C)
         yq[m] += ci * P0
