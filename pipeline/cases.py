@@ -375,12 +375,17 @@ def _recordings(group, rows, b, profiles, per_case):
     """The :class:`pipeline.recording.CaseRecording` of each case: the homotopy's profiles
     (``profiles``: arrays over the group; with ``k`` via points each t_j once from each side,
     :func:`_one_per_side`), each baseline's (``per_case``: one per case), the waypoints and
-    the info (:func:`_info_columns`); a robot study's joints are named by joint and carry their
-    torques and tracking errors."""
+    the info (:func:`_info_columns`, :func:`_records`); a robot study's joints are named by
+    joint and carry their torques and tracking errors."""
     out = []
-    infos = rows[[k for k in _info_columns(b.k if b.multi else 0) if k in rows]].to_dict("records")
+    infos = _records(rows, [k for k in _info_columns(b.k if b.multi else 0) if k in rows])
     robot = JOINT_SERIES in rows  # a robot study's joints: named by joint, with their signals
+    if robot:  # one pass per column, not per cell
+        joints = {c: rows[c].tolist() for c in ("joint_name", "problem_id", JOINT_SERIES,
+                                                 "joint_tau_max", "samples")}
     t_w, q_w = _waypoints(b.inputs)
+    known = np.isfinite(q_w)
+    whole = known.all(axis=1)  # every waypoint known: the rows themselves
     right = None
     if b.multi and "homotopy" in profiles:  # the right limits at every t_j, (4, N, k)
         right = b.profiles(b.inputs["t_v"], side="right")
@@ -396,17 +401,35 @@ def _recordings(group, rows, b, profiles, per_case):
                 prof[name] = profs[i]
         signals = {}
         if robot:
-            info["series"] = joint_series_text(info.get("series"), rows["joint_name"].iloc[i],
-                                               rows["problem_id"].iloc[i])
-            series = rows[JOINT_SERIES].iloc[i]
+            info["series"] = joint_series_text(info.get("series"), joints["joint_name"][i],
+                                               joints["problem_id"][i])
+            series = joints[JOINT_SERIES][i]
             if isinstance(series, dict):
-                signals = joint_signals(series, float(rows["joint_tau_max"].iloc[i]),
-                                        int(rows["samples"].iloc[i]))
-        known = np.isfinite(q_w[i])
-        out.append(CaseRecording(case_id=case_ids[i], info=info,
-                                 profiles=prof, trace=b.traces[i], signals=signals,
-                                 waypoints=(t_w[i][known], q_w[i][known])))
+                signals = joint_signals(series, float(joints["joint_tau_max"][i]),
+                                        int(joints["samples"][i]))
+        waypoints = (t_w[i], q_w[i]) if whole[i] else (t_w[i][known[i]], q_w[i][known[i]])
+        out.append(CaseRecording(case_id=case_ids[i], info=info, profiles=prof,
+                                 trace=b.traces[i], signals=signals, waypoints=waypoints))
     return out
+
+
+#: numpy scalars ``DataFrame.to_dict`` gives as Python scalars (``float``, ``int``, ``bool``).
+_NUMPY_SCALARS = (np.floating, np.integer, np.bool_)
+
+
+def _records(rows: pd.DataFrame, columns: list[str]) -> list[dict]:
+    """``rows[columns].to_dict("records")`` without its per-cell cost: each column's values once
+    (``tolist``: Python scalars, NaN and NA as they are; numpy scalars an object column holds
+    made Python scalars, as ``to_dict`` does), zipped into a dict per row."""
+    values = []
+    for c in columns:
+        v = rows[c].tolist()
+        if any(issubclass(t, _NUMPY_SCALARS) for t in set(map(type, v))):
+            v = [x.item() if isinstance(x, _NUMPY_SCALARS) else x for x in v]
+        values.append(v)
+    if not values:
+        return [{} for _ in range(len(rows))]
+    return [dict(zip(columns, row, strict=True)) for row in zip(*values, strict=True)]
 
 
 #: What the recording's info shows of a case (:func:`_info_columns`).

@@ -29,17 +29,18 @@ from .entities import (
     WAYPOINTS,
     CaseRecording,
     case_shades,
-    info_cells,
     info_entity,
+    info_texts,
     profile_entity,
-    series_color,
+    series_colors,
     series_name,
     split_quantity,
     trace_entity,
 )
 
 __all__ = ["Batch", "InfoBatch", "profile_batches", "signal_batches", "trace_batches",
-           "waypoint_batches", "info_batch", "subset", "subset_info", "float32_values"]
+           "waypoint_batches", "info_batch", "subset", "subset_info", "float32_values",
+           "finite_or_nan"]
 
 #: Traces whose lengths are within this factor share a batch (bounds the NaN padding).
 _TRACE_LENGTH_FACTOR = 2
@@ -120,13 +121,45 @@ def _table_row(cells: Iterable[str]) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+#: Largest finite float32, as float64.
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def float32_values(values: np.ndarray) -> np.ndarray:
     """``values`` rounded to float32, as float64; a finite value beyond float32's range keeps
     its float64 value (it would round to infinity)."""
     with np.errstate(over="ignore"):  # beyond float32's range: kept below
         rounded = values.astype(np.float32).astype(np.float64)
+    if not _beyond_float32(values):
+        return rounded
     overflow = np.isinf(rounded) & np.isfinite(values)
     return np.where(overflow, values, rounded) if overflow.any() else rounded
+
+
+def _beyond_float32(values: np.ndarray) -> bool:
+    """Whether a value's magnitude exceeds float32's largest (infinities do; NaN is ignored):
+    two reductions without temporary arrays."""
+    return bool(values.size) and not (np.fmax.reduce(values, axis=None) <= _FLOAT32_MAX
+                                      and np.fmin.reduce(values, axis=None) >= -_FLOAT32_MAX)
+
+
+def finite_or_nan(values: np.ndarray) -> np.ndarray:
+    """Float64 ``values`` with every non-finite value as NaN (the array itself if all finite):
+    what a recording holds of them (the viewer draws a gap)."""
+    finite = np.isfinite(values)
+    return values if finite.all() else np.where(finite, values, np.nan)
+
+
+def _recorded(values: np.ndarray) -> np.ndarray:
+    """Profile or signal samples as recorded: non-finite as NaN, rounded to float32 (in place:
+    ``values`` is a new stack of the cases' samples, a few megabytes)."""
+    finite = np.isfinite(values)
+    if not finite.all():
+        np.copyto(values, np.nan, where=~finite)
+    if not _beyond_float32(values):
+        values[...] = values.astype(np.float32)
+        return values
+    return float32_values(values)
 
 
 def _nanoseconds(t: np.ndarray) -> np.ndarray:
@@ -140,28 +173,40 @@ def _shades(cases: Sequence[CaseRecording]) -> np.ndarray:
 
 def _group_by_times(items) -> dict[tuple, tuple[np.ndarray, list]]:
     """``(key, j, t, y)`` items grouped by key and sample times to the nanosecond (what the
-    recording holds): ``{(key, ns bytes): (ns, [(j, y), ...])}``."""
+    recording holds): ``{(key, ns bytes): (ns, [(j, y), ...])}``, in order of appearance."""
+    items = list(items)
     groups: dict[tuple, tuple[np.ndarray, list]] = {}
-    for key, j, t, y in items:
-        ns = _nanoseconds(t)
+    for (key, j, _, y), ns in zip(items, _nanoseconds_each([t for _, _, t, _ in items]), strict=True):
         groups.setdefault((key, ns.tobytes()), (ns, []))[1].append((j, y))
     return groups
+
+
+def _nanoseconds_each(ts: list[np.ndarray]) -> list[np.ndarray]:
+    """:func:`_nanoseconds` of each array: computed on a stack of the arrays of each length,
+    not one array at a time."""
+    by_size: dict[int, list[int]] = {}
+    for k, t in enumerate(ts):
+        by_size.setdefault(t.size, []).append(k)
+    out: list = [None] * len(ts)
+    for ks in by_size.values():
+        for k, ns in zip(ks, _nanoseconds(np.stack([ts[k] for k in ks])), strict=True):
+            out[k] = ns
+    return out
 
 
 def _series_of(cases, shades, method, members) -> tuple[list[str], list[str], np.ndarray]:
     """Case ids, legend names and colours of the series of ``method`` for cases ``members``."""
     ids = [cases[j].case_id for j in members]
     names = [series_name(method, cases[j].case_id, cases[j].info) for j in members]
-    colors = np.array([series_color(method, shades[j]) for j in members], dtype=np.uint8)
-    return ids, names, colors
+    return ids, names, series_colors(method, shades[members])
 
 
 def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) -> list[Batch]:
     """One batch per method, derivative and set of sample times.
 
-    ``profiles[j]`` is case ``j``'s checked ``{method: (t, Y)}`` (``Y`` float64 with non-finite
-    values as NaN).  Cases join a batch when their times are equal to the nanosecond (what the
-    recording holds) and their profiles have as many derivatives.
+    ``profiles[j]`` is case ``j``'s checked ``{method: (t, Y)}`` (``Y`` float64; non-finite
+    values are recorded as NaN).  Cases join a batch when their times are equal to the
+    nanosecond (what the recording holds) and their profiles have as many derivatives.
     """
     shades = _shades(cases)
     items = [((method, y.shape[0]), j, t, y) for j, profs in enumerate(profiles)
@@ -170,7 +215,7 @@ def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) ->
     for ((method, rows), _), (index, cols) in _group_by_times(items).items():
         members = [j for j, _ in cols]
         ids, names, colors = _series_of(cases, shades, method, members)
-        stacked = float32_values(np.stack([y for _, y in cols], axis=2))
+        stacked = _recorded(np.stack([y for _, y in cols], axis=2))
         k = len(members)
         for d in range(rows):
             out.append(Batch("profile", DERIVATIVES[d], method, ids[0], index, stacked[d], ids,
@@ -193,7 +238,7 @@ def signal_batches(cases: Sequence[CaseRecording], signals: Sequence[dict]) -> l
         ids, names, colors = _series_of(cases, shades, method, members)
         k = len(members)
         out.append(Batch("profile", quantity, method, ids[0], index,
-                         float32_values(np.stack([y for _, y in cols], axis=1)), ids, names,
+                         _recorded(np.stack([y for _, y in cols], axis=1)), ids, names,
                          colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
     return out
 
@@ -222,7 +267,7 @@ def trace_batches(cases: Sequence[CaseRecording], traces: Sequence[dict | None])
         first = (starts - lo).astype(np.int64)
         ids = [cases[j].case_id for j in members]
         names = [series_name(TRACE_METHOD, cases[j].case_id, cases[j].info) for j in members]
-        colors = np.array([series_color(TRACE_METHOD, shades[j]) for j in members], dtype=np.uint8)
+        colors = series_colors(TRACE_METHOD, shades[members])
         for quantity in quantities[1:]:
             values = np.full((index.size, len(members)), np.nan)
             for col, j in enumerate(members):
@@ -255,18 +300,17 @@ def waypoint_batches(cases: Sequence[CaseRecording],
 
 
 def info_batch(cases: Sequence[CaseRecording]) -> InfoBatch | None:
-    """The file's info texts (:func:`pipeline.recording.entities.info_cells`), or None without
-    cases: the table's columns are the case id and every info key, in order of appearance."""
+    """The file's info texts (:func:`pipeline.recording.entities.info_cells`, made for all cases
+    at once by :func:`~pipeline.recording.entities.info_texts`), or None without cases: the
+    table's columns are the case id and every info key, in order of appearance."""
     if not cases:
         return None
-    texts = [info_cells(c) for c in cases]
-    keys = list(dict.fromkeys(k for _, cells in texts for k in cells))
-    head = "\n".join(["### cases", "", _table_row(["case", *keys]),
-                      _table_row(["---"] * (len(keys) + 1))])
-    rows = [_table_row([f"`{c.case_id}`", *(cells.get(k, "") for k in keys)])
-            for c, (_, cells) in zip(cases, texts, strict=True)]
-    return InfoBatch(cases[0].case_id, [c.case_id for c in cases], [line for line, _ in texts],
-                     head, rows)
+    lines, columns = info_texts(cases)
+    head = "\n".join(["### cases", "", _table_row(["case", *columns]),
+                      _table_row(["---"] * (len(columns) + 1))])
+    rows = [_table_row((f"`{c.case_id}`", *cells))
+            for c, cells in zip(cases, zip(*columns.values(), strict=True), strict=True)]
+    return InfoBatch(cases[0].case_id, [c.case_id for c in cases], lines, head, rows)
 
 
 def _subset_key(kept: list[str]) -> str:

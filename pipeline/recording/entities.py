@@ -61,7 +61,8 @@ __all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", 
            "trace_via_count",
            "split_quantity", "CaseRecording", "path_part", "unescape_part",
            "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
-           "case_shades", "series_color", "series_text", "series_name", "info_cells", "info_line"]
+           "case_shades", "series_color", "series_colors", "series_text", "series_name", "info_cells",
+           "info_line", "info_texts"]
 
 APP_ID = "iostv-hf"
 """Application id of every recording written by the pipeline."""
@@ -302,8 +303,24 @@ def series_color(method: str, s: float) -> tuple[int, int, int]:
     return shade(method_color(method), float(s))
 
 
+def series_colors(method: str, shades: np.ndarray) -> np.ndarray:
+    """:func:`series_color` of many shades at once, ``(k, 3)`` uint8: :func:`shade`'s
+    arithmetic on arrays (the same float64 operations, ``np.rint`` rounding half to even as
+    ``round``), without a Python call per series."""
+    c = np.array(method_color(method), dtype=np.float64)
+    s = np.asarray(shades, dtype=np.float64)[:, np.newaxis]
+    out = np.where(s < 0, c * (1.0 + s), c + (255.0 - c) * s)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 # --------------------------------------------------------------------------------------------
 # Info text
+
+
+#: Value types whose text is their ``repr`` in both forms (:func:`_texts`).
+_REPR_TYPES = frozenset((float, int, bool))
+#: The cells a case's recording adds after its info (:func:`_extra_cells`).
+_EXTRA_KEYS = ("methods recorded", "signals recorded", "trace iterations")
 
 
 def _texts(value: object) -> tuple[str, str]:
@@ -311,13 +328,113 @@ def _texts(value: object) -> tuple[str, str]:
     full precision (``repr``), in one pass for both."""
     if type(value) is not float and isinstance(value, np.generic):
         value = value.item()
-    if type(value) is float or type(value) is int or type(value) is bool:
+    if type(value) in _REPR_TYPES:
         text = repr(value)
         return text, text  # nothing to escape
     if isinstance(value, np.ndarray):
         value = np.array2string(value, separator=", ", max_line_width=10**6)
-    line = " ".join(str(value).split())
-    return line, line.replace("\\", "\\\\").replace("|", "\\|")
+    line = _one_line(str(value))
+    return line, _escaped(line)
+
+
+def _escaped(line: str) -> str:
+    """A one-line text as a markdown table cell (backslashes and pipes escaped)."""
+    return line.replace("\\", "\\\\").replace("|", "\\|")
+
+
+def _column_texts(values: list) -> tuple[list[str], list[str]]:
+    """:func:`_texts` of one info key's values over many cases, as a line list and a cell list:
+    one formatter for the whole column when its values are all numbers (``repr``) or all
+    strings, :func:`_texts` per value otherwise."""
+    types = set(map(type, values))
+    if types <= _REPR_TYPES:
+        texts = _distinct_texts(repr, values) if len(types) == 1 else list(map(repr, values))
+        return texts, texts
+    if types <= {str}:
+        lines = _distinct_texts(_one_line, values)
+        return lines, _distinct_texts(_escaped, lines)
+    pairs = [_texts(v) for v in values]
+    return [line for line, _ in pairs], [cell for _, cell in pairs]
+
+
+def _distinct_texts(text, values: list) -> list[str]:
+    """``[text(v) for v in values]``, ``text`` called once per distinct value when most repeat
+    (a sweep's constant inputs).  ``values`` are of one type, equal ones with equal texts; a
+    zero (``-0.0 == 0.0``) turns it off."""
+    distinct = dict.fromkeys(values)
+    if 2 * len(distinct) > len(values) or 0 in distinct:
+        return list(map(text, values))
+    texts = {v: text(v) for v in distinct}
+    return [texts[v] for v in values]
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _extra_cells(case: CaseRecording) -> tuple[str | None, str | None, str | None]:
+    """The cells of :data:`_EXTRA_KEYS` of a case (None: the case has no such cell)."""
+    return (", ".join(case.profiles) or "none",
+            ", ".join(case.signals) if case.signals else None,
+            None if case.trace is None else str(len(case.trace)))
+
+
+def _cell_keys(case: CaseRecording) -> tuple:
+    """A case's cell keys in order (a repeat counts once): its info's, then those of
+    :data:`_EXTRA_KEYS` it has."""
+    methods, signals, trace = _EXTRA_KEYS
+    return (*case.info, methods, *((signals,) if case.signals else ()),
+            *((trace,) if case.trace is not None else ()))
+
+
+def _scatter(target: list, members: list[int], values: list) -> list:
+    """``values`` put at ``members`` of ``target``; ``values`` itself when they are all of it."""
+    if len(members) == len(target):
+        return values
+    for j, v in zip(members, values, strict=True):
+        target[j] = v
+    return target
+
+
+def info_texts(cases) -> tuple[list[str], dict[str, list[str]]]:
+    """The texts of :func:`info_cells` for many cases at once: each case's line in the case list
+    and the markdown cells as columns by key (every key of the cases, in order of appearance;
+    ``""`` where a case has none), built a column at a time: one formatter per info key and
+    group of cases with the same keys (:func:`_column_texts`), not one per value."""
+    n = len(cases)
+    texts = [series_text(c.case_id, c.info) for c in cases]
+    keys = dict.fromkeys(k for layout in dict.fromkeys(map(_cell_keys, cases)) for k in layout)
+    columns = {k: [""] * n for k in keys}
+    lines = [""] * n
+    groups: dict[tuple, list[int]] = {}
+    for j, c in enumerate(cases):
+        groups.setdefault(tuple(c.info), []).append(j)
+    for info_keys, members in groups.items():
+        infos = [cases[j].info for j in members]
+        parts, some_left_out = [], False
+        for key in info_keys:
+            line, cells = _column_texts([info[key] for info in infos])
+            columns[key] = _scatter(columns[key], members, cells)
+            if key == "label":  # left out where the series text repeats it
+                part = [None if v in ("", texts[j]) else f"{key}={v}"
+                        for j, v in zip(members, line, strict=True)]
+                if any(part):
+                    parts.append(part)
+                    some_left_out = some_left_out or not all(part)
+            elif key != "series":
+                prefix = f"{key}="
+                parts.append([prefix + v for v in line])
+        join = (lambda p: ", ".join(filter(None, p))) if some_left_out else ", ".join
+        bodies = list(map(join, zip(*parts, strict=True))) if parts else [""] * len(members)
+        heads = [f"{texts[j]} | case {cases[j].case_id}" for j in members]
+        lines = _scatter(lines, members, [f"{h} | {b}" if b else h
+                                          for h, b in zip(heads, bodies, strict=True)])
+    extras = [_extra_cells(c) for c in cases]
+    for k, key in enumerate(_EXTRA_KEYS):
+        if key in columns:  # over the info's cell of the same key, where the case has one
+            columns[key] = [old if e[k] is None else e[k]
+                            for old, e in zip(columns[key], extras, strict=True)]
+    return lines, columns
 
 
 def info_cells(case: CaseRecording) -> tuple[str, dict[str, str]]:
@@ -325,23 +442,12 @@ def info_cells(case: CaseRecording) -> tuple[str, dict[str, str]]:
 
     The line starts with the series text (the inputs that vary in the study), then the case
     id, then every other ``key=value`` of the info at full precision (``series`` and a label
-    the series text repeats are left out of the line, kept in the cells).
+    the series text repeats are left out of the line, kept in the cells); the cells are the
+    info's, then ``methods recorded`` (and ``signals recorded``, ``trace iterations`` when the
+    case has them).  :func:`info_texts` makes the same texts for many cases at once.
     """
-    text = series_text(case.case_id, case.info)
-    parts, cells = [], {}
-    for key, value in case.info.items():
-        line, cell = _texts(value)
-        cells[key] = cell
-        if key != "series" and not (key == "label" and line in ("", text)):
-            parts.append(f"{key}={line}")
-    methods = ", ".join(case.profiles) or "none"
-    cells["methods recorded"] = methods
-    if case.signals:
-        cells["signals recorded"] = ", ".join(case.signals)
-    if case.trace is not None:
-        cells["trace iterations"] = str(len(case.trace))
-    head = f"{text} | case {case.case_id}"
-    return (f"{head} | {', '.join(parts)}" if parts else head), cells
+    lines, columns = info_texts([case])
+    return lines[0], {key: cells[0] for key, cells in columns.items()}
 
 
 def info_line(case: CaseRecording) -> str:

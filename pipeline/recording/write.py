@@ -21,6 +21,7 @@ import rerun as rr
 from .batches import (
     Batch,
     InfoBatch,
+    finite_or_nan,
     info_batch,
     profile_batches,
     signal_batches,
@@ -166,14 +167,15 @@ def recording_problem(case: CaseRecording) -> str | None:
 
 def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict, tuple | None]:
     """The case's profiles ``{method: (t, Y)}``, trace columns, signals ``{quantity:
-    {method: (t, y)}}`` and waypoints ``(t, q)``, checked and converted."""
+    {method: (t, y)}}`` and waypoints ``(t, q)``, checked and as float64 (non-finite samples are
+    made NaN with the file's batches, :mod:`.batches`; trace columns here)."""
     if not isinstance(case, CaseRecording):
         raise TypeError(f"cases must be CaseRecording objects, got {type(case).__name__}")
     path_part(case.case_id, "case_id")
     profiles = {}
     for method, profile in case.profiles.items():
         path_part(method, "method")
-        profiles[method] = _checked_profile(case.case_id, method, profile)
+        profiles[method] = _checked_series(case.case_id, method, profile)
     trace = None if case.trace is None else _checked_trace(case.case_id, case.trace)
     signals: dict[str, dict] = {}
     for quantity, methods in case.signals.items():
@@ -182,14 +184,14 @@ def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict, tuple |
                              f"{', '.join(SIGNALS)}")
         for method, series in methods.items():
             path_part(method, "method")
-            t, y = _checked_profile(case.case_id, f"{method}, {quantity}", series)
+            t, y = _checked_series(case.case_id, f"{method}, {quantity}", series)
             if y.shape[0] != 1:
                 raise ValueError(f"case {case.case_id!r}, method {method!r}, {quantity}: y must "
                                  f"have shape ({t.size},), got {y.shape}")
             signals.setdefault(quantity, {})[method] = (t, y[0])
     waypoints = None
     if case.waypoints is not None:
-        t, q = _checked_profile(case.case_id, WAYPOINTS, case.waypoints)
+        t, q = _checked_series(case.case_id, WAYPOINTS, case.waypoints)
         if q.shape[0] != 1 or not np.isfinite(q).all():
             raise ValueError(f"case {case.case_id!r}, waypoints: q must be {t.size} finite "
                              f"positions, got shape {q.shape}")
@@ -201,36 +203,38 @@ def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict, tuple |
 # Validation: everything is checked (and converted) before a file is opened
 
 
-def _finite_or_nan(values: np.ndarray) -> np.ndarray:
-    values = np.asarray(values, dtype=np.float64)
-    if np.isfinite(values).all():
-        return values
-    return np.where(np.isfinite(values), values, np.nan)
-
-
-def _checked_profile(case_id: str, method: str, profile: object) -> tuple[np.ndarray, np.ndarray]:
-    where = f"case {case_id!r}, method {method!r}"
+def _checked_series(case_id: str, method: str, profile: object) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, Y)`` as float64, ``Y`` of shape ``(rows, M)``, checked: shapes, and times finite
+    and within :data:`MAX_TIME` (one ``max |t|`` for both, non-finite telling the causes apart
+    only on failure); ``Y`` as given."""
     try:
         t, y = profile  # type: ignore[misc]
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: profile must be a pair (t, Y)") from None
+        raise ValueError(f"{_where(case_id, method)}: profile must be a pair (t, Y)") from None
     try:
         t = np.asarray(t, dtype=np.float64)
         y = np.asarray(y, dtype=np.float64)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: t and Y must hold numbers") from None
+        raise ValueError(f"{_where(case_id, method)}: t and Y must hold numbers") from None
     if t.ndim != 1:
-        raise ValueError(f"{where}: t must have shape (M,), got {t.shape}")
+        raise ValueError(f"{_where(case_id, method)}: t must have shape (M,), got {t.shape}")
     if y.ndim == 1:
         y = y[np.newaxis]
     if y.ndim != 2 or not 1 <= y.shape[0] <= len(DERIVATIVES) or y.shape[1] != t.shape[0]:
-        raise ValueError(f"{where}: Y must have shape (4, {t.shape[0]}), got {y.shape}")
-    if not np.isfinite(t).all():
-        raise ValueError(f"{where}: t has non-finite values")
-    if t.size and np.abs(t).max() > MAX_TIME:
-        raise ValueError(f"{where}: t = {np.abs(t).max():.6g} s is beyond what a recording holds "
-                         f"(|t| <= {MAX_TIME:.6g} s: times are int64 nanoseconds)")
-    return t, _finite_or_nan(y)
+        raise ValueError(f"{_where(case_id, method)}: Y must have shape (4, {t.shape[0]}), "
+                         f"got {y.shape}")
+    peak = np.abs(t).max() if t.size else 0.0
+    if not peak <= MAX_TIME:  # NaN (a NaN time) fails too
+        if not np.isfinite(t).all():
+            raise ValueError(f"{_where(case_id, method)}: t has non-finite values")
+        raise ValueError(f"{_where(case_id, method)}: t = {peak:.6g} s is beyond what a recording "
+                         f"holds (|t| <= {MAX_TIME:.6g} s: times are int64 nanoseconds)")
+    return t, y
+
+
+def _where(case_id: str, method: str) -> str:
+    """The subject of a check's message (made only when a check fails)."""
+    return f"case {case_id!r}, method {method!r}"
 
 
 def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
@@ -260,4 +264,4 @@ def _checked_trace(case_id: str, trace: pd.DataFrame) -> dict[str, np.ndarray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         for name in [c for c in names if c.startswith("residual")]:
             columns["log10_abs_" + name] = np.log10(np.abs(columns[name]))
-    return {k: v if k == "i" else _finite_or_nan(v) for k, v in columns.items()}
+    return {k: v if k == "i" else finite_or_nan(v) for k, v in columns.items()}
