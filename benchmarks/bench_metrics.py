@@ -83,7 +83,7 @@ def _reference_design_metrics():
     """The design search on the reference metrics: what ``evaluation._measure`` was before."""
     fast = evaluation._measure
 
-    def reference(bb, samples, refine):
+    def reference(bb, samples, refine, targets=None):  # every peak, as it was
         q = bb.inputs
         return trajectory_metrics(bb.profiles, q["t_v"], q["t_s"], q["q0"], q["via"], q["final"],
                                   samples=samples, refine=refine)

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 
 import pipeline
 from pipeline.design import Goals, design, design_motion, pareto_front
+from pipeline.design.evaluation import evaluate_one, violation
 from pipeline.errors import DesignError
 from pipeline.robots import load_robot
 from pipeline.study import StudyError, parse_study
@@ -51,8 +52,8 @@ def passes(best: dict) -> float:
 
 #: Designs of main's code path before k via points (commit 4dc24f2).  Bit for bit on the machine
 #: that made them only: numpy's exp and log differ in the last bit on AVX-512 machines, and the
-#: kernel's exponential is its own since the 2026-12-23 session; a search lands within ~1e-7 of
-#: them elsewhere (flat optima).
+#: kernel's exponential is its own since the 2026-12-23 session.  Elsewhere a search reaches the
+#: same objective (to ~1e-16), on a flat optimum at other shapes (the C0 design's a_v, a).
 PINNED = [
     (dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0),
      Goals(continuity="C0", no_overshoot=True),
@@ -68,8 +69,9 @@ PINNED = [
 def test_one_via_point_designs_match_main_s_and_sequences_of_one_bit_for_bit(problem, goals,
                                                                              shapes):
     d = design(problem, goals, generations=30)
-    for k, v in shapes.items():
-        assert d.best[k] == pytest.approx(v, rel=1e-6), k
+    pinned, G = evaluate_one({**problem, **shapes}, goals)
+    assert d.status == "optimal" and violation(G[None, :])[0] == 0
+    assert d.values[goals.minimize] == pytest.approx(pinned[goals.minimize], rel=1e-9)
     seq = design({**problem, "via": [problem["via"]], "t_v": [problem["t_v"]]}, goals,
                  generations=30)
     assert seq.best == d.best and seq.values.keys() == d.values.keys()
