@@ -47,6 +47,8 @@ _SG = (1.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0)
 _STEP_TOL = 1e-6
 _MAX_STEPS = 60
 
+_LN2 = math.log(2.0)
+
 _jit = numba.njit(cache=True, error_model="numpy")
 #: The per-sample functions, inlined into their callers (numba does not inline across functions
 #: otherwise: twice the time a sample).
@@ -124,27 +126,48 @@ def _exp_expm1(x):
 
 
 @_inline
+def _u(t, T, L, b):
+    """``u = (g_T(t) - b) L`` exactly as unit_step computes it: near the pole (g - b small) P and
+    w amplify its rounding by 1/(g - b), so a different rounding would move the profiles there."""
+    return ((t - b) + (T - t) / t) * L
+
+
+@_inline
 def _value(t, inv, T, L, b, C):
-    """``P`` and ``w = 1/(exp(u) - 1)`` of :func:`_step`."""
-    # u exactly as unit_step computes it: near the pole (g - b small) P and w amplify its
-    # rounding by 1/(g - b), so a different rounding would move the profiles there
-    u = ((t - b) + (T - t) / t) * L
-    e, e1 = _exp_expm1(-u)  # exp(-u), expm1(-u)
+    """``P`` and ``w = 1/(exp(u) - 1)`` of :func:`_step` by the C library's ``exp``/``expm1``
+    (``-expm1(-u)`` below ``u = ln 2``): for the evaluations one at a time (Newton, golden
+    section, jumps), where its table-driven exp beats the latency of :func:`_exp_parts`'
+    polynomial (~3x)."""
+    u = _u(t, T, L, b)
+    if u < _LN2:
+        em = -math.expm1(-u)
+        e = 1.0 - em
+    else:
+        e = math.exp(-u)
+        em = 1.0 - e
+    r = 1.0 / em
+    return math.exp((1.0 - T * inv) * L + C) * r, e * r
+
+
+@_inline
+def _value_lanes(t, inv, T, L, b, C):
+    """:func:`_value` without a call or a branch, for the sample loop (:func:`_add_term`):
+    ``exp(-u)`` and ``expm1(-u)`` from one :func:`_exp_parts` (within ~1 ulp of the C
+    library's, so a sample can differ from :func:`_value` at the same time in the last bits)."""
+    e, e1 = _exp_expm1(-_u(t, T, L, b))  # exp(-u), expm1(-u)
     r = -1.0 / e1
     return _exp((1.0 - T * inv) * L + C) * r, e * r
 
 
 @_inline
-def _step(t, inv, T, L, b, C):
-    """``P`` and ``h', h'', h'''`` (``h = log P``) of one unit step at ``t`` in ``(0, T]``
-    above the underflow threshold (``inv = 1/t``, computed once for all terms), and the pieces
-    the 4th and 5th derivatives reuse.
+def _logs(t, inv, T, L, P, w):
+    """``P`` and the first three derivatives of ``h = log P`` of one unit step at ``t`` in
+    ``(0, T]`` above the underflow threshold (``inv = 1/t``, computed once for all terms), from
+    ``P`` and ``w`` (:func:`_value`), and the pieces the 4th and 5th derivatives reuse.
 
     The log-space form of :func:`pipeline.model.unit_step` (docs/model.md, "8. Numerics"), with
-    ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u) = -expm1(-u)`` serves both
-    ``P`` and ``w = 1/(exp(u) - 1)``; ``exp(-u)`` and ``expm1(-u)`` come from one
-    :func:`_exp_parts`, two exponentials a sample in all, without a branch."""
-    P, w = _value(t, inv, T, L, b, C)
+    ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u)`` serves both ``P`` and
+    ``w = 1/(exp(u) - 1)``, two exponentials a sample."""
     LT = L * T
     i2 = inv * inv
     u1 = L * (1.0 - T * i2)
@@ -159,12 +182,33 @@ def _step(t, inv, T, L, b, C):
 
 
 @_inline
-def _step3(t, inv, T, L, b, C):
+def _step(t, inv, T, L, b, C):
+    """:func:`_logs` of the step at ``t`` (:func:`_value`)."""
+    P, w = _value(t, inv, T, L, b, C)
+    return _logs(t, inv, T, L, P, w)
+
+
+@_inline
+def _bell3(P, h1, h2, h3):
     """``P`` and its first three derivatives: ``P`` times the complete Bell polynomials of the
-    derivatives of ``h`` (the sample loop)."""
-    P, h1, h2, h3, _, _, _, _, _, _ = _step(t, inv, T, L, b, C)
+    derivatives of ``h``."""
     h1s = h1 * h1
     return P, P * h1, P * (h2 + h1s), P * (h3 + 3.0 * h1 * h2 + h1s * h1)
+
+
+@_inline
+def _step3(t, inv, T, L, b, C):
+    """``P`` and its first three derivatives (:func:`_bell3`)."""
+    P, h1, h2, h3, _, _, _, _, _, _ = _step(t, inv, T, L, b, C)
+    return _bell3(P, h1, h2, h3)
+
+
+@_inline
+def _step3_lanes(t, inv, T, L, b, C):
+    """:func:`_step3` by :func:`_value_lanes` (the sample loop)."""
+    P, w = _value_lanes(t, inv, T, L, b, C)
+    P, h1, h2, h3, _, _, _, _, _, _ = _logs(t, inv, T, L, P, w)
+    return _bell3(P, h1, h2, h3)
 
 
 @_inline
@@ -217,28 +261,6 @@ def _state(t, Ti, Li, knot):
 
 
 @_inline
-def _eval3(t, n, q0, c, T, L, b, C, knot):
-    """``q, v, a, j`` of case ``n`` at ``t``: :func:`_eval4` without the 4th derivative (the
-    sample loop; the jerk's candidates get theirs on demand)."""
-    q = v = a = j = 0.0
-    inv = 1.0 / t
-    for i in range(c.shape[1]):
-        ci = c[n, i]
-        if ci == 0.0:
-            continue
-        st = _state(t, T[n, i], L[n, i], knot)
-        if st == 0:
-            q += ci
-        elif st == 2:
-            P0, P1, P2, P3 = _step3(t, inv, T[n, i], L[n, i], b[n, i], C[n, i])
-            q += ci * P0
-            v += ci * P1
-            a += ci * P2
-            j += ci * P3
-    return q + q0[n], v, a, j
-
-
-@_inline
 def _eval4(t, n, q0, c, T, L, b, C, knot):
     """``q, v, a, j`` and the 4th derivative of case ``n`` at ``t``; terms with ``T_i == knot``
     give their right limits at ``t = knot`` (a knot no term has, e.g. -1: left limits)."""
@@ -265,10 +287,9 @@ def _eval4(t, n, q0, c, T, L, b, C, knot):
 def _add_term(tt, inv, yq, yv, ya, yj, ci, T, L, b, C):
     """``c P`` of one term and its derivatives added at the samples ``tt`` (slices: a loop from
     0, which LLVM vectorizes, as it does not one from ``m0`` or inside :func:`_sample`'s).
-    Multiply-adds fused (``contract``: one rounding instead of two, 5-10 % of the kernel), so a
-    sample can differ from :func:`_evaluate` at the same time in the last bits."""
+    Multiply-adds fused (``contract``: one rounding instead of two, 5-10 % of the kernel)."""
     for m in range(tt.shape[0]):
-        P0, P1, P2, P3 = _step3(tt[m], inv[m], T, L, b, C)
+        P0, P1, P2, P3 = _step3_lanes(tt[m], inv[m], T, L, b, C)
         yq[m] += ci * P0
         yv[m] += ci * P1
         ya[m] += ci * P2
@@ -277,9 +298,10 @@ def _add_term(tt, inv, yq, yv, ya, yj, ci, T, L, b, C):
 
 @_jit
 def _sample(tt, M, n, q0, c, T, L, b, C, knot, Y, inv):
-    """:func:`_eval3` at the samples ``tt[:M]`` into ``Y[:4, :M]`` (the same sums, term by
-    term): a term is held on a suffix of the samples and underflowed on a prefix, and the loop
-    over the samples between has no call and no branch, so it vectorizes."""
+    """:func:`_eval4` without the 4th derivative at the samples ``tt[:M]`` into ``Y[:4, :M]``
+    (the same sums, term by term; a jerk candidate gets its 4th derivative on demand): a term
+    is held on a suffix of the samples and underflowed on a prefix, and the loop over the samples
+    between has no call and no branch, so it vectorizes."""
     yq, yv, ya, yj = Y[0], Y[1], Y[2], Y[3]
     for m in range(M):
         inv[m] = 1.0 / tt[m]
@@ -309,7 +331,7 @@ def _point(t, n, q0, c, T, L, b, C, knot):
     return _eval4(t, n, q0, c, T, L, b, C, knot)
 
 
-@_jit
+@_inline
 def _evaluate(t, n, q0, c, T, L, b, C, knot, acc, order):
     """:func:`_eval4` up to the derivative ``order`` (0 .. 5) into ``acc[:order + 1]``, the rest
     of ``acc[:6]`` NaN: the golden section of ``q`` needs ``P`` alone, Newton on ``y_k`` the
