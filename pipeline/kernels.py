@@ -12,8 +12,10 @@ each interval's samples (q, v, a, j of every term, in log space as
 :func:`pipeline.model.unit_step`), the candidates of every extremum picked as
 :func:`pipeline.metrics.trajectory_metrics` picks them, each refined by bracketed Newton on the
 next two analytic derivatives (up to the step's 5th, for the jerk) where its samples resolve
-it, else by the reference's golden section (:func:`_refine`).  Cost on Figure 8's family:
-~0.7-1x one numpy evaluation of 201 samples (``benchmarks/bench_metrics.py``).
+it, else by the reference's golden section (:func:`_refine`).  The sample pass runs term by term
+over the samples in SIMD lanes (:func:`_add_term`, its own branch-free exponential
+:func:`_exp_parts`); point evaluations use the C library's.  Cost on Figure 8's family: ~0.4x
+one numpy evaluation of 201 samples (``benchmarks/bench_metrics.py``).
 
 This is the only module that imports numba (:mod:`pipeline.metrics` imports it on first use, so
 ``python -m pipeline --help`` stays without it).  The functions compile on their first call and
