@@ -333,7 +333,7 @@ def _point(t, n, q0, c, T, L, b, C, knot):
     return _eval4(t, n, q0, c, T, L, b, C, knot)
 
 
-@_inline
+@_jit
 def _evaluate(t, n, q0, c, T, L, b, C, knot, acc, order):
     """:func:`_eval4` up to the derivative ``order`` (0 .. 5) into ``acc[:order + 1]``, the rest
     of ``acc[:6]`` NaN: the golden section of ``q`` needs ``P`` alone, Newton on ``y_k`` the
@@ -695,7 +695,9 @@ def prepared(terms) -> tuple:
     """``(q0, c, T, L, b, C)`` of :func:`extrema` and :func:`profile` from ``terms = (q0, c, T,
     m, b)`` (:func:`pipeline.model.via_point_terms`): contiguous float64, ``L = ln m`` and
     ``C = ln(1 - m**(b - T))``."""
-    q0, c, T, m, b = (np.ascontiguousarray(x, dtype=float) for x in terms)
+    # writable C copies: one compiled signature whatever the caller's arrays (a read-only
+    # view would compile another, seconds in every worker)
+    q0, c, T, m, b = (np.array(x, dtype=float, order="C") for x in terms)
     with np.errstate(invalid="ignore", divide="ignore"):  # harmless parameters of empty terms
         return q0, c, T, np.log(m), b, log_step_norm(T, m, b)
 
@@ -705,14 +707,17 @@ def step_profiles(terms, t, order: int = 3) -> np.ndarray:
     limits at every term's time: :meth:`pipeline.BatchSolution.profiles` compiled, equal to
     ~1e-14 relative and ~9x faster (what a recording draws)."""
     q0, c, T, L, b, C = prepared(terms)
-    t = np.ascontiguousarray(np.broadcast_to(np.asarray(t, float), (q0.size, np.shape(t)[-1])))
+    # a writable C copy: one compiled signature whatever the caller's layout (a read-only or
+    # broadcast view would compile another, seconds in every worker)
+    t = np.array(np.broadcast_to(np.asarray(t, float), (q0.size, np.shape(t)[-1])), order="C")
     return profile(t, q0, c, T, L, b, C, np.full(q0.size, -1.0), int(order))
 
 
 def warm_up() -> None:
-    """Compile :func:`extrema` (or load it from the on-disk cache) for the types the metrics
-    pass; :func:`profile` compiles on its own first call."""
+    """Compile :func:`extrema` and :func:`profile` (or load them from the on-disk cache) for
+    the types the metrics and the recordings pass, so that forked workers inherit them."""
     one = np.ones((1, 2))
     extrema(np.zeros(1), one, 2.0 * one, one, np.zeros((1, 2)), np.zeros((1, 2)),
             np.array([[0.0, 1.0, 2.0]]), np.array([2], dtype=np.int64), np.linspace(0.0, 1.0, 3),
             np.array([0.5, 1.0]), 1e-9, 40, np.ones(7, dtype=np.bool_))
+    step_profiles((np.zeros(1), one, 2.0 * one, 2.0 * one, np.zeros((1, 2))), np.array([[0.5, 1.0]]))
