@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import gc
 import logging
 import multiprocessing as mp
 import os
@@ -55,7 +56,11 @@ class _ChunkFailed(Exception):
 def _worker_init(driver: int | None) -> None:
     """In each process worker: Ctrl-C is the driver's to handle, SIGTERM ends the worker, and
     the kernel kills the worker when its parent dies (Linux ``PR_SET_PDEATHSIG``): the driver,
-    or (``driver`` None) the forkserver, which ends with the driver."""
+    or (``driver`` None) the forkserver, which ends with the driver.  What the worker inherits
+    is frozen out of its garbage collector (``gc.freeze``, O(1)): a full collection would
+    otherwise walk the driver's ~200,000 objects (~0.1 s each time, and every page it touches
+    copied from the parent)."""
+    gc.freeze()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     try:

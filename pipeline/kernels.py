@@ -37,7 +37,7 @@ from numba.extending import intrinsic
 
 from .model import _DEAD, log_step_norm
 
-__all__ = ["TARGETS", "profile", "extrema", "prepared", "step_profiles", "warm_up"]
+__all__ = ["TARGETS", "profile", "sampled", "extrema", "prepared", "step_profiles", "warm_up"]
 
 #: The extrema per interval, (derivative, sign), sign 0 for the largest magnitude: those of
 #: :func:`pipeline.metrics.trajectory_metrics`, in its order.
@@ -421,29 +421,73 @@ def _scores(q, v, a, j, s0, s1, s2, s3, s4, s5, s6):
         s6[m] = _score(j[m], -1.0)
 
 
+@_jit
+def _peak_bits(ym, y0, yp, flags, bit):
+    """Set ``bit`` of ``flags[m]`` where ``y0[m]`` is a strict sampled local maximum between
+    ``ym[m]`` and ``yp[m]`` (not below either, above one): the interior samples' test of
+    :func:`_candidates`, over slices of one length, without a branch (a loop that vectorizes;
+    int64 flags, as wide as the samples, so that no lane is packed)."""
+    one = np.int64(1) << bit
+    for m in range(y0.shape[0]):
+        y, p, x = y0[m], ym[m], yp[m]
+        flags[m] |= one * np.int64((y >= p) & (y >= x) & ((y > p) | (y > x)))
+
+
 @_inline
-def _candidates(tt, ys, M):
-    """The two strict sampled local maxima of the scores ``ys`` with the highest
-    :func:`_vertex` estimates (index 0 where there are fewer, as argmax does) and the best
-    sample (the first of equal ones)."""
-    top = 0
-    v1, i1, v2, i2 = -np.inf, 0, -np.inf, 0
-    for j in range(M):
-        y = ys[j]
-        if y > ys[top]:
-            top = j
-        prev = ys[j - 1] if j > 0 else -np.inf
-        nxt = ys[j + 1] if j < M - 1 else -np.inf
-        if y < prev or y < nxt:  # below a neighbour (an end has none on its outer side)
+def _rank(tt, ys, j, M, e, best):
+    """Rank the strict sampled local maximum ``j`` of target ``e`` among the two with the highest
+    :func:`_vertex` estimates so far, ``best[e] = (v1, i1, v2, i2, top)`` (an earlier one wins
+    ties), and keep the largest score in ``top``."""
+    best[e, 4] = max(best[e, 4], ys[j])
+    est, _ = _vertex(tt, ys, j, M)
+    if est > best[e, 0]:
+        best[e, 2], best[e, 3] = best[e, 0], best[e, 1]
+        best[e, 0], best[e, 1] = est, j
+    elif est > best[e, 2]:
+        best[e, 2], best[e, 3] = est, j
+
+
+@_jit
+def _candidates(tt, YS, M, want, flags, best):
+    """Per target ``e`` of :data:`TARGETS` with ``want[e]``: the two strict sampled local maxima
+    of its scores ``YS[e, :M]`` with the highest :func:`_vertex` estimates and the largest
+    score, into ``best[e] = (v1, i1, v2, i2, top)`` (index 0 where there are fewer, as argmax
+    does).  The interior samples are tested in SIMD lanes (:func:`_peak_bits`: a bit per
+    target) and only the flagged ones visited, in order; the ends (one neighbour each) by
+    themselves.  The largest score is at an end or a flagged sample (the first or last sample
+    of a run of equal maxima is above its outer neighbour), so no other sample is read."""
+    for e in range(7):
+        best[e, 0], best[e, 1], best[e, 2], best[e, 3] = -np.inf, 0.0, -np.inf, 0.0
+        best[e, 4] = max(YS[e, 0], YS[e, M - 1]) if M > 0 else -np.inf
+    if M < 2:
+        return
+    for m in range(M):
+        flags[m] = 0
+    for e in range(7):
+        if want[e]:
+            _peak_bits(YS[e, 0:M - 2], YS[e, 1:M - 1], YS[e, 2:M], flags[1:M - 1], e)
+    for e in range(7):  # the first sample: a maximum if above its one neighbour
+        if want[e] and YS[e, 0] > YS[e, 1]:
+            _rank(tt, YS[e], 0, M, e, best)
+    for j in range(1, M - 1):
+        f = flags[j]
+        if f == 0:
             continue
-        if (j > 0 and y > prev) or (j < M - 1 and y > nxt):  # strict: above one of them
-            est, _ = _vertex(tt, ys, j, M)
-            if est > v1:
-                v2, i2 = v1, i1
-                v1, i1 = est, j
-            elif est > v2:
-                v2, i2 = est, j
-    return i1, i2, top
+        for e in range(7):
+            if (f >> e) & 1:
+                _rank(tt, YS[e], j, M, e, best)
+    for e in range(7):  # the last sample
+        if want[e] and YS[e, M - 1] > YS[e, M - 2]:
+            _rank(tt, YS[e], M - 1, M, e, best)
+
+
+@_jit
+def _first(ys, y):
+    """The first index of ``y`` in ``ys`` (the best sample, as argmax finds it)."""
+    for j in range(ys.shape[0]):
+        if ys[j] == y:
+            return j
+    return 0
 
 
 @_inline
@@ -610,6 +654,35 @@ def profile(t, q0, c, T, L, b, C, knot, order):
 
 
 @_jit
+def sampled(t, q0, c, T, L, b, C):
+    """:func:`profile` to the jerk with left limits, by the sample loop of :func:`extrema`
+    (:func:`_sample`: SIMD lanes, the exponentials of :func:`_exp_parts`, within a few ulps of
+    :func:`profile`'s) on every row of ``t`` that is finite and sorted; the others point by
+    point.  What a recording draws: ~4x faster than :func:`profile`."""
+    N, Mt = t.shape
+    out = np.empty((4, N, Mt))
+    Y = np.empty((5, Mt))
+    inv = np.empty(Mt)
+    tt = np.empty(Mt)
+    for n in range(N):
+        ok = True
+        for m in range(Mt):
+            tt[m] = t[n, m]
+            if not (math.isfinite(tt[m]) and (m == 0 or tt[m] >= tt[m - 1])):
+                ok = False
+        if ok:
+            _sample(tt, Mt, n, q0, c, T, L, b, C, -1.0, Y, inv)
+            for k in range(4):
+                for m in range(Mt):
+                    out[k, n, m] = Y[k, m]
+        else:
+            for m in range(Mt):
+                out[0, n, m], out[1, n, m], out[2, n, m], out[3, n, m], _ = _point(
+                    t[n, m], n, q0, c, T, L, b, C, -1.0)
+    return out
+
+
+@_jit
 def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
     """Extrema, jumps and velocity sign changes of ``N`` sums of held unit steps.
 
@@ -638,6 +711,10 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
     YS = np.empty((7, Mmax))
     vel = np.empty(I * Mmax)
     acc = np.empty(6)
+    flags = np.zeros(Mmax, dtype=np.int64)
+    best = np.empty((7, 5))
+    wanted = want.copy()
+    wanted[2] = True  # |v|: the sign changes need it
     for n in range(N):
         nv = 0
         for s in range(nint[n]):
@@ -650,19 +727,21 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
                 nv += 1
             _scores(Y[0, :M], Y[1, :M], Y[2, :M], Y[3, :M], YS[0, :M], YS[1, :M], YS[2, :M],
                     YS[3, :M], YS[4, :M], YS[5, :M], YS[6, :M])
+            _candidates(tt, YS, M, wanted, flags, best)
             for e in range(7):
-                if not (want[e] or e == 2):
+                if not wanted[e]:
                     continue
                 k, sign = _KS[e], _SG[e]
                 ys = YS[e]
-                i1, i2, top = _candidates(tt, ys, M)
+                i1, i2 = int(best[e, 1]), int(best[e, 3])
                 bt, by = _refine(n, k, sign, i1, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
                                  C, acc)
                 t2, y2 = _refine(n, k, sign, i2, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
                                  C, acc)
                 if y2 > by or by != by:  # the first candidate wins ties, as argmax
                     bt, by = t2, y2
-                if not (by >= ys[top]):  # never below the best sample
+                if not (by >= best[e, 4]):  # never below the best sample
+                    top = _first(ys[:M], best[e, 4])
                     bt, by = tt[top], ys[top]
                 t_ext[n, s, e] = bt
                 y_ext[n, s, e] = by
@@ -705,19 +784,25 @@ def prepared(terms) -> tuple:
 def step_profiles(terms, t, order: int = 3) -> np.ndarray:
     """Profiles ``(order + 1, N, M)`` of sums of held unit steps at times ``t`` (N, M), left
     limits at every term's time: :meth:`pipeline.BatchSolution.profiles` compiled, equal to
-    ~1e-14 relative and ~9x faster (what a recording draws)."""
+    ~1e-14 relative (what a recording draws; ``order`` 3 by :func:`sampled`, ~30x faster than
+    numpy, 5 by :func:`profile`)."""
     q0, c, T, L, b, C = prepared(terms)
     # a writable C copy: one compiled signature whatever the caller's layout (a read-only or
     # broadcast view would compile another, seconds in every worker)
     t = np.array(np.broadcast_to(np.asarray(t, float), (q0.size, np.shape(t)[-1])), order="C")
+    if order == 3:
+        return sampled(t, q0, c, T, L, b, C)
     return profile(t, q0, c, T, L, b, C, np.full(q0.size, -1.0), int(order))
 
 
 def warm_up() -> None:
-    """Compile :func:`extrema` and :func:`profile` (or load them from the on-disk cache) for
-    the types the metrics and the recordings pass, so that forked workers inherit them."""
+    """Compile :func:`extrema`, :func:`sampled` and :func:`profile` (or load them from the
+    on-disk cache) for the types the metrics and the recordings pass, so that forked workers
+    inherit them."""
     one = np.ones((1, 2))
     extrema(np.zeros(1), one, 2.0 * one, one, np.zeros((1, 2)), np.zeros((1, 2)),
             np.array([[0.0, 1.0, 2.0]]), np.array([2], dtype=np.int64), np.linspace(0.0, 1.0, 3),
             np.array([0.5, 1.0]), 1e-9, 40, np.ones(7, dtype=np.bool_))
-    step_profiles((np.zeros(1), one, 2.0 * one, 2.0 * one, np.zeros((1, 2))), np.array([[0.5, 1.0]]))
+    for order in (3, 5):
+        step_profiles((np.zeros(1), one, 2.0 * one, 2.0 * one, np.zeros((1, 2))),
+                      np.array([[0.5, 1.0]]), order)

@@ -263,6 +263,60 @@ def test_compiled_profiles_equal_the_numpy_profiles(cases, unit, via_nan_only):
     assert np.isnan(m["dv_tv"][point]).all() and np.isfinite(m["v_peak"]).all()
 
 
+def one_by_one_candidates(tt, ys):
+    """The candidates of one target by a plain scan, sample by sample: the two strict sampled
+    local maxima with the highest vertex estimates (an earlier one wins ties; index 0 where
+    there are fewer) and the largest score."""
+    M = len(ys)
+    v1, i1, v2, i2 = -np.inf, 0, -np.inf, 0
+    for j in range(M):
+        y = ys[j]
+        prev = ys[j - 1] if j > 0 else -np.inf
+        nxt = ys[j + 1] if j < M - 1 else -np.inf
+        if y < prev or y < nxt or not ((j > 0 and y > prev) or (j < M - 1 and y > nxt)):
+            continue
+        est = kernels._vertex(tt, ys, j, M)[0]
+        if est > v1:
+            v2, i2, v1, i1 = v1, i1, est, j
+        elif est > v2:
+            v2, i2 = est, j
+    return (v1, i1, v2, i2, max(ys) if M else -np.inf)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.integers(1, 40), st.data())
+def test_candidates_in_lanes_equal_a_sample_by_sample_scan(M, data):
+    """The SIMD candidate pass (a peak bit per target, then the flagged samples) picks what a
+    plain scan picks, on scores with plateaus, ties, -inf (NaN samples) and peaks at the ends."""
+    levels = st.sampled_from([-np.inf, -2.0, -1.0, 0.0, 0.5, 1.0, 3.0])
+    YS = np.array([data.draw(st.lists(st.one_of(levels, st.floats(-5, 5)), min_size=M,
+                                      max_size=M)) for _ in range(7)])
+    want = np.array(data.draw(st.lists(st.booleans(), min_size=7, max_size=7)))
+    tt = np.cumsum(np.array(data.draw(st.lists(st.floats(0.01, 1.0), min_size=M, max_size=M))))
+    best = np.full((7, 5), np.nan)
+    kernels._candidates(tt, YS, M, want, np.zeros(M, np.int64), best)
+    for e in np.flatnonzero(want):
+        assert tuple(best[e]) == one_by_one_candidates(tt, YS[e]), e
+
+
+def test_sampled_profiles_equal_the_pointwise_ones_sorted_or_not():
+    """The recordings' profiles in SIMD lanes (sorted finite rows) and point by point (a row
+    with NaN or out of order) against :func:`pipeline.kernels.profile`."""
+    b = batch([dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=5.0, a=1.0, n_v=1.91,
+                    a_v=1.0)] * 3)
+    q0, c, T, L, bb, C = kernels.prepared(terms_of(b))
+    t = np.tile(np.linspace(0.0, 3.2, 301), (3, 1))
+    t[1, 7] = np.nan
+    t[2] = t[2, ::-1]
+    got = kernels.sampled(t, q0, c, T, L, bb, C)
+    ref = kernels.profile(t, q0, c, T, L, bb, C, np.full(3, -1.0), 3)
+    assert np.array_equal(np.isnan(got), np.isnan(ref))
+    scale = np.abs(np.nan_to_num(ref)).max(axis=2, keepdims=True)
+    assert np.all(np.abs(np.nan_to_num(got - ref)) <= 1e-13 * np.abs(np.nan_to_num(ref))
+                  + 1e-14 * scale)
+    assert np.array_equal(got[:, 1:], ref[:, 1:], equal_nan=True)  # point by point: the same
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.one_of(via_cases(), point_cases()), min_size=20, max_size=40))
 def test_new_metrics_equal_the_reference_on_random_cases(cases):
