@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import math
+import multiprocessing
 import re
 from pathlib import Path
 
@@ -486,6 +487,41 @@ def test_motion_shortest_shared_duration():
     slow = fine_metrics(m.joints[j].best)
     assert max(slow["v_peak"] / robot.v_max[j], slow["a_peak"] / robot.a_max[j],
                slow["j_peak"] / robot.j_max[j]) > 0.9
+
+
+def test_motion_joints_designed_side_by_side_equal_one_process_and_a_runners_worker():
+    """Joints designed in forked processes (the default on a machine with several cores) give
+    the designs of one process; in a process multiprocessing started (a runner's worker) the
+    default designs them in that process itself."""
+    robot = load_robot("panda")
+    opts = dict(continuity="C1", rest="v", minimize="t_s", population=5, generations=5)
+    alone = design_motion(PANDA_WAYPOINTS, 1.5, 3.0, robot, workers=1, **opts)
+    forked = design_motion(PANDA_WAYPOINTS, 1.5, 3.0, robot, workers=2, **opts)
+    assert forked.t_s == alone.t_s
+    assert [d.best for d in forked.joints] == [d.best for d in alone.joints]
+    with multiprocessing.get_context("fork").Pool(1) as pool:  # a child: no pool of its own
+        pids = pool.apply(_design_pids, (PANDA_WAYPOINTS, robot, opts))
+    assert len(pids) == 1
+
+
+def _design_pids(waypoints, robot, opts):
+    """The processes that designed the joints of a motion called in this process."""
+    import os
+
+    from pipeline.design import motion
+
+    seen, original = set(), motion.design
+
+    def spy(*a, **k):
+        seen.add(os.getpid())
+        return original(*a, **k)
+
+    motion.design = spy
+    try:
+        design_motion(waypoints, 1.5, 3.0, robot, **opts)
+    finally:
+        motion.design = original
+    return seen
 
 
 # ---------------------------------------------------------------- 6. study parsing

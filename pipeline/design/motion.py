@@ -54,7 +54,10 @@ shortest feasible); gravity alone above the limit on the designed path is an inf
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -158,6 +161,24 @@ class MotionDesign:
     time_unit: float | None = None
 
 
+def _design_one(problem, goals, search) -> Design:
+    return _constant(problem, goals) if _still(problem) else design(problem, goals, **search)
+
+
+def _designs(calls, search, workers=None) -> list[Design]:
+    """:func:`pipeline.design.design` of every ``(problem, goals)`` (a joint that does not move:
+    :func:`_constant`), in up to ``workers`` forked processes (:func:`design_motion`'s
+    ``workers``); each search is seeded, so the designs do not depend on where they ran."""
+    if workers is None:
+        workers = 1 if mp.parent_process() is not None else (os.cpu_count() or 1)
+    moving = sum(not _still(p) for p, _ in calls)
+    if workers < 2 or moving < 2:
+        return [_design_one(p, g, search) for p, g in calls]
+    with ProcessPoolExecutor(max_workers=min(int(workers), moving),
+                             mp_context=mp.get_context("fork")) as ex:
+        return list(ex.map(_design_one, *zip(*calls, strict=True), [search] * len(calls)))
+
+
 def _still(problem) -> bool:
     return problem["q0"] == problem["final"] and bool(np.all(np.asarray(problem["via"]) == problem["q0"]))
 
@@ -195,7 +216,7 @@ def _poses(waypoints, t_v) -> tuple:
 
 def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", rest="none",
                   no_overshoot=False, minimize="j_peak", tau_max="none", names=None,
-                  time_unit=None, **search) -> MotionDesign:
+                  time_unit=None, workers: int | None = None, **search) -> MotionDesign:
     """Design every joint of a motion through a via pose.
 
     Parameters
@@ -216,6 +237,10 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
         given times are the model's and the unit scales with the duration (module docstring).
     names : sequence of str, optional
         Joint names for messages (default: the robot's).
+    workers : int, optional
+        Processes that design the joints of a stage at once (forked; the results are the same
+        as one process's).  Default: every core, or 1 in a process that multiprocessing started
+        (a runner's worker: the runner runs its motions side by side already).
     **search
         Passed to :func:`pipeline.design.design` (seed, population, generations).
 
@@ -249,11 +274,19 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
                          q_min=float(robot.q_min[j]), q_max=float(robot.q_max[j]))
                    for j in range(dof)]
 
-    def one(j, at_t_v, at_t_s, g, u):
+    def problem(j, at_t_v, at_t_s, u):
         p = {**problems[j], "t_v": at_t_v.tolist() if k else at_t_v, "t_s": at_t_s}
         if u is not None:
             p["time_unit"] = u
+        return p
+
+    def one(j, at_t_v, at_t_s, g, u):
+        p = problem(j, at_t_v, at_t_s, u)
         return _constant(p, g) if _still(p) else design(p, g, **search)
+
+    def many(calls):
+        """``one`` of every ``(j, t_v, t_s, goals, u)``, the searches side by side."""
+        return _designs([(problem(j, a, b, u), g) for j, a, b, g, u in calls], search, workers)
 
     def at(x):
         """``(t_v, t_s, time_unit)`` at the slowest joint's scale ``x``: ``lambda`` (scaled), or
@@ -262,23 +295,24 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
 
     slowest = None
     if minimize == "t_s":
-        first = [one(j, t_v, t_s, joint_goals[j], SCALE if scaled else unit) for j in range(dof)]
+        first = many([(j, t_v, t_s, joint_goals[j], SCALE if scaled else unit) for j in range(dof)])
         moving = [j for j in range(dof) if not _still(problems[j])]
         slowest = max(moving, key=lambda j: first[j].best["t_s"]) if moving else 0
         x = (first[slowest].best["time_unit" if scaled else "t_s"] if moving else
              1.0 if scaled else float(t_s))
         Tv, T, u = at(x)
         fixed = [replace(g, minimize="j_peak") for g in joint_goals]
-        joints = [first[j] if j == slowest else one(j, Tv, T, fixed[j], u) for j in range(dof)]
+        others = iter(many([(j, Tv, T, fixed[j], u) for j in range(dof) if j != slowest]))
+        joints = [first[j] if j == slowest else next(others) for j in range(dof)]
         for _ in range(RETRIES):  # feasibility in t_s need not be monotone: stretch and retry
             if all(d.status == "optimal" for d in joints):
                 break
             x *= STRETCH
             Tv, T, u = at(x)
-            joints = [one(j, Tv, T, fixed[j], u) for j in range(dof)]
+            joints = many([(j, Tv, T, fixed[j], u) for j in range(dof)])
     else:
         T, Tv, u = float(t_s), t_v, unit
-        joints = [one(j, Tv, T, joint_goals[j], u) for j in range(dof)]
+        joints = many([(j, Tv, T, joint_goals[j], u) for j in range(dof)])
     torque, count = "", 0
     if dynamic:
         cands = [objective] if objective in MOTION_OBJECTIVES else []
