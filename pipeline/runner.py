@@ -110,7 +110,7 @@ def study_identity(study, cases: pd.DataFrame) -> str:
     id hashes its inputs, limits, solver and sampling), not comments or formatting."""
     h = hashlib.sha256(json.dumps({"name": study.name, "kind": study.kind,
                                    "baselines": study.baselines}, sort_keys=True).encode())
-    h.update("\n".join(cases["case_id"]).encode())
+    h.update("\n".join(cases["case_id"].tolist()).encode())  # not element by element (arrow)
     return h.hexdigest()
 
 

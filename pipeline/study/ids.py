@@ -9,7 +9,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from functools import reduce
 
 import numpy as np
 
@@ -81,15 +80,17 @@ def _texts(column) -> np.ndarray:
 
 def _json_rows(columns: dict) -> np.ndarray:
     """``_canon({key: column[i]})`` for every row ``i`` of equal-length columns (a list of
-    columns: a JSON list per row)."""
-    out = None
-    for n, k in enumerate(sorted(columns)):
+    columns: a JSON list per row): one format string per row, each distinct value of a column
+    formatted once (:func:`_texts`)."""
+    fields, parts = [], []
+    for k in sorted(columns):
         col = columns[k]
-        value = (_texts(col) if not isinstance(col, list) else
-                 "[" + reduce(lambda a, b: a + "," + b, [_texts(c) for c in col]) + "]")
-        text = ("{" if n == 0 else ",") + json.dumps(k) + ":" + value
-        out = text if out is None else out + text
-    return out + "}"
+        cols = col if isinstance(col, list) else [col]
+        slots = ",".join(["%s"] * len(cols))
+        fields.append(json.dumps(k) + ":" + (f"[{slots}]" if isinstance(col, list) else slots))
+        parts += [_texts(c).tolist() for c in cols]
+    fmt = "{" + ",".join(fields) + "}"
+    return np.array([fmt % row for row in zip(*parts, strict=True)], dtype=object)
 
 
 def _inputs_jsons(columns: dict) -> np.ndarray:
@@ -128,7 +129,15 @@ def _others_jsons(columns: dict) -> np.ndarray:
 
 
 def _hash(inputs_json: str, others_json: str) -> str:
-    return hashlib.sha256(('{"inputs":' + inputs_json + others_json).encode()).hexdigest()[:16]
+    return _hashes([inputs_json], [others_json])[0]
+
+
+def _hashes(inputs_jsons, others_jsons) -> list[str]:
+    """:func:`case_id` of every row from its two JSON parts: the first 8 bytes of the SHA-256,
+    in hex."""
+    sha = hashlib.sha256
+    return [sha(('{"inputs":' + a + b).encode()).digest()[:8].hex()
+            for a, b in zip(inputs_jsons, others_jsons, strict=True)]
 
 
 def case_id(row) -> str:

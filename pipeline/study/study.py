@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .ids import _hash, _inputs_jsons, _others_jsons
+from .ids import _hashes, _inputs_jsons, _others_jsons
 from .schema import COLUMNS, DESIGN_COLUMNS
 from .series import SeriesPlan, series_names
 from .vias import components, via_count
@@ -87,8 +87,8 @@ class Study:
     def _frame(self, index: np.ndarray) -> pd.DataFrame:
         m = len(self._others["method"])
         i_in, i_ot = index // m, index % m
-        ids = [_hash(a, b) for a, b in zip(_jsons(_inputs_jsons, self._inputs, i_in),
-                                           _jsons(_others_jsons, self._others, i_ot), strict=True)]
+        ids = _hashes(_jsons(_inputs_jsons, self._inputs, i_in),
+                      _jsons(_others_jsons, self._others, i_ot))
         cols = {"case_id": ids}
         for c in self.columns[1:]:
             if c == "series":
