@@ -280,12 +280,9 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
             p["time_unit"] = u
         return p
 
-    def one(j, at_t_v, at_t_s, g, u):
-        p = problem(j, at_t_v, at_t_s, u)
-        return _constant(p, g) if _still(p) else design(p, g, **search)
-
     def many(calls):
-        """``one`` of every ``(j, t_v, t_s, goals, u)``, the searches side by side."""
+        """The design of joint ``j`` at ``t_v, t_s`` (time unit ``u``) for ``goals``, of every
+        ``(j, t_v, t_s, goals, u)``, the searches side by side (:func:`_designs`)."""
         return _designs([(problem(j, a, b, u), g) for j, a, b, g, u in calls], search, workers)
 
     def at(x):
@@ -319,8 +316,8 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
         fixed = [replace(g, minimize="j_peak" if minimize == "t_s" else minimize) for g in joint_goals]
         joints, Tv, T, u, torque, count = _dynamic_stage(
             robot, names, joints, (Tv, T, u), objective, tau_max, fixed[0].minimize,
-            lambda at_t_v, at_t_s, at_u, j, o: one(j, at_t_v, at_t_s, replace(fixed[j], minimize=o),
-                                                   at_u),
+            lambda at_t_v, at_t_s, at_u, calls: many(
+                [(j, at_t_v, at_t_s, replace(fixed[j], minimize=o), at_u) for j, o in calls]),
             extra=CANDIDATE_OBJECTIVES if cands else (), scaled=scaled)
     bad = [f"{names[j]}: {d.message or d.status}" for j, d in enumerate(joints)
            if d.status != "optimal"] + ([torque] if torque else [])
@@ -342,8 +339,9 @@ def _dynamic_stage(robot, names, joints, times, objective, tau_max, first, redes
     count)``, ``message`` empty when ``tau_max`` holds (or is not a goal), ``count`` the motions
     measured.
 
-    ``times`` is ``(t_v, t_s, time_unit)`` (unit None: 1); ``redesign(t_v, t_s, time_unit, j,
-    objective)`` designs joint ``j`` at those times for a kinematic objective; ``first`` is the
+    ``times`` is ``(t_v, t_s, time_unit)`` (unit None: 1); ``redesign(t_v, t_s, time_unit,
+    calls)`` designs each ``(j, objective)`` of ``calls`` (joint ``j`` at those times for a
+    kinematic objective), side by side; ``first`` is the
     objective the given ``joints`` were designed for (again so after a stretch), ``extra`` the
     other candidates' objectives; ``scaled``: a stretch scales the unit with the times."""
     t_v, t_s, unit = times
@@ -352,10 +350,11 @@ def _dynamic_stage(robot, names, joints, times, objective, tau_max, first, redes
     count = 0
     for attempt in range(RETRIES + 1):
         if attempt:
-            joints = [redesign(t_v, t_s, unit, j, first) for j in range(len(joints))]
-        cands = [_distinct([d] + [c for o in extra if o != first
-                                  for c in [redesign(t_v, t_s, unit, j, o)] if c.status == "optimal"])
-                 for j, d in enumerate(joints)]
+            joints = redesign(t_v, t_s, unit, [(j, first) for j in range(len(joints))])
+        others = [o for o in extra if o != first]
+        found = iter(redesign(t_v, t_s, unit, [(j, o) for j in range(len(joints)) for o in others]))
+        cands = [_distinct([d] + [c for c in [next(found) for _ in others] if c.status == "optimal"])
+                 for d in joints]
         choice, summary, t, P, n = choose_dynamic(arm, robot, cands, t_v, t_s, objective, limit,
                                                   time_unit=unit)
         count += n
