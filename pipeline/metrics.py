@@ -18,6 +18,8 @@ with a compiled kernel and Newton refinement.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = ["METRICS", "MULTI_METRICS", "trajectory_metrics", "step_metrics", "multi_via_metrics",
@@ -321,12 +323,22 @@ def _step_extrema(terms, t_v, t_end, samples, refine, targets=None):
     return _kernel_extrema(terms, knots, nint, samples, refine, _wanted(targets))
 
 
+@functools.lru_cache(maxsize=8)
+def _unit_grid(samples: int) -> tuple[np.ndarray, np.ndarray]:
+    """The uniform and geometric parts of :func:`_grid` on [0, 1] (the kernel scales them per
+    interval), made once per sample count: a design search measures thousands of small
+    batches.  Shared: never written to (writable all the same, so the kernel compiles one
+    signature)."""
+    u = np.linspace(0.0, 1.0, samples)
+    g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples))) if GEOMETRIC else u[:0]
+    return u, g
+
+
 def _kernel_extrema(terms, knots, nint, samples, refine, want):
     """:func:`pipeline.kernels.extrema` of the terms on the intervals between ``knots``."""
     from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
 
-    u = np.linspace(0.0, 1.0, samples)
-    g = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * samples))) if GEOMETRIC else u[:0]
+    u, g = _unit_grid(int(samples))
     return kernels.extrema(*kernels.prepared(terms), np.ascontiguousarray(knots), nint, u, g,
                            1e-9, int(refine), want)
 
