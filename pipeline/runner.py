@@ -15,6 +15,7 @@ Where chunks run, and what happens when a worker dies, is :mod:`pipeline.executo
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import json
 import math
@@ -25,6 +26,7 @@ import sys
 import threading
 import time
 import uuid
+from collections import Counter
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata
@@ -80,6 +82,7 @@ class RunSummary:
     seconds: float
 
 
+@functools.lru_cache(maxsize=1)
 def _versions() -> dict:
     out = {"python": sys.version.split()[0]}
     for pkg in ("iostv-hf-pipeline", "numpy", "scipy", "pandas", "pyarrow", "rerun-sdk",
@@ -121,13 +124,19 @@ def recording_id_for(study) -> str:
 
 @dataclass(frozen=True)
 class Written:
-    """What a worker returns for a chunk whose shard it wrote itself: its row counts."""
+    """What a worker returns for a chunk whose shard it wrote itself: its row counts, and
+    its rows by status."""
     rows: int
     bad: int
+    counts: dict
 
 
 def _bad(rows: pd.DataFrame) -> int:
     return int((~rows["status"].isin(OK_STATUS)).sum())
+
+
+def _status_counts(rows: pd.DataFrame) -> Counter:
+    return Counter({str(k): int(v) for k, v in rows["status"].value_counts().items()})
 
 
 def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
@@ -143,7 +152,7 @@ def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
     if shard is None:
         return index, rows
     write_shard(Path(shard), rows)
-    return index, Written(len(rows), _bad(rows))
+    return index, Written(len(rows), _bad(rows), _status_counts(rows))
 
 
 def _failed_rows(cases: pd.DataFrame, message: str, study) -> pd.DataFrame:
@@ -268,7 +277,7 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
         "study_file": str(study.source_path) if study.source_path else None,
         "study_sha256": _study_hash(study), "study_identity": identity,
         "study_text": study.source_text,
-        "versions": _versions(), "git_commit": _git_commit(),
+        "versions": dict(_versions()), "git_commit": _git_commit(),
         **history, "finished": None, "status": "running", "pid": os.getpid(),
         "backend": backend, "workers": workers, "scheduler": scheduler, "recordings": recordings,
         "recording_id": recording_id_for(study), "application_id": "iostv-hf",
@@ -294,12 +303,21 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
         shard = str(shard_path(out, i)) if part is None and local else None
         return ex.submit(_run_chunk, i, frame, study.baselines, study.kind, path, rid, shard)
 
+    # the manifest's counts: the chunks done before (a resumed run) read back, the others as
+    # they finish (not the whole table read again at the end)
+    counts = Counter()
+    for i in complete:
+        counts += _status_counts(pd.read_parquet(shard_path(out, i), columns=["status"]))
+
     def finish(i, rows):
+        nonlocal counts
         if isinstance(rows, Written):
             bad = rows.bad
+            counts += rows.counts
         else:
             write_shard(shard_path(out, i), rows)
             bad = _bad(rows)
+            counts += _status_counts(rows)
         prog.update(len(chunks[i]), bad)  # a design study's chunk has more rows than cases
 
     try:
@@ -314,10 +332,8 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
         prog.close()
         be.close()
     remove_leftovers(out, {i for i in range(n_chunks) if i not in errors})
-    counts = read_results(out, columns=["status"])["status"].value_counts().to_dict() \
-        if len(errors) < n_chunks else {}
     manifest.update(finished=datetime.now(UTC).isoformat(),
-                    counts={k: int(v) for k, v in counts.items()},
+                    counts={k: int(v) for k, v in counts.most_common()},
                     seconds=round(time.monotonic() - t0, 3))
     if errors:
         first = next(iter(errors.values()))
