@@ -707,11 +707,9 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
 
     status[infeasible] = "infeasible"
     S_v = np.where((infeasible | ~via_mask)[:, None], np.nan, S_v)
-    zeta_end = np.where(
-        via_mask,
-        model.zeta(np.where(via_mask, S_v[:, -1], p["q0"]), p["final"], p["t_s"], p["n"], p["a"]),
-        model.zeta(p["q0"], p["final"], p["t_s"], p["n"], p["a"]),
-    )
+    # the end term's zeta: from S_v, point to point from q0
+    zeta_end = model.zeta(np.where(via_mask, S_v[:, -1], p["q0"]), p["final"], p["t_s"], p["n"],
+                          p["a"])
     zeta_v = np.full((N, k), np.nan)
     for j in range(k):
         prev = p["q0"] if j == 0 else S_v[:, j - 1]
@@ -724,8 +722,8 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     zeta_v[infeasible] = np.nan
     # the iteration passes the via point to what was asked (tol x the motion), not to its
     # rounding floor: near r = 1 that floor is as inaccurate as the closed form
-    slack = np.where(via_mask, tol * _motion(p["q0"], p["via"], p["final"]), 0.0)
-    slack = slack if method == "fixed-point" else np.zeros(N)
+    slack = (np.where(via_mask, tol * _motion(p["q0"], p["via"], p["final"]), 0.0)
+             if method == "fixed-point" else np.zeros(N))
     miss, allowed = _misses(p, S_v, slack, P)
     miss[infeasible] = np.nan
     solved = (status == "exact") | (status == "converged")

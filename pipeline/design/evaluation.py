@@ -123,7 +123,8 @@ def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
         ok[:] = False
         ok[good] = True
         if good.size:
-            bb = b.subset(b.status == "exact")
+            exact = b.status == "exact"
+            bb = b if exact.all() else b.subset(exact)
             m = _measure(bb, samples, refine, targets)
             for k in _METRICS[:-1]:
                 metrics[k][good] = m[k]
