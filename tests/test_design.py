@@ -501,7 +501,10 @@ def test_motion_joints_designed_side_by_side_equal_one_process_and_a_runners_wor
     assert [d.best for d in forked.joints] == [d.best for d in alone.joints]
     with multiprocessing.get_context("fork").Pool(1) as pool:  # a child: no pool of its own
         pids = pool.apply(_design_pids, (PANDA_WAYPOINTS, robot, opts))
-    assert len(pids) == 1
+        assert len(pids) == 1
+        # asked for workers in a daemonic child, which may not start processes: in itself
+        pids = pool.apply(_design_pids, (PANDA_WAYPOINTS, robot, {**opts, "workers": 2}))
+        assert len(pids) == 1
 
 
 def _design_pids(waypoints, robot, opts):

@@ -172,7 +172,7 @@ def _designs(calls, search, workers=None) -> list[Design]:
     if workers is None:
         workers = 1 if mp.parent_process() is not None else (os.cpu_count() or 1)
     moving = sum(not _still(p) for p, _ in calls)
-    if workers < 2 or moving < 2:
+    if workers < 2 or moving < 2 or mp.current_process().daemon:  # a daemon has no children
         return [_design_one(p, g, search) for p, g in calls]
     with ProcessPoolExecutor(max_workers=min(int(workers), moving),
                              mp_context=mp.get_context("fork")) as ex:
