@@ -240,7 +240,8 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
     workers : int, optional
         Processes that design the joints of a stage at once (forked; the results are the same
         as one process's).  Default: every core, or 1 in a process that multiprocessing started
-        (a runner's worker: the runner runs its motions side by side already).
+        (a runner's worker: the runner runs its motions side by side already); a daemonic
+        process (a ``multiprocessing.Pool`` worker) always designs in itself.
     **search
         Passed to :func:`pipeline.design.design` (seed, population, generations).
 
