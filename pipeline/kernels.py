@@ -529,6 +529,37 @@ def _resolved(tt, Y, k, s, i, j):
 
 
 @_jit
+def _flat(n, sign, lo, hi, best, q0, c, T, L, b, C):
+    """Can no position in ``[lo, hi]`` score above ``best = sign * q0`` (case ``n``, ``sign``
+    +-1), whatever the rounding?  Where every term is still rising towards its time (``hi <=
+    min(T_i, sqrt(T_i))``: none held, ``g_T`` decreasing), a term's step is at most its value's
+    bound at ``hi``, ``exp(E(hi)) / (1 - exp(-u(hi)))`` (``E`` increasing, ``u`` decreasing in
+    ``t``).  If the terms that move the score up (``sign * c_i > 0``) stay below an eighth of
+    ``q0``'s spacing together, every evaluation of ``q`` rounds to ``q0`` or moves it the other
+    way: nothing between the samples beats ``best`` (docs/model.md, §10), and the golden
+    section there would return ``best`` itself."""
+    if not (q0[n] != 0.0 and best == sign * q0[n]):
+        return False
+    _, e = math.frexp(abs(q0[n]))
+    tol = math.ldexp(1.0, e - 56)  # an eighth of the spacing below |q0| (a power of 2: halved)
+    up = 0.0
+    for i in range(c.shape[1]):
+        ci = c[n, i]
+        if ci == 0.0:
+            continue
+        Ti = T[n, i]
+        if hi > Ti or hi > math.sqrt(Ti):
+            return False
+        if sign * ci <= 0.0 or hi < _DEAD * L[n, i] * Ti:  # moves the score down, or is 0
+            continue
+        u = _u(hi, Ti, L[n, i], b[n, i])
+        if not u > 0.0:
+            return False
+        up += abs(ci) * math.exp((1.0 - Ti / hi) * L[n, i] + C[n, i]) / -math.expm1(-u)
+    return up * (1.0 + 1e-6) < tol
+
+
+@_jit
 def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc):
     """The local maximum of ``sign * y_k`` (``|y_k|`` for sign 0) next to sample ``i``, never
     below the sample's: ``(t, score)``.
@@ -547,6 +578,8 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     lo_b, hi_b = max(tt[ia], lo), min(tt[ib], hi)
     if not (hi_b > lo_b):
         return best_t, best_y
+    if k == 0 and _flat(n, sign, lo_b, hi_b, best_y, q0, c, T, L, b, C):
+        return best_t, best_y  # the position still at q0 to rounding: nothing to refine
     s = sign
     if s == 0.0:
         s = 1.0 if Y[k, i] > 0.0 else (-1.0 if Y[k, i] < 0.0 else 0.0)
