@@ -531,7 +531,7 @@ def _resolved(tt, Y, k, s, i, j):
 @_jit
 def _flat(n, sign, lo, hi, best, q0, c, T, L, b, C):
     """Can no position in ``[lo, hi]`` score above ``best = sign * q0`` (case ``n``, ``sign``
-    +-1), whatever the rounding?  Where every term is still rising towards its time (``hi <=
+    +-1), whatever the rounding?  Where every term is before its time (``hi <=
     min(T_i, sqrt(T_i))``: none held, ``g_T`` decreasing), a term's step is at most its value's
     bound at ``hi``, ``exp(E(hi)) / (1 - exp(-u(hi)))`` (``E`` increasing, ``u`` decreasing in
     ``t``).  If the terms that move the score up (``sign * c_i > 0``) stay below an eighth of
