@@ -529,15 +529,15 @@ def _resolved(tt, Y, k, s, i, j):
 
 
 @_jit
-def _flat(n, sign, lo, hi, best, q0, c, T, L, b, C):
-    """Can no position in ``[lo, hi]`` score above ``best = sign * q0`` (case ``n``, ``sign``
-    +-1), whatever the rounding?  Where every term is before its time (``hi <=
-    min(T_i, sqrt(T_i))``: none held, ``g_T`` decreasing), a term's step is at most its value's
-    bound at ``hi``, ``exp(E(hi)) / (1 - exp(-u(hi)))`` (``E`` increasing, ``u`` decreasing in
-    ``t``).  If the terms that move the score up (``sign * c_i > 0``) stay below an eighth of
-    ``q0``'s spacing together, every evaluation of ``q`` rounds to ``q0`` or moves it the other
-    way: nothing between the samples beats ``best`` (docs/model.md, §10), and the golden
-    section there would return ``best`` itself."""
+def _flat(n, sign, hi, best, q0, c, T, L, b, C):
+    """Can no position in ``(0, hi]`` (so none of a bracket ending at ``hi``) score above
+    ``best = sign * q0`` (case ``n``, ``sign`` +-1), whatever the rounding?  Where every
+    term is before its time (``hi <= min(T_i, sqrt(T_i))``: none held, ``g_T`` decreasing),
+    a term's step is at most its value's bound at ``hi``, ``exp(E(hi)) / (1 - exp(-u(hi)))``
+    (``E`` increasing, ``u`` decreasing in ``t``).  If the terms that move the score up
+    (``sign * c_i > 0``) stay below an eighth of ``q0``'s spacing together, every evaluation
+    of ``q`` rounds to ``q0`` or moves it the other way: nothing between the samples beats
+    ``best`` (docs/model.md, §10), and the golden section there would return ``best``."""
     if not (q0[n] != 0.0 and best == sign * q0[n]):
         return False
     _, e = math.frexp(abs(q0[n]))
@@ -578,7 +578,7 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     lo_b, hi_b = max(tt[ia], lo), min(tt[ib], hi)
     if not (hi_b > lo_b):
         return best_t, best_y
-    if k == 0 and _flat(n, sign, lo_b, hi_b, best_y, q0, c, T, L, b, C):
+    if k == 0 and _flat(n, sign, hi_b, best_y, q0, c, T, L, b, C):
         return best_t, best_y  # the position still at q0 to rounding: nothing to refine
     s = sign
     if s == 0.0:

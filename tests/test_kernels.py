@@ -311,7 +311,7 @@ def test_a_flat_start_skipped_by_the_refinement_has_nothing_above_its_sample(cas
     hi = hi * min(T[0].min(), np.sqrt(T[0].min()))
     lo = lo * hi
     best = sign * q0[0]
-    if not kernels._flat(0, sign, lo, hi, best, q0, c, T, L, bb, C):
+    if not kernels._flat(0, sign, hi, best, q0, c, T, L, bb, C):
         return
     t = np.unique(np.concatenate([np.linspace(lo, hi, 2001), np.geomspace(lo, hi, 2000)]))
     q = kernels.profile(t[None], q0, c, T, L, bb, C, np.full(1, 0.0), 3)[0, 0]
@@ -324,9 +324,9 @@ def test_the_flat_start_of_figure_8s_family_is_recognized_and_a_real_rise_is_not
     b = batch([dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=5.0, a=1.0, n_v=1.91,
                     a_v=1.0)])
     args = kernels.prepared(terms_of(b))
-    assert kernels._flat(0, -1.0, 0.0, 0.02, -30.0, *args)
-    assert not kernels._flat(0, -1.0, 0.2, 0.3, -30.0, *args)  # q has left 30 by 0.3 s
-    assert not kernels._flat(0, -1.0, 0.0, 0.02, -30.5, *args)  # the sample is not q0
+    assert kernels._flat(0, -1.0, 0.02, -30.0, *args)
+    assert not kernels._flat(0, -1.0, 0.3, -30.0, *args)  # q has left 30 by 0.3 s
+    assert not kernels._flat(0, -1.0, 0.02, -30.5, *args)  # the sample is not q0
 
 
 def test_sampled_profiles_equal_the_pointwise_ones_sorted_or_not():
