@@ -35,9 +35,12 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
+from .domain import MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN
 from .model import _DEAD, log_step_norm
+from .solvers import _ROUNDING, _SINGULAR, PASS_TOL
 
-__all__ = ["TARGETS", "profile", "sampled", "extrema", "prepared", "step_profiles", "warm_up"]
+__all__ = ["TARGETS", "profile", "sampled", "extrema", "prepared", "step_profiles",
+           "solved_one_via", "warm_up"]
 
 #: The extrema per interval, (derivative, sign), sign 0 for the largest magnitude: those of
 #: :func:`pipeline.metrics.trajectory_metrics`, in its order.
@@ -803,6 +806,89 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
     return t_ext, y_ext, jumps, ends, signs
 
 
+@_inline
+def _log1mexp(u):
+    """``log(1 - exp(-u))`` as :func:`pipeline.model._log1mexp` computes it (the same C
+    library calls in the same order: the same bits)."""
+    return math.log(-math.expm1(-u)) if u < _LN2 else math.log1p(-math.exp(-u))
+
+
+@_inline
+def _shape_ok(b, T):
+    """:func:`pipeline.domain._shape_ok`: ``b`` the domain's margin below the pole bound of ``T``."""
+    bound = 2.0 * math.sqrt(T) - 1.0 if T >= 1.0 else T
+    return b <= bound - POLE_MARGIN * max(1.0, T)
+
+
+@_inline
+def _in_domain(q0, via, final, t_v, t_s, n, a, n_v, a_v):
+    """:func:`pipeline.domain.in_domain` of one case with one via point and no time unit."""
+    for x in (q0, via, final, t_v, t_s, n, a, n_v, a_v):
+        if not math.isfinite(x):
+            return False
+    W = max(abs(q0), abs(final))
+    if not (T_MIN <= t_s <= T_MAX and n > 1.0 and _shape_ok(a, t_s) and W <= Q_MAX):
+        return False
+    if not (T_MIN <= t_v <= T_MAX and t_v < t_s and n_v > 1.0 and _shape_ok(a_v, t_v)
+            and abs(via) <= Q_MAX):
+        return False
+    W = max(W, abs(via))
+    d1, d2 = abs(via - q0), abs(final - via)
+    return (d1 == 0.0 or d1 >= MOVE_MIN * W) and (d2 == 0.0 or d2 >= MOVE_MIN * W)
+
+
+@_jit
+def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
+    """The closed-form solutions of ``K`` one-via-point cases without a time unit, bit for bit
+    those of :func:`pipeline.solvers.solve_batch` (arrays ``(K,)`` each), and their terms as
+    :func:`prepared` gives them: the design search's candidates in one compiled pass.
+
+    ``ok[i]``: case ``i`` is in the domain (:func:`pipeline.domain.in_domain`) and its status is
+    ``"exact"``: ``r = P(t_v; t_s, n, a)`` (:func:`pipeline.model.unit_step`), ``S_v = (theta_v -
+    r S_f) / (1 - r)`` (``S_f`` where ``theta_v = S_f``; none where ``|1 - r| <= 8 eps``), and the
+    waypoints passed within :func:`pipeline.solvers.pass_tolerance` (the via point's miss plus
+    ``4 eps |S_v - S_f|``, as :func:`pipeline.solvers._misses`); a NaN via point (point to point
+    there) is not ``ok``.  Returns ``(ok, S_v, q0, c, T, L, b, C)``; the rows that are not ``ok``
+    hold NaN or leftovers."""
+    K = q0.size
+    ok = np.zeros(K, dtype=np.bool_)
+    S = np.full(K, np.nan)
+    c, T, L, b, C = (np.full((K, 2), np.nan), np.full((K, 2), np.nan), np.full((K, 2), np.nan),
+                     np.full((K, 2), np.nan), np.full((K, 2), np.nan))
+    for i in range(K):
+        if not _in_domain(q0[i], via[i], final[i], t_v[i], t_s[i], n[i], a[i], n_v[i], a_v[i]):
+            continue
+        Ts, Le, tv = t_s[i], math.log(n[i]), t_v[i]
+        Ce = _log1mexp((Ts - a[i]) * Le)
+        if tv <= 0.0 or tv < _DEAD * Le * Ts:
+            r = 0.0
+        else:
+            h = (1.0 - Ts / tv) * Le + Ce - _log1mexp(((tv - a[i]) + (Ts - tv) / tv) * Le)
+            r = math.exp(h)
+        if via[i] == final[i]:
+            s = final[i]
+        elif abs(1.0 - r) <= _SINGULAR:
+            continue  # r = 1 and via != final: infeasible
+        else:
+            s = (via[i] - r * final[i]) / (1.0 - r)
+        tol = PASS_TOL * max(max(abs(q0[i]), abs(final[i])), abs(via[i]))
+        up, down = s - q0[i], final[i] - s
+        m0 = abs((up * 0.0 + down * 0.0) + q0[i] - q0[i])
+        m1 = abs((up * 1.0 + down * r) + q0[i] - via[i]) + _ROUNDING * abs(s - final[i])
+        m2 = abs((up * 1.0 + down * 1.0) + q0[i] - final[i])
+        if not (m0 <= tol and m1 <= tol and m2 <= tol):  # NaN fails too
+            continue  # inaccurate
+        ok[i] = True
+        S[i] = s
+        Lv = math.log(n_v[i])
+        c[i, 0], c[i, 1] = up, down
+        T[i, 0], T[i, 1] = tv, Ts
+        L[i, 0], L[i, 1] = Lv, Le
+        b[i, 0], b[i, 1] = a_v[i], a[i]
+        C[i, 0], C[i, 1] = _log1mexp((tv - a_v[i]) * Lv), Ce
+    return ok, S, q0.copy(), c, T, L, b, C
+
+
 def prepared(terms) -> tuple:
     """``(q0, c, T, L, b, C)`` of :func:`extrema` and :func:`profile` from ``terms = (q0, c, T,
     m, b)`` (:func:`pipeline.model.via_point_terms`): contiguous float64, ``L = ln m`` and
@@ -829,9 +915,10 @@ def step_profiles(terms, t, order: int = 3) -> np.ndarray:
 
 
 def warm_up() -> None:
-    """Compile :func:`extrema`, :func:`sampled` and :func:`profile` (or load them from the
-    on-disk cache) for the types the metrics and the recordings pass, so that forked workers
-    inherit them."""
+    """Compile :func:`extrema`, :func:`sampled`, :func:`profile` and :func:`solved_one_via` (or
+    load them from the on-disk cache) for the types the metrics, the recordings and the design
+    search pass, so that forked workers inherit them."""
+    solved_one_via(*np.ones((9, 1)))
     one = np.ones((1, 2))
     extrema(np.zeros(1), one, 2.0 * one, one, np.zeros((1, 2)), np.zeros((1, 2)),
             np.array([[0.0, 1.0, 2.0]]), np.array([2], dtype=np.int64), np.linspace(0.0, 1.0, 3),

@@ -263,7 +263,8 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
                  targets=None):
     """:func:`trajectory_metrics` of sums of held unit steps, compiled (:mod:`pipeline.kernels`).
 
-    ``terms = (q0, c, T, m, b)`` as :func:`pipeline.model.via_point_terms` returns them.  The
+    ``terms = (q0, c, T, m, b)`` as :func:`pipeline.model.via_point_terms` returns them (or
+    the kernel's ``(q0, c, T, L, b, C)`` of :func:`pipeline.kernels.prepared`).  The
     samples and the candidates of every extremum are those of :func:`trajectory_metrics`; a
     candidate whose neighbouring samples resolve its peak is refined by bracketed Newton on the
     next two analytic derivatives (3-4 evaluations; the exact local maximum, its time to ~1e-12
@@ -339,8 +340,9 @@ def _kernel_extrema(terms, knots, nint, samples, refine, want):
     from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
 
     u, g = _unit_grid(int(samples))
-    return kernels.extrema(*kernels.prepared(terms), np.ascontiguousarray(knots), nint, u, g,
-                           1e-9, int(refine), want)
+    prepared = terms if len(terms) == 6 else kernels.prepared(terms)
+    return kernels.extrema(*prepared, np.ascontiguousarray(knots), nint, u, g, 1e-9, int(refine),
+                           want)
 
 
 #: Names of :func:`multi_via_metrics`: overall values (N,) as in :data:`METRICS`, per segment

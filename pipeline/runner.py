@@ -254,6 +254,8 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     size = history.pop("chunk_size", None) or size  # a resumed run keeps its own chunks
     n_chunks = math.ceil(N / size)
     workers = workers or os.cpu_count() or 1
+    import pyarrow.parquet  # noqa: F401  # the shards' writer: imported once, before workers fork
+
     from . import kernels  # compiled (or loaded from numba's cache) once, before workers fork
 
     kernels.warm_up()

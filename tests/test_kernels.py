@@ -16,9 +16,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pipeline import kernels, model, solve_batch
-from pipeline.domain import INPUTS, VIA_INPUTS, pole_bound
+from pipeline.domain import (INPUTS, MOVE_MIN, POLE_MARGIN, T_MAX, T_MIN, VIA_INPUTS, in_domain,
+                             pole_bound)
 from pipeline.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
-from tests.strategies import domain_cases, point_cases, via_cases
+from tests.strategies import domain_cases, invalid_via_cases, point_cases, via_cases
 
 #: Relative agreement of every value metric; times of the position extremes to this times t_s
 #: (golden section resolves a time only to ~sqrt(eps) of the peak's width).
@@ -515,3 +516,58 @@ def test_forked_workers_use_the_parents_compiled_kernel():
     for cases, m in zip(chunks, got, strict=True):
         want = _metrics_in_worker(cases)
         assert all(np.array_equal(m[k], want[k]) for k in METRICS)
+
+
+@st.composite
+def edge_cases(draw):
+    """A domain case with one input moved onto (or one ulp beside) an edge of the domain: a shape
+    at its pole margin, ``t_v`` at ``t_s``, a time at ``T_MIN``/``T_MAX``, a base at 1, a move at
+    ``MOVE_MIN``, a via point at the final position (``S_v = S_f``), or r near 1."""
+    case = dict(draw(domain_cases()))
+    ulp = draw(st.sampled_from([-1, 0, 1]))
+
+    def nudge(x):
+        return float(x if ulp == 0 else np.nextafter(x, np.inf * ulp))
+
+    edge = draw(st.sampled_from(["a", "a_v", "t_v", "t_s", "n", "n_v", "move", "level", "r=1"]))
+    if edge in ("a", "a_v"):
+        T = case["t_s" if edge == "a" else "t_v"]
+        case[edge] = nudge(pole_bound(T) - POLE_MARGIN * max(1.0, T))
+    elif edge == "t_v":
+        case["t_v"] = nudge(case["t_s"])
+    elif edge == "t_s":
+        case["t_s"] = nudge(draw(st.sampled_from([T_MIN, T_MAX])))
+    elif edge in ("n", "n_v"):
+        case[edge] = nudge(1.0)
+    elif edge == "move":
+        W = max(abs(case["q0"]), abs(case["final"]), abs(case["via"]))
+        case["via"] = nudge(case["q0"] + MOVE_MIN * W)
+    elif edge == "level":
+        case["via"] = case["final"]
+    else:  # a long step that has reached ~1 at t_v: r = 1 to rounding
+        case.update(t_v=case["t_s"] * 0.999999, n=1e300, a=-1e6 * max(1.0, case["t_s"]))
+    return case
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.one_of(domain_cases(), via_cases(), edge_cases(),
+                          invalid_via_cases().map(lambda x: x[0])), min_size=1, max_size=12))
+def test_the_compiled_closed_form_is_solve_batch_bit_for_bit(cases):
+    """The design search's compiled pass (:func:`pipeline.kernels.solved_one_via`): the same
+    domain test, statuses, S_v and prepared terms as ``in_domain`` + ``solve_batch`` + the
+    metrics' ``prepared``, to the bit, inside the domain, on its edges and outside it."""
+    p = {k: np.array([float(c[k]) for c in cases]) for k in INPUTS}
+    ok, S_v, *terms = kernels.solved_one_via(*(p[k] for k in INPUTS))
+    inside = in_domain(p)
+    exact = np.zeros(len(cases), bool)
+    if inside.any():
+        b = solve_batch({k: v[inside] for k, v in p.items()}, checked=True)
+        exact[np.flatnonzero(inside)[b.status == "exact"]] = True
+        exact &= ~np.isnan(p["via"])  # point to point there: not a one-via case, never ok
+        assert np.array_equal(ok, exact)
+        if exact.any():
+            bb = b.subset((b.status == "exact") & ~np.isnan(b.inputs["via"]))
+            assert np.array_equal(S_v[ok], bb.S_v)
+            for got, want in zip(terms, kernels.prepared(bb.terms()), strict=True):
+                assert np.array_equal(got[ok], want, equal_nan=True)
+    assert not ok[~inside].any()

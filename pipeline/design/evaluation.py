@@ -19,7 +19,8 @@ import math
 import numpy as np
 
 from ..baselines import path_optimal_duration
-from ..domain import in_domain
+from ..domain import INPUTS, in_domain
+from ..metrics import step_metrics
 from ..paths import case_path
 from ..solvers import solve_batch
 from .goals import OBJECTIVES, Goals
@@ -113,24 +114,17 @@ def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
     p = {k: np.asarray(v, float) for k, v in params.items()}
     K = p["q0"].shape[0]
     values = {k: np.full(K, np.nan) for k in OBJECTIVES}
-    ok = in_domain(p)
     metrics = {k: np.full(K, np.nan) for k in _METRICS}
     if batch_count(p):
         metrics["S_v"] = np.full(p["via"].shape, np.nan)
-    if ok.any():
-        b = solve_batch({k: v[ok] for k, v in p.items()}, checked=True)
-        good = np.flatnonzero(ok)[b.status == "exact"]
-        ok[:] = False
-        ok[good] = True
-        if good.size:
-            exact = b.status == "exact"
-            bb = b if exact.all() else b.subset(exact)
-            m = _measure(bb, samples, refine, targets)
+    if _compiled(p, goals):
+        ok, m, S_v = _measure_compiled(p, samples, refine, targets)
+        if ok.any():
             for k in _METRICS[:-1]:
-                metrics[k][good] = m[k]
-            metrics["S_v"][good] = bb.S_v
-            if "ratio" in goals.objectives:
-                values["ratio"][good] = _ratio(bb, m, goals)
+                metrics[k][ok] = m[k]
+            metrics["S_v"][ok] = S_v
+    else:
+        ok = _measure_solved(p, goals, samples, refine, targets, metrics, values)
     for k in ("j_peak", "a_peak", "v_peak", "overshoot"):
         values[k] = metrics[k]
     for k in ("da_tv", "dj_tv"):
@@ -138,6 +132,54 @@ def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
     values["t_s"] = np.where(ok, p["t_s"], np.nan)
     values.update({k: v for k, v in metrics.items() if k not in values})
     return values, _constraints(values, p, goals, ok, margin)
+
+
+def _compiled(p, goals) -> bool:
+    """Whether the candidates take :func:`_measure_compiled`: one via point (given), no time
+    unit, and no ``ratio`` objective (its optimum needs each candidate's path)."""
+    return (p["via"].ndim == 1 and "time_unit" not in p and "ratio" not in goals.objectives
+            and bool(np.isfinite(p["via"]).all()))
+
+
+def _measure_compiled(p, samples, refine, targets):
+    """``(ok, metrics of the ok candidates, their S_v)``: the domain test, the closed form and
+    the terms in one compiled pass (:func:`pipeline.kernels.solved_one_via`, bit for bit
+    :func:`pipeline.solvers.solve_batch`'s), then the compiled metrics."""
+    from .. import kernels  # numba: kept out of ``python -m pipeline --help``
+
+    # writable C arrays: one compiled signature (a view would compile another, seconds)
+    ok, S_v, *terms = kernels.solved_one_via(*(np.require(p[k], float, "CW") for k in INPUTS))
+    if not ok.any():
+        return ok, {}, S_v[ok]
+    q = p
+    if not ok.all():
+        q = {k: p[k][ok] for k in ("q0", "via", "final", "t_v", "t_s")}
+        terms = [x[ok] for x in terms]
+    m = step_metrics(tuple(terms), q["t_v"], q["t_s"], q["q0"], q["via"], q["final"],
+                     samples=samples, refine=refine, targets=targets)
+    return ok, m, S_v[ok]
+
+
+def _measure_solved(p, goals, samples, refine, targets, metrics, values) -> np.ndarray:
+    """The candidates solved by :func:`pipeline.solvers.solve_batch` and measured: their
+    metrics (and ``ratio``) written into ``metrics`` and ``values``; returns the ok mask."""
+    ok = in_domain(p)
+    if not ok.any():
+        return ok
+    b = solve_batch({k: v[ok] for k, v in p.items()}, checked=True)
+    good = np.flatnonzero(ok)[b.status == "exact"]
+    ok[:] = False
+    ok[good] = True
+    if good.size:
+        exact = b.status == "exact"
+        bb = b if exact.all() else b.subset(exact)
+        m = _measure(bb, samples, refine, targets)
+        for k in _METRICS[:-1]:
+            metrics[k][good] = m[k]
+        metrics["S_v"][good] = bb.S_v
+        if "ratio" in goals.objectives:
+            values["ratio"][good] = _ratio(bb, m, goals)
+    return ok
 
 
 def _measure(bb, samples, refine, targets=None):

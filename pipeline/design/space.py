@@ -18,6 +18,7 @@ keeps the names ``n_v, a_v`` and the article's code path.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -67,13 +68,25 @@ def term(lvl, xm, xb, T):
     if lvl == 0:
         return np.exp(np.exp(xm)), pole_bound(T) - np.exp(xb)
     if lvl == 1:
-        with np.errstate(invalid="ignore", divide="ignore"):
-            # the rule's shape stays the domain's rounding margin below the pole bound
-            hi = np.log(np.minimum(shapes.max_slope_log_base(T, 2.0 * pole_margin(T)), 700.0)) - 1e-6
-        lo = np.minimum(LNLN_BASE[0], hi - 1.0)
+        lo, hi = _slope_range(float(T)) if T.ndim == 0 else _slope_range_of(T)
         m = np.exp(np.exp(lo + xm * (hi - lo)))
         return m, shapes.slope_shape(T, m)
     return shapes.curvature_shape(T)
+
+
+def _slope_range_of(T):
+    """``(lo, hi)`` of the zero-slope rule's coordinate ``ln ln m`` at times ``T``: up to where
+    the rule's shape stays the domain's rounding margin below the pole bound."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        hi = np.log(np.minimum(shapes.max_slope_log_base(T, 2.0 * pole_margin(T)), 700.0)) - 1e-6
+    return np.minimum(LNLN_BASE[0], hi - 1.0), hi
+
+
+@functools.lru_cache(maxsize=64)
+def _slope_range(T: float):
+    """:func:`_slope_range_of` at one time (the same bits), made once: a search decodes
+    thousands of batches at the problem's times."""
+    return _slope_range_of(np.float64(T))
 
 
 def decode(X, problem, names, via_level, end_level):
@@ -83,24 +96,40 @@ def decode(X, problem, names, via_level, end_level):
     K = X.shape[0]
     u = fixed_unit(problem)
     col = dict(zip(names, X.T, strict=True))
-    scale = np.exp(col["scale"]) if "scale" in col else np.ones(K)
+    scaled = "scale" in col
+    scale = np.exp(col["scale"]) if scaled else np.ones(K)
     p = {k: np.full(K, float(problem[k])) if np.ndim(problem[k]) == 0
          else np.tile(np.asarray(problem[k], float), (K, 1)) for k in WAYPOINTS}
     p["t_s"] = p["t_s"] * scale
+
+    def model_time(t, fixed):  # one number while no scale is searched (the same bits)
+        return t / u if scaled else fixed / u
+
     if not isinstance(via_level, tuple):
         p["t_v"] = p["t_v"] * scale
-        p["n_v"], p["a_v"] = term(via_level, col.get("n_v"), col.get("a_v"), p["t_v"] / u)
+        p["n_v"], p["a_v"] = term(via_level, col.get("n_v"), col.get("a_v"),
+                                  model_time(p["t_v"], float(problem["t_v"])))
     else:
         p["t_v"] = p["t_v"] * scale[:, None]
-        terms = [term(lvl, col.get(column("n_v", j)), col.get(column("a_v", j)), p["t_v"][:, j] / u)
+        terms = [term(lvl, col.get(column("n_v", j)), col.get(column("a_v", j)),
+                      model_time(p["t_v"][:, j], float(problem["t_v"][j])))
                  for j, lvl in enumerate(via_level)]
         p["n_v"], p["a_v"] = (np.stack([np.broadcast_to(t[i], (K,)) for t in terms], axis=1)
                               for i in (0, 1))
-    p["n"], p["a"] = term(end_level, col.get("n"), col.get("a"), p["t_s"] / u)
+    p["n"], p["a"] = term(end_level, col.get("n"), col.get("a"),
+                          model_time(p["t_s"], float(problem["t_s"])))
     if isinstance(problem.get("time_unit"), float):
         p["time_unit"] = np.full(K, u)
-    return {k: np.broadcast_to(np.asarray(v, float), np.shape(v) if np.ndim(v) == 2 else (K,)).copy()
-            for k, v in p.items()}
+    return {k: _own(v, np.shape(v) if np.ndim(v) == 2 else (K,)) for k, v in p.items()}
+
+
+def _own(v, shape) -> np.ndarray:
+    """``v`` as a writable C-contiguous float64 array of ``shape``: itself when it is one (every
+    array :func:`decode` computes is new), else a broadcast copy (a rule's one shape for all)."""
+    if (isinstance(v, np.ndarray) and v.shape == shape and v.dtype == np.float64
+            and v.flags.c_contiguous and v.flags.writeable):
+        return v
+    return np.broadcast_to(np.asarray(v, float), shape).copy()
 
 
 def attainable(goals: Goals, problem) -> tuple:
