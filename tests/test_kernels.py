@@ -16,8 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pipeline import kernels, model, solve_batch
-from pipeline.domain import (INPUTS, MOVE_MIN, POLE_MARGIN, T_MAX, T_MIN, VIA_INPUTS, in_domain,
-                             pole_bound)
+from pipeline.domain import INPUTS, MOVE_MIN, POLE_MARGIN, T_MAX, T_MIN, VIA_INPUTS, in_domain, pole_bound
 from pipeline.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
 from tests.strategies import domain_cases, invalid_via_cases, point_cases, via_cases
 
