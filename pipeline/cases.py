@@ -26,7 +26,7 @@ from .domain import INPUTS, VIA_INPUTS
 from .errors import one_line
 from .limits import shortest_duration
 from .metrics import METRICS, MULTI_METRICS
-from .recording import CaseRecording, recordable_cases, write_chunk_recording
+from .recording import CaseBlock, case_list, recordable_cases, write_chunk_recording
 from .recording.signals import joint_series_text, joint_signals
 from .solvers import solve_batch
 from .study import KINDS
@@ -188,7 +188,7 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     return rows
 
 
-def _recordable(rows: pd.DataFrame, recs: list) -> tuple[list, list]:
+def _recordable(rows: pd.DataFrame, recs) -> tuple:
     """The recordings that can be written and their checked contents
     (:func:`pipeline.recording.recordable_cases`); a case whose recording cannot (times beyond
     what Rerun holds, say) is left out and its row (every row of it) becomes an ``"error"``
@@ -209,7 +209,8 @@ def case_profiles(cases: pd.DataFrame, baselines: dict | None = None):
     limits-first times already), nothing written.  ``cases`` needs the input columns of
     :func:`solve_chunk` (a results table has them).
     """
-    return _solve(cases, baselines, "cases", record=True)
+    rows, recs = _solve(cases, baselines, "cases", record=True)
+    return rows, case_list(recs)
 
 
 def _apply_limits(cases: pd.DataFrame) -> pd.DataFrame:
@@ -242,14 +243,14 @@ def _solve(cases, baselines, kind, record):
         parts.append(_solve_group(group.reset_index(drop=True), baselines, kind == "limits",
                                   record))
     if len(parts) == 1:  # one group of solver options and nothing failed: already in order
-        return parts[0][0].reset_index(drop=True), list(parts[0][1])
+        return parts[0][0].reset_index(drop=True), parts[0][1]
     rows = pd.concat([p[0] for p in parts], ignore_index=True)
     order = {cid: k for k, cid in enumerate(pd.concat([failed["case_id"], cases["case_id"]]))}
     rows = rows.sort_values("case_id", key=lambda s: s.map(order), kind="stable")
     rows = rows.reset_index(drop=True)
     if not record:
         return rows, []
-    recs = {r.case_id: r for p in parts for r in p[1]}
+    recs = {r.case_id: r for p in parts for r in case_list(p[1])}
     return rows, [recs[c] for c in rows["case_id"] if c in recs]
 
 
@@ -264,7 +265,7 @@ def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: boo
         parts = [_solve_group(group.iloc[[k]].reset_index(drop=True), baselines, limits, record)
                  for k in range(N)]
         return (pd.concat([p[0] for p in parts], ignore_index=True),
-                [r for p in parts for r in p[1]])
+                [r for p in parts for r in case_list(p[1])])
     p = b.inputs
     ok = b.status != "infeasible"
     m = nan_metrics(N)
@@ -372,44 +373,41 @@ def _checked_metrics(status, message, m, via):
 
 
 def _recordings(group, rows, b, profiles, per_case):
-    """The :class:`pipeline.recording.CaseRecording` of each case: the homotopy's profiles
-    (``profiles``: arrays over the group; with ``k`` via points each t_j once from each side,
-    :func:`_one_per_side`), each baseline's (``per_case``: one per case), the waypoints and
-    the info (:func:`_info_columns`, :func:`_records`); a robot study's joints are named by
-    joint and carry their torques and tracking errors."""
-    out = []
-    infos = _records(rows, [k for k in _info_columns(b.k if b.multi else 0) if k in rows])
+    """The recordings of the group's cases: the homotopy's profiles (``profiles``: arrays over
+    the group; with ``k`` via points each t_j once from each side, :func:`_one_per_side`), each
+    baseline's (``per_case``: one per case), the waypoints, the info (:func:`_info_columns`,
+    :func:`_columns`) and the traces; a robot study's joints are named by joint and carry their
+    torques and tracking errors.  A :class:`pipeline.recording.CaseBlock` (written from its
+    arrays) when the cases have nothing of their own (no baselines, traces, via points from
+    both sides or robot signals), else a :class:`pipeline.recording.CaseRecording` each."""
+    block = CaseBlock(  # an infeasible case (non-finite samples) has no profile
+        case_ids=[str(c) for c in group["case_id"]],  # one pass, not per cell
+        info=_columns(rows, [k for k in _info_columns(b.k if b.multi else 0) if k in rows]),
+        profiles=dict(profiles), waypoints=_waypoints(b.inputs))
     robot = JOINT_SERIES in rows  # a robot study's joints: named by joint, with their signals
+    sides = b.multi and "homotopy" in profiles  # k via points: each t_j from both sides
+    if not (robot or sides or per_case or any(tr is not None for tr in b.traces)):
+        return block  # written from its arrays
+    out = block.cases()
     if robot:  # one pass per column, not per cell
         joints = {c: rows[c].tolist() for c in ("joint_name", "problem_id", JOINT_SERIES,
                                                  "joint_tau_max", "samples")}
-    t_w, q_w = _waypoints(b.inputs)
-    known = np.isfinite(q_w)
-    whole = known.all(axis=1)  # every waypoint known: the rows themselves
-    right = None
-    if b.multi and "homotopy" in profiles:  # the right limits at every t_j, (4, N, k)
-        right = b.profiles(b.inputs["t_v"], side="right")
-    case_ids = [str(c) for c in group["case_id"]]  # one pass, not per cell
-    finite = {name: np.isfinite(Y).all(axis=(0, 2)) for name, (_, Y) in profiles.items()}
-    for i, info in enumerate(infos):
-        prof = {name: (t[i], Y[:, i]) for name, (t, Y) in profiles.items()
-                if finite[name][i]}  # an infeasible case has no profile
+    right = b.profiles(b.inputs["t_v"], side="right") if sides else None  # (4, N, k)
+    for i, rec in enumerate(out):
+        prof, info = rec.profiles, rec.info
         if right is not None and "homotopy" in prof:
             prof["homotopy"] = _one_per_side(*prof["homotopy"], b.inputs["t_v"][i], right[:, i])
         for name, profs in per_case.items():
             if profs[i] is not None:
                 prof[name] = profs[i]
-        signals = {}
         if robot:
             info["series"] = joint_series_text(info.get("series"), joints["joint_name"][i],
                                                joints["problem_id"][i])
             series = joints[JOINT_SERIES][i]
             if isinstance(series, dict):
-                signals = joint_signals(series, float(joints["joint_tau_max"][i]),
-                                        int(joints["samples"][i]))
-        waypoints = (t_w[i], q_w[i]) if whole[i] else (t_w[i][known[i]], q_w[i][known[i]])
-        out.append(CaseRecording(case_id=case_ids[i], info=info, profiles=prof,
-                                 trace=b.traces[i], signals=signals, waypoints=waypoints))
+                rec.signals = joint_signals(series, float(joints["joint_tau_max"][i]),
+                                            int(joints["samples"][i]))
+        rec.trace = b.traces[i]
     return out
 
 
@@ -417,19 +415,17 @@ def _recordings(group, rows, b, profiles, per_case):
 _NUMPY_SCALARS = (np.floating, np.integer, np.bool_)
 
 
-def _records(rows: pd.DataFrame, columns: list[str]) -> list[dict]:
-    """``rows[columns].to_dict("records")`` without its per-cell cost: each column's values once
-    (``tolist``: Python scalars, NaN and NA as they are; numpy scalars an object column holds
-    made Python scalars, as ``to_dict`` does), zipped into a dict per row."""
-    values = []
+def _columns(rows: pd.DataFrame, columns: list[str]) -> dict[str, list]:
+    """``rows[columns]`` as a list per column, the values ``to_dict("records")`` gives without
+    its per-cell cost (``tolist``: Python scalars, NaN and NA as they are; numpy scalars an
+    object column holds made Python scalars, as ``to_dict`` does)."""
+    out = {}
     for c in columns:
         v = rows[c].tolist()
         if any(issubclass(t, _NUMPY_SCALARS) for t in set(map(type, v))):
             v = [x.item() if isinstance(x, _NUMPY_SCALARS) else x for x in v]
-        values.append(v)
-    if not values:
-        return [{} for _ in range(len(rows))]
-    return [dict(zip(columns, row, strict=True)) for row in zip(*values, strict=True)]
+        out[c] = v
+    return out
 
 
 #: What the recording's info shows of a case (:func:`_info_columns`).

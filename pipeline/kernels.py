@@ -689,14 +689,21 @@ def profile(t, q0, c, T, L, b, C, knot, order):
     return out
 
 
-@_jit
 def sampled(t, q0, c, T, L, b, C):
     """:func:`profile` to the jerk with left limits, by the sample loop of :func:`extrema`
     (:func:`_sample`: SIMD lanes, the exponentials of :func:`_exp_parts`, within a few ulps of
     :func:`profile`'s) on every row of ``t`` that is finite and sorted; the others point by
-    point.  What a recording draws: ~4x faster than :func:`profile`."""
+    point.  What a recording draws: ~4x faster than :func:`profile`.  ``(4, N, M)``, a view of
+    a time-major ``(4, M, N)`` array: a recording batch's layout (rows of times, a column per
+    case), taken without a transposing copy."""
+    return _sampled(t, q0, c, T, L, b, C).transpose(0, 2, 1)
+
+
+@_jit
+def _sampled(t, q0, c, T, L, b, C):
+    """:func:`sampled`, time-major: ``(4, M, N)``."""
     N, Mt = t.shape
-    out = np.empty((4, N, Mt))
+    out = np.empty((4, Mt, N))
     Y = np.empty((5, Mt))
     inv = np.empty(Mt)
     tt = np.empty(Mt)
@@ -710,10 +717,10 @@ def sampled(t, q0, c, T, L, b, C):
             _sample(tt, Mt, n, q0, c, T, L, b, C, -1.0, Y, inv)
             for k in range(4):
                 for m in range(Mt):
-                    out[k, n, m] = Y[k, m]
+                    out[k, m, n] = Y[k, m]
         else:
             for m in range(Mt):
-                out[0, n, m], out[1, n, m], out[2, n, m], out[3, n, m], _ = _point(
+                out[0, m, n], out[1, m, n], out[2, m, n], out[3, m, n], _ = _point(
                     t[n, m], n, q0, c, T, L, b, C, -1.0)
     return out
 

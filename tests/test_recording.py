@@ -488,3 +488,96 @@ def test_a_trace_must_count_its_iterations_one_by_one(tmp_path: Path) -> None:
     assert "consecutive" in R.recording_problem(case)
     with pytest.raises(ValueError, match="consecutive"):
         R.write_chunk_recording(tmp_path / "x.rrd", RID, [case])
+
+
+# --------------------------------------------------------------------------------------------
+# Cases as arrays (CaseBlock): the same recording as its cases one by one
+
+
+@st.composite
+def case_blocks(draw):
+    """A block of 1-10 cases: 1-2 methods of 1-4 derivatives on 1-6 samples, times shared by
+    some cases (one batch) or their own, some profiles with non-finite samples (not recorded),
+    some cases unrecordable (a time beyond what Rerun holds, a NaN time, a control character
+    in the id), waypoints with unknown (NaN) positions."""
+    N, M = draw(st.integers(1, 10)), draw(st.integers(1, 6))
+    seed = draw(st.integers(0, 2**32 - 1))
+    rng = np.random.default_rng(seed)
+    ids = [f"c{j:03d}" + ("\x07" if draw(st.integers(0, 15)) == 0 else "") for j in range(N)]
+    bases = np.cumsum(rng.uniform(1e-3, 1.0, (3, M)), axis=1)
+    profiles = {}
+    for method in R.METHODS[:draw(st.integers(1, 2))]:
+        t = bases[rng.integers(0, 3, N)].copy()  # three sets of times, shared
+        bad = rng.integers(0, 12, N)
+        t[bad == 0, -1] = 1e10  # beyond MAX_TIME
+        t[bad == 1, 0] = np.nan
+        Y = rng.normal(scale=100.0, size=(draw(st.integers(1, 4)), N, M))
+        Y[:, bad == 2, 0] = np.inf  # not recorded (an infeasible case)
+        Y[0, bad == 3, 0] = 1e300  # beyond float32: kept in float64
+        if draw(st.booleans()):  # time-major, as the compiled profiles are
+            Y = np.ascontiguousarray(Y.transpose(0, 2, 1)).transpose(0, 2, 1)
+        profiles[method] = (t, Y)
+    t_w = np.concatenate([np.zeros((N, 1)), rng.uniform(0.5, 1.0, (N, 1)), np.full((N, 1), 2.0)],
+                         axis=1)
+    q_w = rng.normal(size=(N, 3))
+    q_w[rng.integers(0, 3, N) == 0, 1] = np.nan  # point to point: no via point
+    t_w[np.isnan(q_w)] = np.nan
+    info = {"series": [f"n={j}" if j % 3 else "" for j in range(N)],
+            "label": ["", *["x"] * (N - 1)], "n": rng.normal(size=N).tolist(),
+            "status": ["exact"] * N}
+    return R.CaseBlock(ids, info, profiles, (t_w, q_w) if draw(st.booleans()) else None)
+
+
+def _same_batch(a, b) -> bool:
+    for f in a.__dataclass_fields__:
+        x, y = getattr(a, f), getattr(b, f)
+        if isinstance(x, np.ndarray):
+            if not (x.shape == y.shape and x.dtype == y.dtype and np.array_equal(x, y, equal_nan=True)):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+@settings(max_examples=150, deadline=None)
+@given(case_blocks())
+def test_a_block_is_checked_and_batched_as_its_cases_one_by_one(block):
+    from pipeline.recording.batches import block_batches, info_batch, profile_batches, waypoint_batches
+
+    kept, checked, problems = R.recordable_cases(block)
+    cases, checked_cases, problems_cases = R.recordable_cases(block.cases())
+    assert problems == problems_cases
+    assert kept.case_ids == [c.case_id for c in cases]
+    if not cases:
+        return
+    want = (profile_batches(cases, [p for p, _, _, _ in checked_cases])
+            + waypoint_batches(cases, [w for _, _, _, w in checked_cases]))
+    got = block_batches(kept)
+    assert len(got) == len(want) and all(map(_same_batch, got, want))
+    assert _same_batch(info_batch(kept), info_batch(cases))
+
+
+def test_a_block_writes_the_file_its_cases_write(tmp_path):
+    rng = np.random.default_rng(5)
+    N, M = 40, 201
+    t = np.tile(np.linspace(0.0, 3.0, M), (N, 1))
+    t[N // 2:] *= 1.5  # two batches
+    Y = rng.normal(scale=50.0, size=(4, N, M))
+    Y[:, 3] = np.nan  # an infeasible case: no profile
+    q_w = rng.normal(size=(N, 3))
+    q_w[:5, 1] = np.nan
+    block = R.CaseBlock([f"case-{j:02d}" for j in range(N)],
+                        {"n": rng.normal(size=N).tolist(), "series": [f"n={j}" for j in range(N)]},
+                        {"homotopy": (t, Y)}, (np.array([[0.0, 1.5, 3.0]] * N), q_w))
+    a = R.write_chunk_recording(tmp_path / "block.rrd", RID, block)
+    b = R.write_chunk_recording(tmp_path / "cases.rrd", RID, block.cases())
+    (ba, ia), (bb, ib) = R.read_batches(a), R.read_batches(b)
+    assert len(ba) == len(bb) == 10 and all(map(_same_batch, ba, bb))  # 2 x 4 profiles, 2 waypoints
+    assert R.read_info(a) == R.read_info(b)
+    assert ia[0].document == ib[0].document
+    with pytest.raises(ValueError, match="duplicate case_id"):
+        R.write_chunk_recording(tmp_path / "dup.rrd", RID, R.CaseBlock(["x", "x"]))
+    with pytest.raises(ValueError, match="beyond what a recording holds"):
+        t[0, -1] = 1e10
+        R.write_chunk_recording(tmp_path / "far.rrd", RID, block)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["block.rrd", "cases.rrd"]

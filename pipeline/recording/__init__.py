@@ -8,8 +8,8 @@ written), then ``os.replace`` gives it its final name.
 
 Modules:
 
-- :mod:`.entities`: what a file holds (:class:`CaseRecording`), the entity layout, series names,
-  colours, info text;
+- :mod:`.entities`: what a file holds (:class:`CaseRecording`, many cases as arrays:
+  :class:`CaseBlock`), the entity layout, series names, colours, info text;
 - :mod:`.batches`: the column batches (k series of one entity) written, read back and cut;
 - :mod:`.signals`: a robot joint's torques, their limits and tracking errors, thinned;
 - :mod:`.write`: :func:`write_chunk_recording`, the inputs checked once (:func:`recordable_cases`,
@@ -38,7 +38,9 @@ from .entities import (
     SIGNALS,
     TRACE_QUANTITIES,
     WAYPOINTS,
+    CaseBlock,
     CaseRecording,
+    case_list,
     case_shades,
     info_entity,
     profile_entity,
@@ -67,6 +69,8 @@ __all__ = [
     "WAYPOINTS",
     "SHADE_RANGE",
     "CaseRecording",
+    "CaseBlock",
+    "case_list",
     "RecordingError",
     "MAX_TIME",
     "recording_problem",

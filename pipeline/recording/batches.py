@@ -27,6 +27,7 @@ from .entities import (
     DERIVATIVES,
     TRACE_METHOD,
     WAYPOINTS,
+    CaseBlock,
     CaseRecording,
     case_shades,
     info_entity,
@@ -34,11 +35,12 @@ from .entities import (
     profile_entity,
     series_colors,
     series_name,
+    series_texts,
     split_quantity,
     trace_entity,
 )
 
-__all__ = ["Batch", "InfoBatch", "profile_batches", "signal_batches", "trace_batches",
+__all__ = ["Batch", "InfoBatch", "profile_batches", "block_batches", "signal_batches", "trace_batches",
            "waypoint_batches", "info_batch", "subset", "subset_info", "float32_values",
            "finite_or_nan"]
 
@@ -212,15 +214,71 @@ def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) ->
     items = [((method, y.shape[0]), j, t, y) for j, profs in enumerate(profiles)
              for method, (t, y) in profs.items()]
     out = []
-    for ((method, rows), _), (index, cols) in _group_by_times(items).items():
+    for ((method, _), _), (index, cols) in _group_by_times(items).items():
         members = [j for j, _ in cols]
-        ids, names, colors = _series_of(cases, shades, method, members)
-        stacked = _recorded(np.stack([y for _, y in cols], axis=2))
-        k = len(members)
-        for d in range(rows):
-            out.append(Batch("profile", DERIVATIVES[d], method, ids[0], index, stacked[d], ids,
-                             names, colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
+        out += _profile_group(method, index, np.stack([y for _, y in cols], axis=2),
+                              *_series_of(cases, shades, method, members))
     return out
+
+
+def _profile_group(method, index, stacked, ids, names, colors) -> list[Batch]:
+    """The batches of one method's profiles on one set of times: ``stacked`` ``(rows, M, k)``,
+    a new array (recorded in place, :func:`_recorded`), a batch per derivative."""
+    stacked = _recorded(stacked)
+    k = len(ids)
+    return [Batch("profile", DERIVATIVES[d], method, ids[0], index, stacked[d], ids, names,
+                  colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64))
+            for d in range(stacked.shape[0])]
+
+
+def block_batches(block: CaseBlock) -> list[Batch]:
+    """:func:`profile_batches` and :func:`waypoint_batches` of a checked :class:`CaseBlock`:
+    the batches of its :meth:`~CaseBlock.cases`, in the same order, from whole arrays."""
+    shades = case_shades(len(block), block.case_ids[0] if len(block) else "")
+    texts = series_texts(block)
+    groups = []  # (first case, method's place, method, index, members)
+    for place, (method, (t, _)) in enumerate(block.profiles.items()):
+        rows = np.flatnonzero(block.recorded(method))
+        ns = _nanoseconds(t[rows])
+        for index, members in _rows_by_times(ns, rows).values():
+            groups.append((members[0], place, method, index, members))
+    out = []
+    for _, _, method, index, members in sorted(groups, key=lambda g: g[:2]):
+        # (rows, M, k): a gather along the last axis where Y is time-major (the compiled
+        # profiles, kernels.sampled), one transposing copy otherwise
+        columns = block.profiles[method][1].transpose(0, 2, 1).take(members, axis=2)
+        out += _profile_group(method, index, np.ascontiguousarray(columns),
+                              *_block_series(block, texts, shades, method, members))
+    if block.waypoints is None:
+        return out
+    t_w, q_w = block.waypoints
+    known = np.isfinite(q_w)
+    whole = known.all(axis=1)
+    ns = _nanoseconds(np.where(known, t_w, 0.0))  # an unknown waypoint's time is not recorded
+    keyed: dict[bytes, tuple[np.ndarray, list[int]]] = {}
+    for j in range(len(block)):
+        times = ns[j] if whole[j] else ns[j][known[j]]
+        keyed.setdefault(times.tobytes(), (times, []))[1].append(j)
+    for index, members in keyed.values():
+        q = np.stack([q_w[j] if whole[j] else q_w[j][known[j]] for j in members], axis=1)
+        out.append(_waypoint_batch(index, q, *_block_series(block, texts, shades, WAYPOINTS,
+                                                             members)))
+    return out
+
+
+def _rows_by_times(ns: np.ndarray, rows: np.ndarray) -> dict[bytes, tuple[np.ndarray, list[int]]]:
+    """Rows ``rows`` of the nanosecond times ``ns`` (one row each) grouped by equal times, in
+    order of appearance: ``{bytes: (times, [row, ...])}``."""
+    groups: dict[bytes, tuple[np.ndarray, list[int]]] = {}
+    for r, times in zip(rows.tolist(), ns, strict=True):
+        groups.setdefault(times.tobytes(), (times, []))[1].append(r)
+    return groups
+
+
+def _block_series(block, texts, shades, method, members):
+    """:func:`_series_of` in a block (``texts``: its series texts)."""
+    return ([block.case_ids[j] for j in members], [f"{method} {texts[j]}" for j in members],
+            series_colors(method, shades[members]))
 
 
 def signal_batches(cases: Sequence[CaseRecording], signals: Sequence[dict]) -> list[Batch]:
@@ -288,29 +346,31 @@ def waypoint_batches(cases: Sequence[CaseRecording],
     """
     shades = _shades(cases)
     items = [(WAYPOINTS, j, *wp) for j, wp in enumerate(waypoints) if wp is not None]
-    out = []
-    for _, (index, cols) in _group_by_times(items).items():
-        members = [j for j, _ in cols]
-        ids, names, colors = _series_of(cases, shades, WAYPOINTS, members)
-        k = len(members)
-        out.append(Batch("waypoints", "position", WAYPOINTS, ids[0], index,
-                         np.stack([q for _, q in cols], axis=1), ids, names, colors,
-                         np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
-    return out
+    return [_waypoint_batch(index, np.stack([q for _, q in cols], axis=1),
+                            *_series_of(cases, shades, WAYPOINTS, [j for j, _ in cols]))
+            for _, (index, cols) in _group_by_times(items).items()]
 
 
-def info_batch(cases: Sequence[CaseRecording]) -> InfoBatch | None:
+def _waypoint_batch(index, q, ids, names, colors) -> Batch:
+    """The batch of waypoints ``q`` ``(W, k)`` at the times ``index``."""
+    k = len(ids)
+    return Batch("waypoints", "position", WAYPOINTS, ids[0], index, q, ids, names, colors,
+                 np.zeros(k, np.int64), np.full(k, index.size, np.int64))
+
+
+def info_batch(cases: Sequence[CaseRecording] | CaseBlock) -> InfoBatch | None:
     """The file's info texts (:func:`pipeline.recording.entities.info_cells`, made for all cases
     at once by :func:`~pipeline.recording.entities.info_texts`), or None without cases: the
     table's columns are the case id and every info key, in order of appearance."""
-    if not cases:
+    if not len(cases):
         return None
     lines, columns = info_texts(cases)
     head = "\n".join(["### cases", "", _table_row(["case", *columns]),
                       _table_row(["---"] * (len(columns) + 1))])
-    rows = [_table_row((f"`{c.case_id}`", *cells))
-            for c, cells in zip(cases, zip(*columns.values(), strict=True), strict=True)]
-    return InfoBatch(cases[0].case_id, [c.case_id for c in cases], lines, head, rows)
+    ids = cases.case_ids if isinstance(cases, CaseBlock) else [c.case_id for c in cases]
+    rows = [_table_row((f"`{c}`", *cells))
+            for c, cells in zip(ids, zip(*columns.values(), strict=True), strict=True)]
+    return InfoBatch(ids[0], list(ids), lines, head, rows)
 
 
 def _subset_key(kept: list[str]) -> str:

@@ -59,9 +59,9 @@ __all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", 
            "METHOD_COLORS", "ROBOT_COLORS", "TRACE_QUANTITIES", "TRACE_COLUMNS",
            "TRACE_METHOD", "WAYPOINTS", "SHADE_RANGE", "trace_columns", "trace_quantities",
            "trace_via_count",
-           "split_quantity", "CaseRecording", "path_part", "unescape_part",
+           "split_quantity", "CaseRecording", "CaseBlock", "case_list", "path_part", "unescape_part",
            "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
-           "case_shades", "series_color", "series_colors", "series_text", "series_name", "info_cells",
+           "case_shades", "series_color", "series_colors", "series_text", "series_texts", "series_name", "info_cells",
            "info_line", "info_texts"]
 
 APP_ID = "iostv-hf"
@@ -188,6 +188,78 @@ class CaseRecording:
     waypoints: tuple[np.ndarray, np.ndarray] | None = None
 
 
+@dataclass
+class CaseBlock:
+    """Many cases' recordings as arrays, as a solved batch gives them: the same recording as
+    :meth:`cases` (a :class:`CaseRecording` each), written without making those
+    (:func:`pipeline.recording.write_chunk_recording`: the checks and the batches on whole
+    arrays).
+
+    Attributes
+    ----------
+    case_ids : list of str
+        The cases, in order (unique, as a file's must be).
+    info : dict of str to list
+        Every case's info, a column per key (every case has every key), in order.
+    profiles : dict of str to (numpy.ndarray, numpy.ndarray)
+        Method to ``(t, Y)``: ``t`` of shape ``(N, M)``, float64 seconds, ``Y`` of shape ``(rows,
+        N, M)``, rows 1 to 4 as in :class:`CaseRecording`.  A case whose samples of a method are
+        not all finite (an infeasible case) has no profile of that method.
+    waypoints : (numpy.ndarray, numpy.ndarray) or None
+        ``(t, q)`` of shape ``(N, W)``; a NaN position is not a waypoint of that case (a
+        point-to-point case's via point).
+    """
+
+    case_ids: list[str]
+    info: dict[str, list] = field(default_factory=dict)
+    profiles: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    waypoints: tuple[np.ndarray, np.ndarray] | None = None
+
+    def __len__(self) -> int:
+        return len(self.case_ids)
+
+    def recorded(self, method: str) -> np.ndarray:
+        """``(N,)`` bool: the cases that have a profile of ``method`` (all samples finite)."""
+        return np.isfinite(self.profiles[method][1]).all(axis=(0, 2))
+
+    def cases(self) -> list[CaseRecording]:
+        """The same cases one by one."""
+        infos = ([dict(zip(self.info, row, strict=True)) for row in zip(*self.info.values(), strict=True)]
+                 if self.info else [{} for _ in self.case_ids])
+        have = {name: self.recorded(name) for name in self.profiles}
+        if self.waypoints is not None:
+            t_w, q_w = self.waypoints
+            known = np.isfinite(q_w)
+            whole = known.all(axis=1)
+        out = []
+        for i, (case_id, info) in enumerate(zip(self.case_ids, infos, strict=True)):
+            waypoints = None
+            if self.waypoints is not None:
+                waypoints = ((t_w[i], q_w[i]) if whole[i] else
+                             (t_w[i][known[i]], q_w[i][known[i]]))
+            out.append(CaseRecording(
+                case_id=case_id, info=info, waypoints=waypoints,
+                profiles={name: (t[i], Y[:, i]) for name, (t, Y) in self.profiles.items()
+                          if have[name][i]}))
+        return out
+
+    def subset(self, keep: np.ndarray) -> CaseBlock:
+        """The cases where the boolean mask ``keep`` is True."""
+        idx = np.flatnonzero(keep)
+        if idx.size == len(self.case_ids):
+            return self
+        return CaseBlock(
+            case_ids=[self.case_ids[i] for i in idx],
+            info={k: [v[i] for i in idx] for k, v in self.info.items()},
+            profiles={name: (t[idx], Y[:, idx]) for name, (t, Y) in self.profiles.items()},
+            waypoints=None if self.waypoints is None else tuple(x[idx] for x in self.waypoints))
+
+
+def case_list(cases) -> list[CaseRecording]:
+    """A :class:`CaseBlock`'s :meth:`~CaseBlock.cases`, or the list of cases itself."""
+    return cases.cases() if isinstance(cases, CaseBlock) else list(cases)
+
+
 # --------------------------------------------------------------------------------------------
 # Entity paths
 
@@ -255,11 +327,21 @@ def info_entity(batch: str) -> str:
 def series_text(case_id: str, info: dict) -> str:
     """What distinguishes the case in its study: ``info["series"]`` (the varied inputs, e.g.
     ``n=3 a_v=0.5``), else its label, else the case id's first 8 characters (one line)."""
-    for key in ("series", "label"):
-        value = info.get(key)
+    return _series_text(case_id, info.get("series"), info.get("label"))
+
+
+def _series_text(case_id: str, series: object, label: object) -> str:
+    for value in (series, label):
         if isinstance(value, str) and value.strip():
             return " ".join(value.split())
     return case_id[:8]
+
+
+def series_texts(block: CaseBlock) -> list[str]:
+    """:func:`series_text` of every case of a block, from its info columns."""
+    none = [None] * len(block)
+    return [_series_text(c, s, lb) for c, s, lb in zip(
+        block.case_ids, block.info.get("series", none), block.info.get("label", none), strict=True)]
 
 
 def series_name(method: str, case_id: str, info: dict) -> str:
@@ -397,10 +479,19 @@ def _scatter(target: list, members: list[int], values: list) -> list:
 
 
 def info_texts(cases) -> tuple[list[str], dict[str, list[str]]]:
-    """The texts of :func:`info_cells` for many cases at once: each case's line in the case list
-    and the markdown cells as columns by key (every key of the cases, in order of appearance;
-    ``""`` where a case has none), built a column at a time: one formatter per info key and
-    group of cases with the same keys (:func:`_column_texts`), not one per value."""
+    """The texts of :func:`info_cells` for many cases at once (a list of cases or a
+    :class:`CaseBlock`): each case's line in the case list and the markdown cells as columns by
+    key (every key of the cases, in order of appearance; ``""`` where a case has none), built a
+    column at a time: one formatter per info key and group of cases with the same keys
+    (:func:`_column_texts`), not one per value."""
+    if isinstance(cases, CaseBlock):
+        lines, columns = _group_texts(cases.info, series_texts(cases), cases.case_ids)
+        methods = list(cases.profiles)
+        have = [cases.recorded(m) for m in methods]
+        columns[_EXTRA_KEYS[0]] = [", ".join(m for m, h in zip(methods, row, strict=True) if h)
+                                   or "none" for row in zip(*have, strict=True)] if methods \
+            else ["none"] * len(cases)
+        return lines, columns
     n = len(cases)
     texts = [series_text(c.case_id, c.info) for c in cases]
     keys = dict.fromkeys(k for layout in dict.fromkeys(map(_cell_keys, cases)) for k in layout)
@@ -410,31 +501,40 @@ def info_texts(cases) -> tuple[list[str], dict[str, list[str]]]:
     for j, c in enumerate(cases):
         groups.setdefault(tuple(c.info), []).append(j)
     for info_keys, members in groups.items():
-        infos = [cases[j].info for j in members]
-        parts, some_left_out = [], False
+        values = {key: [cases[j].info[key] for j in members] for key in info_keys}
+        got, cells = _group_texts(values, [texts[j] for j in members],
+                                  [cases[j].case_id for j in members])
         for key in info_keys:
-            line, cells = _column_texts([info[key] for info in infos])
-            columns[key] = _scatter(columns[key], members, cells)
-            if key == "label":  # left out where the series text repeats it
-                part = [None if v in ("", texts[j]) else f"{key}={v}"
-                        for j, v in zip(members, line, strict=True)]
-                if any(part):
-                    parts.append(part)
-                    some_left_out = some_left_out or not all(part)
-            elif key != "series":
-                prefix = f"{key}="
-                parts.append([prefix + v for v in line])
-        join = (lambda p: ", ".join(filter(None, p))) if some_left_out else ", ".join
-        bodies = list(map(join, zip(*parts, strict=True))) if parts else [""] * len(members)
-        heads = [f"{texts[j]} | case {cases[j].case_id}" for j in members]
-        lines = _scatter(lines, members, [f"{h} | {b}" if b else h
-                                          for h, b in zip(heads, bodies, strict=True)])
+            columns[key] = _scatter(columns[key], members, cells[key])
+        lines = _scatter(lines, members, got)
     extras = [_extra_cells(c) for c in cases]
     for k, key in enumerate(_EXTRA_KEYS):
         if key in columns:  # over the info's cell of the same key, where the case has one
             columns[key] = [old if e[k] is None else e[k]
                             for old, e in zip(columns[key], extras, strict=True)]
     return lines, columns
+
+
+def _group_texts(values: dict[str, list], texts: list[str], case_ids: list[str]
+                 ) -> tuple[list[str], dict[str, list[str]]]:
+    """The lines and info cells (by key) of cases with the same info keys: ``values`` their
+    info columns, ``texts`` their series texts."""
+    parts, some_left_out, cells = [], False, {}
+    for key, column in values.items():
+        line, cells[key] = _column_texts(column)
+        if key == "label":  # left out where the series text repeats it
+            part = [None if v in ("", text) else f"{key}={v}"
+                    for text, v in zip(texts, line, strict=True)]
+            if any(part):
+                parts.append(part)
+                some_left_out = some_left_out or not all(part)
+        elif key != "series":
+            prefix = f"{key}="
+            parts.append([prefix + v for v in line])
+    join = (lambda p: ", ".join(filter(None, p))) if some_left_out else ", ".join
+    bodies = list(map(join, zip(*parts, strict=True))) if parts else [""] * len(texts)
+    heads = [f"{text} | case {c}" for text, c in zip(texts, case_ids, strict=True)]
+    return [f"{h} | {b}" if b else h for h, b in zip(heads, bodies, strict=True)], cells
 
 
 def info_cells(case: CaseRecording) -> tuple[str, dict[str, str]]:

@@ -22,6 +22,7 @@ from .batches import (
     Batch,
     InfoBatch,
     finite_or_nan,
+    block_batches,
     info_batch,
     profile_batches,
     signal_batches,
@@ -32,6 +33,7 @@ from .entities import (
     DERIVATIVES,
     SIGNALS,
     WAYPOINTS,
+    CaseBlock,
     CaseRecording,
     path_part,
     trace_columns,
@@ -55,10 +57,10 @@ _WAYPOINT_SIZE = 4.0
 def write_chunk_recording(
     path: str | os.PathLike[str],
     recording_id: str,
-    cases: Sequence[CaseRecording],
+    cases: Sequence[CaseRecording] | CaseBlock,
     *,
     blueprint: bool = True,
-    checked: Sequence[tuple] | None = None,
+    checked: Sequence[tuple] | CaseBlock | None = None,
 ) -> Path:
     """Write one chunk's cases to a complete ``.rrd`` file, atomically.
 
@@ -73,8 +75,9 @@ def write_chunk_recording(
         directory is written first, then renamed with ``os.replace``.
     recording_id : str
         The run's recording id, the same for every chunk, so the files form one recording.
-    cases : sequence of CaseRecording
-        The chunk's cases; case ids must be unique.
+    cases : sequence of CaseRecording, or CaseBlock
+        The chunk's cases; case ids must be unique.  A block is written as its cases are,
+        from whole arrays.
     blueprint : bool, optional
         Embed :func:`default_blueprint` as the default blueprint (default True); with its robot
         tabs when a case has signals (:attr:`CaseRecording.signals`).
@@ -91,13 +94,18 @@ def write_chunk_recording(
     ValueError
         On a malformed case (shapes, duplicate ids, trace columns); nothing is written then.
     """
+    if isinstance(cases, CaseBlock):
+        if checked is None:
+            _, _, problems = _recordable_block(cases)
+            if problems:
+                raise ValueError(next(iter(problems.values())))
+        _unique(cases.case_ids)
+        batches, info = block_batches(cases), info_batch(cases)
+        return write_rrd(path, recording_id, blueprint,
+                         lambda rec: send_batches(rec, batches, [info] if info else []))
     cases = list(cases)
     checked = [_checked_case(case) for case in cases] if checked is None else list(checked)
-    seen: set[str] = set()
-    for case in cases:
-        if case.case_id in seen:
-            raise ValueError(f"duplicate case_id {case.case_id!r}")
-        seen.add(case.case_id)
+    _unique(case.case_id for case in cases)
     batches = profile_batches(cases, [p for p, _, _, _ in checked])
     batches += waypoint_batches(cases, [w for _, _, _, w in checked])
     batches += signal_batches(cases, [s for _, _, s, _ in checked])
@@ -106,6 +114,14 @@ def write_chunk_recording(
     return write_rrd(path, recording_id, blueprint,
                      lambda rec: send_batches(rec, batches, [info] if info else []),
                      robot=has_signals(batches))
+
+
+def _unique(case_ids) -> None:
+    seen: set[str] = set()
+    for case_id in case_ids:
+        if case_id in seen:
+            raise ValueError(f"duplicate case_id {case_id!r}")
+        seen.add(case_id)
 
 
 def has_signals(batches: Sequence[Batch]) -> bool:
@@ -143,7 +159,10 @@ def send_batches(rec: rr.RecordingStream, batches: Sequence[Batch], infos: Seque
 def recordable_cases(cases: Sequence[CaseRecording]) -> tuple[list, list, dict[str, str]]:
     """``(cases, checked, problems)``: the cases :func:`write_chunk_recording` takes, their
     checked contents (its ``checked``), and why each other case is refused (one line by case
-    id): every case checked once."""
+    id): every case checked once.  Of a :class:`CaseBlock`: the block of the recordable cases
+    (twice: it is its own checked contents)."""
+    if isinstance(cases, CaseBlock):
+        return _recordable_block(cases)
     kept, checked, problems = [], [], {}
     for case in cases:
         try:
@@ -153,6 +172,53 @@ def recordable_cases(cases: Sequence[CaseRecording]) -> tuple[list, list, dict[s
             continue
         kept.append(case)
     return kept, checked, problems
+
+
+def _recordable_block(block: CaseBlock) -> tuple[CaseBlock, CaseBlock, dict[str, str]]:
+    """:func:`recordable_cases` of a block: ``(the recordable cases, the same as checked,
+    problems)``, the
+    same cases and messages as of its :meth:`~CaseBlock.cases`.  The arrays are checked whole
+    (their shapes once, every case's times in one pass); a case that fails is checked alone
+    for its message."""
+    N = len(block)
+    for method, (t, Y) in block.profiles.items():
+        path_part(method, "method")
+        if not (isinstance(t, np.ndarray) and isinstance(Y, np.ndarray) and t.dtype == np.float64
+                and Y.dtype == np.float64 and t.ndim == 2 and Y.ndim == 3 and t.shape[0] == N
+                and Y.shape[1:] == t.shape and 1 <= Y.shape[0] <= len(DERIVATIVES)):
+            raise ValueError(f"block profile {method!r}: t must be float64 (N, M) and Y float64 "
+                             f"(rows <= {len(DERIVATIVES)}, N, M) for N = {N} cases")
+    suspect = np.zeros(N, bool)
+    for j, case_id in enumerate(block.case_ids):
+        try:
+            path_part(case_id, "case_id")
+        except ValueError:
+            suspect[j] = True
+    for method, (t, _) in block.profiles.items():
+        suspect |= block.recorded(method) & ~_times_ok(t)
+    if block.waypoints is not None:
+        t_w, q_w = block.waypoints
+        if not (t_w.shape == q_w.shape and t_w.ndim == 2 and t_w.shape[0] == N):
+            raise ValueError(f"block waypoints: t and q must have shape (N, W) for N = {N} cases")
+        suspect |= ~_times_ok(np.where(np.isfinite(q_w), t_w, 0.0))
+    problems = {}
+    if suspect.any():
+        cases = block.subset(suspect).cases()
+        for case in cases:
+            problem = recording_problem(case)
+            if problem is not None:
+                problems[str(case.case_id)] = problem
+        bad = set(problems)
+        suspect = np.array([c in bad for c in block.case_ids], bool)
+    kept = block.subset(~suspect)
+    return kept, kept, problems
+
+
+def _times_ok(t: np.ndarray) -> np.ndarray:
+    """``(N,)``: every time of the row finite and within :data:`MAX_TIME` (the check of
+    :func:`_checked_series`, one row per case)."""
+    with np.errstate(invalid="ignore"):
+        return (np.abs(t) <= MAX_TIME).all(axis=1) if t.shape[1] else np.ones(t.shape[0], bool)
 
 
 def recording_problem(case: CaseRecording) -> str | None:
