@@ -61,8 +61,8 @@ __all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", 
            "trace_via_count",
            "split_quantity", "CaseRecording", "CaseBlock", "case_list", "path_part", "unescape_part",
            "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
-           "case_shades", "series_color", "series_colors", "series_text", "series_texts", "series_name", "info_cells",
-           "info_line", "info_texts"]
+           "case_shades", "series_color", "series_colors", "series_text", "series_texts",
+           "series_name", "info_cells", "info_line", "info_texts"]
 
 APP_ID = "iostv-hf"
 """Application id of every recording written by the pipeline."""

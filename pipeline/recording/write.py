@@ -21,8 +21,8 @@ import rerun as rr
 from .batches import (
     Batch,
     InfoBatch,
-    finite_or_nan,
     block_batches,
+    finite_or_nan,
     info_batch,
     profile_batches,
     signal_batches,
