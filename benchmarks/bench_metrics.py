@@ -80,7 +80,8 @@ def solve_and_metrics(n_cases: int = 48_000, chunk: int = 500) -> None:
 
 @contextlib.contextmanager
 def _reference_design_metrics():
-    """The design search on the reference metrics: what ``evaluation._measure`` was before."""
+    """The design search on the reference metrics: what ``evaluation._measure`` was before,
+    after ``solve_batch`` (the compiled one-via pass, ``_compiled``, is not taken)."""
     fast = evaluation._measure
 
     def reference(bb, samples, refine, targets=None):  # every peak, as it was
@@ -90,7 +91,8 @@ def _reference_design_metrics():
 
     evaluation._measure = reference
     try:
-        yield
+        with _solved_by_solve_batch():
+            yield
     finally:
         evaluation._measure = fast
 
@@ -101,11 +103,26 @@ def designs(n_designs: int = 4) -> None:
     goals = Goals(continuity="C1", rest="v")
     design(problems[0], goals)  # the kernel loaded
     new = _best(lambda: [design(p, goals) for p in problems], repeat=1) / n_designs
+    with _solved_by_solve_batch():
+        batch = _best(lambda: [design(p, goals) for p in problems], repeat=1) / n_designs
     with _reference_design_metrics():
         ref = _best(lambda: [design(p, goals) for p in problems[:2]], repeat=1) / 2
     print(f"\nSingle-joint design (C1 + rest v, min peak jerk, Figure 8's times, {n_designs} via "
-          f"points): {1 / new:.2f} designs/s compiled metrics, {1 / ref:.2f} designs/s reference "
-          f"metrics ({ref / new:.1f}x)")
+          f"points), designs/s:\n  compiled one-via pass + compiled metrics {1 / new:8.2f}\n"
+          f"  solve_batch + compiled metrics          {1 / batch:8.2f} ({batch / new:.2f}x slower)\n"
+          f"  solve_batch + reference metrics         {1 / ref:8.2f} ({ref / new:.1f}x slower)")
+
+
+@contextlib.contextmanager
+def _solved_by_solve_batch():
+    """The design search with its candidates solved by ``solve_batch`` (the compiled one-via
+    pass, ``evaluation._compiled``, not taken), the compiled metrics kept."""
+    compiled = evaluation._compiled
+    evaluation._compiled = lambda p, goals: False
+    try:
+        yield
+    finally:
+        evaluation._compiled = compiled
 
 
 def run() -> dict:
