@@ -75,6 +75,15 @@ MOVE_MIN = 1e-6
 #: Shapes stay at least ``POLE_MARGIN * max(1, T)`` below the pole bound (the rounding of
 #: ``g_T`` must not reach the pole).
 POLE_MARGIN = 1e-9
+#: A solution passes its waypoints to ``PASS_TOL * max(|q0|, |via|, |final|)`` (measured:
+#: <= 7e-13 inside the numerical domain away from r = 1; ``docs/model.md``, "Numerical domain").
+PASS_TOL = 1e-10
+#: ``|1 - r|`` at or below this counts as ``r = 1``: rounding noise, a zero diagonal of the
+#: closed form's system.
+SINGULAR_RATE = 8 * float(np.finfo(float).eps)
+#: The error of a rounded ``r`` (measured <= 2.2 eps), relative to ``|S_v - S_f|``: a via point's
+#: miss that an evaluation sharing ``r`` cannot see.
+RATE_ROUNDING = 4 * float(np.finfo(float).eps)
 
 
 def pole_bound(T):

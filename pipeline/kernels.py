@@ -35,9 +35,8 @@ from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
-from .domain import MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN
+from .domain import MOVE_MIN, PASS_TOL, POLE_MARGIN, Q_MAX, RATE_ROUNDING, SINGULAR_RATE, T_MAX, T_MIN
 from .model import _DEAD, log_step_norm
-from .solvers import _ROUNDING, _SINGULAR, PASS_TOL
 
 __all__ = ["TARGETS", "profile", "sampled", "extrema", "prepared", "step_profiles",
            "solved_one_via", "warm_up"]
@@ -874,14 +873,14 @@ def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
             r = math.exp(h)
         if via[i] == final[i]:
             s = final[i]
-        elif abs(1.0 - r) <= _SINGULAR:
+        elif abs(1.0 - r) <= SINGULAR_RATE:
             continue  # r = 1 and via != final: infeasible
         else:
             s = (via[i] - r * final[i]) / (1.0 - r)
         tol = PASS_TOL * max(max(abs(q0[i]), abs(final[i])), abs(via[i]))
         up, down = s - q0[i], final[i] - s
         m0 = abs((up * 0.0 + down * 0.0) + q0[i] - q0[i])
-        m1 = abs((up * 1.0 + down * r) + q0[i] - via[i]) + _ROUNDING * abs(s - final[i])
+        m1 = abs((up * 1.0 + down * r) + q0[i] - via[i]) + RATE_ROUNDING * abs(s - final[i])
         m2 = abs((up * 1.0 + down * 1.0) + q0[i] - final[i])
         if not (m0 <= tol and m1 <= tol and m2 <= tol):  # NaN fails too
             continue  # inaccurate

@@ -48,6 +48,9 @@ import pandas as pd
 from . import model
 from .domain import (
     INPUTS,
+    PASS_TOL,
+    RATE_ROUNDING,
+    SINGULAR_RATE,
     VIA_INPUTS,
     DomainError,
     InfeasibleError,
@@ -76,13 +79,8 @@ __all__ = [
 
 METHODS = ("closed-form", "fixed-point")
 STATUSES = ("exact", "converged", "inaccurate", "diverged", "max-iter", "infeasible")
-#: A solution passes its waypoints to ``PASS_TOL * max(|q0|, |via|, |final|)`` (measured:
-#: <= 7e-13 inside the numerical domain away from r = 1; ``docs/model.md``, "Numerical domain").
-PASS_TOL = 1e-10
 TRACE_COLUMNS = ("i", "S_v", "zeta", "zeta_v", "residual")
 _EPS = np.finfo(float).eps
-_SINGULAR = 8 * _EPS  # |1 - r| at or below this counts as r = 1
-_ROUNDING = 4 * _EPS  # error of a rounded r (measured <= 2.2 eps), relative to |S_v - S_f|
 #: The stopping rule's floor, relative to the positions the residual combines: its rounding is a
 #: few ulps of |S_v|, and a bound of only a few ulps stalls the iteration (Fig. 4: 7 extra steps)
 _RESIDUAL_FLOOR = 64 * _EPS
@@ -332,7 +330,7 @@ def _back_substitute(theta, final, r, P, via):
         later = _later(S, final, P, j)
         th = theta[:, j] if later is None else theta[:, j] - later
         # r within a few ulps of 1 makes 1 - r pure rounding noise: treated as r = 1
-        singular[:, j] = via & (np.abs(1.0 - r[:, j]) <= _SINGULAR)
+        singular[:, j] = via & (np.abs(1.0 - r[:, j]) <= SINGULAR_RATE)
         level[:, j] = via & (th == nxt)
         S[:, j] = np.where(level[:, j], nxt, np.where(
             singular[:, j], np.nan, model.fixed_point(th, nxt, np.where(singular[:, j], 0.0, r[:, j]))))
@@ -387,7 +385,7 @@ def _misses(p: dict, S_v, via_slack, P: list) -> tuple[np.ndarray, np.ndarray]:
             spread = np.abs(S[:, j] - _target(S, p["final"], j + 1))
             for i in range(j + 2, k + 1):
                 spread = spread + np.abs(_target(S, p["final"], i) - S[:, i - 1])
-            miss[:, 1 + j] += np.where(via[:, 0], _ROUNDING * spread, 0.0)
+            miss[:, 1 + j] += np.where(via[:, 0], RATE_ROUNDING * spread, 0.0)
         miss = np.where(np.isfinite(miss), miss, np.inf)
         worst = np.argmax(np.where(tol > 0, miss / tol, np.where(miss > 0, np.inf, 0.0)), axis=1)
     n = np.arange(N)
@@ -561,7 +559,7 @@ def solve(
     b = solve_batch(inputs, method, tol, max_iter, None if s_v0 is None else [s_v0])
     if b.status[0] == "infeasible":
         if multi:
-            j = int(np.flatnonzero(np.abs(1.0 - b.r[0]) <= _SINGULAR)[0])
+            j = int(np.flatnonzero(np.abs(1.0 - b.r[0]) <= SINGULAR_RATE)[0])
             raise InfeasibleError(
                 f"r[{j}] = P(t_v[{j}]; the next term) = 1 and via[{j}] = {via[j]!r} is not reached "
                 "by the later terms: no trajectory through the via points exists for these times "
