@@ -2,10 +2,11 @@
 
 Measured in one run against the previous layout, kept here as the reference path: one entity
 per case, method and derivative (float64), a static style per entity, and per case a markdown
-document and a text-log line.  "1 blueprint" writes the viewer's blueprint (~120 KB, ~7 ms a
-file) into the first file only, as a runner could (the viewer opens a run's files together).
-The cases are real (the sweep of ``bench.py``: homotopy only, 201 samples, 4 derivatives),
-written in chunks of the runner's size for a 4,800-case sweep (75) and for large sweeps (500).
+document and a text-log line.  "as arrays" writes the same cases as a
+:class:`pipeline.recording.CaseBlock` (as a runner's worker does).  "1 blueprint" writes the
+viewer's blueprint (~120 KB, ~7 ms a file) into the first file only, as a runner could (the
+viewer opens a run's files together).  The cases are real (the sweep of ``bench.py``: homotopy
+only, 201 samples, 4 derivatives), written in chunks of 75 and 500 cases.
 
     python benchmarks/bench_recording.py [--cases 1000] [--sweep 4800]
 """
@@ -24,7 +25,7 @@ import rerun as rr
 from bench import STUDY  # the sweep of bench.py: Figure 8 with n x a varied
 
 from pipeline.cases import case_profiles
-from pipeline.recording import write_chunk_recording
+from pipeline.recording import CaseBlock, write_chunk_recording
 from pipeline.recording.entities import DERIVATIVES, method_color, path_part
 from pipeline.recording.streams import write_rrd
 from pipeline.runner import chunk_size_for, run_study
@@ -60,17 +61,35 @@ def reference_write(path: Path, recording_id: str, cases) -> Path:
     return write_rrd(path, recording_id, True, send)
 
 
+def _block_of(recs) -> CaseBlock:
+    """The cases as one :class:`CaseBlock` (as a runner's worker has them: every case of the
+    bench's sweep has its profile and its three waypoints)."""
+    t = np.stack([r.profiles["homotopy"][0] for r in recs])
+    # time-major, as the compiled profiles are (kernels.sampled)
+    Y = np.stack([r.profiles["homotopy"][1] for r in recs], axis=2).transpose(0, 2, 1)
+    t_w, q_w = (np.stack([r.waypoints[i] for r in recs]) for i in (0, 1))
+    return CaseBlock([r.case_id for r in recs], {k: [r.info[k] for r in recs] for k in recs[0].info},
+                     {"homotopy": (t, Y)}, (t_w, q_w))
+
+
 def _writer_figures(recs, chunk: int, tmp: Path) -> dict:
     """Bytes per case and per sample, cases per second of each writer over chunks of ``chunk``."""
     samples = sum(y.size for r in recs for _, y in r.profiles.values())
+    block = _block_of(recs)
     out = {}
 
     def one_blueprint(path, rid, cases, first):
         return write_chunk_recording(path, rid, cases, blueprint=first)
 
+    def as_arrays(path, rid, cases, first):
+        at = np.zeros(len(block), bool)
+        at[[index[c.case_id] for c in cases]] = True
+        return write_chunk_recording(path, rid, block.subset(at))
+
+    index = {c: j for j, c in enumerate(block.case_ids)}
     writers = (("reference", lambda p, rid, c, first: reference_write(p, rid, c)),
                ("new", lambda p, rid, c, first: write_chunk_recording(p, rid, c)),
-               ("new, 1 blueprint", one_blueprint))
+               ("new, as arrays", as_arrays), ("new, 1 blueprint", one_blueprint))
     for label, write in writers:
         write(tmp / "warm.rrd", "bench", recs[:chunk], True)  # streams created, imports done
         t0 = time.perf_counter()
@@ -111,7 +130,7 @@ def run(n_cases: int = 1000, sweep: int = 4800) -> None:
               f"{'cases/s':>10s}")
         for chunk in (chunk_size_for(4800), 500):
             fig = _writer_figures(recs, min(chunk, len(recs)), tmp)
-            for label in ("reference", "new", "new, 1 blueprint"):
+            for label in ("reference", "new", "new, as arrays", "new, 1 blueprint"):
                 f = fig[label]
                 print(f"  {chunk:<16d}{label:>17s}{f['kib_case']:10.2f}{f['bytes_sample']:10.2f}"
                       f"{f['cases_s']:10.0f}")
