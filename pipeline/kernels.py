@@ -20,9 +20,13 @@ one numpy evaluation of 201 samples (``benchmarks/bench_metrics.py``).
 This is the only module that imports numba (:mod:`pipeline.metrics` imports it on first use, so
 ``python -m pipeline --help`` stays without it).  The functions compile on their first call and
 are cached on disk (``cache=True``: next to this file, or numba's user cache where that is not
-writable): the first compile takes ~6.5 s of CPU, a process that finds the cache loads them in
-~0.7 s (numba's import included).  :func:`warm_up` compiles or loads them: a runner's parent
-calls it before it forks its workers, which then inherit the machine code.
+writable): the first compile, once per installation and edit of this file, takes ~17 s
+(:func:`extrema` ~12 s), a process that finds the cache loads them in ~1 s (numba's import
+included).  :func:`warm_up` compiles or loads them: a runner's parent calls it before it forks
+its workers, which then inherit the machine code.
+
+:func:`solved_one_via` is the design search's other kernel: the closed form of one-via
+candidates, the numpy path's operations in one loop (docs/model.md, "12. Automatic design").
 """
 
 from __future__ import annotations
