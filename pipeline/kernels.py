@@ -566,6 +566,31 @@ def _flat(n, sign, hi, best, q0, c, T, L, b, C):
 
 
 @_jit
+def _signed_start(n, sign, hi, c, T, L, b, C):
+    """Can no jerk in ``(0, hi]`` score above 0 (``sign * j <= 0``, ``sign`` +-1), whatever the
+    rounding?  Every term is either underflowed there (``hi < 1e-4 T_i ln m_i``, or its
+    exponent ``(1 - T_i/t) ln m_i + C_i``, increasing in ``t``, below -750 at ``hi``: its step
+    is 0 and its derivatives 0 or NaN, which never scores above anything) or
+    lowers the score (``sign * c_i < 0``) with a third derivative ``P3 >= 0``: before its time
+    and ``sqrt(T_i)`` (not held, ``g_T`` decreasing, so ``u >= u(hi)``), with ``x = T_i ln m_i
+    / t >= 16`` and ``u >= 16`` there.  Then ``P3 / (P A^3) >= 1 - 6/x - 4w > 0.6`` (``A = T
+    ln m / t^2``, ``w = 1/(e^u - 1)``; docs/model.md, §10): every term's jerk has its
+    coefficient's sign, and their sum cannot rise above 0.  The underflow edge of a rising
+    motion's jerk minimum (of a falling one's maximum): a golden section there finds nothing."""
+    for i in range(c.shape[1]):
+        ci = c[n, i]
+        if ci == 0.0:
+            continue
+        Ti, Li = T[n, i], L[n, i]
+        if hi < _DEAD * Li * Ti or (1.0 - Ti / hi) * Li + C[n, i] < -750.0:
+            continue  # 0 on (0, hi] (_state), or exp underflows to 0 there
+        if not (sign * ci < 0.0 and hi <= Ti and hi <= math.sqrt(Ti) and Li * Ti >= 16.0 * hi
+                and _u(hi, Ti, Li, b[n, i]) >= 16.0):
+            return False
+    return True
+
+
+@_jit
 def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc):
     """The local maximum of ``sign * y_k`` (``|y_k|`` for sign 0) next to sample ``i``, never
     below the sample's: ``(t, score)``.
@@ -586,6 +611,9 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
         return best_t, best_y
     if k == 0 and _flat(n, sign, hi_b, best_y, q0, c, T, L, b, C):
         return best_t, best_y  # the position still at q0 to rounding: nothing to refine
+    if (k == 3 and sign != 0.0 and lo == 0.0 and best_y >= 0.0
+            and _signed_start(n, sign, hi_b, c, T, L, b, C)):
+        return best_t, best_y  # no jerk of the other sign yet: nothing scores above 0
     s = sign
     if s == 0.0:
         s = 1.0 if Y[k, i] > 0.0 else (-1.0 if Y[k, i] < 0.0 else 0.0)

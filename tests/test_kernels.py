@@ -318,6 +318,37 @@ def test_a_flat_start_skipped_by_the_refinement_has_nothing_above_its_sample(cas
     assert (sign * q <= best).all()
 
 
+@settings(max_examples=80, deadline=None)
+@given(st.one_of(via_cases(), point_cases(), domain_cases()), st.floats(1e-7, 0.3),
+       st.floats(0.0, 1.0), st.sampled_from([1.0, -1.0]))
+def test_a_signed_jerk_start_skipped_by_the_refinement_has_nothing_above_zero(case, hi, lo, sign):
+    """Where the refinement skips a jerk bracket at the start (``kernels._signed_start``: every
+    term underflowed or of the sign that lowers the score, with a positive third derivative),
+    no time in ``(0, hi]`` has ``sign * j > 0``: checked on 4001 times by the pointwise
+    evaluation, a dense grid towards 0 included."""
+    b = batch([case])
+    q0, c, T, L, bb, C = kernels.prepared(terms_of(b))
+    hi = hi * min(T[0].min(), np.sqrt(T[0].min()))
+    if not kernels._signed_start(0, sign, hi, c, T, L, bb, C):
+        return
+    lo = max(lo * hi, 1e-12 * hi)
+    t = np.unique(np.concatenate([np.linspace(lo, hi, 2001), np.geomspace(lo, hi, 2000)]))
+    j = kernels.profile(t[None], q0, c, T, L, bb, C, np.full(1, -1.0), 3)[3, 0]
+    assert not (sign * j > 0.0).any()
+
+
+def test_the_signed_jerk_start_of_figure_8s_family_is_recognized_and_a_real_one_is_not():
+    """Figure 8's motion rises first (the via term, c > 0) and its falling end term (c < 0) has
+    underflowed at 1.3 ms: no negative jerk there (the jerk minimum's bracket is skipped), but
+    there is a positive one (the maximum's is not); at 0.3 s the end term's jerk is alive."""
+    b = batch([dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=81.7467, a=2.4,
+                    n_v=1.91, a_v=0.8734)])
+    args = kernels.prepared(terms_of(b))[1:]
+    assert kernels._signed_start(0, -1.0, 0.0013, *args)
+    assert not kernels._signed_start(0, 1.0, 0.0013, *args)
+    assert not kernels._signed_start(0, -1.0, 0.3, *args)
+
+
 def test_the_flat_start_of_figure_8s_family_is_recognized_and_a_real_rise_is_not():
     """The rising start of Figure 8's motion (q0 = 30) is flat to rounding up to ~0.02 s and is
     not at 0.3 s; the falling second leg (c < 0) bounds q min, not q max, there."""
