@@ -97,6 +97,11 @@ def _view(args) -> int:
     from .rundir import RECORDINGS, SHARDS, VIEWS
 
     name = _checked_name(args.name)
+    for flag, value in (("--web-port", args.web_port), ("--grpc-port", args.grpc_port)):
+        if value is not None and not args.web:
+            raise UsageError(f"{flag} {value}: only with --web (the web viewer's ports)")
+    if args.web and args.web_port is not None and args.web_port == args.grpc_port:
+        raise UsageError(f"--grpc-port {args.grpc_port}: must differ from --web-port")
     out = Path(args.out) if args.out else Path("data") / name
     files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
     if not files:
@@ -136,8 +141,14 @@ def _view(args) -> int:
         recording.extract_cases(files, ids, subset)
         print(f"{len(ids)} cases -> {subset}", file=sys.stderr)
         files = [subset]
-    cmd = recording.viewer_command(files, web=args.web)
+    ports = {}
+    if args.web:  # free ports unless given: a second viewer does not collide with the first
+        free = recording.free_ports(2)
+        ports = dict(web_viewer_port=args.web_port or free[0], grpc_port=args.grpc_port or free[1])
+    cmd = recording.viewer_command(files, web=args.web, **ports)
     print(" ".join(shlex.quote(c) for c in cmd))
+    if args.web:
+        print(f"web viewer: {recording.web_viewer_url(**ports)}", file=sys.stderr)
     if args.print_only:
         return 0
     return subprocess.call(cmd)
@@ -171,6 +182,16 @@ def _positive(text: str) -> int:
         value = 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r}: an integer >= 1 is required")
+    return value
+
+
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if not 1 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"{text!r}: a TCP port from 1 to 65535 is required")
     return value
 
 
@@ -223,6 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--limit", type=_positive, default=20,
                    help="cases taken by --query/--best (20)")
     p.add_argument("--web", action="store_true", help="serve the web viewer (no display needed)")
+    p.add_argument("--web-port", type=_port, metavar="PORT",
+                   help="with --web: the viewer's HTTP port (default: a free one)")
+    p.add_argument("--grpc-port", type=_port, metavar="PORT",
+                   help="with --web: the recordings' gRPC port (default: a free one)")
     p.add_argument("--print", dest="print_only", action="store_true",
                    help="only write the subset and print the viewer command")
     p.set_defaults(func=_view)

@@ -34,12 +34,6 @@ def screenshot_dir(tmp_path: Path) -> Path:
     return out
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def wait_for_port(port: int, proc: subprocess.Popen, timeout: float) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -72,7 +66,7 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
     budget runs out; returns the pixel counts. The server is stopped afterwards."""
     from playwright.sync_api import sync_playwright
 
-    web_port, grpc_port = free_port(), free_port()
+    web_port, grpc_port = R.free_ports(2)
     proc = R.open_viewer(files, web=True, web_viewer_port=web_port, grpc_port=grpc_port)
     counts: dict[str, int] = {}
     try:

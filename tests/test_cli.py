@@ -253,3 +253,21 @@ def test_help_lists_every_exit_code_the_errors_use(capsys):
              if isinstance(cls, type) and issubclass(cls, errors.PipelineError)}
     for code in {*codes, 130, 143}:
         assert f" {code} " in text.split("exit codes:")[1] + " ", (code, text)
+
+
+def test_view_web_takes_free_ports_or_the_given_ones_and_prints_the_url(small_run):
+    """Two web viewers at once do not collide: each gets free ports (the defaults 9090/9876
+    are the first one's), shown in the command and the URL; given ports are used as given."""
+    import re
+
+    r = run_cli("view", "small", "--out", small_run, "--web", "--print")
+    assert r.returncode == 0, r.stderr
+    web, grpc = map(int, re.search(r"--web-viewer-port (\d+) --port (\d+)", r.stdout).groups())
+    assert web != grpc and f"127.0.0.1:{web}/?url=" in r.stderr and f"%3A{grpc}%2F" in r.stderr
+    r = run_cli("view", "small", "--out", small_run, "--web", "--print", "--web-port", "9191",
+                "--grpc-port", "9292")
+    assert r.returncode == 0 and "--web-viewer-port 9191 --port 9292" in r.stdout, r.stderr
+    assert "--web-port 9191: only with --web" in _one_line(
+        run_cli("view", "small", "--out", small_run, "--print", "--web-port", "9191"))
+    assert "must differ" in _one_line(run_cli("view", "small", "--out", small_run, "--web",
+                                              "--print", "--web-port", "9191", "--grpc-port", "9191"))

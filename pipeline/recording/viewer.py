@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 from urllib.parse import quote
 
 from .executable import rerun_cli
 from .read import Paths, rrd_files
 
-__all__ = ["viewer_command", "web_viewer_url", "open_viewer"]
+__all__ = ["viewer_command", "web_viewer_url", "open_viewer", "free_ports"]
 
 
 def viewer_command(
@@ -49,6 +50,22 @@ def viewer_command(
         if grpc_port is not None:
             cmd += ["--port", str(int(grpc_port))]
     return cmd
+
+
+def free_ports(count: int = 2, host: str = "127.0.0.1") -> list[int]:
+    """``count`` distinct TCP ports free on ``host`` now, chosen by the OS: a web viewer next to
+    another one (whose default ports 9090 and 9876 are taken).  Another process may bind one
+    before the viewer does; the viewer then says so and exits."""
+    socks: list[socket.socket] = []
+    try:
+        for _ in range(count):
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            socks.append(s)
+            s.bind((host, 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def web_viewer_url(web_viewer_port: int = 9090, grpc_port: int = 9876, host: str = "127.0.0.1") -> str:
