@@ -214,13 +214,17 @@ class CaseBlock:
     info: dict[str, list] = field(default_factory=dict)
     profiles: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     waypoints: tuple[np.ndarray, np.ndarray] | None = None
+    _recorded: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.case_ids)
 
     def recorded(self, method: str) -> np.ndarray:
-        """``(N,)`` bool: the cases that have a profile of ``method`` (all samples finite)."""
-        return np.isfinite(self.profiles[method][1]).all(axis=(0, 2))
+        """``(N,)`` bool: the cases that have a profile of ``method`` (all samples finite),
+        found once (the checks, the batches and the texts all ask)."""
+        if method not in self._recorded:
+            self._recorded[method] = np.isfinite(self.profiles[method][1]).all(axis=(0, 2))
+        return self._recorded[method]
 
     def cases(self) -> list[CaseRecording]:
         """The same cases one by one."""
@@ -487,10 +491,11 @@ def info_texts(cases) -> tuple[list[str], dict[str, list[str]]]:
     if isinstance(cases, CaseBlock):
         lines, columns = _group_texts(cases.info, series_texts(cases), cases.case_ids)
         methods = list(cases.profiles)
-        have = [cases.recorded(m) for m in methods]
+        have = np.zeros((len(cases), len(methods)), bool)  # (case, method)
+        for j, m in enumerate(methods):
+            have[:, j] = cases.recorded(m)
         columns[_EXTRA_KEYS[0]] = [", ".join(m for m, h in zip(methods, row, strict=True) if h)
-                                   or "none" for row in zip(*have, strict=True)] if methods \
-            else ["none"] * len(cases)
+                                   or "none" for row in have.tolist()]
         return lines, columns
     n = len(cases)
     texts = [series_text(c.case_id, c.info) for c in cases]
