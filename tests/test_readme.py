@@ -1,0 +1,174 @@
+"""The docs are the code's: README's library snippets run (doctest), its commands exist, its
+table of the paper study is a real run's."""
+
+from __future__ import annotations
+
+import doctest
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from tests import runs
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", ROOT / "NOTES.md", *sorted((ROOT / "docs").glob("*.md"))]
+#: The HTML comment that marks the next code block as not runnable (say why next to it).
+NOT_RUN = "<!-- not run"
+#: Shown values are rounded in the snippets (the same digits on any CPU): no NUMBER option.
+OPTIONS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+
+
+def _blocks(path: Path, language: str) -> list[tuple[int, str, bool]]:
+    """Each fenced block of ``language`` in ``path``: (line of its fence, its text, to run)."""
+    lines = path.read_text().split("\n")
+    blocks, i = [], 0
+    while i < len(lines):
+        if lines[i].strip() == f"```{language}":
+            end = next(j for j in range(i + 1, len(lines)) if lines[j].strip() == "```")
+            before = next((lines[j] for j in range(i - 1, -1, -1) if lines[j].strip()), "")
+            blocks.append((i + 1, "\n".join(lines[i + 1:end]) + "\n",
+                           not before.strip().startswith(NOT_RUN)))
+            i = end
+        i += 1
+    return blocks
+
+
+PYTHON_BLOCKS = [pytest.param(path, line, text, id=f"{path.name}:{line}")
+                 for path in DOCS for line, text, run in _blocks(path, "python") if run]
+
+
+def test_the_readme_has_library_snippets_to_check():
+    assert len([p for p in PYTHON_BLOCKS if p.values[0].name == "README.md"]) >= 2
+
+
+@pytest.mark.parametrize(("path", "line", "text"), PYTHON_BLOCKS)
+def test_every_python_snippet_of_the_docs_runs_and_prints_what_it_shows(path, line, text):
+    """A block of ``>>>`` lines is a doctest (its shown values are checked); any other block
+    must run without an error."""
+    name = f"{path.name}:{line}"
+    if ">>>" not in text:
+        exec(compile(text, name, "exec"), {"__name__": "__readme__"})
+        return
+    test = doctest.DocTestParser().get_doctest(text, {"__name__": "__readme__"}, name,
+                                               str(path), line)
+    out: list[str] = []
+    result = doctest.DocTestRunner(optionflags=OPTIONS).run(test, out=out.append)
+    assert result.failed == 0, "".join(out)
+
+
+# ---- the commands ------------------------------------------------------------------------
+
+def _code_spans(text: str) -> list[str]:
+    """Every command the text shows: lines of ```sh blocks and inline code spans."""
+    sh = [line.split("#")[0] for block in re.findall(r"```sh\n(.*?)```", text, flags=re.S)
+          for line in block.splitlines()]
+    inline = re.findall(r"(?<!`)`([^`\n]+)`(?!`)", re.sub(r"```.*?```", "", text, flags=re.S))
+    return sh + inline
+
+
+def _pipeline_commands(text: str) -> list[tuple[str, list[str]]]:
+    """(subcommand, its options) of every ``python -m pipeline <cmd> ...`` in the text."""
+    found = []
+    for span in _code_spans(text):
+        for m in re.finditer(r"python -m pipeline (\w+)([^;|&]*)", span):
+            found.append((m.group(1), re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", m.group(2))))
+    return found
+
+
+def _help(*args: str) -> str:
+    r = runs.run_cli(*args, "--help", timeout=120)
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+@pytest.fixture(scope="module")
+def cli_help() -> dict[str, str]:
+    """``python -m pipeline <cmd> --help`` of every subcommand the top-level help lists."""
+    top = _help()
+    names = re.findall(r"^ {4}(\w+) ", top, flags=re.M)
+    assert {"paper", "run", "report", "view"} <= set(names), top
+    return {name: _help(name) for name in names}
+
+
+def _options(help_text: str) -> set[str]:
+    return set(re.findall(r"(?<![\w-])(--[a-z][a-z-]*)", help_text))
+
+
+def test_every_pipeline_command_and_option_the_readme_names_exists(cli_help):
+    text = (ROOT / "README.md").read_text()
+    commands = _pipeline_commands(text)
+    assert len(commands) >= 10
+    missing = [f"python -m pipeline {cmd} {opt}" for cmd, opts in commands
+               for opt in ([] if cmd in cli_help else ["(no such command)"]) + [
+                   o for o in opts if cmd in cli_help and o not in _options(cli_help[cmd])]]
+    assert not missing, missing
+    # an option named in the prose alone (`--data`, `--web-port`) is some command's option
+    every = set().union(*map(_options, cli_help.values()))
+    prose = {o for span in _code_spans(text) for o in re.findall(r"^(--[a-z][a-z-]*)$", span)}
+    assert prose and not prose - every, sorted(prose - every)
+
+
+def test_every_study_file_and_nox_session_the_readme_names_exists():
+    text = (ROOT / "README.md").read_text()
+    studies = set(re.findall(r"(?<![\w/.-])(studies/[\w.-]+\.toml)", text))
+    named = {f"studies/{m}" for m in re.findall(r"`([\w-]+\.toml)`", text)
+             if m not in ("pyproject.toml", "STUDY.toml")}
+    assert studies and not [s for s in studies | named if not (ROOT / s).is_file()]
+    sessions = set(re.findall(r"nox -s (\w+)", text))
+    defined = set(re.findall(r"@nox\.session[^\n]*\ndef (\w+)\(", (ROOT / "noxfile.py").read_text()))
+    assert {"paper", "tests", "bench"} <= sessions and not sessions - defined, sessions - defined
+
+
+# ---- the table "What the paper study finds" ---------------------------------------------
+
+#: README's columns: (header, the baseline whose t_s / T fills it).
+PAPER_COLUMNS = [("Williams", "williams"), ("toppra (same path)", "toppra_path"),
+                 ("exact optimum (same path)", "optimal_path"),
+                 ("toppra (waypoints)", "toppra_waypoints"), ("ruckig (via state free)", "ruckig")]
+
+
+def _readme_table(heading: str) -> list[list[str]]:
+    """The first Markdown table after ``## heading``, header row first, cells stripped."""
+    section = (ROOT / "README.md").read_text().split(f"## {heading}\n", 1)[1]
+    rows, lines = [], section.split("\n")
+    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    for line in lines[start:]:
+        if not line.startswith("|"):
+            break
+        if not re.fullmatch(r"\|(?:-+\|)+", line):
+            rows.append([cell.strip() for cell in line.strip("|").split("|")])
+    return rows
+
+
+def _ratio(row: pd.Series, baseline: str) -> str:
+    """t_s / T as the README prints it: three decimals, "-" where the baseline has none."""
+    status = row[f"{baseline}_status"]
+    if status.startswith("n/a"):
+        return "-"
+    assert status == "ok", (row["label"], baseline, status)
+    return f"{row[f'{baseline}_ratio']:.3f}"
+
+
+@pytest.mark.slow
+def test_the_readme_table_of_the_paper_study_is_a_real_run_of_studies_paper_toml(tmp_path):
+    out = tmp_path / "paper"
+    r = runs.run_cli("run", ROOT / "studies" / "paper.toml", "--out", out, "--no-recordings",
+                     timeout=900)
+    assert r.returncode == 0, r.stderr
+    results = pd.read_parquet(out / "results.parquet")
+    closed = results[results["method"] == "closed-form"].set_index("label")
+    table = _readme_table("What the paper study finds")
+    assert table[0] == ["figure"] + [header for header, _ in PAPER_COLUMNS]
+    rows = []
+    for label, row in closed.iterrows():
+        figure = label.removeprefix("fig")
+        name = f"{figure} (point to point)" if row["via"] != row["via"] else figure
+        rows.append([name] + [_ratio(row, b) for _, b in PAPER_COLUMNS])
+    assert table[1:] == rows
+
+
+def test_the_readme_table_reader_reads_the_paper_table():
+    table = _readme_table("What the paper study finds")
+    assert len(table) == 8 and all(len(row) == len(PAPER_COLUMNS) + 1 for row in table)
