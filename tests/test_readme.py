@@ -4,7 +4,10 @@ table of the paper study is a real run's."""
 from __future__ import annotations
 
 import doctest
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -172,3 +175,16 @@ def test_the_readme_table_of_the_paper_study_is_a_real_run_of_studies_paper_toml
 def test_the_readme_table_reader_reads_the_paper_table():
     table = _readme_table("What the paper study finds")
     assert len(table) == 8 and all(len(row) == len(PAPER_COLUMNS) + 1 for row in table)
+
+
+def test_the_readme_error_example_is_the_error_the_cli_prints(tmp_path):
+    """README's example of a one-line error, from a study with that bad input."""
+    text = " ".join((ROOT / "README.md").read_text().split())
+    shown = re.search(r"Errors are one line each \(`([^`]+)`\)", text).group(1)
+    study = tmp_path / "study.toml"
+    study.write_text('name = "x"\n[inputs]\nq0 = 30.0\nvia = 180.0\nfinal = 120.0\nt_v = 1.5\n'
+                     't_s = 3.0\nn = 2.0\na = 2.8\nn_v = 1.91\na_v = 0.8734\n')
+    r = subprocess.run([sys.executable, "-m", "pipeline", "run", "study.toml", "--dry-run"],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2 and r.stderr.strip() == shown, (r.returncode, r.stderr)
