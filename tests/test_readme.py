@@ -8,11 +8,13 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from pipeline.study.load import parse_study
 from tests import runs
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -188,3 +190,13 @@ def test_the_readme_error_example_is_the_error_the_cli_prints(tmp_path):
                        cwd=tmp_path, capture_output=True, text=True, timeout=120,
                        env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert r.returncode == 2 and r.stderr.strip() == shown, (r.returncode, r.stderr)
+
+
+def test_every_whole_study_the_readme_shows_loads():
+    """A ```toml block with a ``name`` is a study file: it must load (fragments, such as the
+    ``[design]`` table alone, are not studies)."""
+    studies = [text for _, text, run in _blocks(ROOT / "README.md", "toml")
+               if run and re.search(r"^name = ", text, flags=re.M)]
+    assert studies
+    for text in studies:
+        assert len(parse_study(tomllib.loads(text)).cases()) > 0
