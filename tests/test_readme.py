@@ -40,8 +40,9 @@ def _blocks(path: Path, language: str) -> list[tuple[int, str, bool]]:
     return blocks
 
 
-PYTHON_BLOCKS = [pytest.param(path, line, text, id=f"{path.name}:{line}")
-                 for path in DOCS for line, text, run in _blocks(path, "python") if run]
+PYTHON_BLOCKS = [pytest.param(path, line, text, id=f"{path.name}-{k}")  # ids stable under edits
+                 for path in DOCS
+                 for k, (line, text, run) in enumerate(_blocks(path, "python"), 1) if run]
 
 
 def test_the_readme_has_library_snippets_to_check():
