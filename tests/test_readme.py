@@ -119,9 +119,11 @@ def test_every_pipeline_command_and_option_the_readme_names_exists(cli_help):
 def test_every_study_file_and_nox_session_the_readme_names_exists():
     text = (ROOT / "README.md").read_text()
     studies = set(re.findall(r"(?<![\w/.-])(studies/[\w.-]+\.toml)", text))
-    named = {f"studies/{m}" for m in re.findall(r"`([\w-]+\.toml)`", text)
-             if m not in ("pyproject.toml", "STUDY.toml")}
-    assert studies and not [s for s in studies | named if not (ROOT / s).is_file()]
+    shipped = re.search(r"^Shipped: (.*?)\n\n", text, flags=re.S | re.M).group(1)
+    named = {f"studies/{m}" for m in re.findall(r"`([\w-]+\.toml)`", shipped)}
+    assert len(named) >= 8, named
+    missing = sorted(s for s in studies | named if not (ROOT / s).is_file())
+    assert studies and not missing, missing
     sessions = set(re.findall(r"nox -s (\w+)", text))
     defined = set(re.findall(r"@nox\.session[^\n]*\ndef (\w+)\(", (ROOT / "noxfile.py").read_text()))
     assert {"paper", "tests", "bench"} <= sessions and not sessions - defined, sessions - defined
