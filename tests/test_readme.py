@@ -1,9 +1,11 @@
-"""The docs are the code's: README's library snippets run (doctest), its commands exist, its
-table of the paper study is a real run's."""
+"""The docs are the code's: README's library snippets run (doctest), its commands, options,
+studies and example error exist, its table of the paper study is a real run's, and the worked
+examples of docs/model.md are what the code computes."""
 
 from __future__ import annotations
 
 import doctest
+import math
 import os
 import re
 import subprocess
@@ -14,6 +16,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from pipeline import model, shapes, solve
+from pipeline.domain import pole_bound
 from pipeline.study.load import parse_study
 from tests import runs
 
@@ -203,3 +207,55 @@ def test_every_whole_study_the_readme_shows_loads():
     assert studies
     for text in studies:
         assert len(parse_study(tomllib.loads(text)).cases()) > 0
+
+
+# ---- docs/model.md's worked examples ----------------------------------------------------
+
+def _shown(pattern: str) -> list[str]:
+    """The numbers ``pattern``'s groups capture in docs/model.md (its text on one line)."""
+    text = " ".join((ROOT / "docs" / "model.md").read_text().split())
+    m = re.search(pattern, text)
+    assert m, pattern
+    return [g for g in m.groups()]
+
+
+def _as_printed(value: float, shown: str) -> bool:
+    """``value`` printed to the digits of ``shown`` (``3063.7``, ``5.6e34``, ``-427.96114``)."""
+    mantissa, _, exponent = shown.lower().partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    step = 10.0 ** (int(exponent or 0) - decimals)
+    return abs(value - float(shown)) <= 0.5 * step * (1 + 1e-9)
+
+
+def _all_as_printed(values, shown) -> bool:
+    return all(_as_printed(float(v), s) for v, s in zip(values, shown, strict=True))
+
+
+def test_the_worked_examples_of_docs_model_md_are_the_codes():
+    (r,) = _shown(r"`t_v = 1.8`, `t_s = 3`, `n = 50`, `a = 2.46`: `r = ([\d.]+)`")
+    assert _as_printed(model.contraction_rate(1.8, 3.0, 50.0, 2.46), r)
+    a_v, jump = _shown(r"log_1.91 1.5 = ([\d.]+)` \(the printed 0.8734 leaves a velocity jump "
+                       r"of ([\d.e-]+) deg/s\)")
+    assert _as_printed(shapes.c1_a_v(1.5, 1.91), a_v)
+    fig8 = solve(30, 180, 120, 1.5, 3, 81.7467, 2.4, 1.91, 0.8734)
+    assert _as_printed(float(fig8.evaluate(1.5, 1, side="right") - fig8.evaluate(1.5, 1)),
+                       "-" + jump)
+    n_v, c2_a_v, rest2_a = _shown(r"`n_v = e\^4 = ([\d.]+)`, `a_v = ([\d.]+)`; rest2 at "
+                                  r"`t_s = 3`: `n = e`, `a = ([\d.]+)`")
+    assert _all_as_printed((*shapes.c2_via_shape(1.5), shapes.rest2_shape(3.0)[1]),
+                           (n_v, c2_a_v, rest2_a))
+    bound, t1, t2 = _shown(r"`pole_bound\(3\) = ([\d.]+)` and `t \+ 3/t - 1 = 2.8` has the roots "
+                           r"`t = ([\d.]+)` and `t = ([\d.]+)`")
+    roots = sorted((3.8 + s * math.sqrt(3.8**2 - 12)) / 2 for s in (-1, 1))
+    assert _all_as_printed((pole_bound(3.0), *roots), (bound, t1, t2))
+    bases = _shown(r"`n_v < ([\d.e]+)` at `T = 1.05`, `([\d.e]+)` at 1.2, `([\d.]+)` at 1.5, "
+                   r"`([\d.]+)` at 2, `([\d.]+)` at 3, `([\d.]+)` at 4")
+    assert _all_as_printed([math.exp(shapes.max_slope_log_base(T))
+                            for T in (1.05, 1.2, 1.5, 2.0, 3.0, 4.0)], bases)
+    *S, r1, r2, r3, steps, predicted = _shown(
+        r"give `S = ([-\d.]+), ([-\d.]+), ([-\d.]+)` and rates `([\d.]+), ([\d.]+), ([\d.]+)`; "
+        r"the iteration converges in (\d+) steps \(predicted (\d+)\)")
+    k3 = (30, [180, 90, 150], 120, [1, 2, 2.8], 4, 5, 1.5, [2.5, 3, 2], [0.3, 0.8, 1])
+    exact, fixed = solve(*k3), solve(*k3, method="fixed-point")
+    assert _all_as_printed([*exact.S_v, *exact.r], [*S, r1, r2, r3])
+    assert (fixed.iterations, fixed.predicted_iterations) == (int(steps), int(predicted))
