@@ -14,6 +14,11 @@ Trajectories are samples ``t`` (m,) with profiles ``P`` (4, dof, m) (position, v
 acceleration, jerk). Two consecutive samples at the same time are the left and right limits of a
 discontinuity (an acceleration jump: a C1 via point, toppra's grid points); the torque jumps there
 (its rate is a Dirac, left out of the rate peak) and :func:`torque_summary` reports the jump.
+Given the trajectory as a function of time too, :func:`torque_summary` refines each joint's torque
+and torque-rate peaks between the samples, as the kinematic peaks are refined
+(:mod:`pipeline.metrics`): golden section on the bracket of the most promising samples of every
+continuous piece, the exact RNEA and dtau/dt evaluated at the refined times (a spike narrower
+than the sample spacing is not missed by more than the bracket's resolution).
 
 Pinocchio is imported inside the functions: ``python -m pipeline --help`` must not load it.
 """
@@ -28,6 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import RobotError
+from .metrics import GEOMETRIC, NEAR_ZERO
+from .metrics import _extremes as refined_extremes  # the kinematic peaks' golden-section search
 
 __all__ = ["Arm", "arm_model", "resolve_urdf", "inverse_dynamics", "torque_rate", "gravity",
            "torque_summary", "TorqueSummary", "SUMMARY_KEYS", "JOINT_KEYS"]
@@ -36,6 +43,9 @@ __all__ = ["Arm", "arm_model", "resolve_urdf", "inverse_dynamics", "torque_rate"
 SUMMARY_KEYS = ("tau_peak_ratio", "tau_rate_peak", "tau_rate_ratio", "tau_jump", "tau_rms", "energy")
 #: Per-joint keys of :func:`torque_summary` (arrays of shape (dof,)).
 JOINT_KEYS = ("tau_peak", "tau_peak_ratio", "tau_rms")
+#: Golden-section steps refining the peaks of :func:`torque_summary`: the bracket (two sample
+#: spacings) shrinks 0.618^24 ~ 1e-5-fold, the peak then exact to ~1e-10 relative.
+REFINE = 24
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,7 +177,53 @@ def torque_rate(arm: Arm, q, v, a, j) -> np.ndarray:
     return out.T.reshape(shape)
 
 
-def torque_summary(arm: Arm, t, P, tau_max, tau_rate_max, *, rate_every: int = 1) -> TorqueSummary:
+def _pieces(t) -> list:
+    """Index ranges ``(i, j)`` (inclusive) of the continuous pieces of non-decreasing samples
+    ``t``: split between two samples at the same time (the sides of a discontinuity)."""
+    cut = np.flatnonzero(np.diff(t) == 0)
+    return list(zip(np.r_[0, cut + 1].tolist(), np.r_[cut, t.size - 1].tolist(), strict=True))
+
+
+def _refined_peaks(quantities, profile, t, Y, iters: int) -> np.ndarray:
+    """Per quantity and joint ``max |Y_k,i|`` over samples ``t`` (m,) of ``Y`` (K, dof, m), refined
+    between the samples: on every continuous piece (:func:`_pieces`), its samples and
+    ``GEOMETRIC * m`` geometric times towards its start (where a term of the homotopy starts and a
+    base far from 1 puts a narrow peak, as in :mod:`pipeline.metrics`), then the golden-section
+    search of :func:`pipeline.metrics.trajectory_metrics` (its most promising samples, their
+    brackets; all quantities and joints in one profile evaluation a step).
+    ``quantities(profile(times))`` (K, dof, m') gives the exact values at any sorted times.
+    Never below the best sample. Returns (K, dof)."""
+    K, dof = Y.shape[:2]
+    diag = np.arange(dof)
+
+    def at(tq, _side):  # tq (dof, c): joint n's times -> (K, dof, c), joint n's values there
+        flat = tq.ravel()
+        order = np.argsort(flat, kind="stable")
+        values = np.empty((K, dof, flat.size))
+        values[..., order] = quantities(profile(flat[order]))
+        return values.reshape(K, dof, dof, -1)[:, diag, diag]
+
+    peak = np.max(np.abs(Y), axis=2)
+    targets = tuple((k, 0) for k in range(K))
+    near = np.geomspace(NEAR_ZERO, 1.0, max(2, int(GEOMETRIC * t.size)))[:-1]
+    for i, j in _pieces(t):
+        ts, Ys = t[i: j + 1], Y[..., i: j + 1]
+        if t[j] > t[i]:  # the geometric times, strictly inside the piece
+            extra = t[i] + (t[j] - t[i]) * near
+            extra = extra[(extra > t[i]) & (extra < t[j])]
+            ts = np.concatenate([ts, extra])
+            order = np.argsort(ts, kind="stable")
+            ts = ts[order]
+            Ys = np.concatenate([Ys, quantities(profile(extra))], axis=2)[..., order]
+        tt = np.broadcast_to(ts, (dof, ts.size))
+        lo, hi = np.full(dof, t[i]), np.full(dof, t[j])
+        found = refined_extremes(at, None, tt, Ys, lo, hi, iters, targets=targets)
+        peak = np.maximum(peak, np.stack([np.abs(found[tg][1]) for tg in targets]))
+    return peak
+
+
+def torque_summary(arm: Arm, t, P, tau_max, tau_rate_max, *, rate_every: int = 1, profile=None,
+                   refine: int = REFINE) -> TorqueSummary:
     """Torque figures of one sampled multi-joint trajectory against the arm's limits.
 
     Parameters
@@ -180,14 +236,21 @@ def torque_summary(arm: Arm, t, P, tau_max, tau_rate_max, *, rate_every: int = 1
         Torque and torque-rate limits (N m, N m/s).
     rate_every : int
         Evaluate dtau/dt on every ``rate_every``-th sample only (its cost is ~5 times RNEA's).
+    profile : callable, optional
+        ``profile(t) -> (4, dof, m)``, the same trajectory at any sorted times ``t`` (m,) (any
+        side at a discontinuity: only times between samples are asked for). Given, each joint's
+        ``tau_peak`` and (with ``rate_every = 1``) its peak |dtau_i/dt| are refined between the
+        samples by ``refine`` golden-section steps (:func:`_refined_peaks`); otherwise they are
+        the samples' maxima.
 
     Returns
     -------
     TorqueSummary
         ``joints`` (:data:`JOINT_KEYS`, arrays (dof,)): ``tau_peak`` max |tau_i|,
-        ``tau_peak_ratio`` = tau_peak / tau_max, ``tau_rms`` sqrt(1/T int tau_i^2 dt).
+        ``tau_peak_ratio`` = tau_peak / tau_max, ``tau_rms`` sqrt(1/T int tau_i^2 dt), and
+        ``tau_rate_peak`` max |dtau_i/dt| (not a results column).
         ``motion`` (:data:`SUMMARY_KEYS`, scalars): ``tau_peak_ratio`` the worst joint's,
-        ``tau_rate_peak`` max |dtau_i/dt| over joints and samples (the smooth part),
+        ``tau_rate_peak`` max |dtau_i/dt| over joints and times (the smooth part),
         ``tau_rate_ratio`` the worst joint's peak over its limit, ``tau_jump`` the largest |tau_i|
         jump at a discontinuity (0 if none), ``tau_rms`` sqrt(1/T int |tau|^2 dt) over all
         joints, ``energy`` int |tau . qdot| dt (J). Integrals by the trapezoid rule over the
@@ -210,11 +273,19 @@ def torque_summary(arm: Arm, t, P, tau_max, tau_rate_max, *, rate_every: int = 1
     jump = float(np.max(np.abs(tau[:, same + 1] - tau[:, same]))) if same.size else 0.0
     peak = np.max(np.abs(tau), axis=1)
     rate_peak = np.max(np.abs(rate), axis=1)
+    if profile is not None and pick.step == 1:
+        peak, rate_peak = _refined_peaks(
+            lambda Q: np.stack([inverse_dynamics(arm, *Q[:3]), torque_rate(arm, *Q[:4])]),
+            profile, t, np.stack([tau, rate]), refine)
+    elif profile is not None:
+        (peak,) = _refined_peaks(lambda Q: inverse_dynamics(arm, *Q[:3])[None], profile, t,
+                                 tau[None], refine)
     with np.errstate(invalid="ignore", divide="ignore"):
         rms_joint = np.sqrt(integral(tau**2) / T) if T > 0 else np.abs(tau[:, 0])
         rms = float(np.sqrt(integral(np.sum(tau**2, axis=0)) / T) if T > 0
                     else np.linalg.norm(tau[:, 0]))
-    joints = {"tau_peak": peak, "tau_peak_ratio": peak / tau_max, "tau_rms": rms_joint}
+    joints = {"tau_peak": peak, "tau_peak_ratio": peak / tau_max, "tau_rms": rms_joint,
+              "tau_rate_peak": rate_peak}
     motion = {"tau_peak_ratio": float(np.max(peak / tau_max)), "tau_rate_peak": float(np.max(rate_peak)),
               "tau_rate_ratio": float(np.max(rate_peak / tau_rate_max)), "tau_jump": jump,
               "tau_rms": rms, "energy": float(integral(np.abs(np.sum(tau * P[1], axis=0))))}

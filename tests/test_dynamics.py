@@ -5,14 +5,20 @@ import numpy as np
 import pandas as pd
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from pipeline.baselines import retime_joint_path
 from pipeline.baselines.toppra_joints import CERT_RTOL
 from pipeline.baselines.toppra_torque import TORQUE_RTOL, retime_torque_path
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients
-from pipeline.design.motion import homotopy_profiles, retimed_profiles, williams_profiles
+from pipeline.design.motion import (
+    homotopy_profiles,
+    homotopy_reference,
+    retimed_profiles,
+    williams_profiles,
+    williams_reference,
+)
 from pipeline.design.rows import DYNAMICS_RESULTS, ROBOT_RESULTS, TRACKING_RESULTS
 from pipeline.domain import INPUTS
 from pipeline.dynamics import (
@@ -24,7 +30,7 @@ from pipeline.dynamics import (
     torque_rate,
     torque_summary,
 )
-from pipeline.errors import RobotError
+from pipeline.errors import DomainError, RobotError
 from pipeline.paths import joint_path
 from pipeline.report import build_report
 from pipeline.report.blocks import fmt
@@ -180,6 +186,74 @@ def test_a_c1_via_point_is_a_torque_jump_and_williams_has_none():
     assert w.motion["tau_jump"] == 0
     for x in (s, w):
         assert 0 < x.motion["tau_peak_ratio"] < 1 and np.all(np.isfinite(list(x.motion.values())))
+
+
+# the panda-via motion at its shortest t_s (studies/panda-via.toml, minimize = "t_s"): its n_v
+# near 1 puts a ~2 ms spike of dtau/dt on joint 1 just after t_v that 1001 samples miss
+T_V_SHORT, T_S_SHORT = 1.0004767609288623, 2.0009535218577246
+SHORT_SHAPES = [(2.0097953468906087, 1.018188979327936), (2.0402607614511052, 1.0178710594835296),
+                (1.6820924556935684, 1.0207284545327648), (1.5579848645855578, 1.021266049188347),
+                (24.916530416461963, 1.01423496644782), (1.9229846281554797, 1.0190253050249456),
+                (20.630966651080016, 1.0091110632306761)]
+
+
+def motion_params(waypoints, shapes, t_v, t_s):
+    """Model inputs per joint of a C1, rest-at-t_s motion with per-joint shapes (n, n_v)."""
+    return [{"q0": waypoints["q0"][j], "via": waypoints["via"][j], "final": waypoints["final"][j],
+             "t_v": t_v, "t_s": t_s, "n": n, "a": rest_a(t_s, n), "n_v": n_v, "a_v": c1_a_v(t_v, n_v),
+             "S_v": np.nan, "zeta": np.nan, "zeta_v": np.nan, "r": np.nan}
+            for j, (n, n_v) in enumerate(shapes)]
+
+
+def refined_and_dense(params, t_v, t_s, dense=80001):
+    """The homotopy motion's torque summary on its 1001 samples, sampled and refined (its
+    profile at any time), and on ``dense`` samples (the converged reference)."""
+    f = homotopy_reference(params, t_v, t_s)
+    t, P = homotopy_profiles(params, t_v, t_s)
+    sampled = torque_summary(ARM, t, P, PANDA.tau_max, PANDA.tau_rate_max)
+    refined = torque_summary(ARM, t, P, PANDA.tau_max, PANDA.tau_rate_max,
+                             profile=lambda tt: f(tt, order=3))
+    reference = torque_summary(ARM, *homotopy_profiles(params, t_v, t_s, samples=dense),
+                               PANDA.tau_max, PANDA.tau_rate_max)
+    return sampled, refined, reference
+
+
+def test_the_torque_rate_spike_of_the_shortest_panda_via_motion_is_refined_to_the_dense_peak():
+    """1001 samples give a peak |dtau/dt| of 67.01 N m/s; refined between the samples (exact
+    dtau/dt at golden-section times) every joint's peak is within 0.5 % of 80,001 samples' (the
+    motion's 69.442 against 69.436 measured; the samples' 3.5 % below), the refined peak never
+    below the samples' and its torque peaks within 1e-6 of the dense ones (sampled: 5e-5)."""
+    sampled, refined, reference = refined_and_dense(motion_params(WAYPOINTS, SHORT_SHAPES, T_V_SHORT,
+                                                                  T_S_SHORT), T_V_SHORT, T_S_SHORT)
+    dense = reference.joints["tau_rate_peak"]
+    assert sampled.motion["tau_rate_peak"] < 0.99 * reference.motion["tau_rate_peak"]  # the spike
+    np.testing.assert_allclose(refined.joints["tau_rate_peak"], dense, rtol=5e-3)
+    assert refined.motion["tau_rate_peak"] == pytest.approx(reference.motion["tau_rate_peak"], rel=5e-3)
+    assert refined.motion["tau_rate_ratio"] == pytest.approx(reference.motion["tau_rate_ratio"], rel=5e-3)
+    assert np.all(refined.joints["tau_rate_peak"] >= sampled.joints["tau_rate_peak"])
+    assert np.all(refined.joints["tau_peak"] >= sampled.joints["tau_peak"])
+    np.testing.assert_allclose(refined.joints["tau_peak"], reference.joints["tau_peak"], rtol=1e-6)
+    assert refined.motion["tau_peak_ratio"] == pytest.approx(reference.motion["tau_peak_ratio"], rel=1e-6)
+
+
+@settings(max_examples=4, deadline=None)
+@given(st.floats(2.05, 4.0), st.lists(st.tuples(st.floats(1.2, 5.0), st.floats(1.005, 4.0)),
+                                      min_size=7, max_size=7))
+def test_refined_torque_and_rate_peaks_of_random_motions_are_within_half_a_percent_of_dense(t_s, shapes):
+    """Random C1 Panda motions through the panda-via poses (per-joint n in [1.2, 5], n_v in
+    [1.005, 4], t_s in [2.05, 4], t_v = t_s / 2 > 1 as C1 needs; shapes outside the rules'
+    domain skipped): every joint's refined torque and torque-rate peaks are within 0.5 % of
+    80,001 samples' (measured <= 1e-6 on 8 random motions; the samples' up to 0.8 % off) and
+    never below the 1001 samples'."""
+    t_v = t_s / 2
+    try:
+        params = motion_params(WAYPOINTS, shapes, t_v, t_s)
+    except DomainError:
+        assume(False)
+    sampled, refined, reference = refined_and_dense(params, t_v, t_s)
+    for key in ("tau_peak", "tau_rate_peak"):
+        np.testing.assert_allclose(refined.joints[key], reference.joints[key], rtol=5e-3, atol=1e-9)
+        assert np.all(refined.joints[key] >= sampled.joints[key])
 
 
 # ---------------------------------------------------------------------------- torque-limited toppra

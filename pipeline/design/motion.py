@@ -44,7 +44,8 @@ chosen among candidates by :func:`choose_dynamic` -- per joint the designs of
 :data:`CANDIDATE_OBJECTIVES` at the same times, combined by coordinate descent over the joints
 (at most :data:`SWEEPS` sweeps, starting from the kinematic design, so never worse than it),
 ranked by the torque-limit violation first and the dynamic objective second, each combination
-measured by :func:`pipeline.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples.  When no
+measured by :func:`pipeline.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples (the
+chosen motion's reported peaks are then refined between the samples).  When no
 combination meets ``tau_max``, ``t_v`` and ``t_s`` are stretched together by the factor that
 would bring the inertial torque (``tau - g(q)``, ~ 1 / stretch^2 at fixed shapes) within the
 limit left by gravity at every sample, clipped to [:data:`STRETCH`, :data:`STRETCH_TORQUE`], and
@@ -532,17 +533,23 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     s, Q, dQ = path if path is not None else joint_path([d.best for d in m.joints], m.t_v, m.t_s,
                                                         time_unit=m.time_unit)
     m.toppra_torque = retime_torque_path(s, Q, dQ, robot.v_max, robot.a_max, arm, robot.tau_max)
-    trajectories = {"homotopy": homotopy_profiles([d.best for d in m.joints], m.t_v, m.t_s,
-                                                  time_unit=m.time_unit),
+    designs = [d.best for d in m.joints]
+    trajectories = {"homotopy": homotopy_profiles(designs, m.t_v, m.t_s, time_unit=m.time_unit),
                     "williams": williams_profiles(waypoints, m.t_v, m.t_s)}
+    # the smooth trajectories at any time, for their torque peaks between the samples
+    profiles = {"homotopy": homotopy_reference(designs, m.t_v, m.t_s, m.time_unit),
+                "williams": williams_reference(waypoints, m.t_v, m.t_s)}
     for name, r in (("toppra", m.toppra), ("toppra_torque", m.toppra_torque)):
         if r is not None and r._motion is not None and r.toppra_duration > 0:
             trajectories[name] = retimed_profiles(r)
     if m.ruckig is not None and m.ruckig.ok:  # C2: no sample twice
         t = np.unique(np.append(np.linspace(0.0, m.ruckig.duration, DYNAMICS_SAMPLES), m.ruckig.via_time))
         trajectories["ruckig"] = (t, m.ruckig.evaluate(t, order=3))
+        profiles["ruckig"] = m.ruckig.evaluate
     m.dynamics = {name: torque_summary(arm, t, P, robot.tau_max, robot.tau_rate_max,
-                                       rate_every=RATE_EVERY if name.startswith("toppra") else 1)
+                                       rate_every=RATE_EVERY if name.startswith("toppra") else 1,
+                                       profile=(lambda tt, f=profiles[name]: f(tt, order=3))
+                                       if name in profiles else None)
                   for name, (t, P) in trajectories.items()}
     m.torque_times = {name: t for name, (t, _) in trajectories.items()}
     m.dynamics_status = "ok"
