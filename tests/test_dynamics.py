@@ -17,7 +17,6 @@ from pipeline.design.motion import (
     homotopy_reference,
     retimed_profiles,
     williams_profiles,
-    williams_reference,
 )
 from pipeline.design.rows import DYNAMICS_RESULTS, ROBOT_RESULTS, TRACKING_RESULTS
 from pipeline.domain import INPUTS
