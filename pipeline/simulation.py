@@ -41,8 +41,8 @@ import numpy as np
 
 from .dynamics import Arm
 
-__all__ = ["RATE", "SUBSTEPS", "Tracking", "hold", "integrate", "time_grid", "track", "TRACK_KEYS",
-           "TRACK_JOINT_KEYS"]
+__all__ = ["RATE", "SUBSTEPS", "Tracking", "hold", "integrate", "time_grid", "track", "track_many",
+           "TRACK_KEYS", "TRACK_JOINT_KEYS"]
 
 #: Control rate (Hz): the control period is the largest <= 1 / RATE that ends on T.
 RATE = 1000.0
@@ -93,25 +93,32 @@ def time_grid(duration: float, rate: float = RATE) -> np.ndarray:
     return np.linspace(0.0, float(duration), n + 1)
 
 
-def hold(arm: Arm, q, v, tau, h: float, substeps: int = SUBSTEPS):
-    """The plant over one control period of length ``h`` under the held torque ``tau``:
-    ``substeps`` classic RK4 steps of ``(q, qdot)' = (qdot, ABA(q, qdot, tau))``; returns
-    ``(q, qdot)`` at its end."""
+def _aba(arm: Arm, q, v, tau) -> np.ndarray:
+    """``ABA(q, qdot, tau)`` of every column (dof, C): Pinocchio's batch call (one thread), ~5
+    us a column plus ~4 us a call."""
     import pinocchio as pin  # lazy, as in pipeline.dynamics
 
-    model, data, aba = arm.model, arm.data, pin.aba
-    dt = h / substeps
+    return np.asarray(pin.abaInParallel(1, arm.pool, q, v, tau)).reshape(q.shape)
+
+
+def hold(arm: Arm, q, v, tau, h, substeps: int = SUBSTEPS):
+    """The plant over one control period under the held torque: ``substeps`` classic RK4 steps of
+    ``(q, qdot)' = (qdot, ABA(q, qdot, tau))``; ``q, v, tau`` (dof, C) columns of independent
+    runs (one batch ABA a stage serves them all), ``h`` (C,) each run's period (0: it stays).
+    Returns ``(q, qdot)`` at the period's end."""
+    dt = np.asarray(h, dtype=float) / substeps
     half, sixth = 0.5 * dt, dt / 6.0
     for _ in range(substeps):
-        a1 = aba(model, data, q, v, tau)
+        a1 = _aba(arm, q, v, tau)
         v2 = v + half * a1
-        a2 = aba(model, data, q + half * v, v2, tau)
+        a2 = _aba(arm, q + half * v, v2, tau)
         v3 = v + half * a2
-        a3 = aba(model, data, q + half * v2, v3, tau)
+        a3 = _aba(arm, q + half * v2, v3, tau)
         v4 = v + dt * a3
-        a4 = aba(model, data, q + dt * v3, v4, tau)
-        q = q + sixth * (v + 2.0 * (v2 + v3) + v4)
-        v = v + sixth * (a1 + 2.0 * (a2 + a3) + a4)
+        a4 = _aba(arm, q + dt * v3, v4, tau)
+        v23, a23 = v2 + v3, a2 + a3  # (sums, not products: small arrays, each op ~1 us)
+        q = q + sixth * (v + v23 + v23 + v4)
+        v = v + sixth * (a1 + a23 + a23 + a4)
     return q, v
 
 
@@ -132,7 +139,8 @@ def integrate(arm: Arm, q0, v0, torque: Callable, h: float, steps: int, substeps
     q[0], v[0] = q0, v0
     for k in range(steps):
         tau[k] = torque(k, q[k], v[k])
-        q[k + 1], v[k + 1] = hold(arm, q[k], v[k], tau[k], h, substeps)
+        qk, vk = hold(arm, q[k][:, None], v[k][:, None], tau[k][:, None], np.array([h]), substeps)
+        q[k + 1], v[k + 1] = qk[:, 0], vk[:, 0]
     return q.T, v.T, tau.T
 
 
@@ -154,28 +162,53 @@ def track(arm: Arm, t, reference, kp, kd, tau_max, *, substeps: int = SUBSTEPS) 
     substeps : int
         RK4 sub-steps of the plant per control period (:data:`SUBSTEPS`).
     """
+    return track_many(arm, [(t, reference)], kp, kd, tau_max, substeps=substeps)[0]
+
+
+def track_many(arm: Arm, runs, kp, kd, tau_max, *, substeps: int = SUBSTEPS) -> list:
+    """:func:`track` of several references at once (``runs``: ``(t, reference)`` pairs, each its
+    own grid), side by side as the columns of one batch (one RNEA and one ABA call a stage for
+    all: ~2.5 times cheaper than one by one on the Panda's five). Each run is the one
+    :func:`track` gives alone (up to Pinocchio's batch calls, ~1e-12); ``seconds`` is the
+    batch's wall time."""
     import pinocchio as pin  # lazy, as in pipeline.dynamics
 
     t0 = time.perf_counter()
-    t = np.asarray(t, dtype=float)
-    Q, V, A = (np.ascontiguousarray(np.asarray(x, float).T) for x in reference)  # (n, dof) each
-    kp, kd, lim = (np.asarray(x, dtype=float) for x in (kp, kd, tau_max))
-    h = float(t[1] - t[0])
-    model, data = arm.model, arm.data
-    F = A + kp * Q + kd * V  # qddot_cmd = F_k - kp q - kd qdot, the reference part vectorized
-    cmd = np.empty((t.size - 1, arm.dof))
-
-    def controller(k, q, v):
-        cmd[k] = pin.rnea(model, data, q, v, F[k] - kp * q - kd * v)
-        return np.minimum(np.maximum(cmd[k], -lim), lim)
-
-    q, _, tau = integrate(arm, Q[0], V[0], controller, h, t.size - 1, substeps)
-    e = Q.T - q
-    T = t[-1] - t[0]
-    e2 = e * e
-    rms = np.sqrt(np.sum(0.5 * (e2[:, 1:] + e2[:, :-1]), axis=1) * h / T)
-    peak = np.max(np.abs(e), axis=1)
-    joints = {"track_max": peak, "track_rms": rms}
-    motion = {"track_max": float(np.max(peak)), "track_rms": float(np.max(rms)),
-              "tau_sat_peak": float(np.max(np.abs(cmd) / lim))}
-    return Tracking(t, q, e, tau, joints, motion, time.perf_counter() - t0)
+    kp, kd, lim = (np.asarray(x, dtype=float)[:, None] for x in (kp, kd, tau_max))
+    grids = [np.asarray(t, dtype=float) for t, _ in runs]
+    refs = [np.asarray(R, dtype=float) for _, R in runs]
+    steps = np.array([t.size - 1 for t in grids])
+    h = np.array([t[1] - t[0] for t in grids])
+    n, C, dof = int(steps.max()), len(runs), arm.dof
+    # the reference part of qddot_cmd = F_k - kp q - kd qdot, each run's held after its end
+    F = np.empty((n, dof, C))
+    for c, R in enumerate(refs):
+        Fc = (R[2] + kp * R[0] + kd * R[1]).T[:-1]
+        F[:, :, c] = np.concatenate([Fc, np.broadcast_to(Fc[-1:], (n - Fc.shape[0], dof))])
+    H = np.where(np.arange(n)[:, None] < steps, h, 0.0)  # (n, C): a finished run stays
+    q = np.empty((n + 1, dof, C))
+    v = np.empty_like(q)
+    cmd = np.empty((n, dof, C))
+    q[0] = np.stack([R[0][:, 0] for R in refs], axis=1)
+    v[0] = np.stack([R[1][:, 0] for R in refs], axis=1)
+    for k in range(n):
+        qk, vk = q[k], v[k]
+        cmd[k] = np.asarray(pin.rneaInParallel(1, arm.pool, qk, vk, F[k] - kp * qk - kd * vk)
+                            ).reshape(dof, C)
+        tau = np.minimum(np.maximum(cmd[k], -lim), lim)
+        q[k + 1], v[k + 1] = hold(arm, qk, vk, tau, H[k], substeps)
+    seconds = time.perf_counter() - t0
+    out = []
+    for c, (t, R) in enumerate(zip(grids, refs, strict=True)):
+        m = steps[c]
+        qc, cc = q[: m + 1, :, c].T, cmd[:m, :, c].T
+        e = R[0] - qc
+        T = t[-1] - t[0]
+        e2 = e * e
+        rms = np.sqrt(np.sum(0.5 * (e2[:, 1:] + e2[:, :-1]), axis=1) * h[c] / T)
+        peak = np.max(np.abs(e), axis=1)
+        joints = {"track_max": peak, "track_rms": rms}
+        motion = {"track_max": float(np.max(peak)), "track_rms": float(np.max(rms)),
+                  "tau_sat_peak": float(np.max(np.abs(cc) / lim))}
+        out.append(Tracking(t, qc, e, np.minimum(np.maximum(cc, -lim), lim), joints, motion, seconds))
+    return out

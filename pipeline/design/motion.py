@@ -33,7 +33,7 @@ retiming the same path under the torque limits too
 (:func:`pipeline.baselines.toppra_torque.retime_torque_path`). With controller gains in the robot
 file (``[control]``) each of them is also tracked by the simulated arm under one computed-torque
 controller at 1 kHz, its torque held over each period, the arm a converged continuous plant
-(:func:`motion_tracking`, :func:`pipeline.simulation.track`).
+(:func:`motion_tracking`, :func:`pipeline.simulation.track_many`).
 
 Goals with dynamics (robot file with a dynamic model): ``tau_max = "robot"`` (hard: every joint
 within :data:`~pipeline.design.goals.TAU_MARGIN` of its torque limit) and the motion objectives
@@ -71,7 +71,7 @@ from ..baselines.williams import polynomial_profile, williams_coefficients, will
 from ..dynamics import arm_model, gravity, torque_summary
 from ..errors import DesignError, RobotError, one_line
 from ..paths import joint_inputs, joint_path, via_sides
-from ..simulation import RATE, SUBSTEPS, time_grid, track
+from ..simulation import RATE, SUBSTEPS, time_grid, track_many
 from ..solvers import solve_batch
 from .evaluation import evaluate_one
 from .goals import MOTION_OBJECTIVES, TAU_MARGIN, Goals, motion_goal_problems
@@ -571,18 +571,19 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
 def motion_tracking(m: MotionDesign, robot, arm, references, *, rate: float = RATE,
                     substeps: int = SUBSTEPS) -> MotionDesign:
     """Track every trajectory of a motion under the robot file's computed-torque controller
-    (:func:`pipeline.simulation.track`, saturated at tau_max) at the control ``rate`` (Hz,
-    default 1 kHz), the plant by ``substeps`` RK4 steps a control period; fills ``m.tracking``
+    (:func:`pipeline.simulation.track_many`: all side by side, saturated at tau_max) at the
+    control ``rate`` (Hz, default 1 kHz), the plant by ``substeps`` RK4 steps a control period;
+    fills ``m.tracking``
     (method -> Tracking), ``m.tracking_status`` and ``m.tracking_seconds`` (all methods).
 
     ``references`` maps a method to ``(duration, f)``, ``f(t, order)`` its profiles
     (order + 1, dof, m), the right limit at an acceleration jump.
     """
     t0 = time.perf_counter()
-    for name, (T, f) in references.items():
-        t = time_grid(T, rate)
-        m.tracking[name] = track(arm, t, f(t, order=2), robot.kp, robot.kd, robot.tau_max,
-                                 substeps=substeps)
+    grids = [time_grid(T, rate) for T, _ in references.values()]
+    runs = [(t, f(t, order=2)) for t, (_, f) in zip(grids, references.values(), strict=True)]
+    m.tracking = dict(zip(references, track_many(arm, runs, robot.kp, robot.kd, robot.tau_max,
+                                                 substeps=substeps), strict=True))
     m.tracking_status = "ok"
     m.tracking_seconds = time.perf_counter() - t0
     return m
