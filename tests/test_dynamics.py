@@ -187,8 +187,9 @@ def test_a_c1_via_point_is_a_torque_jump_and_williams_has_none():
         assert 0 < x.motion["tau_peak_ratio"] < 1 and np.all(np.isfinite(list(x.motion.values())))
 
 
-# the panda-via motion at its shortest t_s (studies/panda-via.toml, minimize = "t_s"): its n_v
-# near 1 puts a ~2 ms spike of dtau/dt on joint 1 just after t_v that 1001 samples miss
+# the panda-via motion at its shortest t_s (studies/panda-via.toml, minimize = "t_s"): it starts
+# abruptly, a ~2 ms wide spike of dtau/dt on joint 1 at t = 2.2 ms (and one on joint 7 at 1.2 ms)
+# that 1001 samples (2 ms apart) miss
 T_V_SHORT, T_S_SHORT = 1.0004767609288623, 2.0009535218577246
 SHORT_SHAPES = [(2.0097953468906087, 1.018188979327936), (2.0402607614511052, 1.0178710594835296),
                 (1.6820924556935684, 1.0207284545327648), (1.5579848645855578, 1.021266049188347),

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from pipeline.design.motion import homotopy_reference, williams_reference
 from pipeline.dynamics import arm_model, inverse_dynamics
 from pipeline.robots import load_robot
-from pipeline.simulation import RATE, SUBSTEPS, integrate, time_grid, track
+from pipeline.simulation import RATE, SUBSTEPS, integrate, time_grid, track, track_many
 
 from .test_dynamics import PARAMS, T_S, T_V, WAYPOINTS
 
@@ -207,3 +207,20 @@ def test_saturation_caps_the_applied_torques():
     # unsaturated, the applied torque is the commanded one
     same = track(ARM, t, f(t), PANDA.kp, PANDA.kd, PANDA.tau_max)
     np.testing.assert_array_equal(same.tau, free.tau)
+
+
+def test_runs_tracked_side_by_side_are_each_the_run_alone():
+    """track_many (a motion's trajectories as the columns of one batch; grids of different
+    lengths and steps, a finished run held) gives each run as track gives it alone, to 1e-12."""
+    fh, fw = homotopy_reference(PARAMS, T_V, T_S), williams_reference(WAYPOINTS, T_V, T_S)
+    runs = [(t, f(t)) for t, f in ((time_grid(T_S), fh), (time_grid(0.6 * T_S), fw),
+                                   (time_grid(T_S, 1500.0), fw))]
+    lim = 0.42 * PANDA.tau_max
+    together = track_many(ARM, runs, PANDA.kp, PANDA.kd, lim)
+    for (t, R), run in zip(runs, together, strict=True):
+        alone = track(ARM, t, R, PANDA.kp, PANDA.kd, lim)
+        assert run.error.shape == alone.error.shape == (7, t.size) and run.tau.shape == (7, t.size - 1)
+        np.testing.assert_allclose(run.error, alone.error, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(run.tau, alone.tau, rtol=0, atol=1e-9)
+        for key in ("track_max", "track_rms", "tau_sat_peak"):
+            assert run.motion[key] == pytest.approx(alone.motion[key], rel=1e-9)

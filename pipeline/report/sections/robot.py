@@ -120,7 +120,8 @@ def _signal_figures(run: Run, pid: str, g: pd.DataFrame) -> list:
         out.append(Figure(f"tracking-{pid}", png(_signal_figure(
             g, series["tracking_error"], "tracking_error", f"Tracking errors of motion {pid}")),
             f"Motion {pid}: tracking error e_i(t) = q_ref,i - q_i of the simulated arm "
-            "(computed torque at 1 kHz) following each trajectory, one plot per joint."))
+            "(computed torque at 1 kHz, the torque held) following each trajectory, at the "
+            "control instants, one plot per joint."))
     return out
 
 
@@ -172,10 +173,12 @@ def section(run: Run) -> Section:
         "Torques: RNEA "
         "on the robot file's URDF (no friction); a torque jump is where the acceleration jumps "
         "(a C1 via point, toppra's grid points: an unbounded torque rate there, left out of the "
-        "rate column). Tracking: Pinocchio's ABA at 1 kHz (semi-implicit Euler) under one "
-        "computed-torque controller for every trajectory, the controller's model the plant's "
-        "(the error is the 1 kHz hold's and saturation's); above 1, the peak commanded torque "
-        "was cut to tau_max.")]
+        "rate column; the peaks are refined between the samples, toppra's are its samples'). "
+        "Tracking: one computed-torque controller for every trajectory, sampled at 1 kHz, its "
+        "torque held over each period, the arm a continuous plant (Pinocchio's ABA, RK4, "
+        "converged), the controller's model the plant's: the error, at the control instants, "
+        "is the 1 kHz hold's and saturation's; above 1, the peak commanded torque was cut to "
+        "tau_max.")]
     for pid, g in df.groupby("problem_id", sort=False):
         first = g.iloc[0]
         t = pd.DataFrame({
