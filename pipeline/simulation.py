@@ -12,9 +12,10 @@ over each control period (zero-order hold):
 and the arm is a continuous plant, ``qddot = ABA(q, qdot, tau)`` (Pinocchio's articulated-body
 algorithm), integrated over each period under the held torque by classic fourth-order
 Runge-Kutta with ``substeps`` sub-steps (default :data:`SUBSTEPS`: converged, halving the
-sub-step changes the maximum tracking error of the shipped Panda motions by < 1 %, see
-tests/test_simulation.py). The error ``e_k = q_ref(t_k) - q(t_k)`` is measured at the control
-instants.
+sub-step changes the maximum tracking error of the shipped Panda motions by <= 1e-7 relative,
+far below the 1 % asked; tests/test_simulation.py). The error ``e_k = q_ref(t_k) - q(t_k)`` is
+measured at the control instants. :func:`track_many` runs a motion's trajectories side by side
+(the columns of one batch RNEA and ABA call a stage).
 
 Why computed torque and not PD + feed-forward: the gains ``Kp`` (1/s^2) and ``Kd`` (1/s) act on
 the joint accelerations, so each joint's error obeys ``e'' + Kd e' + Kp e = 0`` (exact model, no
