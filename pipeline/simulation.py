@@ -169,9 +169,8 @@ def track(arm: Arm, t, reference, kp, kd, tau_max, *, substeps: int = SUBSTEPS) 
 def track_many(arm: Arm, runs, kp, kd, tau_max, *, substeps: int = SUBSTEPS) -> list:
     """:func:`track` of several references at once (``runs``: ``(t, reference)`` pairs, each its
     own grid), side by side as the columns of one batch (one RNEA and one ABA call a stage for
-    all: ~2.5 times cheaper than one by one on the Panda's five). Each run is the one
-    :func:`track` gives alone (up to Pinocchio's batch calls, ~1e-12); ``seconds`` is the
-    batch's wall time."""
+    the runs not yet at their end: ~2-3 times cheaper than one by one on the Panda's five). Each
+    run is the one :func:`track` gives alone; ``seconds`` is the batch's wall time."""
     import pinocchio as pin  # lazy, as in pipeline.dynamics
 
     t0 = time.perf_counter()
@@ -181,28 +180,33 @@ def track_many(arm: Arm, runs, kp, kd, tau_max, *, substeps: int = SUBSTEPS) -> 
     steps = np.array([t.size - 1 for t in grids])
     h = np.array([t[1] - t[0] for t in grids])
     n, C, dof = int(steps.max()), len(runs), arm.dof
-    # the reference part of qddot_cmd = F_k - kp q - kd qdot, each run's held after its end
-    F = np.empty((n, dof, C))
-    for c, R in enumerate(refs):
-        Fc = (R[2] + kp * R[0] + kd * R[1]).T[:-1]
-        F[:, :, c] = np.concatenate([Fc, np.broadcast_to(Fc[-1:], (n - Fc.shape[0], dof))])
-    H = np.where(np.arange(n)[:, None] < steps, h, 0.0)  # (n, C): a finished run stays
-    q = np.empty((n + 1, dof, C))
+    # the state of run c at step k is row c of q[k] (C, dof); the longest runs first, so the
+    # ones still running at step k are the first rows: q[k, :a].T is their (dof, a) batch
+    col = np.argsort(-steps, kind="stable")
+    row = np.empty(C, dtype=int)
+    row[col] = np.arange(C)
+    active = np.sum(steps[col][None, :] > np.arange(n)[:, None], axis=1)
+    hs = h[col]
+    F = np.empty((n, C, dof))  # the reference part of qddot_cmd = F_k - kp q - kd qdot
+    q = np.empty((n + 1, C, dof))
     v = np.empty_like(q)
-    cmd = np.empty((n, dof, C))
-    q[0] = np.stack([R[0][:, 0] for R in refs], axis=1)
-    v[0] = np.stack([R[1][:, 0] for R in refs], axis=1)
+    cmd = np.empty((n, C, dof))
+    for c, R in enumerate(refs):
+        F[: steps[c], row[c]] = (R[2] + kp * R[0] + kd * R[1]).T[:-1]
+        q[0, row[c]], v[0, row[c]] = R[0][:, 0], R[1][:, 0]
     for k in range(n):
-        qk, vk = q[k], v[k]
-        cmd[k] = np.asarray(pin.rneaInParallel(1, arm.pool, qk, vk, F[k] - kp * qk - kd * vk)
-                            ).reshape(dof, C)
-        tau = np.minimum(np.maximum(cmd[k], -lim), lim)
-        q[k + 1], v[k + 1] = hold(arm, qk, vk, tau, H[k], substeps)
+        a = active[k]
+        qk, vk = q[k, :a].T, v[k, :a].T
+        ck = np.asarray(pin.rneaInParallel(1, arm.pool, qk, vk, F[k, :a].T - kp * qk - kd * vk)
+                        ).reshape(dof, a)
+        cmd[k, :a] = ck.T
+        qn, vn = hold(arm, qk, vk, np.minimum(np.maximum(ck, -lim), lim), hs[:a], substeps)
+        q[k + 1, :a], v[k + 1, :a] = qn.T, vn.T
     seconds = time.perf_counter() - t0
     out = []
     for c, (t, R) in enumerate(zip(grids, refs, strict=True)):
         m = steps[c]
-        qc, cc = q[: m + 1, :, c].T, cmd[:m, :, c].T
+        qc, cc = q[: m + 1, row[c]].T, cmd[:m, row[c]].T
         e = R[0] - qc
         T = t[-1] - t[0]
         e2 = e * e
