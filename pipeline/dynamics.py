@@ -16,9 +16,9 @@ discontinuity (an acceleration jump: a C1 via point, toppra's grid points); the 
 (its rate is a Dirac, left out of the rate peak) and :func:`torque_summary` reports the jump.
 Given the trajectory as a function of time too, :func:`torque_summary` refines each joint's torque
 and torque-rate peaks between the samples, as the kinematic peaks are refined
-(:mod:`pipeline.metrics`): golden section on the bracket of the most promising samples of every
-continuous piece, the exact RNEA and dtau/dt evaluated at the refined times (a spike narrower
-than the sample spacing is not missed by more than the bracket's resolution).
+(:mod:`pipeline.metrics`): geometric times towards the start of every continuous piece (where
+the homotopy's narrow peaks are), then golden section on the brackets of the most promising
+samples, the exact RNEA and dtau/dt evaluated at the refined times.
 
 Pinocchio is imported inside the functions: ``python -m pipeline --help`` must not load it.
 """
@@ -187,8 +187,8 @@ def _pieces(t) -> list:
 def _refined_peaks(quantities, profile, t, Y, iters: int) -> np.ndarray:
     """Per quantity and joint ``max |Y_k,i|`` over samples ``t`` (m,) of ``Y`` (K, dof, m), refined
     between the samples: on every continuous piece (:func:`_pieces`), its samples and
-    ``GEOMETRIC * m`` geometric times towards its start (where a term of the homotopy starts and a
-    base far from 1 puts a narrow peak, as in :mod:`pipeline.metrics`), then the golden-section
+    ``GEOMETRIC * m`` geometric times towards its start (where the homotopy's terms start and can
+    peak within a sample spacing, as in :mod:`pipeline.metrics`), then the golden-section
     search of :func:`pipeline.metrics.trajectory_metrics` (its most promising samples, their
     brackets; all quantities and joints in one profile evaluation a step).
     ``quantities(profile(times))`` (K, dof, m') gives the exact values at any sorted times.

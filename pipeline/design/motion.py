@@ -573,8 +573,8 @@ def motion_tracking(m: MotionDesign, robot, arm, references, *, rate: float = RA
     """Track every trajectory of a motion under the robot file's computed-torque controller
     (:func:`pipeline.simulation.track_many`: all side by side, saturated at tau_max) at the
     control ``rate`` (Hz, default 1 kHz), the plant by ``substeps`` RK4 steps a control period;
-    fills ``m.tracking``
-    (method -> Tracking), ``m.tracking_status`` and ``m.tracking_seconds`` (all methods).
+    fills ``m.tracking`` (method -> Tracking), ``m.tracking_status`` and ``m.tracking_seconds``
+    (all methods).
 
     ``references`` maps a method to ``(duration, f)``, ``f(t, order)`` its profiles
     (order + 1, dof, m), the right limit at an acceleration jump.
