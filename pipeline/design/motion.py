@@ -32,7 +32,8 @@ Williams' polynomial per joint at the same t_v, t_s, toppra's kinematic retiming
 retiming the same path under the torque limits too
 (:func:`pipeline.baselines.toppra_torque.retime_torque_path`). With controller gains in the robot
 file (``[control]``) each of them is also tracked by the simulated arm under one computed-torque
-controller (:func:`motion_tracking`, :func:`pipeline.simulation.track`).
+controller at 1 kHz, its torque held over each period, the arm a converged continuous plant
+(:func:`motion_tracking`, :func:`pipeline.simulation.track_many`).
 
 Goals with dynamics (robot file with a dynamic model): ``tau_max = "robot"`` (hard: every joint
 within :data:`~pipeline.design.goals.TAU_MARGIN` of its torque limit) and the motion objectives
@@ -43,7 +44,8 @@ chosen among candidates by :func:`choose_dynamic` -- per joint the designs of
 :data:`CANDIDATE_OBJECTIVES` at the same times, combined by coordinate descent over the joints
 (at most :data:`SWEEPS` sweeps, starting from the kinematic design, so never worse than it),
 ranked by the torque-limit violation first and the dynamic objective second, each combination
-measured by :func:`pipeline.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples.  When no
+measured by :func:`pipeline.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples (the
+chosen motion's reported peaks are then refined between the samples).  When no
 combination meets ``tau_max``, ``t_v`` and ``t_s`` are stretched together by the factor that
 would bring the inertial torque (``tau - g(q)``, ~ 1 / stretch^2 at fixed shapes) within the
 limit left by gravity at every sample, clipped to [:data:`STRETCH`, :data:`STRETCH_TORQUE`], and
@@ -69,7 +71,7 @@ from ..baselines.williams import polynomial_profile, williams_coefficients, will
 from ..dynamics import arm_model, gravity, torque_summary
 from ..errors import DesignError, RobotError, one_line
 from ..paths import joint_inputs, joint_path, via_sides
-from ..simulation import time_grid, track
+from ..simulation import RATE, SUBSTEPS, time_grid, track_many
 from ..solvers import solve_batch
 from .evaluation import evaluate_one
 from .goals import MOTION_OBJECTIVES, TAU_MARGIN, Goals, motion_goal_problems
@@ -531,17 +533,23 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     s, Q, dQ = path if path is not None else joint_path([d.best for d in m.joints], m.t_v, m.t_s,
                                                         time_unit=m.time_unit)
     m.toppra_torque = retime_torque_path(s, Q, dQ, robot.v_max, robot.a_max, arm, robot.tau_max)
-    trajectories = {"homotopy": homotopy_profiles([d.best for d in m.joints], m.t_v, m.t_s,
-                                                  time_unit=m.time_unit),
+    designs = [d.best for d in m.joints]
+    trajectories = {"homotopy": homotopy_profiles(designs, m.t_v, m.t_s, time_unit=m.time_unit),
                     "williams": williams_profiles(waypoints, m.t_v, m.t_s)}
+    # the smooth trajectories at any time, for their torque peaks between the samples
+    profiles = {"homotopy": homotopy_reference(designs, m.t_v, m.t_s, m.time_unit),
+                "williams": williams_reference(waypoints, m.t_v, m.t_s)}
     for name, r in (("toppra", m.toppra), ("toppra_torque", m.toppra_torque)):
         if r is not None and r._motion is not None and r.toppra_duration > 0:
             trajectories[name] = retimed_profiles(r)
     if m.ruckig is not None and m.ruckig.ok:  # C2: no sample twice
         t = np.unique(np.append(np.linspace(0.0, m.ruckig.duration, DYNAMICS_SAMPLES), m.ruckig.via_time))
         trajectories["ruckig"] = (t, m.ruckig.evaluate(t, order=3))
+        profiles["ruckig"] = m.ruckig.evaluate
     m.dynamics = {name: torque_summary(arm, t, P, robot.tau_max, robot.tau_rate_max,
-                                       rate_every=RATE_EVERY if name.startswith("toppra") else 1)
+                                       rate_every=RATE_EVERY if name.startswith("toppra") else 1,
+                                       profile=(lambda tt, f=profiles[name]: f(tt, order=3))
+                                       if name in profiles else None)
                   for name, (t, P) in trajectories.items()}
     m.torque_times = {name: t for name, (t, _) in trajectories.items()}
     m.dynamics_status = "ok"
@@ -560,18 +568,22 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
     return m
 
 
-def motion_tracking(m: MotionDesign, robot, arm, references) -> MotionDesign:
+def motion_tracking(m: MotionDesign, robot, arm, references, *, rate: float = RATE,
+                    substeps: int = SUBSTEPS) -> MotionDesign:
     """Track every trajectory of a motion under the robot file's computed-torque controller
-    (:func:`pipeline.simulation.track`, saturated at tau_max); fills ``m.tracking`` (method ->
-    Tracking), ``m.tracking_status`` and ``m.tracking_seconds`` (all methods).
+    (:func:`pipeline.simulation.track_many`: all side by side, saturated at tau_max) at the
+    control ``rate`` (Hz, default 1 kHz), the plant by ``substeps`` RK4 steps a control period;
+    fills ``m.tracking`` (method -> Tracking), ``m.tracking_status`` and ``m.tracking_seconds``
+    (all methods).
 
     ``references`` maps a method to ``(duration, f)``, ``f(t, order)`` its profiles
     (order + 1, dof, m), the right limit at an acceleration jump.
     """
     t0 = time.perf_counter()
-    for name, (T, f) in references.items():
-        t = time_grid(T)
-        m.tracking[name] = track(arm, t, f(t, order=2), robot.kp, robot.kd, robot.tau_max)
+    grids = [time_grid(T, rate) for T, _ in references.values()]
+    runs = [(t, f(t, order=2)) for t, (_, f) in zip(grids, references.values(), strict=True)]
+    m.tracking = dict(zip(references, track_many(arm, runs, robot.kp, robot.kd, robot.tau_max,
+                                                 substeps=substeps), strict=True))
     m.tracking_status = "ok"
     m.tracking_seconds = time.perf_counter() - t0
     return m
