@@ -74,6 +74,7 @@ __all__ = [
     "predicted_iterations",
     "stop_threshold",
     "pass_tolerance",
+    "metrics_in_seconds",
     "PASS_TOL",
 ]
 
@@ -90,6 +91,18 @@ _TIME_POWER = {name: 1 if name.startswith("t_") else -1 if name.startswith(("v_"
                else -2 if name.startswith(("a_", "da_"))
                else -3 if name.startswith(("j_", "jerk_", "dj_")) else 0
                for name in (*METRICS, *MULTI_METRICS)}
+
+
+def metrics_in_seconds(out: dict, time_unit) -> dict:
+    """Metrics measured in model time (``(N,)`` or ``(N, k)`` arrays) in seconds, in place: times
+    multiplied by the time unit ``u`` (``(N,)``), the ``k``-th derivative divided by ``u**k``
+    (exact for a power of two, so a unit of 1 changes no bit)."""
+    for name, power in _TIME_POWER.items():
+        if power and name in out:
+            v = out[name]
+            u = time_unit.reshape((-1,) + (1,) * (np.ndim(v) - 1))
+            out[name] = v * u if power > 0 else v / u ** -power
+    return out
 
 
 def stop_threshold(tol, q0, via, final, S_v):
@@ -246,12 +259,7 @@ class BatchSolution:
                   samples=samples, refine=refine, targets=targets)
         if "time_unit" not in p:
             return out
-        for name, power in _TIME_POWER.items():
-            if power and name in out:
-                v = out[name]
-                u = p["time_unit"].reshape((-1,) + (1,) * (v.ndim - 1))
-                out[name] = v * u if power > 0 else v / u ** -power
-        return out
+        return metrics_in_seconds(out, p["time_unit"])
 
     def messages(self) -> np.ndarray:
         """One line per case saying why it has no good solution ("" for the others)."""

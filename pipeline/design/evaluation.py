@@ -19,10 +19,10 @@ import math
 import numpy as np
 
 from ..baselines import path_optimal_duration
-from ..domain import INPUTS, in_domain
+from ..domain import INPUTS, in_domain, model_times
 from ..metrics import step_metrics
 from ..paths import case_path
-from ..solvers import solve_batch
+from ..solvers import metrics_in_seconds, solve_batch
 from .goals import OBJECTIVES, Goals
 from .vias import batch_count, row
 
@@ -135,29 +135,42 @@ def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
 
 
 def _compiled(p, goals) -> bool:
-    """Whether the candidates take :func:`_measure_compiled`: one via point (given), no time
-    unit, and no ``ratio`` objective (its optimum needs each candidate's path)."""
-    return (p["via"].ndim == 1 and "time_unit" not in p and "ratio" not in goals.objectives
+    """Whether the candidates take :func:`_measure_compiled`: one via point (given), and no
+    ``ratio`` objective (its optimum needs each candidate's path).  With a time unit too: one
+    code path whatever the unit, so a unit of 1 (or ``2^e`` at times ``2^e t``) gives the
+    search of no unit to the bit on any CPU (numpy's and the kernel's exp and log may differ in
+    the last bit, e.g. on AVX-512 machines)."""
+    return (p["via"].ndim == 1 and "ratio" not in goals.objectives
             and bool(np.isfinite(p["via"]).all()))
 
 
 def _measure_compiled(p, samples, refine, targets):
     """``(ok, metrics of the ok candidates, their S_v)``: the domain test, the closed form and
-    the terms in one compiled pass (:func:`pipeline.kernels.solved_one_via`, bit for bit
-    :func:`pipeline.solvers.solve_batch`'s), then the compiled metrics."""
+    the terms in one compiled pass (:func:`pipeline.kernels.solved_one_via`: the operations of
+    :func:`pipeline.solvers.solve_batch`, equal to a few ulps), then the compiled metrics.  A
+    time unit: the pass at the model times (:func:`pipeline.domain.model_times`), the domain
+    of the times in seconds too (:func:`pipeline.domain.in_domain`), the metrics in seconds
+    (:func:`pipeline.solvers.metrics_in_seconds`), as ``solve_batch`` and its metrics do."""
     from .. import kernels  # numba: kept out of ``python -m pipeline --help``
 
+    if "time_unit" in p:  # one per candidate
+        p = {**p, "time_unit": np.broadcast_to(p["time_unit"], p["q0"].shape)}
+    m = model_times(p)
     # writable C arrays: one compiled signature (a view would compile another, seconds)
-    ok, S_v, *terms = kernels.solved_one_via(*(np.require(p[k], float, "CW") for k in INPUTS))
+    ok, S_v, *terms = kernels.solved_one_via(*(np.require(m[k], float, "CW") for k in INPUTS))
+    if "time_unit" in p:
+        ok &= in_domain(p)
     if not ok.any():
         return ok, {}, S_v[ok]
-    q = p
+    q = m
     if not ok.all():
-        q = {k: p[k][ok] for k in ("q0", "via", "final", "t_v", "t_s")}
+        q = {k: m[k][ok] for k in ("q0", "via", "final", "t_v", "t_s", "time_unit") if k in m}
         terms = [x[ok] for x in terms]
-    m = step_metrics(tuple(terms), q["t_v"], q["t_s"], q["q0"], q["via"], q["final"],
-                     samples=samples, refine=refine, targets=targets)
-    return ok, m, S_v[ok]
+    out = step_metrics(tuple(terms), q["t_v"], q["t_s"], q["q0"], q["via"], q["final"],
+                       samples=samples, refine=refine, targets=targets)
+    if "time_unit" in q:
+        out = metrics_in_seconds(out, q["time_unit"])
+    return ok, out, S_v[ok]
 
 
 def _measure_solved(p, goals, samples, refine, targets, metrics, values) -> np.ndarray:
