@@ -1,6 +1,8 @@
 """Sessions users run.
 
     nox -s tests                  the test suite (pytest + hypothesis; real toppra, Rerun, Chromium)
+    nox -s cpu_targets            the kernel and design tests again under other CPU targets: numba
+                                  for a generic x86-64, numpy without AVX-512, both (CI runs it)
     nox -s lint                   ruff
     nox -s paper                  the main job: the paper study's results, recordings and report
                                   (and the design study against the article's shapes)
@@ -20,6 +22,42 @@ def tests(session):
     """The test suite."""
     session.install("-e", ".[test]")
     session.run("python", "-m", "pytest", *session.posargs, env={"CI": "1"})
+
+
+#: The tests that compare the compiled kernels with numpy, or designs made along both (issue 23).
+CPU_TARGET_TESTS = ("tests/test_kernels.py", "tests/test_metrics.py", "tests/test_design.py",
+                    "tests/test_design_time_unit.py", "tests/test_multi_via_design.py")
+#: numpy's SIMD feature groups of AVX-512 (numpy >= 2.3 names them X86_V4, AVX512_*).
+_AVX512 = ("X86_V4", "AVX512")
+#: The optimizations numpy dispatches to on this CPU.
+_FOUND = ("import numpy._core._multiarray_umath as m; "
+          "print(' '.join(f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)))")
+
+#: What a run's numpy and numba compile for (the log shows the settings took).
+_TARGETS = ("import numba, numpy._core._multiarray_umath as m; "
+            "print('numpy dispatches to', [f for f in m.__cpu_dispatch__ if m.__cpu_features__.get(f)]"
+            ", '- numba compiles for', numba.config.CPU_NAME or 'the host')")
+
+
+@nox.session
+def cpu_targets(session):
+    """:data:`CPU_TARGET_TESTS` (or the tests given) under numba's generic x86-64 target, numpy's
+    dispatch without AVX-512 (as on an AVX2 machine) and both: a difference between CPUs fails
+    here, not on a new machine.  numba's cache keys its machine code by CPU name and features,
+    so the generic build is compiled once beside the host's (never loaded for it)."""
+    session.install("-e", ".[test]")
+    tests = session.posargs or CPU_TARGET_TESTS
+    dispatch = session.run("python", "-c", _FOUND, silent=True).split()
+    off = " ".join(f for f in dispatch if f.startswith(_AVX512))
+    numpy_avx2 = {"NPY_DISABLE_CPU_FEATURES": off} if off else {}
+    if not off:
+        session.log("numpy dispatches no AVX-512 code on this CPU: its runs are the host's")
+    for name, env in (("numba generic", {"NUMBA_CPU_NAME": "generic"}),
+                      ("numpy without AVX-512", numpy_avx2),
+                      ("both", {"NUMBA_CPU_NAME": "generic", **numpy_avx2})):
+        session.log(f"{name}: {env}")
+        session.run("python", "-c", _TARGETS, env=env)
+        session.run("python", "-m", "pytest", "-q", *tests, env={"CI": "1", **env})
 
 
 @nox.session

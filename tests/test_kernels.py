@@ -579,17 +579,31 @@ def edge_cases(draw):
     return case
 
 
-@settings(max_examples=150, deadline=None)
-@given(st.lists(st.one_of(domain_cases(), via_cases(), edge_cases(),
-                          invalid_via_cases().map(lambda x: x[0])), min_size=1, max_size=12))
-def test_the_compiled_closed_form_is_solve_batch_bit_for_bit(cases):
-    """The design search's compiled pass (:func:`pipeline.kernels.solved_one_via`): the same
-    domain test, statuses, S_v and prepared terms as ``in_domain`` + ``solve_batch`` + the
-    metrics' ``prepared``, to the bit, inside the domain, on its edges and outside it."""
-    p = {k: np.array([float(c[k]) for c in cases]) for k in INPUTS}
-    ok, S_v, *terms = kernels.solved_one_via(*(p[k] for k in INPUTS))
+#: How far the compiled closed form may lie from numpy's on any x86-64 CPU.  The two run the
+#: same operations, but the C library's (numba's) and numpy's ``exp``/``log``/``log1p``/``expm1``
+#: may differ in the last bit (numpy dispatches them to AVX-512 SIMD code where the CPU has it):
+#: ``L = ln n`` and ``C`` come out within :data:`LOG_ULPS` ulps (measured: at most 1 and 3 over
+#: 200,000 domain cases, NOTES.md), so ``r = P(t_v)`` within a few ulps; ``S_v = (theta_v - r
+#: S_f) / (1 - r)`` amplifies ``dr`` by ``|S_v - S_f| / |1 - r|``, so ``S_v`` and the terms'
+#: coefficients ``c`` are held to :data:`SV_ULPS` eps of that scale (measured: 1.6).
+LOG_ULPS, SV_ULPS = 8, 8
+
+
+def ulp_distance(got, want) -> np.ndarray:
+    """Ulps between two float64 arrays (NaN from NaN and equal infinities 0 apart)."""
+    got, want = np.asarray(got, float), np.asarray(want, float)
+    same = (got == want) | (np.isnan(got) & np.isnan(want))
+    with np.errstate(invalid="ignore"):
+        d = np.abs(got - want) / np.spacing(np.fmax(np.abs(got), np.abs(want)))
+    return np.where(same, 0.0, d)
+
+
+def assert_solved_like_solve_batch(ok, S_v, terms, p):
+    """``kernels.solved_one_via``'s outputs against ``in_domain`` + ``solve_batch`` +
+    ``kernels.prepared`` of the cases ``p``: the same domain test and statuses, the copies of
+    the inputs bit for bit, the rest to :data:`LOG_ULPS` / :data:`SV_ULPS`."""
     inside = in_domain(p)
-    exact = np.zeros(len(cases), bool)
+    exact = np.zeros(ok.shape, bool)
     if inside.any():
         b = solve_batch({k: v[inside] for k, v in p.items()}, checked=True)
         exact[np.flatnonzero(inside)[b.status == "exact"]] = True
@@ -597,7 +611,28 @@ def test_the_compiled_closed_form_is_solve_batch_bit_for_bit(cases):
         assert np.array_equal(ok, exact)
         if exact.any():
             bb = b.subset((b.status == "exact") & ~np.isnan(b.inputs["via"]))
-            assert np.array_equal(S_v[ok], bb.S_v)
-            for got, want in zip(terms, kernels.prepared(bb.terms()), strict=True):
+            q0, c, T, L, b_, C = kernels.prepared(bb.terms())
+            for got, want in ((terms[0], q0), (terms[2], T), (terms[4], b_)):  # copies
                 assert np.array_equal(got[ok], want, equal_nan=True)
+            for got, want in ((terms[3], L), (terms[5], C)):
+                assert ulp_distance(got[ok], want).max() <= LOG_ULPS
+            r, S_f = bb.r, bb.inputs["final"]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                scale = np.abs(S_v[ok]) + np.nan_to_num(np.abs(S_v[ok] - S_f) * np.abs(r / (1.0 - r)))
+            tol = SV_ULPS * np.finfo(float).eps * scale
+            assert (np.abs(S_v[ok] - bb.S_v) <= tol).all()
+            assert (np.abs(terms[1][ok] - c) <= tol[:, None] + SV_ULPS * np.spacing(np.abs(c))).all()
     assert not ok[~inside].any()
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.one_of(domain_cases(), via_cases(), edge_cases(),
+                          invalid_via_cases().map(lambda x: x[0])), min_size=1, max_size=12))
+def test_the_compiled_closed_form_is_solve_batch_to_a_few_ulps(cases):
+    """The design search's compiled pass (:func:`pipeline.kernels.solved_one_via`): the same
+    domain test and statuses as ``in_domain`` + ``solve_batch``, its S_v and prepared terms to
+    a few ulps of the metrics' ``prepared`` (:data:`LOG_ULPS`, :data:`SV_ULPS`), inside the
+    domain, on its edges and outside it, on any CPU."""
+    p = {k: np.array([float(c[k]) for c in cases]) for k in INPUTS}
+    ok, S_v, *terms = kernels.solved_one_via(*(p[k] for k in INPUTS))
+    assert_solved_like_solve_batch(ok, S_v, terms, p)

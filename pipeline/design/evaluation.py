@@ -122,7 +122,7 @@ def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
         if ok.any():
             for k in _METRICS[:-1]:
                 metrics[k][ok] = m[k]
-            metrics["S_v"][ok] = S_v
+            metrics["S_v"][ok] = S_v.reshape(-1, *metrics["S_v"].shape[1:])
     else:
         ok = _measure_solved(p, goals, samples, refine, targets, metrics, values)
     for k in ("j_peak", "a_peak", "v_peak", "overshoot"):
@@ -135,12 +135,12 @@ def _evaluate(params, goals, samples, refine, margin=0.0, targets=None):
 
 
 def _compiled(p, goals) -> bool:
-    """Whether the candidates take :func:`_measure_compiled`: one via point (given), and no
-    ``ratio`` objective (its optimum needs each candidate's path).  With a time unit too: one
-    code path whatever the unit, so a unit of 1 (or ``2^e`` at times ``2^e t``) gives the
-    search of no unit to the bit on any CPU (numpy's and the kernel's exp and log may differ in
-    the last bit, e.g. on AVX-512 machines)."""
-    return (p["via"].ndim == 1 and "ratio" not in goals.objectives
+    """Whether the candidates take :func:`_measure_compiled`: one via point (given, or a
+    sequence of one: the same search), and no ``ratio`` objective (its optimum needs each
+    candidate's path).  With a time unit too: one code path whatever the unit, so a unit of 1
+    (or ``2^e`` at times ``2^e t``) gives the search of no unit to the bit on any CPU (numpy's
+    and the kernel's exp and log may differ in the last bit, e.g. on AVX-512 machines)."""
+    return (batch_count(p) <= 1 and "ratio" not in goals.objectives
             and bool(np.isfinite(p["via"]).all()))
 
 
@@ -155,7 +155,7 @@ def _measure_compiled(p, samples, refine, targets):
 
     if "time_unit" in p:  # one per candidate
         p = {**p, "time_unit": np.broadcast_to(p["time_unit"], p["q0"].shape)}
-    m = model_times(p)
+    m = model_times({k: v[:, 0] if v.ndim == 2 else v for k, v in p.items()})  # k = 1: (K,)
     # writable C arrays: one compiled signature (a view would compile another, seconds)
     ok, S_v, *terms = kernels.solved_one_via(*(np.require(m[k], float, "CW") for k in INPUTS))
     if "time_unit" in p:
