@@ -846,8 +846,9 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
 
 @_inline
 def _log1mexp(u):
-    """``log(1 - exp(-u))`` as :func:`pipeline.model._log1mexp` computes it (the same C
-    library calls in the same order: the same bits)."""
+    """``log(1 - exp(-u))`` as :func:`pipeline.model._log1mexp` computes it (the same calls in
+    the same order: the same bits where numpy's are the C library's; numpy's AVX-512 code may
+    differ in the last bit)."""
     return math.log(-math.expm1(-u)) if u < _LN2 else math.log1p(-math.exp(-u))
 
 
@@ -877,9 +878,12 @@ def _in_domain(q0, via, final, t_v, t_s, n, a, n_v, a_v):
 
 @_jit
 def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
-    """The closed-form solutions of ``K`` one-via-point cases without a time unit, bit for bit
-    those of :func:`pipeline.solvers.solve_batch` (arrays ``(K,)`` each), and their terms as
-    :func:`prepared` gives them: the design search's candidates in one compiled pass.
+    """The closed-form solutions of ``K`` one-via-point cases without a time unit (arrays
+    ``(K,)`` each; model times), the operations of :func:`pipeline.solvers.solve_batch`, and
+    their terms as :func:`prepared` gives them: the design search's candidates in one compiled
+    pass.  The same domain test and statuses; ``S_v`` and the terms the same bits where numpy's
+    exp and log are the C library's, else within a few ulps (``r``) and the ulps ``S_v``'s
+    condition ``|S_v - S_f| / |1 - r|`` makes of them (tests/test_kernels.py, ``SV_ULPS``).
 
     ``ok[i]``: case ``i`` is in the domain (:func:`pipeline.domain.in_domain`) and its status is
     ``"exact"``: ``r = P(t_v; t_s, n, a)`` (:func:`pipeline.model.unit_step`), ``S_v = (theta_v -

@@ -579,50 +579,65 @@ def edge_cases(draw):
     return case
 
 
-#: How far the compiled closed form may lie from numpy's on any x86-64 CPU.  The two run the
-#: same operations, but the C library's (numba's) and numpy's ``exp``/``log``/``log1p``/``expm1``
-#: may differ in the last bit (numpy dispatches them to AVX-512 SIMD code where the CPU has it):
-#: ``L = ln n`` and ``C`` come out within :data:`LOG_ULPS` ulps (measured: at most 1 and 3 over
-#: 200,000 domain cases, NOTES.md), so ``r = P(t_v)`` within a few ulps; ``S_v = (theta_v - r
-#: S_f) / (1 - r)`` amplifies ``dr`` by ``|S_v - S_f| / |1 - r|``, so ``S_v`` and the terms'
-#: coefficients ``c`` are held to :data:`SV_ULPS` eps of that scale (measured: 1.6).
-LOG_ULPS, SV_ULPS = 8, 8
+#: How far the compiled closed form may lie from numpy's on any x86-64 CPU, in eps of each
+#: value's first-order condition.  The two run the same operations, but the C library's
+#: (numba's) and numpy's ``exp``/``log``/``log1p``/``expm1`` may differ in the last bit (numpy
+#: runs AVX-512 SIMD code where the CPU has it), so: ``L = ln n`` by an ulp; ``C = ln(1 -
+#: exp(-u))``, ``u = (T - b) L``, by ``|C| (1 + u)`` eps (u's ulp, times ``dC/du = 1 / (e^u -
+#: 1)``); ``r = exp(h)`` by ``r |dh|``, ``h`` a sum of three logarithms of magnitude ``H``
+#: (:func:`_condition`); and ``S_v = (theta_v - r S_f) / (1 - r)`` by ``|S_v - S_f| |dr| / |1 -
+#: r|``; the coefficients ``c`` (``S_v - q0``, ``S_f - S_v``) as ``S_v`` plus their own ulps.
+#: Measured over 200,000 domain cases under four CPU settings (README, "Reproducibility"): at
+#: most 1, 1, 1 and 1 of these units; the bound leaves 8.
+COND_EPS = 8
 
 
-def ulp_distance(got, want) -> np.ndarray:
-    """Ulps between two float64 arrays (NaN from NaN and equal infinities 0 apart)."""
+def _condition(S_v, S_f, r, L, T, b, C):
+    """Per case the scales of first-order rounding (module comment above :data:`COND_EPS`):
+    ``(L, C, S_v)``'s, each (N, 2) or (N,).  ``h = A + C_end - B`` with ``A = (1 - t_s / t_v)
+    ln n``, ``B = ln r - A - C_end`` (the via time's ``log1mexp``): ``H = |A| + |C_end| + |B| + 1``."""
+    u = (T - b) * L
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        A = (1.0 - T[:, 1] / T[:, 0]) * L[:, 1]
+        H = np.abs(A) + np.abs(C[:, 1]) + np.abs(np.log(r) - A - C[:, 1]) + 1.0
+        S = np.abs(S_v) + np.nan_to_num(np.abs(S_v - S_f) * np.abs(r / (1.0 - r)) * H)
+    return np.abs(L), np.nan_to_num(np.abs(C) * (1.0 + np.abs(u))), S
+
+
+def condition_units(got, want, scale) -> np.ndarray:
+    """``|got - want|`` in eps of ``scale`` (0 where equal, NaN equal to NaN)."""
     got, want = np.asarray(got, float), np.asarray(want, float)
     same = (got == want) | (np.isnan(got) & np.isnan(want))
-    with np.errstate(invalid="ignore"):
-        d = np.abs(got - want) / np.spacing(np.fmax(np.abs(got), np.abs(want)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.abs(got - want) / (np.finfo(float).eps * scale)
     return np.where(same, 0.0, d)
 
 
-def assert_solved_like_solve_batch(ok, S_v, terms, p):
+def closed_form_differences(ok, S_v, terms, p) -> dict:
     """``kernels.solved_one_via``'s outputs against ``in_domain`` + ``solve_batch`` +
-    ``kernels.prepared`` of the cases ``p``: the same domain test and statuses, the copies of
-    the inputs bit for bit, the rest to :data:`LOG_ULPS` / :data:`SV_ULPS`."""
+    ``kernels.prepared`` of the cases ``p``: the domain test and statuses asserted equal, the
+    copies of the inputs (``q0``, ``T``, ``b``) bit for bit; returns the largest differences of
+    ``L``, ``C``, ``S_v`` and ``c`` in :func:`condition_units` (empty where nothing is ok)."""
     inside = in_domain(p)
     exact = np.zeros(ok.shape, bool)
-    if inside.any():
-        b = solve_batch({k: v[inside] for k, v in p.items()}, checked=True)
-        exact[np.flatnonzero(inside)[b.status == "exact"]] = True
-        exact &= ~np.isnan(p["via"])  # point to point there: not a one-via case, never ok
-        assert np.array_equal(ok, exact)
-        if exact.any():
-            bb = b.subset((b.status == "exact") & ~np.isnan(b.inputs["via"]))
-            q0, c, T, L, b_, C = kernels.prepared(bb.terms())
-            for got, want in ((terms[0], q0), (terms[2], T), (terms[4], b_)):  # copies
-                assert np.array_equal(got[ok], want, equal_nan=True)
-            for got, want in ((terms[3], L), (terms[5], C)):
-                assert ulp_distance(got[ok], want).max() <= LOG_ULPS
-            r, S_f = bb.r, bb.inputs["final"]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                scale = np.abs(S_v[ok]) + np.nan_to_num(np.abs(S_v[ok] - S_f) * np.abs(r / (1.0 - r)))
-            tol = SV_ULPS * np.finfo(float).eps * scale
-            assert (np.abs(S_v[ok] - bb.S_v) <= tol).all()
-            assert (np.abs(terms[1][ok] - c) <= tol[:, None] + SV_ULPS * np.spacing(np.abs(c))).all()
     assert not ok[~inside].any()
+    if not inside.any():
+        return {}
+    b = solve_batch({k: v[inside] for k, v in p.items()}, checked=True)
+    exact[np.flatnonzero(inside)[b.status == "exact"]] = True
+    exact &= ~np.isnan(p["via"])  # point to point there: not a one-via case, never ok
+    assert np.array_equal(ok, exact)
+    if not exact.any():
+        return {}
+    bb = b.subset((b.status == "exact") & ~np.isnan(b.inputs["via"]))
+    q0, c, T, L, b_, C = kernels.prepared(bb.terms())
+    for got, want in ((terms[0], q0), (terms[2], T), (terms[4], b_)):  # copies
+        assert np.array_equal(got[ok], want, equal_nan=True)
+    dL, dC, dS = _condition(bb.S_v, bb.inputs["final"], bb.r, L, T, b_, C)
+    return {"L": condition_units(terms[3][ok], L, dL).max(),
+            "C": condition_units(terms[5][ok], C, dC).max(),
+            "S_v": condition_units(S_v[ok], bb.S_v, dS).max(),
+            "c": condition_units(terms[1][ok], c, dS[:, None] + np.abs(c)).max()}
 
 
 @settings(max_examples=150, deadline=None)
@@ -630,9 +645,10 @@ def assert_solved_like_solve_batch(ok, S_v, terms, p):
                           invalid_via_cases().map(lambda x: x[0])), min_size=1, max_size=12))
 def test_the_compiled_closed_form_is_solve_batch_to_a_few_ulps(cases):
     """The design search's compiled pass (:func:`pipeline.kernels.solved_one_via`): the same
-    domain test and statuses as ``in_domain`` + ``solve_batch``, its S_v and prepared terms to
-    a few ulps of the metrics' ``prepared`` (:data:`LOG_ULPS`, :data:`SV_ULPS`), inside the
+    domain test and statuses as ``in_domain`` + ``solve_batch``, its S_v and prepared terms
+    those of the metrics' ``prepared`` to :data:`COND_EPS` eps of their condition, inside the
     domain, on its edges and outside it, on any CPU."""
     p = {k: np.array([float(c[k]) for c in cases]) for k in INPUTS}
     ok, S_v, *terms = kernels.solved_one_via(*(p[k] for k in INPUTS))
-    assert_solved_like_solve_batch(ok, S_v, terms, p)
+    worst = closed_form_differences(ok, S_v, terms, p)
+    assert all(d <= COND_EPS for d in worst.values()), worst

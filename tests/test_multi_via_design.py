@@ -72,6 +72,8 @@ def test_one_via_point_designs_match_main_s_and_sequences_of_one_bit_for_bit(pro
     pinned, G = evaluate_one({**problem, **shapes}, goals)
     assert d.status == "optimal" and violation(G[None, :])[0] == 0
     assert d.values[goals.minimize] == pytest.approx(pinned[goals.minimize], rel=1e-9)
+    # a sequence of one takes the one-via compiled pass (design.evaluation._compiled): the same
+    # code, so the same search to the bit on any CPU
     seq = design({**problem, "via": [problem["via"]], "t_v": [problem["t_v"]]}, goals,
                  generations=30)
     assert seq.best == d.best and seq.values.keys() == d.values.keys()
