@@ -587,8 +587,8 @@ def edge_cases(draw):
 #: 1)``); ``r = exp(h)`` by ``r |dh|``, ``h`` a sum of three logarithms of magnitude ``H``
 #: (:func:`_condition`); and ``S_v = (theta_v - r S_f) / (1 - r)`` by ``|S_v - S_f| |dr| / |1 -
 #: r|``; the coefficients ``c`` (``S_v - q0``, ``S_f - S_v``) as ``S_v`` plus their own ulps.
-#: Measured over 200,000 domain cases under four CPU settings (README, "Reproducibility"): at
-#: most 1, 1, 1 and 1 of these units; the bound leaves 8.
+#: Measured over 200,000 domain cases (benchmarks/cpu_ulps.py) with numpy's AVX-512 code: at
+#: most 0.99 (L), 1.10 (C), 2.07 (S_v) and 1.96 (c) of these units, 0 without it; bound 8.
 COND_EPS = 8
 
 
