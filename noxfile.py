@@ -47,14 +47,16 @@ def cpu_targets(session):
     so the generic build is compiled once beside the host's (never loaded for it)."""
     session.install("-e", ".[test]")
     tests = session.posargs or CPU_TARGET_TESTS
-    dispatch = session.run("python", "-c", _FOUND, silent=True).split()
+    dispatch = session.run("python", "-c", _FOUND, silent=True,
+                           env={"NPY_DISABLE_CPU_FEATURES": None}).split()  # None: unset
     off = " ".join(f for f in dispatch if f.startswith(_AVX512))
-    numpy_avx2 = {"NPY_DISABLE_CPU_FEATURES": off} if off else {}
     if not off:
         session.log("numpy dispatches no AVX-512 code on this CPU: its runs are the host's")
-    for name, env in (("numba generic", {"NUMBA_CPU_NAME": "generic"}),
-                      ("numpy without AVX-512", numpy_avx2),
-                      ("both", {"NUMBA_CPU_NAME": "generic", **numpy_avx2})):
+    generic, host = {"NUMBA_CPU_NAME": "generic"}, {"NUMBA_CPU_NAME": None}
+    numpy_avx2 = {"NPY_DISABLE_CPU_FEATURES": off or None}
+    for name, env in (("numba generic", {**generic, "NPY_DISABLE_CPU_FEATURES": None}),
+                      ("numpy without AVX-512", {**host, **numpy_avx2}),
+                      ("both", {**generic, **numpy_avx2})):
         session.log(f"{name}: {env}")
         session.run("python", "-c", _TARGETS, env=env)
         session.run("python", "-m", "pytest", "-q", *tests, env={"CI": "1", **env})
