@@ -207,9 +207,10 @@ def test_a_motion_at_times_s_t_is_the_unit_motion_scaled_bit_for_bit_for_powers_
         assert_identical(fast.subset(ok).metrics(), rescaled(unit.subset(ok).metrics(), s[ok]))
     for i in np.flatnonzero(ok)[:3]:  # what the path baselines see: the same path q(s), dq/ds
         for a, b in zip(case_path(fast, i), case_path(unit, i), strict=True):
-            # dq/ds = t_s dq/dt: (x / 2**j) * 2**j is x exactly, except where x / 2**j is
-            # subnormal (|j| <= 12): there it may lose its last bits, below 2**-1061
-            normal = np.abs(b) >= np.finfo(float).tiny * 2.0 ** 13
+            # dq/ds = t_s dq/dt: (x / 2**j) * 2**j is x exactly, except where dq/dt = dq/ds /
+            # t_s, divided by 2**j (|j| <= 12), is subnormal: there it may lose its last bits,
+            # below 2**-1061 t_s
+            normal = np.abs(b) >= np.finfo(float).tiny * 2.0 ** 13 * max(1.0, p["t_s"][i])
             assert_identical(a[normal], b[normal])
             assert np.all(np.abs(a[~normal] - b[~normal]) <= np.finfo(float).tiny)
 
