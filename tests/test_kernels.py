@@ -579,25 +579,76 @@ def edge_cases(draw):
     return case
 
 
+#: How far the compiled closed form may lie from numpy's on any x86-64 CPU, in eps of each
+#: value's first-order condition.  The two run the same operations, but the C library's
+#: (numba's) and numpy's ``exp``/``log``/``log1p``/``expm1`` may differ in the last bit (numpy
+#: runs AVX-512 SIMD code where the CPU has it), so: ``L = ln n`` by an ulp; ``C = ln(1 -
+#: exp(-u))``, ``u = (T - b) L``, by ``|C| (1 + u)`` eps (u's ulp, times ``dC/du = 1 / (e^u -
+#: 1)``); ``r = exp(h)`` by ``r |dh|``, ``h`` a sum of three logarithms of magnitude ``H``
+#: (:func:`_condition`); and ``S_v = (theta_v - r S_f) / (1 - r)`` by ``|S_v - S_f| |dr| / |1 -
+#: r|``; the coefficients ``c`` (``S_v - q0``, ``S_f - S_v``) as ``S_v`` plus their own ulps.
+#: Measured over 200,000 domain cases (benchmarks/cpu_ulps.py) with numpy's AVX-512 code: at
+#: most 0.99 (L), 1.10 (C), 2.07 (S_v) and 1.96 (c) of these units, 0 without it; bound 8.
+COND_EPS = 8
+
+
+def _condition(S_v, S_f, r, L, T, b, C):
+    """Per case the scales of first-order rounding (module comment above :data:`COND_EPS`):
+    ``(L, C, S_v)``'s, each (N, 2) or (N,).  ``h = A + C_end - B`` with ``A = (1 - t_s / t_v)
+    ln n``, ``B = ln r - A - C_end`` (the via time's ``log1mexp``): ``H = |A| + |C_end| + |B| + 1``."""
+    u = (T - b) * L
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        A = (1.0 - T[:, 1] / T[:, 0]) * L[:, 1]
+        H = np.abs(A) + np.abs(C[:, 1]) + np.abs(np.log(r) - A - C[:, 1]) + 1.0
+        S = np.abs(S_v) + np.nan_to_num(np.abs(S_v - S_f) * np.abs(r / (1.0 - r)) * H)
+    return np.abs(L), np.nan_to_num(np.abs(C) * (1.0 + np.abs(u))), S
+
+
+def condition_units(got, want, scale) -> np.ndarray:
+    """``|got - want|`` in eps of ``scale`` (0 where equal, NaN equal to NaN)."""
+    got, want = np.asarray(got, float), np.asarray(want, float)
+    same = (got == want) | (np.isnan(got) & np.isnan(want))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d = np.abs(got - want) / (np.finfo(float).eps * scale)
+    return np.where(same, 0.0, d)
+
+
+def closed_form_differences(ok, S_v, terms, p) -> dict:
+    """``kernels.solved_one_via``'s outputs against ``in_domain`` + ``solve_batch`` +
+    ``kernels.prepared`` of the cases ``p``: the domain test and statuses asserted equal, the
+    copies of the inputs (``q0``, ``T``, ``b``) bit for bit; returns the largest differences of
+    ``L``, ``C``, ``S_v`` and ``c`` in :func:`condition_units` (empty where nothing is ok)."""
+    inside = in_domain(p)
+    exact = np.zeros(ok.shape, bool)
+    assert not ok[~inside].any()
+    if not inside.any():
+        return {}
+    b = solve_batch({k: v[inside] for k, v in p.items()}, checked=True)
+    exact[np.flatnonzero(inside)[b.status == "exact"]] = True
+    exact &= ~np.isnan(p["via"])  # point to point there: not a one-via case, never ok
+    assert np.array_equal(ok, exact)
+    if not exact.any():
+        return {}
+    bb = b.subset((b.status == "exact") & ~np.isnan(b.inputs["via"]))
+    q0, c, T, L, b_, C = kernels.prepared(bb.terms())
+    for got, want in ((terms[0], q0), (terms[2], T), (terms[4], b_)):  # copies
+        assert np.array_equal(got[ok], want, equal_nan=True)
+    dL, dC, dS = _condition(bb.S_v, bb.inputs["final"], bb.r, L, T, b_, C)
+    return {"L": condition_units(terms[3][ok], L, dL).max(),
+            "C": condition_units(terms[5][ok], C, dC).max(),
+            "S_v": condition_units(S_v[ok], bb.S_v, dS).max(),
+            "c": condition_units(terms[1][ok], c, dS[:, None] + np.abs(c)).max()}
+
+
 @settings(max_examples=150, deadline=None)
 @given(st.lists(st.one_of(domain_cases(), via_cases(), edge_cases(),
                           invalid_via_cases().map(lambda x: x[0])), min_size=1, max_size=12))
-def test_the_compiled_closed_form_is_solve_batch_bit_for_bit(cases):
+def test_the_compiled_closed_form_is_solve_batch_to_a_few_ulps(cases):
     """The design search's compiled pass (:func:`pipeline.kernels.solved_one_via`): the same
-    domain test, statuses, S_v and prepared terms as ``in_domain`` + ``solve_batch`` + the
-    metrics' ``prepared``, to the bit, inside the domain, on its edges and outside it."""
+    domain test and statuses as ``in_domain`` + ``solve_batch``, its S_v and prepared terms
+    those of the metrics' ``prepared`` to :data:`COND_EPS` eps of their condition, inside the
+    domain, on its edges and outside it, on any CPU."""
     p = {k: np.array([float(c[k]) for c in cases]) for k in INPUTS}
     ok, S_v, *terms = kernels.solved_one_via(*(p[k] for k in INPUTS))
-    inside = in_domain(p)
-    exact = np.zeros(len(cases), bool)
-    if inside.any():
-        b = solve_batch({k: v[inside] for k, v in p.items()}, checked=True)
-        exact[np.flatnonzero(inside)[b.status == "exact"]] = True
-        exact &= ~np.isnan(p["via"])  # point to point there: not a one-via case, never ok
-        assert np.array_equal(ok, exact)
-        if exact.any():
-            bb = b.subset((b.status == "exact") & ~np.isnan(b.inputs["via"]))
-            assert np.array_equal(S_v[ok], bb.S_v)
-            for got, want in zip(terms, kernels.prepared(bb.terms()), strict=True):
-                assert np.array_equal(got[ok], want, equal_nan=True)
-    assert not ok[~inside].any()
+    worst = closed_form_differences(ok, S_v, terms, p)
+    assert all(d <= COND_EPS for d in worst.values()), worst
