@@ -30,6 +30,7 @@ from .recording import CaseBlock, case_list, recordable_cases, write_chunk_recor
 from .recording.signals import joint_series_text, joint_signals
 from .solvers import solve_batch
 from .study import KINDS
+from .study.schema import INVALID
 from .study.vias import via_arrays, via_count
 
 __all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns",
@@ -179,8 +180,13 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     """
     _check_kind(kind)
     _fault_injection(cases["case_id"])
-    rows, recs = _solve(cases, baselines, kind, record=recording is not None)
-    rows = conform(rows, cases.columns, baselines, kind)
+    columns = [c for c in cases.columns if c != INVALID]
+    skipped = cases[INVALID].ne("").to_numpy() if INVALID in cases else np.zeros(len(cases), bool)
+    rows, recs = (_solve(cases[~skipped][columns], baselines, kind, record=recording is not None)
+                  if not skipped.all() else (cases.iloc[:0][columns], []))
+    if skipped.any():
+        rows = _with_invalid(cases, skipped, rows, columns)
+    rows = conform(rows, columns, baselines, kind)
     if recording is not None:
         path, recording_id = recording
         recs, checked = _recordable(rows, recs)
@@ -471,6 +477,22 @@ def _one_per_side(t: np.ndarray, Y: np.ndarray, t_v: np.ndarray, right: np.ndarr
     t, Y = t[keep], Y[:, keep]
     at = np.searchsorted(t, t_v, side="right")
     return np.insert(t, at, t_v), np.insert(Y, at, right, axis=1)
+
+
+def _with_invalid(cases: pd.DataFrame, skipped: np.ndarray, rows: pd.DataFrame,
+                  columns: list) -> pd.DataFrame:
+    """The solved rows and, in case order, a row per case outside the domain (``[grid]
+    invalid = "skip"``): status ``invalid``, the message, its inputs as given (a rule that
+    could not be met NaN) and every result empty (:func:`conform` fills NaN and "")."""
+    bad = cases[skipped][columns].reset_index(drop=True)
+    bad["status"], bad["message"] = "invalid", cases[INVALID][skipped].to_numpy(object)
+    if "problem_id" in rows:  # a design or robot study: its rows are a problem's designs
+        bad["problem_id"] = bad["case_id"]
+    order = {cid: k for k, cid in enumerate(cases["case_id"])}
+    out = pd.concat([bad, rows], ignore_index=True) if len(rows) else bad
+    key = "problem_id" if "problem_id" in out else "case_id"
+    out = out.sort_values(key, key=lambda s: s.map(order), kind="stable")
+    return out.reset_index(drop=True)
 
 
 def _error_rows(group, message):

@@ -39,7 +39,7 @@ def _run(args) -> int:
     from .study import load_study
 
     try:
-        study = load_study(args.study)
+        study = load_study(args.study, invalid=args.invalid)
         if args.dry_run:
             print(study.describe(k=args.show))
             return 0
@@ -222,6 +222,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace a previous run in the output dir")
     p.add_argument("--dry-run", action="store_true", help="print the grid size and first cases")
     p.add_argument("--show", type=_positive, default=5, help="cases shown by --dry-run (default 5)")
+    p.add_argument("--invalid", choices=["refuse", "skip"],
+                   help="cases outside the model's domain: refuse the whole study (the default, "
+                   "and the message says the valid range of each swept input at the first such "
+                   "case) or skip them (rows with status 'invalid' and the reason; the rest "
+                   "run). Overrides the study's [grid] invalid")
     p.set_defaults(func=_run)
 
     p = sub.add_parser("report", help="build reports/<name>/index.html and report.md",

@@ -277,8 +277,9 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     manifest = {
         "study": study.name, "kind": study.kind, "description": study.description,
         "study_file": str(study.source_path) if study.source_path else None,
+        "study_path": str(study.source_path.resolve()) if study.source_path else None,
         "study_sha256": _study_hash(study), "study_identity": identity,
-        "study_text": study.source_text,
+        "study_text": study.source_text, "grid_invalid": study.invalid,
         "versions": dict(_versions()), "git_commit": _git_commit(),
         **history, "finished": None, "status": "running", "pid": os.getpid(),
         "backend": backend, "workers": workers, "scheduler": scheduler, "recordings": recordings,

@@ -112,9 +112,30 @@ class Run:
 
 
 def _run_hint(path: Path, manifest: dict | None) -> str:
-    name = (manifest or {}).get("study") or path.name
-    study_file = (manifest or {}).get("study_file") or f"studies/{name}.toml"
-    return f"run `python -m pipeline run {study_file}` first"
+    """What to run first: the study file the manifest names (as given, else its absolute
+    path where that is the one found from here); without a manifest, a study file here or in
+    studies/ whose ``name`` is the run's, else a placeholder (never a guessed path)."""
+    m = manifest or {}
+    name = m.get("study") or path.name
+    given, absolute = m.get("study_file"), m.get("study_path")
+    study_file = (given if given and (Path(given).is_file() or not absolute
+                                      or not Path(absolute).is_file()) else absolute)
+    study_file = study_file or _study_named(str(name))
+    if study_file is None:
+        return (f"run `python -m pipeline run STUDY.toml` first, with the study file whose "
+                f"name is {name!r}")
+    return f"run `python -m pipeline run {shlex.quote(str(study_file))}` first"
+
+
+def _study_named(name: str) -> str | None:
+    """A study file in the working directory or studies/ whose ``name`` is ``name``."""
+    for f in [*sorted(Path().glob("*.toml")), *sorted(Path("studies").glob("*.toml"))]:
+        try:
+            if tomllib.loads(f.read_text(encoding="utf-8")).get("name") == name:
+                return str(f)
+        except (OSError, ValueError):  # unreadable or not TOML (TOMLDecodeError, UnicodeError)
+            continue
+    return None
 
 
 def load_run(run_dir) -> Run:
@@ -180,7 +201,7 @@ def _parse_study(manifest: dict):
         return None
     try:
         return parse_study(tomllib.loads(text), manifest.get("study_file") or "study.toml",
-                           text=text)
+                           text=text, invalid=manifest.get("grid_invalid"))
     except Exception:  # an old or edited study format: the report goes on without axes
         return None
 

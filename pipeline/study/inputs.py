@@ -27,7 +27,7 @@ from ..domain import (
 )
 from .axes import _broadcast, _first_repeat, _held, _length, _lengths, _repeated
 from .messages import _SAFE, _join, _q, _show, _table, _tname
-from .schema import INPUT_KEYS, REQUIRED, RULE_ORDER, TIME_UNIT
+from .schema import INPUT_KEYS, INVALID, REQUIRED, RULE_ORDER, TIME_UNIT
 from .values import _label, _scalar, _values
 
 # rule -> (resolved keys, duration key, shape function, inputs named in messages)
@@ -244,11 +244,15 @@ def _in_margin(vals: dict, resolved: list, scale: float = 1.0) -> dict:
     return out
 
 
-def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_table=None) -> dict:
+def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_table=None,
+                 invalid="refuse") -> dict:
     """Resolve and check every combination of the input axes, vectorized: the columns.
 
     ``via_table(num, held, const, shape)`` gives the columns of ``k`` via points
-    (:func:`pipeline.study.vias._via_table`) and their rule names.
+    (:func:`pipeline.study.vias._via_table`) and their rule names.  ``invalid = "skip"``
+    (``[grid] invalid``): a combination outside the domain is not a problem of the study but a
+    case of its own, its message in the column :data:`~.schema.INVALID` (unless every
+    combination is outside: then the study is refused as with ``"refuse"``).
 
     Input combination ``i`` is cases ``i * n_ot + 1 ... (i + 1) * n_ot`` (1-based).  The rules
     and the domain (:func:`pipeline.domain.in_domain`) are applied to whole columns; only the
@@ -267,7 +271,12 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
         num[k][:], code[k][:] = placeholders[k], _NUM
     rules, attention = _resolve_columns(num, code)
     attention |= ~_in_domain(num)
-    if attention.any():
+    skipped = None
+    if attention.any() and invalid == "skip":
+        skipped = _skipped(attention, const, held, shape, origin, placeholders)
+        if skipped[0].all():  # nothing left to run: refused as a whole
+            skipped = None
+    if attention.any() and skipped is None:
         _report(attention, const, held, shape, origin, n_ot, size, probs, placeholders)
     for k in stand_in:
         num[k][:] = np.nan
@@ -282,6 +291,8 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
         return {}
     out = dict(num)
     out.setdefault(TIME_UNIT, np.ones(n_in))
+    if skipped is not None and skipped[0].any():
+        out[INVALID] = skipped[1]
     out.update({f"{k}_rule": (rules[k], _RULE_COLUMN) for k in RULE_ORDER})
     out.update(vias)
     for k, per in via_rules.items():  # k via points: the rule of every term, joined by ","
@@ -415,8 +426,107 @@ def _report(attention, const, held, shape, origin, n_ot, size, probs, placeholde
         else:
             where = (f"case {i * n_ot + 1} of {size}" if count * n_ot == 1 else
                      f"{count * n_ot} of {size} cases; first: case {i * n_ot + 1}")
-        probs.append((p, f"{msg} ({where})"))
+        bounds = swept_bounds(_raw_at(i, const, held, shape), held, origin, placeholders)
+        probs.append((p, f"{msg} ({where}){bounds}"))
     if len(marked) > len(worded):
         probs.append(("inputs", f"{len(marked) * n_ot} of {size} cases are outside the domain or "
                                 f"break a rule; the lines above word the first "
                                 f"{len(worded) * n_ot} of them"))
+
+
+def _raw_at(i: int, const: dict, held: dict, shape) -> dict:
+    """The given values (rules unresolved) of input combination ``i``."""
+    raw = dict(const)
+    index = np.unravel_index(i, shape) if shape else ()
+    for k, (j, values) in held.items():
+        v = values[index[j]]
+        raw[k] = v.item() if isinstance(v, np.generic) else v
+    return raw
+
+
+def _skipped(attention, const, held, shape, origin, placeholders) -> tuple[np.ndarray, tuple]:
+    """The combinations outside the domain (``[grid] invalid = "skip"``) and every
+    combination's message as ``(codes, values)`` ("" inside): ``<key path>: <problem>`` per
+    problem (:func:`_resolve`), ``; ``-joined.  Beyond :data:`_WORDED` marked combinations the
+    rest are not worded one by one: outside the domain, say so (those the vectorized check
+    only suspected are taken as outside too, and the message says that)."""
+    marked = np.flatnonzero(attention)
+    bad = np.zeros(len(attention), bool)
+    codes = np.zeros(len(attention), np.int32)
+    texts = {"": 0}
+    for i in marked[:_WORDED].tolist():
+        _, _, issues = _resolve(_raw_at(i, const, held, shape), placeholders)
+        if issues:
+            msg = "; ".join(f"{origin.get(k, f'inputs.{k}')}: {m}" for k, m in issues)
+            bad[i], codes[i] = True, texts.setdefault(msg, len(texts))
+    rest = marked[_WORDED:]
+    if rest.size:
+        msg = (f"outside the domain or breaking a rule (not worded: more than {_WORDED} cases "
+               "are; run a narrower grid to see why)")
+        bad[rest], codes[rest] = True, texts.setdefault(msg, len(texts))
+    return bad, (codes, np.array(list(texts), dtype=object))
+
+
+#: Bisection steps along a swept input (enough to halve any float64 interval to one ulp).
+_BISECTIONS = 80
+
+
+def swept_bounds(raw: dict, held: dict, origin: dict, placeholders=None) -> str:
+    """Where the swept inputs must lie at a case outside the domain, the other inputs held:
+    ``; at this case n must be <= 15.0822 (bisected along inputs.n)``, or "".
+
+    For each input swept by an axis of its own (a list or range of numbers), the nearest value
+    of that axis that makes the case valid (:func:`_resolve` finds no problem) and the case's
+    own value bracket the boundary; a bisection finds it (a rule's value as a function of the
+    input has no closed-form inverse in general).  The bound is printed with the fewest digits
+    (6 to 17) that still give a valid case.  None when no value of the axis makes it valid."""
+    per_axis: dict[int, list] = {}
+    for k, (j, _) in held.items():
+        per_axis.setdefault(j, []).append(k)
+    found = []
+    for key, (j, values) in held.items():
+        x = raw.get(key)
+        if (key not in INPUTS and key != TIME_UNIT) or len(per_axis[j]) > 1 \
+                or not _number(x) or not math.isfinite(x):
+            continue
+
+        def valid(v, key=key):
+            return not _resolve({**raw, key: v}, placeholders)[2]
+
+        good = [float(v) for v in np.asarray(values, dtype=object).tolist()
+                if _number(v) and math.isfinite(v) and v != x and valid(float(v))]
+        if not good:
+            continue
+        inside = min(good, key=lambda v: abs(v - x))
+        outside = float(x)
+        for _ in range(_BISECTIONS):
+            mid = 0.5 * (inside + outside)
+            if mid in (inside, outside):
+                break
+            inside, outside = (mid, outside) if valid(mid) else (inside, mid)
+        shown = _shown(inside, outside, valid)
+        found.append((key, "<=" if outside > inside else ">=", shown))
+    if not found:
+        return ""
+    along = ", ".join(origin.get(k, f"inputs.{k}") for k, _, _ in found)
+    held_ = ", the other inputs held," if len(found) > 1 else ""
+    (key, op, shown), *more = found
+    return (f"; at this case{held_} {key} must be {op} {shown}"
+            + "".join(f" or {k} {o} {v}" for k, o, v in more) + f" (bisected along {along})")
+
+
+def _shown(inside: float, outside: float, valid) -> str:
+    """``inside`` (valid, next to the boundary towards ``outside``) with the fewest significant
+    digits, 6 or more, rounded away from the boundary, that still make the case valid."""
+    for digits in (6, 8, 10, 12):
+        v = float(f"{inside:.{digits}g}")
+        if (v - inside) * (outside - inside) > 0 or not valid(v):  # rounded towards the boundary
+            step = 10.0 ** (math.floor(math.log10(abs(v))) - digits + 1) if v else 0.0
+            v = float(f"{v - math.copysign(step, outside - inside):.{digits}g}")
+        if valid(v) and (v - outside) * (inside - outside) > 0:
+            return f"{v:.{digits}g}"
+    return repr(inside)
+
+
+def _number(v) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)

@@ -21,7 +21,7 @@ from .messages import _table, _tname
 from .names import name_problem
 from .options import _options, _other_table
 from .report import _check_report_cases, _report_table
-from .schema import INPUT_KEYS, MAX_CASES, TOP_KEYS
+from .schema import GRID_DEFAULTS, GRID_KEYS, INPUT_KEYS, INVALID_CHOICES, MAX_CASES, TOP_KEYS
 from .series import series_plan
 from .study import Study
 from .values import _scalar, _values
@@ -29,8 +29,9 @@ from .vias import _check_zipped, _via_points, _via_table, component
 
 __all__ = ["load_study", "parse_study"]
 
-def load_study(path) -> Study:
-    """Read, validate and expand a study file.
+def load_study(path, invalid: str | None = None) -> Study:
+    """Read, validate and expand a study file (``invalid``: overrides ``[grid] invalid``,
+    :func:`parse_study`).
 
     Raises
     ------
@@ -51,10 +52,11 @@ def load_study(path) -> Study:
     except tomllib.TOMLDecodeError as err:
         msg = (str(err).splitlines() or ["invalid TOML"])[0]
         raise StudyError([f"{src}: syntax: {msg}"]) from None
-    return parse_study(data, src, text=text, path=path)
+    return parse_study(data, src, text=text, path=path, invalid=invalid)
 
 
-def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -> Study:
+def parse_study(data: dict, source="study.toml", *, text: str = "", path=None,
+                invalid: str | None = None) -> Study:
     """Validate a parsed study (a dict as from :mod:`tomllib`) and expand its grid.
 
     Parameters
@@ -64,6 +66,9 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         Named (by its base name) at the start of every problem line.
     text, path :
         Kept as ``source_text`` and ``source_path``.
+    invalid : {"refuse", "skip"} or None
+        What a case outside the domain does (:data:`~.schema.GRID_KEYS`); None: the file's
+        ``[grid] invalid`` (default ``"refuse"``).
 
     Raises
     ------
@@ -78,6 +83,10 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         return StudyError([f"{src}: {p}: {m}" for p, m in probs])
 
     spec = _structure(data, probs, Path(path).parent if path is not None else None)
+    if invalid is not None:
+        if invalid not in INVALID_CHOICES:
+            raise ValueError(f"invalid = {invalid!r}: one of {', '.join(INVALID_CHOICES)}")
+        spec["invalid"] = invalid
     if probs:
         raise fail()
     in_const, in_axes = _split(spec["inputs"], lambda k: spec["origin"].get(k, f"inputs.{k}"))
@@ -99,7 +108,7 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
     # with [via_points] the one-via inputs are unused: no stand-in via point for them
     one_via = {k: v for k, v in holders.items() if k != "via" or vias is None}
     in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs, one_via,
-                           via_table)
+                           via_table, spec["invalid"])
     ot_data = _other_table(ot_const, ot_axes, spec["samples"], size // n_ot, size, probs,
                            design=spec["design"] is not None, robot=spec["robot"])
     if probs:
@@ -111,7 +120,7 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None) -
         solver=spec["solver"], samples=spec["samples"], baselines=spec["baselines"],
         limits_first=spec["limits_first"], limits=spec["limits"],
         design=spec["design"], robot=spec["robot"], report=spec["report"],
-        _series=series_plan(in_data, ot_data), _inputs=in_data, _others=ot_data,
+        invalid=spec["invalid"], _series=series_plan(in_data, ot_data), _inputs=in_data, _others=ot_data,
     )
     _check_report_cases(study, probs)
     if probs:
@@ -153,6 +162,7 @@ def _structure(data, probs, base_dir=None) -> dict:
                 probs.append(("via_points", f"several via points with [{table}] are not supported "
                                             "yet: give one via point in [inputs]"))
     spec.update(_options(top, probs))
+    spec["invalid"] = _grid_table(top, probs)
     spec["report"] = _report_table(top, probs)
     spec["robot"] = _robot_spec(top, origin, spec["design"], probs, base_dir)
     _check_kind(spec, probs)
@@ -171,3 +181,13 @@ def _structure(data, probs, base_dir=None) -> dict:
                                     + ", ".join(dict.fromkeys(p.split(".")[-1] for p, _ in missing))
                                     + ")"))
     return spec
+
+
+def _grid_table(top: dict, probs) -> str:
+    """``[grid] invalid``: ``"refuse"`` (default) or ``"skip"``."""
+    grid = _table(top.get("grid", {}), "grid", GRID_KEYS, probs) or {}
+    value = grid.get("invalid", GRID_DEFAULTS["invalid"])
+    if value not in INVALID_CHOICES:
+        _scalar(value, "grid.invalid", probs, INVALID_CHOICES, number=False)
+        return GRID_DEFAULTS["invalid"]
+    return value

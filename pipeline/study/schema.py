@@ -15,10 +15,11 @@ from ..domain import INPUTS, SHAPES
 __all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
            "SAMPLES_DEFAULT", "MAX_ITER", "MAX_SAMPLES", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS",
            "REPORT_KEYS", "DESIGN_DEFAULTS", "DESIGN_AXES", "DESIGN_LATER", "DESIGN_COLUMNS",
-           "JOINT_KEYS", "TIME_UNIT", "COLUMNS", "MAX_CASES"]
+           "JOINT_KEYS", "TIME_UNIT", "COLUMNS", "MAX_CASES", "GRID_KEYS", "GRID_DEFAULTS",
+           "INVALID_CHOICES", "INVALID"]
 
 TOP_KEYS = ("name", "description", "kind", "inputs", "via_points", "zip", "solver", "sampling",
-            "baselines", "limits", "design", "robot", "joints", "report")
+            "baselines", "limits", "design", "robot", "joints", "report", "grid")
 #: ``[report]`` keys: what the report shows beyond what it picks itself.
 REPORT_KEYS = ("cases",)
 #: The input that sets the model's time unit (seconds per model time unit, docs/model.md "15. Time
@@ -62,5 +63,15 @@ COLUMNS = (
     "case_id", "label", "series", *INPUTS, TIME_UNIT, *(f"{k}_rule" for k in RULE_ORDER),
     "method", "tol", "max_iter", "s_v0", "samples", *LIMIT_KEYS,
 )
+#: ``[grid]`` keys and their defaults: ``invalid`` says what a case outside the model's domain
+#: (or whose rule cannot be met) does to the grid: ``"refuse"`` the whole study (one line per
+#: key, nothing run), ``"skip"`` that case alone (a row with status ``invalid`` and the message;
+#: the others run).  ``python -m pipeline run --invalid`` overrides it.
+GRID_KEYS = ("invalid",)
+GRID_DEFAULTS = {"invalid": "refuse"}
+INVALID_CHOICES = ("refuse", "skip")
+#: The column of :meth:`pipeline.study.Study.cases` (only in a skipping study with such cases)
+#: that holds why a case is outside the domain ("" for the others), and their results' status.
+INVALID = "invalid"
 #: Largest grid a study may expand to.
 MAX_CASES = 10_000_000

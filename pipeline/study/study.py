@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from .ids import _hashes, _inputs_jsons, _others_jsons
-from .schema import COLUMNS, DESIGN_COLUMNS
+from .schema import COLUMNS, DESIGN_COLUMNS, INVALID
 from .series import SeriesPlan, series_names
 from .vias import components, via_count
 
@@ -50,6 +50,10 @@ class Study:
     report : dict
         The ``[report]`` table: ``cases``, the labels or case ids whose profiles the report
         draws besides the ones it picks (empty list: none).
+    invalid : str
+        ``[grid] invalid`` (or its override): ``"refuse"`` or ``"skip"``.  A skipping study
+        with cases outside the domain has the column :data:`~.schema.INVALID` (their message,
+        "" for the others; :attr:`n_invalid` counts them).
     """
 
     name: str
@@ -66,6 +70,7 @@ class Study:
     design: dict | None = None
     robot: dict | None = None
     report: dict = field(default_factory=lambda: {"cases": []})
+    invalid: str = "refuse"
     _series: SeriesPlan = field(default_factory=SeriesPlan, repr=False, compare=False)
     _inputs: dict = field(default_factory=dict, repr=False, compare=False)
     _others: dict = field(default_factory=dict, repr=False, compare=False)
@@ -82,7 +87,17 @@ class Study:
         study, then ``robot, joints`` in a robot study."""
         return (COLUMNS + tuple(components(via_count(self._inputs)))
                 + (DESIGN_COLUMNS if self.design is not None else ())
-                + (("robot", "joints") if self.robot is not None else ()))
+                + (("robot", "joints") if self.robot is not None else ())
+                + ((INVALID,) if INVALID in self._inputs else ()))
+
+    @property
+    def n_invalid(self) -> int:
+        """Cases outside the domain that a skipping study keeps as ``invalid`` rows."""
+        if INVALID not in self._inputs:
+            return 0
+        codes, values = self._inputs[INVALID]
+        per_input = int((values[codes] != "").sum())
+        return per_input * (self.size // len(codes))
 
     def _frame(self, index: np.ndarray) -> pd.DataFrame:
         m = len(self._others["method"])
@@ -109,12 +124,14 @@ class Study:
         axes = " x ".join(f"{a} ({n})" for a, n in self.axes) or "no axes"
         head = self._frame(np.arange(min(k, self.size)))
         keep = ["case_id"] + [c for c in self.columns[1:] if c not in ("tol", "max_iter", "samples",
-                                                                      "joints")
+                                                                      "joints", INVALID)
                               and (head[c].astype(str).ne("").any() if head[c].dtype != float
                                    else head[c].notna().any())]
         table = head[keep].rename(index=lambda i: i + 1).rename_axis("case").to_string()
+        skipped = (f" ({self.n_invalid} outside the domain: kept as invalid rows, not solved)"
+                   if self.n_invalid else "")
         lines = [f"study {self.name}" + (f": {self.description}" if self.description else ""),
-                 f"{self.size} case{'s' * (self.size != 1)} = {axes}",
+                 f"{self.size} case{'s' * (self.size != 1)} = {axes}{skipped}",
                  f"solver: tol {self.solver['tol']}, max_iter {self.solver['max_iter']}; "
                  f"samples {self.samples}; baselines: "
                  + (", ".join(b for b, on in self.baselines.items() if on) or "none"),

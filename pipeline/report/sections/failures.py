@@ -32,6 +32,11 @@ def section(run: Run) -> Section | None:
         if "message" in t:
             t["message"] = t["message"].fillna("").map(lambda s: short(s, 160))
         blocks.append(Table(cells(t), "Cases that did not solve"))
+        n_invalid = int(bad["status"].eq("invalid").sum())
+        if n_invalid:
+            blocks.append(Text(f"`invalid`: {n_invalid} case{'s' * (n_invalid != 1)} outside the "
+                               "model's domain, kept as rows and not solved (`[grid] invalid = "
+                               '"skip"` or `run --invalid skip`); the message says why.'))
         if bad["status"].eq("diverged").any():
             blocks.append(Text("`diverged`: r > 1, the article's iteration (9) moves away from "
                                "S_v*; the closed form solves these inputs." if not via_count(df.columns)

@@ -14,7 +14,7 @@ from ..run import OK_STATUS, Run
 
 #: Statuses in the order they are listed (others follow in the order of their counts).
 STATUS_ORDER = ("exact", "converged", "inaccurate", "diverged", "max-iter", "infeasible", "error",
-                "failed")
+                "failed", "invalid")
 
 
 def section(run: Run) -> Section:
