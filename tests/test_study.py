@@ -324,7 +324,8 @@ def test_domain_summary_per_key():
     d["inputs"]["a_v"] = 0.5
     assert only(d) == (
         "study.toml: inputs.n_v: n_v = 1.0 is outside the domain: n_v > 1 "
-        "(16 of 24 cases; first: case 5)"
+        "(16 of 24 cases; first: case 5); at this case n_v must be > 1 (bisected along "
+        "inputs.n_v)"
     )
     d = base()
     d["zip"]["wp"]["via"] = [180.0, math.nan]
@@ -359,6 +360,7 @@ def test_rule_that_cannot_be_met():
     assert line == (
         f'study.toml: inputs.a_v: rule "c1" gives a_v = {0.8 - math.log(0.8) / math.log(1.91):.6g}'
         " at or above the pole bound 0.8 for t_v = 0.8, n_v = 1.91 (8 of 16 cases; first: case 1)"
+        "; at this case t_v must be > 1 (bisected along inputs.t_v)"
     )
     d = base()
     del d["inputs"]["a"]

@@ -467,6 +467,8 @@ def _skipped(attention, const, held, shape, origin, placeholders) -> tuple[np.nd
     return bad, (codes, np.array(list(texts), dtype=object))
 
 
+#: Values of a swept input tried, nearest first, for one that makes a case valid.
+_NEAREST = 200
 #: Bisection steps along a swept input (enough to halve any float64 interval to one ulp).
 _BISECTIONS = 80
 
@@ -476,10 +478,10 @@ def swept_bounds(raw: dict, held: dict, origin: dict, placeholders=None) -> str:
     ``; at this case n must be <= 15.0822 (bisected along inputs.n)``, or "".
 
     For each input swept by an axis of its own (a list or range of numbers), the nearest value
-    of that axis that makes the case valid (:func:`_resolve` finds no problem) and the case's
-    own value bracket the boundary; a bisection finds it (a rule's value as a function of the
-    input has no closed-form inverse in general).  The bound is printed with the fewest digits
-    (6 to 17) that still give a valid case.  None when no value of the axis makes it valid."""
+    of that axis (of the :data:`_NEAREST` nearest) that makes the case valid (:func:`_resolve`
+    finds no problem) and the case's own value bracket the boundary; a bisection finds it (a
+    rule's value as a function of the input has no closed-form inverse in general).  The bound
+    is printed by :func:`_shown`.  None when no value tried makes the case valid."""
     per_axis: dict[int, list] = {}
     for k, (j, _) in held.items():
         per_axis.setdefault(j, []).append(k)
@@ -493,19 +495,19 @@ def swept_bounds(raw: dict, held: dict, origin: dict, placeholders=None) -> str:
         def valid(v, key=key):
             return not _resolve({**raw, key: v}, placeholders)[2]
 
-        good = [float(v) for v in np.asarray(values, dtype=object).tolist()
-                if _number(v) and math.isfinite(v) and v != x and valid(float(v))]
-        if not good:
+        axis = np.array([float(v) for v in np.asarray(values, dtype=object).tolist()
+                         if _number(v) and math.isfinite(v) and v != x])
+        near = axis[np.argsort(np.abs(axis - x), kind="stable")[:_NEAREST]].tolist()
+        inside = next((v for v in near if valid(v)), None)
+        if inside is None:
             continue
-        inside = min(good, key=lambda v: abs(v - x))
         outside = float(x)
         for _ in range(_BISECTIONS):
             mid = 0.5 * (inside + outside)
             if mid in (inside, outside):
                 break
             inside, outside = (mid, outside) if valid(mid) else (inside, mid)
-        shown = _shown(inside, outside, valid)
-        found.append((key, "<=" if outside > inside else ">=", shown))
+        found.append((key, *_shown(inside, outside, valid)))
     if not found:
         return ""
     along = ", ".join(origin.get(k, f"inputs.{k}") for k, _, _ in found)
@@ -515,17 +517,25 @@ def swept_bounds(raw: dict, held: dict, origin: dict, placeholders=None) -> str:
             + "".join(f" or {k} {o} {v}" for k, o, v in more) + f" (bisected along {along})")
 
 
-def _shown(inside: float, outside: float, valid) -> str:
-    """``inside`` (valid, next to the boundary towards ``outside``) with the fewest significant
-    digits, 6 or more, rounded away from the boundary, that still make the case valid."""
+def _shown(inside: float, outside: float, valid) -> tuple[str, str]:
+    """The bound between ``inside`` (valid) and ``outside`` (not), next to each other after the
+    bisection: ``(">", "1")`` where the boundary is a number of 6 digits that is itself outside
+    and the case valid 1e-8 (relative) beyond it (an open bound such as n_v > 1, or t_v > 1
+    for C1, less the pole's rounding margin), else ``(">=", x)`` with ``x`` the fewest
+    significant digits, 6 or more, rounded away from the boundary, that still make the case
+    valid."""
+    up = outside > inside
+    edge = float(f"{outside:.6g}")
+    if not valid(edge) and valid(edge + math.copysign(1e-8 * max(1.0, abs(edge)), inside - edge)):
+        return ("<" if up else ">"), f"{edge:g}"
     for digits in (6, 8, 10, 12):
         v = float(f"{inside:.{digits}g}")
         if (v - inside) * (outside - inside) > 0 or not valid(v):  # rounded towards the boundary
             step = 10.0 ** (math.floor(math.log10(abs(v))) - digits + 1) if v else 0.0
             v = float(f"{v - math.copysign(step, outside - inside):.{digits}g}")
         if valid(v) and (v - outside) * (inside - outside) > 0:
-            return f"{v:.{digits}g}"
-    return repr(inside)
+            return ("<=" if up else ">="), f"{v:.{digits}g}"
+    return ("<=" if up else ">="), repr(inside)
 
 
 def _number(v) -> bool:
