@@ -17,7 +17,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .errors import PipelineError, RecordingError, Terminated, UsageError, one_line
+from .errors import (
+    MissingDependency,
+    PipelineError,
+    RecordingError,
+    Terminated,
+    UsageError,
+    one_line,
+)
 
 __all__ = ["main"]
 
@@ -287,9 +294,13 @@ def main(argv: list[str] | None = None) -> int:
         return err.exit_code
     except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
         return _interrupted(command, _interrupt_code(err))
-    except ImportError:
+    except ImportError as err:
         if _SIGINT["seen"]:  # Ctrl-C while an extension module was being imported
             return _interrupted(command, 130)
-        raise
+        missing = MissingDependency.of(err)  # e.g. pandas: not the Python nox installed into
+        if missing is None:
+            raise
+        print(missing.prefix + str(missing), file=sys.stderr)
+        return missing.exit_code
     except BrokenPipeError:
         return 1

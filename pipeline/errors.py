@@ -20,6 +20,7 @@ __all__ = [
     "UsageError",
     "DesignError",
     "RunFailed",
+    "MissingDependency",
     "Terminated",
     "one_line",
 ]
@@ -125,6 +126,33 @@ class RecordingError(PipelineError, RuntimeError):
 
 class ReportError(PipelineError, ValueError):
     """A run directory that cannot be reported on (one line: the path and what is missing)."""
+
+
+#: Import names of dependencies whose pip name differs (pyproject.toml's ``dependencies``).
+_PIP_NAMES = {"rerun": "rerun-sdk", "pinocchio": "pin", "example_robot_data": "example-robot-data"}
+
+
+class MissingDependency(PipelineError, ImportError):
+    """A module the package depends on is not installed in this Python (e.g. ``python -m
+    pipeline`` in a shell whose Python is not the one ``nox`` installed the package into):
+    one line naming it and how to install the package (exit code 2: nothing was run)."""
+
+    def __init__(self, module: str):
+        self.module = module
+        pip = _PIP_NAMES.get(module, module)
+        super().__init__(f"missing dependency {module!r} (pip package {pip}) in this Python "
+                         "(python -m pipeline needs the package's dependencies): from the clone, "
+                         "pip install -e .  (or use nox's environment: . .nox/paper/bin/activate)")
+
+    @classmethod
+    def of(cls, err: ImportError) -> MissingDependency | None:
+        """The missing dependency behind ``err``; None when ``err`` is not a third-party module
+        that is not installed (a module of the package itself, a broken extension)."""
+        name = getattr(err, "name", None)
+        if not isinstance(err, ModuleNotFoundError) or not name:
+            return None
+        top = name.split(".")[0]
+        return None if top in ("pipeline", "") else cls(top)
 
 
 def one_line(err: BaseException) -> str:

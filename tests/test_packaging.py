@@ -126,3 +126,73 @@ def test_a_robot_study_runs_from_the_installed_wheel(wheel, tmp_path):
     assert sorted(rows["joint_name"]) == sorted(panda.joint_names)
     assert set(rows["status"]) <= {"exact", "converged"}, rows["status"].tolist()
     assert json.loads((out / "manifest.json").read_text())["status"] == "complete"
+
+
+def _own_shell_block() -> list[str]:
+    """The commands of the README's "The CLI in your own shell" block, comments dropped."""
+    text = (REPO / "README.md").read_text()
+    block = text.split("**The CLI in your own shell.**", 1)[1].split("```sh\n", 1)[1]
+    block = block.split("```", 1)[0]
+    return [line.split("  #")[0].strip() for line in block.splitlines() if line.strip()]
+
+
+def test_the_readmes_own_shell_commands_install_the_cli_from_a_clone(tmp_path):
+    """Issue 23, item 6: after the quick start, the README's lines give a shell of one's own a
+    working ``python -m pipeline``.  Run as written in a copy of the clone; the one stand-in:
+    the dependencies come from the running interpreter (a .pth, as above) instead of the index,
+    and its setuptools builds (what pip would fetch into an isolated build) in place of the
+    older one a new venv bundles."""
+    lines = _own_shell_block()
+    assert lines[0] == "python -m venv .venv" and lines[2] == "pip install -e ."
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    for name in ("pyproject.toml", "README.md"):
+        shutil.copy2(REPO / name, clone / name)
+    for name in ("pipeline", "studies"):
+        shutil.copytree(REPO / name, clone / name,
+                        ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    env = {"PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+           "PIP_NO_INDEX": "1", "PIP_NO_BUILD_ISOLATION": "0", "PIP_DISABLE_PIP_VERSION_CHECK": "1"}
+    _run(["bash", "-c", f"set -e; {lines[0]}"], cwd=clone, env=env)
+    python = clone / ".venv" / "bin" / "python"
+    purelib = Path(_run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                        cwd=clone).strip())
+    (purelib / "_parent_env.pth").write_text(
+        "".join(f"{p}\n" for p in dict.fromkeys([sysconfig.get_path("purelib"),
+                                                  sysconfig.get_path("platlib")])))
+    for old in purelib.glob("setuptools*"):
+        shutil.rmtree(old) if old.is_dir() else old.unlink()
+    out = _run(["bash", "-c", "set -e; " + "; ".join(lines[1:])
+                + "; python -c 'import pipeline; print(pipeline.__file__)'"], cwd=clone, env=env)
+    assert "study example" in out and "cases = " in out, out
+    assert Path(out.strip().splitlines()[-1]).resolve() == (clone / "pipeline" / "__init__.py").resolve()
+
+
+_BLOCKER = """\
+import importlib.abc, runpy, sys
+hidden = sys.argv[1]
+class Missing(importlib.abc.MetaPathFinder):
+    def find_spec(self, name, path=None, target=None):
+        if name.partition(".")[0] == hidden:
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+sys.meta_path.insert(0, Missing())
+sys.argv = ["pipeline", *sys.argv[2:]]
+runpy.run_module("pipeline", run_name="__main__", alter_sys=True)
+"""
+
+
+@pytest.mark.parametrize("module, pip, command", [
+    ("pandas", "pandas", ["run", "studies/example.toml", "--dry-run"]),
+    ("rerun", "rerun-sdk", ["view", "paper", "--print"]),
+    ("numpy", "numpy", ["paper"]),
+])
+def test_a_missing_dependency_ends_in_one_line_naming_what_to_install(module, pip, command):
+    """The dependency hidden from the import system (a finder that raises what Python raises
+    for an absent module), ``python -m pipeline`` run as usual: one line, exit 2."""
+    r = subprocess.run([sys.executable, "-c", _BLOCKER, module, *command], cwd=REPO,
+                       capture_output=True, text=True, timeout=120,
+                       env={**os.environ, "PYTHONPATH": str(REPO), "CI": "1"})
+    assert r.returncode == 2, r.stderr
+    assert r.stderr == (f"error: missing dependency {module!r} (pip package {pip}) in this Python "
+                        "(python -m pipeline needs the package's dependencies): from the clone, "
+                        "pip install -e .  (or use nox's environment: . .nox/paper/bin/activate)\n")
