@@ -216,3 +216,18 @@ def test_a_run_without_results_names_the_study_file_its_manifest_records(tmp_pat
         f.unlink()
     with pytest.raises(Exception, match=re.escape(f"run `python -m pipeline run {study}` first")):
         load_run(tmp_path / "run")
+
+
+def test_a_study_of_several_via_points_skips_the_cases_whose_via_points_are_outside(tmp_path):
+    text = (ROOT / "studies" / "multi-via.toml").read_text().replace(
+        'name = "multi-via"', 'name = "mv-skip"').replace("stop = 0.4", "stop = 5.0")
+    data = tomllib.loads(text.split("[baselines]")[0])
+    with pytest.raises(StudyError, match=r"via_points\.a_v\[1\]: a_v\[1\] = 2\.3.* is outside the "
+                                         r"domain: a_v\[1\] < 1\.52982 .*\(3 of 5 cases; first: case 3\)"):
+        parse_study(data)
+    study = parse_study(data, invalid="skip")
+    cases = study.cases()
+    assert study.n_invalid == 3
+    assert cases["invalid"].ne("").tolist() == [False, False, True, True, True]
+    assert cases["invalid"].iloc[4] == ("via_points.a_v[1]: a_v[1] = 5.0 is outside the domain: "
+                                        "a_v[1] < 1.52982 (the pole bound for t_v[1] = 1.6)")

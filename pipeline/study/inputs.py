@@ -271,16 +271,23 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
         num[k][:], code[k][:] = placeholders[k], _NUM
     rules, attention = _resolve_columns(num, code)
     attention |= ~_in_domain(num)
-    skipped = None
-    if attention.any() and invalid == "skip":
-        skipped = _skipped(attention, const, held, shape, origin, placeholders)
-        if skipped[0].all():  # nothing left to run: refused as a whole
-            skipped = None
-    if attention.any() and skipped is None:
+    skip = invalid == "skip"
+    skipped = (_skipped(attention, const, held, shape, origin, placeholders) if skip
+               else np.zeros(0, object))
+    if attention.any() and not skip:
         _report(attention, const, held, shape, origin, n_ot, size, probs, placeholders)
     for k in stand_in:
         num[k][:] = np.nan
-    vias, via_rules = via_table(num, held, const, shape) if via_table is not None else ({}, {})
+    vias, via_rules, via_skipped = ({}, {}, None) if via_table is None else \
+        via_table(num, held, const, shape, skip)
+    if via_skipped is not None:  # skipping: the via points' problems of each combination too
+        skipped = _joined(skipped, via_skipped)
+    if skip and skipped.size and (skipped != "").all():  # nothing left to run: refused whole
+        if attention.any():
+            _report(attention, const, held, shape, origin, n_ot, size, probs, placeholders)
+        if via_table is not None:
+            via_table(num, held, const, shape, False)
+        return {}
     # only the columns that vary can tell two cases apart
     count, pair = _first_repeat([num[k] for k in (*INPUTS, TIME_UNIT)
                                  if k in held or (k in rules and rules[k].any())]
@@ -291,8 +298,9 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
         return {}
     out = dict(num)
     out.setdefault(TIME_UNIT, np.ones(n_in))
-    if skipped is not None and skipped[0].any():
-        out[INVALID] = skipped[1]
+    if skip and (skipped != "").any():
+        texts, codes = np.unique(skipped, return_inverse=True)
+        out[INVALID] = (codes.reshape(-1).astype(np.int32), texts.astype(object))
     out.update({f"{k}_rule": (rules[k], _RULE_COLUMN) for k in RULE_ORDER})
     out.update(vias)
     for k, per in via_rules.items():  # k via points: the rule of every term, joined by ","
@@ -444,27 +452,31 @@ def _raw_at(i: int, const: dict, held: dict, shape) -> dict:
     return raw
 
 
-def _skipped(attention, const, held, shape, origin, placeholders) -> tuple[np.ndarray, tuple]:
-    """The combinations outside the domain (``[grid] invalid = "skip"``) and every
-    combination's message as ``(codes, values)`` ("" inside): ``<key path>: <problem>`` per
-    problem (:func:`_resolve`), ``; ``-joined.  Beyond :data:`_WORDED` marked combinations the
-    rest are not worded one by one: outside the domain, say so (those the vectorized check
-    only suspected are taken as outside too, and the message says that)."""
+def _skipped(attention, const, held, shape, origin, placeholders) -> np.ndarray:
+    """Every combination's problems (``[grid] invalid = "skip"``), "" inside the domain:
+    ``<key path>: <problem>`` per problem (:func:`_resolve`), ``; ``-joined.  Beyond
+    :data:`_WORDED` marked combinations the rest are not worded one by one (those the
+    vectorized check only suspected are taken as outside too, and the message says so)."""
     marked = np.flatnonzero(attention)
-    bad = np.zeros(len(attention), bool)
-    codes = np.zeros(len(attention), np.int32)
-    texts = {"": 0}
+    out = np.full(len(attention), "", dtype=object)
     for i in marked[:_WORDED].tolist():
         _, _, issues = _resolve(_raw_at(i, const, held, shape), placeholders)
-        if issues:
-            msg = "; ".join(f"{origin.get(k, f'inputs.{k}')}: {m}" for k, m in issues)
-            bad[i], codes[i] = True, texts.setdefault(msg, len(texts))
-    rest = marked[_WORDED:]
-    if rest.size:
-        msg = (f"outside the domain or breaking a rule (not worded: more than {_WORDED} cases "
-               "are; run a narrower grid to see why)")
-        bad[rest], codes[rest] = True, texts.setdefault(msg, len(texts))
-    return bad, (codes, np.array(list(texts), dtype=object))
+        out[i] = "; ".join(f"{origin.get(k, f'inputs.{k}')}: {m}" for k, m in issues)
+    out[marked[_WORDED:]] = UNWORDED
+    return out
+
+
+#: The message of a skipped case beyond the :data:`_WORDED` worded one by one.
+UNWORDED = (f"outside the domain or breaking a rule (not worded: more than {_WORDED} cases are; "
+            "run a narrower grid to see why)")
+
+
+def _joined(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Two per-combination messages ("" for none) joined by ``; ``."""
+    both = (first != "") & (second != "")
+    out = np.where(first != "", first, second)
+    out[both] = [f"{a}; {b}" for a, b in zip(first[both], second[both], strict=True)]
+    return out
 
 
 #: Values of a swept input tried, nearest first, for one that makes a case valid.

@@ -103,8 +103,9 @@ def parse_study(data: dict, source="study.toml", *, text: str = "", path=None,
     vias = spec["vias"]
     holders = _placeholders(spec)
     via_table = None if vias is None else (
-        lambda num, held, const, shape: _via_table(num, held, const, shape, vias["k"],
-                                                   spec["origin"], n_ot, size, probs, holders))
+        lambda num, held, const, shape, skip: _via_table(num, held, const, shape, vias["k"],
+                                                         spec["origin"], n_ot, size, probs,
+                                                         holders, skip))
     # with [via_points] the one-via inputs are unused: no stand-in via point for them
     one_via = {k: v for k, v in holders.items() if k != "via" or vias is None}
     in_data = _input_table(in_const, in_axes, spec["origin"], n_ot, size, probs, one_via,

@@ -27,7 +27,7 @@ from .. import shapes
 from ..design.vias import column as component  # ``t_v_1``: entry 1 of ``t_v``
 from ..design.vias import columns as components
 from ..domain import INPUTS, VIA_INPUTS, DomainError, domain_violations, in_domain
-from .inputs import _NUM, _resolve_columns, input_column
+from .inputs import _NUM, _WORDED, UNWORDED, _resolve_columns, input_column
 from .messages import _table, _tname
 from .values import _scalar, _values
 
@@ -117,9 +117,11 @@ def _check_zipped(vias, origin, probs) -> None:
 
 
 def _via_table(num: dict, held: dict, const: dict, shape, k: int, origin: dict, n_ot: int,
-               size: int, probs, placeholders=None) -> tuple[dict, np.ndarray]:
-    """The via columns of every input combination, rules applied per term, and the
-    combinations outside the domain (worded into ``probs``, one line per key).
+               size: int, probs, placeholders=None, skip: bool = False) -> tuple:
+    """The via columns of every input combination, rules applied per term, their rule names
+    and the combinations outside the domain: worded into ``probs``, one line per key; with
+    ``skip`` (``[grid] invalid = "skip"``) each combination's problems of its via points
+    instead, the third item ("" for none; None without ``skip``).
 
     ``placeholders`` stand in, for the checks, for what a design or robot study leaves open
     (:func:`pipeline.study.inputs._placeholders`: shapes, waypoints); their columns stay NaN."""
@@ -154,49 +156,66 @@ def _via_table(num: dict, held: dict, const: dict, shape, k: int, origin: dict, 
     if "time_unit" in num:
         p["time_unit"] = num["time_unit"]
     attention |= ~in_domain(p)
-    if attention.any():
-        stand_in = {col: placeholders[col.rsplit("_", 1)[0]] for col in open_}
+    stand_in = {col: placeholders[col.rsplit("_", 1)[0]] for col in open_}
+    messages = np.full(n_in, "", dtype=object) if skip else None
+    if attention.any() and skip:
+        marked = np.flatnonzero(attention)
+        index = np.unravel_index(marked[:_WORDED], shape) if shape else ()
+        for n, i in enumerate(marked[:_WORDED].tolist()):
+            messages[i] = "; ".join(f"{path}: {msg}" for path, msg in _via_problems(
+                n, i, index, held, {**stand_in, **const}, k, num, origin, ()))
+        messages[marked[_WORDED:]] = UNWORDED
+    elif attention.any():
         _word(np.flatnonzero(attention), held, {**stand_in, **const}, shape, k, num, origin, n_ot,
               size, probs)
     for col in open_:
         cols[col] = np.full(n_in, np.nan)
-    return cols, rule_names
+    return cols, rule_names, messages
+
+
+def _via_problems(n, i, index, held, const, k, num, origin, taken) -> list[tuple[str, str]]:
+    """``(key path, message)`` of the via points' problems of combination ``i`` (the ``n``-th of
+    ``index``), the end term's left out (checked and worded with the other inputs)."""
+    raw = {}
+    for col in components(k):
+        if col in held:
+            j, values = held[col]
+            v = values[index[j][n]]
+            raw[col] = v.item() if isinstance(v, np.generic) else v
+        else:
+            raw[col] = const.get(col)
+    seq = {key: [raw[component(key, j)] for j in range(k)] for key in VIA_INPUTS}
+    u = float(num["time_unit"][i]) if "time_unit" in num else 1.0
+    try:
+        n_v, a_v = shapes.via_shapes([t / u for t in seq["t_v"]], seq["n_v"], seq["a_v"])
+        errs = domain_violations(
+            float(num["q0"][i]), float(num["final"][i]), float(num["t_s"][i]),
+            float(num["n"][i]), float(num["a"][i]), via=seq["via"], t_v=seq["t_v"],
+            n_v=n_v, a_v=a_v, time_unit=u)
+    except DomainError as err:
+        errs = [err]
+    except OverflowError:
+        errs = [DomainError("a_v", math.inf, "the rule overflows for these times")]
+    out = []
+    for e in errs:
+        m = re.fullmatch(r"(via|t_v|n_v|a_v)\[(\d+)\]", e.parameter)
+        key = component(m[1], int(m[2])) if m else e.parameter
+        path = origin.get(key, f"inputs.{e.parameter}")
+        if path in taken or e.parameter in ("q0", "t_s", "n", "a"):
+            continue  # the end term: checked (and worded) with the other inputs
+        out.append((path, str(e)))
+    return out
 
 
 def _word(marked, held, const, shape, k, num, origin, n_ot, size, probs) -> None:
     """One line per key for the marked combinations (:func:`pipeline.domain.domain_violations`
     names ``t_v[1]``: reported at the entry it comes from)."""
-    index = np.unravel_index(marked, shape) if shape else ()
+    index = np.unravel_index(marked[:1000], shape) if shape else ()
     found: dict[str, list] = {}
     taken = {p for p, _ in probs}
     for n, i in enumerate(marked[:1000].tolist()):
-        raw = {}
-        for col in components(k):
-            if col in held:
-                j, values = held[col]
-                v = values[index[j][n]]
-                raw[col] = v.item() if isinstance(v, np.generic) else v
-            else:
-                raw[col] = const.get(col)
-        seq = {key: [raw[component(key, j)] for j in range(k)] for key in VIA_INPUTS}
-        u = float(num["time_unit"][i]) if "time_unit" in num else 1.0
-        try:
-            n_v, a_v = shapes.via_shapes([t / u for t in seq["t_v"]], seq["n_v"], seq["a_v"])
-            errs = domain_violations(
-                float(num["q0"][i]), float(num["final"][i]), float(num["t_s"][i]),
-                float(num["n"][i]), float(num["a"][i]), via=seq["via"], t_v=seq["t_v"],
-                n_v=n_v, a_v=a_v, time_unit=u)
-        except DomainError as err:
-            errs = [err]
-        except OverflowError:
-            errs = [DomainError("a_v", math.inf, "the rule overflows for these times")]
-        for e in errs:
-            m = re.fullmatch(r"(via|t_v|n_v|a_v)\[(\d+)\]", e.parameter)
-            key = component(m[1], int(m[2])) if m else e.parameter
-            path = origin.get(key, f"inputs.{e.parameter}")
-            if path in taken or e.parameter in ("q0", "t_s", "n", "a"):
-                continue  # the end term: checked (and worded) with the other inputs
-            found.setdefault(path, [i, 0, str(e)])[1] += 1
+        for path, msg in _via_problems(n, i, index, held, const, k, num, origin, taken):
+            found.setdefault(path, [i, 0, msg])[1] += 1
     for path, (i, count, msg) in found.items():
         where = (f"case {i * n_ot + 1} of {size}" if count * n_ot == 1 else
                  f"{count * n_ot} of {size} cases; first: case {i * n_ot + 1}")
