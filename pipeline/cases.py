@@ -185,7 +185,7 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     rows, recs = (_solve(cases[~skipped][columns], baselines, kind, record=recording is not None)
                   if not skipped.all() else (cases.iloc[:0][columns], []))
     if skipped.any():
-        rows = _with_invalid(cases, skipped, rows, columns)
+        rows = _with_invalid(cases, skipped, rows, columns, kind)
     rows = conform(rows, columns, baselines, kind)
     if recording is not None:
         path, recording_id = recording
@@ -480,13 +480,13 @@ def _one_per_side(t: np.ndarray, Y: np.ndarray, t_v: np.ndarray, right: np.ndarr
 
 
 def _with_invalid(cases: pd.DataFrame, skipped: np.ndarray, rows: pd.DataFrame,
-                  columns: list) -> pd.DataFrame:
+                  columns: list, kind: str) -> pd.DataFrame:
     """The solved rows and, in case order, a row per case outside the domain (``[grid]
     invalid = "skip"``): status ``invalid``, the message, its inputs as given (a rule that
     could not be met NaN) and every result empty (:func:`conform` fills NaN and "")."""
     bad = cases[skipped][columns].reset_index(drop=True)
     bad["status"], bad["message"] = "invalid", cases[INVALID][skipped].to_numpy(object)
-    if "problem_id" in rows:  # a design or robot study: its rows are a problem's designs
+    if kind in ("design", "robot"):  # the rows are a problem's designs (and joints)
         bad["problem_id"] = bad["case_id"]
     order = {cid: k for k, cid in enumerate(cases["case_id"])}
     out = pd.concat([bad, rows], ignore_index=True) if len(rows) else bad
