@@ -53,6 +53,7 @@ from .rundir import (
     write_manifest,
     write_shard,
 )
+from .study.schema import INVALID
 
 __all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results",
            "study_identity", "RunError"]
@@ -156,10 +157,15 @@ def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
 
 
 def _failed_rows(cases: pd.DataFrame, message: str, study) -> pd.DataFrame:
+    """The rows of cases whose chunk could not be solved: ``failed``; a case outside the domain
+    (``[grid] invalid = "skip"``) stays ``invalid``, as its chunk would have made it."""
     rows = cases.copy()
     rows["status"] = "failed"
     rows["message"] = message
-    return conform(rows, cases.columns, study.baselines, study.kind)
+    if INVALID in rows:
+        bad = rows[INVALID].ne("")
+        rows.loc[bad, "status"], rows.loc[bad, "message"] = "invalid", rows[INVALID][bad]
+    return conform(rows, [c for c in cases.columns if c != INVALID], study.baselines, study.kind)
 
 
 @contextlib.contextmanager

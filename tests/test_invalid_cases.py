@@ -231,3 +231,19 @@ def test_a_study_of_several_via_points_skips_the_cases_whose_via_points_are_outs
     assert cases["invalid"].ne("").tolist() == [False, False, True, True, True]
     assert cases["invalid"].iloc[4] == ("via_points.a_v[1]: a_v[1] = 5.0 is outside the domain: "
                                         "a_v[1] < 1.52982 (the pole bound for t_v[1] = 1.6)")
+
+
+def test_a_chunk_that_fails_keeps_its_invalid_cases_invalid_and_the_shards_one_schema():
+    from pipeline.cases import solve_chunk
+    from pipeline.runner import _failed_rows
+
+    study = parse_study(tomllib.loads(SWEEP.format(name="s", n=ALL_N, grid="")), invalid="skip")
+    cases = study.cases()
+    failed = _failed_rows(cases, "RuntimeError: worker died", study)
+    solved = solve_chunk(cases, study.baselines, None, study.kind)
+    assert list(failed.columns) == list(solved.columns)
+    assert "invalid" not in failed.columns
+    assert failed["status"].tolist() == ["failed"] * 4 + ["invalid"] * 2
+    assert failed["message"].tolist() == solved["message"].where(
+        solved["status"] == "invalid", "RuntimeError: worker died").tolist()
+    assert dict(failed.dtypes) == dict(solved.dtypes)
