@@ -125,6 +125,14 @@ def _view(args) -> int:
     if unknown:
         raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
                          f"({len(df)} cases; list them with --query or read the table)")
+    n_skipped = 0
+    if df is not None and "status" in df:  # outside the domain ([grid] invalid): not recorded
+        skipped = df["status"].eq("invalid")
+        given = [c for c in ids if c in set(df.loc[skipped, "case_id"])]
+        if given:
+            raise UsageError(f"--case {given[0]}: status invalid (outside the domain, not solved "
+                             "and not recorded; its message says why)")
+        df, n_skipped = df[~skipped], int(skipped.sum())
     if args.query or args.best:
         if args.query:
             df_all = df
@@ -133,8 +141,10 @@ def _view(args) -> int:
             except Exception as err:
                 raise UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
             if df.empty:
+                left = (f", besides {n_skipped} invalid ones: outside the domain, not recorded"
+                        if n_skipped else "")
                 raise UsageError(f"--query {args.query!r}: no case matches ({len(df_all)} cases "
-                                 f"in {out / SHARDS})")
+                                 f"in {out / SHARDS}{left})")
         if args.best:
             col, _, direction = args.best.partition(":")
             if col not in df.columns:

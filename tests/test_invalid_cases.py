@@ -98,6 +98,17 @@ def test_a_skipping_grid_keeps_its_invalid_cases_as_rows_and_solves_the_rest_as_
     assert "| invalid | 2 |" in md
     assert "`invalid`: 2 cases outside the model's domain" in md
     assert md.count("at or above the pole bound 2.16228") == 2
+    assert "# the cases that did not solve" not in md  # the others solved: none more to view
+    # the viewer's picks leave them out (they have no recording); asked for, one line
+    r = run_cli("view", "my-limits", "--out", tmp_path / "skip", "--best", "overshoot:max",
+                "--limit", "6", "--print")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.startswith("4 cases -> ")
+    r = run_cli("view", "my-limits", "--out", tmp_path / "skip", "--case", bad["case_id"].iloc[0],
+                "--print")
+    assert (r.returncode, r.stderr) == (2, f"error: --case {bad['case_id'].iloc[0]}: status "
+                                           "invalid (outside the domain, not solved and not "
+                                           "recorded; its message says why)\n")
 
 
 def test_the_study_key_skips_as_the_flag_does_and_the_flag_overrides_the_key():

@@ -12,7 +12,11 @@ from ..run import OK_STATUS, Run, figure_cases, view_cmd
 def section(run: Run) -> Section | None:
     if not run.recordings:
         return None
-    df = run.df
+    skipped = run.df["status"].eq("invalid")  # outside the domain: not solved, not recorded
+    df = run.df[~skipped]
+    if df.empty:
+        return None
+    not_ok = '["exact", "converged", "invalid"]' if skipped.any() else '["exact", "converged"]'
     first = figure_cases(df) if run.kind == "paper" else df
     case = str((first if not first.empty else df)["case_id"].iloc[0])
     lines = [
@@ -25,7 +29,7 @@ def section(run: Run) -> Section | None:
     ]
     if (~df["status"].isin(OK_STATUS)).any():
         lines += ["# the cases that did not solve",
-                  view_cmd(run, "--query " + shlex.quote('status not in ["exact", "converged"]'))]
+                  view_cmd(run, "--query " + shlex.quote(f"status not in {not_ok}"))]
     lines += [
         "# on a machine without a display: serve the web viewer",
         view_cmd(run, "--web"),
