@@ -180,10 +180,11 @@ def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
     """
     _check_kind(kind)
     _fault_injection(cases["case_id"])
-    columns = [c for c in cases.columns if c != INVALID]
+    columns = [c for c in cases.columns if c != INVALID]  # [grid] invalid = "skip"
     skipped = cases[INVALID].ne("").to_numpy() if INVALID in cases else np.zeros(len(cases), bool)
-    rows, recs = (_solve(cases[~skipped][columns], baselines, kind, record=recording is not None)
-                  if not skipped.all() else (cases.iloc[:0][columns], []))
+    solved = cases[~skipped][columns] if skipped.any() or INVALID in cases else cases
+    rows, recs = (_solve(solved, baselines, kind, record=recording is not None) if len(solved)
+                  else (solved, []))
     if skipped.any():
         rows = _with_invalid(cases, skipped, rows, columns, kind)
     rows = conform(rows, columns, baselines, kind)

@@ -248,8 +248,9 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
                  invalid="refuse") -> dict:
     """Resolve and check every combination of the input axes, vectorized: the columns.
 
-    ``via_table(num, held, const, shape)`` gives the columns of ``k`` via points
-    (:func:`pipeline.study.vias._via_table`) and their rule names.  ``invalid = "skip"``
+    ``via_table(num, held, const, shape, skip)`` gives the columns of ``k`` via points
+    (:func:`pipeline.study.vias._via_table`), their rule names and, skipping, each
+    combination's via point problems.  ``invalid = "skip"``
     (``[grid] invalid``): a combination outside the domain is not a problem of the study but a
     case of its own, its message in the column :data:`~.schema.INVALID` (unless every
     combination is outside: then the study is refused as with ``"refuse"``).
@@ -487,7 +488,7 @@ _BISECTIONS = 80
 
 def swept_bounds(raw: dict, held: dict, origin: dict, placeholders=None) -> str:
     """Where the swept inputs must lie at a case outside the domain, the other inputs held:
-    ``; at this case n must be <= 15.0822 (bisected along inputs.n)``, or "".
+    ``; at this case n must be <= 15.0766 (bisected along inputs.n)``, or "".
 
     For each input swept by an axis of its own (a list or range of numbers), the nearest value
     of that axis (of the :data:`_NEAREST` nearest) that makes the case valid (:func:`_resolve`
