@@ -143,8 +143,9 @@ def test_missing_run_dir_is_one_line(tmp_path):
     assert "\n" not in str(err.value) and str(tmp_path / "nope") in str(err.value)
     (tmp_path / "half").mkdir()
     (tmp_path / "half" / "manifest.json").write_text('{"study": "half"}')
+    # no study file named in the manifest, none called "half" here: no guessed path
     with pytest.raises(ReportError, match=r"half: no results\.parquet \(run `python -m pipeline "
-                       r"run studies/half\.toml` first\)$"):
+                       r"run STUDY\.toml` first, with the study file whose name is 'half'\)$"):
         build_report(tmp_path / "half", tmp_path / "out")
     assert not (tmp_path / "out").exists()  # nothing written on failure
 
