@@ -17,7 +17,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .errors import PipelineError, RecordingError, Terminated, UsageError, one_line
+from .errors import (
+    MissingDependency,
+    PipelineError,
+    RecordingError,
+    Terminated,
+    UsageError,
+    one_line,
+)
 
 __all__ = ["main"]
 
@@ -39,7 +46,7 @@ def _run(args) -> int:
     from .study import load_study
 
     try:
-        study = load_study(args.study)
+        study = load_study(args.study, invalid=args.invalid)
         if args.dry_run:
             print(study.describe(k=args.show))
             return 0
@@ -118,6 +125,14 @@ def _view(args) -> int:
     if unknown:
         raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
                          f"({len(df)} cases; list them with --query or read the table)")
+    n_skipped = 0
+    if df is not None and "status" in df:  # outside the domain ([grid] invalid): not recorded
+        skipped = df["status"].eq("invalid")
+        given = [c for c in ids if c in set(df.loc[skipped, "case_id"])]
+        if given:
+            raise UsageError(f"--case {given[0]}: status invalid (outside the domain, not solved "
+                             "and not recorded; its message says why)")
+        df, n_skipped = df[~skipped], int(skipped.sum())
     if args.query or args.best:
         if args.query:
             df_all = df
@@ -126,8 +141,10 @@ def _view(args) -> int:
             except Exception as err:
                 raise UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
             if df.empty:
+                left = (f", besides {n_skipped} invalid ones: outside the domain, not recorded"
+                        if n_skipped else "")
                 raise UsageError(f"--query {args.query!r}: no case matches ({len(df_all)} cases "
-                                 f"in {out / SHARDS})")
+                                 f"in {out / SHARDS}{left})")
         if args.best:
             col, _, direction = args.best.partition(":")
             if col not in df.columns:
@@ -222,6 +239,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="replace a previous run in the output dir")
     p.add_argument("--dry-run", action="store_true", help="print the grid size and first cases")
     p.add_argument("--show", type=_positive, default=5, help="cases shown by --dry-run (default 5)")
+    p.add_argument("--invalid", choices=["refuse", "skip"],
+                   help="cases outside the model's domain: refuse the whole study (the default, "
+                   "and the message says the valid range of each swept input at the first such "
+                   "case) or skip them (rows with status 'invalid' and the reason; the rest "
+                   "run). Overrides the study's [grid] invalid")
     p.set_defaults(func=_run)
 
     p = sub.add_parser("report", help="build reports/<name>/index.html and report.md",
@@ -282,9 +304,13 @@ def main(argv: list[str] | None = None) -> int:
         return err.exit_code
     except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
         return _interrupted(command, _interrupt_code(err))
-    except ImportError:
+    except ImportError as err:
         if _SIGINT["seen"]:  # Ctrl-C while an extension module was being imported
             return _interrupted(command, 130)
-        raise
+        missing = MissingDependency.of(err)  # e.g. pandas: not the Python nox installed into
+        if missing is None:
+            raise
+        print(missing.prefix + str(missing), file=sys.stderr)
+        return missing.exit_code
     except BrokenPipeError:
         return 1

@@ -53,6 +53,7 @@ from .rundir import (
     write_manifest,
     write_shard,
 )
+from .study.schema import INVALID
 
 __all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results",
            "study_identity", "RunError"]
@@ -156,10 +157,15 @@ def _run_chunk(index: int, cases: pd.DataFrame, baselines: dict, kind: str,
 
 
 def _failed_rows(cases: pd.DataFrame, message: str, study) -> pd.DataFrame:
+    """The rows of cases whose chunk could not be solved: ``failed``; a case outside the domain
+    (``[grid] invalid = "skip"``) stays ``invalid``, as its chunk would have made it."""
     rows = cases.copy()
     rows["status"] = "failed"
     rows["message"] = message
-    return conform(rows, cases.columns, study.baselines, study.kind)
+    if INVALID in rows:
+        bad = rows[INVALID].ne("")
+        rows.loc[bad, "status"], rows.loc[bad, "message"] = "invalid", rows[INVALID][bad]
+    return conform(rows, [c for c in cases.columns if c != INVALID], study.baselines, study.kind)
 
 
 @contextlib.contextmanager
@@ -277,8 +283,9 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     manifest = {
         "study": study.name, "kind": study.kind, "description": study.description,
         "study_file": str(study.source_path) if study.source_path else None,
+        "study_path": str(study.source_path.resolve()) if study.source_path else None,
         "study_sha256": _study_hash(study), "study_identity": identity,
-        "study_text": study.source_text,
+        "study_text": study.source_text, "grid_invalid": study.invalid,
         "versions": dict(_versions()), "git_commit": _git_commit(),
         **history, "finished": None, "status": "running", "pid": os.getpid(),
         "backend": backend, "workers": workers, "scheduler": scheduler, "recordings": recordings,
