@@ -20,8 +20,12 @@ Pinocchio is imported inside the functions: ``python -m pipeline --help`` must n
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib.metadata
+import os
+import sys
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,7 +33,7 @@ import numpy as np
 
 from .errors import RobotError
 
-__all__ = ["Arm", "arm_model", "resolve_urdf", "inverse_dynamics", "torque_rate", "gravity",
+__all__ = ["Arm", "arm_model", "resolve_urdf", "urdf_beside", "inverse_dynamics", "torque_rate", "gravity",
            "torque_summary", "TorqueSummary", "SUMMARY_KEYS", "JOINT_KEYS"]
 
 #: Motion-level keys of :func:`torque_summary` (scalars).
@@ -63,6 +67,20 @@ class TorqueSummary:
     tau_rate: np.ndarray
 
 
+def _is_file_path(spec: str) -> bool:
+    """``spec`` names a file path, not ``"<distribution>:<path in it>"``."""
+    dist, sep, _ = spec.partition(":")
+    return not sep or "/" in dist or "\\" in dist
+
+
+def urdf_beside(spec: str, directory) -> str:
+    """``spec`` with a relative file path taken from ``directory`` (a robot file's own), so a
+    robot file and its URDF side by side work from any working directory."""
+    if _is_file_path(spec) and not Path(spec).is_absolute():
+        return str(Path(directory) / spec)
+    return spec
+
+
 def resolve_urdf(spec: str) -> Path:
     """The file a robot file's ``urdf`` names: ``"<distribution>:<path ending>"`` (a file of an
     installed distribution whose path ends with it) or a plain file path.
@@ -70,56 +88,90 @@ def resolve_urdf(spec: str) -> Path:
     Raises
     ------
     RobotError
-        The distribution is not installed or holds no such file; the path does not exist.
+        ``urdf: <spec>: <problem>``: the distribution is not installed or holds no such file;
+        the path does not exist.
     """
-    dist, sep, tail = spec.partition(":")
-    if not sep or "/" in dist or "\\" in dist:
+    dist, _, tail = spec.partition(":")
+    if _is_file_path(spec):
         path = Path(spec)
         if not path.is_file():
-            raise RobotError(f"urdf = {spec!r}: no such file (allowed: a path or "
+            what = "is not a file" if path.exists() else "does not exist"
+            raise RobotError(f"urdf: {spec} {what} (allowed: a file path or "
                              f"'<distribution>:<path in it>')")
         return path
     try:
         files = importlib.metadata.files(dist) or []
     except importlib.metadata.PackageNotFoundError:
-        raise RobotError(f"urdf = {spec!r}: the distribution {dist!r} is not installed "
+        raise RobotError(f"urdf: {spec}: the distribution {dist!r} is not installed "
                          f"(pip install {dist})") from None
     found = [f for f in files if str(f).replace("\\", "/").endswith("/" + tail.lstrip("/"))]
     if not found:
-        raise RobotError(f"urdf = {spec!r}: {dist} has no file ending in {tail!r}")
+        raise RobotError(f"urdf: {spec}: {dist} has no file ending in {tail!r}")
     return Path(found[0].locate())
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Collect what C++ code writes to file descriptor 2 (urdfdom prints its parse errors there,
+    which would put lines before a one-line error); yields a list filled with the text on exit."""
+    text = []
+    with tempfile.TemporaryFile() as sink:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield text
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            text.append(sink.read().decode("utf-8", "replace"))
+
+
+def _urdf_model(pin, spec: str, path: Path):
+    """Pinocchio's model of the URDF file, or a one-line :class:`RobotError` with its reason."""
+    with _captured_stderr() as printed:
+        try:
+            return pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as e:
+            error = str(e)
+    reasons = [line.strip().removeprefix("Error:").strip() for line in printed[0].splitlines()
+               if line.strip().startswith("Error:")]
+    why = "; ".join([*reasons, error] if reasons else [error])
+    raise RobotError(f"urdf: {spec}: not a URDF Pinocchio can read: {' '.join(why.split())}")
 
 
 @functools.lru_cache(maxsize=8)
 def arm_model(urdf: str, joint_names: tuple) -> Arm:
     """The URDF's model reduced to ``joint_names`` (in this order; other joints locked at neutral).
 
-    Cached per process: a worker builds it once (~1 ms).
+    Cached per process: a worker builds it once (~1 ms). :func:`pipeline.robots.load_robot`
+    builds it when it reads a robot file with a ``urdf``, so a robot file whose model is missing
+    or does not fit fails at load, not as NaN torques.
 
     Raises
     ------
     RobotError
-        Pinocchio is missing; the URDF cannot be found or read, lacks one of the joints, or
-        orders them otherwise.
+        ``urdf: <spec>: <problem>``: Pinocchio is missing; the URDF cannot be found or read,
+        lacks some of the joints, or orders them otherwise.
     """
     try:
         import pinocchio as pin  # lazy: a heavy library, not for `--help`
     except ImportError as e:
-        raise RobotError(f"urdf = {urdf!r}: Pinocchio is not importable ({e}; pip install pin)") from None
+        raise RobotError(f"urdf: {urdf}: Pinocchio is not importable ({e}; pip install pin)") from None
     path = resolve_urdf(urdf)
-    try:
-        full = pin.buildModelFromUrdf(str(path))
-    except (RuntimeError, ValueError) as e:
-        raise RobotError(f"urdf = {urdf!r}: not a readable URDF: {' '.join(str(e).split())}") from None
+    full = _urdf_model(pin, urdf, path)
     names = [full.names[i] for i in range(1, full.njoints)]
     missing = [n for n in joint_names if n not in names]
     if missing:
-        raise RobotError(f"urdf = {urdf!r}: no joint {missing[0]!r} (allowed: {', '.join(names)})")
+        raise RobotError(f"urdf: {urdf}: the robot file names joints {', '.join(joint_names)}; "
+                         f"the URDF has none of {', '.join(missing)} "
+                         f"(it has: {', '.join(names) or 'no joints'})")
     lock = [full.getJointId(n) for n in names if n not in joint_names]
     model = pin.buildReducedModel(full, lock, pin.neutral(full)) if lock else full
     kept = tuple(model.names[i] for i in range(1, model.njoints))
     if kept != tuple(joint_names) or model.nq != model.nv or model.nv != len(joint_names):
-        raise RobotError(f"urdf = {urdf!r}: joints {', '.join(kept)}: need the robot file's "
+        raise RobotError(f"urdf: {urdf}: joints {', '.join(kept)}: need the robot file's "
                          f"{', '.join(joint_names)} in this order, one coordinate each")
     return Arm(model, model.createData(), pin.ModelPool(model, 1), path, tuple(joint_names))
 

@@ -4,10 +4,11 @@ A robot file holds ``name``, ``description``, ``source`` (where the numbers come
 (of positions, e.g. ``"rad"``; velocities are units/s, ...) and a ``[joints]`` table of
 equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``, ``j_max``.
 Optionally, for the joint torques (:mod:`pipeline.dynamics`): ``urdf`` (the arm's dynamic model,
-``"<distribution>:<path in it>"`` or a file path) with ``[joints]`` arrays ``tau_max`` (N m) and
-``tau_rate_max`` (N m/s), all three or none; with them, optionally, a ``[control]`` table of
-arrays ``kp`` (1/s^2) and ``kd`` (1/s), one per joint, the gains of the tracking simulation's
-computed-torque controller (:mod:`pipeline.simulation`).
+``"<distribution>:<path in it>"`` or a file path, a relative one from the robot file's directory;
+it must exist, be a URDF Pinocchio reads and hold every joint of ``names``, checked at load)
+with ``[joints]`` arrays ``tau_max`` (N m) and ``tau_rate_max`` (N m/s), all three or none; with
+them, optionally, a ``[control]`` table of arrays ``kp`` (1/s^2) and ``kd`` (1/s), one per joint,
+the gains of the tracking simulation's computed-torque controller (:mod:`pipeline.simulation`).
 
 The shipped robots are package data (``pipeline/robot_files/<name>.toml``, read through
 :mod:`importlib.resources`), so a name works from an installed wheel as from a checkout; a user's
@@ -26,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .dynamics import arm_model, urdf_beside
 from .errors import RobotError
 
 __all__ = ["ROBOTS_DIR", "Robot", "RobotError", "available_robots", "load_robot"]
@@ -54,7 +56,8 @@ class Robot:
     v_max, a_max, j_max : numpy.ndarray
         Positive velocity, acceleration and jerk limits (units/s, units/s^2, units/s^3).
     urdf : str or None
-        The arm's dynamic model (:func:`pipeline.dynamics.resolve_urdf`); None: no dynamics.
+        The arm's dynamic model (:func:`pipeline.dynamics.resolve_urdf`; a relative file path
+        made the robot file's directory's); None: no dynamics.
     tau_max, tau_rate_max : numpy.ndarray or None
         Positive torque (N m) and torque-rate (N m/s) limits, with ``urdf``.
     kp, kd : numpy.ndarray or None
@@ -149,8 +152,10 @@ def load_robot(name_or_path) -> Robot:
     ------
     RobotError
         Unknown name (the message lists the available ones), unreadable TOML, a missing or
-        wrong-typed key, arrays of unequal length, non-finite numbers, non-positive limits or
-        ``q_min >= q_max``.
+        wrong-typed key, arrays of unequal length, non-finite numbers, non-positive limits,
+        ``q_min >= q_max``; a ``urdf`` that is missing, not a URDF Pinocchio can read, or without
+        every joint of ``[joints] names`` (checked here, so a study with such a robot fails at
+        load, before any solving).
     """
     text = str(name_or_path)
     if isinstance(name_or_path, os.PathLike) or text.endswith(".toml") or "/" in text or "\\" in text:
@@ -166,7 +171,13 @@ def load_robot(name_or_path) -> Robot:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
         raise RobotError(f"{path}: not a readable TOML file: {' '.join(str(e).split())}") from None
-    return _parse(data, path)
+    robot = _parse(data, path)
+    if robot.has_dynamics:
+        try:
+            arm_model(robot.urdf, robot.joint_names)  # cached: the solves reuse it
+        except RobotError as e:
+            raise RobotError(f"{path}: {e}") from None
+    return robot
 
 
 def _parse(data: dict, path) -> Robot:
@@ -240,5 +251,7 @@ def _parse(data: dict, path) -> Robot:
                  f"joints.q_max[{j}] = {arrays['q_max'][j]:g}")
     for a in arrays.values():
         a.setflags(write=False)
+    if urdf is not None:
+        urdf = urdf_beside(urdf, Path(str(path)).parent)
     return Robot(text["name"], text["description"], text["source"], text["units"], tuple(names),
                  urdf=urdf, **arrays)

@@ -1,6 +1,9 @@
 """Joint torques with Pinocchio (pipeline.dynamics), the torque-limited toppra baseline and the
 torque columns of a robot study (real Pinocchio, real toppra, the real CLI; no mocks)."""
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pinocchio as pin
@@ -8,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from pipeline import robots
 from pipeline.baselines import retime_joint_path
 from pipeline.baselines.toppra_joints import CERT_RTOL
 from pipeline.baselines.toppra_torque import TORQUE_RTOL, retime_torque_path
@@ -69,7 +73,7 @@ def test_the_panda_model_is_the_installed_urdf_reduced_to_the_arm():
 @pytest.mark.parametrize(("spec", "words"), [
     ("no-such-distribution-x:robots/a.urdf", "is not installed"),
     ("example-robot-data:robots/no_such_robot.urdf", "has no file ending in"),
-    ("/nonexistent/panda.urdf", "no such file"),
+    ("/nonexistent/panda.urdf", "does not exist"),
 ])
 def test_a_missing_urdf_is_one_line(spec, words):
     with pytest.raises(RobotError) as e:
@@ -78,7 +82,7 @@ def test_a_missing_urdf_is_one_line(spec, words):
 
 
 def test_joints_the_urdf_lacks_are_one_line():
-    with pytest.raises(RobotError, match=r"no joint 'elbow' \(allowed: panda_joint1, .*"):
+    with pytest.raises(RobotError, match=r"the URDF has none of elbow \(it has: panda_joint1, .*"):
         arm_model(PANDA.urdf, ("panda_joint1", "elbow"))
     with pytest.raises(RobotError, match="in this order"):
         arm_model(PANDA.urdf, tuple(reversed(PANDA.joint_names)))
@@ -296,3 +300,18 @@ def test_the_panda_study_has_every_torque_column_finite(tmp_path):
     md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
     assert "**Tracking (computed torque" in md and md.count(r"| ruckig (\|v\|, \|a\|, \|j\|) |") == 2
     assert f"t_s / T* = {fmt(first['robot_ruckig_ratio'])}" in md
+
+
+def test_a_robot_study_whose_urdf_is_missing_is_one_line_at_load_with_nothing_written(tmp_path):
+    """Issue 23: it ran to exit 0 with NaN torques; now the robot file fails when the study is
+    loaded: exit 2, one line naming the robot file, the field and the file, no output dir."""
+    robot = (tmp_path / "arm.toml")
+    text = Path(str(robots.ROBOTS_DIR / "panda.toml")).read_text()
+    robot.write_text(re.sub(r"^urdf = .*$", 'urdf = "gone/panda.urdf"', text, flags=re.M))
+    (tmp_path / "dyn-panda.toml").write_text(STUDY.replace('robot = "panda"', 'robot = "arm.toml"'))
+    r = run_cli("run", tmp_path / "dyn-panda.toml", "--out", tmp_path / "run", "--no-recordings")
+    assert r.returncode == 2 and r.stdout == "", r.stderr
+    assert r.stderr.splitlines() == [f"dyn-panda.toml: robot: {robot}: urdf: "
+                                     f"{tmp_path / 'gone/panda.urdf'} does not exist (allowed: a "
+                                     "file path or '<distribution>:<path in it>')"]
+    assert not (tmp_path / "run").exists()

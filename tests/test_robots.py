@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pipeline
-from pipeline import robots
+from pipeline import dynamics, robots
 from pipeline.baselines import joint_lower_bound, retime_joint_path
 from pipeline.baselines.optimum import path_optimal_duration
 from pipeline.robots import ROBOTS_DIR, Robot, RobotError, available_robots, load_robot
@@ -82,7 +82,25 @@ def test_check_positions():
     assert len(r.check_positions(np.zeros(3))) == 1
 
 
-def _write(tmp_path, text):
+def _link(name, z):
+    return (f'<link name="{name}"><inertial><origin xyz="0 0 {z}"/><mass value="1.0"/>'
+            f'<inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+
+
+def _joint(name, parent, child):
+    return (f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
+            f'<origin xyz="0 0 0.3"/><axis xyz="0 1 0"/>'
+            f'<limit lower="-3" upper="3" effort="10" velocity="5"/></joint>')
+
+
+#: A two-link arm with joints j1, j2 (GOOD's), the model of GOOD_DYNAMICS's ``arm.urdf``.
+ARM_URDF = (f'<?xml version="1.0"?><robot name="two"><link name="base"/>{_link("l1", 0.1)}'
+            f'{_link("l2", 0.1)}{_joint("j1", "base", "l1")}{_joint("j2", "l1", "l2")}</robot>')
+
+
+def _write(tmp_path, text, urdf=ARM_URDF):
+    """The robot file ``robot.toml`` and, beside it, its model ``arm.urdf``."""
+    (tmp_path / "arm.urdf").write_text(urdf)
     path = tmp_path / "robot.toml"
     path.write_text(text)
     return path
@@ -124,7 +142,8 @@ GOOD_DYNAMICS = GOOD.replace('units = "rad"', 'units = "rad"\nurdf = "arm.urdf"'
 
 def test_torque_limits_go_with_a_urdf(tmp_path):
     r = load_robot(_write(tmp_path, GOOD_DYNAMICS))
-    assert r.urdf == "arm.urdf" and r.tau_max.tolist() == [5.0, 6.0] and r.tau_rate_max.tolist() == [100, 200]
+    assert r.urdf == str(tmp_path / "arm.urdf")
+    assert r.tau_max.tolist() == [5.0, 6.0] and r.tau_rate_max.tolist() == [100, 200]
     plain = load_robot(_write(tmp_path, GOOD))
     assert not plain.has_dynamics and plain.tau_max is None and plain.urdf is None
 
@@ -366,3 +385,40 @@ def test_ruckig_joints_on_the_panda_motion_and_its_failures_are_statuses():
                 ruckig_joints(q0, via, final, -_P.v_max, _P.a_max, _P.j_max)):
         assert not bad.ok and np.isnan(bad.duration) and bad.status.startswith("error: ")
         assert "\n" not in bad.status and bad.evaluate([0.0]).shape == (4, 0, 1)
+
+
+@pytest.mark.parametrize(("urdf", "words"), [
+    (None, "/arm.urdf does not exist"),
+    ("junk junk", "not a URDF Pinocchio can read: Error=XML_ERROR_PARSING_TEXT"),
+    ("", "not a URDF Pinocchio can read"),
+    ('<?xml version="1.0"?><robot name="x"></robot>', "No link elements found"),
+    (ARM_URDF.replace('"j2"', '"elbow"'),
+     "the robot file names joints j1, j2; the URDF has none of j2 (it has: j1, elbow)"),
+    ('<robot name="x"><link name="a"/></robot>', "has none of j1, j2 (it has: no joints)"),
+])
+def test_a_robot_file_whose_urdf_is_missing_junk_or_other_joints_fails_at_load(tmp_path, capfd,
+                                                                                urdf, words):
+    """Issue 23: such a file ran (exit 0, NaN torques); now load_robot builds the model and says
+    in one line what is wrong, with nothing of the URDF parser's own printing on stderr."""
+    path = _write(tmp_path, GOOD_DYNAMICS, urdf="" if urdf is None else urdf)
+    if urdf is None:
+        (tmp_path / "arm.urdf").unlink()
+    with pytest.raises(RobotError) as e:
+        load_robot(path)
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(f"{path}: urdf: {tmp_path / 'arm.urdf'}") and words in msg, msg
+    assert capfd.readouterr().err == ""
+
+
+def test_a_relative_urdf_is_the_robot_files_neighbour_from_any_directory(tmp_path, monkeypatch):
+    path = _write(tmp_path, GOOD_DYNAMICS)
+    monkeypatch.chdir(tmp_path.parent)
+    r = load_robot(path)
+    assert r.urdf == str(tmp_path / "arm.urdf")
+    assert dynamics.arm_model(r.urdf, r.joint_names).dof == 2
+
+
+def test_a_robot_file_without_a_urdf_needs_no_model(tmp_path):
+    """Kinematic limits only: valid without any URDF (nothing to build)."""
+    r = load_robot(_write(tmp_path, GOOD, urdf="junk"))
+    assert not r.has_dynamics and r.urdf is None
