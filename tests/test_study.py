@@ -300,6 +300,11 @@ def mutate(fn):
          'inputs.via: via = "none" (point to point) but a_v is given: remove them'),
         (lambda d: (d["zip"]["wp"].pop("via"), d["inputs"].pop("t_v")),
          "inputs.via: missing: n_v, a_v are given without via (give via, or omit them"),
+        # a refused via is named as given, not taken for "none" (issue 23)
+        (lambda d: (d["zip"]["wp"].pop("via"), d["inputs"].update(via="x")),
+         'inputs.via: unknown value "x": expected a number or "none"'),
+        (lambda d: d["zip"]["wp"].update(via=["x", 25.0]),
+         'zip.wp.via[0]: unknown value "x": expected a number or "none"'),
         # repeated cases
         (lambda d: d["solver"].update(method=["fixed-point", "fixed-point"]),
          "solver.method: case 2 repeats case 1: the same inputs give the same case_id"),

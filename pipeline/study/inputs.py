@@ -118,7 +118,9 @@ def _check_required(origin: dict, entries: dict, probs, design=False, robot=Fals
                                         f"{'is' if len(term) == 1 else 'are'} given without via "
                                         "(give via, or omit them for point-to-point)"))
         return
-    if not _given(entries.get("via", ("const", None))):
+    if "via" not in entries:  # given but refused (its problem names the value as written)
+        return
+    if not _given(entries["via"]):
         if term:
             probs.append((origin["via"], f'via = "none" (point to point) but {", ".join(term)} '
                                          f"{'is' if len(term) == 1 else 'are'} given: remove "
