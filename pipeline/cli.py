@@ -141,6 +141,10 @@ def _view(args) -> int:
         recording.extract_cases(files, ids, subset)
         print(f"{len(ids)} cases -> {subset}", file=sys.stderr)
         files = [subset]
+    for flag, port in (("--web-port", args.web_port), ("--grpc-port", args.grpc_port)):
+        if args.web and port is not None and recording.busy_ports([port]):
+            raise UsageError(f"{flag} {port}: the port is in use on 127.0.0.1 (another viewer?): "
+                             f"give another one, or omit {flag} for a free one")
     ports = {}
     if args.web:  # free ports unless given: a second viewer does not collide with the first
         free = recording.free_ports(2)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -32,6 +33,21 @@ def _one_line(r, code=2):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
     return lines[0]
+
+
+def test_view_web_on_a_busy_given_port_is_one_line_before_anything_starts(small_run):
+    """Issue 23: the URL was printed, then Rerun's own error; now a given port that another
+    process listens on is one line, exit 2, no command and no URL."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        for flag in ("--web-port", "--grpc-port"):
+            r = run_cli("view", "small", "--out", small_run, "--web", "--print", flag, port)
+            assert _one_line(r) == (f"error: {flag} {port}: the port is in use on 127.0.0.1 "
+                                    f"(another viewer?): give another one, or omit {flag} for a "
+                                    "free one")
+            assert r.stdout == "" and "web viewer:" not in r.stderr
 
 
 def test_view_of_an_unknown_case_id_is_one_line(small_run):

@@ -53,7 +53,7 @@ from .entities import (
 from .executable import merge_recordings, rerun_cli, verify
 from .extract import extract_cases
 from .read import case_entity_filters, read_batches, read_info, read_recording, recording_ids
-from .viewer import free_ports, open_viewer, viewer_command, web_viewer_url
+from .viewer import busy_ports, free_ports, open_viewer, viewer_command, web_viewer_url
 from .write import MAX_TIME, recordable_cases, recording_problem, write_chunk_recording
 
 __all__ = [
@@ -96,6 +96,7 @@ __all__ = [
     "web_viewer_url",
     "open_viewer",
     "free_ports",
+    "busy_ports",
     "verify",
     "merge_recordings",
 ]

@@ -10,7 +10,7 @@ from urllib.parse import quote
 from .executable import rerun_cli
 from .read import Paths, rrd_files
 
-__all__ = ["viewer_command", "web_viewer_url", "open_viewer", "free_ports"]
+__all__ = ["viewer_command", "web_viewer_url", "open_viewer", "free_ports", "busy_ports"]
 
 
 def viewer_command(
@@ -66,6 +66,22 @@ def free_ports(count: int = 2, host: str = "127.0.0.1") -> list[int]:
     finally:
         for s in socks:
             s.close()
+
+
+def busy_ports(ports, host: str = "127.0.0.1") -> list[int]:
+    """The ones of ``ports`` that a server cannot bind on ``host`` now (another process listens
+    there): a port given for the web viewer is checked before the viewer starts, whose own
+    error would come after the URL was printed.  ``SO_REUSEADDR`` as the viewer's server sets
+    it, so a port only left in TIME_WAIT counts as free."""
+    busy = []
+    for port in ports:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            try:
+                s.bind((host, int(port)))
+            except OSError:
+                busy.append(int(port))
+    return busy
 
 
 def web_viewer_url(web_viewer_port: int = 9090, grpc_port: int = 9876, host: str = "127.0.0.1") -> str:
