@@ -18,6 +18,7 @@ from pipeline.design import Goals, design, evaluate_one
 from pipeline.design.motion import design_motion
 from pipeline.design.rows import expand_designs
 from pipeline.design.scale import SCALE, at_scale, shortest_scale
+from pipeline.domain import T_MAX
 from pipeline.errors import DesignError, StudyError
 from pipeline.robots import load_robot
 from pipeline.study import load_study
@@ -202,6 +203,40 @@ def test_the_scaled_panda_motion_shares_one_lambda_and_is_c1_below_2_s():
 
 
 # ------------------------------------------------------------------------- design rows
+
+
+def test_a_scale_beyond_the_domain_is_an_infeasible_design_not_an_error_row(tmp_path):
+    """Issue 23: v_max = 1e-300 needs lambda ~ 1e300 (t_s ~ 6e300 s); the row was an `error`
+    (a DomainError solving it). Now the design is `infeasible`, says why, and is designed at the
+    largest scale the numerical domain allows (t_s = T_MAX), where its row solves."""
+    d, g = _scaled({"v_max": 1e-300, "a_max": 10.0})
+    assert d.status == "infeasible" and d.best["t_s"] == pytest.approx(T_MAX, rel=1e-12)
+    assert d.message.startswith('time_unit = "scale": the limits need a scale of ')
+    assert "beyond the numerical domain (t_s <= 1e+06 s)" in d.message and "v_max = 1e-300" in d.message
+    assert pipeline.solve(**d.best).status == "exact"
+    path = tmp_path / "tiny.toml"
+    path.write_text(f"""\
+name = "tiny"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+[design]
+continuity = "C1"
+rest = "v"
+minimize = "t_s"
+time_unit = "scale"
+v_max = 1e-300
+generations = {QUICK["generations"]}
+population = {QUICK["population"]}
+""")
+    r = run_cli("run", path, "--out", tmp_path / "run", "--no-recordings", "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    row = pd.read_parquet(tmp_path / "run" / "results.parquet").iloc[0]
+    assert (row["status"], row["design_status"]) == ("exact", "infeasible"), row["message"]
+    assert row["design_message"].startswith('time_unit = "scale": the limits need a scale of ')
 
 
 def test_a_design_study_with_a_time_unit_writes_it_on_its_rows(tmp_path):

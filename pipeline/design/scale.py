@@ -20,9 +20,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..domain import T_MAX, T_MIN
 from .goals import Goals
 
-__all__ = ["SCALE", "fixed_unit", "shortest_scale", "at_scale", "unlimited"]
+__all__ = ["SCALE", "fixed_unit", "shortest_scale", "at_scale", "domain_scale", "unlimited"]
 
 #: The ``time_unit`` of a problem whose unit scales with its duration.
 SCALE = "scale"
@@ -60,6 +61,27 @@ def at_scale(params: dict, lam: float) -> dict:
     out["t_v"] = [float(x) * lam for x in t_v] if isinstance(t_v, list) else float(t_v) * lam
     out["time_unit"] = float(lam)
     return out
+
+
+def domain_scale(params: dict, lam: float) -> tuple[float, str]:
+    """``lam`` kept where the scaled times stay in the numerical domain (``T_MIN <= t_v``,
+    ``t_s <= T_MAX``), and why it moved: ``(scale, note)``.
+
+    A limit so tight (or so loose) that ``lambda*`` puts ``t_s`` beyond ``T_MAX`` (``t_v`` below
+    ``T_MIN``) has no motion in the domain: the largest (smallest) scale inside is used, with a
+    note for the too-tight side (the design is infeasible: the limits are not met there); the
+    too-loose side meets them at the smallest scale the domain allows. NaN (no trajectory): 1."""
+    if not (math.isfinite(lam) and lam > 0):
+        return 1.0, ""
+    t_v = params["t_v"]
+    first = float(min(t_v)) if isinstance(t_v, list) else float(t_v)
+    t_s = float(params["t_s"])
+    hi, lo = T_MAX / t_s, T_MIN / first
+    if lam > hi:
+        return hi, (f'time_unit = "scale": the limits need a scale of {lam:.6g} (t_s = '
+                    f"{lam * t_s:.6g} s), beyond the numerical domain (t_s <= {T_MAX:g} s): "
+                    f"designed at {hi:.6g}")
+    return max(lam, lo), ""
 
 
 def unlimited(goals: Goals) -> Goals:

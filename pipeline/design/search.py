@@ -18,7 +18,7 @@ from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one,
 from .front import pareto_front
 from .goals import Goals
 from .result import Design, violation_message
-from .scale import SCALE, at_scale, shortest_scale, unlimited
+from .scale import SCALE, at_scale, domain_scale, shortest_scale, unlimited
 from .space import check_search, prepare
 from .vias import row
 
@@ -26,6 +26,8 @@ __all__ = ["design"]
 
 #: Polish rounds evaluated per batch (:func:`_polish`).
 _AHEAD = 4
+#: Above this a scaled search ranks ``lambda*`` by its logarithm (:func:`_compressed`).
+_HUGE = 1e100
 
 
 def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
@@ -64,7 +66,7 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     def run(X):
         count[0] += X.shape[0]
         values, G = evaluate(decode(X), measured, margin=SEARCH_MARGIN, targets=targets)
-        f = shortest_scale(values, goals) if scaled else values[objective]
+        f = _compressed(shortest_scale(values, goals)) if scaled else values[objective]
         return np.where(np.isfinite(f), f, np.inf), G
 
     if not names:
@@ -94,8 +96,9 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
             x_best = _polish(run, x_best, f0[0], np.array(bounds, float).T, seed)
     best = row(decode(x_best[None, :]), 0)
     if scaled:  # lambda* of the full-sampling peaks: the binding limit holds to rounding
-        lam = float(shortest_scale(evaluate_one(best, measured)[0], goals))
-        best = at_scale(best, lam if np.isfinite(lam) and lam > 0 else 1.0)
+        lam, note = domain_scale(best, float(shortest_scale(evaluate_one(best, measured)[0], goals)))
+        best = at_scale(best, lam)
+        notes = [*notes, note] if note else notes
         count[0] += 1
     values, G = evaluate_one(best, goals)
     count[0] += 1
@@ -105,6 +108,14 @@ def design(problem: dict, goals: Goals, *, seed: int = 0, population: int = 15,
     return Design(status="optimal" if feasible else "infeasible", message=message, best=best,
                   values=values, evaluations=count[0], seconds=time.perf_counter() - t0,
                   goals=searched)
+
+
+def _compressed(lam):
+    """``lambda*`` as the search ranks it: itself up to ``_HUGE``, logarithmic above (the same
+    order; a limit of 1e-300 asks for ~1e300, whose square overflows in the search's spread of
+    the population; every scale inside the numerical domain is below 1e12)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(lam > _HUGE, _HUGE * (1.0 + np.log(lam / _HUGE)), lam)
 
 
 def _polish(run, x, f, bounds, seed, rounds=60, ahead=_AHEAD):
