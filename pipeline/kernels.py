@@ -56,6 +56,7 @@ _STEP_TOL = 1e-6
 _MAX_STEPS = 60
 
 _LN2 = math.log(2.0)
+_EPS = float(np.finfo(float).eps)
 
 _jit = numba.njit(cache=True, error_model="numpy")
 #: The per-sample functions, inlined into their callers (numba does not inline across functions
@@ -875,6 +876,17 @@ def _in_domain(q0, via, final, t_v, t_s, n, a, n_v, a_v):
     return (d1 == 0.0 or d1 >= MOVE_MIN * W) and (d2 == 0.0 or d2 >= MOVE_MIN * W)
 
 
+@_inline
+def _step_rounding(t, T, L, b, C):
+    """:func:`pipeline.model.step_rounding` of ``0 < t < T`` above the dead zone (``C`` its
+    ``log_step_norm``): the same terms in the same order."""
+    u = ((t - b) + (T - t) / t) * L
+    w = math.exp(-u) / -math.expm1(-u)
+    bound = _EPS * (L * T / t + 2.0 * abs(C) + 2.0 * abs(_log1mexp(u))
+                    + w * L * (abs(t - b) + (T - t) / t + abs(T - b)))
+    return bound if math.isfinite(bound) else math.inf
+
+
 @_jit
 def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
     """The closed-form solutions of ``K`` one-via-point cases without a time unit, bit for bit
@@ -885,9 +897,9 @@ def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
     ``"exact"``: ``r = P(t_v; t_s, n, a)`` (:func:`pipeline.model.unit_step`), ``S_v = (theta_v -
     r S_f) / (1 - r)`` (``S_f`` where ``theta_v = S_f``; none where ``|1 - r| <= 8 eps``), and the
     waypoints passed within :func:`pipeline.solvers.pass_tolerance` (the via point's miss plus
-    ``4 eps |S_v - S_f|``, as :func:`pipeline.solvers._misses`); a NaN via point (point to point
-    there) is not ``ok``.  Returns ``(ok, S_v, q0, c, T, L, b, C)``; the rows that are not ``ok``
-    hold NaN or leftovers."""
+    ``(4 eps + step_rounding r) |S_v - S_f|``, as :func:`pipeline.solvers._misses`); a NaN via
+    point (point to point there) is not ``ok``.  Returns ``(ok, S_v, q0, c, T, L, b, C)``; the
+    rows that are not ``ok`` hold NaN or leftovers."""
     K = q0.size
     ok = np.zeros(K, dtype=np.bool_)
     S = np.full(K, np.nan)
@@ -899,10 +911,11 @@ def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
         Ts, Le, tv = t_s[i], math.log(n[i]), t_v[i]
         Ce = _log1mexp((Ts - a[i]) * Le)
         if tv <= 0.0 or tv < _DEAD * Le * Ts:
-            r = 0.0
+            r, rounding = 0.0, 0.0
         else:
             h = (1.0 - Ts / tv) * Le + Ce - _log1mexp(((tv - a[i]) + (Ts - tv) / tv) * Le)
             r = math.exp(h)
+            rounding = _step_rounding(tv, Ts, Le, a[i], Ce)
         if via[i] == final[i]:
             s = final[i]
         elif abs(1.0 - r) <= SINGULAR_RATE:
@@ -912,7 +925,8 @@ def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
         tol = PASS_TOL * max(max(abs(q0[i]), abs(final[i])), abs(via[i]))
         up, down = s - q0[i], final[i] - s
         m0 = abs((up * 0.0 + down * 0.0) + q0[i] - q0[i])
-        m1 = abs((up * 1.0 + down * r) + q0[i] - via[i]) + RATE_ROUNDING * abs(s - final[i])
+        m1 = (abs((up * 1.0 + down * r) + q0[i] - via[i])
+              + (RATE_ROUNDING + rounding * abs(r)) * abs(s - final[i]))
         m2 = abs((up * 1.0 + down * 1.0) + q0[i] - final[i])
         if not (m0 <= tol and m1 <= tol and m2 <= tol):  # NaN fails too
             continue  # inaccurate

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+_EPS = float(np.finfo(float).eps)
+
 __all__ = [
     "unit_step",
     "log_step_norm",
@@ -34,6 +36,8 @@ __all__ = [
     "contraction_rate",
     "contraction_rates",
     "step_matrix",
+    "step_rounding",
+    "rounding_matrix",
     "fixed_point",
     "zeta",
     "via_jumps",
@@ -228,17 +232,49 @@ def contraction_rates(t_v, t_s, n, a, n_v, a_v):
     return np.stack([P[j + 1] for j, P in enumerate(step_matrix(t_v, t_s, n, a, n_v, a_v))], axis=1)
 
 
+def _matrix(f, t_v, t_s, n, a, n_v, a_v):
+    """``f(t_j, T_i, m_i, b_i)`` for every via time ``t_j`` and every later term ``i > j``."""
+    t_v, n_v, a_v = (np.asarray(x, dtype=float) for x in (t_v, n_v, a_v))
+    k = t_v.shape[1]
+    col = [tuple(np.ascontiguousarray(x[:, i]) for x in (t_v, n_v, a_v)) for i in range(k)]
+    col.append((np.asarray(t_s, float), np.asarray(n, float), np.asarray(a, float)))
+    return [{i: f(col[j][0], *col[i]) for i in range(j + 1, k + 1)} for j in range(k)]
+
+
 def step_matrix(t_v, t_s, n, a, n_v, a_v):
     """``P(t_j; T_i)`` for every via time ``t_j`` and every later term ``i > j`` (term ``k`` is
     the end term): a list over ``j`` of dicts ``{i: (N,)}``; shapes as :func:`contraction_rates`.
 
     ``S(t_j) = S_j + sum_(i > j) (S_i - S_(i-1)) P(t_j; T_i)`` (``S_k`` the final position)."""
-    t_v, n_v, a_v = (np.asarray(x, dtype=float) for x in (t_v, n_v, a_v))
-    k = t_v.shape[1]
-    col = [tuple(np.ascontiguousarray(x[:, i]) for x in (t_v, n_v, a_v)) for i in range(k)]
-    col.append((np.asarray(t_s, float), np.asarray(n, float), np.asarray(a, float)))
-    return [{i: unit_step(col[j][0], *col[i], order=0)[0] for i in range(j + 1, k + 1)}
-            for j in range(k)]
+    return _matrix(lambda t, T, m, b: unit_step(t, T, m, b, order=0)[0], t_v, t_s, n, a, n_v, a_v)
+
+
+def step_rounding(t, T, m, b):
+    """A bound on the relative error of ``P(t; T, m, b)`` as :func:`unit_step` rounds it, beyond
+    ``RATE_ROUNDING`` (docs/model.md, 6, "The check after solving"): ``eps`` times the magnitudes that
+    ``h = log P`` sums, ``L T / t + 2 |C| + 2 |log(1 - e^-u)|``, and the rounding of ``u`` through
+    ``w = 1 / (e^u - 1)``, ``w L (|t - b| + (T - t) / t + |T - b|)``; 0 where the step is held.
+
+    Near ``r = 1`` the closed form ``S_v = (theta_v - r S_f) / (1 - r)`` makes ``|S_v - S_f|``
+    large, and this error of ``r`` times it is the via point's miss that an evaluation sharing
+    the rounded ``r`` cannot see: with ``ln n = 675``, ``L T / t`` alone is 675 (``1 - T/t``
+    cancels), where the constant bound (4 eps) let misses of 14x the tolerance pass as exact."""
+    t, T, m, b = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (t, T, m, b)))
+    L = np.log(m)
+    held = (t <= 0) | (t < _DEAD * L * T) | (t >= T)
+    with np.errstate(all="ignore"):
+        ts = np.where(held, T, t)
+        C = _log1mexp((T - b) * L)
+        u = ((ts - b) + (T - ts) / ts) * L
+        w = np.exp(-u) / -np.expm1(-u)
+        bound = _EPS * (L * T / ts + 2.0 * np.abs(C) + 2.0 * np.abs(_log1mexp(u))
+                        + w * L * (np.abs(ts - b) + (T - ts) / ts + np.abs(T - b)))
+    return np.where(held, 0.0, np.where(np.isfinite(bound), bound, np.inf))
+
+
+def rounding_matrix(t_v, t_s, n, a, n_v, a_v):
+    """:func:`step_rounding` of every entry of :func:`step_matrix`, in its layout."""
+    return _matrix(step_rounding, t_v, t_s, n, a, n_v, a_v)
 
 
 def fixed_point(via, final, r):

@@ -359,13 +359,14 @@ def _waypoint_positions(p: dict, w: dict, S: np.ndarray, P: list, via: np.ndarra
     return np.stack(cols, axis=1)
 
 
-def _misses(p: dict, S_v, via_slack, P: list) -> tuple[np.ndarray, np.ndarray]:
+def _misses(p: dict, S_v, via_slack, P: list, R: list) -> tuple[np.ndarray, np.ndarray]:
     """``|S(t) - waypoint|`` at ``0, t_v, t_s`` (point to point: ``0, t_s``; ``k`` via points:
     ``0, t_1, .., t_k, t_s``) and its tolerance, at the waypoint furthest beyond it:
     ``(miss, allowed)``, miss inf where not finite.
 
     ``via_slack`` widens the via points' tolerance (the stopping rule's bound); ``P`` are the
-    steps at the via times (:func:`pipeline.model.step_matrix`, scattered over the cases)."""
+    steps at the via times (:func:`pipeline.model.step_matrix`, scattered over the cases), ``R``
+    bounds on their relative rounding (:func:`pipeline.model.rounding_matrix`)."""
     w = via_columns(p)
     S = S_v if S_v.ndim == 2 else S_v[:, None]
     N, k = w["via"].shape
@@ -378,14 +379,17 @@ def _misses(p: dict, S_v, via_slack, P: list) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(all="ignore"):  # a non-finite trajectory is a miss, reported as inf
         q = _waypoint_positions(p, w, np.where(via, S, p["q0"][:, None]), P, via)
         miss = np.abs(q - want)
-        # r is rounded (<= 2.2 eps against 50-digit arithmetic, measured) and the evaluation shares
-        # it, so it cannot see the via miss (r_true - r)(S_v - S_f) that this leaves: add a bound
-        # (k via points: each later term's rounded step times its length)
+        # r is rounded and the evaluation shares it, so it cannot see the via miss
+        # (r_true - r)(S_v - S_f) that this leaves: add a bound, RATE_ROUNDING (measured <= 2.2
+        # eps against 50-digit arithmetic) plus the step's own conditioning (model.step_rounding,
+        # large near r = 1 with a large ln n); k via points: each later term's rounded step
+        # times its length
         for j in range(k):
-            spread = np.abs(S[:, j] - _target(S, p["final"], j + 1))
-            for i in range(j + 2, k + 1):
-                spread = spread + np.abs(_target(S, p["final"], i) - S[:, i - 1])
-            miss[:, 1 + j] += np.where(via[:, 0], RATE_ROUNDING * spread, 0.0)
+            error = np.zeros(N)
+            for i in range(j + 1, k + 1):
+                length = np.abs(_target(S, p["final"], i) - S[:, i - 1])
+                error = error + (RATE_ROUNDING + R[j][i] * np.abs(P[j][i])) * length
+            miss[:, 1 + j] += np.where(via[:, 0], error, 0.0)
         miss = np.where(np.isfinite(miss), miss, np.inf)
         worst = np.argmax(np.where(tol > 0, miss / tol, np.where(miss > 0, np.inf, 0.0)), axis=1)
     n = np.arange(N)
@@ -674,6 +678,9 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     sub = model.step_matrix(w["t_v"][via_mask], p["t_s"][via_mask], p["n"][via_mask],
                             p["a"][via_mask], w["n_v"][via_mask], w["a_v"][via_mask])
     P = [{i: _scatter(x, via_mask) for i, x in row.items()} for row in sub]
+    R = [{i: _scatter(x, via_mask) for i, x in row.items()} for row in model.rounding_matrix(
+        w["t_v"][via_mask], p["t_s"][via_mask], p["n"][via_mask], p["a"][via_mask],
+        w["n_v"][via_mask], w["a_v"][via_mask])]
     r = np.stack([P[j][j + 1] for j in range(k)], axis=1)
     # level: S_j = S_(j+1) exactly (k = 1: via == final gives S_v* = S_f, where the formula's
     # rounding would leave an end term of 1e-14)
@@ -722,7 +729,7 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
     # rounding floor: near r = 1 that floor is as inaccurate as the closed form
     slack = (np.where(via_mask, tol * _motion(p["q0"], p["via"], p["final"]), 0.0)
              if method == "fixed-point" else np.zeros(N))
-    miss, allowed = _misses(p, S_v, slack, P)
+    miss, allowed = _misses(p, S_v, slack, P, R)
     miss[infeasible] = np.nan
     solved = (status == "exact") | (status == "converged")
     status[solved & ~(miss <= allowed)] = "inaccurate"

@@ -77,6 +77,20 @@ def domain_cases(draw):
                 a=shape(ts), n_v=1.0 + draw(_log_uniform(1e-12, 1e300)), a_v=shape(tv))
 
 
+@st.composite
+def near_r_one_cases(draw):
+    """A case of :func:`domain_cases` at its ill-conditioned edge: ``t_v`` within ``1e-12`` to
+    ``1e-3`` of ``t_s`` (relative), so ``r = P(t_v; t_s)`` is near 1 and ``|S_v - S_f|`` large,
+    with the end term's base anywhere from ``1 + 1e-12`` to ``1e300`` (a large ``ln n`` amplifies
+    the rounding of ``r``: issue 23's misses of up to 19x the tolerance)."""
+    c = draw(domain_cases())
+    tv = c["t_s"] * (1.0 - draw(_log_uniform(1e-12, 1e-3)))
+    if not T_MIN <= tv < c["t_s"]:
+        return c
+    a_v = min(c["a_v"], float(pole_bound(tv)) - 1.01 * POLE_MARGIN * max(1.0, tv))
+    return {**c, "t_v": tv, "a_v": a_v}
+
+
 BAD_VALUES = {
     "q0": [math.nan, math.inf],
     "via": [math.nan, -math.inf],

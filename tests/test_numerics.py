@@ -5,6 +5,7 @@ one-line DomainError naming the bound; issue 10's findings 11-13 as regressions.
 import math
 import warnings
 
+import mpmath
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -26,7 +27,7 @@ from pipeline.domain import (
 )
 from pipeline.paper import FIGURES
 from pipeline.solvers import PASS_TOL, STATUSES, pass_tolerance, stop_threshold
-from tests.strategies import domain_cases
+from tests.strategies import domain_cases, near_r_one_cases
 
 FIG8 = dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=81.7467, a=2.4, n_v=1.91,
             a_v=0.8734)
@@ -87,10 +88,12 @@ def test_inaccurate_means_a_real_miss(c):
     if s.status == "inaccurate":
         assert s.miss > s.allowed == PASS_TOL * W
         # the evaluated miss, plus at the via point the bound on what the rounding of r leaves
-        rounding = 4 * np.finfo(float).eps * abs(s.S_v - c["final"])
+        rate = 4 * EPS + model.step_rounding(c["t_v"], c["t_s"], c["n"], c["a"]) * abs(s.r)
+        rounding = rate * abs(s.S_v - c["final"])
         if math.isfinite(s.miss):
             assert waypoint_miss(s, c) <= s.miss <= (waypoint_miss(s, c) + rounding) * (1 + 1e-9)
-        assert abs(1.0 - s.r) < 1e-4
+        # |S_v - S_f| ~ W / (1 - r) must reach PASS_TOL W / rate, rate <= ~1e-12 (ln n <= 700)
+        assert abs(1.0 - s.r) < 1e-2
     else:
         assert s.status == "infeasible" or s.miss <= s.allowed == PASS_TOL * W
 
@@ -260,6 +263,35 @@ def test_near_r_one_is_inaccurate_not_exact():
     assert msg[1] == "" and msg[0].startswith("inaccurate: the trajectory misses a waypoint by ")
     assert "\n" not in msg[0]
     assert pass_tolerance(b.inputs).tolist() == [PASS_TOL * 180, PASS_TOL * 180]
+
+
+def _mp_step(t, T, m, b):
+    """``P(t; T, m, b)`` in 50-digit arithmetic from its definition (docs/model.md, eq. 1)."""
+    t, T, m, b = (mpmath.mpf(float(x)) for x in (t, T, m, b))
+    return m ** (t - T) * (m ** T - m ** b) / (m ** (t + T / t - 1) - m ** b)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(domain_cases(), near_r_one_cases(), near_r_one_cases()),
+       st.sampled_from(["closed-form", "fixed-point"]))
+def test_an_exact_or_converged_solution_meets_every_waypoint_by_an_independent_evaluation(c, method):
+    """Issue 23: 6 of 732 domain-edge cases were `exact` or `converged` and missed the via point
+    by up to 19x the tolerance near r = 1 (the check shared the rounded r). Measured here in
+    50-digit arithmetic with the exact r at t_v (S(0) = q0 and S(t_s) = S_f exactly there),
+    and by the model's own evaluation at 0, t_v, t_s (what a user gets)."""
+    b = solve_batch(batch([c]), method=method, max_iter=2000)
+    if b.status[0] not in ("exact", "converged"):
+        return
+    W = max(abs(c["q0"]), abs(c["via"]), abs(c["final"]))
+    moves = [m for m in (abs(c["via"] - c["q0"]), abs(c["final"] - c["via"])) if m]
+    slack = 0.0 if method == "closed-form" or not moves else 1e-12 * min(moves)
+    with mpmath.workdps(50):
+        S_v, final = mpmath.mpf(float(b.S_v[0])), mpmath.mpf(c["final"])
+        q_v = S_v + _mp_step(c["t_v"], c["t_s"], c["n"], c["a"]) * (final - S_v)
+        assert float(abs(q_v - c["via"])) <= PASS_TOL * W + slack, (float(abs(q_v - c["via"])), W)
+    s = solve(**c, method=method, max_iter=2000)
+    miss = waypoint_misses(s, c)
+    assert miss[0] <= PASS_TOL * W and miss[1] <= PASS_TOL * W + slack and miss[2] <= PASS_TOL * W
 
 
 def test_inaccurate_is_a_status():
