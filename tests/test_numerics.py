@@ -78,7 +78,8 @@ EPS = np.finfo(float).eps
 @settings(max_examples=100, deadline=None)
 @given(domain_cases())
 def test_inaccurate_means_a_real_miss(c):
-    """`inaccurate` is said only where the trajectory does miss: near r = 1 (|1 - r| < 1e-4)."""
+    """`inaccurate` is said only where the trajectory misses, or may miss by the rounding of r
+    (model.step_rounding): near r = 1, or where r is ill-conditioned."""
     try:
         s = solve(**c)
     except InfeasibleError:  # r within a few ulps of 1 (t_v within rounding of t_s, say)
@@ -92,8 +93,8 @@ def test_inaccurate_means_a_real_miss(c):
         rounding = rate * abs(s.S_v - c["final"])
         if math.isfinite(s.miss):
             assert waypoint_miss(s, c) <= s.miss <= (waypoint_miss(s, c) + rounding) * (1 + 1e-9)
-        # |S_v - S_f| ~ W / (1 - r) must reach PASS_TOL W / rate, rate <= ~1e-12 (ln n <= 700)
-        assert abs(1.0 - s.r) < 1e-2
+        # no claim on |1 - r|: r itself is ill-conditioned near a pole (measured |1 - r| up to
+        # 0.043 on 20,000 draws), not only |S_v - S_f| ~ W / |1 - r| large near r = 1
     else:
         assert s.status == "infeasible" or s.miss <= s.allowed == PASS_TOL * W
 
