@@ -272,7 +272,7 @@ def _mp_step(t, T, m, b):
     return m ** (t - T) * (m ** T - m ** b) / (m ** (t + T / t - 1) - m ** b)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=800, deadline=None)
 @given(st.one_of(domain_cases(), near_r_one_cases(), near_r_one_cases()),
        st.sampled_from(["closed-form", "fixed-point"]))
 def test_an_exact_or_converged_solution_meets_every_waypoint_by_an_independent_evaluation(c, method):
