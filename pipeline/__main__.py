@@ -1,11 +1,31 @@
-"""``python -m pipeline``: see :mod:`pipeline.cli`."""
+"""``python -m pipeline``: see :mod:`pipeline.cli`.
 
+SIGINT and SIGTERM raise from here on (:mod:`pipeline.interrupts`), before the command line and
+its heavy imports: a signal at any moment of start-up is one line and exit 130 or 143.  Rerun's
+own log lines are off unless ``RUST_LOG`` asks for them: every failure they would describe is
+reported by the pipeline in one line (the viewer, a separate program, gets the caller's
+environment back).
+"""
+
+import os
 import sys
 
-try:  # Ctrl-C while Python imports the command line: no traceback, nothing written yet
-    from .cli import main
-except KeyboardInterrupt:
-    print("interrupted during start-up: nothing was written", file=sys.stderr)
-    raise SystemExit(130) from None
+from . import interrupts
 
-raise SystemExit(main())
+interrupts.install()
+if "RUST_LOG" not in os.environ:
+    os.environ["RUST_LOG"] = "off"
+    os.environ["PIPELINE_RUST_LOG_OFF"] = "1"  # for the viewer: not the user's own setting
+
+try:
+    from .cli import main
+except KeyboardInterrupt as err:  # while Python imports the command line: nothing written yet
+    print("interrupted during start-up: nothing was written", file=sys.stderr)
+    raise SystemExit(interrupts.exit_code(err)) from None
+except ImportError:
+    if interrupts.received() is None:
+        raise
+    print("interrupted during start-up: nothing was written", file=sys.stderr)
+    raise SystemExit(interrupts.exit_code()) from None
+
+raise SystemExit(interrupts.run_main(main))

@@ -33,6 +33,7 @@ from .study import KINDS
 from .study.vias import via_arrays, via_count
 
 __all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns",
+           "shard_columns",
            "FAULT_ENV"]
 
 #: Fault injection for the runner's tests: a worker solving this case id kills itself (SIGKILL).
@@ -94,13 +95,20 @@ def result_columns(baselines: dict | None, kind: str = "cases", k: int = 0) -> l
     return cols
 
 
+def shard_columns(input_columns, baselines: dict | None, kind: str = "cases") -> list[str]:
+    """The columns of every results shard of a study, in order (what :func:`conform` makes):
+    the manifest keeps them, and a resumed run or a report checks each shard against them."""
+    input_columns = list(input_columns)
+    return list(dict.fromkeys([*input_columns,
+                               *result_columns(baselines, kind, via_count(input_columns))]))
+
+
 def conform(rows: pd.DataFrame, input_columns, baselines: dict | None,
             kind: str = "cases") -> pd.DataFrame:
     """The fixed schema of a results shard: every column present, in order, with one dtype
     (strings, nullable Int64, float64), so shards with failed rows concatenate cleanly."""
     out = {}
-    input_columns = list(input_columns)
-    for col in [*input_columns, *result_columns(baselines, kind, via_count(input_columns))]:
+    for col in shard_columns(input_columns, baselines, kind):
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
         if col == "design_no_overshoot":
             out[col] = v.astype("boolean")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import os
 import shlex
 import shutil
 import signal
@@ -17,7 +18,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .errors import PipelineError, RecordingError, Terminated, UsageError, one_line
+from . import interrupts
+from .errors import PipelineError, RecordingError, UsageError, one_line
 
 __all__ = ["main"]
 
@@ -45,7 +47,7 @@ def _run(args) -> int:
             return 0
     except KeyboardInterrupt as err:  # while a large grid expands: nothing has been written yet
         print("interrupted before the run started: nothing was written", file=sys.stderr)
-        return _interrupt_code(err)
+        return interrupts.exit_code(err)
     if args.force:
         _remove_run(output_dir(study, args.out))
     summary = run_study(study, args.out, workers=args.workers, backend=args.backend,
@@ -151,7 +153,16 @@ def _view(args) -> int:
         print(f"web viewer: {recording.web_viewer_url(**ports)}", file=sys.stderr)
     if args.print_only:
         return 0
-    return subprocess.call(cmd)
+    return subprocess.call(cmd, env=_viewer_env())
+
+
+def _viewer_env() -> dict:
+    """The caller's environment for the viewer: without the ``RUST_LOG=off`` that
+    ``python -m pipeline`` set for itself (``pipeline/__main__.py``)."""
+    env = dict(os.environ)
+    if env.pop("PIPELINE_RUST_LOG_OFF", None):
+        env.pop("RUST_LOG", None)
+    return env
 
 
 def _results(out: Path):
@@ -169,10 +180,6 @@ def _interrupted(command, code: int) -> int:
              "run": ": complete chunks are kept; continue with --resume"}.get(command, "")
     print(f"interrupted{after}", file=sys.stderr)
     return code
-
-
-def _interrupt_code(err: KeyboardInterrupt) -> int:
-    return 143 if isinstance(err, Terminated) else 130
 
 
 def _positive(text: str) -> int:
@@ -254,37 +261,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SIGINT = {"seen": False}
-
-
-def _on_sigint(signum, frame):
-    """Ctrl-C: a KeyboardInterrupt as usual, remembered, because an extension module being
-    imported at that moment (numpy's C core) turns it into an ImportError."""
-    _SIGINT["seen"] = True
-    raise KeyboardInterrupt
-
-
 def main(argv: list[str] | None = None) -> int:
     command = None
-    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-        try:
-            signal.signal(signal.SIGINT, _on_sigint)
-        except ValueError:  # not the main thread: Python's own handling stays
-            pass
+    own = None  # the caller's handlers, when this call installs its own (a library caller)
+    if (not interrupts.installed()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+        own = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+        if interrupts.install():
+            interrupts.clear()
+        else:  # not the main thread: Python's own handling stays
+            own = None
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
         command = args.command
-        return args.func(args)
+        code = args.func(args)
+        if code == 0:
+            interrupts.check()  # a signal whose exception library code swallowed: not done
+        return code
     except PipelineError as err:
         for line in err.lines():
             print(err.prefix + line, file=sys.stderr)
         return err.exit_code
     except KeyboardInterrupt as err:  # Ctrl-C (130) or SIGTERM (143, errors.Terminated)
-        return _interrupted(command, _interrupt_code(err))
+        return _interrupted(command, interrupts.exit_code(err))
     except ImportError:
-        if _SIGINT["seen"]:  # Ctrl-C while an extension module was being imported
-            return _interrupted(command, 130)
+        if interrupts.received() is not None:  # a signal while an extension module imported
+            return _interrupted(command, interrupts.exit_code())
         raise
     except BrokenPipeError:
         return 1
+    finally:
+        for s, handler in (own or {}).items():
+            signal.signal(s, handler)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
@@ -28,7 +29,7 @@ from .errors import RunError
 __all__ = ["SHARDS", "RECORDINGS", "MANIFEST", "VIEWS", "output_dir", "shard_path",
            "recording_path", "temporary", "atomic_write", "atomic_write_with", "write_shard",
            "read_manifest", "write_manifest", "read_results", "LOCK", "RunLock", "shard_is_whole",
-           "remove_leftovers"]
+           "shard_problem", "run_problems", "describe_problems", "remove_leftovers"]
 
 SHARDS = "results.parquet"
 RECORDINGS = "recordings"
@@ -75,9 +76,21 @@ def atomic_write_with(path: str | os.PathLike, write: Callable[[Path], None]) ->
         write(tmp)
         _fsync(tmp)
         os.replace(tmp, path)
+    except OSError as err:  # a full disk, a quota, a read-only directory: name the file
+        raise _named(err, path) from None
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _named(err: OSError, path: Path) -> OSError:
+    """``err`` as ``OSError(errno, "cannot write <path>: <strerror>")``: the file and the
+    operating system's reason on one line (pyarrow's own message names neither)."""
+    if (err.strerror or str(err)).startswith("cannot write "):  # named already
+        return err
+    code = err.errno
+    reason = os.strerror(code) if code else (str(err).splitlines() or ["write failed"])[0]
+    return OSError(code, f"cannot write {path}: {reason}")
 
 
 def atomic_write(path: str | os.PathLike, data: bytes) -> Path:
@@ -110,6 +123,30 @@ def read_results(out: str | os.PathLike, columns=None) -> pd.DataFrame:
 LOCK = ".lock"
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
+def _owner(fd: int, wait: float = 2.0) -> str:
+    """The pid of the run holding the lock: the one the file names once it is alive (the
+    holder writes it just after taking the lock, over a finished run's pid)."""
+    deadline = time.monotonic() + wait
+    while True:
+        text = os.pread(fd, 32, 0).decode(errors="replace")
+        first = text.split("\n", 1)[0].strip()
+        if first.isdigit() and "\n" in text and _alive(int(first)):
+            return first
+        if time.monotonic() > deadline:
+            return first or "?"
+        time.sleep(0.01)
+
+
 class RunLock:
     """An exclusive lock on a run directory, held for the life of one run.
 
@@ -128,12 +165,13 @@ class RunLock:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            owner = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+            owner = _owner(fd)
             os.close(fd)
             raise RunError(f"{self.out} is in use by another run (pid {owner}): wait for it to "
                            "end, or use --out for another directory") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        pid = f"{os.getpid()}\n".encode()
+        os.pwrite(fd, pid, 0)  # the new pid over the old one, then the rest cut: never empty
+        os.ftruncate(fd, len(pid))
         self.fd = fd
         return self
 
@@ -149,14 +187,72 @@ class RunLock:
         self.release()
 
 
-def shard_is_whole(path: Path) -> bool:
-    """A shard counts as complete only if its parquet footer reads back with rows."""
-    import pyarrow.parquet as pq  # only when resuming: keeps `python -m pipeline --help` fast
+def shard_problem(path: Path, columns=None) -> str | None:
+    """Why a shard does not count as complete, in a few words (None when it does): missing,
+    unreadable (its parquet footer does not read back), empty, or with other columns than
+    ``columns`` (the manifest's; not checked when None)."""
+    import pyarrow.parquet as pq  # only when resuming or reporting: `--help` stays fast
 
+    if not path.is_file():
+        return "missing"
     try:
-        return pq.read_metadata(path).num_rows > 0
+        meta = pq.read_metadata(path)
+        names = meta.schema.to_arrow_schema().names
     except Exception:  # pyarrow raises several types for a truncated or foreign file
-        return False
+        return "unreadable"
+    if meta.num_rows == 0:
+        return "empty"
+    if columns is not None and names != list(columns):
+        lacks = [c for c in columns if c not in names]
+        extra = [c for c in names if c not in columns]
+        if lacks:
+            return f"lacks column{'s' * (len(lacks) > 1)} {', '.join(lacks[:3])}" + (
+                ", ..." if len(lacks) > 3 else "")
+        if extra:
+            return f"has other column{'s' * (len(extra) > 1)} {', '.join(extra[:3])}" + (
+                ", ..." if len(extra) > 3 else "")
+        return "has its columns in another order"
+    return None
+
+
+def shard_is_whole(path: Path, columns=None) -> bool:
+    """A shard counts as complete only if its parquet footer reads back with rows (and, given
+    ``columns``, exactly those columns)."""
+    return shard_problem(path, columns) is None
+
+
+def run_problems(out: str | os.PathLike, manifest: dict) -> dict[str, str]:
+    """Every chunk of the manifest checked (present, readable, its columns the manifest's):
+    ``{shard name: problem}`` of those that are not, and of shards the manifest has no chunk
+    for.  Empty for a manifest without ``n_chunks`` (nothing to check against)."""
+    n = manifest.get("n_chunks")
+    if not isinstance(n, int) or n < 0:
+        return {}
+    columns = manifest.get("columns") if isinstance(manifest.get("columns"), list) else None
+    out = Path(out)
+    problems = {}
+    for i in range(n):
+        path = shard_path(out, i)
+        problem = shard_problem(path, columns)
+        if problem is not None:
+            problems[path.stem] = problem
+    for path in sorted((out / SHARDS).glob("chunk-*.parquet")):
+        if not path.stem[6:].isdigit() or int(path.stem[6:]) >= n:
+            problems[path.stem] = "not a chunk of the manifest"
+    return problems
+
+
+def describe_problems(out: str | os.PathLike, problems: dict[str, str], n_chunks: int) -> str:
+    """One line: how many of the run's chunks are missing or damaged, which, and what to do."""
+    names = list(problems)
+    if all(p == "missing" for p in problems.values()):
+        what, items = "missing", names
+    else:
+        what = "missing or damaged"
+        items = [f"{name} {problem}" for name, problem in problems.items()]
+    shown = ", ".join(items[:5]) + (", ..." if len(items) > 5 else "")
+    return (f"{out}: {len(names)} of {n_chunks} chunks {what} ({shown}): run again with "
+            "--resume")
 
 
 def remove_leftovers(out: str | os.PathLike, complete: set[int]) -> int:

@@ -34,12 +34,14 @@ from pathlib import Path
 
 import pandas as pd
 
-from .cases import conform, solve_chunk
-from .errors import RunError, RunFailed, Terminated, one_line
+from . import interrupts
+from .cases import conform, shard_columns, solve_chunk
+from .errors import RunError, RunFailed, one_line
 from .executors import Backend, run_chunks
 from .progress import Progress
 from .rundir import (
     LOCK,
+    MANIFEST,
     RECORDINGS,
     SHARDS,
     RunLock,
@@ -48,8 +50,8 @@ from .rundir import (
     read_results,
     recording_path,
     remove_leftovers,
-    shard_is_whole,
     shard_path,
+    shard_problem,
     write_manifest,
     write_shard,
 )
@@ -164,19 +166,19 @@ def _failed_rows(cases: pd.DataFrame, message: str, study) -> pd.DataFrame:
 
 @contextlib.contextmanager
 def _sigterm_interrupts():
-    """SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) in the driver while it runs."""
-    if threading.current_thread() is not threading.main_thread():
+    """SIGINT and SIGTERM raise (:mod:`pipeline.interrupts`) in the driver while it runs: as
+    they do from the start of ``python -m pipeline``; a library caller's handlers come back."""
+    if interrupts.installed() or threading.current_thread() is not threading.main_thread():
         yield
         return
-
-    def handler(signum, frame):
-        raise Terminated("terminated (SIGTERM)")
-
-    old = signal.signal(signal.SIGTERM, handler)
+    old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    interrupts.clear()
+    interrupts.install()
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, old)
+        for s, handler in old.items():
+            signal.signal(s, handler)
 
 
 def _history(out: Path, study, identity: str, resume: bool, started: str) -> dict:
@@ -232,9 +234,12 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
         with _sigterm_interrupts():
             return _run(study, out, workers, backend, scheduler, resume, recordings,
                         progress_stream)
-    except RunError:
-        if created:  # refused before anything was written: leave no directory behind
-            with contextlib.suppress(OSError):
+    except (RunError, KeyboardInterrupt):
+        if created and not (out / MANIFEST).exists():  # refused or interrupted before
+            with contextlib.suppress(OSError):  # anything was written: leave no directory
+                for d in (out / SHARDS, out / RECORDINGS):
+                    if d.is_dir():
+                        d.rmdir()
                 (out / LOCK).unlink()
                 out.rmdir()
         raise
@@ -252,7 +257,6 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     identity = study_identity(study, cases)
     history = _history(out, study, identity, resume, started)
     size = history.pop("chunk_size", None) or size  # a resumed run keeps its own chunks
-    n_chunks = math.ceil(N / size)
     workers = workers or os.cpu_count() or 1
     import pyarrow.parquet  # noqa: F401  # the shards' writer: imported once, before workers fork
 
@@ -260,19 +264,52 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
 
     kernels.warm_up()
     be = Backend(backend, workers, scheduler)
-    be.connect()  # an unreachable scheduler fails before anything is written
+    try:
+        be.connect()  # an unreachable scheduler fails before anything is written
+        return _run_chunks(study, out, be, cases, size, history, identity, recordings,
+                           progress_stream, t0)
+    finally:
+        be.close()
+
+
+def _complete_chunks(out: Path, n_chunks: int, columns: list[str], stream) -> set[int]:
+    """The chunks a resumed run keeps: a shard that does not read back, or has other columns
+    than the study's (a note says so), is deleted, to be redone."""
+    complete = set()
+    for i in range(n_chunks):
+        path = shard_path(out, i)
+        problem = shard_problem(path, columns)
+        if problem is None:
+            complete.add(i)
+        elif problem != "missing":
+            if problem not in ("unreadable", "empty"):
+                print(f"{path}: {problem}: it is run again", file=stream, flush=True)
+            path.unlink()
+    return complete
+
+
+def _write_manifest(out: Path, manifest: dict) -> None:
+    """The manifest, whole (a signal meanwhile is delivered after it); RunFailed when it cannot
+    be written (a full disk)."""
+    try:
+        with interrupts.deferred():
+            write_manifest(out, manifest)
+    except OSError as err:
+        raise RunFailed(f"{err.strerror or err}: the chunks written are kept: fix the cause "
+                        "and run again with --resume") from None
+
+
+def _run_chunks(study, out, be, cases, size, history, identity, recordings, progress_stream,
+                t0):
+    N = len(cases)
+    n_chunks = math.ceil(N / size)
+    stream = progress_stream or sys.stderr
     shards_dir, rec_dir = out / SHARDS, out / RECORDINGS
     shards_dir.mkdir(parents=True, exist_ok=True)
     if recordings:
         rec_dir.mkdir(parents=True, exist_ok=True)
-    complete = set()
-    for i in range(n_chunks):  # a shard that does not read back is redone
-        path = shard_path(out, i)
-        if path.exists():
-            if shard_is_whole(path):
-                complete.add(i)
-            else:
-                path.unlink()
+    columns = shard_columns(cases.columns, study.baselines, study.kind)
+    complete = _complete_chunks(out, n_chunks, columns, stream)
     remove_leftovers(out, complete)
     manifest = {
         "study": study.name, "kind": study.kind, "description": study.description,
@@ -281,24 +318,59 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
         "study_text": study.source_text,
         "versions": dict(_versions()), "git_commit": _git_commit(),
         **history, "finished": None, "status": "running", "pid": os.getpid(),
-        "backend": backend, "workers": workers, "scheduler": scheduler, "recordings": recordings,
-        "recording_id": recording_id_for(study), "application_id": "iostv-hf",
-        "n_cases": N, "chunk_size": size, "n_chunks": n_chunks, "counts": {},
+        "backend": be.name, "workers": be.workers, "scheduler": be.scheduler,
+        "recordings": recordings, "recording_id": recording_id_for(study),
+        "application_id": "iostv-hf", "n_cases": N, "chunk_size": size, "n_chunks": n_chunks,
+        "columns": columns, "counts": {},
     }
-    write_manifest(out, manifest)
+    try:
+        _write_manifest(out, manifest)
+        errors, counts, skipped = _solve_chunks(study, out, be, cases, size, complete,
+                                                manifest, recordings, stream)
+        interrupts.check()  # a signal whose exception library code swallowed is not lost
+    except BaseException as err:  # Ctrl-C, SIGTERM, or an I/O error: say so, keep the shards
+        status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {one_line(err)}"
+        manifest.update(status=status, finished=datetime.now(UTC).isoformat())
+        with contextlib.suppress(RunFailed):  # the disk is full: the first error is the news
+            _write_manifest(out, manifest)
+        if isinstance(err, OSError):  # a shard the driver writes (rows from a remote cluster)
+            raise RunFailed(f"{one_line(err)}; the other chunks are kept: fix the cause and run "
+                            "again with --resume") from None
+        raise
+    remove_leftovers(out, {i for i in range(n_chunks) if i not in errors})
+    manifest.update(finished=datetime.now(UTC).isoformat(),
+                    counts={k: int(v) for k, v in counts.most_common()},
+                    seconds=round(time.monotonic() - t0, 3))
+    if errors:
+        first = next(iter(errors.values()))
+        manifest.update(status=f"failed: {len(errors)} of {n_chunks} chunks not written",
+                        chunk_errors={str(k): v for k, v in errors.items()})
+        _write_manifest(out, manifest)
+        raise RunFailed(f"{len(errors)} of {n_chunks} chunks could not be written (first: "
+                        f"{first}); the other chunks are kept: fix the cause and run again with "
+                        "--resume")
+    manifest.update(status="complete")
+    _write_manifest(out, manifest)
+    return RunSummary(out, N, n_chunks, skipped, manifest["counts"], time.monotonic() - t0)
+
+
+def _solve_chunks(study, out, be, cases, size, complete, manifest, recordings, stream):
+    """Run the chunks not ``complete``: ``(errors, counts by status, chunks skipped)``."""
+    N = len(cases)
+    n_chunks = math.ceil(N / size)
     chunks = {i: cases.iloc[i * size:(i + 1) * size] for i in range(n_chunks) if i not in complete}
     skipped = n_chunks - len(chunks)
     done_cases = sum(min(size, N - i * size) for i in complete)
     print(f"{study.name}: {N} cases in {n_chunks} chunks of {size}"
           + (f", {skipped} chunks already complete" if skipped else "")
-          + f"; {workers} workers ({backend})", file=progress_stream or sys.stderr, flush=True)
-    prog = Progress(N, done_cases, progress_stream)
+          + f"; {be.workers} workers ({be.name})", file=stream, flush=True)
+    prog = Progress(N, done_cases, stream)
     rid = manifest["recording_id"]
 
     # On this machine (processes, a LocalCluster) a whole chunk's worker writes its shard; a
     # remote cluster's rows come back to the driver (its nodes need not share the directory),
     # and so do a bisected piece's, to be joined.
-    local = backend == "process" or not scheduler
+    local = be.name == "process" or not be.scheduler
 
     def submit(ex, i, frame, part):
         path = str(recording_path(out, i, part)) if recordings else None
@@ -313,6 +385,7 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
 
     def finish(i, rows):
         nonlocal counts
+        interrupts.check()
         if isinstance(rows, Written):
             bad = rows.bad
             counts += rows.counts
@@ -325,26 +398,6 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     try:
         errors = run_chunks(be, chunks, submit, finish,
                             lambda frame, msg: _failed_rows(frame, msg, study))
-    except BaseException as err:  # Ctrl-C, SIGTERM, or an I/O error: say so, keep the shards
-        status = "interrupted" if isinstance(err, KeyboardInterrupt) else f"failed: {one_line(err)}"
-        manifest.update(status=status, finished=datetime.now(UTC).isoformat())
-        write_manifest(out, manifest)
-        raise
     finally:
         prog.close()
-        be.close()
-    remove_leftovers(out, {i for i in range(n_chunks) if i not in errors})
-    manifest.update(finished=datetime.now(UTC).isoformat(),
-                    counts={k: int(v) for k, v in counts.most_common()},
-                    seconds=round(time.monotonic() - t0, 3))
-    if errors:
-        first = next(iter(errors.values()))
-        manifest.update(status=f"failed: {len(errors)} of {n_chunks} chunks not written",
-                        chunk_errors={str(k): v for k, v in errors.items()})
-        write_manifest(out, manifest)
-        raise RunFailed(f"{len(errors)} of {n_chunks} chunks could not be written (first: "
-                        f"{first}); the other chunks are kept: fix the cause and run again with "
-                        "--resume")
-    manifest.update(status="complete")
-    write_manifest(out, manifest)
-    return RunSummary(out, N, n_chunks, skipped, manifest["counts"], time.monotonic() - t0)
+    return errors, counts, skipped

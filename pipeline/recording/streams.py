@@ -26,7 +26,14 @@ from ..rundir import atomic_write_with
 from .blueprint import default_blueprint
 from .entities import APP_ID
 
-__all__ = ["write_rrd"]
+__all__ = ["write_rrd", "FLUSH_TIMEOUT", "FOOTER"]
+
+#: Seconds a recording file's sink may take to open (header and blueprint) and, separately, to
+#: flush and close, before its chunk fails: on a full disk a worker waited there forever (in
+#: Rerun's switch of file sink).  ``PIPELINE_RECORDING_TIMEOUT`` sets another bound.
+FLUSH_TIMEOUT = 120.0
+#: How a complete ``.rrd`` (rerun-sdk 0.41, footer written) ends, but for its last 4 bytes.
+FOOTER = b"RRF2FOOT"
 
 try:  # rerun internals (rerun-sdk pinned at 0.41.0); without them the public save is used
     from rerun_bindings import rerun_bindings as _bindings
@@ -88,8 +95,9 @@ class _Streams:
             self.rec.save(path)
 
     def close(self) -> None:
-        """Flush and finalize the file sink (footer written, file closed)."""
-        self.rec.flush()
+        """Flush and finalize the file sink (footer written, file closed), waiting at most
+        :data:`FLUSH_TIMEOUT`; RuntimeError when Rerun's file writer failed or timed out."""
+        self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
         self.rec.disconnect()
 
 
@@ -130,10 +138,85 @@ def write_rrd(
     streams = _streams(str(recording_id))
 
     def write(tmp: Path) -> None:
-        streams.attach(tmp, blueprint, robot)
+        ok = False
         try:
-            send(streams.rec)
+            try:
+                _bounded(lambda: streams.attach(tmp, blueprint, robot))
+            except (RuntimeError, TimeoutError) as err:  # Rerun could not open or write it
+                raise _unwritten(path, tmp, str(err)) from None
+            try:
+                send(streams.rec)
+            finally:
+                try:
+                    _bounded(streams.close)
+                except (RuntimeError, TimeoutError) as err:  # the file writer failed, or hung
+                    raise _unwritten(path, tmp, str(err)) from None
+            if not _has_footer(tmp):
+                raise _unwritten(path, tmp, "the file has no footer")
+            ok = True
         finally:
-            streams.close()
+            if not ok:  # a stream whose sink failed blocks the next switch of sink: not reused
+                _discard(streams)
 
     return atomic_write_with(path, write)
+
+
+def _timeout() -> float:
+    try:
+        return float(os.environ.get("PIPELINE_RECORDING_TIMEOUT", FLUSH_TIMEOUT))
+    except ValueError:
+        return FLUSH_TIMEOUT
+
+
+def _bounded(call: Callable[[], None]) -> None:
+    """``call()`` in a helper thread, waited for at most :func:`_timeout` seconds (Rerun's sink
+    calls can block without end on a full disk); its exception is raised here, TimeoutError
+    when it does not return (the thread is left behind, its stream discarded)."""
+    box: list[BaseException | None] = []
+
+    def run() -> None:
+        try:
+            call()
+            box.append(None)
+        except BaseException as err:  # handed to the caller's thread
+            box.append(err)
+
+    thread = threading.Thread(target=run, daemon=True, name="rrd-sink")
+    thread.start()
+    thread.join(_timeout())
+    if not box:
+        raise TimeoutError(f"no answer from Rerun's file writer in {_timeout():g} s")
+    if box[0] is not None:
+        raise box[0]
+
+
+def _has_footer(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            f.seek(-(len(FOOTER) + 4), os.SEEK_END)
+            return f.read(len(FOOTER)) == FOOTER
+    except OSError:
+        return False
+
+
+def _unwritten(path: Path, tmp: Path, rerun_reason: str) -> OSError:
+    """The error of a recording Rerun could not write: the operating system's reason, found by
+    writing to the same file system ourselves (Rerun's exception does not carry it; a full disk
+    or a quota give ENOSPC or EDQUOT, a file size limit EFBIG), else Rerun's own words."""
+    try:
+        with open(tmp, "ab") as f:
+            f.write(b"\0" * (1 << 20))
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as err:
+        if err.errno:
+            return OSError(err.errno, f"cannot write {path}: {os.strerror(err.errno)}")
+    return OSError(f"cannot write {path}: Rerun: {rerun_reason}")
+
+
+def _discard(streams: _Streams) -> None:
+    """Drop this thread's streams (a new pair is made for the next file); kept referenced,
+    never destroyed: destroying a stream whose sink failed may wait on it."""
+    _inherited.append(streams)
+    if getattr(_local, "streams", None) is streams:
+        _local.streams = None

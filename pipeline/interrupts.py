@@ -1,0 +1,112 @@
+"""Ctrl-C and SIGTERM as exceptions from the first line of ``python -m pipeline`` on, never lost.
+
+:func:`install` is called by ``pipeline/__main__.py`` before anything heavy is imported, so a
+signal at any moment of start-up is :class:`KeyboardInterrupt` (SIGINT, exit 130) or
+:class:`pipeline.errors.Terminated` (SIGTERM, exit 143), one line.  Each signal is also
+remembered, because an exception raised inside library code can be swallowed there (an
+extension module being imported turns it into an ``ImportError``, which optional-import
+fallbacks catch: one Ctrl-C in 13 was lost that way).  :func:`check` raises a remembered signal
+again: the runner calls it as each chunk finishes and before a run is marked complete, so a run
+interrupted before its end never exits 0.  :func:`deferred` holds signals back while the
+manifest is written (a half-finished bookkeeping step would leave it ``running``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import sys
+import threading
+
+from .errors import Terminated
+
+__all__ = ["install", "run_main", "installed", "received", "clear", "check", "exit_code", "deferred"]
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The signals received since :func:`clear`, in order.
+_received: list[int] = []
+
+
+def _raise(signum: int):
+    if signum == signal.SIGTERM:
+        raise Terminated("terminated (SIGTERM)")
+    raise KeyboardInterrupt
+
+
+def _handler(signum, frame):
+    _received.append(signum)
+    if not _closing:
+        _raise(signum)
+
+
+#: Set when the command has returned: a signal then is remembered only (the process is ending).
+_closing: list[bool] = []
+
+
+def install() -> bool:
+    """Make SIGINT and SIGTERM raise (and be remembered) in this process; False off the main
+    thread, where Python lets no handler be set (the caller's handling then stays)."""
+    if threading.current_thread() is not threading.main_thread():
+        return False
+    for s in _SIGNALS:
+        signal.signal(s, _handler)
+    return True
+
+
+def installed() -> bool:
+    """Whether this module's handler is the SIGINT and SIGTERM handler."""
+    return all(signal.getsignal(s) is _handler for s in _SIGNALS)
+
+
+def received() -> int | None:
+    """The last signal received since :func:`clear` (None if none)."""
+    return _received[-1] if _received else None
+
+
+def clear() -> None:
+    _received.clear()
+
+
+def check() -> None:
+    """Raise the interrupt of a signal received since :func:`clear`: a signal whose exception
+    library code swallowed is not lost (an interrupt that propagated never gets here)."""
+    signum = received()
+    if signum is not None:
+        _raise(signum)
+
+
+def exit_code(err: BaseException | None = None) -> int:
+    """143 for SIGTERM, 130 for Ctrl-C (of ``err``, else of the last signal received)."""
+    if err is not None:
+        return 143 if isinstance(err, Terminated) else 130
+    return 143 if received() == signal.SIGTERM else 130
+
+
+@contextlib.contextmanager
+def deferred():
+    """Hold SIGINT and SIGTERM back in this thread while the block runs (a manifest being
+    written); a signal that came meanwhile is delivered, and raises, when it ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def run_main(main) -> int:
+    """``main()``'s exit code; a signal that comes while it returns (after its own handling)
+    ends the process quietly with the signal's code, never with a traceback."""
+    code = None
+    try:
+        try:
+            code = main()
+        finally:
+            _closing.append(True)
+    except KeyboardInterrupt as err:
+        if code is None:
+            print("interrupted", file=sys.stderr)
+            code = exit_code(err)
+    return code
