@@ -14,6 +14,7 @@ manifest is written (a half-finished bookkeeping step would leave it ``running``
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import sys
 import threading
@@ -50,7 +51,23 @@ def install() -> bool:
         return False
     for s in _SIGNALS:
         signal.signal(s, _handler)
+    if not _fork_hook:
+        os.register_at_fork(after_in_child=_in_child)
+        _fork_hook.append(True)
     return True
+
+
+_fork_hook: list[bool] = []
+
+
+def _in_child() -> None:
+    """A forked child (a pool worker, before its initializer) does not raise on a signal: it
+    is the parent's to handle, and the child ends by it (a worker is terminated that way)."""
+    if installed():
+        for s in _SIGNALS:
+            signal.signal(s, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # forked inside deferred()
+    _received.clear()
 
 
 def installed() -> bool:
@@ -85,7 +102,9 @@ def exit_code(err: BaseException | None = None) -> int:
 @contextlib.contextmanager
 def deferred():
     """Hold SIGINT and SIGTERM back in this thread while the block runs (a manifest being
-    written); a signal that came meanwhile is delivered, and raises, when it ends."""
+    written, worker processes being forked: an exception raised in Python's at-fork hooks is
+    printed and dropped); a signal that came meanwhile is delivered, and raises, when it ends.
+    A child forked meanwhile gets them unblocked."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -97,16 +116,26 @@ def deferred():
 
 
 def run_main(main) -> int:
-    """``main()``'s exit code; a signal that comes while it returns (after its own handling)
-    ends the process quietly with the signal's code, never with a traceback."""
+    """``main()``'s exit code; a signal that comes once it has returned is ignored (the command
+    is done: the interpreter's teardown would otherwise die of it), never a traceback."""
     code = None
     try:
         try:
             code = main()
         finally:
             _closing.append(True)
+            for s in _SIGNALS:  # ignored from here on (not reset to the default at teardown)
+                signal.signal(s, signal.SIG_IGN)
     except KeyboardInterrupt as err:
         if code is None:
             print("interrupted", file=sys.stderr)
             code = exit_code(err)
+    if received() is not None:
+        # Interrupted: end here with the code.  CPython ends a process whose KeyboardInterrupt
+        # it once saw escape (in an extension module's start-up, say) by killing itself with
+        # SIGINT at exit, whatever the exit code (seen: -2 instead of 130, 1 run in 15).
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(code)
     return code

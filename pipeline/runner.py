@@ -375,7 +375,8 @@ def _solve_chunks(study, out, be, cases, size, complete, manifest, recordings, s
     def submit(ex, i, frame, part):
         path = str(recording_path(out, i, part)) if recordings else None
         shard = str(shard_path(out, i)) if part is None and local else None
-        return ex.submit(_run_chunk, i, frame, study.baselines, study.kind, path, rid, shard)
+        with interrupts.deferred():  # a process pool forks its workers here
+            return ex.submit(_run_chunk, i, frame, study.baselines, study.kind, path, rid, shard)
 
     # the manifest's counts: the chunks done before (a resumed run) read back, the others as
     # they finish (not the whole table read again at the end)

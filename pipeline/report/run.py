@@ -19,7 +19,15 @@ import pandas as pd
 from ..baselines.registry import BASELINES
 from ..domain import INPUTS
 from ..errors import ReportError, one_line
-from ..rundir import MANIFEST, RECORDINGS, SHARDS, read_manifest, read_results
+from ..rundir import (
+    MANIFEST,
+    RECORDINGS,
+    SHARDS,
+    describe_problems,
+    read_manifest,
+    read_results,
+    run_problems,
+)
 from ..study import parse_study
 from ..study.series import plan_of, series_names
 from ..study.vias import components, via_count
@@ -140,6 +148,9 @@ def load_run(run_dir) -> Run:
     shards = path / SHARDS
     if not shards.is_dir() or not any(shards.glob("*.parquet")):
         raise ReportError(f"{path}: no {SHARDS} ({_run_hint(path, manifest)})")
+    problems = run_problems(path, manifest)  # every chunk of the manifest, with its columns
+    if problems:
+        raise ReportError(describe_problems(path, problems, manifest["n_chunks"]))
     try:
         df = read_results(path)
     except Exception as err:  # pyarrow raises many types for a damaged shard

@@ -8,6 +8,8 @@ sound, every case is resolved and checked against the model's domain.  Nothing h
 from __future__ import annotations
 
 import math
+import os
+import stat
 import tomllib
 from pathlib import Path
 
@@ -29,6 +31,25 @@ from .vias import _check_zipped, _via_points, _via_table, component
 
 __all__ = ["load_study", "parse_study"]
 
+#: Largest study file read (bytes): a study is a few kilobytes; a device or a huge file given by
+#: mistake (``run /dev/zero``) is refused before it is read.
+MAX_STUDY_BYTES = 1 << 20
+
+
+def _read_text(path: Path, src: str) -> str:
+    """The file's text: a regular file of at most :data:`MAX_STUDY_BYTES`, UTF-8 (StudyError
+    otherwise; OSError when it cannot be read)."""
+    with open(path, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise StudyError([f"{src}: file: not a regular file (a study is a TOML text file)"])
+        data = f.read(MAX_STUDY_BYTES + 1)
+    if len(data) > MAX_STUDY_BYTES:
+        raise StudyError([f"{src}: file: larger than {MAX_STUDY_BYTES} bytes (1 MiB): not a "
+                          "study file"])
+    return data.decode("utf-8")
+
+
 def load_study(path) -> Study:
     """Read, validate and expand a study file.
 
@@ -41,7 +62,7 @@ def load_study(path) -> Study:
     path = Path(path)
     src = path.name
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = _read_text(path, src)
     except OSError as err:
         raise StudyError([f"{src}: file: cannot read: {err.strerror or err}"]) from None
     except UnicodeDecodeError as err:
