@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 import signal
 import subprocess
@@ -271,3 +272,29 @@ def test_view_web_takes_free_ports_or_the_given_ones_and_prints_the_url(small_ru
         run_cli("view", "small", "--out", small_run, "--print", "--web-port", "9191"))
     assert "must differ" in _one_line(run_cli("view", "small", "--out", small_run, "--web",
                                               "--print", "--web-port", "9191", "--grpc-port", "9191"))
+
+
+@pytest.mark.parametrize("make", ["device", "fifo", "huge", "binary"])
+def test_a_study_file_that_is_not_a_small_text_file_is_one_line(tmp_path, make):
+    """``run /dev/zero`` read until a MemoryError; a FIFO would wait for a writer."""
+    if make == "device":
+        path, expected = Path("/dev/zero"), "zero: file: not a regular file"
+    elif make == "fifo":
+        path, expected = tmp_path / "pipe.toml", "pipe.toml: file: not a regular file"
+        os.mkfifo(path)
+        # opening a FIFO waits for a writer: one is there, writing nothing
+        writer = subprocess.Popen(["sh", "-c", f"sleep 5 > {path}"])
+    elif make == "huge":
+        path, expected = tmp_path / "huge.toml", "huge.toml: file: larger than 1048576 bytes"
+        path.write_text(fig8_map("huge", 2, 2) + "#" * (1 << 20) + "\n")
+    else:
+        path, expected = tmp_path / "bin.toml", "bin.toml: file: not UTF-8 text (byte 8)"
+        path.write_bytes(b'name = "\xff"\n')
+    try:
+        line = _one_line(run_cli("run", path, "--out", tmp_path / "out", timeout=60))
+    finally:
+        if make == "fifo":
+            writer.kill()
+            writer.wait()
+    assert line.startswith(expected), line
+    assert not (tmp_path / "out").exists()

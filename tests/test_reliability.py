@@ -168,9 +168,9 @@ def test_a_chunk_that_cannot_be_written_is_not_complete_and_resume_redoes_it(ref
     if os.geteuid() == 0 and "setpriv" in r.stderr and r.returncode not in (0, 1):
         pytest.skip(f"setpriv cannot drop capabilities here: {r.stderr.strip()}")
     assert r.returncode == 1, r.stderr
-    lines = r.stderr.strip().splitlines()
+    lines = _stderr_lines_are_ours(r.stderr, "rel")  # not one of Rerun's WARN lines (61 were)
     assert "chunks could not be written" in lines[-1] and "--resume" in lines[-1]
-    assert "Traceback" not in r.stderr
+    assert f"cannot write {out / RECORDINGS}" in lines[-1] and "Permission denied" in lines[-1]
     assert not list((out / SHARDS).glob("*.parquet"))
     (out / RECORDINGS).chmod(0o755)
     r = run_cli("run", study, "--out", out, "--resume")
