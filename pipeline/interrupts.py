@@ -36,7 +36,7 @@ def _raise(signum: int):
 
 def _handler(signum, frame):
     _received.append(signum)
-    if not _closing:
+    if not (_closing or _deferring[0]):
         _raise(signum)
 
 
@@ -66,7 +66,7 @@ def _in_child() -> None:
     if installed():
         for s in _SIGNALS:
             signal.signal(s, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _SIGNALS)  # forked inside deferred()
+    _deferring[0] = 0  # forked inside deferred()
     _received.clear()
 
 
@@ -99,20 +99,28 @@ def exit_code(err: BaseException | None = None) -> int:
     return 143 if received() == signal.SIGTERM else 130
 
 
+#: Depth of :func:`deferred` blocks in the main thread.
+_deferring: list[int] = [0]
+
+
 @contextlib.contextmanager
 def deferred():
-    """Hold SIGINT and SIGTERM back in this thread while the block runs (a manifest being
-    written, worker processes being forked: an exception raised in Python's at-fork hooks is
-    printed and dropped); a signal that came meanwhile is delivered, and raises, when it ends.
-    A child forked meanwhile gets them unblocked."""
+    """Hold SIGINT and SIGTERM back while the block runs (a manifest being written, worker
+    processes being forked: an exception raised in Python's at-fork hooks is printed and
+    dropped): a signal that comes meanwhile is remembered, and raised when the block ends.
+    (Not a signal mask: the kernel would deliver the signal to another thread, and Python
+    would still run the handler in this one.)"""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    start = len(_received)
+    _deferring[0] += 1
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        _deferring[0] -= 1
+    if not _deferring[0] and len(_received) > start and not _closing:
+        _raise(_received[-1])
 
 
 def run_main(main) -> int:
