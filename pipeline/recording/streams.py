@@ -79,26 +79,29 @@ class _Streams:
             return None
 
     def attach(self, path: Path, blueprint: bool, robot: bool = False) -> None:
-        """Send everything logged from now on to ``path`` (with the blueprint if asked)."""
+        """Send everything logged from now on to ``path`` (with the blueprint if asked).  The
+        blueprint is logged in this thread (Rerun's times are per thread); the switch of file
+        sink is waited for at most :func:`_timeout` seconds (:func:`_bounded`)."""
         if blueprint:
             storage = self._blueprint_storage(robot)
             if storage is not None:
-                _bindings.save(
+                _bounded(lambda: _bindings.save(
                     path=str(path),
                     default_blueprint=storage,
                     recording=self.rec.to_native(),
                     write_footer=True,
-                )
+                ))
                 return
-            self.rec.save(path, default_blueprint=default_blueprint(robot=robot))  # pragma: no cover
+            bp = default_blueprint(robot=robot)  # pragma: no cover
+            _bounded(lambda: self.rec.save(path, default_blueprint=bp))  # pragma: no cover
         else:
-            self.rec.save(path)
+            _bounded(lambda: self.rec.save(path))
 
     def close(self) -> None:
         """Flush and finalize the file sink (footer written, file closed), waiting at most
-        :data:`FLUSH_TIMEOUT`; RuntimeError when Rerun's file writer failed or timed out."""
-        self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
-        self.rec.disconnect()
+        :func:`_timeout` seconds; RuntimeError when Rerun's file writer failed, TimeoutError
+        when it did not answer."""
+        _bounded(lambda: (self.rec.flush(timeout_sec=_timeout()), self.rec.disconnect()))
 
 
 _local = threading.local()
@@ -137,26 +140,22 @@ def write_rrd(
     path.parent.mkdir(parents=True, exist_ok=True)
     streams = _streams(str(recording_id))
 
-    def write(tmp: Path) -> None:
-        ok = False
+    def sink(call: Callable[[], None], tmp: Path) -> None:
         try:
-            try:
-                _bounded(lambda: streams.attach(tmp, blueprint, robot))
-            except (RuntimeError, TimeoutError) as err:  # Rerun could not open or write it
-                raise _unwritten(path, tmp, str(err)) from None
-            try:
-                send(streams.rec)
-            finally:
-                try:
-                    _bounded(streams.close)
-                except (RuntimeError, TimeoutError) as err:  # the file writer failed, or hung
-                    raise _unwritten(path, tmp, str(err)) from None
-            if not _has_footer(tmp):
-                raise _unwritten(path, tmp, "the file has no footer")
-            ok = True
+            call()
+        except (RuntimeError, TimeoutError) as err:  # Rerun's file writer failed, or hung
+            _discard(streams)  # a stream whose sink failed blocks its next switch of sink
+            raise _unwritten(path, tmp, str(err)) from None
+
+    def write(tmp: Path) -> None:
+        sink(lambda: streams.attach(tmp, blueprint, robot), tmp)
+        try:
+            send(streams.rec)
         finally:
-            if not ok:  # a stream whose sink failed blocks the next switch of sink: not reused
-                _discard(streams)
+            sink(streams.close, tmp)
+        if not _has_footer(tmp):
+            _discard(streams)
+            raise _unwritten(path, tmp, "the file has no footer")
 
     return atomic_write_with(path, write)
 
