@@ -26,7 +26,14 @@ from ..rundir import atomic_write_with
 from .blueprint import default_blueprint
 from .entities import APP_ID
 
-__all__ = ["write_rrd"]
+__all__ = ["write_rrd", "FLUSH_TIMEOUT", "FOOTER"]
+
+#: Seconds a recording file's sink may take to open (header and blueprint) and, separately, to
+#: flush and close, before its chunk fails: on a full disk a worker waited there forever (in
+#: Rerun's switch of file sink).  ``PIPELINE_RECORDING_TIMEOUT`` sets another bound.
+FLUSH_TIMEOUT = 120.0
+#: How a complete ``.rrd`` (rerun-sdk 0.41, footer written) ends, but for its last 4 bytes.
+FOOTER = b"RRF2FOOT"
 
 try:  # rerun internals (rerun-sdk pinned at 0.41.0); without them the public save is used
     from rerun_bindings import rerun_bindings as _bindings
@@ -72,25 +79,29 @@ class _Streams:
             return None
 
     def attach(self, path: Path, blueprint: bool, robot: bool = False) -> None:
-        """Send everything logged from now on to ``path`` (with the blueprint if asked)."""
+        """Send everything logged from now on to ``path`` (with the blueprint if asked).  The
+        blueprint is logged in this thread (Rerun's times are per thread); the switch of file
+        sink is waited for at most :func:`_timeout` seconds (:func:`_bounded`)."""
         if blueprint:
             storage = self._blueprint_storage(robot)
             if storage is not None:
-                _bindings.save(
+                _bounded(lambda: _bindings.save(
                     path=str(path),
                     default_blueprint=storage,
                     recording=self.rec.to_native(),
                     write_footer=True,
-                )
+                ))
                 return
-            self.rec.save(path, default_blueprint=default_blueprint(robot=robot))  # pragma: no cover
+            bp = default_blueprint(robot=robot)  # pragma: no cover
+            _bounded(lambda: self.rec.save(path, default_blueprint=bp))  # pragma: no cover
         else:
-            self.rec.save(path)
+            _bounded(lambda: self.rec.save(path))
 
     def close(self) -> None:
-        """Flush and finalize the file sink (footer written, file closed)."""
-        self.rec.flush()
-        self.rec.disconnect()
+        """Flush and finalize the file sink (footer written, file closed), waiting at most
+        :func:`_timeout` seconds; RuntimeError when Rerun's file writer failed, TimeoutError
+        when it did not answer."""
+        _bounded(lambda: (self.rec.flush(timeout_sec=_timeout()), self.rec.disconnect()))
 
 
 _local = threading.local()
@@ -129,11 +140,82 @@ def write_rrd(
     path.parent.mkdir(parents=True, exist_ok=True)
     streams = _streams(str(recording_id))
 
+    def sink(call: Callable[[], None], tmp: Path) -> None:
+        try:
+            call()
+        except (RuntimeError, TimeoutError) as err:  # Rerun's file writer failed, or hung
+            _discard(streams)  # a stream whose sink failed blocks its next switch of sink
+            raise _unwritten(path, tmp, str(err)) from None
+
     def write(tmp: Path) -> None:
-        streams.attach(tmp, blueprint, robot)
+        sink(lambda: streams.attach(tmp, blueprint, robot), tmp)
         try:
             send(streams.rec)
         finally:
-            streams.close()
+            sink(streams.close, tmp)
+        if not _has_footer(tmp):
+            _discard(streams)
+            raise _unwritten(path, tmp, "the file has no footer")
 
     return atomic_write_with(path, write)
+
+
+def _timeout() -> float:
+    try:
+        return float(os.environ.get("PIPELINE_RECORDING_TIMEOUT", FLUSH_TIMEOUT))
+    except ValueError:
+        return FLUSH_TIMEOUT
+
+
+def _bounded(call: Callable[[], None]) -> None:
+    """``call()`` in a helper thread, waited for at most :func:`_timeout` seconds (Rerun's sink
+    calls can block without end on a full disk); its exception is raised here, TimeoutError
+    when it does not return (the thread is left behind, its stream discarded)."""
+    box: list[BaseException | None] = []
+
+    def run() -> None:
+        try:
+            call()
+            box.append(None)
+        except BaseException as err:  # handed to the caller's thread
+            box.append(err)
+
+    thread = threading.Thread(target=run, daemon=True, name="rrd-sink")
+    thread.start()
+    thread.join(_timeout())
+    if not box:
+        raise TimeoutError(f"no answer from Rerun's file writer in {_timeout():g} s")
+    if box[0] is not None:
+        raise box[0]
+
+
+def _has_footer(path: Path) -> bool:
+    try:
+        with open(path, "rb") as f:
+            f.seek(-(len(FOOTER) + 4), os.SEEK_END)
+            return f.read(len(FOOTER)) == FOOTER
+    except OSError:
+        return False
+
+
+def _unwritten(path: Path, tmp: Path, rerun_reason: str) -> OSError:
+    """The error of a recording Rerun could not write: the operating system's reason, found by
+    writing to the same file system ourselves (Rerun's exception does not carry it; a full disk
+    or a quota give ENOSPC or EDQUOT, a file size limit EFBIG), else Rerun's own words."""
+    try:
+        with open(tmp, "ab") as f:
+            f.write(b"\0" * (1 << 20))
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as err:
+        if err.errno:
+            return OSError(err.errno, f"cannot write {path}: {os.strerror(err.errno)}")
+    return OSError(f"cannot write {path}: Rerun: {rerun_reason}")
+
+
+def _discard(streams: _Streams) -> None:
+    """Drop this thread's streams (a new pair is made for the next file); kept referenced,
+    never destroyed: destroying a stream whose sink failed may wait on it."""
+    _inherited.append(streams)
+    if getattr(_local, "streams", None) is streams:
+        _local.streams = None
