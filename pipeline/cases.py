@@ -98,8 +98,9 @@ def result_columns(baselines: dict | None, kind: str = "cases", k: int = 0) -> l
 
 def shard_columns(input_columns, baselines: dict | None, kind: str = "cases") -> list[str]:
     """The columns of every results shard of a study, in order (what :func:`conform` makes):
-    the manifest keeps them, and a resumed run or a report checks each shard against them."""
-    input_columns = list(input_columns)
+    the manifest keeps them, and a resumed run or a report checks each shard against them.  The
+    cases' ``invalid`` marker (``[grid] invalid = "skip"``) is not a column of the results."""
+    input_columns = [c for c in input_columns if c != INVALID]
     return list(dict.fromkeys([*input_columns,
                                *result_columns(baselines, kind, via_count(input_columns))]))
 

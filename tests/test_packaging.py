@@ -93,18 +93,26 @@ def test_wheel_and_sdist_hold_the_robot_files(wheel, source, tmp_path):
             assert t.extractfile(f"{top}/{name}").read() == content, name
 
 
+def _inherit_parent_env(python, cwd) -> Path:
+    """A new venv sees the running interpreter's packages (the system's, or a nox/CI venv's,
+    which --system-site-packages alone would not see) through a .pth in its purelib (returned).
+    They are added as site directories (site.addsitedir), so their own .pth files are read too:
+    pin's cmeel prefix (Pinocchio, which a robot file with a URDF needs at load) is one."""
+    purelib = Path(_run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
+                        cwd=cwd).strip())
+    (purelib / "_parent_env.pth").write_text(
+        "".join(f"import site; site.addsitedir({p!r})\n"
+                for p in dict.fromkeys([sysconfig.get_path("purelib"), sysconfig.get_path("platlib")])))
+    return purelib
+
+
 def test_a_robot_study_runs_from_the_installed_wheel(wheel, tmp_path):
     venv = tmp_path / "venv"
     _run([sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", str(venv)],
          cwd=tmp_path)
     python = str(venv / "bin" / "python")
-    # The dependencies come from the running interpreter (the system's, or a nox/CI venv's,
-    # which --system-site-packages alone would not see); pip comes from there too.
-    purelib = Path(_run([python, "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                        cwd=tmp_path).strip())
-    (purelib / "_parent_env.pth").write_text(
-        "".join(f"{p}\n" for p in dict.fromkeys([sysconfig.get_path("purelib"),
-                                                  sysconfig.get_path("platlib")])))
+    # The dependencies, pip among them, come from the running interpreter
+    purelib = _inherit_parent_env(python, tmp_path)
     _run([python, "-m", "pip", "install", "--no-deps", "--force-reinstall", "--no-index", "-q",
           str(wheel)], cwd=tmp_path)
     # from outside the repository: the venv's pipeline is the wheel's, not the editable checkout
@@ -155,11 +163,7 @@ def test_the_readmes_own_shell_commands_install_the_cli_from_a_clone(tmp_path):
            "PIP_NO_INDEX": "1", "PIP_NO_BUILD_ISOLATION": "0", "PIP_DISABLE_PIP_VERSION_CHECK": "1"}
     _run(["bash", "-c", f"set -e; {lines[0]}"], cwd=clone, env=env)
     python = clone / ".venv" / "bin" / "python"
-    purelib = Path(_run([str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-                        cwd=clone).strip())
-    (purelib / "_parent_env.pth").write_text(
-        "".join(f"{p}\n" for p in dict.fromkeys([sysconfig.get_path("purelib"),
-                                                  sysconfig.get_path("platlib")])))
+    purelib = _inherit_parent_env(python, clone)
     for old in purelib.glob("setuptools*"):
         shutil.rmtree(old) if old.is_dir() else old.unlink()
     out = _run(["bash", "-c", "set -e; " + "; ".join(lines[1:])
