@@ -26,9 +26,9 @@ import numpy as np
 from pipeline import solve_batch
 from pipeline.baselines import jerk, optimum
 from pipeline.baselines import toppra_path as retime
-from pipeline.metrics import trajectory_metrics
-from pipeline.paths import case_path
-from pipeline.runner import run_study
+from pipeline.core.metrics import trajectory_metrics
+from pipeline.core.paths import case_path
+from pipeline.run.runner import run_study
 from pipeline.study import parse_study
 
 KEYS = ("q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v")
@@ -122,7 +122,7 @@ samples = 201
 
 
 def sweep(n_cases: int) -> dict:
-    """The sweep through :func:`pipeline.runner.run_study`: tables only with 1 and 2 workers on
+    """The sweep through :func:`pipeline.run.runner.run_study`: tables only with 1 and 2 workers on
     ``n_cases``, and with recordings (2 workers) on a tenth of them."""
     import tomllib
 
@@ -185,9 +185,9 @@ def summary(figures: dict) -> None:
 
 def designs(n_designs: int = 6) -> dict:
     """Designs per second for single-joint goal sets; time to a 100-point front; a motion."""
-    from pipeline import kernels
+    from pipeline.core import kernels
     from pipeline.design import Goals, design, design_motion, pareto_front
-    from pipeline.robots import load_robot
+    from pipeline.robot.robots import load_robot
 
     kernels.warm_up()  # the compiled metrics, loaded once (as the runner does before forking)
     figures = {}
@@ -235,11 +235,11 @@ def designs(n_designs: int = 6) -> dict:
 
 
 def worker_deaths(n_cases: int = 2000) -> None:
-    """One killer case (:data:`pipeline.cases.FAULT_ENV`) against a clean run, per backend."""
+    """One killer case (:data:`pipeline.run.cases.FAULT_ENV`) against a clean run, per backend."""
     import os
     import tomllib
 
-    from pipeline.cases import FAULT_ENV
+    from pipeline.run.cases import FAULT_ENV
 
     study = parse_study(tomllib.loads(STUDY.format(num_n=max(1, n_cases // 200))), "bench.toml")
     victim = str(study.cases()["case_id"].iloc[study.size // 3])

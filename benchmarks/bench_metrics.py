@@ -1,7 +1,7 @@
 """Metrics speed (issue 12), measured in one run against the reference path kept in the code.
 
-- metrics cost per case: :func:`pipeline.metrics.step_metrics` (compiled, Newton) against
-  :func:`pipeline.metrics.trajectory_metrics` on ``BatchSolution.profiles`` (numpy, golden
+- metrics cost per case: :func:`pipeline.core.metrics.step_metrics` (compiled, Newton) against
+  :func:`pipeline.core.metrics.trajectory_metrics` on ``BatchSolution.profiles`` (numpy, golden
   section), and both against one 201-sample profile evaluation (``BatchSolution.profiles``);
 - solve + metrics, cases per second in one process on 48,000 cases (chunks of 500, as a runner);
 - single-joint designs per second (C1 + rest v, min peak jerk, Figure 8's times), the design
@@ -18,10 +18,11 @@ import time
 import numpy as np
 from bench import _timeit as _best  # benchmarks/ is on the path: bench.py runs this part
 
-from pipeline import kernels, shapes, solve_batch
-from pipeline.cases import recording_times
+from pipeline import solve_batch
+from pipeline.core import kernels, shapes
+from pipeline.core.metrics import step_metrics, trajectory_metrics
 from pipeline.design import Goals, design, evaluation
-from pipeline.metrics import step_metrics, trajectory_metrics
+from pipeline.run.cases import recording_times
 
 FIG8 = dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0)
 

@@ -24,11 +24,11 @@ import numpy as np
 import rerun as rr
 from bench import STUDY  # the sweep of bench.py: Figure 8 with n x a varied
 
-from pipeline.cases import case_profiles
 from pipeline.recording import CaseBlock, write_chunk_recording
 from pipeline.recording.entities import DERIVATIVES, method_color, path_part
 from pipeline.recording.streams import write_rrd
-from pipeline.runner import chunk_size_for, run_study
+from pipeline.run.cases import case_profiles
+from pipeline.run.runner import chunk_size_for, run_study
 from pipeline.study import parse_study
 
 

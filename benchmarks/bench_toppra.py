@@ -19,8 +19,8 @@ import numpy as np
 
 from pipeline import solve_batch
 from pipeline.baselines import baseline_cases, retime_path
-from pipeline.domain import INPUTS
-from pipeline.metrics import trajectory_metrics
+from pipeline.core.domain import INPUTS
+from pipeline.core.metrics import trajectory_metrics
 from pipeline.study import load_study
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "fig8-shape-map.toml"

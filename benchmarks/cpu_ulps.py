@@ -19,9 +19,9 @@ import sys
 
 import numpy as np
 
-from pipeline import kernels
-from pipeline.domain import INPUTS, MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, in_domain, pole_bound
-from pipeline.solvers import solve_batch
+from pipeline.core import kernels
+from pipeline.core.domain import INPUTS, MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, in_domain, pole_bound
+from pipeline.core.solvers import solve_batch
 from tests.test_kernels import closed_form_differences
 
 

@@ -3,8 +3,9 @@ experiment pipeline around them.
 
 Public API: :func:`solve` (one case), :func:`solve_batch` (arrays of cases), :class:`Solution`,
 :class:`DomainError`, :class:`InfeasibleError`; the model's pure functions live in
-:mod:`pipeline.model`, the closed-form shape rules in :mod:`pipeline.shapes`, automatic shape
-design (goals, fronts) in :mod:`pipeline.design`, multi-joint motions in :mod:`pipeline.design.motion`.
+:mod:`pipeline.core.model`, the closed-form shape rules in :mod:`pipeline.core.shapes`, automatic
+shape design (goals, fronts) in :mod:`pipeline.design`, multi-joint motions in
+:mod:`pipeline.design.motion`.
 
 The names are imported on first use, so that ``python -m pipeline`` starts without numpy
 (a Ctrl-C during start-up is then one line, and ``--help`` is fast).
@@ -13,14 +14,14 @@ The names are imported on first use, so that ``python -m pipeline`` starts witho
 from importlib import import_module
 
 _EXPORTS = {
-    "BatchSolution": "solvers",
+    "BatchSolution": "core.solvers",
     "DomainError": "errors",
     "InfeasibleError": "errors",
-    "Solution": "solvers",
-    "pole_bound": "domain",
-    "predicted_iterations": "solvers",
-    "solve": "solvers",
-    "solve_batch": "solvers",
+    "Solution": "core.solvers",
+    "pole_bound": "core.domain",
+    "predicted_iterations": "core.solvers",
+    "solve": "core.solvers",
+    "solve_batch": "core.solvers",
 }
 
 __all__ = sorted(_EXPORTS)

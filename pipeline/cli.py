@@ -36,8 +36,8 @@ def _paper(args) -> int:
 
 
 def _run(args) -> int:
+    from .run.runner import run_study
     from .rundir import output_dir
-    from .runner import run_study
     from .study import load_study
 
     try:

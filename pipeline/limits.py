@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import shapes
-from .domain import INPUTS, DomainError, in_domain
-from .solvers import solve_batch
+from .core import shapes
+from .core.domain import INPUTS, DomainError, in_domain
+from .core.solvers import solve_batch
 
 __all__ = ["GRID", "shortest_duration"]
 

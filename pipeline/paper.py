@@ -15,8 +15,8 @@ import numpy as np
 import pandas as pd
 
 from .baselines.williams import EQ27, polynomial_profile, williams_coefficients
-from .metrics import trajectory_metrics
-from .solvers import solve, solve_batch
+from .core.metrics import trajectory_metrics
+from .core.solvers import solve, solve_batch
 
 __all__ = ["FIGURES", "FIG1", "Claim", "claims", "reproduction_table", "figure_metrics", "format_table"]
 

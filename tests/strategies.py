@@ -6,7 +6,7 @@ import math
 
 from hypothesis import strategies as st
 
-from pipeline.domain import MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, pole_bound
+from pipeline.core.domain import MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, pole_bound
 
 positions = st.floats(-360.0, 360.0, allow_nan=False)
 bases = st.floats(math.log(1.05), math.log(300.0)).map(math.exp)  # log-uniform n > 1

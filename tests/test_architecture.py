@@ -1,5 +1,5 @@
-"""The package's layout holds: no import cycles, a core that imports nothing from the outer
-layers, one error family, one definition of the model's inputs and the run-directory names."""
+"""The package's layout holds: no import cycles, the layers of ARCHITECTURE.md (core, robot, run),
+one error family, one definition of the model's inputs and the run-directory names."""
 
 from __future__ import annotations
 
@@ -16,9 +16,12 @@ import pipeline
 import pipeline.errors
 
 ROOT = Path(pipeline.__file__).resolve().parent
-#: The pure numerical core: it imports only itself (and numpy, scipy, pandas).
-CORE = {"pipeline.errors", "pipeline.domain", "pipeline.model", "pipeline.shapes",
-        "pipeline.metrics", "pipeline.kernels", "pipeline.solvers", "pipeline.paths"}
+#: The one error family: a leaf every layer may import.
+ERRORS = "pipeline.errors"
+
+
+def _in(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")
 
 
 def _module_name(path: Path) -> str:
@@ -109,11 +112,50 @@ def test_no_import_cycles_between_modules():
     assert cycle is None, " -> ".join(cycle)
 
 
-def test_the_core_imports_nothing_from_the_outer_layers():
+#: The layers (ARCHITECTURE.md): each package and what it may import besides itself and the
+#: error family; None where anything below the CLI may import it.
+LAYERS = {
+    "pipeline.core": (),  # the model, the solvers, the metrics and their kernels
+    "pipeline.robot": ("pipeline.core",),  # robot files, dynamics, the tracking simulation
+}
+#: pipeline/run/ (cases, runner, executors, progress) is imported only by these.
+RUN_IMPORTERS = ("pipeline.run", "pipeline.cli", "pipeline.report")
+
+
+def _violations(graph: dict[str, set[str]]) -> list[str]:
+    """Every import that breaks a layer rule, as ``"importer imports imported"``."""
+    out = []
+    for name, deps in sorted(graph.items()):
+        for layer, below in LAYERS.items():
+            if _in(name, layer):
+                ok = (layer, *below)
+                out += [f"{name} imports {d}" for d in sorted(deps)
+                        if d not in (ERRORS, "pipeline") and not any(_in(d, p) for p in ok)]
+        if not any(_in(name, p) for p in RUN_IMPORTERS):
+            out += [f"{name} imports {d}" for d in sorted(deps) if _in(d, "pipeline.run")]
+    return out
+
+
+def test_the_layers_hold():
+    """core imports nothing above it; robot imports only core; run/ is imported only by the CLI
+    and the report."""
     graph = _graph()
-    for name in CORE:
-        outer = graph[name] - CORE - {"pipeline"}
-        assert not outer, f"{name} imports {sorted(outer)}"
+    for layer, members in (("pipeline.core", ("model", "solvers", "kernels")),
+                           ("pipeline.robot", ("robots", "dynamics", "simulation")),
+                           ("pipeline.run", ("cases", "runner", "executors", "progress"))):
+        assert {f"{layer}.{m}" for m in members} <= set(graph), layer
+    assert _violations(graph) == []
+
+
+@pytest.mark.parametrize("importer, imported", [
+    ("pipeline.core.model", "pipeline.baselines.williams"),  # the core reaching up
+    ("pipeline.robot.dynamics", "pipeline.design.motion"),  # the robot beyond the core
+    ("pipeline.recording.write", "pipeline.run.cases"),  # run/ from below the report
+])
+def test_a_broken_layer_rule_is_reported(importer, imported):
+    graph = _graph()
+    graph[importer] = graph[importer] | {imported}
+    assert _violations(graph) == [f"{importer} imports {imported}"]
 
 
 def test_every_public_error_class_derives_from_pipeline_error():

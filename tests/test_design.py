@@ -2,7 +2,7 @@
 studies (pipeline.study [design]/robot/[joints]) and their expansion (pipeline.design.rows).
 
 Real searches with small budgets (no mocks); every claim is checked by re-evaluating the
-returned parameters independently (pipeline.model, pipeline.solvers, pipeline.metrics).
+returned parameters independently (pipeline.core.model, pipeline.core.solvers, pipeline.core.metrics).
 """
 
 from __future__ import annotations
@@ -20,16 +20,16 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from pipeline import model, shapes
-from pipeline.cases import solve_chunk
+from pipeline.core import model, shapes
+from pipeline.core.domain import domain_violations, pole_bound
+from pipeline.core.metrics import trajectory_metrics
+from pipeline.core.solvers import solve, solve_batch
 from pipeline.design import Goals, design, design_motion, evaluate, non_dominated, pareto_front
 from pipeline.design.evaluation import SEARCH_MARGIN, violation
 from pipeline.design.search import _polish
 from pipeline.design.space import attainable, decode, prepare, search_space
-from pipeline.domain import domain_violations, pole_bound
-from pipeline.metrics import trajectory_metrics
-from pipeline.robots import ROBOTS_DIR, load_robot
-from pipeline.solvers import solve, solve_batch
+from pipeline.robot.robots import ROBOTS_DIR, load_robot
+from pipeline.run.cases import solve_chunk
 from pipeline.study import StudyError, case_id, load_study, parse_study
 
 from .strategies import positions, resolvable

@@ -14,13 +14,13 @@ from hypothesis import strategies as st
 
 import pipeline
 from pipeline import recording as R
+from pipeline.core.domain import T_MAX
 from pipeline.design import Goals, design, evaluate_one
 from pipeline.design.motion import design_motion
 from pipeline.design.rows import expand_designs
 from pipeline.design.scale import SCALE, at_scale, shortest_scale
-from pipeline.domain import T_MAX
 from pipeline.errors import DesignError, StudyError
-from pipeline.robots import load_robot
+from pipeline.robot.robots import load_robot
 from pipeline.study import load_study
 from pipeline.study.schema import DESIGN_DEFAULTS
 

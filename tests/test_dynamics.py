@@ -1,4 +1,4 @@
-"""Joint torques with Pinocchio (pipeline.dynamics), the torque-limited toppra baseline and the
+"""Joint torques with Pinocchio (pipeline.robot.dynamics), the torque-limited toppra baseline and the
 torque columns of a robot study (real Pinocchio, real toppra, the real CLI; no mocks)."""
 
 import re
@@ -11,20 +11,21 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from pipeline import robots
 from pipeline.baselines import retime_joint_path
 from pipeline.baselines.toppra_joints import CERT_RTOL
 from pipeline.baselines.toppra_torque import TORQUE_RTOL, retime_torque_path
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients
-from pipeline.design.motion import (
-    homotopy_profiles,
-    homotopy_reference,
-    retimed_profiles,
-    williams_profiles,
-)
+from pipeline.core.domain import INPUTS
+from pipeline.core.paths import joint_path
+from pipeline.core.shapes import c1_a_v, rest_a
+from pipeline.core.solvers import solve_batch
+from pipeline.design.motion import homotopy_profiles, homotopy_reference, retimed_profiles, williams_profiles
 from pipeline.design.rows import DYNAMICS_RESULTS, ROBOT_RESULTS, TRACKING_RESULTS
-from pipeline.domain import INPUTS
-from pipeline.dynamics import (
+from pipeline.errors import DomainError, RobotError
+from pipeline.report import build_report
+from pipeline.report.blocks import fmt
+from pipeline.robot import robots
+from pipeline.robot.dynamics import (
     Arm,
     arm_model,
     gravity,
@@ -33,13 +34,7 @@ from pipeline.dynamics import (
     torque_rate,
     torque_summary,
 )
-from pipeline.errors import DomainError, RobotError
-from pipeline.paths import joint_path
-from pipeline.report import build_report
-from pipeline.report.blocks import fmt
-from pipeline.robots import load_robot
-from pipeline.shapes import c1_a_v, rest_a
-from pipeline.solvers import solve_batch
+from pipeline.robot.robots import load_robot
 
 from .runs import run_cli
 
@@ -360,7 +355,7 @@ def test_the_panda_study_has_every_torque_column_finite(tmp_path):
     assert first["robot_toppra_torque_duration"] >= first["robot_toppra_duration"] * (1 - CERT_RTOL)
     assert first["robot_toppra_torque_ratio"] == pytest.approx(
         first["t_s"] / first["robot_toppra_torque_duration"])
-    # tracking (pipeline.simulation) and ruckig's multi-DOF motion, with their torques
+    # tracking (pipeline.robot.simulation) and ruckig's multi-DOF motion, with their torques
     assert df["robot_tracking_status"].eq("ok").all() and df["robot_ruckig_status"].eq("ok").all()
     numeric = [*TRACKING_RESULTS, "robot_tracking_seconds", "robot_ruckig_duration",
                "robot_ruckig_ratio", "joint_kp", "joint_kd"]

@@ -11,9 +11,9 @@ import pytest
 from pipeline.design.goals import TAU_MARGIN
 from pipeline.design.motion import design_motion, homotopy_profiles
 from pipeline.design.rows import DYNAMICS_RESULTS
-from pipeline.dynamics import arm_model, inverse_dynamics
 from pipeline.errors import DesignError, StudyError
-from pipeline.robots import ROBOTS_DIR, load_robot
+from pipeline.robot.dynamics import arm_model, inverse_dynamics
+from pipeline.robot.robots import ROBOTS_DIR, load_robot
 from pipeline.study import parse_study
 
 from .runs import run_cli

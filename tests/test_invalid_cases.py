@@ -19,7 +19,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.domain import pole_bound
+from pipeline.core.domain import pole_bound
 from pipeline.errors import StudyError
 from pipeline.report.run import load_run
 from pipeline.study import parse_study
@@ -245,8 +245,8 @@ def test_a_study_of_several_via_points_skips_the_cases_whose_via_points_are_outs
 
 
 def test_a_chunk_that_fails_keeps_its_invalid_cases_invalid_and_the_shards_one_schema():
-    from pipeline.cases import solve_chunk
-    from pipeline.runner import _failed_rows
+    from pipeline.run.cases import solve_chunk
+    from pipeline.run.runner import _failed_rows
 
     study = parse_study(tomllib.loads(SWEEP.format(name="s", n=ALL_N, grid="")), invalid="skip")
     cases = study.cases()

@@ -1,5 +1,5 @@
-"""The compiled metrics (pipeline.kernels, pipeline.metrics.step_metrics) against the numpy
-reference (pipeline.metrics.trajectory_metrics on BatchSolution.profiles, golden section), the
+"""The compiled metrics (pipeline.core.kernels, pipeline.core.metrics.step_metrics) against the numpy
+reference (pipeline.core.metrics.trajectory_metrics on BatchSolution.profiles, golden section), the
 step's 4th and 5th derivatives against 40-digit differentiation, and the kernel's life cycle
 (lazy import, fork)."""
 
@@ -15,9 +15,19 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline import kernels, model, solve_batch
-from pipeline.domain import INPUTS, MOVE_MIN, POLE_MARGIN, T_MAX, T_MIN, VIA_INPUTS, in_domain, pole_bound
-from pipeline.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
+from pipeline import solve_batch
+from pipeline.core import kernels, model
+from pipeline.core.domain import (
+    INPUTS,
+    MOVE_MIN,
+    POLE_MARGIN,
+    T_MAX,
+    T_MIN,
+    VIA_INPUTS,
+    in_domain,
+    pole_bound,
+)
+from pipeline.core.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
 from tests.strategies import domain_cases, invalid_via_cases, point_cases, via_cases
 
 #: Relative agreement of every value metric; times of the position extremes to this times t_s
@@ -49,8 +59,8 @@ def both(b, **kw):
 
 def rounding_noise(b, i):
     """The model's own rounding next to each extremum of case ``i``: the spread of its
-    derivative over +-32 ulps of the extremum's time (as :func:`pipeline.metrics._step_extrema`
-    finds it), shape (2 sides, 7 targets of :data:`pipeline.kernels.TARGETS`).
+    derivative over +-32 ulps of the extremum's time (as :func:`pipeline.core.metrics._step_extrema`
+    finds it), shape (2 sides, 7 targets of :data:`pipeline.core.kernels.TARGETS`).
 
     Where the step's derivatives cancel (a base within ~1e-8 of 1, near the pole) the float64
     profile is noisy at ~1e-9: golden section picks the highest noise, Newton the root of the
@@ -69,7 +79,7 @@ def rounding_noise(b, i):
     return noise
 
 
-#: The extrema (target indices of pipeline.kernels.TARGETS) each value metric is made of.
+#: The extrema (target indices of pipeline.core.kernels.TARGETS) each value metric is made of.
 MADE_OF = {"q_max": [0], "q_min": [1], "overshoot": [0, 1], "v_peak": [2], "a_peak": [3],
            "j_peak": [4], "jerk_max": [5], "jerk_min": [6]}
 
@@ -362,7 +372,7 @@ def test_the_flat_start_of_figure_8s_family_is_recognized_and_a_real_rise_is_not
 
 def test_sampled_profiles_equal_the_pointwise_ones_sorted_or_not():
     """The recordings' profiles in SIMD lanes (sorted finite rows) and point by point (a row
-    with NaN or out of order) against :func:`pipeline.kernels.profile`."""
+    with NaN or out of order) against :func:`pipeline.core.kernels.profile`."""
     b = batch([dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=5.0, a=1.0, n_v=1.91,
                     a_v=1.0)] * 3)
     q0, c, T, L, bb, C = kernels.prepared(terms_of(b))
@@ -525,7 +535,7 @@ def test_python_m_pipeline_help_and_importing_the_metrics_do_not_import_numba():
     code = ("import sys, runpy; sys.argv = ['pipeline', '--help']\n"
             "try:\n    runpy.run_module('pipeline', run_name='__main__')\n"
             "except SystemExit:\n    pass\n"
-            "import pipeline.metrics, pipeline.design.evaluation\n"
+            "import pipeline.core.metrics, pipeline.design.evaluation\n"
             "print('numba' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
@@ -644,7 +654,7 @@ def closed_form_differences(ok, S_v, terms, p) -> dict:
 @given(st.lists(st.one_of(domain_cases(), via_cases(), edge_cases(),
                           invalid_via_cases().map(lambda x: x[0])), min_size=1, max_size=12))
 def test_the_compiled_closed_form_is_solve_batch_to_a_few_ulps(cases):
-    """The design search's compiled pass (:func:`pipeline.kernels.solved_one_via`): the same
+    """The design search's compiled pass (:func:`pipeline.core.kernels.solved_one_via`): the same
     domain test and statuses as ``in_domain`` + ``solve_batch``, its S_v and prepared terms
     those of the metrics' ``prepared`` to :data:`COND_EPS` eps of their condition, inside the
     domain, on its edges and outside it, on any CPU."""

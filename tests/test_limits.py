@@ -7,8 +7,8 @@ from hypothesis import strategies as st
 
 import pipeline
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients, williams_shortest_duration
+from pipeline.core.metrics import trajectory_metrics
 from pipeline.limits import shortest_duration
-from pipeline.metrics import trajectory_metrics
 
 FIG8 = dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0], n=[81.7467], a=[2.4],
             n_v=[1.91], a_v=[0.8734])
@@ -65,7 +65,7 @@ def test_impossible_limits_are_a_status():
 def test_a_row_whose_limits_cannot_be_met_is_infeasible_not_exact(tmp_path):
     """A limits study answers "the shortest t_s under the limits": a row with none is
     ``infeasible`` with the reason, never ``exact`` at the t_s it was given."""
-    from pipeline.cases import solve_chunk
+    from pipeline.run.cases import solve_chunk
     from pipeline.study import load_study
     from tests.runs import ROOT
 

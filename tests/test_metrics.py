@@ -5,10 +5,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import DomainError, model, shapes, solve, solve_batch
+from pipeline import DomainError, solve, solve_batch
 from pipeline.baselines.williams import EQ27, polynomial_profile, williams_coefficients
-from pipeline.domain import pole_bound
-from pipeline.metrics import METRICS, step_metrics, trajectory_metrics
+from pipeline.core import model, shapes
+from pipeline.core.domain import pole_bound
+from pipeline.core.metrics import METRICS, step_metrics, trajectory_metrics
 from tests.strategies import margins, positions, via_cases, zero_slope_bases
 
 KEYS = ["q0", "via", "final", "t_v", "t_s", "n", "a", "n_v", "a_v"]

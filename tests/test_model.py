@@ -9,8 +9,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from pipeline import model
-from pipeline.domain import pole_bound
+from pipeline.core import model
+from pipeline.core.domain import pole_bound
 from tests.strategies import bases, margins, via_cases
 
 mpmath.mp.dps = 60

@@ -24,9 +24,9 @@ from pipeline.baselines.optimum import path_optimal_duration
 from pipeline.baselines.result import TRUSTED
 from pipeline.baselines.toppra_path import CERT_RTOL, retime_path
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients, williams_through
-from pipeline.domain import INPUTS
+from pipeline.core.domain import INPUTS
+from pipeline.core.paths import case_path
 from pipeline.paper import FIGURES
-from pipeline.paths import case_path
 
 from .runs import ROOT, run_cli
 from .test_multivia import as_batch, multi_cases

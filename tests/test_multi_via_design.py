@@ -22,7 +22,7 @@ import pipeline
 from pipeline.design import Goals, design, design_motion, pareto_front
 from pipeline.design.evaluation import evaluate_one, violation
 from pipeline.errors import DesignError
-from pipeline.robots import load_robot
+from pipeline.robot.robots import load_robot
 from pipeline.study import StudyError, parse_study
 
 from .runs import run_cli
@@ -82,7 +82,7 @@ def test_one_via_point_designs_match_main_s_and_sequences_of_one_bit_for_bit(pro
 
 
 def test_a_via_points_study_of_one_via_point_designs_as_the_one_via_study():
-    from pipeline.cases import solve_chunk
+    from pipeline.run.cases import solve_chunk
     goals = {"continuity": "C1", "rest": "v", "generations": 5, "population": 5}
     one = {"name": "a", "inputs": dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0),
            "design": goals}

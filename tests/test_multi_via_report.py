@@ -21,16 +21,11 @@ from rerun.chunk import RrdReader
 
 import pipeline
 from pipeline import recording as R
-from pipeline.cases import case_profiles
-from pipeline.domain import INPUTS, pole_bound
+from pipeline.core.domain import INPUTS, pole_bound
 from pipeline.report.plots import STYLE, png
 from pipeline.report.run import load_run, profile_inputs
-from pipeline.report.sections.figures import (
-    _baseline_notes,
-    _profiles_figure,
-    case_title,
-    profile_baselines,
-)
+from pipeline.report.sections.figures import _baseline_notes, _profiles_figure, case_title, profile_baselines
+from pipeline.run.cases import case_profiles
 from pipeline.study.vias import component
 
 from .runs import run_cli
@@ -117,7 +112,7 @@ def test_every_via_time_is_recorded_once_from_each_side_and_no_other_time_twice(
 @given(multi_cases(), st.sampled_from([11, 51, 201]), st.data())
 def test_a_recorded_profile_has_each_t_j_once_from_each_side_on_or_off_the_grid(case, samples, data):
     """Any k via points, their times on the uniform sampling grid or not (the chunk solver's
-    recordings, :func:`pipeline.cases.case_profiles`, without writing a file)."""
+    recordings, :func:`pipeline.run.cases.case_profiles`, without writing a file)."""
     k, t_s = len(case["via"]), case["t_s"]
     if data.draw(st.booleans(), "on the grid"):  # move every t_j to a grid point
         steps = data.draw(st.lists(st.integers(1, samples - 2), min_size=k, max_size=k,

@@ -10,9 +10,10 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from pipeline import DomainError, InfeasibleError, model, solve, solve_batch
-from pipeline.domain import INPUTS, pole_bound
-from pipeline.metrics import step_metrics
+from pipeline import DomainError, InfeasibleError, solve, solve_batch
+from pipeline.core import model
+from pipeline.core.domain import INPUTS, pole_bound
+from pipeline.core.metrics import step_metrics
 from tests.strategies import bases, margins, positions, resolvable, via_cases
 
 

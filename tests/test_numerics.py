@@ -11,8 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline import DomainError, InfeasibleError, model, solve, solve_batch
-from pipeline.domain import (
+from pipeline import DomainError, InfeasibleError, solve, solve_batch
+from pipeline.core import model
+from pipeline.core.domain import (
     INPUTS,
     MOVE_MIN,
     POLE_MARGIN,
@@ -25,8 +26,8 @@ from pipeline.domain import (
     pole_bound,
     pole_margin,
 )
+from pipeline.core.solvers import PASS_TOL, STATUSES, pass_tolerance, stop_threshold
 from pipeline.paper import FIGURES
-from pipeline.solvers import PASS_TOL, STATUSES, pass_tolerance, stop_threshold
 from tests.strategies import domain_cases, near_r_one_cases
 
 FIG8 = dict(q0=30.0, via=180.0, final=120.0, t_v=1.5, t_s=3.0, n=81.7467, a=2.4, n_v=1.91,
@@ -311,8 +312,8 @@ def test_a_solved_case_with_a_non_finite_metric_is_inaccurate():
     """A case that passes its waypoints but has a metric that is not finite (its numbers cannot
     be trusted) is ``inaccurate``, naming the metric; the via metrics of a case without a via
     point are NaN by definition and do not count."""
-    from pipeline.cases import _checked_metrics
-    from pipeline.metrics import METRICS
+    from pipeline.core.metrics import METRICS
+    from pipeline.run.cases import _checked_metrics
 
     m = {k: np.ones(3) for k in METRICS}
     m["continuity"] = np.array(["C1", "C1", "-"], object)

@@ -18,12 +18,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline.robots import available_robots, load_robot
+from pipeline.robot.robots import available_robots, load_robot
 
 pytestmark = pytest.mark.slow
 
 REPO = Path(__file__).resolve().parents[1]
-ROBOT_FILES = {f"pipeline/robot_files/{name}.toml": (REPO / "pipeline" / "robot_files" / f"{name}.toml")
+ROBOT_FILES = {f"pipeline/robot/robot_files/{name}.toml": (REPO / "pipeline" / "robot_files" / f"{name}.toml")
                .read_bytes() for name in available_robots()}
 
 # Like studies/panda-via.toml, as small as a design can be.
@@ -79,7 +79,7 @@ def wheel(source, tmp_path_factory):
 
 
 def test_wheel_and_sdist_hold_the_robot_files(wheel, source, tmp_path):
-    assert ROBOT_FILES and "pipeline/robot_files/panda.toml" in ROBOT_FILES
+    assert ROBOT_FILES and "pipeline/robot/robot_files/panda.toml" in ROBOT_FILES
     with zipfile.ZipFile(wheel) as z:
         for name, content in ROBOT_FILES.items():
             assert z.read(name) == content, name
@@ -116,7 +116,7 @@ def test_a_robot_study_runs_from_the_installed_wheel(wheel, tmp_path):
     _run([python, "-m", "pip", "install", "--no-deps", "--force-reinstall", "--no-index", "-q",
           str(wheel)], cwd=tmp_path)
     # from outside the repository: the venv's pipeline is the wheel's, not the editable checkout
-    where = json.loads(_run([python, "-c", "import json, pipeline, pipeline.robots as r; print("
+    where = json.loads(_run([python, "-c", "import json, pipeline, pipeline.robot.robots as r; print("
                              "json.dumps([pipeline.__file__, str(r.ROBOTS_DIR), r.available_robots()]))"],
                             cwd=tmp_path))
     assert Path(where[0]).resolve().is_relative_to(venv.resolve()), where

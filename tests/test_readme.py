@@ -16,8 +16,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline import model, shapes, solve
-from pipeline.domain import pole_bound
+from pipeline import solve
+from pipeline.core import model, shapes
+from pipeline.core.domain import pole_bound
 from pipeline.study.load import parse_study
 from tests import runs
 

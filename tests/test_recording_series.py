@@ -14,10 +14,10 @@ from PIL import Image
 from rerun.chunk import RrdReader
 from scipy import ndimage
 
-from pipeline import model
 from pipeline import recording as R
-from pipeline.cases import solve_chunk
+from pipeline.core import model
 from pipeline.recording.batches import float32_values
+from pipeline.run.cases import solve_chunk
 from pipeline.rundir import read_results
 from pipeline.study import load_study
 from tests import browser

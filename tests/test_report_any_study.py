@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from pipeline.baselines.result import TRUSTED
-from pipeline.domain import INPUTS, domain_violations, pole_bound
+from pipeline.core.domain import INPUTS, domain_violations, pole_bound
 from pipeline.study import load_study
 from tests import browser, runs
 

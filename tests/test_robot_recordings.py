@@ -11,13 +11,13 @@ import pandas as pd
 import pytest
 
 from pipeline import recording as R
+from pipeline.core.domain import INPUTS
 from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy_reference
-from pipeline.domain import INPUTS
-from pipeline.dynamics import arm_model, inverse_dynamics
 from pipeline.recording.signals import joint_series_text, joint_signals, thin
 from pipeline.report import build_report
-from pipeline.robots import load_robot
-from pipeline.simulation import time_grid, track
+from pipeline.robot.dynamics import arm_model, inverse_dynamics
+from pipeline.robot.robots import load_robot
+from pipeline.robot.simulation import time_grid, track
 
 from .runs import run_cli
 from .test_dynamics import STUDY

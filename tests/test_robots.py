@@ -1,4 +1,4 @@
-"""Robot definitions (pipeline.robots) and multi-DOF toppra retiming (real solves, no mocks)."""
+"""Robot definitions (pipeline.robot.robots) and multi-DOF toppra retiming (real solves, no mocks)."""
 
 from pathlib import Path
 
@@ -8,10 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import pipeline
-from pipeline import dynamics, robots
 from pipeline.baselines import joint_lower_bound, retime_joint_path
 from pipeline.baselines.optimum import path_optimal_duration
-from pipeline.robots import ROBOTS_DIR, Robot, RobotError, available_robots, load_robot
+from pipeline.robot import dynamics, robots
+from pipeline.robot.robots import ROBOTS_DIR, Robot, RobotError, available_robots, load_robot
 
 PANDA = dict(
     q_min=[-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973],

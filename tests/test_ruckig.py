@@ -207,7 +207,7 @@ def test_the_three_variants_are_named_baselines():
 def test_a_study_runs_the_three_variants(tmp_path):
     """Figure 8 through the pipeline with all three on: one set of columns each, free <=
     velocity only <= stop, and the state at the via point in the table."""
-    from pipeline.runner import read_results
+    from pipeline.run.runner import read_results
     from tests.runs import run_cli
 
     study = tmp_path / "ruckig.toml"

@@ -22,12 +22,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import pipeline
-from pipeline import model
 from pipeline import recording as R
-from pipeline.cases import FAULT_ENV, solve_chunk
 from pipeline.cli import main
-from pipeline.executors import NO_WORKERS_TIMEOUT
-from pipeline.runner import read_results
+from pipeline.core import model
+from pipeline.run.cases import FAULT_ENV, solve_chunk
+from pipeline.run.executors import NO_WORKERS_TIMEOUT
+from pipeline.run.runner import read_results
 from pipeline.study import load_study
 from tests import browser
 from tests.runs import ROOT, fig8_map, run_cli
@@ -188,7 +188,7 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
 def test_a_resumed_run_keeps_the_chunks_its_manifest_states(tmp_path, monkeypatch):
     """A run started under another chunking rule (an older version's) resumes in its own
     chunks: the shard it misses is redone for exactly its cases, none twice."""
-    from pipeline import runner
+    from pipeline.run import runner
 
     study = load_study(_sweep(tmp_path, num_n=2))  # 32 cases
     out = tmp_path / "run"

@@ -1,4 +1,4 @@
-"""The tracking simulation (pipeline.simulation) on the real Panda model and a URDF pendulum:
+"""The tracking simulation (pipeline.robot.simulation) on the real Panda model and a URDF pendulum:
 the plant's convergence (energy, sub-steps, an exact ODE solve), the zero-order hold's order, the
 controller, saturation (real Pinocchio, scipy's solve_ivp as the second engine)."""
 
@@ -10,9 +10,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from pipeline.design.motion import homotopy_reference, williams_reference
-from pipeline.dynamics import arm_model, inverse_dynamics
-from pipeline.robots import load_robot
-from pipeline.simulation import RATE, SUBSTEPS, integrate, time_grid, track, track_many
+from pipeline.robot.dynamics import arm_model, inverse_dynamics
+from pipeline.robot.robots import load_robot
+from pipeline.robot.simulation import RATE, SUBSTEPS, integrate, time_grid, track, track_many
 
 from .test_dynamics import PARAMS, T_S, T_V, WAYPOINTS
 

@@ -8,7 +8,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import pipeline
-from pipeline import DomainError, InfeasibleError, model, solve, solve_batch
+from pipeline import DomainError, InfeasibleError, solve, solve_batch
+from pipeline.core import model
 from tests.strategies import invalid_via_cases, point_cases, via_cases
 
 
@@ -44,7 +45,7 @@ def test_point_to_point_passes_both_ends(c):
 def test_fixed_point_converges_iff_r_below_one(c, tol):
     exact = solve(**c)
     r = exact.r
-    threshold = pipeline.solvers.stop_threshold(tol, c["q0"], c["via"], c["final"], exact.S_v)
+    threshold = pipeline.core.solvers.stop_threshold(tol, c["q0"], c["via"], c["final"], exact.S_v)
     predicted = pipeline.predicted_iterations(r, c["via"], exact.S_v, threshold)
     assume(predicted <= 20_000 or r >= 1)
     s = solve(**c, method="fixed-point", tol=tol, max_iter=20_000)
@@ -52,7 +53,7 @@ def test_fixed_point_converges_iff_r_below_one(c, tol):
     if r < 1:
         assert s.status == "converged"
         # agreement with the closed form within the stopping rule's own bound
-        bound = pipeline.solvers.stop_threshold(tol, c["q0"], c["via"], c["final"], s.S_v) / (1 - r)
+        bound = pipeline.core.solvers.stop_threshold(tol, c["q0"], c["via"], c["final"], s.S_v) / (1 - r)
         assert abs(s.S_v - exact.S_v) <= 1.01 * bound + 1e-13 * scale_of(c, exact.S_v) / (1 - r)
         if r <= 0.999:  # beyond, float64 rounding of the iterates is comparable to tol
             assert abs(s.iterations - predicted) <= 1

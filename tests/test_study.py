@@ -14,9 +14,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pipeline import shapes
 from pipeline.baselines.registry import BASELINES
-from pipeline.domain import domain_violations, pole_bound
+from pipeline.core import shapes
+from pipeline.core.domain import domain_violations, pole_bound
 from pipeline.study import COLUMNS, StudyError, case_id, load_study, parse_study
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "studies" / "example.toml"
@@ -587,7 +587,7 @@ def _axis(data, values, position=False):
     """A scalar, a list or a range table over valid values (distinct when several).
 
     Positions are scalars or lists on a 0.001 grid: two of them are equal or 0.001 apart,
-    a move float64 resolves (``pipeline.domain.MOVE_MIN``)."""
+    a move float64 resolves (``pipeline.core.domain.MOVE_MIN``)."""
     lo, hi = values
     kind = data.draw(st.sampled_from(["scalar", "list"] if position else ["scalar", "list", "range"]))
     x = st.floats(lo, hi, allow_nan=False)

@@ -19,8 +19,8 @@ from hypothesis import strategies as st
 from pipeline import DomainError, solve, solve_batch
 from pipeline.baselines.case import baseline_cases
 from pipeline.baselines.columns import baseline_columns
-from pipeline.domain import INPUTS, pole_bound
-from pipeline.paths import case_path
+from pipeline.core.domain import INPUTS, pole_bound
+from pipeline.core.paths import case_path
 from pipeline.recording.read import read_recording
 from pipeline.study import StudyError, load_study, parse_study
 from tests.strategies import bases, margins, point_cases, positions, resolvable, via_cases, zero_slope_bases

@@ -1,6 +1,6 @@
 """Time-optimal baselines: exact 1-DOF optimum, toppra retiming, ruckig (real solves, no mocks).
 
-Test paths are built here (no dependency on ``pipeline.model``): the clamped spline
+Test paths are built here (no dependency on ``pipeline.core.model``): the clamped spline
 30 -> 180 -> 120 in 3 s, Williams' sixth-order polynomial (eq. 27), a flat-start path with every
 derivative 0 at t = 0 (homotopy-like), and kinked paths.
 """
@@ -266,7 +266,7 @@ def test_arc_length_stops_at_a_stationary_point_and_resolves_a_tiny_reversal():
     assert r.evaluate([r.via_time(0.0)], order=1)[1, 0] == pytest.approx(0.0, abs=1e-9)
     assert exact > 1.38 * float(optimal_duration([-1.0, 1.0], 2.0, 3.0))
     from pipeline import solve_batch
-    from pipeline.paths import case_path
+    from pipeline.core.paths import case_path
 
     c = dict(q0=27.742250955659642, via=8.967263315446076e-244, final=-188.85872638525046,
              t_v=2.6802056362810536, t_s=2.821269090822162, n=1.1606191215402177,
@@ -391,7 +391,7 @@ def test_ruckig_failures_are_statuses():
 def _homotopy_rows(cases):
     import pandas as pd
 
-    from pipeline.cases import solve_chunk
+    from pipeline.run.cases import solve_chunk
 
     df = pd.DataFrame(cases)
     df["case_id"] = [f"c{i}" for i in range(len(df))]
@@ -404,7 +404,7 @@ def _homotopy_rows(cases):
 def c1_rest_cases(draw):
     """Via-point cases C1 at t_v and at rest at t_s, by the closed-form rules (valid by
     construction: the bases are drawn below the rules' pole limits)."""
-    from pipeline.shapes import c1_a_v, rest_a
+    from pipeline.core.shapes import c1_a_v, rest_a
     from tests.strategies import zero_slope_bases
 
     t_s = draw(st.floats(2.0, 8.0))
@@ -454,7 +454,7 @@ def test_toppra_path_refines_where_the_first_pass_misses():
     is within CERT_RTOL of the exact optimum, and a fixed uniform count below the tolerance says
     ``inaccurate``. In arc length the first pass is the optimum to rounding."""
     from pipeline import solve_batch
-    from pipeline.paths import case_path
+    from pipeline.core.paths import case_path
 
     b = solve_batch(dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0], n=[81.7467],
                          a=[2.4], n_v=[1.91], a_v=[0.8734]))
@@ -478,8 +478,8 @@ def test_a_sliver_after_t_v_does_not_stop_toppra():
     length ~1e-16 with q'' ~ 1e16: toppra stopped there, +3.4 % over the exact optimum (found by
     the C1 test above). The sliver is dropped; the certified result is within tolerance."""
     from pipeline import solve_batch
-    from pipeline.paths import case_path
-    from pipeline.shapes import c1_a_v, rest_a
+    from pipeline.core.paths import case_path
+    from pipeline.core.shapes import c1_a_v, rest_a
 
     t_s, n, n_v = 4.54953518487576, 1.0451061700988682, 1.1920079323988686
     t_v = t_s * 0.6
@@ -506,8 +506,8 @@ def test_a_sliver_after_t_v_does_not_stop_toppra():
 
 def _retimed_with_own_peaks(c, parameter):
     from pipeline import solve_batch
-    from pipeline.metrics import trajectory_metrics
-    from pipeline.paths import case_path
+    from pipeline.core.metrics import trajectory_metrics
+    from pipeline.core.paths import case_path
 
     b = solve_batch({k: [float(x)] for k, x in c.items()})
     p = b.inputs
@@ -524,7 +524,7 @@ def test_a_still_flat_end_term_after_t_v_is_within_tolerance_in_arc_length(conti
     found; +5 % on a C1 path, the class of the 5 of 200 random C1 rest paths that s leaves
     ``inaccurate``) and is flagged. In arc length dq/dsigma = 1: within tolerance at the first
     pass, inside the limits."""
-    from pipeline.shapes import c1_a_v, rest_a
+    from pipeline.core.shapes import c1_a_v, rest_a
 
     c = dict(q0=3.933448329915023e-42, via=5.0738900392073525, final=8.0, t_v=1.666907984276101,
              t_s=5.0738900392073525, n=256.85370035031764, a=-1.5688306437243797,
@@ -578,7 +578,7 @@ def test_joint_retime_reports_its_convergence():
 def test_a_sharp_end_can_beat_the_rest_to_rest_optimum():
     """Measured: the planners end at rest; a homotopy with a sharp end (v(t_s) != 0, the
     article's default) may have t_s / T* < 1 even when C1 (1 of 200 random C1 cases)."""
-    from pipeline.shapes import c1_a_v
+    from pipeline.core.shapes import c1_a_v
 
     case = dict(q0=79.608594, via=94.14707, final=-175.479122, t_v=4.379005, t_s=5.977107,
                 n=35.873294, a=1.944232, n_v=1.921732, a_v=c1_a_v(4.379005, 1.921732))
@@ -606,7 +606,7 @@ def _registry_cases():
 
     from pipeline import solve_batch
     from pipeline.baselines import baseline_cases
-    from pipeline.metrics import trajectory_metrics
+    from pipeline.core.metrics import trajectory_metrics
 
     nan = np.nan
     rows = pd.DataFrame(dict(

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..domain import WAYPOINTS
-from ..paths import case_path
-from ..solvers import BatchSolution
+from ..core.domain import WAYPOINTS
+from ..core.paths import case_path
+from ..core.solvers import BatchSolution
 
 __all__ = ["BaselineCase", "baseline_cases", "NO_TRAJECTORY"]
 
@@ -70,7 +70,7 @@ class BaselineCase:
 
     @property
     def path(self):
-        """The homotopy's path ``s, q, dq/ds`` (:func:`pipeline.paths.case_path`), computed once."""
+        """The homotopy's path ``s, q, dq/ds`` (:func:`pipeline.core.paths.case_path`), computed once."""
         if self._path is None:
             self._path = case_path(self.batch, self.index)
         return self._path

@@ -8,8 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from ..core.metrics import METRICS, trajectory_metrics
 from ..errors import one_line
-from ..metrics import METRICS, trajectory_metrics
 from .case import BaselineCase
 from .registry import BASELINES, Method
 from .result import BaselineResult, evaluate_many
@@ -18,7 +18,7 @@ __all__ = ["baseline_columns", "nan_metrics"]
 
 
 def nan_metrics(N: int) -> dict:
-    """:data:`pipeline.metrics.METRICS` of ``N`` cases without a trajectory (continuity ``"-"``)."""
+    """:data:`pipeline.core.metrics.METRICS` of ``N`` cases without a trajectory (continuity ``"-"``)."""
     return {k: np.full(N, "-", dtype=object) if k == "continuity" else np.full(N, np.nan)
             for k in METRICS}
 

@@ -14,8 +14,8 @@ import importlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from ..core.metrics import METRICS
 from ..errors import one_line
-from ..metrics import METRICS
 from .case import BaselineCase
 from .jerk_waypoints import run_ruckig, run_ruckig_stop, run_ruckig_velocity
 from .optimum import run_optimal_path

@@ -23,7 +23,7 @@ import time
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
-from .toppra_joints import (  # shared with the kinematic retiming
+from .toppra_joints import (
     CERT_RTOL,
     JOINT_BUDGET,
     JointRetimeResult,
@@ -195,7 +195,7 @@ def retime_torque_path(s, Q, dQ_ds, v_max, a_max, arm=None, tau_max=None, gridpo
     ----------
     s, Q, dQ_ds, v_max, a_max :
         As :func:`pipeline.baselines.toppra_joints.retime_joint_path`.
-    arm : pipeline.dynamics.Arm or None
+    arm : pipeline.robot.dynamics.Arm or None
         The arm's dynamic model (its joints in the order of ``Q``); None: no torque rows.
     tau_max : array_like, shape (dof,)
         Positive torque limits (N m).

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ..domain import via_columns
+from ..core.domain import via_columns
 from .case import BaselineCase
 
 __all__ = ["via_arrays", "waypoints", "single_via"]

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..metrics import trajectory_metrics
+from ..core.metrics import trajectory_metrics
 from .case import BaselineCase
 from .result import BaselineResult, recording_times
 from .waypoints import via_arrays

@@ -5,7 +5,7 @@ The article leaves the shape parameters to the user ("there is not an existing m
 the best parameters").  Here a user states :class:`Goals` and the search does the rest:
 
 - goals that fix parameters exactly use the closed forms of ``docs/model.md``
-  (:mod:`pipeline.shapes`): C1 at ``t_v`` sets ``a_v = t_v - log_{n_v} t_v``, C2 sets
+  (:mod:`pipeline.core.shapes`): C1 at ``t_v`` sets ``a_v = t_v - log_{n_v} t_v``, C2 sets
   ``(n_v, a_v)``, rest at ``t_s`` sets ``a`` (``rest = "v"``) or ``(n, a)`` (``rest = "va"``);
 - the remaining parameters are searched in coordinates where every candidate is pole-free
   (:mod:`~pipeline.design.space`); with ``minimize = "t_s"`` the durations are searched too

@@ -1,14 +1,14 @@
 """Objectives and hard constraints of candidate designs, vectorized over the candidates.
 
-A candidate is solved (:func:`pipeline.solvers.solve_batch`) and measured by the compiled
-metrics (:func:`pipeline.metrics.step_metrics`: the values of
-:func:`pipeline.metrics.trajectory_metrics`, ~10x faster); the constraints are no overshoot, the joint limits
-and the position range, relative, feasible where ``<= 0``.  The ``ratio`` objective compares
-``t_s`` with the exact 1-DOF time-optimal duration along the same path
+A candidate is solved (:func:`pipeline.core.solvers.solve_batch`) and measured by the compiled
+metrics (:func:`pipeline.core.metrics.step_metrics`: the values of
+:func:`pipeline.core.metrics.trajectory_metrics`, ~10x faster); the constraints are no
+overshoot, the joint limits and the position range, relative, feasible where ``<= 0``.  The
+``ratio`` objective compares ``t_s`` with the exact 1-DOF time-optimal duration along the same path
 (:func:`pipeline.baselines.optimum.path_optimal_duration`).
 
 With ``k`` via points (via inputs ``(K, k)``) the metrics are
-:func:`pipeline.metrics.multi_via_metrics`'s: peaks and overshoot over every segment, the jumps
+:func:`pipeline.core.metrics.multi_via_metrics`'s: peaks and overshoot over every segment, the jumps
 the largest of the via points (docs/model.md, "13.y Designs through k via points").
 """
 
@@ -19,10 +19,10 @@ import math
 import numpy as np
 
 from ..baselines import path_optimal_duration
-from ..domain import INPUTS, in_domain, model_times
-from ..metrics import step_metrics
-from ..paths import case_path
-from ..solvers import metrics_in_seconds, solve_batch
+from ..core.domain import INPUTS, in_domain, model_times
+from ..core.metrics import step_metrics
+from ..core.paths import case_path
+from ..core.solvers import metrics_in_seconds, solve_batch
 from .goals import OBJECTIVES, Goals
 from .vias import batch_count, row
 
@@ -40,7 +40,7 @@ LIMIT_SLACK = 1e-9
 SEARCH_MARGIN = 1e-6
 #: Samples per side of t_v and golden-section steps per extremum the samples do not resolve
 #: while searching (the final designs are re-evaluated with the defaults of
-#: :func:`pipeline.metrics.trajectory_metrics`).
+#: :func:`pipeline.core.metrics.trajectory_metrics`).
 SEARCH_SAMPLES = 101
 SEARCH_REFINE = 12
 FINAL_SAMPLES = 501
@@ -90,7 +90,7 @@ def evaluate(params: dict, goals: Goals, samples: int = SEARCH_SAMPLES,
     goals : Goals
     samples, refine : int
         Samples per side and refinement steps of the extrema
-        (:func:`pipeline.metrics.trajectory_metrics`).
+        (:func:`pipeline.core.metrics.trajectory_metrics`).
     margin : float
         Relative margin below the limits (the search uses :data:`SEARCH_MARGIN`).
     targets : sequence of str, optional
@@ -146,12 +146,12 @@ def _compiled(p, goals) -> bool:
 
 def _measure_compiled(p, samples, refine, targets):
     """``(ok, metrics of the ok candidates, their S_v)``: the domain test, the closed form and
-    the terms in one compiled pass (:func:`pipeline.kernels.solved_one_via`: the operations of
-    :func:`pipeline.solvers.solve_batch`, equal to a few ulps), then the compiled metrics.  A
-    time unit: the pass at the model times (:func:`pipeline.domain.model_times`), the domain
-    of the times in seconds too (:func:`pipeline.domain.in_domain`), the metrics in seconds
-    (:func:`pipeline.solvers.metrics_in_seconds`), as ``solve_batch`` and its metrics do."""
-    from .. import kernels  # numba: kept out of ``python -m pipeline --help``
+    the terms in one compiled pass (:func:`pipeline.core.kernels.solved_one_via`: the operations of
+    :func:`pipeline.core.solvers.solve_batch`, equal to a few ulps), then the compiled metrics.  A
+    time unit: the pass at the model times (:func:`pipeline.core.domain.model_times`), the domain
+    of the times in seconds too (:func:`pipeline.core.domain.in_domain`), the metrics in seconds
+    (:func:`pipeline.core.solvers.metrics_in_seconds`), as ``solve_batch`` and its metrics do."""
+    from ..core import kernels  # numba: kept out of ``python -m pipeline --help``
 
     if "time_unit" in p:  # one per candidate
         p = {**p, "time_unit": np.broadcast_to(p["time_unit"], p["q0"].shape)}
@@ -174,7 +174,7 @@ def _measure_compiled(p, samples, refine, targets):
 
 
 def _measure_solved(p, goals, samples, refine, targets, metrics, values) -> np.ndarray:
-    """The candidates solved by :func:`pipeline.solvers.solve_batch` and measured: their
+    """The candidates solved by :func:`pipeline.core.solvers.solve_batch` and measured: their
     metrics (and ``ratio``) written into ``metrics`` and ``values``; returns the ok mask."""
     ok = in_domain(p)
     if not ok.any():
@@ -208,7 +208,7 @@ def _measure(bb, samples, refine, targets=None):
 
 def evaluate_one(params: dict, goals: Goals):
     """:func:`evaluate` of one design at the full sampling of
-    :func:`pipeline.metrics.trajectory_metrics`: ``(values as floats, constraint row)``."""
+    :func:`pipeline.core.metrics.trajectory_metrics`: ``(values as floats, constraint row)``."""
     values, G = evaluate({k: np.asarray(v, float)[None] for k, v in params.items()}, goals,
                          FINAL_SAMPLES, FINAL_REFINE)
     return row(values, 0), G[0]

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pandas as pd
 
-from ..domain import SHAPES, WAYPOINTS
+from ..core.domain import SHAPES, WAYPOINTS
 from ..errors import DesignError
 from .evaluation import SEARCH_MARGIN, constraint_names, evaluate, evaluate_one, violation
 from .goals import Goals

@@ -24,7 +24,7 @@ OBJECTIVES = {
     "t_s": "t_s under the limits (t_v / t_s fixed)",
 }
 #: What a robot study can minimise besides :data:`OBJECTIVES`: figures of the whole motion's joint
-#: torques (:func:`pipeline.dynamics.torque_summary`), which couple all joints.
+#: torques (:func:`pipeline.robot.dynamics.torque_summary`), which couple all joints.
 MOTION_OBJECTIVES = {
     "tau_peak": "worst peak |tau_i| / tau_max_i over the joints",
     "tau_rate_peak": "worst peak |dtau_i/dt| / tau_rate_max_i over the joints",
@@ -129,7 +129,7 @@ def motion_goal_problems(minimize="j_peak", tau_max="none", robot=None) -> list[
     """``(goal, message)`` per motion-level goal that cannot hold: a dynamic objective
     (:data:`MOTION_OBJECTIVES`) or ``tau_max = "robot"`` needs a robot with a dynamic model.
 
-    ``robot``: the study's :class:`pipeline.robots.Robot`, or None outside a robot study.
+    ``robot``: the study's :class:`pipeline.robot.robots.Robot`, or None outside a robot study.
     """
     out = []
     if tau_max not in TAU_MAX:

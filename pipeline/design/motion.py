@@ -1,7 +1,7 @@
 """Multi-joint motions: a design per joint, shared ``t_v`` and ``t_s``, the slowest joint first.
 
 Each joint ``j`` has its own waypoints ``q0_j -> via_j -> final_j`` and its own limits (a
-:class:`pipeline.robots.Robot`); all joints share ``t_v`` and ``t_s`` so they pass the via pose
+:class:`pipeline.robot.robots.Robot`); all joints share ``t_v`` and ``t_s`` so they pass the via pose
 together.  With ``k`` via poses (``via`` of shape ``(k, dof)``, ``t_v`` one time per pose) every
 joint passes its ``k`` via angles at the shared via times (its design has ``k`` via terms,
 docs/model.md "13.y Designs through k via points"); Williams' polynomial is then its degree
@@ -33,7 +33,7 @@ retiming the same path under the torque limits too
 (:func:`pipeline.baselines.toppra_torque.retime_torque_path`). With controller gains in the robot
 file (``[control]``) each of them is also tracked by the simulated arm under one computed-torque
 controller at 1 kHz, its torque held over each period, the arm a converged continuous plant
-(:func:`motion_tracking`, :func:`pipeline.simulation.track_many`).
+(:func:`motion_tracking`, :func:`pipeline.robot.simulation.track_many`).
 
 Goals with dynamics (robot file with a dynamic model): ``tau_max = "robot"`` (hard: every joint
 within :data:`~pipeline.design.goals.TAU_MARGIN` of its torque limit) and the motion objectives
@@ -44,7 +44,7 @@ chosen among candidates by :func:`choose_dynamic` -- per joint the designs of
 :data:`CANDIDATE_OBJECTIVES` at the same times, combined by coordinate descent over the joints
 (at most :data:`SWEEPS` sweeps, starting from the kinematic design, so never worse than it),
 ranked by the torque-limit violation first and the dynamic objective second, each combination
-measured by :func:`pipeline.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples (the
+measured by :func:`pipeline.robot.dynamics.torque_summary` at :data:`DYNAMICS_SAMPLES` samples (the
 chosen motion's reported peaks are then refined between the samples).  When no
 combination meets ``tau_max``, ``t_v`` and ``t_s`` are stretched together by the factor that
 would bring the inertial torque (``tau - g(q)``, ~ 1 / stretch^2 at fixed shapes) within the
@@ -68,11 +68,11 @@ from ..baselines.jerk_joints import ruckig_joints
 from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
 from ..baselines.toppra_motion import segment_profiles
 from ..baselines.williams import polynomial_profile, williams_coefficients, williams_through
-from ..dynamics import arm_model, gravity, torque_summary
+from ..core.paths import joint_inputs, joint_path, via_sides
+from ..core.solvers import solve_batch
 from ..errors import DesignError, RobotError, one_line
-from ..paths import joint_inputs, joint_path, via_sides
-from ..simulation import RATE, SUBSTEPS, time_grid, track_many
-from ..solvers import solve_batch
+from ..robot.dynamics import arm_model, gravity, torque_summary
+from ..robot.simulation import RATE, SUBSTEPS, time_grid, track_many
 from .evaluation import evaluate_one
 from .goals import MOTION_OBJECTIVES, TAU_MARGIN, Goals, motion_goal_problems
 from .result import Design
@@ -105,7 +105,7 @@ RATE_EVERY = 4
 CANDIDATE_OBJECTIVES = ("j_peak", "a_peak", "v_peak")
 #: Coordinate-descent sweeps over the joints when choosing among the candidates.
 SWEEPS = 2
-#: The motion-level torque figure (:data:`pipeline.dynamics.SUMMARY_KEYS`) of each objective.
+#: The motion-level torque figure (:data:`pipeline.robot.dynamics.SUMMARY_KEYS`) of each objective.
 _DYNAMIC_VALUE = {"tau_peak": "tau_peak_ratio", "tau_rate_peak": "tau_rate_ratio", "energy": "energy"}
 
 
@@ -131,10 +131,10 @@ class MotionDesign:
     ruckig : JointJerkResult or None
         ruckig's jerk-limited multi-DOF motion through the via pose.
     dynamics : dict
-        Method (:data:`DYNAMICS_METHODS`) to its :class:`pipeline.dynamics.TorqueSummary`, whose
+        Method (:data:`DYNAMICS_METHODS`) to its :class:`pipeline.robot.dynamics.TorqueSummary`, whose
         ``tau`` (dof, m) is sampled at ``torque_times[method]`` (m,).
     tracking : dict
-        Method to its :class:`pipeline.simulation.Tracking` (``t``, ``error``: the series).
+        Method to its :class:`pipeline.robot.simulation.Tracking` (``t``, ``error``: the series).
     tau_max : {"none", "robot"}
         The torque goal; ``candidates``: the candidate motions measured by the dynamic goals.
     time_unit : float or None
@@ -227,7 +227,7 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
         ``q0``, ``via`` and ``final`` per joint.
     t_v, t_s : float
         Shared times (with ``minimize = "t_s"``: the initial guess; ``t_v / t_s`` is kept).
-    robot : pipeline.robots.Robot
+    robot : pipeline.robot.robots.Robot
         Each joint's limits and position range (hard goals of its design).
     continuity, rest, no_overshoot, minimize :
         The shared goals (:class:`pipeline.design.Goals`); ``minimize`` may also be a motion
@@ -406,7 +406,7 @@ def choose_dynamic(arm, robot, candidates, t_v: float, t_s: float, objective: st
     - 1 (0 within ``limit``, or without one), ``value`` the motion figure of ``objective``
     (:data:`_DYNAMIC_VALUE`; 0 for a kinematic objective); at most :data:`SWEEPS` sweeps, stopping
     at a sweep that changes nothing.  Deterministic; ``sum(len(c) - 1) * SWEEPS + 1`` torque
-    evaluations at most.  ``summary`` (:func:`pipeline.dynamics.torque_summary`), times ``t`` and
+    evaluations at most.  ``summary`` (:func:`pipeline.robot.dynamics.torque_summary`), times ``t`` and
     profiles ``P`` (4, dof, m) are the chosen motion's.
     """
     flat = [c.best for cands in candidates for c in cands]
@@ -571,7 +571,7 @@ def motion_dynamics(m: MotionDesign, robot, waypoints, path=None) -> MotionDesig
 def motion_tracking(m: MotionDesign, robot, arm, references, *, rate: float = RATE,
                     substeps: int = SUBSTEPS) -> MotionDesign:
     """Track every trajectory of a motion under the robot file's computed-torque controller
-    (:func:`pipeline.simulation.track_many`: all side by side, saturated at tau_max) at the
+    (:func:`pipeline.robot.simulation.track_many`: all side by side, saturated at tau_max) at the
     control ``rate`` (Hz, default 1 kHz), the plant by ``substeps`` RK4 steps a control period;
     fills ``m.tracking`` (method -> Tracking), ``m.tracking_status`` and ``m.tracking_seconds``
     (all methods).

@@ -17,11 +17,11 @@ import json
 import numpy as np
 import pandas as pd
 
-from ..domain import INPUTS, SHAPES, VIA_INPUTS, WAYPOINTS
-from ..dynamics import JOINT_KEYS, SUMMARY_KEYS
+from ..core.domain import INPUTS, SHAPES, VIA_INPUTS, WAYPOINTS
 from ..errors import one_line
-from ..robots import load_robot
-from ..simulation import TRACK_JOINT_KEYS, TRACK_KEYS
+from ..robot.dynamics import JOINT_KEYS, SUMMARY_KEYS
+from ..robot.robots import load_robot
+from ..robot.simulation import TRACK_JOINT_KEYS, TRACK_KEYS
 from .goals import Goals
 from .motion import DYNAMICS_METHODS, design_motion
 from .scale import SCALE
@@ -37,11 +37,11 @@ DESIGN_RESULTS = ("problem_id", "role", "front_index", "design_status", "design_
                   "design_objective", "design_value", "design_evaluations", "design_seconds")
 #: Column prefix of each trajectory's torque columns (the homotopy's: none).
 _PREFIX = {name: "" if name == "homotopy" else f"{name}_" for name in DYNAMICS_METHODS}
-#: Torque columns (:func:`pipeline.dynamics.torque_summary`): per motion ``robot_<p><key>``,
+#: Torque columns (:func:`pipeline.robot.dynamics.torque_summary`): per motion ``robot_<p><key>``,
 #: per joint (its own row) ``joint_<p><key>``, for each trajectory's prefix ``<p>``.
 DYNAMICS_RESULTS = tuple([f"robot_{p}{k}" for p in _PREFIX.values() for k in SUMMARY_KEYS]
                          + [f"joint_{p}{k}" for p in _PREFIX.values() for k in JOINT_KEYS])
-#: Tracking columns (:func:`pipeline.simulation.track`), per motion ``robot_<p><key>`` and per
+#: Tracking columns (:func:`pipeline.robot.simulation.track`), per motion ``robot_<p><key>`` and per
 #: joint ``joint_<p><key>``, for each trajectory's prefix ``<p>``.
 TRACKING_RESULTS = tuple([f"robot_{p}{k}" for p in _PREFIX.values() for k in TRACK_KEYS]
                          + [f"joint_{p}{k}" for p in _PREFIX.values() for k in TRACK_JOINT_KEYS])

@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..domain import T_MAX, T_MIN
+from ..core.domain import T_MAX, T_MIN
 from .goals import Goals
 
 __all__ = ["SCALE", "fixed_unit", "shortest_scale", "at_scale", "domain_scale", "unlimited"]

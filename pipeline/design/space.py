@@ -3,7 +3,7 @@
 A free base is ``m = exp(exp(x))`` and a free shape ``b = pole_bound(T) - exp(y)``, so every
 candidate is inside the validity domain; under a zero-slope rule (C1, rest ``"v"``) the base is
 confined to ``(1, m_max(T))``, where the rule's shape stays below the pole bound
-(:func:`pipeline.shapes.max_slope_log_base`); a zero-curvature rule (C2, rest ``"va"``) fixes
+(:func:`pipeline.core.shapes.max_slope_log_base`); a zero-curvature rule (C2, rest ``"va"``) fixes
 both.  With ``minimize = "t_s"`` a time scale is searched too (``t_v / t_s`` fixed).
 
 A problem may carry ``time_unit`` (seconds per model time unit, docs/model.md "15. Time
@@ -24,8 +24,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from .. import shapes
-from ..domain import WAYPOINTS, check_time_unit, domain_violations, pole_bound, pole_margin
+from ..core import shapes
+from ..core.domain import WAYPOINTS, check_time_unit, domain_violations, pole_bound, pole_margin
 from ..errors import DesignError, DomainError
 from .goals import CONTINUITY, REST, Goals, level
 from .scale import SCALE, fixed_unit
@@ -192,7 +192,7 @@ def check_search(**options) -> None:
 
 
 def check_problem(problem) -> dict:
-    """The problem's :data:`pipeline.domain.WAYPOINTS` as floats (``via``, ``t_v``: lists of ``k``
+    """The problem's :data:`pipeline.core.domain.WAYPOINTS` as floats (``via``, ``t_v``: lists of ``k``
     for ``k >= 2`` via points, a sequence of one is one via point), and its ``time_unit`` if
     given (a float, or ``"scale"``); DesignError if one is missing, not finite, the sequences
     differ in length, the via times are not increasing inside ``(0, t_s)``, or the unit is

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..domain import VIA_INPUTS
+from ..core.domain import VIA_INPUTS
 
 __all__ = ["column", "columns", "via_count", "row_count", "batch_count", "row", "gather", "flatten"]
 

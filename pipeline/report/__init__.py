@@ -14,7 +14,7 @@ is written under a hidden temporary name and renamed into place: a failure leave
 report (or none) intact.
 
 Per-case profiles (the article's figures, convergence traces) are recomputed with
-:func:`pipeline.cases.case_profiles`; the recordings are not read.  Figures (:mod:`.plots`) use
+:func:`pipeline.run.cases.case_profiles`; the recordings are not read.  Figures (:mod:`.plots`) use
 matplotlib's Agg canvas directly (headless, no global backend change) and the colours of
 :mod:`pipeline.baselines.registry`, the same as in the Rerun recordings.
 

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from ..baselines.registry import BASELINES
-from ..domain import INPUTS
+from ..core.domain import INPUTS
 from ..errors import ReportError, one_line
 from ..rundir import (
     MANIFEST,
@@ -37,7 +37,7 @@ __all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "profile_inputs", "
            "rate_columns", "rates", "largest_rate"]
 
 OK_STATUS = ("exact", "converged")
-#: Columns :func:`pipeline.cases.case_profiles` needs.
+#: Columns :func:`pipeline.run.cases.case_profiles` needs.
 PROFILE_INPUTS = ("case_id", "label", *INPUTS, "method", "tol", "max_iter", "s_v0", "samples",
                   "v_max", "a_max", "j_max")
 

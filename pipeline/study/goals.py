@@ -15,7 +15,7 @@ from ..design import CONTINUITY, OBJECTIVES, REST, goal_problems
 from ..design.goals import MOTION_OBJECTIVES, TAU_MAX, motion_goal_problems
 from ..design.scale import SCALE
 from ..design.space import SEARCH_MINIMA
-from ..robots import load_robot
+from ..robot.robots import load_robot
 from .messages import _did_you_mean, _q, _table, _tname
 from .schema import DESIGN_AXES, DESIGN_DEFAULTS, LIMIT_KEYS
 from .values import _BAD, _integer, _positive, _scalar, _values

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from ..domain import INPUTS, VIA_INPUTS
+from ..core.domain import INPUTS, VIA_INPUTS
 from .schema import DESIGN_COLUMNS, DESIGN_DEFAULTS, DESIGN_LATER, LIMIT_KEYS, TIME_UNIT
 from .vias import component, via_count
 

@@ -1,8 +1,8 @@
 """The model inputs of a study: ``[inputs]`` and ``[zip.<group>]``, their shape rules and domain.
 
-Every input combination is resolved (shape rules, :mod:`pipeline.shapes`) and checked against
-the model's domain, column-wise (:func:`pipeline.domain.in_domain`); the combinations that may
-hold a problem are worded one by one (:func:`pipeline.domain.domain_violations`) and the
+Every input combination is resolved (shape rules, :mod:`pipeline.core.shapes`) and checked against
+the model's domain, column-wise (:func:`pipeline.core.domain.in_domain`); the combinations that may
+hold a problem are worded one by one (:func:`pipeline.core.domain.domain_violations`) and the
 problems summarized to one line per key.  ``time_unit`` (seconds per model time unit, 1 unless
 given) is an input like the others: the rules and the domain see ``t_v / time_unit``,
 ``t_s / time_unit`` (docs/model.md, "15. Time scale").
@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from .. import shapes
-from ..domain import (
+from ..core import shapes
+from ..core.domain import (
     INPUTS,
     SHAPES,
     VIA_INPUTS,
@@ -234,7 +234,7 @@ def _given_times(vals: dict, named, t_key: str, scale: float) -> str:
 
 def _in_margin(vals: dict, resolved: list, scale: float = 1.0) -> dict:
     """``{shape: message}`` of the rules whose shape is below the pole bound but within its
-    rounding margin (:data:`pipeline.domain.POLE_MARGIN`): the rule is met, the domain is not."""
+    rounding margin (:data:`pipeline.core.domain.POLE_MARGIN`): the rule is met, the domain is not."""
     out = {}
     for rule, b_key, t_key, named in resolved:
         b, T = vals[b_key], vals[t_key] / scale
@@ -258,7 +258,7 @@ def _input_table(const, axes, origin, n_ot, size, probs, placeholders=None, via_
     combination is outside: then the study is refused as with ``"refuse"``).
 
     Input combination ``i`` is cases ``i * n_ot + 1 ... (i + 1) * n_ot`` (1-based).  The rules
-    and the domain (:func:`pipeline.domain.in_domain`) are applied to whole columns; only the
+    and the domain (:func:`pipeline.core.domain.in_domain`) are applied to whole columns; only the
     combinations that may hold a problem go through :func:`_resolve`, which words it.
     """
     n_in = size // n_ot
@@ -382,7 +382,7 @@ def _resolve_columns(num: dict, code: dict) -> tuple[dict, np.ndarray]:
 
 
 def _rule_values(rule: str, num: dict, go: np.ndarray, t_key: str, m_key: str) -> list:
-    """The values a rule gives where ``go``, equal to those of :mod:`pipeline.shapes` to the last
+    """The values a rule gives where ``go``, equal to those of :mod:`pipeline.core.shapes` to the last
     bit (they enter the case ids): logarithms and exponentials per distinct value (NaN where
     the rule cannot be met; the domain check catches values at or above the pole bound).  The
     rule's duration is in the model's unit: ``t / time_unit`` (exact for a unit of 1)."""
@@ -407,7 +407,7 @@ def _curvature(T: float) -> tuple[float, float]:
 
 
 def _in_domain(num: dict) -> np.ndarray:
-    """:func:`pipeline.domain.in_domain` of the columns, a block at a time."""
+    """:func:`pipeline.core.domain.in_domain` of the columns, a block at a time."""
     n = len(num["q0"])
     return np.concatenate([in_domain({k: v[i:i + _BLOCK] for k, v in num.items()})
                            for i in range(0, n, _BLOCK)]) if n else np.zeros(0, bool)

@@ -1,7 +1,7 @@
 """``robot`` and ``[joints]``: a robot study's robot file and per-joint waypoints.
 
 The shared inputs (``t_v``, ``t_s``) stay in ``[inputs]``; each joint's limits come from the
-robot file (:mod:`pipeline.robots`) and its shapes are designed.  Several via poses: their
+robot file (:mod:`pipeline.robot.robots`) and its shapes are designed.  Several via poses: their
 times in ``[via_points]`` (``t_v = [1.2, 2.4]``, shared by the joints, axes allowed as in any
 ``[via_points]``) and one pose per via time in ``[joints]``::
 
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..robots import RobotError, load_robot
+from ..robot.robots import RobotError, load_robot
 from .ids import _canon
 from .messages import _table, _tname
 from .schema import JOINT_KEYS, LIMIT_KEYS, RULE_ORDER

@@ -13,7 +13,7 @@ import stat
 import tomllib
 from pathlib import Path
 
-from ..domain import VIA_INPUTS
+from ..core.domain import VIA_INPUTS
 from ..errors import StudyError
 from .axes import _lengths, _split
 from .inputs import _check_required, _input_parser, _input_table, _placeholders, _zip_groups

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
+from ..core.solvers import METHODS
 from ..design.scale import SCALE
-from ..solvers import METHODS
 from .axes import _broadcast, _first_repeat, _held, _lengths, _repeated
 from .goals import _design_table, _goal_problems
 from .messages import _table, _tname

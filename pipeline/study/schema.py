@@ -1,8 +1,8 @@
 """What a study file may hold and what its case table is made of: keys, defaults, columns.
 
-The model inputs (:data:`pipeline.domain.INPUTS`), the baselines
+The model inputs (:data:`pipeline.core.domain.INPUTS`), the baselines
 (:data:`pipeline.baselines.registry.BASELINES`) and the solver methods
-(:data:`pipeline.solvers.METHODS`) have their own homes; this module names the rest.
+(:data:`pipeline.core.solvers.METHODS`) have their own homes; this module names the rest.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from ..baselines.registry import BASELINES as _REGISTRY
-from ..domain import INPUTS, SHAPES
+from ..core.domain import INPUTS, SHAPES
 
 __all__ = ["TOP_KEYS", "INPUT_KEYS", "REQUIRED", "RULE_ORDER", "SOLVER_KEYS", "SOLVER_DEFAULTS",
            "SAMPLES_DEFAULT", "MAX_ITER", "MAX_SAMPLES", "BASELINES", "LIMIT_KEYS", "RANGE_KEYS",

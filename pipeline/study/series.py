@@ -2,7 +2,7 @@
 
 A case is named by its label if it has one, else by the inputs that vary across the study
 (``n=3 a_v=0.5``: values with 4 significant digits, more only where 4 would not tell two values
-of the study apart, in :data:`pipeline.domain.INPUTS` order), else by the first 8 characters of
+of the study apart, in :data:`pipeline.core.domain.INPUTS` order), else by the first 8 characters of
 its case id.  A labelled case also names the inputs that vary among the cases sharing its label
 (a label crossed with an axis: ``fig8 n=12.65``), and every case names the varied solver,
 limits and design values after them (``method=fixed-point``), so that names stay apart.
@@ -20,7 +20,7 @@ from functools import reduce
 import numpy as np
 import pandas as pd
 
-from ..domain import INPUTS
+from ..core.domain import INPUTS
 from .schema import TIME_UNIT
 
 __all__ = ["SeriesPlan", "series_plan", "series_names", "DIGITS", "ID_CHARS"]

@@ -23,10 +23,10 @@ import re
 
 import numpy as np
 
-from .. import shapes
+from ..core import shapes
+from ..core.domain import INPUTS, VIA_INPUTS, DomainError, domain_violations, in_domain
 from ..design.vias import column as component  # ``t_v_1``: entry 1 of ``t_v``
 from ..design.vias import columns as components
-from ..domain import INPUTS, VIA_INPUTS, DomainError, domain_violations, in_domain
 from .inputs import _NUM, _WORDED, UNWORDED, _resolve_columns, input_column
 from .messages import _table, _tname
 from .values import _scalar, _values
@@ -208,7 +208,7 @@ def _via_problems(n, i, index, held, const, k, num, origin, taken) -> list[tuple
 
 
 def _word(marked, held, const, shape, k, num, origin, n_ot, size, probs) -> None:
-    """One line per key for the marked combinations (:func:`pipeline.domain.domain_violations`
+    """One line per key for the marked combinations (:func:`pipeline.core.domain.domain_violations`
     names ``t_v[1]``: reported at the entry it comes from)."""
     index = np.unravel_index(marked[:1000], shape) if shape else ()
     found: dict[str, list] = {}

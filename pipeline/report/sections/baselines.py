@@ -12,7 +12,7 @@ from matplotlib.ticker import MaxNLocator
 
 from ...baselines.registry import BASELINES
 from ...baselines.result import TRUSTED
-from ...cases import case_profiles
+from ...run.cases import case_profiles
 from ...study.vias import via_count
 from ..blocks import Figure, Heading, Section, Table, Text, fmt, short
 from ..plots import png, rgb

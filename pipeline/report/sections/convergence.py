@@ -9,8 +9,8 @@ import pandas as pd
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure as MplFigure
 
-from ...cases import case_profiles
 from ...paper import ARTICLE_ITERATIONS
+from ...run.cases import case_profiles
 from ...study.vias import via_count
 from ..blocks import Figure, Section, Table, Text, cells
 from ..plots import png, rgb

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 
-from ...domain import INPUTS
+from ...core.domain import INPUTS
 from ..blocks import Figure, Section, Table, Text, cells, fmt
 from ..plots import png
 from ..run import Run

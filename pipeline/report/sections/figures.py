@@ -9,7 +9,7 @@ from matplotlib.lines import Line2D
 
 from ...baselines.registry import BASELINES, METHODS, title
 from ...baselines.result import TRUSTED
-from ...cases import case_profiles
+from ...run.cases import case_profiles
 from ...study.vias import via_count
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt, short
 from ..plots import png, rgb
@@ -72,7 +72,7 @@ def case_blocks(r: dict, rec, baselines: list[str], name: str, figure: str) -> l
 
 
 def profile_baselines(run: Run) -> dict:
-    """The run's baselines that have a profile, as :func:`pipeline.cases.case_profiles` takes
+    """The run's baselines that have a profile, as :func:`pipeline.run.cases.case_profiles` takes
     them."""
     return {b: True for b in PROFILE_BASELINES if b in run.baselines}
 

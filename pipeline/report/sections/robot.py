@@ -7,10 +7,10 @@ import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 
 from ...baselines import retime_joint_path
+from ...core.domain import INPUTS
+from ...core.paths import joint_path
 from ...design.motion import DYNAMICS_METHODS
-from ...domain import INPUTS
 from ...errors import RecordingError
-from ...paths import joint_path
 from ...recording.entities import SIGNAL_UNITS
 from ...recording.read import read_batches
 from ..blocks import Figure, Section, Table, Text, cells, fmt

@@ -14,7 +14,7 @@ from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm, Normalize
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.patches import Patch
 
-from ...domain import INPUTS
+from ...core.domain import INPUTS
 from ...paper import FIGURES
 from ...study.vias import component, via_count
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt

@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from .errors import DomainError, InfeasibleError
+from ..errors import DomainError, InfeasibleError
 
 __all__ = [
     "INPUTS",

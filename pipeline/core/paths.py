@@ -5,7 +5,7 @@ multi-DOF retiming of a joint-space motion) take a trajectory's geometry, not it
 time ``t_v`` is sampled twice, as its left and its right limit, so that a velocity jump at the
 via point is a kink of the path (``docs/model.md``, "Left and right limits at t_v"); with ``k``
 via points every ``t_i`` is (the knots ``0, t_1, .., t_k, t_s``: left limits at an interval's
-end, right limits at its start, as :func:`pipeline.metrics.multi_via_metrics` takes them).
+end, right limits at its start, as :func:`pipeline.core.metrics.multi_via_metrics` takes them).
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def case_path(b: BatchSolution, i: int, samples: int = PATH_SAMPLES):
 
 
 def joint_inputs(params, t_v, t_s: float, time_unit: float | None = None) -> dict:
-    """The :func:`pipeline.solvers.solve_batch` inputs of a motion's joints (dicts of
+    """The :func:`pipeline.core.solvers.solve_batch` inputs of a motion's joints (dicts of
     :data:`INPUTS`) at the shared ``t_v`` (one time, or ``k``) and ``t_s``; with ``time_unit``
     (seconds per model time unit, docs/model.md "15. Time scale") where it is given."""
     inputs = {k: np.array([p[k] for p in params], float) for k in INPUTS}

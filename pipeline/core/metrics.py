@@ -261,16 +261,16 @@ def _report(exts, has_via, q0, via, final, jumps, end, ctol):
 
 def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40,
                  targets=None):
-    """:func:`trajectory_metrics` of sums of held unit steps, compiled (:mod:`pipeline.kernels`).
+    """:func:`trajectory_metrics` of sums of held unit steps, compiled (:mod:`pipeline.core.kernels`).
 
-    ``terms = (q0, c, T, m, b)`` as :func:`pipeline.model.via_point_terms` returns them (or
-    the kernel's ``(q0, c, T, L, b, C)`` of :func:`pipeline.kernels.prepared`).  The
+    ``terms = (q0, c, T, m, b)`` as :func:`pipeline.core.model.via_point_terms` returns them (or
+    the kernel's ``(q0, c, T, L, b, C)`` of :func:`pipeline.core.kernels.prepared`).  The
     samples and the candidates of every extremum are those of :func:`trajectory_metrics`; a
     candidate whose neighbouring samples resolve its peak is refined by bracketed Newton on the
     next two analytic derivatives (3-4 evaluations; the exact local maximum, its time to ~1e-12
     of a sample spacing, where golden section resolves times only to ~sqrt(eps) of the peak's
     width), one they do not resolve by the same ``refine`` golden-section steps as
-    :func:`trajectory_metrics` (:func:`pipeline.kernels._refine` says when).  Equal to
+    :func:`trajectory_metrics` (:func:`pipeline.core.kernels._refine` says when).  Equal to
     :func:`trajectory_metrics` to 1e-9 (``tests/test_kernels.py``), ~10x faster.  ``targets``:
     the metrics wanted (names of :data:`TARGETS_OF`; None: all), the extrema no wanted metric
     needs are not searched and their metrics are NaN (the design search reads one or two).
@@ -306,7 +306,7 @@ def _wanted(targets) -> np.ndarray:
 
 
 def _step_extrema(terms, t_v, t_end, samples, refine, targets=None):
-    """:func:`pipeline.kernels.extrema` on the sides of :func:`trajectory_metrics`: per side
+    """:func:`pipeline.core.kernels.extrema` on the sides of :func:`trajectory_metrics`: per side
     and target of ``_TARGETS`` the time and score (N, 2, 7), jumps, ends and sign changes.
     ``t_v`` of shape ``(N, k)``: the ``k + 1`` intervals between consecutive waypoints."""
     has_via = ~np.isnan(t_v if t_v.ndim == 1 else t_v[:, 0])
@@ -336,7 +336,7 @@ def _unit_grid(samples: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _kernel_extrema(terms, knots, nint, samples, refine, want):
-    """:func:`pipeline.kernels.extrema` of the terms on the intervals between ``knots``."""
+    """:func:`pipeline.core.kernels.extrema` of the terms on the intervals between ``knots``."""
     from . import kernels  # numba (~0.5 s to import): kept out of ``python -m pipeline --help``
 
     u, g = _unit_grid(int(samples))
@@ -360,7 +360,7 @@ def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4,
     :func:`step_metrics`: segment ``s`` is ``[t_s, t_(s+1)]`` between consecutive waypoints
     (``t_0 = 0``, ``t_(k+1) = t_end``; left limits at its end, right limits at its start).
 
-    ``terms`` from :func:`pipeline.model.via_points_terms`; ``t_v, via`` of shape ``(N, k)`` (a
+    ``terms`` from :func:`pipeline.core.model.via_points_terms`; ``t_v, via`` of shape ``(N, k)`` (a
     row of NaN: point to point, one segment).  Returns :data:`MULTI_METRICS`: per segment the
     position extremes, overshoot between its two waypoints and peaks of ``|v|, |a|, |j|``
     (``(N, k + 1)``, NaN for segments a case lacks); the jumps (right minus left) and the

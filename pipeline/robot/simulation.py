@@ -28,7 +28,7 @@ method.
 The controller's model is the plant's (no model error, no friction) and the plant is converged:
 the tracking error is what the zero-order hold at the control rate and saturation at tau_max
 leave (first order in the control period ``h``, see tests/test_simulation.py). Pinocchio is
-imported inside the functions, as in :mod:`pipeline.dynamics`.
+imported inside the functions, as in :mod:`pipeline.robot.dynamics`.
 """
 
 from __future__ import annotations
@@ -97,7 +97,7 @@ def time_grid(duration: float, rate: float = RATE) -> np.ndarray:
 def _aba(arm: Arm, q, v, tau) -> np.ndarray:
     """``ABA(q, qdot, tau)`` of every column (dof, C): Pinocchio's batch call (one thread), ~5
     us a column plus ~4 us a call."""
-    import pinocchio as pin  # lazy, as in pipeline.dynamics
+    import pinocchio as pin  # lazy, as in pipeline.robot.dynamics
 
     return np.asarray(pin.abaInParallel(1, arm.pool, q, v, tau)).reshape(q.shape)
 
@@ -171,7 +171,7 @@ def track_many(arm: Arm, runs, kp, kd, tau_max, *, substeps: int = SUBSTEPS) -> 
     own grid), side by side as the columns of one batch (one RNEA and one ABA call a stage for
     the runs not yet at their end: ~2-3 times cheaper than one by one on the Panda's five). Each
     run is the one :func:`track` gives alone; ``seconds`` is the batch's wall time."""
-    import pinocchio as pin  # lazy, as in pipeline.dynamics
+    import pinocchio as pin  # lazy, as in pipeline.robot.dynamics
 
     t0 = time.perf_counter()
     kp, kd, lim = (np.asarray(x, dtype=float)[:, None] for x in (kp, kd, tau_max))

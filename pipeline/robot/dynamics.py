@@ -16,7 +16,7 @@ discontinuity (an acceleration jump: a C1 via point, toppra's grid points); the 
 (its rate is a Dirac, left out of the rate peak) and :func:`torque_summary` reports the jump.
 Given the trajectory as a function of time too, :func:`torque_summary` refines each joint's torque
 and torque-rate peaks between the samples, as the kinematic peaks are refined
-(:mod:`pipeline.metrics`): geometric times towards the start of every continuous piece (where
+(:mod:`pipeline.core.metrics`): geometric times towards the start of every continuous piece (where
 the homotopy's narrow peaks are), then golden section on the brackets of the most promising
 samples, the exact RNEA and dtau/dt evaluated at the refined times.
 
@@ -36,9 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RobotError
-from .metrics import GEOMETRIC, NEAR_ZERO
-from .metrics import _extremes as refined_extremes  # the kinematic peaks' golden-section search
+from ..core.metrics import GEOMETRIC, NEAR_ZERO
+from ..core.metrics import _extremes as refined_extremes  # the kinematic peaks' golden-section search
+from ..errors import RobotError
 
 __all__ = ["Arm", "arm_model", "resolve_urdf", "urdf_beside", "inverse_dynamics", "torque_rate", "gravity",
            "torque_summary", "TorqueSummary", "SUMMARY_KEYS", "JOINT_KEYS"]
@@ -155,7 +155,7 @@ def _urdf_model(pin, spec: str, path: Path):
 def arm_model(urdf: str, joint_names: tuple) -> Arm:
     """The URDF's model reduced to ``joint_names`` (in this order; other joints locked at neutral).
 
-    Cached per process: a worker builds it once (~1 ms). :func:`pipeline.robots.load_robot`
+    Cached per process: a worker builds it once (~1 ms). :func:`pipeline.robot.robots.load_robot`
     builds it when it reads a robot file with a ``urdf``, so a robot file whose model is missing
     or does not fit fails at load, not as NaN torques.
 
@@ -240,8 +240,8 @@ def _refined_peaks(quantities, profile, t, Y, iters: int) -> np.ndarray:
     """Per quantity and joint ``max |Y_k,i|`` over samples ``t`` (m,) of ``Y`` (K, dof, m), refined
     between the samples: on every continuous piece (:func:`_pieces`), its samples and
     ``GEOMETRIC * m`` geometric times towards its start (where the homotopy's terms start and can
-    peak within a sample spacing, as in :mod:`pipeline.metrics`), then the golden-section
-    search of :func:`pipeline.metrics.trajectory_metrics` (its most promising samples, their
+    peak within a sample spacing, as in :mod:`pipeline.core.metrics`), then the golden-section
+    search of :func:`pipeline.core.metrics.trajectory_metrics` (its most promising samples, their
     brackets; all quantities and joints in one profile evaluation a step).
     ``quantities(profile(times))`` (K, dof, m') gives the exact values at any sorted times.
     Never below the best sample. Returns (K, dof)."""

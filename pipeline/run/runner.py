@@ -9,7 +9,7 @@ shard is written (by the worker on this machine, by the driver for a remote dask
 for bisected chunks), so the shard marks completion.  Ctrl-C, SIGTERM or ``kill -9`` lose at
 most the chunks in flight; the workers end with the driver.  A chunk that raises (an I/O error)
 gets no shard: the run ends with :class:`pipeline.errors.RunFailed` and ``--resume`` redoes it.
-Where chunks run, and what happens when a worker dies, is :mod:`pipeline.executors`.
+Where chunks run, and what happens when a worker dies, is :mod:`pipeline.run.executors`.
 """
 
 from __future__ import annotations
@@ -34,12 +34,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import interrupts
-from .cases import conform, shard_columns, solve_chunk
-from .errors import RunError, RunFailed, one_line
-from .executors import Backend, run_chunks
-from .progress import Progress
-from .rundir import (
+from .. import interrupts
+from ..errors import RunError, RunFailed, one_line
+from ..rundir import (
     LOCK,
     MANIFEST,
     RECORDINGS,
@@ -55,7 +52,10 @@ from .rundir import (
     write_manifest,
     write_shard,
 )
-from .study.schema import INVALID
+from ..study.schema import INVALID
+from .cases import conform, shard_columns, solve_chunk
+from .executors import Backend, run_chunks
+from .progress import Progress
 
 __all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results",
            "study_identity", "RunError"]
@@ -266,7 +266,7 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     workers = workers or os.cpu_count() or 1
     import pyarrow.parquet  # noqa: F401  # the shards' writer: imported once, before workers fork
 
-    from . import kernels  # compiled (or loaded from numba's cache) once, before workers fork
+    from ..core import kernels  # compiled (or loaded from numba's cache) once, before workers fork
 
     kernels.warm_up()
     be = Backend(backend, workers, scheduler)

@@ -215,10 +215,10 @@ class BatchSolution:
     def profiles(self, t, side: str = "left", order: int = 3, compiled: bool = False):
         """Profiles of all cases on times ``t`` of shape ``(N, M)``: ``(order + 1, N, M)``.
 
-        The signature fits :func:`pipeline.metrics.trajectory_metrics`.  With a time unit ``u``:
-        ``S(t / u)`` and its derivatives divided by ``u**k`` (:func:`pipeline.model.time_scaled`).
+        The signature fits :func:`pipeline.core.metrics.trajectory_metrics`.  With a time unit ``u``:
+        ``S(t / u)`` and its derivatives divided by ``u**k`` (:func:`pipeline.core.model.time_scaled`).
         ``compiled`` (left limits, ``order`` 3 or 5): the same numbers to ~1e-14 relative from
-        the compiled kernel (:func:`pipeline.kernels.step_profiles`), ~9x faster (recordings).
+        the compiled kernel (:func:`pipeline.core.kernels.step_profiles`), ~9x faster (recordings).
         """
         if compiled and side == "left" and order in (3, 5):
             from . import kernels  # numba: kept out of ``python -m pipeline --help``
@@ -234,8 +234,8 @@ class BatchSolution:
         return model.time_scaled(run(self.model_inputs, self.S_v, tau, order, side), u)
 
     def terms(self):
-        """The trajectories as sums of held unit steps (:func:`pipeline.model.via_point_terms`;
-        :func:`pipeline.model.via_points_terms` for ``k`` via points), in model time ``t / u``;
+        """The trajectories as sums of held unit steps (:func:`pipeline.core.model.via_point_terms`;
+        :func:`pipeline.core.model.via_points_terms` for ``k`` via points), in model time ``t / u``;
         a point-to-point case (``via`` NaN) has an empty via term whatever its ``t_v``."""
         p = self.model_inputs
         t_v = np.where(np.isnan(p["via"]), np.nan, p["t_v"])
@@ -246,10 +246,10 @@ class BatchSolution:
                                       p["a"], p["n_v"], p["a_v"])
 
     def metrics(self, samples: int = 501, refine: int = 40, targets=None) -> dict:
-        """Every :data:`pipeline.metrics.METRICS` of every case, by the compiled kernel
-        (:func:`pipeline.metrics.step_metrics`; docs/model.md, "10. Metrics"); for via inputs
-        given per via point, :data:`pipeline.metrics.MULTI_METRICS`
-        (:func:`pipeline.metrics.multi_via_metrics`).  The kernel measures in model time; with a
+        """Every :data:`pipeline.core.metrics.METRICS` of every case, by the compiled kernel
+        (:func:`pipeline.core.metrics.step_metrics`; docs/model.md, "10. Metrics"); for via inputs
+        given per via point, :data:`pipeline.core.metrics.MULTI_METRICS`
+        (:func:`pipeline.core.metrics.multi_via_metrics`).  The kernel measures in model time; with a
         time unit ``u`` times come back multiplied by ``u``, derivatives divided by ``u**k``.
         ``targets``: only the extrema these metrics need (the others NaN; None: all)."""
         p = self.model_inputs
@@ -326,7 +326,7 @@ def _step(S, theta, final, r, P):
 def _back_substitute(theta, final, r, P, via):
     """The exact solution of the triangular system (docs/model.md, "13. Several via points"),
     from ``j = k``: ``S_j = (theta'_j - r_j S_(j+1)) / (1 - r_j)``, ``theta'_j = theta_j - later_j``
-    (:func:`pipeline.model.fixed_point`).  Returns ``(S, singular, level)``: ``singular`` where
+    (:func:`pipeline.core.model.fixed_point`).  Returns ``(S, singular, level)``: ``singular`` where
     ``|1 - r_j| <= 8 eps`` (a zero diagonal), ``level`` where ``theta'_j = S_(j+1)``, which gives
     ``S_j = S_(j+1)`` exactly (term ``j + 1`` empty; with a zero diagonal the one solution kept)."""
     N, k = theta.shape
@@ -348,8 +348,8 @@ def _back_substitute(theta, final, r, P, via):
 def _waypoint_positions(p: dict, w: dict, S: np.ndarray, P: list, via: np.ndarray) -> np.ndarray:
     """``S(t)`` at ``0, t_1, .., t_k, t_s`` (N, k + 2; point to point at ``0, t_s, t_s``) from the
     steps at the waypoints: a term is 0 at t = 0 and 1 from its own time on (exactly: h = 0
-    there), a later one ``P(t_j; T_i)`` (``P``, :func:`pipeline.model.step_matrix`).  The
-    products and sums of :func:`pipeline.model.via_points` in its order, so the same bits as
+    there), a later one ``P(t_j; T_i)`` (``P``, :func:`pipeline.core.model.step_matrix`).  The
+    products and sums of :func:`pipeline.core.model.via_points` in its order, so the same bits as
     evaluating the profile there, without evaluating a step again."""
     N, k = S.shape
     q0, final = p["q0"], p["final"]
@@ -373,8 +373,8 @@ def _misses(p: dict, S_v, via_slack, P: list, R: list) -> tuple[np.ndarray, np.n
     ``(miss, allowed)``, miss inf where not finite.
 
     ``via_slack`` widens the via points' tolerance (the stopping rule's bound); ``P`` are the
-    steps at the via times (:func:`pipeline.model.step_matrix`, scattered over the cases), ``R``
-    bounds on their relative rounding (:func:`pipeline.model.rounding_matrix`)."""
+    steps at the via times (:func:`pipeline.core.model.step_matrix`, scattered over the cases), ``R``
+    bounds on their relative rounding (:func:`pipeline.core.model.rounding_matrix`)."""
     w = via_columns(p)
     S = S_v if S_v.ndim == 2 else S_v[:, None]
     N, k = w["via"].shape
@@ -525,7 +525,7 @@ def solve(
     Sequences for ``via`` and ``t_v`` (equal lengths ``k >= 1``, ``0 < t_1 < ... < t_k < t_s``)
     are ``k`` via points, each with its own term: ``n_v`` and ``a_v`` are then one value for all
     or a sequence of ``k``, numbers or the rules ``a_v = "c1"``, ``n_v = a_v = "c2"``
-    (:func:`pipeline.shapes.via_shapes`; docs/model.md, "13. Several via points").  One via point
+    (:func:`pipeline.core.shapes.via_shapes`; docs/model.md, "13. Several via points").  One via point
     takes the rules too, and the end term ``a = "rest"``, ``n = a = "rest2"``.
 
     ``time_unit`` (seconds per model time unit, > 0; 1: the article's seconds) solves the model
@@ -662,7 +662,7 @@ def solve_batch(inputs: dict, method="closed-form", tol=1e-12, max_iter=100_000,
         Starting values of the iteration (``(N, k)`` for ``k`` via points); None or NaN entries
         start at the via point.
     checked : bool
-        The caller has found every case in the domain (:func:`pipeline.domain.in_domain`, as
+        The caller has found every case in the domain (:func:`pipeline.core.domain.in_domain`, as
         the design search filters its candidates): the domain check is not repeated.
 
     Returns

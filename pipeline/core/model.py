@@ -65,7 +65,7 @@ def unit_step(t, T, m, b, order: int = 3):
     t : array_like
         Times; ``P`` is defined on ``(0, T]`` and held (0 before, 1 after) outside it.
     T, m, b : array_like
-        Duration, base (``m > 1``) and shape (below :func:`pipeline.domain.pole_bound` of ``T``).
+        Duration, base (``m > 1``) and shape (below :func:`pipeline.core.domain.pole_bound` of ``T``).
     order : int
         Highest derivative returned, 0 to 5 (4 and 5 for Newton steps on peaks of the jerk).
 
@@ -141,7 +141,7 @@ def via_point_terms(q0, S_v, final, t_v, t_s, n, a, n_v, a_v):
 
     Returns ``(q0, c, T, m, b)``: ``q0`` of shape ``(N,)``, the others ``(N, 2)`` with the via
     term first and the end term last; point-to-point rows have ``c = 0`` and harmless parameters
-    for the via term (as :func:`pipeline.solvers.solve_batch`'s profiles use).
+    for the via term (as :func:`pipeline.core.solvers.solve_batch`'s profiles use).
     """
     q0, S_v, final, t_v, t_s, n, a, n_v, a_v = np.broadcast_arrays(
         *(np.atleast_1d(np.asarray(x, dtype=float)) for x in (q0, S_v, final, t_v, t_s, n, a, n_v, a_v)))

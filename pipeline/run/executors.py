@@ -34,7 +34,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import pandas as pd
 
-from .errors import RunError, RunFailed, one_line
+from ..errors import RunError, RunFailed, one_line
 
 __all__ = ["ATTEMPTS", "NO_WORKERS_TIMEOUT", "Backend", "run_chunks"]
 
@@ -76,7 +76,7 @@ def _forkserver():
     """The forkserver start method, the chunk solver preloaded: workers forked in milliseconds
     from a clean single-threaded process (a dask driver has the cluster's threads)."""
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["pipeline.cases"])
+    ctx.set_forkserver_preload(["pipeline.run.cases"])
     return ctx
 
 

@@ -3,14 +3,14 @@
 A robot file holds ``name``, ``description``, ``source`` (where the numbers come from), ``units``
 (of positions, e.g. ``"rad"``; velocities are units/s, ...) and a ``[joints]`` table of
 equal-length arrays ``names``, ``q_min``, ``q_max``, ``v_max``, ``a_max``, ``j_max``.
-Optionally, for the joint torques (:mod:`pipeline.dynamics`): ``urdf`` (the arm's dynamic model,
+Optionally, for the joint torques (:mod:`pipeline.robot.dynamics`): ``urdf`` (the arm's dynamic model,
 ``"<distribution>:<path in it>"`` or a file path, a relative one from the robot file's directory;
 it must exist, be a URDF Pinocchio reads and hold every joint of ``names``, checked at load)
 with ``[joints]`` arrays ``tau_max`` (N m) and ``tau_rate_max`` (N m/s), all three or none; with
 them, optionally, a ``[control]`` table of arrays ``kp`` (1/s^2) and ``kd`` (1/s), one per joint,
-the gains of the tracking simulation's computed-torque controller (:mod:`pipeline.simulation`).
+the gains of the tracking simulation's computed-torque controller (:mod:`pipeline.robot.simulation`).
 
-The shipped robots are package data (``pipeline/robot_files/<name>.toml``, read through
+The shipped robots are package data (``pipeline/robot/robot_files/<name>.toml``, read through
 :mod:`importlib.resources`), so a name works from an installed wheel as from a checkout; a user's
 own robot file is given by its path. Errors are :class:`RobotError` with one-line messages naming
 the file and the key.
@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import RobotError
 from .dynamics import arm_model, urdf_beside
-from .errors import RobotError
 
 __all__ = ["ROBOTS_DIR", "Robot", "RobotError", "available_robots", "load_robot"]
 
@@ -56,7 +56,7 @@ class Robot:
     v_max, a_max, j_max : numpy.ndarray
         Positive velocity, acceleration and jerk limits (units/s, units/s^2, units/s^3).
     urdf : str or None
-        The arm's dynamic model (:func:`pipeline.dynamics.resolve_urdf`; a relative file path
+        The arm's dynamic model (:func:`pipeline.robot.dynamics.resolve_urdf`; a relative file path
         made the robot file's directory's); None: no dynamics.
     tau_max, tau_rate_max : numpy.ndarray or None
         Positive torque (N m) and torque-rate (N m/s) limits, with ``urdf``.

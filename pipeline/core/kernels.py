@@ -2,22 +2,23 @@
 
     q(t) = q0 + sum_i c_i P(min(t, T_i); T_i, m_i, b_i)        (docs/model.md, §4 and §13),
 
-one via point (:func:`pipeline.model.via_point_terms`) or ``k`` (:func:`pipeline.model.via_points_terms`,
-one interval between consecutive waypoints, jumps at every via time): a term is held
+one via point (:func:`pipeline.core.model.via_point_terms`) or ``k``
+(:func:`pipeline.core.model.via_points_terms`, one interval between consecutive waypoints,
+jumps at every via time): a term is held
 after its time ``T_i`` (value ``c_i``, derivatives 0), and at a knot ``T_i`` that starts an
 interval its derivatives are the right limits (0).
 
-:func:`extrema` is the loop of :func:`pipeline.metrics.step_metrics`: per case, one pass over
+:func:`extrema` is the loop of :func:`pipeline.core.metrics.step_metrics`: per case, one pass over
 each interval's samples (q, v, a, j of every term, in log space as
-:func:`pipeline.model.unit_step`), the candidates of every extremum picked as
-:func:`pipeline.metrics.trajectory_metrics` picks them, each refined by bracketed Newton on the
+:func:`pipeline.core.model.unit_step`), the candidates of every extremum picked as
+:func:`pipeline.core.metrics.trajectory_metrics` picks them, each refined by bracketed Newton on the
 next two analytic derivatives (up to the step's 5th, for the jerk) where its samples resolve
 it, else by the reference's golden section (:func:`_refine`).  The sample pass runs term by term
 over the samples in SIMD lanes (:func:`_add_term`, its own branch-free exponential
 :func:`_exp_parts`); point evaluations use the C library's.  Cost on Figure 8's family: ~0.4x
 one numpy evaluation of 201 samples (``benchmarks/bench_metrics.py``).
 
-This is the only module that imports numba (:mod:`pipeline.metrics` imports it on first use, so
+This is the only module that imports numba (:mod:`pipeline.core.metrics` imports it on first use, so
 ``python -m pipeline --help`` stays without it).  The functions compile on their first call and
 are cached on disk (``cache=True``: next to this file, or numba's user cache where that is not
 writable): the first compile, once per installation and edit of this file, takes ~17 s
@@ -46,7 +47,7 @@ __all__ = ["TARGETS", "profile", "sampled", "extrema", "prepared", "step_profile
            "solved_one_via", "warm_up"]
 
 #: The extrema per interval, (derivative, sign), sign 0 for the largest magnitude: those of
-#: :func:`pipeline.metrics.trajectory_metrics`, in its order.
+#: :func:`pipeline.core.metrics.trajectory_metrics`, in its order.
 TARGETS = ((0, 1), (0, -1), (1, 0), (2, 0), (3, 0), (3, 1), (3, -1))
 _KS = (0, 0, 1, 2, 3, 3, 3)
 _SG = (1.0, -1.0, 0.0, 0.0, 0.0, 1.0, -1.0)
@@ -174,7 +175,7 @@ def _logs(t, inv, T, L, P, w):
     ``(0, T]`` above the underflow threshold (``inv = 1/t``, computed once for all terms), from
     ``P`` and ``w`` (:func:`_value`), and the pieces the 4th and 5th derivatives reuse.
 
-    The log-space form of :func:`pipeline.model.unit_step` (docs/model.md, "8. Numerics"), with
+    The log-space form of :func:`pipeline.core.model.unit_step` (docs/model.md, "8. Numerics"), with
     ``P = exp((1 - T/t) L + C) / (1 - exp(-u))``: ``1 - exp(-u)`` serves both ``P`` and
     ``w = 1/(exp(u) - 1)``, two exponentials a sample."""
     LT = L * T
@@ -261,7 +262,7 @@ def _step5(t, inv, T, L, b, C):
 def _state(t, Ti, Li, knot):
     """0: the term is held (``t > T_i``, or its right limit at ``t = T_i = knot``); 1: it has
     underflowed to 0 with its derivatives (``t <= 0`` or ``t < 1e-4 T_i ln m_i``, as
-    :func:`pipeline.model.unit_step`); 2: evaluate it."""
+    :func:`pipeline.core.model.unit_step`); 2: evaluate it."""
     if t > Ti or (t == Ti and Ti == knot):
         return 0
     if t <= 0.0 or t < _DEAD * Li * Ti:
@@ -391,7 +392,7 @@ def _score(y, sign):
 
 @_jit
 def _vertex(tt, ys, m, M):
-    """:func:`pipeline.metrics._vertex` at sample ``m``: the 3-point quadratic peak of a strict
+    """:func:`pipeline.core.metrics._vertex` at sample ``m``: the 3-point quadratic peak of a strict
     sampled local maximum (the sample itself at the ends), -inf elsewhere; and the vertex time
     (NaN where there is none)."""
     y1 = ys[m]
@@ -506,7 +507,7 @@ def _at(t, n, k, sign, knot, q0, c, T, L, b, C, acc):
 
 @_jit
 def _golden(n, k, sign, a, b, iters, knot, q0, c, T, L, bs, C, acc):
-    """The golden section of :func:`pipeline.metrics.trajectory_metrics` on ``[a, b]``, step
+    """The golden section of :func:`pipeline.core.metrics.trajectory_metrics` on ``[a, b]``, step
     for step (each point evaluated to derivative ``k`` only): the refinement where the samples
     do not resolve a peak.  Returns ``(t, score)``."""
     G = (math.sqrt(5.0) - 1.0) / 2.0
@@ -604,7 +605,7 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
     from linear over the bracket of both neighbours (its slope there against ``y_(k+2)`` at the
     root outside [1/3, 3]), or where the peak is off the samples' 3-point parabola by more than
     a tenth of its rise above the neighbours, the samples do not resolve it: then also the golden
-    section of :func:`pipeline.metrics.trajectory_metrics` on that bracket, ``refine`` steps."""
+    section of :func:`pipeline.core.metrics.trajectory_metrics` on that bracket, ``refine`` steps."""
     best_t, best_y = tt[i], ys[i]
     ia, ib = max(i - 1, 0), min(i + 1, M - 1)
     lo_b, hi_b = max(tt[ia], lo), min(tt[ib], hi)
@@ -682,7 +683,7 @@ def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc)
 
 @_jit
 def _grid(lo, hi, u, g, tt):
-    """:func:`pipeline.metrics._grid`: ``lo + (hi - lo) u``, merged with ``hi g`` where lo = 0
+    """:func:`pipeline.core.metrics._grid`: ``lo + (hi - lo) u``, merged with ``hi g`` where lo = 0
     (both sorted) into ``tt``; returns the number of samples."""
     S = u.shape[0]
     if lo != 0.0 or g.shape[0] == 0:
@@ -847,7 +848,7 @@ def extrema(q0, c, T, L, b, C, knots, nint, u, g, rel, refine, want):
 
 @_inline
 def _log1mexp(u):
-    """``log(1 - exp(-u))`` as :func:`pipeline.model._log1mexp` computes it (the same calls in
+    """``log(1 - exp(-u))`` as :func:`pipeline.core.model._log1mexp` computes it (the same calls in
     the same order: the same bits where numpy's are the C library's; numpy's AVX-512 code may
     differ in the last bit)."""
     return math.log(-math.expm1(-u)) if u < _LN2 else math.log1p(-math.exp(-u))
@@ -855,14 +856,14 @@ def _log1mexp(u):
 
 @_inline
 def _shape_ok(b, T):
-    """:func:`pipeline.domain._shape_ok`: ``b`` the domain's margin below the pole bound of ``T``."""
+    """:func:`pipeline.core.domain._shape_ok`: ``b`` the domain's margin below the pole bound of ``T``."""
     bound = 2.0 * math.sqrt(T) - 1.0 if T >= 1.0 else T
     return b <= bound - POLE_MARGIN * max(1.0, T)
 
 
 @_inline
 def _in_domain(q0, via, final, t_v, t_s, n, a, n_v, a_v):
-    """:func:`pipeline.domain.in_domain` of one case with one via point and no time unit."""
+    """:func:`pipeline.core.domain.in_domain` of one case with one via point and no time unit."""
     for x in (q0, via, final, t_v, t_s, n, a, n_v, a_v):
         if not math.isfinite(x):
             return False
@@ -879,7 +880,7 @@ def _in_domain(q0, via, final, t_v, t_s, n, a, n_v, a_v):
 
 @_inline
 def _step_rounding(t, T, L, b, C):
-    """:func:`pipeline.model.step_rounding` of ``0 < t < T`` above the dead zone (``C`` its
+    """:func:`pipeline.core.model.step_rounding` of ``0 < t < T`` above the dead zone (``C`` its
     ``log_step_norm``): the same terms in the same order."""
     u = ((t - b) + (T - t) / t) * L
     w = math.exp(-u) / -math.expm1(-u)
@@ -891,17 +892,17 @@ def _step_rounding(t, T, L, b, C):
 @_jit
 def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
     """The closed-form solutions of ``K`` one-via-point cases without a time unit (arrays
-    ``(K,)`` each; model times), the operations of :func:`pipeline.solvers.solve_batch`, and
+    ``(K,)`` each; model times), the operations of :func:`pipeline.core.solvers.solve_batch`, and
     their terms as :func:`prepared` gives them: the design search's candidates in one compiled
     pass.  The same domain test and statuses; ``S_v`` and the terms the same bits where numpy's
     exp and log are the C library's, else within a few ulps (``r``) and the ulps ``S_v``'s
     condition ``|S_v - S_f| / |1 - r|`` makes of them (tests/test_kernels.py, ``COND_EPS``).
 
-    ``ok[i]``: case ``i`` is in the domain (:func:`pipeline.domain.in_domain`) and its status is
-    ``"exact"``: ``r = P(t_v; t_s, n, a)`` (:func:`pipeline.model.unit_step`), ``S_v = (theta_v -
+    ``ok[i]``: case ``i`` is in the domain (:func:`pipeline.core.domain.in_domain`) and its status is
+    ``"exact"``: ``r = P(t_v; t_s, n, a)`` (:func:`pipeline.core.model.unit_step`), ``S_v = (theta_v -
     r S_f) / (1 - r)`` (``S_f`` where ``theta_v = S_f``; none where ``|1 - r| <= 8 eps``), and the
-    waypoints passed within :func:`pipeline.solvers.pass_tolerance` (the via point's miss plus
-    ``(4 eps + step_rounding r) |S_v - S_f|``, as :func:`pipeline.solvers._misses`); a NaN via
+    waypoints passed within :func:`pipeline.core.solvers.pass_tolerance` (the via point's miss plus
+    ``(4 eps + step_rounding r) |S_v - S_f|``, as :func:`pipeline.core.solvers._misses`); a NaN via
     point (point to point there) is not ``ok``.  Returns ``(ok, S_v, q0, c, T, L, b, C)``; the
     rows that are not ``ok`` hold NaN or leftovers."""
     K = q0.size
@@ -947,7 +948,7 @@ def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
 
 def prepared(terms) -> tuple:
     """``(q0, c, T, L, b, C)`` of :func:`extrema` and :func:`profile` from ``terms = (q0, c, T,
-    m, b)`` (:func:`pipeline.model.via_point_terms`): contiguous float64, ``L = ln m`` and
+    m, b)`` (:func:`pipeline.core.model.via_point_terms`): contiguous float64, ``L = ln m`` and
     ``C = ln(1 - m**(b - T))``."""
     # writable C copies: one compiled signature whatever the caller's arrays (a read-only
     # view would compile another, seconds in every worker)

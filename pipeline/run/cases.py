@@ -17,21 +17,21 @@ import time
 import numpy as np
 import pandas as pd
 
-from .baselines.case import baseline_cases
-from .baselines.columns import baseline_columns, nan_metrics
-from .baselines.registry import BASELINES
-from .baselines.result import recording_times
-from .design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_designs
-from .domain import INPUTS, VIA_INPUTS
-from .errors import one_line
-from .limits import shortest_duration
-from .metrics import METRICS, MULTI_METRICS
-from .recording import CaseBlock, case_list, recordable_cases, write_chunk_recording
-from .recording.signals import joint_series_text, joint_signals
-from .solvers import solve_batch
-from .study import KINDS
-from .study.schema import INVALID
-from .study.vias import via_arrays, via_count
+from ..baselines.case import baseline_cases
+from ..baselines.columns import baseline_columns, nan_metrics
+from ..baselines.registry import BASELINES
+from ..baselines.result import recording_times
+from ..core.domain import INPUTS, VIA_INPUTS
+from ..core.metrics import METRICS, MULTI_METRICS
+from ..core.solvers import solve_batch
+from ..design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_designs
+from ..errors import one_line
+from ..limits import shortest_duration
+from ..recording import CaseBlock, case_list, recordable_cases, write_chunk_recording
+from ..recording.signals import joint_series_text, joint_signals
+from ..study import KINDS
+from ..study.schema import INVALID
+from ..study.vias import via_arrays, via_count
 
 __all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns",
            "shard_columns",
@@ -70,7 +70,7 @@ _VIA_RESULTS = ("S_v", "zeta_v", "r")
 
 def _multi_columns(k: int) -> list[str]:
     """The result and metric columns ``k`` via points add: per via point ``S_v_j, zeta_v_j,
-    r_j`` and :data:`pipeline.metrics.MULTI_METRICS` flattened (``v_peak_seg_1``, ``dv_tv_0``)
+    r_j`` and :data:`pipeline.core.metrics.MULTI_METRICS` flattened (``v_peak_seg_1``, ``dv_tv_0``)
     after those of :data:`METRICS` (NaN where they name one via point)."""
     cols = [f"{n}_{j}" for n in _VIA_RESULTS for j in range(k)]
     for name in MULTI_METRICS:
