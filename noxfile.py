@@ -25,8 +25,9 @@ def tests(session):
 
 
 #: The tests that compare the compiled kernels with numpy, or designs made along both (issue 23).
-CPU_TARGET_TESTS = ("tests/test_kernels.py", "tests/test_metrics.py", "tests/test_design.py",
-                    "tests/test_design_time_unit.py", "tests/test_multi_via_design.py")
+CPU_TARGET_TESTS = ("tests/core/test_kernels.py", "tests/core/test_metrics.py",
+                    "tests/design/test_design.py", "tests/design/test_time_unit.py",
+                    "tests/design/test_via_points.py")
 #: numpy's SIMD feature groups of AVX-512 (numpy >= 2.3 names them X86_V4, AVX512_*).
 _AVX512 = ("X86_V4", "AVX512")
 #: The optimizations numpy dispatches to on this CPU.

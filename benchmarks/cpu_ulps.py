@@ -1,9 +1,9 @@
 """How far the compiled closed form (``kernels.solved_one_via``) lies from numpy's
 ``solve_batch`` on this CPU (issue 23; README "Reproducibility"): the largest differences of
-``L``, ``C``, ``S_v`` and ``c`` in eps of their first-order condition (tests/test_kernels.py,
+``L``, ``C``, ``S_v`` and ``c`` in eps of their first-order condition (tests/core/test_kernels.py,
 ``COND_EPS``) and in raw ulps, over ``N`` random domain cases.
 
-The cases are drawn as tests/strategies.py's ``domain_cases`` and ``via_cases`` draw them (half
+The cases are drawn as tests/support/strategies.py's ``domain_cases`` and ``via_cases`` draw them (half
 each, the same distributions, vectorized: hypothesis draws ~60 cases a second).  Run it under
 each setting of ``nox -s cpu_targets``::
 
@@ -18,11 +18,11 @@ import os
 import sys
 
 import numpy as np
+from tests.test_kernels import closed_form_differences
 
 from pipeline.core import kernels
 from pipeline.core.domain import INPUTS, MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, in_domain, pole_bound
 from pipeline.core.solvers import solve_batch
-from tests.test_kernels import closed_form_differences
 
 
 def _log_uniform(rng, lo, hi, n):

@@ -67,7 +67,7 @@ def test_a_row_whose_limits_cannot_be_met_is_infeasible_not_exact(tmp_path):
     ``infeasible`` with the reason, never ``exact`` at the t_s it was given."""
     from pipeline.run.cases import solve_chunk
     from pipeline.study import load_study
-    from tests.runs import ROOT
+    from tests.support.runs import ROOT
 
     path = tmp_path / "limits.toml"
     path.write_text((ROOT / "studies" / "limits.toml").read_text()

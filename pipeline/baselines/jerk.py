@@ -441,7 +441,7 @@ def ruckig_free_via(q0, via, final, v_max, a_max, j_max) -> JerkResult:
 
     The velocity-only search (:func:`ruckig_best_via`) is a candidate too, so the result is
     never slower than it, nor than the stop. Bounded: at most ~170 durations (two
-    ``calculate()`` calls each), ~1 ms a case. ``tests/test_ruckig.py`` compares it with an
+    ``calculate()`` calls each), ~1 ms a case. ``tests/baselines/test_ruckig.py`` compares it with an
     independent dense brute force over (v, a). With ``j_max = inf`` it is
     :func:`ruckig_best_via` (the acceleration may jump; ``via_acceleration`` 0).
     """

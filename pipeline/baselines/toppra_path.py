@@ -30,7 +30,7 @@ Every result carries the exact optimum of the same samples (``optimum``) and is 
 against it (status ``ok``, ``refined`` or ``inaccurate (+x.x %)``). Measured in one run on the
 fig8 shape map's 1,200 paths: arc 0.10-0.13x the cost of the fixed 1000-point ``"s"`` call,
 all ok, |excess| <= 3e-8, 36 gridpoints on average (``"s"`` certified: 0.45-0.5x, 99 % ok, 1 %
-refined); on 200 random C1 rest paths (``tests/test_timeoptimal.py``'s generator,
+refined); on 200 random C1 rest paths (``tests/baselines/test_time_optimal.py``'s generator,
 derandomized) arc 200 ok, ``"s"`` certified 164 ok, 31 refined, 5 inaccurate (+3.2 % to
 +8.6 %); on 300 random via-point cases (``tests/strategies.via_cases``, 277 C0) arc 288 ok of
 288 with limits, ``"s"`` 164 ok, 68 refined, 52 inaccurate, 4 ``FailUncontrollable``.

@@ -896,7 +896,7 @@ def solved_one_via(q0, via, final, t_v, t_s, n, a, n_v, a_v):
     their terms as :func:`prepared` gives them: the design search's candidates in one compiled
     pass.  The same domain test and statuses; ``S_v`` and the terms the same bits where numpy's
     exp and log are the C library's, else within a few ulps (``r``) and the ulps ``S_v``'s
-    condition ``|S_v - S_f| / |1 - r|`` makes of them (tests/test_kernels.py, ``COND_EPS``).
+    condition ``|S_v - S_f| / |1 - r|`` makes of them (tests/core/test_kernels.py, ``COND_EPS``).
 
     ``ok[i]``: case ``i`` is in the domain (:func:`pipeline.core.domain.in_domain`) and its status is
     ``"exact"``: ``r = P(t_v; t_s, n, a)`` (:func:`pipeline.core.model.unit_step`), ``S_v = (theta_v -

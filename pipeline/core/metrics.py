@@ -271,7 +271,7 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
     of a sample spacing, where golden section resolves times only to ~sqrt(eps) of the peak's
     width), one they do not resolve by the same ``refine`` golden-section steps as
     :func:`trajectory_metrics` (:func:`pipeline.core.kernels._refine` says when).  Equal to
-    :func:`trajectory_metrics` to 1e-9 (``tests/test_kernels.py``), ~10x faster.  ``targets``:
+    :func:`trajectory_metrics` to 1e-9 (``tests/core/test_kernels.py``), ~10x faster.  ``targets``:
     the metrics wanted (names of :data:`TARGETS_OF`; None: all), the extrema no wanted metric
     needs are not searched and their metrics are NaN (the design search reads one or two).
     The other arguments are those of :func:`trajectory_metrics`.

@@ -13,7 +13,7 @@ and the arm is a continuous plant, ``qddot = ABA(q, qdot, tau)`` (Pinocchio's ar
 algorithm), integrated over each period under the held torque by classic fourth-order
 Runge-Kutta with ``substeps`` sub-steps (default :data:`SUBSTEPS`: converged, halving the
 sub-step changes the maximum tracking error of the shipped Panda motions by <= 1e-7 relative,
-far below the 1 % asked; tests/test_simulation.py). The error ``e_k = q_ref(t_k) - q(t_k)`` is
+far below the 1 % asked; tests/robot/test_simulation.py). The error ``e_k = q_ref(t_k) - q(t_k)`` is
 measured at the control instants. :func:`track_many` runs a motion's trajectories side by side
 (the columns of one batch RNEA and ABA call a stage).
 
@@ -27,7 +27,7 @@ method.
 
 The controller's model is the plant's (no model error, no friction) and the plant is converged:
 the tracking error is what the zero-order hold at the control rate and saturation at tau_max
-leave (first order in the control period ``h``, see tests/test_simulation.py). Pinocchio is
+leave (first order in the control period ``h``, see tests/robot/test_simulation.py). Pinocchio is
 imported inside the functions, as in :mod:`pipeline.robot.dynamics`.
 """
 

@@ -26,7 +26,7 @@ RATIO_BASELINES = ("toppra_path", "optimal_path", "toppra_waypoints", "ruckig")
 CONTINUITY_COLORS = {"C2": "#1a9850", "C1": "#91cf60", "C0": "#fee08b", "-": "#bdbdbd"}
 #: Rows of each best-case table.
 TOP = 10
-#: Why t_s / T* can be below 1 (measured; see tests/test_timeoptimal.py).
+#: Why t_s / T* can be below 1 (measured; see tests/baselines/test_time_optimal.py).
 RATIO_CAVEAT = ("The planners start and end at rest and keep the velocity continuous; a homotopy "
                 "trajectory that jumps in velocity at t_v (C0) or ends moving (the article's "
                 "sharp end) can therefore beat them (t_s / T* < 1). For C1 trajectories that end at "

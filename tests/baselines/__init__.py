@@ -1,0 +1,1 @@
+"""Tests: the baselines (pipeline/baselines)."""

@@ -1,0 +1,1 @@
+"""Tests: the numerical core (pipeline/core): model, solvers, metrics, kernels."""

@@ -1,0 +1,1 @@
+"""Tests: automatic shape design (pipeline/design)."""

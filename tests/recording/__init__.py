@@ -1,0 +1,1 @@
+"""Tests: Rerun recordings (pipeline/recording)."""

@@ -1,0 +1,169 @@
+"""Robot motions in the recordings and the report: each joint's torque (with its limits) and
+tracking error per trajectory, read back with Rerun's reader from a real CLI run of a small Panda
+study, against Pinocchio recomputed here; the report's torque figures in headless Chromium."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline import recording as R
+from pipeline.core.domain import INPUTS
+from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy_reference
+from pipeline.recording.signals import joint_series_text, joint_signals, thin
+from pipeline.report import build_report
+from pipeline.robot.dynamics import arm_model, inverse_dynamics
+from pipeline.robot.robots import load_robot
+from pipeline.robot.simulation import time_grid, track
+from tests.report.test_any_study import rendered
+from tests.robot.test_dynamics import STUDY
+from tests.support.runs import run_cli
+
+PANDA = load_robot("panda")
+#: float32 rounding of a recorded value: at most half an ulp, 2**-24 relative.
+F32 = 2.0**-24
+
+
+# ---------------------------------------------------------------------------- thinning
+
+
+def test_thin_keeps_the_ends_and_both_sides_of_a_picked_jump():
+    t = np.array([0.0, 1.0, 1.0, 2.0, 3.0, 3.0, 4.0, 5.0])
+    k = thin(t, 4)
+    assert k[0] == 0 and k[-1] == t.size - 1 and np.all(np.diff(k) > 0)
+    for i in np.flatnonzero(np.diff(t) == 0):  # a jump's sides: both or neither
+        assert (i in k) == (i + 1 in k)
+    assert thin(t, 100).tolist() == list(range(t.size))
+
+
+def test_joint_signals_add_the_limits_over_the_longest_trajectory():
+    t1, t2 = np.linspace(0, 1, 50), np.linspace(0, 2.5, 3000)
+    sig = joint_signals({"torque": {"a": (t1, np.sin(t1)), "b": (t2, t2)},
+                         "tracking_error": {"a": (t2, 0 * t2)}}, 87.0, 101)
+    assert set(sig["torque"]) == {"a", "b", *R.LIMIT_METHODS} and set(sig["tracking_error"]) == {"a"}
+    assert sig["torque"]["a"][0].size == 50 and sig["torque"]["b"][0].size == 101
+    assert sig["torque"]["tau_max"][0].tolist() == [0.0, 2.5]
+    assert sig["torque"]["-tau_max"][1].tolist() == [-87.0, -87.0]
+    assert "tau_max" not in joint_signals({"torque": {"a": (t1, t1)}}, np.nan, 10)["torque"]
+
+
+def test_a_joint_is_named_by_its_joint_unless_its_motion_has_a_series_of_its_own():
+    assert joint_series_text("d4b355be", "panda_joint1", "d4b355bee9f06632") == "panda_joint1"
+    assert joint_series_text("t_v=1.5", "panda_joint1", "d4b355bee9f06632") == "t_v=1.5 panda_joint1"
+
+
+# ---------------------------------------------------------------------------- a Panda run
+
+
+@pytest.fixture(scope="module")
+def panda_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("robot-rec")
+    (tmp / "dyn-panda.toml").write_text(STUDY)
+    r = run_cli("run", tmp / "dyn-panda.toml", "--out", tmp / "run")
+    assert r.returncode == 0, r.stderr
+    df = pd.read_parquet(tmp / "run" / "results.parquet")
+    files = sorted((tmp / "run" / "recordings").glob("*.rrd"))
+    return {"tmp": tmp, "run": tmp / "run", "df": df, "files": files,
+            "samples": R.read_recording(files)}
+
+
+def _series(samples, quantity, method, case_id):
+    s = samples[(samples["quantity"] == quantity) & (samples["method"] == method)
+                & (samples["case_id"] == case_id)]
+    return s["index"].to_numpy(), s["value"].to_numpy()
+
+
+@pytest.mark.slow
+def test_every_method_and_joint_has_its_torque_and_tracking_error(panda_run):
+    df, samples = panda_run["df"], panda_run["samples"]
+    ids = set(df["case_id"])
+    assert len(ids) == 7 and df["robot_dynamics_status"].eq("ok").all()
+    for quantity, methods in (("torque", (*DYNAMICS_METHODS, *R.LIMIT_METHODS)),
+                              ("tracking_error", DYNAMICS_METHODS)):
+        q = samples[samples["quantity"] == quantity]
+        assert set(q["method"]) == set(methods), quantity
+        for method in methods:
+            assert set(q.loc[q["method"] == method, "case_id"]) == ids, (quantity, method)
+        assert np.isfinite(q["value"]).all()
+    # legend names <method> <joint>, one hue per method (the registry's, shaded per joint)
+    batches, _ = R.read_batches(panda_run["files"])
+    names = {b.method: b.names for b in batches if b.quantity == "torque"}
+    joints = {cid: name for cid, name in zip(df["case_id"], df["joint_name"], strict=True)}
+    for b in batches:
+        if b.quantity in R.SIGNALS:
+            assert b.names == [f"{b.method} {joints[c]}" for c in b.case_ids]
+    assert names["homotopy"][0] == "homotopy panda_joint1"
+    # the limits: each joint's +-tau_max, a constant line over the longest trajectory
+    for cid, tau_max in zip(df["case_id"], df["joint_tau_max"], strict=True):
+        t, v = _series(samples, "torque", "tau_max", cid)
+        assert v.tolist() == [tau_max, tau_max] and t[0] == 0
+        assert _series(samples, "torque", "-tau_max", cid)[1].tolist() == [-tau_max, -tau_max]
+    # about [sampling] samples a series (plus the other side of a picked jump)
+    per = samples[samples["quantity"].isin(R.SIGNALS) & ~samples["method"].isin(R.LIMIT_METHODS)]
+    counts = per.groupby(["quantity", "method", "case_id"]).size()
+    n = int(df["samples"].iloc[0])
+    assert counts.min() >= n and counts.max() <= 2 * n, counts
+
+
+@pytest.mark.slow
+def test_recorded_homotopy_torques_and_errors_are_pinocchios_within_float32(panda_run):
+    df, samples = panda_run["df"], panda_run["samples"]
+    arm = arm_model(PANDA.urdf, PANDA.joint_names)
+    params = df[list(INPUTS)].to_dict("records")
+    t_v, t_s, n = float(df["t_v"].iloc[0]), float(df["t_s"].iloc[0]), int(df["samples"].iloc[0])
+    t, P = homotopy_profiles(params, t_v, t_s)
+    tau = inverse_dynamics(arm, P[0], P[1], P[2])
+    k = thin(t, n)
+    grid = time_grid(t_s)
+    run = track(arm, grid, homotopy_reference(params, t_v, t_s)(grid, order=2), PANDA.kp, PANDA.kd,
+                PANDA.tau_max)
+    ke = thin(grid, n)
+    for j, cid in enumerate(df["case_id"]):
+        ns, value = _series(samples, "torque", "homotopy", cid)
+        assert ns.tolist() == (t[k] * 1e9).astype("timedelta64[ns]").astype(np.int64).tolist()
+        np.testing.assert_allclose(value, tau[j, k], rtol=F32, atol=0)
+        ns, value = _series(samples, "tracking_error", "homotopy", cid)
+        assert ns.size == ke.size
+        np.testing.assert_allclose(value, run.error[j, ke], rtol=F32, atol=1e-300)
+    # the design's torque peak in the results is the recorded series' (dense 1001 vs thinned)
+    peak = samples[(samples["quantity"] == "torque") & (samples["method"] == "homotopy")]
+    worst = peak.groupby("case_id")["value"].apply(lambda v: v.abs().max())
+    np.testing.assert_allclose(worst[df["case_id"]].to_numpy(), df["joint_tau_peak"], rtol=0.02)
+
+
+@pytest.mark.slow
+def test_a_robot_case_extracted_for_the_viewer_keeps_its_signals(panda_run):
+    df = panda_run["df"]
+    cid = str(df["case_id"].iloc[2])
+    r = run_cli("view", "dyn-panda", "--out", panda_run["run"], "--case", cid, "--print")
+    assert r.returncode == 0, r.stderr
+    subset = sorted((panda_run["run"] / "views").glob("*.rrd"))
+    assert len(subset) == 1
+    got = R.read_recording(subset)
+    assert set(got["case_id"]) == {cid}
+    assert set(got.loc[got["quantity"] == "torque", "method"]) == {*DYNAMICS_METHODS, *R.LIMIT_METHODS}
+    whole = panda_run["samples"]
+    for quantity in R.SIGNALS:
+        a = got[got["quantity"] == quantity].sort_values(["method", "index"], kind="stable")
+        b = whole[(whole["case_id"] == cid) & (whole["quantity"] == quantity)].sort_values(
+            ["method", "index"], kind="stable")
+        assert a["value"].tolist() == b["value"].tolist()
+
+
+@pytest.mark.slow
+def test_the_report_has_a_torque_and_a_tracking_figure_per_motion_in_chromium(panda_run):
+    out = build_report(panda_run["run"], panda_run["tmp"] / "rep")
+    pid = str(panda_run["df"]["problem_id"].iloc[0])
+    md = out["markdown"].read_text()
+    assert md.count(f"figures/torques-{pid}.png") == 1 and md.count(f"figures/tracking-{pid}.png") == 1
+    assert len(re.findall(r"Motion \S+: joint torques tau_i\(t\)", md)) == 1
+    assert (out["figures"] / f"torques-{pid}.png").stat().st_size > 20_000
+    page = rendered(out["html"])
+    assert not page["console"], page["console"]
+    figures = {f["id"]: f for f in page["figures"]}
+    for name in (f"torques-{pid}", f"tracking-{pid}"):
+        fig = next(f for k, f in figures.items() if name in k)
+        assert fig["w"] > 800 and fig["h"] > 600 and fig["alt"]

@@ -1,0 +1,1 @@
+"""Tests: robots, dynamics, the tracking simulation (pipeline/robot)."""

@@ -1,0 +1,1 @@
+"""Tests: running studies (pipeline/run): runner, executors, faults."""

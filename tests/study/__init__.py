@@ -1,0 +1,1 @@
+"""Tests: study files (pipeline/study)."""

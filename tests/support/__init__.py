@@ -1,0 +1,1 @@
+"""Helpers of the tests: hypothesis strategies, CLI runs, headless Chromium."""

@@ -1,0 +1,44 @@
+"""Running the real CLI on small studies, for the end-to-end tests."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run_cli(*args, env=None, timeout=600) -> subprocess.CompletedProcess:
+    """``python -m pipeline ARGS`` in the repository root, output captured."""
+    return subprocess.run([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, env={**os.environ, **(env or {})},
+                          timeout=timeout)
+
+
+def fig8_map(name: str, num_n: int, num_a: int, methods=("closed-form",),
+             baselines=("williams",), samples: int = 51) -> str:
+    """A study text: an n x a shape map around Figure 8 with the C1 rule at t_v."""
+    method = ", ".join(f'"{m}"' for m in methods)
+    flags = "\n".join(f"{b} = true" for b in baselines)
+    return f"""\
+name = "{name}"
+description = "{num_n} x {num_a} shape map around Figure 8"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = {{ start = 2.0, stop = 80.0, num = {num_n}, log = true }}
+a = {{ start = 0.0, stop = 2.4, num = {num_a} }}
+n_v = 1.91
+a_v = "c1"
+[solver]
+method = [{method}]
+[sampling]
+samples = {samples}
+[baselines]
+{flags}
+"""
