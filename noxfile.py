@@ -1,6 +1,8 @@
 """Sessions users run.
 
-    nox -s tests                  the test suite (pytest + hypothesis; real toppra, Rerun, Chromium)
+    nox -s tests                  the whole test suite, CI's (pytest + hypothesis; real toppra,
+                                  Rerun, Chromium; on every core: pytest-xdist)
+    nox -s quick                  the unit tests: no processes, servers or browser (-m "not slow")
     nox -s cpu_targets            the kernel and design tests again under other CPU targets: numba
                                   for a generic x86-64, numpy without AVX-512, both (CI runs it)
     nox -s lint                   ruff
@@ -17,11 +19,24 @@ nox.options.sessions = ["tests", "lint"]
 nox.options.reuse_existing_virtualenvs = True
 
 
+#: pytest-xdist: a worker per core, each test file on one worker (its module fixtures, the
+#: expensive runs several tests share, are made once).
+PARALLEL = ("-n", "auto", "--dist", "loadfile")
+
+
 @nox.session
 def tests(session):
-    """The test suite."""
+    """The whole test suite (CI's): hypothesis's ``ci`` profile, derandomized."""
     session.install("-e", ".[test]")
-    session.run("python", "-m", "pytest", *session.posargs, env={"CI": "1"})
+    session.run("python", "-m", "pytest", *PARALLEL, *session.posargs, env={"CI": "1"})
+
+
+@nox.session
+def quick(session):
+    """The unit tests between edits: no processes, servers or browser (``-m "not slow"``), with
+    hypothesis's ``dev`` profile (random examples, twice as many) unless HYPOTHESIS_PROFILE says."""
+    session.install("-e", ".[test]")
+    session.run("python", "-m", "pytest", *PARALLEL, "-m", "not slow", *session.posargs)
 
 
 #: The tests that compare the compiled kernels with numpy, or designs made along both (issue 23).

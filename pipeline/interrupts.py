@@ -21,7 +21,8 @@ import threading
 
 from .errors import Terminated
 
-__all__ = ["install", "run_main", "installed", "received", "clear", "check", "exit_code", "deferred"]
+__all__ = ["install", "run_main", "installed", "received", "clear", "check",
+           "exit_code", "deferred"]
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: The signals received since :func:`clear`, in order.
@@ -51,6 +52,9 @@ def install() -> bool:
         return False
     for s in _SIGNALS:
         signal.signal(s, _handler)
+    if sys.unraisablehook is not _unraisable:
+        _default_unraisable.append(sys.unraisablehook)
+        sys.unraisablehook = _unraisable
     if not _fork_hook:
         os.register_at_fork(after_in_child=_in_child)
         _fork_hook.append(True)
@@ -58,6 +62,16 @@ def install() -> bool:
 
 
 _fork_hook: list[bool] = []
+_default_unraisable: list = []
+
+
+def _unraisable(info) -> None:
+    """An interrupt raised where Python cannot propagate it (a weakref or GC callback, say
+    importlib's module-lock callback) is not printed as "Exception ignored": it is remembered,
+    and :func:`check` raises it again; anything else goes to the previous hook."""
+    if isinstance(info.exc_value, KeyboardInterrupt | Terminated) and _received:
+        return
+    _default_unraisable[-1](info)
 
 
 def _in_child() -> None:

@@ -33,6 +33,7 @@ candidates, the numpy path's operations in one loop (docs/model.md, "12. Automat
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
 import numpy as np
@@ -971,6 +972,32 @@ def step_profiles(terms, t, order: int = 3) -> np.ndarray:
     return profile(t, q0, c, T, L, b, C, np.full(q0.size, -1.0), int(order))
 
 
+#: The kernels whose compilation :func:`warm_up` triggers (each cached on disk by numba).
+_COMPILED = ("extrema", "sampled", "profile", "solved_one_via")
+_announced = False
+
+
+def cached() -> bool:
+    """Whether numba's on-disk cache holds every kernel for this source file (its index is
+    stamped with the file's mtime and size), so that a first call loads instead of compiling.
+    Read through numba's cache object (not public API): where that fails, True (say nothing)."""
+    try:
+        return all(globals()[name]._cache._cache_file._load_index() for name in _COMPILED)
+    except Exception:  # another numba's internals, NUMBA_DISABLE_JIT: unknown
+        return True
+
+
+def announce(stream=None) -> None:
+    """One line, once per process, where the first use will compile (~17 s on 2 cores) rather
+    than load: a user should not take the silence for a hang."""
+    global _announced
+    if _announced or cached():
+        return
+    _announced = True
+    print("compiling the kernels once (~15 s; numba caches them for later runs)",
+          file=stream or sys.stderr, flush=True)
+
+
 def warm_up() -> None:
     """Compile :func:`extrema`, :func:`sampled`, :func:`profile` and :func:`solved_one_via` (or
     load them from the on-disk cache) for the types the metrics, the recordings and the design
@@ -983,3 +1010,7 @@ def warm_up() -> None:
     for order in (3, 5):
         step_profiles((np.zeros(1), one, 2.0 * one, 2.0 * one, np.zeros((1, 2))),
                       np.array([[0.5, 1.0]]), order)
+
+
+if getattr(sys.stderr, "isatty", lambda: False)():  # a library user at a terminal
+    announce()

@@ -268,6 +268,8 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
 
     from ..core import kernels  # compiled (or loaded from numba's cache) once, before workers fork
 
+    if getattr(stream := progress_stream or sys.stderr, "isatty", lambda: False)():
+        kernels.announce(stream)  # the first run after an install compiles for ~15 s
     kernels.warm_up()
     be = Backend(backend, workers, scheduler)
     try:

@@ -233,8 +233,28 @@ def test_a_million_case_grid_dry_runs(tmp_path):
     assert r.stderr == ""
 
 
+def _before_the_package(err: str) -> bool:
+    """A KeyboardInterrupt raised while runpy was still finding and loading the package's
+    ``__init__`` (every frame the interpreter's own, frozen): no line of the package had run
+    (its first lines hold signals back: ``pipeline._early_signals``)."""
+    lines = err.strip().splitlines()
+    frames = [line for line in lines if line.lstrip().startswith("File ")]
+    return (lines[:1] == ["Traceback (most recent call last):"] and lines[-1] == "KeyboardInterrupt"
+            and bool(frames) and all('File "<frozen ' in f for f in frames))
+
+
+def test_a_traceback_of_the_interpreter_alone_is_told_from_one_of_the_package():
+    runpy_only = ('Traceback (most recent call last):\n  File "<frozen runpy>", line 189, in '
+                  '_run_module_as_main\n  File "<frozen runpy>", line 112, in _get_module_details\n'
+                  'KeyboardInterrupt\n')
+    assert _before_the_package(runpy_only)
+    ours = runpy_only.replace('  File "<frozen runpy>", line 112', '  File "/x/pipeline/cli.py", line 3')
+    assert not _before_the_package(ours)
+    assert not _before_the_package("interrupted: nothing was written\n")
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("delay", [0.0, 0.03, 0.08, 0.15, 0.3, 0.5, 0.8])
+@pytest.mark.parametrize("delay", [0.0, 0.01, 0.02, 0.03, 0.05, 0.08, 0.15, 0.3, 0.5, 0.8])
 def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     """A Ctrl-C at any moment of start-up (imports, study loading, the pool starting) is one
     line and exit 130, never a traceback (before Python handles SIGINT, or while it imports
@@ -250,6 +270,9 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     _, err = proc.communicate(timeout=60)
     if err.startswith("Fatal Python error: init_import_site"):
         return  # the interpreter's own start-up (site.py), before any code of this package runs
+    if _before_the_package(err):
+        assert proc.returncode == -signal.SIGINT, err
+        return
     assert "Traceback" not in err, err
     if proc.returncode == 0:  # finished before the signal
         return
