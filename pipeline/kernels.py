@@ -594,6 +594,28 @@ def _signed_start(n, sign, hi, c, T, L, b, C):
 @_jit
 def _refine(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc):
     """The local maximum of ``sign * y_k`` (``|y_k|`` for sign 0) next to sample ``i``, never
+    below the sample's: ``(t, score)``, by :func:`_refine_signed`.  For ``|y_k|`` the signed
+    refinement follows the sample's sign only: where ``y_k`` changes sign between sample ``i``
+    and a neighbour, the other sign's lobe in the bracket can rise above both samples (a peak
+    of ``|a|`` just before an end where ``a`` has turned over), so the golden section of
+    :func:`pipeline.metrics.trajectory_metrics` on the bracket is taken as well."""
+    best_t, best_y = _refine_signed(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b,
+                                    C, acc)
+    ia, ib = max(i - 1, 0), min(i + 1, M - 1)
+    lo_b, hi_b = max(tt[ia], lo), min(tt[ib], hi)
+    y = Y[k, i]  # signs compared, not a product (which underflows to 0 for tiny values)
+    turns = (y > 0.0 and (Y[k, ia] < 0.0 or Y[k, ib] < 0.0)) or \
+        (y < 0.0 and (Y[k, ia] > 0.0 or Y[k, ib] > 0.0))
+    if sign == 0.0 and hi_b > lo_b and turns:
+        t, y = _golden(n, k, sign, lo_b, hi_b, refine, lo, q0, c, T, L, b, C, acc)
+        if y > best_y:
+            best_t, best_y = t, y
+    return best_t, best_y
+
+
+@_jit
+def _refine_signed(n, k, sign, i, tt, Y, ys, M, lo, hi, refine, q0, c, T, L, b, C, acc):
+    """The local maximum of ``sign * y_k`` (``|y_k|`` for sign 0) next to sample ``i``, never
     below the sample's: ``(t, score)``.
 
     Where the samples resolve the peak (:func:`_resolved`) and the sampled ``y_(k+1)`` changes

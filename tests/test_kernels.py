@@ -5,6 +5,7 @@ step's 4th and 5th derivatives against 40-digit differentiation, and the kernel'
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import subprocess
 import sys
@@ -18,6 +19,7 @@ from hypothesis import strategies as st
 from pipeline import kernels, model, solve_batch
 from pipeline.domain import INPUTS, MOVE_MIN, POLE_MARGIN, T_MAX, T_MIN, VIA_INPUTS, in_domain, pole_bound
 from pipeline.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
+from tests.runs import ROOT
 from tests.strategies import domain_cases, invalid_via_cases, point_cases, via_cases
 
 #: Relative agreement of every value metric; times of the position extremes to this times t_s
@@ -393,15 +395,14 @@ def test_new_metrics_equal_the_reference_across_the_numerical_domain(cases):
     assert mismatches(b, *both(b)) == []
 
 
-@pytest.mark.slow
-def test_new_metrics_equal_the_reference_on_10000_random_cases():
-    """Issue 12's acceptance: 10,000 cases, half ordinary (via_cases), half anywhere in the
-    numerical domain (domain_cases, the solver's `exact` ones)."""
+def _compare_10000_random_cases():
+    """The 10,000 cases of the test below: ``(cases compared, [(metric, case, reference, new)
+    for every mismatch])``."""
     found, seen = [], []
 
-    # derandomized: the same 10,000 cases every run (random hunts over the domain's corners
-    # find a jerk peak beyond 1e-9 in roughly one case of several thousand, e.g. one of
-    # 1e-303 computed from subnormal steps: NOTES.md, open ends)
+    # derandomized: the same 10,000 cases every run of the same code (random hunts over the
+    # domain's corners find a jerk peak beyond 1e-9 in roughly one case of several thousand,
+    # e.g. one of 1e-303 computed from subnormal steps: NOTES.md, open ends)
     @settings(max_examples=250, deadline=None, database=None, derandomize=True,
               suppress_health_check=[HealthCheck.large_base_example, HealthCheck.data_too_large,
                                      HealthCheck.too_slow])
@@ -411,10 +412,29 @@ def test_new_metrics_equal_the_reference_on_10000_random_cases():
         b = batch(ordinary + extreme)
         b = b.subset(b.status == "exact")
         seen.append(b.S_v.size)
-        found.extend(mismatches(b, *both(b)))
+        found.extend((k, {key: float(v[i]) for key, v in b.inputs.items()}, float(r), float(n))
+                     for k, i, r, n in mismatches(b, *both(b)))
 
     check()
-    assert sum(seen) >= 9000  # 10,000 drawn, the `exact` ones compared
+    return sum(seen), found
+
+
+@pytest.mark.slow
+def test_new_metrics_equal_the_reference_on_10000_random_cases():
+    """Issue 12's acceptance: 10,000 cases, half ordinary (via_cases), half anywhere in the
+    numerical domain (domain_cases, the solver's `exact` ones).
+
+    Drawn in a fresh interpreter: hypothesis mixes into its draws the literals of every project
+    module imported so far (its "local constants", p = 0.05 a draw), so with derandomize the
+    cases depend on which other test modules pytest collected (tests/test_design_time_unit.py
+    imports pipeline.design, ...): in this process they were other cases in other runs."""
+    code = ("import json\nfrom tests.test_kernels import _compare_10000_random_cases as f\n"
+            "print(json.dumps(f()))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         timeout=1800)
+    assert out.returncode == 0, out.stderr
+    compared, found = json.loads(out.stdout.strip().splitlines()[-1])
+    assert compared >= 9000  # 10,000 drawn, the `exact` ones compared
     assert found == []
 
 
@@ -490,6 +510,28 @@ def test_the_regression_cases_equal_the_reference_and_brute_force(case):
     assert new["overshoot_1"][0] >= max(0.0, Y[0].max() - max(case["q0"], case["via"]))
     assert new["j_peak_1"][0] >= np.abs(Y[3]).max() * (1 - 1e-9)
     assert new["j_peak_1"][0] <= np.abs(Y[3]).max() * (1 + 1e-6)
+
+
+#: An end term of base n ~ 2.8e243 next to its pole (domain_cases found it): a rises to its
+#: peak 1.05 ms before t_s and turns over to -0.86 of it at t_s, between the last two samples.
+TURN = {"q0": -45.02597843703493, "via": 3.6024950046382757e-06, "final": 134.96377479990424,
+        "t_v": 0.14956861922263506, "t_s": 1.0, "n": 2.821708779955532e+243,
+        "a": 0.9999967864447886, "n_v": 8.028687580589292, "a_v": -2831.8969220300696}
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e-224], ids=["ordinary", "tiny"])
+def test_a_peak_of_the_acceleration_where_it_turns_over_between_two_samples_is_found(scale):
+    """|a|'s peak between the last two samples, where a changes sign, is above both (the end
+    sample the higher): the kernel refined only a's sign at the end sample and reported
+    |a(t_s)|, 14 % low.  At positions ~1e-224 the product of two samples' a underflows to -0."""
+    case = {**TURN, **{k: TURN[k] * scale for k in ("q0", "via", "final")}}
+    b = batch([case])
+    assert b.status[0] == "exact"
+    ref, new = both(b)
+    exact = _high_precision_extremum(case, b.S_v[0], 2, 0, case["t_v"], case["t_s"], "right")
+    assert new["a_peak_2"][0] == pytest.approx(exact, rel=1e-10)
+    assert new["a_peak_2"][0] > 1.1 * abs(new["a_end"][0])
+    assert mismatches(b, ref, new) == []
 
 
 def test_point_to_point_and_mixed_batches():
