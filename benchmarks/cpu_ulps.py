@@ -18,11 +18,11 @@ import os
 import sys
 
 import numpy as np
-from tests.test_kernels import closed_form_differences
 
 from pipeline.core import kernels
 from pipeline.core.domain import INPUTS, MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, in_domain, pole_bound
 from pipeline.core.solvers import solve_batch
+from tests.core.test_kernels import closed_form_differences
 
 
 def _log_uniform(rng, lo, hi, n):

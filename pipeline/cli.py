@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import importlib
 import os
 import shlex
 import shutil
@@ -22,6 +23,17 @@ from . import interrupts
 from .errors import MissingDependency, PipelineError, RecordingError, UsageError, one_line
 
 __all__ = ["main"]
+
+
+#: The modules each command imports when it runs, loaded first with signals held back: an
+#: interrupt raised inside an extension module's initialisation can abort the process (ruckig's
+#: nanobind module: std::terminate, exit -6) or be swallowed as an ImportError.
+COMMAND_MODULES = {
+    "paper": ("pipeline.paper",),
+    "run": ("pipeline.run.runner", "pipeline.study"),
+    "report": ("pipeline.report",),
+    "view": ("pipeline.recording", "pipeline.recording.read"),
+}
 
 
 def _paper(args) -> int:
@@ -294,6 +306,9 @@ def main(argv: list[str] | None = None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         command = args.command
+        with interrupts.deferred():  # raised once the imports are done
+            for module in COMMAND_MODULES.get(command, ()):
+                importlib.import_module(module)
         code = args.func(args)
         if code == 0:
             interrupts.check()  # a signal whose exception library code swallowed: not done

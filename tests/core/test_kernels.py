@@ -438,7 +438,7 @@ def test_new_metrics_equal_the_reference_on_10000_random_cases():
     module imported so far (its "local constants", p = 0.05 a draw), so with derandomize the
     cases depend on which other test modules pytest collected (tests/design/test_time_unit.py
     imports pipeline.design, ...): in this process they were other cases in other runs."""
-    code = ("import json\nfrom tests.test_kernels import _compare_10000_random_cases as f\n"
+    code = ("import json\nfrom tests.core.test_kernels import _compare_10000_random_cases as f\n"
             "print(json.dumps(f()))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          timeout=1800)
