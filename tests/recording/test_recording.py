@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
 
@@ -345,6 +345,7 @@ def test_bad_input_writes_nothing(tmp_path: Path) -> None:
 @settings(max_examples=25, deadline=None)
 @given(scale=st.floats(1e-12, 1e300), sign=st.sampled_from([1.0, -1.0]),
        where=st.sampled_from(["time", "nan time", "inf time", "trace"]))
+@example(scale=1.0, sign=-1.0, where="time")  # negative times, increasing (they were reversed)
 def test_a_case_is_recordable_exactly_when_its_times_fit_in_nanoseconds(tmp_path_factory, scale,
                                                                         sign, where) -> None:
     """recording_problem says beforehand what the writer refuses: times beyond int64 ns (Rerun
@@ -353,7 +354,7 @@ def test_a_case_is_recordable_exactly_when_its_times_fit_in_nanoseconds(tmp_path
     rng = np.random.default_rng(1)
     case = make_case(rng, "c", trace=True)
     t, y = case.profiles["homotopy"]
-    t = sign * t / t.max() * scale
+    t, y = (t / t.max() * scale, y) if sign > 0 else (-t[::-1] / t.max() * scale, y[..., ::-1])
     if where != "time":
         t[3] = {"nan time": np.nan, "inf time": np.inf}.get(where, t[3])
     if where == "trace":

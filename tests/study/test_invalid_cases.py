@@ -176,16 +176,19 @@ def test_the_bound_printed_is_valid_and_the_next_digit_beyond_is_not(t_s, top):
         return  # no case outside (a grid that stays below n*)
     except StudyError as err:
         line = str(err)
-    m = re.search(r"n must be <= ([0-9.e+-]+) \(bisected along inputs\.n\)", line)
+    m = re.search(r"n must be (<=?) ([0-9.e+-]+) \(bisected along inputs\.n\)", line)
     if not any(parse_ok(text, [v]) for v in grid):  # no valid value on the axis: no bound
         assert m is None, line
         return
     assert m, line
-    bound = float(m[1])
-    digits = len(m[1].replace(".", "").lstrip("0").split("e")[0])
-    step = 10.0 ** (math.floor(math.log10(bound)) - digits + 1)
-    assert parse_ok(text, [bound]), line
-    assert not parse_ok(text, [bound + step]), line
+    bound = float(m[2])
+    if m[1] == "<":  # the 6-digit boundary itself is outside, the case 1e-8 below it valid
+        assert not parse_ok(text, [bound]) and parse_ok(text, [bound * (1 - 1e-8)]), line
+    else:
+        digits = len(m[2].replace(".", "").lstrip("0").split("e")[0])
+        step = 10.0 ** (math.floor(math.log10(bound)) - digits + 1)
+        assert parse_ok(text, [bound]), line
+        assert not parse_ok(text, [bound + step]), line
     assert bound == pytest.approx(n_star, rel=1e-5)
 
 
