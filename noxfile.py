@@ -75,7 +75,7 @@ def cpu_targets(session):
                       ("both", {**generic, **numpy_avx2})):
         session.log(f"{name}: {env}")
         session.run("python", "-c", _TARGETS, env=env)
-        session.run("python", "-m", "pytest", "-q", *tests, env={"CI": "1", **env})
+        session.run("python", "-m", "pytest", "-q", *PARALLEL, *tests, env={"CI": "1", **env})
 
 
 @nox.session
