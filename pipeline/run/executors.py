@@ -24,6 +24,7 @@ import contextlib
 import ctypes
 import gc
 import logging
+import math
 import multiprocessing as mp
 import os
 import signal
@@ -40,7 +41,8 @@ __all__ = ["ATTEMPTS", "NO_WORKERS_TIMEOUT", "Backend", "run_chunks"]
 
 #: Runs of a suspect chunk before it is bisected.
 ATTEMPTS = 2
-#: Seconds a dask cluster may have no worker at all while chunks wait: then the run ends.
+#: Seconds a dask cluster may have no worker at all while chunks wait: then the run ends
+#: (``PIPELINE_NO_WORKERS_TIMEOUT``, a positive number of seconds, sets another).
 NO_WORKERS_TIMEOUT = 60.0
 #: Seconds a LocalCluster may be short of workers before it gets fresh ones.
 HEAL_AFTER = 30.0
@@ -78,6 +80,16 @@ def _forkserver():
     ctx = mp.get_context("forkserver")
     ctx.set_forkserver_preload(["pipeline.run.cases"])
     return ctx
+
+
+def no_workers_timeout() -> float:
+    """:data:`NO_WORKERS_TIMEOUT`, or ``PIPELINE_NO_WORKERS_TIMEOUT`` where that is a positive
+    finite number of seconds."""
+    try:
+        value = float(os.environ.get("PIPELINE_NO_WORKERS_TIMEOUT", NO_WORKERS_TIMEOUT))
+    except ValueError:
+        return NO_WORKERS_TIMEOUT
+    return value if math.isfinite(value) and value > 0 else NO_WORKERS_TIMEOUT
 
 
 class Backend:
@@ -138,11 +150,11 @@ class Backend:
         now = time.monotonic()
         live = self._live_threads()
         self._empty_since = None if live else (self._empty_since or now)
-        if self._empty_since is not None and now - self._empty_since > NO_WORKERS_TIMEOUT:
+        limit = no_workers_timeout()
+        if self._empty_since is not None and now - self._empty_since > limit:
             where = self.scheduler or "the LocalCluster"
-            raise RunFailed(f"--backend dask: {where} has had no worker for "
-                           f"{NO_WORKERS_TIMEOUT:g} s; the chunks done are kept: run again with "
-                           "--resume")
+            raise RunFailed(f"--backend dask: {where} has had no worker for {limit:g} s; the "
+                            "chunks done are kept: run again with --resume")
         if self.cluster is None:
             return
         self._short_since = None if live >= self.workers else (self._short_since or now)

@@ -272,15 +272,15 @@ def test_dask_without_workers_ends_the_run_in_one_line(tmp_path):
         time.sleep(3)
         t0 = time.monotonic()
         r = run_cli("run", EXAMPLE, "--out", tmp_path / "out", "--backend", "dask", "--scheduler",
-                    f"tcp://127.0.0.1:{port}", env={"CI": "1"},
+                    f"tcp://127.0.0.1:{port}", env={"CI": "1", "PIPELINE_NO_WORKERS_TIMEOUT": "5"},
                     timeout=NO_WORKERS_TIMEOUT + 120)
-        assert time.monotonic() - t0 < NO_WORKERS_TIMEOUT + 60
+        assert time.monotonic() - t0 < 5 + 60
     finally:
         scheduler.terminate()
         scheduler.wait(30)
     assert r.returncode == 1, r.stderr
     lines = r.stderr.strip().splitlines()
-    assert "has had no worker" in lines[-1] and "--resume" in lines[-1], r.stderr
+    assert "has had no worker for 5 s" in lines[-1] and "--resume" in lines[-1], r.stderr
     assert "Traceback" not in r.stderr
     manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
     assert manifest["status"].startswith("failed")
