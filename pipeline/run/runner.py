@@ -268,9 +268,7 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
 
     from ..core import kernels  # compiled (or loaded from numba's cache) once, before workers fork
 
-    if getattr(stream := progress_stream or sys.stderr, "isatty", lambda: False)():
-        kernels.announce(stream)  # the first run after an install compiles for ~15 s
-    kernels.warm_up()
+    kernels.warm_up()  # its import said so on a terminal if this compiles (~15 s once)
     be = Backend(backend, workers, scheduler)
     try:
         be.connect()  # an unreachable scheduler fails before anything is written
