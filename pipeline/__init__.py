@@ -11,18 +11,21 @@ The names are imported on first use, so that ``python -m pipeline`` starts witho
 (a Ctrl-C during start-up is then one line, and ``--help`` is fast).
 """
 
-import signal as _signal
+import _signal  # the C module, loaded with the interpreter: ``signal`` would take ~1 ms to import
 import sys as _sys
-from importlib import import_module
 
 #: Signals that came while ``python -m pipeline`` started, before ``pipeline/__main__.py`` took
 #: them over (it reports one in one line): runpy imports this package first, and a
-#: KeyboardInterrupt raised here would be a traceback from runpy's frames.
+#: KeyboardInterrupt raised here would be a traceback from runpy's frames. The handlers are set
+#: by the package's first statements, so that the window where Python's own handler still holds
+#: is a few bytecodes (a Ctrl-C there is Python's traceback, as before any of its lines ran).
 _early_signals: list[int] = []
 if _sys.argv[:1] == ["-m"] and _sys.orig_argv[_sys.orig_argv.index("-m") + 1:][:1] == ["pipeline"]:
     # argv[0] is "-m" while runpy locates the module: held from this package's first lines on
     for _s in (_signal.SIGINT, _signal.SIGTERM):
-        _signal.signal(_s, lambda signum, frame: _early_signals.append(signum))
+        _signal.signal(_s, lambda signum, frame: _early_signals.append(signum))  # handlers set
+
+from importlib import import_module  # noqa: E402 (after the handlers, on purpose)
 
 _EXPORTS = {
     "BatchSolution": "core.solvers",

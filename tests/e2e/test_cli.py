@@ -233,14 +233,29 @@ def test_a_million_case_grid_dry_runs(tmp_path):
     assert r.stderr == ""
 
 
+def _handlers_line() -> int:
+    """The line of ``pipeline/__init__.py`` that sets its signal handlers."""
+    lines = (ROOT / "pipeline" / "__init__.py").read_text().splitlines()
+    return next(i for i, line in enumerate(lines, 1) if line.rstrip().endswith("# handlers set"))
+
+
 def _before_the_package(err: str) -> bool:
-    """A KeyboardInterrupt raised while runpy was still finding and loading the package's
-    ``__init__`` (every frame the interpreter's own, frozen): no line of the package had run
-    (its first lines hold signals back: ``pipeline._early_signals``)."""
+    """A KeyboardInterrupt raised before the package's ``__init__`` set its handlers (its first
+    statements: ``pipeline._early_signals``): while runpy was still finding and loading it (every
+    frame the interpreter's own, frozen), or in the few bytecodes of ``__init__`` before its
+    handlers line."""
     lines = err.strip().splitlines()
-    frames = [line for line in lines if line.lstrip().startswith("File ")]
+    frames = [line.strip() for line in lines if line.lstrip().startswith("File ")]
+    init = str(ROOT / "pipeline" / "__init__.py")
+
+    def interpreter_or_first_lines(frame: str) -> bool:
+        if frame.startswith('File "<frozen '):
+            return True
+        head = f'File "{init}", line '
+        return frame.startswith(head) and int(frame[len(head):].split(",")[0]) <= _handlers_line()
+
     return (lines[:1] == ["Traceback (most recent call last):"] and lines[-1] == "KeyboardInterrupt"
-            and bool(frames) and all('File "<frozen ' in f for f in frames))
+            and bool(frames) and all(map(interpreter_or_first_lines, frames)))
 
 
 def test_a_traceback_of_the_interpreter_alone_is_told_from_one_of_the_package():
@@ -251,6 +266,12 @@ def test_a_traceback_of_the_interpreter_alone_is_told_from_one_of_the_package():
     ours = runpy_only.replace('  File "<frozen runpy>", line 112', '  File "/x/pipeline/cli.py", line 3')
     assert not _before_the_package(ours)
     assert not _before_the_package("interrupted: nothing was written\n")
+    init = ROOT / "pipeline" / "__init__.py"
+    first = runpy_only.replace('  File "<frozen runpy>", line 112',
+                               f'  File "{init}", line {_handlers_line()}')
+    assert _before_the_package(first)
+    assert not _before_the_package(first.replace(f"line {_handlers_line()}",
+                                                 f"line {_handlers_line() + 1}"))
 
 
 @pytest.mark.slow
