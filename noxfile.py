@@ -21,7 +21,7 @@ nox.options.reuse_existing_virtualenvs = True
 
 #: pytest-xdist: a worker per core, each test file on one worker (its module fixtures, the
 #: expensive runs several tests share, are made once).
-PARALLEL = ("-n", "auto", "--dist", "loadfile")
+PARALLEL = ("-n", "auto", "--dist", "loadfile", "--no-loadscope-reorder")  # tests/conftest.py: FIRST
 
 
 @nox.session

@@ -37,7 +37,27 @@ def _starts_something(item) -> bool:
     return False
 
 
+#: The files that take longest (each file runs on one worker: ``--dist loadfile``), slowest
+#: first, from a ``--durations=0`` run on 2 cores (2026-12-24): scheduled before every other
+#: file (``--no-loadscope-reorder`` keeps this order), so that no worker is left with one of
+#: them while the other has nothing to do. The order changes when tests run, never what they do.
+FIRST = (
+    "tests/run/test_reliability.py", "tests/run/test_runner.py", "tests/e2e/test_cli.py",
+    "tests/core/test_kernels.py", "tests/core/test_numerics.py", "tests/core/test_time_unit.py",
+    "tests/report/test_report.py", "tests/report/test_via_points.py",
+    "tests/recording/test_recording.py", "tests/e2e/test_packaging.py",
+    "tests/recording/test_series.py", "tests/study/test_invalid_cases.py",
+    "tests/design/test_time_unit.py", "tests/design/test_dynamics.py",
+)
+
+
+def _file_rank(item) -> int:
+    path = item.nodeid.split("::", 1)[0]
+    return FIRST.index(path) if path in FIRST else len(FIRST)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if "slow" not in item.keywords and _starts_something(item):
             item.add_marker(pytest.mark.slow)
+    items.sort(key=_file_rank)  # stable: a file's tests keep their order

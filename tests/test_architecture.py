@@ -212,3 +212,12 @@ def test_help_does_not_import_the_heavy_outer_layers():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().splitlines()[-1] == "loaded:", out.stdout
+
+
+def test_the_files_the_scheduler_runs_first_exist():
+    """tests/conftest.py's FIRST names test files by path: a renamed one would silently drop
+    out of the order."""
+    from tests.conftest import FIRST
+
+    assert len(set(FIRST)) == len(FIRST)
+    assert [f for f in FIRST if not (ROOT.parent / f).is_file()] == []

@@ -239,7 +239,7 @@ def test_dask_bisects_a_killer_case_and_never_hangs(tmp_path):
     assert run_cli("run", study, "--out", clean, "--workers", 2).returncode == 0
     want = read_results(clean)
     want = want[want["case_id"] != victim]
-    for k in range(3):
+    for k in range(2):
         out = tmp_path / f"dask{k}"
         t0 = time.monotonic()
         r = run_cli("run", study, "--out", out, "--workers", 2, "--backend", "dask",

@@ -47,16 +47,19 @@ def wait_for_port(port: int, proc: subprocess.Popen, timeout: float) -> None:
 
 
 def color_pixels(png: Path) -> dict[str, int]:
-    """Pixels of each method's series colour, in any of its cases' shades, in a screenshot."""
+    """Pixels of each method's series colour, in any of its cases' shades (within 10 per
+    channel), in a screenshot: a lookup table over all RGB values marks each method's boxes."""
     from PIL import Image
 
-    rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
+    rgb = np.asarray(Image.open(png).convert("RGB"))
     out = {}
     for method, color in R.METHOD_COLORS.items():
-        hit = np.zeros(rgb.shape[:2], bool)
+        table = np.zeros((256, 256, 256), bool)
         for s in np.linspace(*R.SHADE_RANGE, 13):
-            hit |= np.abs(rgb - np.array(R.shade(color, s))).max(axis=2) <= 10
-        out[method] = int(hit.sum())
+            lo = np.clip(np.array(R.shade(color, s)) - 10, 0, 255)
+            hi = np.clip(np.array(R.shade(color, s)) + 10, 0, 255) + 1
+            table[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
+        out[method] = int(table[rgb[..., 0], rgb[..., 1], rgb[..., 2]].sum())
     return out
 
 
@@ -79,7 +82,7 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
                 page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
                 deadline = time.monotonic() + budget
                 while time.monotonic() < deadline:  # one WebGL canvas: look for the colors
-                    time.sleep(5)
+                    time.sleep(2)
                     page.screenshot(path=str(screenshot))
                     counts = color_pixels(screenshot)
                     if min(counts[m] for m in methods) >= 500:
