@@ -7,7 +7,10 @@ on ``samples`` points each (the first also on ``GEOMETRIC * samples`` geometric 
 t = 0, where a base near 1 puts narrow peaks), and every extremum is then refined by a
 vectorized golden-section search on the bracket around its best sample, so peaks are exact to
 ~1e-12 relative for smooth profiles, not just to the grid.  Jumps at ``t_v`` are right minus
-left limits, evaluated exactly.
+left limits, evaluated exactly.  A piecewise motion (a baseline) gives its ``knots``, the times
+where its pieces meet: their one-sided limits count in the peaks, and a jump of the velocity or
+acceleration there makes the next derivative's peak unbounded (:func:`_at_knots`).  ``jerk_cost``
+is the integral of j^2 (:mod:`pipeline.core.jerk_cost`), ``inf`` where the acceleration jumps.
 
 Point-to-point cases have ``t_v = NaN``: one side, no jumps, continuity ``"-"``.
 
@@ -22,6 +25,8 @@ import functools
 
 import numpy as np
 
+from . import jerk_cost as quadrature
+
 __all__ = ["METRICS", "MULTI_METRICS", "trajectory_metrics", "step_metrics", "multi_via_metrics",
            "continuity_class"]
 
@@ -29,7 +34,7 @@ __all__ = ["METRICS", "MULTI_METRICS", "trajectory_metrics", "step_metrics", "mu
 METRICS = (
     "q_max", "t_q_max", "q_min", "t_q_min", "overshoot", "overshoot_1", "overshoot_2",
     "v_peak", "v_peak_1", "v_peak_2", "a_peak", "a_peak_1", "a_peak_2",
-    "j_peak", "j_peak_1", "j_peak_2", "jerk_max", "jerk_min",
+    "j_peak", "j_peak_1", "j_peak_2", "jerk_max", "jerk_min", "jerk_cost",
     "dv_tv", "da_tv", "dj_tv", "v_end", "a_end", "continuity", "sign_changes",
 )
 
@@ -177,7 +182,8 @@ def _extremes(f, side, t, Y, lo, hi, iters=40, targets=_TARGETS):
             for e, tg in enumerate(targets)}
 
 
-def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40):
+def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refine=40,
+                       knots=None):
     """All :data:`METRICS` of ``N`` trajectories; arrays of shape ``(N,)`` in a dict.
 
     Parameters
@@ -195,6 +201,11 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, re
     refine : int
         Golden-section steps per extremum (each shrinks the bracket of two sample spacings by
         0.618; fewer is faster and coarser, as in the design search).
+    knots : array_like, shape (N, K), optional
+        A piecewise polynomial motion (NaN-padded): the times inside ``(0, t_end)`` where its
+        pieces meet, at which ``f`` gives exact one-sided limits (:func:`_at_knots`);
+        ``jerk_cost`` is then exact on each piece.  None: each side is smooth (the homotopy),
+        ``jerk_cost`` by the graded quadrature.
     """
     t_v, t_end, q0, via, final = (
         np.atleast_1d(np.asarray(x, float)) for x in (t_v, t_end, q0, via, final)
@@ -215,7 +226,68 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, re
     end = f(t_end[:, None], "left")[:, :, 0]
     out = _report(exts, has_via, q0, via, final, jumps, end[1:3], ctol)
     out["sign_changes"] = _sign_changes(np.concatenate(vals_v, axis=1), out["v_peak"])
+    breaks, kind = np.stack([zero, tv, t_end], axis=1), quadrature.GRADED
+    if knots is not None:
+        knots = np.asarray(knots, float).reshape(N, -1)
+        _at_knots(out, f, knots, tv, has_via, ctol)
+        breaks = np.sort(np.concatenate([breaks, knots], axis=1), axis=1)  # NaN last
+        kind = quadrature.POLYNOMIAL
+    t, w = quadrature.nodes(breaks, kind)
+    out["jerk_cost"] = _unbounded_cost(quadrature.integrate(f(t, "left")[3], w), out["continuity"])
     return {k: out[k] for k in METRICS}
+
+
+def _unbounded_cost(cost, continuity):
+    """``jerk_cost`` is ``inf`` where the acceleration (or velocity) jumps, a Dirac jerk: a class
+    ``continuity`` (N,) of ``"C0"`` or ``"C1"`` (of any via point, for (N, k))."""
+    jumps = np.isin(np.asarray(continuity, object), ("C0", "C1"))
+    return np.where(jumps.any(axis=1) if jumps.ndim == 2 else jumps, np.inf, cost)
+
+
+def _at_knots(out, f, knots, tv, has_via, ctol):
+    """The metrics ``out`` of piecewise motions made honest at their ``knots`` (N, K), in place.
+
+    The one-sided limits of v, a, j at every knot (``f(knots, "left")``, ``"right"``) count in
+    the peaks of the side they bound (side 1 up to ``t_v``, side 2 from it) and in
+    ``jerk_max``, ``jerk_min``.  A jump (right minus left) is one when it is above ``ctol``
+    times the motion's peak of that derivative, as for :func:`continuity_class`: an
+    acceleration jump is a Dirac jerk, so ``j_peak`` (of the side and overall) is ``inf``,
+    ``jerk_max`` ``inf`` (``jerk_min`` ``-inf``) for a rise (drop), and ``continuity`` at most
+    ``"C1"``; a velocity jump makes ``a_peak`` and ``j_peak`` ``inf``, ``jerk_max``,
+    ``jerk_min`` infinite and ``continuity`` ``"C0"`` (also point to point, whose class is
+    otherwise ``"-"``)."""
+    valid = np.isfinite(knots)
+    t = np.where(valid, knots, tv[:, None])
+    left, right = f(t, "left"), f(t, "right")
+    sides = {1: valid & (knots <= tv[:, None]),
+             2: valid & (knots >= tv[:, None]) & has_via[:, None]}
+    for k, name in ((1, "v"), (2, "a"), (3, "j")):
+        mag = np.fmax(np.abs(left[k]), np.abs(right[k]))
+        for s, m in sides.items():
+            key = f"{name}_peak_{s}"
+            out[key] = np.where(m.any(axis=1), np.fmax(out[key], np.max(np.where(m, mag, 0.0), axis=1)),
+                                out[key])
+        out[f"{name}_peak"] = np.fmax(out[f"{name}_peak_1"], out[f"{name}_peak_2"])
+    top = np.where(valid, np.fmax(left[3], right[3]), -np.inf).max(axis=1, initial=-np.inf)
+    low = np.where(valid, np.fmin(left[3], right[3]), np.inf).min(axis=1, initial=np.inf)
+    out["jerk_max"], out["jerk_min"] = np.fmax(out["jerk_max"], top), np.fmin(out["jerk_min"], low)
+    dv, da = (np.where(valid, right[k] - left[k], 0.0) for k in (1, 2))
+    v_jump = np.abs(dv) > ctol * out["v_peak"][:, None]
+    a_jump = np.abs(da) > ctol * out["a_peak"][:, None]
+    for s, m in sides.items():
+        v_s, a_s = (v_jump & m).any(axis=1), ((a_jump | v_jump) & m).any(axis=1)
+        out[f"a_peak_{s}"] = np.where(v_s, np.inf, out[f"a_peak_{s}"])
+        out[f"j_peak_{s}"] = np.where(a_s, np.inf, out[f"j_peak_{s}"])
+    v_any, a_any = v_jump.any(axis=1), a_jump.any(axis=1)
+    out["a_peak"] = np.where(v_any, np.inf, out["a_peak"])
+    out["j_peak"] = np.where(v_any | a_any, np.inf, out["j_peak"])
+    out["jerk_max"] = np.where(v_any | (a_jump & (da > 0)).any(axis=1), np.inf, out["jerk_max"])
+    out["jerk_min"] = np.where(v_any | (a_jump & (da < 0)).any(axis=1), -np.inf, out["jerk_min"])
+    cont = np.asarray(out["continuity"], object).copy()
+    knot_class = np.where(v_any, "C0", np.where(a_any, "C1", "C2"))
+    for i in np.flatnonzero(v_any | a_any):
+        cont[i] = knot_class[i] if cont[i] == "-" else min(cont[i], knot_class[i])  # "C0" < "C1"
+    out["continuity"] = cont
 
 
 def _report(exts, has_via, q0, via, final, jumps, end, ctol):
@@ -287,7 +359,24 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
             for s in range(2)]
     out = _report(exts, has_via, q0, via, final, jumps[:, 0, :].T, ends.T, ctol)
     out["sign_changes"] = signs
+    out["jerk_cost"] = _step_jerk_cost(terms, t_v, t_end, out["continuity"], targets)
     return {k: out[k] for k in METRICS}
+
+
+def _step_jerk_cost(terms, t_v, t_end, continuity, targets):
+    """``jerk_cost`` of sums of held unit steps: the graded quadrature of
+    :func:`trajectory_metrics` on the intervals of :func:`_intervals` (each smooth), the jerk by
+    the compiled sample loop (:func:`pipeline.core.kernels.sampled`: the nodes are sorted);
+    ``inf`` where ``continuity`` says the acceleration jumps; NaN unless ``targets`` (None:
+    all) asks for it (the design search does not)."""
+    if targets is not None and "jerk_cost" not in targets:
+        return np.full(np.shape(t_end), np.nan)
+    from . import kernels  # numba: kept out of ``python -m pipeline --help`` (as below)
+
+    t, w = quadrature.nodes(_intervals(t_v, t_end)[0], quadrature.GRADED)
+    prepared = terms if len(terms) == 6 else kernels.prepared(terms)
+    jerk = kernels.sampled(np.ascontiguousarray(t), *prepared)[3]
+    return _unbounded_cost(quadrature.integrate(jerk, w), continuity)
 
 
 #: The extrema (indices into ``_TARGETS``) each metric needs; the others need none.
@@ -309,6 +398,13 @@ def _step_extrema(terms, t_v, t_end, samples, refine, targets=None):
     """:func:`pipeline.core.kernels.extrema` on the sides of :func:`trajectory_metrics`: per side
     and target of ``_TARGETS`` the time and score (N, 2, 7), jumps, ends and sign changes.
     ``t_v`` of shape ``(N, k)``: the ``k + 1`` intervals between consecutive waypoints."""
+    return _kernel_extrema(terms, *_intervals(t_v, t_end), samples, refine, _wanted(targets))
+
+
+def _intervals(t_v, t_end):
+    """The ends of the intervals between consecutive waypoints, ``0 = k_0 < k_1 < ...``
+    (N, k + 2), NaN after ``t_end``, and how many intervals each case has (N,): ``t_v`` of
+    shape ``(N,)`` or ``(N, k)``, a NaN (first) via time: point to point, one interval."""
     has_via = ~np.isnan(t_v if t_v.ndim == 1 else t_v[:, 0])
     if t_v.ndim == 1:
         tv = np.where(has_via, t_v, t_end)
@@ -320,8 +416,7 @@ def _step_extrema(terms, t_v, t_end, samples, refine, targets=None):
         knots[has_via, 1:k + 1] = t_v[has_via]
         knots[has_via, k + 1] = t_end[has_via]
         knots[~has_via, 1] = t_end[~has_via]
-    nint = np.where(has_via, knots.shape[1] - 1, 1).astype(np.int64)
-    return _kernel_extrema(terms, knots, nint, samples, refine, _wanted(targets))
+    return knots, np.where(has_via, knots.shape[1] - 1, 1).astype(np.int64)
 
 
 @functools.lru_cache(maxsize=8)
@@ -350,7 +445,7 @@ def _kernel_extrema(terms, knots, nint, samples, refine, want):
 MULTI_METRICS = (
     "q_max", "t_q_max", "q_min", "t_q_min", "q_max_seg", "q_min_seg", "overshoot", "overshoot_seg",
     "v_peak", "v_peak_seg", "a_peak", "a_peak_seg", "j_peak", "j_peak_seg", "jerk_max", "jerk_min",
-    "dv_tv", "da_tv", "dj_tv", "continuity", "v_end", "a_end", "sign_changes",
+    "jerk_cost", "dv_tv", "da_tv", "dj_tv", "continuity", "v_end", "a_end", "sign_changes",
 )
 
 
@@ -365,7 +460,8 @@ def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4,
     position extremes, overshoot between its two waypoints and peaks of ``|v|, |a|, |j|``
     (``(N, k + 1)``, NaN for segments a case lacks); the jumps (right minus left) and the
     :func:`continuity_class` at each via time (``(N, k)``, NaN / ``"-"`` point to point); the
-    overall values as :data:`METRICS` names them.  For ``k = 1`` the values equal
+    overall values as :data:`METRICS` names them (``jerk_cost`` over every segment, ``inf`` where
+    the acceleration jumps at a via time).  For ``k = 1`` the values equal
     :func:`step_metrics`'s (``overshoot_seg`` = ``overshoot_1, overshoot_2``, ...);
     ``targets`` as there.
     """
@@ -400,6 +496,7 @@ def multi_via_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4,
                                          out["a_peak"][:, None], ctol)
     out["v_end"], out["a_end"] = ends.T
     out["sign_changes"] = signs
+    out["jerk_cost"] = _step_jerk_cost(terms, t_v, t_end, out["continuity"], targets)
     return {key: out[key] for key in MULTI_METRICS}
 
 

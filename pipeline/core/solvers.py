@@ -86,8 +86,10 @@ _EPS = np.finfo(float).eps
 #: few ulps of |S_v|, and a bound of only a few ulps stalls the iteration (Fig. 4: 7 extra steps)
 _RESIDUAL_FLOOR = 64 * _EPS
 #: How each metric scales with the time unit ``u``: times by ``u``, the ``k``-th derivative (its
-#: peaks and jumps) by ``u**-k``; positions, ``continuity`` and ``sign_changes`` not at all.
-_TIME_POWER = {name: 1 if name.startswith("t_") else -1 if name.startswith(("v_", "dv_"))
+#: peaks and jumps) by ``u**-k``, ``jerk_cost`` (the integral of j^2 dt) by ``u**-5``; positions,
+#: ``continuity`` and ``sign_changes`` not at all.
+_TIME_POWER = {name: 1 if name.startswith("t_") else -5 if name == "jerk_cost"
+               else -1 if name.startswith(("v_", "dv_"))
                else -2 if name.startswith(("a_", "da_"))
                else -3 if name.startswith(("j_", "jerk_", "dj_")) else 0
                for name in (*METRICS, *MULTI_METRICS)}

@@ -1,0 +1,81 @@
+"""The jerk cost ``int_0^t_end j(t)^2 dt`` of trajectories, vectorized over cases, by composite
+Gauss-Legendre quadrature on the pieces where the motion is smooth (docs/model.md, "10. Metrics").
+
+A piece is an interval between consecutive breaks (``0``, the via times, the knots of a piecewise
+motion, ``t_end``): its jerk has no jump inside, so the quadrature converges on it.
+
+- **Piecewise polynomials** (:data:`POLYNOMIAL`): one sub-interval per piece with
+  :data:`NODES` nodes, exact for ``j^2`` up to degree ``2 NODES - 1`` (a polynomial motion of
+  degree ``NODES + 2``: Williams' through 21 via points, ruckig's cubics).
+- **Sums of held unit steps** (:data:`GRADED`, the homotopy): ``P(t; T, m, b)`` rises like
+  ``m^(-T / t)``, so a base near 1 puts a jerk spike within ``t ~ T ln m`` of the piece's
+  start (and the end term's within ``t ~ t_s ln n`` of 0, inside a later piece); each piece
+  [lo, hi] is cut at ``DYADIC`` points graded towards its start (``hi 2^-i`` where ``lo = 0``,
+  log-uniform in ``(lo, hi)`` otherwise: a term's features there scale with ``t``) and into
+  ``UNIFORM`` equal parts (a shape near its pole bound puts a bump near ``sqrt(T)``), :data:`NODES`
+  nodes on each part.  Doubling the nodes changed the cost by at most ~1e-14 relative on 300
+  random cases (at 16 nodes: 2e-7; ``tests/core/test_jerk_cost.py``).
+
+The nodes are interior to their pieces: a profile function's side at a break never matters.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+__all__ = ["NODES", "UNIFORM", "DYADIC", "POLYNOMIAL", "GRADED", "nodes", "integrate"]
+
+#: Gauss-Legendre nodes per sub-interval.
+NODES = 24
+#: Equal parts of a smooth piece, and dyadic cuts towards its start (2^-40 ~ 1e-12 of it).
+UNIFORM, DYADIC = 16, 40
+#: The sub-interval rules: one part per piece; the graded mesh of a smooth piece.
+POLYNOMIAL, GRADED = "polynomial", "graded"
+
+
+@functools.lru_cache(maxsize=8)
+def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, 1], made once; never written to."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    return (x + 1.0) / 2.0, w / 2.0
+
+
+def _edges(lo, hi, kind):
+    """The sub-interval ends of each piece [lo, hi] (..., E), sorted: its ends alone
+    (:data:`POLYNOMIAL`), or (:data:`GRADED`) ``UNIFORM`` equal parts and ``DYADIC`` cuts graded
+    towards the start: ``hi 2^-i`` where ``lo = 0``, log-uniform between ``lo`` and ``hi``
+    otherwise (a term's features scale with ``t`` itself)."""
+    lo, hi = lo[..., None], hi[..., None]
+    if kind == POLYNOMIAL:
+        return np.concatenate([lo, hi], axis=-1)
+    u = np.linspace(0.0, 1.0, UNIFORM + 1)
+    k = np.arange(1, DYADIC + 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(lo > 0, hi / lo, 1.0)
+        graded = np.where(lo > 0, lo * ratio ** (k / (DYADIC + 1)), hi * 2.0 ** -k)
+    return np.sort(np.concatenate([lo + (hi - lo) * u, graded], axis=-1), axis=-1)
+
+
+def nodes(breaks, kind: str, n: int = NODES) -> tuple[np.ndarray, np.ndarray]:
+    """Quadrature nodes ``t`` and weights ``w`` (N, M) on the pieces between consecutive
+    ``breaks`` (N, P + 1), sorted per row (NaN breaks last: the pieces next to them have weight 0
+and nodes at the last break, so every row of nodes is sorted);
+    ``n`` Gauss-Legendre nodes on every sub-interval of :func:`_edges`."""
+    breaks = np.asarray(breaks, float)
+    ok = np.isfinite(breaks[:, :-1]) & np.isfinite(breaks[:, 1:])
+    last = np.fmax.reduce(breaks, axis=1)[:, None]  # empty pieces at the end: the nodes stay sorted
+    lo = np.where(ok, breaks[:, :-1], last)
+    hi = np.where(ok, breaks[:, 1:], last)
+    e = _edges(lo, hi, kind)
+    x, w = _gauss(n)
+    width = np.diff(e, axis=-1)[..., None]
+    t = e[..., :-1, None] + width * x
+    return t.reshape(len(breaks), -1), (width * w).reshape(len(breaks), -1)
+
+
+def integrate(jerk, w) -> np.ndarray:
+    """``sum w j^2`` per case (N,) from the jerk ``jerk`` at the nodes (N, M) of :func:`nodes`."""
+    j = np.where(w > 0, jerk, 0.0)  # nodes of empty pieces: whatever the profile gives there
+    return np.einsum("nm,nm,nm->n", w, j, j)
