@@ -24,12 +24,23 @@ def nan_metrics(N: int) -> dict:
 
 
 def _metrics(results: Sequence[BaselineResult], rows: pd.DataFrame, idx: list[int]) -> dict:
-    """Trajectory metrics of the results ``idx`` (all at once)."""
+    """Trajectory metrics of the results ``idx`` (all at once), their knots' jumps seen: a
+    motion whose acceleration jumps has an unbounded jerk (``j_peak``, ``jerk_cost`` inf,
+    continuity C1), one whose velocity jumps an unbounded acceleration as well (C0)."""
     sub = [results[i] for i in idx]
     via = rows["via"].to_numpy(float)[idx]
-    return trajectory_metrics(lambda t, side: evaluate_many(sub, t), [r.via_time for r in sub],
+    return trajectory_metrics(lambda t, side: evaluate_many(sub, t, side), [r.via_time for r in sub],
                               [r.duration for r in sub], rows["q0"].to_numpy(float)[idx], via,
-                              rows["final"].to_numpy(float)[idx])
+                              rows["final"].to_numpy(float)[idx], knots=_knots(sub))
+
+
+def _knots(results: Sequence[BaselineResult]) -> np.ndarray:
+    """Every result's :attr:`~pipeline.baselines.result.BaselineResult.knots`, NaN-padded (N, K)."""
+    K = max((r.knots.size for r in results), default=0)
+    out = np.full((len(results), K), np.nan)
+    for i, r in enumerate(results):
+        out[i, :r.knots.size] = r.knots
+    return out
 
 
 def _method_columns(method: Method, results: Sequence[BaselineResult], rows: pd.DataFrame,

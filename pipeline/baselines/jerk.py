@@ -36,7 +36,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
-__all__ = ["JerkResult", "Segment", "golden", "phase_peaks", "ruckig_through_via", "ruckig_best_via",
+__all__ = ["JerkResult", "Segment", "golden", "phase_peaks", "segment_pieces", "ruckig_through_via", "ruckig_best_via",
            "ruckig_free_via", "ruckig_through_waypoints", "VARIANTS", "Legs", "crossing_time", "EDGE"]
 
 #: Evaluations of the 1-D searches (fixed: bounded and deterministic): a grid, then golden
@@ -136,6 +136,23 @@ class JerkResult:
                     a + tau * j, j]
             out[:, m] = np.stack(vals[: order + 1])
         return out
+
+
+def segment_pieces(segments):
+    """The phases of ruckig's segments as pieces: start times, durations (P,) and the states
+    (q, v, a, j) at the start and end of each (4, P), as
+    :func:`pipeline.baselines.result.piece_knots` takes them (the jerk jumps between phases; the
+    acceleration too where ``j_max = inf``)."""
+    t0, dt, first, last = [], [], [], []
+    for sg in segments:
+        edges = np.concatenate([[0.0], np.cumsum(sg.t)])
+        p, v, a, j, tau = sg.p[:-1], sg.v[:-1], sg.a[:-1], sg.j, sg.t
+        t0.append(sg.t0 + edges[:-1])
+        dt.append(sg.t)
+        first.append(np.stack([p, v, a, j]))
+        last.append(np.stack([p + tau * (v + tau * (a / 2 + tau * j / 6)), v + tau * (a + tau * j / 2),
+                              a + tau * j, j]))
+    return np.concatenate(t0), np.concatenate(dt), np.concatenate(first, 1), np.concatenate(last, 1)
 
 
 def _segment_from(traj, t0):

@@ -55,8 +55,9 @@ from .jerk import (
     ruckig_free_via,
     ruckig_through_via,
     ruckig_through_waypoints,
+    segment_pieces,
 )
-from .result import BaselineResult
+from .result import BaselineResult, piece_knots
 from .waypoints import waypoints
 
 __all__ = ["LAMBDAS", "STEP0", "STEP_MIN", "programme", "pattern", "total", "ruckig_free_waypoints",
@@ -268,7 +269,7 @@ def _run(solve, case: BaselineCase) -> BaselineResult:
     if not r.ok:
         return BaselineResult(status=str(r.status), solve_time=r.solve_time, extras=extras)
     return BaselineResult(r.duration, "ok", r.solve_time, r.via_time if one else np.nan,
-                          extras, profile=r.evaluate)
+                          extras, profile=r.evaluate, **piece_knots(*segment_pieces(r._segments)))
 
 
 def run_ruckig(case: BaselineCase) -> BaselineResult:

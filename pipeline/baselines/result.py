@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["TRUSTED", "BaselineResult", "evaluate_many", "recording_times"]
+__all__ = ["TRUSTED", "BaselineResult", "evaluate_many", "recording_times", "piece_knots"]
 
 #: Statuses of a trusted duration: ``"ok"``, or ``"refined"`` (a certified baseline that met its
 #: tolerance after refinement, e.g. toppra against the exact optimum). Anything else (``"n/a"``,
@@ -36,6 +36,14 @@ class BaselineResult:
         as :attr:`pipeline.baselines.registry.Method.columns` lists them; missing ones are nan.
     profile : callable or None
         ``profile(t) -> (4, M)`` at times ``t`` (M,); None for a duration only.
+    knots : np.ndarray
+        A piecewise motion's times inside ``(0, duration)`` where its pieces meet (sorted,
+        unique; :func:`piece_knots`), empty for a smooth one: the metrics take the one-sided
+        limits there, see the jumps and integrate j^2 exactly piece by piece
+        (:func:`pipeline.core.metrics.trajectory_metrics`).
+    knot_limits : np.ndarray or None
+        ``(2, 4, K)``: left and right limits of position, velocity, acceleration, jerk at the
+        knots, from the pieces themselves (exact, not from nearby times).
     """
 
     duration: float = np.nan
@@ -45,33 +53,59 @@ class BaselineResult:
     extras: dict = field(default_factory=dict)
     profile: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False,
                                                                 compare=False)
+    knots: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
+    knot_limits: np.ndarray | None = field(default=None, repr=False, compare=False)
 
     @property
     def ok(self) -> bool:
         """The duration is trusted (status in :data:`TRUSTED`)."""
         return self.status in TRUSTED
 
-    def evaluate(self, t) -> np.ndarray | None:
+    def evaluate(self, t, side=None) -> np.ndarray | None:
         """Position, velocity, acceleration, jerk at times ``t``: ``(4, M)``; None for a
-        duration-only method (or a result without a motion)."""
+        duration-only method (or a result without a motion).  ``side`` ``"left"`` or
+        ``"right"``: at a time that is one of the :attr:`knots` the one-sided limit there
+        (None: whatever the profile gives)."""
         if self.profile is None:
             return None
-        return self.profile(np.atleast_1d(np.asarray(t, dtype=float)))
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = self.profile(t)
+        if side is None or self.knot_limits is None or not self.knots.size:
+            return out
+        i = np.clip(np.searchsorted(self.knots, t), 0, self.knots.size - 1)
+        hit = self.knots[i] == t
+        if hit.any():
+            out = np.array(out, dtype=float)
+            out[:, hit] = self.knot_limits[0 if side == "left" else 1][:, i[hit]]
+        return out
 
     def sample_times(self, samples: int) -> np.ndarray:
         """Times at which a recording samples the profile: ``samples`` uniform on [0, duration]."""
         return np.linspace(0.0, self.duration, samples)
 
     @staticmethod
-    def evaluate_batch(results: Sequence[BaselineResult], t: np.ndarray) -> np.ndarray:
-        """Profiles ``(4, N, M)`` of ``N`` results at their times ``t`` (N, M), one by one; a
-        subclass whose results share a closed form evaluates them at once."""
-        return np.stack([r.evaluate(row) for r, row in zip(results, t, strict=True)], axis=1)
+    def evaluate_batch(results: Sequence[BaselineResult], t: np.ndarray, side=None) -> np.ndarray:
+        """Profiles ``(4, N, M)`` of ``N`` results at their times ``t`` (N, M), one by one
+        (``side`` as :meth:`evaluate`); a subclass whose results share a closed form evaluates
+        them at once."""
+        return np.stack([r.evaluate(row, side) for r, row in zip(results, t, strict=True)], axis=1)
 
 
-def evaluate_many(results: Sequence[BaselineResult], t: np.ndarray) -> np.ndarray:
+def evaluate_many(results: Sequence[BaselineResult], t: np.ndarray, side=None) -> np.ndarray:
     """Profiles ``(4, N, M)`` of results of one method at times ``t`` (N, M)."""
-    return type(results[0]).evaluate_batch(results, t)
+    return type(results[0]).evaluate_batch(results, t, side)
+
+
+def piece_knots(t0, dt, first, last) -> dict:
+    """``knots`` and ``knot_limits`` of a motion made of consecutive pieces, as keyword
+    arguments of :class:`BaselineResult`: piece ``i`` starts at ``t0[i]``, lasts ``dt[i]``, with
+    the state (q, v, a, j) ``first[:, i]`` at its start and ``last[:, i]`` at its end (4, P).
+    Pieces of no duration are left out; a knot is where one piece ends and the next begins."""
+    t0, dt = np.asarray(t0, float), np.asarray(dt, float)
+    keep = dt > 0
+    t0, first, last = t0[keep], np.asarray(first, float)[:, keep], np.asarray(last, float)[:, keep]
+    knots, i = np.unique(t0[1:], return_index=True)
+    return {"knots": knots, "knot_limits": np.stack([last[:, :-1][:, i], first[:, 1:][:, i]])}
 
 
 def recording_times(t_v, t_end, samples: int) -> np.ndarray:

@@ -117,6 +117,28 @@ class Motion:
             out[0][:, t == T] = self.q_last[:, None]
         return out
 
+    def pieces(self):
+        """The consecutive pieces of the motion (quadratic pre phases, toppra's grid segments,
+        quadratic post phases): start times, durations (P,) and the states (q, v, a, j) at the
+        start and end of each (4, dof, P), as :func:`pipeline.baselines.result.piece_knots`
+        takes them. The path acceleration is constant per segment and the joint acceleration
+        ``q~'' sd^2 + q~' u`` jumps with ``u`` at every gridpoint."""
+        seg = np.arange(self.seg_t.size)
+        parts = [(self.core_t0 + self.seg_t * self.tau, self.seg_dt * self.tau,
+                  self.joint(seg, np.zeros(seg.size), 3), self.joint(seg, self.seg_dt, 3))]
+
+        def phases(items):
+            if not items:
+                return None
+            t0, dt, q0, v0, acc = (np.array(x, float) for x in zip(*items, strict=True))
+            zero = np.zeros(t0.size)
+            start = np.stack([q0, v0, acc, zero])[:, None, :]
+            end = np.stack([q0 + v0 * dt + 0.5 * acc * dt * dt, v0 + acc * dt, acc, zero])[:, None, :]
+            return t0, dt, start, end
+
+        parts = [p for p in (phases(self.pre), *parts, phases(self.post)) if p is not None]
+        return tuple(np.concatenate(x, axis=-1) for x in zip(*parts, strict=True))
+
     def time_at(self, s):
         """Physical times at which the path segments reach the physical path parameters s."""
         x = (np.asarray(s, dtype=float) - self.s_lo) / self.s_span

@@ -47,7 +47,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline, PPoly
 from .case import BaselineCase
 from .optimum import breakpoints, optimal_duration, optimal_times, rest_to_rest_time
 from .registry import BASELINES  # no cycle: the registry imports this module on first call
-from .result import TRUSTED, BaselineResult
+from .result import TRUSTED, BaselineResult, piece_knots
 from .toppra_motion import (
     Motion,
     core_motion,
@@ -598,9 +598,10 @@ def _baseline(res: RetimeResult, via: float, name: str) -> BaselineResult:
     extras = {k: x for k, x in extras.items() if k in BASELINES[name].columns}
     if not res.ok:
         return BaselineResult(status=str(res.status), solve_time=res.solve_time, extras=extras)
+    t0, dt, first, last = res._motion.pieces()
     return BaselineResult(res.duration, res.status, res.solve_time,
                           res.via_time(via) if np.isfinite(via) else np.nan, extras,
-                          profile=res.evaluate)
+                          profile=res.evaluate, **piece_knots(t0, dt, first[:, 0], last[:, 0]))
 
 
 def run_toppra_path(case: BaselineCase) -> BaselineResult:

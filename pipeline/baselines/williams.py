@@ -144,7 +144,7 @@ class PolynomialResult(BaselineResult):
     t_s_case: float = np.nan
     center: float = 0.0
 
-    def evaluate(self, t) -> np.ndarray:
+    def evaluate(self, t, side=None) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, dtype=float))
         return polynomial_profile(self.coefficients[None], t[None] - self.center)[:, 0]
 
@@ -154,7 +154,7 @@ class PolynomialResult(BaselineResult):
         return np.sort(np.concatenate([t, t_v[1:]])) * (self.duration / self.t_s_case)
 
     @staticmethod
-    def evaluate_batch(results, t):
+    def evaluate_batch(results, t, side=None):  # smooth: no side
         center = np.array([r.center for r in results])[:, None]
         return polynomial_profile(np.stack([r.coefficients for r in results]), t - center)
 

@@ -256,6 +256,8 @@ def _at_knots(out, f, knots, tv, has_via, ctol):
     ``"C1"``; a velocity jump makes ``a_peak`` and ``j_peak`` ``inf``, ``jerk_max``,
     ``jerk_min`` infinite and ``continuity`` ``"C0"`` (also point to point, whose class is
     otherwise ``"-"``)."""
+    if not knots.shape[1]:
+        return
     valid = np.isfinite(knots)
     t = np.where(valid, knots, tv[:, None])
     left, right = f(t, "left"), f(t, "right")
@@ -284,9 +286,9 @@ def _at_knots(out, f, knots, tv, has_via, ctol):
     out["jerk_max"] = np.where(v_any | (a_jump & (da > 0)).any(axis=1), np.inf, out["jerk_max"])
     out["jerk_min"] = np.where(v_any | (a_jump & (da < 0)).any(axis=1), -np.inf, out["jerk_min"])
     cont = np.asarray(out["continuity"], object).copy()
-    knot_class = np.where(v_any, "C0", np.where(a_any, "C1", "C2"))
     for i in np.flatnonzero(v_any | a_any):
-        cont[i] = knot_class[i] if cont[i] == "-" else min(cont[i], knot_class[i])  # "C0" < "C1"
+        knot_class = "C0" if v_any[i] else "C1"
+        cont[i] = knot_class if cont[i] == "-" else min(cont[i], knot_class)  # "C0" < "C1"
     out["continuity"] = cont
 
 
