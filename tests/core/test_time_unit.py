@@ -175,11 +175,12 @@ def test_a_time_unit_of_one_keeps_the_id_and_other_units_get_their_own():
 
 # --- a motion at another time scale ---------------------------------------------------------
 
-POWERS = {"t_": 1, "v_": -1, "dv_": -1, "a_": -2, "da_": -2, "j_": -3, "jerk_": -3, "dj_": -3}
+POWERS = {"jerk_cost": -5, "t_": 1, "v_": -1, "dv_": -1, "a_": -2, "da_": -2, "j_": -3, "jerk_": -3, "dj_": -3}
 
 
 def power(name: str) -> int:
-    """How a metric scales with the time unit (times: 1, the k-th derivative: -k, else 0)."""
+    """How a metric scales with the time unit (times: 1, the k-th derivative: -k, the integral
+    of j^2 dt: -5, else 0)."""
     return next((p for prefix, p in POWERS.items() if name.startswith(prefix)), 0)
 
 
