@@ -6,15 +6,16 @@ motion, ``t_end``): its jerk has no jump inside, so the quadrature converges on 
 
 - **Piecewise polynomials** (:data:`POLYNOMIAL`): one sub-interval per piece with
   :data:`NODES` nodes, exact for ``j^2`` up to degree ``2 NODES - 1`` (a polynomial motion of
-  degree ``NODES + 2``: Williams' through 21 via points, ruckig's cubics).
+  degree ``NODES + 2``: Williams' through 17 via points, ruckig's cubics).
 - **Sums of held unit steps** (:data:`GRADED`, the homotopy): ``P(t; T, m, b)`` rises like
   ``m^(-T / t)``, so a base near 1 puts a jerk spike within ``t ~ T ln m`` of the piece's
   start (and the end term's within ``t ~ t_s ln n`` of 0, inside a later piece); each piece
-  [lo, hi] is cut at ``DYADIC`` points graded towards its start (``hi 2^-i`` where ``lo = 0``,
-  log-uniform in ``(lo, hi)`` otherwise: a term's features there scale with ``t``) and into
-  ``UNIFORM`` equal parts (a shape near its pole bound puts a bump near ``sqrt(T)``), :data:`NODES`
-  nodes on each part.  Doubling the nodes changed the cost by at most ~1e-14 relative on 300
-  random cases (at 16 nodes: 2e-7; ``tests/core/test_jerk_cost.py``).
+  [lo, hi] is cut at points graded towards its start (``hi 2^-i``, ``i <= DYADIC``, in the
+  piece from t = 0; ``LOG_UNIFORM`` log-uniform ones in a later piece: a term's features there
+  scale with ``t``) and into ``UNIFORM`` equal parts (a shape near its pole bound puts a bump
+  near ``sqrt(T)``), :data:`NODES` nodes on each part (1,520 a case of one via point).
+  Doubling the nodes changed the cost by at most 9e-12 relative on 300 random cases (16 nodes:
+  2e-7, 24: 2e-14; ``tests/core/test_jerk_cost.py``).
 
 The nodes are interior to their pieces: a profile function's side at a break never matters.
 """
@@ -28,9 +29,12 @@ import numpy as np
 __all__ = ["NODES", "UNIFORM", "DYADIC", "POLYNOMIAL", "GRADED", "nodes", "integrate"]
 
 #: Gauss-Legendre nodes per sub-interval.
-NODES = 24
-#: Equal parts of a smooth piece, and dyadic cuts towards its start (2^-40 ~ 1e-12 of it).
-UNIFORM, DYADIC = 16, 40
+NODES = 20
+#: Equal parts of a smooth piece; cuts graded towards its start: in a piece from t = 0 at
+#: ``hi 2^-i`` (every ``DYADIC_STEP``-th i up to ``DYADIC``: 2^-39 ~ 2e-12 of it), log-uniform
+#: ones in a later piece.
+UNIFORM, DYADIC, LOG_UNIFORM = 16, 40, 8
+DYADIC_STEP = 2
 #: The sub-interval rules: one part per piece; the graded mesh of a smooth piece.
 POLYNOMIAL, GRADED = "polynomial", "graded"
 
@@ -42,20 +46,24 @@ def _gauss(n: int) -> tuple[np.ndarray, np.ndarray]:
     return (x + 1.0) / 2.0, w / 2.0
 
 
-def _edges(lo, hi, kind):
-    """The sub-interval ends of each piece [lo, hi] (..., E), sorted: its ends alone
-    (:data:`POLYNOMIAL`), or (:data:`GRADED`) ``UNIFORM`` equal parts and ``DYADIC`` cuts graded
-    towards the start: ``hi 2^-i`` where ``lo = 0``, log-uniform between ``lo`` and ``hi``
-    otherwise (a term's features scale with ``t`` itself)."""
-    lo, hi = lo[..., None], hi[..., None]
+def _edges(lo, hi, kind, first):
+    """The sub-interval ends of pieces [lo, hi] (N,) -> (N, E), sorted: their ends alone
+    (:data:`POLYNOMIAL`), or (:data:`GRADED`) ``UNIFORM`` equal parts and cuts graded towards
+    the start: ``hi 2^-i`` in the ``first`` piece (from t = 0; ``i`` from the first below the
+    equal parts' spacing to ``DYADIC`` in steps of ``DYADIC_STEP``),
+    ``LOG_UNIFORM`` ones between ``lo`` and ``hi`` in a later one (a term's features there scale
+    with ``t`` itself)."""
+    lo, hi = lo[:, None], hi[:, None]
     if kind == POLYNOMIAL:
-        return np.concatenate([lo, hi], axis=-1)
+        return np.concatenate([lo, hi], axis=1)
     u = np.linspace(0.0, 1.0, UNIFORM + 1)
-    k = np.arange(1, DYADIC + 1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(lo > 0, hi / lo, 1.0)
-        graded = np.where(lo > 0, lo * ratio ** (k / (DYADIC + 1)), hi * 2.0 ** -k)
-    return np.sort(np.concatenate([lo + (hi - lo) * u, graded], axis=-1), axis=-1)
+    if first:
+        graded = hi * 2.0 ** -np.arange(UNIFORM.bit_length(), DYADIC + 1, DYADIC_STEP)
+    else:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(lo > 0, hi / lo, 1.0)
+        graded = lo * ratio ** (np.arange(1, LOG_UNIFORM + 1) / (LOG_UNIFORM + 1))
+    return np.sort(np.concatenate([lo + (hi - lo) * u, graded], axis=1), axis=1)
 
 
 def nodes(breaks, kind: str, n: int = NODES) -> tuple[np.ndarray, np.ndarray]:
@@ -68,11 +76,14 @@ and nodes at the last break, so every row of nodes is sorted);
     last = np.fmax.reduce(breaks, axis=1)[:, None]  # empty pieces at the end: the nodes stay sorted
     lo = np.where(ok, breaks[:, :-1], last)
     hi = np.where(ok, breaks[:, 1:], last)
-    e = _edges(lo, hi, kind)
     x, w = _gauss(n)
-    width = np.diff(e, axis=-1)[..., None]
-    t = e[..., :-1, None] + width * x
-    return t.reshape(len(breaks), -1), (width * w).reshape(len(breaks), -1)
+    t, wt = [], []
+    for p in range(lo.shape[1]):
+        e = _edges(lo[:, p], hi[:, p], kind, p == 0)
+        width = np.diff(e, axis=1)[..., None]
+        t.append((e[:, :-1, None] + width * x).reshape(len(breaks), -1))
+        wt.append((width * w).reshape(len(breaks), -1))
+    return np.concatenate(t, axis=1), np.concatenate(wt, axis=1)
 
 
 def integrate(jerk, w) -> np.ndarray:

@@ -232,16 +232,20 @@ def trajectory_metrics(f, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, re
         _at_knots(out, f, knots, tv, has_via, ctol)
         breaks = np.sort(np.concatenate([breaks, knots], axis=1), axis=1)  # NaN last
         kind = quadrature.POLYNOMIAL
-    t, w = quadrature.nodes(breaks, kind)
-    out["jerk_cost"] = _unbounded_cost(quadrature.integrate(f(t, "left")[3], w), out["continuity"])
+    out["jerk_cost"] = np.full(N, np.inf)
+    smooth = _smooth(out["continuity"])
+    if smooth.any():  # the others' rows integrate nothing: all their nodes at 0
+        t, w = quadrature.nodes(np.where(smooth[:, None], breaks, 0.0), kind)
+        out["jerk_cost"][smooth] = quadrature.integrate(f(t, "left")[3], w)[smooth]
     return {k: out[k] for k in METRICS}
 
 
-def _unbounded_cost(cost, continuity):
-    """``jerk_cost`` is ``inf`` where the acceleration (or velocity) jumps, a Dirac jerk: a class
-    ``continuity`` (N,) of ``"C0"`` or ``"C1"`` (of any via point, for (N, k))."""
+def _smooth(continuity) -> np.ndarray:
+    """Where the jerk is a function, (N,): no velocity or acceleration jump (``continuity`` not
+    ``"C0"`` or ``"C1"``, at any via point for (N, k)).  Elsewhere the jerk has a Dirac part
+    and ``jerk_cost`` is ``inf`` without a quadrature."""
     jumps = np.isin(np.asarray(continuity, object), ("C0", "C1"))
-    return np.where(jumps.any(axis=1) if jumps.ndim == 2 else jumps, np.inf, cost)
+    return ~(jumps.any(axis=1) if jumps.ndim == 2 else jumps)
 
 
 def _at_knots(out, f, knots, tv, has_via, ctol):
@@ -368,17 +372,29 @@ def step_metrics(terms, t_v, t_end, q0, via, final, samples=501, ctol=1e-4, refi
 def _step_jerk_cost(terms, t_v, t_end, continuity, targets):
     """``jerk_cost`` of sums of held unit steps: the graded quadrature of
     :func:`trajectory_metrics` on the intervals of :func:`_intervals` (each smooth), the jerk by
-    the compiled sample loop (:func:`pipeline.core.kernels.sampled`: the nodes are sorted);
+    the compiled sample loop (:func:`pipeline.core.kernels.sampled`: the nodes are sorted), in
+    chunks of :data:`COST_CHUNK` cases;
     ``inf`` where ``continuity`` says the acceleration jumps; NaN unless ``targets`` (None:
     all) asks for it (the design search does not)."""
     if targets is not None and "jerk_cost" not in targets:
         return np.full(np.shape(t_end), np.nan)
+    out = np.full(np.shape(t_end), np.inf)
+    smooth = _smooth(continuity)
+    if not smooth.any():
+        return out
     from . import kernels  # numba: kept out of ``python -m pipeline --help`` (as below)
 
-    t, w = quadrature.nodes(_intervals(t_v, t_end)[0], quadrature.GRADED)
+    rows = np.flatnonzero(smooth)
+    breaks = _intervals(t_v, t_end)[0]
     prepared = terms if len(terms) == 6 else kernels.prepared(terms)
-    jerk = kernels.sampled(np.ascontiguousarray(t), *prepared)[3]
-    return _unbounded_cost(quadrature.integrate(jerk, w), continuity)
+    for i in np.array_split(rows, -(-rows.size // COST_CHUNK)):  # in cache: ~3x faster
+        t, w = quadrature.nodes(breaks[i], quadrature.GRADED)
+        out[i] = quadrature.integrate(kernels.sampled(t, *(x[i] for x in prepared))[3], w)
+    return out
+
+
+#: Cases per pass of :func:`_step_jerk_cost` (their nodes and profiles, ~10 MB, stay in cache).
+COST_CHUNK = 256
 
 
 #: The extrema (indices into ``_TARGETS``) each metric needs; the others need none.

@@ -382,6 +382,8 @@ def _checked_metrics(status, message, m, via):
     names = [k for k in METRICS if k != "continuity"]
     bad = np.stack([~np.isfinite(np.asarray(m[k], float)) for k in names], axis=1)
     bad[np.ix_(np.isnan(via), [names.index(k) for k in _VIA_METRICS])] = False
+    # an acceleration that jumps at t_v (C1, C0) has an unbounded jerk cost: a fact, not a failure
+    bad[:, names.index("jerk_cost")] &= ~(np.asarray(m["jerk_cost"], float) == np.inf)
     for i in np.flatnonzero(solved & bad.any(axis=1)):
         status[i] = "inaccurate"
         message[i] = f"inaccurate: {names[bad[i].argmax()]} is not finite"
