@@ -60,7 +60,7 @@ def _feasible(p, rules, lam, v_max, a_max, j_max):
         good = b.status == "exact"
         if good.any():
             bb = b.subset(good)
-            m = bb.metrics()
+            m = bb.metrics(targets=("v_peak", "a_peak", "j_peak"))  # the same peaks, to the bit
             lim = (1 + _SLACK)
             fit = (m["v_peak"] <= v_max[ok][good] * lim) & (m["a_peak"] <= a_max[ok][good] * lim)
             fit &= np.isnan(j_max[ok][good]) | (m["j_peak"] <= j_max[ok][good] * lim)
