@@ -36,8 +36,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from ruckig import InputParameter, Result, Ruckig, RuckigError, Trajectory
 
-__all__ = ["JerkResult", "Segment", "golden", "phase_peaks", "segment_pieces", "ruckig_through_via", "ruckig_best_via",
-           "ruckig_free_via", "ruckig_through_waypoints", "VARIANTS", "Legs", "crossing_time", "EDGE"]
+__all__ = ["JerkResult", "Segment", "golden", "phase_peaks", "segment_pieces", "ruckig_through_via",
+           "ruckig_best_via", "ruckig_free_via", "ruckig_through_waypoints", "VARIANTS", "Legs",
+           "crossing_time", "EDGE"]
 
 #: Evaluations of the 1-D searches (fixed: bounded and deterministic): a grid, then golden
 #: section in the two cells around its best point.

@@ -1,4 +1,8 @@
-"""Baselines' metrics see the jumps of their own motions (real toppra and ruckig solves): toppra's acceleration jumps at its grid (unbounded jerk, C1), ruckig's jerk-limited phases keep a finite jerk, Williams' polynomial its exact jerk cost."""
+"""Baselines' metrics see the jumps of their own motions (real toppra and ruckig solves).
+
+toppra's acceleration jumps at its grid (unbounded jerk, C1), ruckig's jerk-limited phases keep a
+finite jerk, Williams' polynomial its exact jerk cost.
+"""
 
 import numpy as np
 import pandas as pd

@@ -1,4 +1,7 @@
-"""The jerk cost (integral of j^2) and the metrics of piecewise motions at their knots: exact on polynomials, converged on the homotopy, unbounded where a derivative jumps."""
+"""The jerk cost (integral of j^2) and the metrics of piecewise motions at their knots.
+
+Exact on polynomials, converged on the homotopy, unbounded where a derivative jumps.
+"""
 
 import numpy as np
 import pytest

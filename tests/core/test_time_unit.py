@@ -175,7 +175,8 @@ def test_a_time_unit_of_one_keeps_the_id_and_other_units_get_their_own():
 
 # --- a motion at another time scale ---------------------------------------------------------
 
-POWERS = {"jerk_cost": -5, "t_": 1, "v_": -1, "dv_": -1, "a_": -2, "da_": -2, "j_": -3, "jerk_": -3, "dj_": -3}
+POWERS = {"jerk_cost": -5, "t_": 1, "v_": -1, "dv_": -1, "a_": -2, "da_": -2, "j_": -3, "jerk_": -3,
+          "dj_": -3}
 
 
 def power(name: str) -> int:
