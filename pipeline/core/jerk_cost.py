@@ -13,9 +13,9 @@ motion, ``t_end``): its jerk has no jump inside, so the quadrature converges on 
   [lo, hi] is cut at points graded towards its start (``hi 2^-i``, ``i <= DYADIC``, in the
   piece from t = 0; ``LOG_UNIFORM`` log-uniform ones in a later piece: a term's features there
   scale with ``t``) and into ``UNIFORM`` equal parts (a shape near its pole bound puts a bump
-  near ``sqrt(T)``), :data:`NODES` nodes on each part (1,520 a case of one via point).
-  Doubling the nodes changed the cost by at most 9e-12 relative on 300 random cases (16 nodes:
-  2e-7, 24: 2e-14; ``tests/core/test_jerk_cost.py``).
+  near ``sqrt(T)``), :data:`NODES` nodes on each part (1,160 a case of one via point).
+  Doubling the nodes changed the cost by at most 5e-13 relative on 300 random cases
+  (``tests/core/test_jerk_cost.py`` holds 1e-9).
 
 The nodes are interior to their pieces: a profile function's side at a break never matters.
 """
@@ -26,7 +26,8 @@ import functools
 
 import numpy as np
 
-__all__ = ["NODES", "UNIFORM", "DYADIC", "POLYNOMIAL", "GRADED", "nodes", "integrate"]
+__all__ = ["NODES", "UNIFORM", "DYADIC", "DYADIC_STEP", "LOG_UNIFORM", "POLYNOMIAL", "GRADED", "nodes",
+           "integrate"]
 
 #: Gauss-Legendre nodes per sub-interval.
 NODES = 20
