@@ -408,3 +408,13 @@ def test_view_writes_a_subset_by_query_or_case_id(example_run):
         df["case_id"].iloc[0]}
     bad = run_cli("view", "example", "--out", example_run, "--best", "nope", "--print")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1
+
+
+def test_a_c1_case_whose_jerk_cost_is_unbounded_stays_solved(tmp_path):
+    """A jump of the acceleration at t_v makes ``jerk_cost`` inf: a fact of the trajectory, not
+    a metric that failed (a solved row with a non-finite metric is ``inaccurate``)."""
+    study = tmp_path / "c1.toml"
+    study.write_text(fig8_map("c1", 2, 2))  # Figure 8's family, a_v by the C1 rule
+    rows = solve_chunk(load_study(study).cases(), {}, None, "cases")
+    assert rows["status"].isin(["exact", "converged"]).all(), rows["message"].tolist()
+    assert (rows["continuity"] == "C1").all() and (rows["jerk_cost"] == np.inf).all()
