@@ -1,0 +1,442 @@
+"""The least possible peak of |v|, |a| or |j| through waypoints at fixed times, certified.
+
+For one 1-DOF case (times ``0 = t_0 < .. < t_(k+1) = t_s``, positions ``p_0 .. p_(k+1)``,
+starting at rest) the least peak of the ``order``-th derivative ``u`` over motions through the
+waypoints at those times is a linear program in ``u`` (docs/model.md, "Fixed-time bounds"):
+
+    min ||u||_inf  s.t.  <g_r, u> = b_r,   g_r(s) = (c_r - s)_+^d_r / d_r!
+
+one row per waypoint ``i >= 1`` (``c = t_i``, ``d = order - 1``, ``b = p_i - p_0``) and per end
+condition at ``t_s`` (``v = 0``: ``d = order - 2``; ``a = 0``: ``d = order - 3``; ``b = 0``).
+Its dual: any ``y`` with ``b^T y = 1`` gives the lower bound ``1 / int |h_y|``,
+``h_y = sum_r y_r g_r`` piecewise polynomial of degree ``order - 1`` between waypoint times,
+integrated exactly (its real roots per piece).  Every answer is a certificate: a feasible motion
+(its peak the upper bound), a dual point (the lower bound) and their relative gap.
+
+Order 1 is closed form (the mean value theorem).  Orders 2, 3: the fast path is Newton on the
+dual's ``m = k + 1..k + 3`` unknowns (exact gradient ``int sign(h) g_r``, Hessian from h's roots)
+and the bang-bang motion ``u = U sign(h)`` recovered by Newton on ``U`` and the switch times; where
+it does not certify (singular segments, where h vanishes and ``u`` takes interior values), the LP
+on a grid of piecewise-constant ``u`` (HiGHS, tightened tolerances), refined near h's roots,
+then the fast path again from the grid's dual.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["ENDS", "GAP", "Motion", "LeastPeak", "least_peak", "constraint_rows", "dual_bound",
+           "grid_lp"]
+
+#: End conditions at t_s: none, v = 0, v = a = 0 (order 2: only v matters, a may jump).
+ENDS = ("free", "v", "va")
+#: The relative gap upper / lower - 1 a trusted value meets.
+GAP = 1e-3
+_ROUNDS = 8  # grid refinements at most
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A motion whose ``order``-th derivative is ``u[c]`` on ``[knots[c], knots[c+1]]``,
+    starting at rest at ``q0``; integrated exactly."""
+
+    order: int
+    knots: np.ndarray
+    u: np.ndarray
+    q0: float
+    _states: np.ndarray = field(default=None, repr=False, compare=False)
+
+    def __post_init__(self):
+        n, L = self.order, np.diff(self.knots)
+        s = np.zeros((len(self.u) + 1, n))  # q, v, a up to order - 1 at each knot
+        s[0, 0] = self.q0
+        for c in range(len(self.u)):
+            s[c + 1] = _taylor(s[c], self.u[c], L[c], n)
+        object.__setattr__(self, "_states", s)
+
+    @property
+    def peak(self) -> float:
+        return float(np.max(np.abs(self.u))) if self.u.size else 0.0
+
+    def profile(self, t) -> np.ndarray:
+        """Position, velocity, acceleration, jerk at ``t``: ``(4, M)`` (right limits at knots)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        c = np.clip(np.searchsorted(self.knots, t, side="right") - 1, 0, len(self.u) - 1)
+        dt = t - self.knots[c]
+        out = np.zeros((4, t.size))
+        n = self.order
+        for d in range(n + 1):  # derivative d from the state at the knot and u
+            acc = self.u[c] * dt ** (n - d) / math.factorial(n - d)
+            for e in range(d, n):
+                acc = acc + self._states[c, e] * dt ** (e - d) / math.factorial(e - d)
+            out[d] = acc
+        return out
+
+
+def _taylor(state, u, L, n):
+    out = np.empty(n)
+    for d in range(n):
+        out[d] = u * L ** (n - d) / math.factorial(n - d) + sum(
+            state[e] * L ** (e - d) / math.factorial(e - d) for e in range(d, n))
+    return out
+
+
+@dataclass(frozen=True)
+class LeastPeak:
+    """A certified least peak: ``bound`` (the dual's lower bound; nan unless trusted),
+    ``upper`` (the motion's peak), ``gap = upper / lower - 1``, ``status`` (``"ok"``: the fast
+    path certified it, ``"refined"``: the grid fallback did, ``"inaccurate (+x.x %)"``, or
+    ``"n/a: ..."`` for bad input), the ``motion`` and the dual point ``y`` (b^T y = 1)."""
+
+    bound: float
+    upper: float
+    gap: float
+    status: str
+    motion: Motion | None = None
+    y: np.ndarray | None = None
+    lower: float = np.nan
+    solve_time: float = np.nan
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("ok", "refined")
+
+
+def constraint_rows(times, positions, order: int, end: str):
+    """``(c, d, b)``: anchor times, degrees and right-hand sides of the LP's rows."""
+    t, p = np.asarray(times, float), np.asarray(positions, float)
+    c = list(t[1:])
+    d = [order - 1] * (len(t) - 1)
+    b = list(p[1:] - p[0])
+    if order >= 2 and end in ("v", "va"):
+        c.append(t[-1]), d.append(order - 2), b.append(0.0)
+    if order == 3 and end == "va":
+        c.append(t[-1]), d.append(0), b.append(0.0)
+    return np.array(c), np.array(d), np.array(b)
+
+
+# --- h = sum y_r g_r, piecewise polynomial in x = s - t_j on each segment [t_j, t_(j+1)] ---
+
+def _segment_coefficients(tt, c, d):
+    """``C[r, j, p]``: g_r on segment j as ``sum_p C x^p`` (degree <= 2)."""
+    S = len(tt) - 1
+    C = np.zeros((len(c), S, 3))
+    delta = c[:, None] - tt[None, :-1]                       # (m, S)
+    on = c[:, None] > tt[None, :-1] + 1e-15 * (1 + abs(tt[-1]))
+    for r in range(len(c)):
+        dl = delta[r]
+        if d[r] == 0:
+            C[r, :, 0] = 1.0
+        elif d[r] == 1:
+            C[r, :, 0], C[r, :, 1] = dl, -1.0
+        else:
+            C[r, :, 0], C[r, :, 1], C[r, :, 2] = dl * dl / 2, -dl, 0.5
+        C[r] *= on[r][:, None]
+    return C
+
+
+def _pieces(hc, L):
+    """Sub-intervals of each segment between h's real roots: ``(xa, xb)`` of shape (S, 3)."""
+    a2, a1, a0 = hc[:, 2], hc[:, 1], hc[:, 0]
+    roots = np.full((len(L), 2), np.nan)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        quad = a2 != 0
+        disc = a1 * a1 - 4 * a2 * a0
+        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        q = -0.5 * (a1 + np.copysign(sq, a1))
+        r1, r2 = q / a2, a0 / q                       # stable quadratic roots
+        lin = -a0 / a1
+    roots[:, 0] = np.where(quad, r1, np.where(np.abs(a1) > 0, lin, np.nan))
+    roots[:, 1] = np.where(quad, r2, np.nan)
+    inside = (roots > 0) & (roots < L[:, None])
+    roots = np.where(inside, roots, L[:, None])
+    x = np.sort(np.concatenate([np.zeros((len(L), 1)), roots, L[:, None]], axis=1), axis=1)
+    return x[:, :-1], x[:, 1:]
+
+
+def _mono(xa, xb, deg=3):
+    """``int_xa^xb x^p dx`` for p < deg: (..., deg)."""
+    p = np.arange(deg)
+    return (xb[..., None] ** (p + 1) - xa[..., None] ** (p + 1)) / (p + 1)
+
+
+def _poly(hc, x):
+    """Polynomials ``hc`` (..., 3) at ``x``; ``x`` of shape (S, K) against ``hc`` (S, 3)."""
+    x = np.asarray(x, float)
+    if x.ndim == 2:
+        hc = hc[:, None, :]
+    return hc[..., 0] + x * (hc[..., 1] + x * hc[..., 2])
+
+
+@dataclass
+class _Problem:
+    """The scaled LP: times in [0, 1], positions by their largest offset."""
+
+    tt: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    b: np.ndarray
+    C: np.ndarray
+    L: np.ndarray
+
+    @classmethod
+    def make(cls, tt, c, d, b):
+        return cls(tt, c, d, b, _segment_coefficients(tt, c, d), np.diff(tt))
+
+    def dual(self, y, hessian=False):
+        """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots)."""
+        hc = np.einsum("r,rjp->jp", y, self.C)
+        xa, xb = _pieces(hc, self.L)
+        sg = np.sign(_poly(hc, 0.5 * (xa + xb))) * (xb > xa)
+        M = _mono(xa, xb)                                   # (S, 3, 3)
+        W = np.einsum("jk,jkp->jp", sg, M)                  # (S, 3): sum of signed monomials
+        f = float(np.einsum("jp,jp->", W, hc))
+        g = np.einsum("jp,rjp->r", W, self.C)
+        if not hessian:
+            return f, g
+        H = np.zeros((len(y), len(y)))
+        for j in range(len(self.L)):
+            for x in xb[j, :-1]:  # interior roots of segment j (a sub-interval's end before L)
+                if 0 < x < self.L[j]:
+                    dh = abs(hc[j, 1] + 2 * hc[j, 2] * x)
+                    gv = _poly(self.C[:, j], x)
+                    H += 2 * np.outer(gv, gv) / max(dh, 1e-12)
+        return f, g, H
+
+    def signs(self, y):
+        """The sign pattern of h_y on [0, 1]: cell boundaries (switches) and signs."""
+        hc = np.einsum("r,rjp->jp", y, self.C)
+        xa, xb = _pieces(hc, self.L)
+        mid = _poly(hc, 0.5 * (xa + xb))
+        scale = np.max(np.abs(mid)) + 1e-300
+        edges, sg = [0.0], []
+        for j in range(len(self.L)):
+            for a, b_, m in zip(xa[j], xb[j], mid[j], strict=True):
+                if b_ - a <= 1e-13:
+                    continue
+                s = 0.0 if abs(m) <= 1e-9 * scale else np.sign(m)
+                if sg and s == sg[-1]:
+                    edges[-1] = self.tt[j] + b_
+                else:
+                    sg.append(s)
+                    edges.append(self.tt[j] + b_)
+        return np.array(edges), np.array(sg)
+
+    def cell_integrals(self, edges):
+        """``A[r, c] = int_cell g_r``: exact, (m, cells)."""
+        fact = np.array([math.factorial(int(k) + 1) for k in self.d])[:, None]
+        z = np.maximum(self.c[:, None] - edges[None, :], 0.0) ** (self.d[:, None] + 1) / fact
+        return z[:, :-1] - z[:, 1:]
+
+    def g_at(self, s):
+        fact = np.array([math.factorial(int(k)) for k in self.d])[:, None]
+        return np.maximum(self.c[:, None] - s[None, :], 0.0) ** self.d[:, None] / fact \
+            * (self.c[:, None] > s[None, :])
+
+
+def dual_bound(prob: _Problem, y) -> float:
+    """The lower bound ``b^T y / int |h_y|`` of any dual point (scaled units)."""
+    f, _ = prob.dual(np.asarray(y, float))
+    by = float(prob.b @ y)
+    return by / f if f > 0 and by > 0 else 0.0
+
+
+def _dual_newton(prob: _Problem, y, iterations=40):
+    """Newton on ``min int |h_y|`` over ``b^T y = 1``, from ``y``; returns the best ``y``."""
+    b = prob.b
+    y = np.asarray(y, float) / float(b @ y)
+    Q, _ = np.linalg.qr(np.column_stack([b, np.eye(len(b))]))
+    Z = Q[:, 1:len(b)]                                  # a basis of b^T z = 0
+    f, g, H = prob.dual(y, hessian=True)
+    for _ in range(iterations):
+        gz = Z.T @ g
+        Hz = Z.T @ H @ Z
+        mu = 1e-10 * (np.trace(Hz) + 1e-300) + 1e-14
+        try:
+            step = -np.linalg.solve(Hz + mu * np.eye(len(gz)), gz)
+        except np.linalg.LinAlgError:
+            step = -gz
+        if not np.all(np.isfinite(step)):
+            step = -gz
+        if gz @ step >= 0:
+            step = -gz
+        dy = Z @ step
+        a = 1.0
+        for _ in range(30):
+            fn, gn, Hn = prob.dual(y + a * dy, hessian=True)
+            if fn <= f - 1e-4 * a * abs(gz @ step) or fn < f * (1 - 1e-15):
+                break
+            a *= 0.5
+        else:
+            break
+        done = f - fn <= 1e-15 * f
+        y, f, g, H = y + a * dy, fn, gn, Hn
+        if done:
+            break
+    return y
+
+
+def _primal_bang(prob: _Problem, y, iterations=30):
+    """The motion ``u = U sign(h_y)``: Newton on U and the switch times so that ``G u = b``
+    exactly. Returns ``(edges, u)`` or None (no consistent bang-bang motion of h's pattern)."""
+    edges, sg = prob.signs(y)
+    if np.any(sg == 0) or len(sg) == 0:
+        return None
+    A = prob.cell_integrals(edges)
+    sol = np.linalg.lstsq(A @ sg[:, None], prob.b, rcond=None)[0]
+    U = float(sol[0])
+    tau = edges[1:-1].copy()
+    jump = sg[:-1] - sg[1:]
+    bn = np.max(np.abs(prob.b))
+    for _ in range(iterations):
+        e = np.concatenate([[0.0], tau, [1.0]])
+        if np.any(np.diff(e) < 0):
+            return None
+        F = prob.cell_integrals(e) @ sg * U - prob.b
+        if np.max(np.abs(F)) <= 1e-13 * bn:
+            return e, U * sg
+        J = np.column_stack([prob.cell_integrals(e) @ sg, U * prob.g_at(tau) * jump[None, :]])
+        step = np.linalg.lstsq(J, -F, rcond=None)[0]
+        U += step[0]
+        tau = tau + step[1:]
+    e = np.concatenate([[0.0], tau, [1.0]])
+    F = prob.cell_integrals(e) @ sg * U - prob.b
+    if np.all(np.diff(e) >= 0) and np.max(np.abs(F)) <= 1e-10 * bn:
+        return e, U * sg
+    return None
+
+
+def grid_lp(prob: _Problem, edges):
+    """The LP on a grid of piecewise-constant u (HiGHS, tightened tolerances): ``(u, y)``,
+    ``u`` projected onto ``G u = b`` exactly, ``y`` the equality rows' duals; None on failure."""
+    from scipy.optimize import linprog  # scipy's import (~0.3 s) only when the fallback runs
+
+    A = prob.cell_integrals(edges)
+    m, N = A.shape
+    cost = np.zeros(N + 1)
+    cost[-1] = 1.0
+    eye = np.eye(N)
+    A_ub = np.block([[eye, -np.ones((N, 1))], [-eye, -np.ones((N, 1))]])
+    res = linprog(cost, A_ub=A_ub, b_ub=np.zeros(2 * N), A_eq=np.hstack([A, np.zeros((m, 1))]),
+                  b_eq=prob.b, bounds=[(None, None)] * N + [(0, None)], method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10,
+                           "dual_feasibility_tolerance": 1e-10})
+    if res.status != 0:
+        return None
+    u = res.x[:N]
+    u = u + A.T @ np.linalg.lstsq(A @ A.T, prob.b - A @ u, rcond=None)[0]
+    return u, np.asarray(res.eqlin.marginals, float)
+
+
+def _refine(prob: _Problem, edges, y):
+    """The grid with every cell holding a root of h_y (or next to one) split in 8."""
+    sw, _ = prob.signs(y)
+    roots = sw[1:-1]
+    hit = np.zeros(len(edges) - 1, bool)
+    idx = np.clip(np.searchsorted(edges, roots) - 1, 0, len(hit) - 1)
+    for di in (-1, 0, 1):
+        hit[np.clip(idx + di, 0, len(hit) - 1)] = True
+    new = [edges[:1]]
+    for c in range(len(hit)):
+        new.append(np.linspace(edges[c], edges[c + 1], 9)[1:] if hit[c] else edges[c + 1: c + 2])
+    return np.concatenate(new)
+
+
+def _initial_dual(prob: _Problem):
+    """The least-squares dual ``M^-1 b`` (M the Gram matrix of the g_r): a start for Newton."""
+    S = len(prob.L)
+    P = np.arange(3)
+    Lp = prob.L[:, None, None] ** (P[:, None] + P[None, :] + 1) / (P[:, None] + P[None, :] + 1)
+    M = np.einsum("rjp,sjq,jpq->rs", prob.C, prob.C, Lp) + 0 * S
+    return np.linalg.lstsq(M, prob.b, rcond=None)[0]
+
+
+def _certificate(prob, edges, u, y):
+    lower = dual_bound(prob, y)
+    upper = float(np.max(np.abs(u)))
+    return lower, upper, (upper / lower - 1 if lower > 0 else np.inf)
+
+
+def _problem_message(t, p, order, end):
+    if order not in (1, 2, 3):
+        return f"order = {order!r}: allowed 1 (velocity), 2 (acceleration), 3 (jerk)"
+    if end not in ENDS:
+        return f"end = {end!r}: allowed {', '.join(ENDS)}"
+    if t.ndim != 1 or p.shape != t.shape or t.size < 2:
+        return f"times and positions: {t.size} and {p.size} values; need the same number, >= 2"
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
+        return "times and positions must be finite (a NaN or inf was given)"
+    if t[0] != 0 or np.any(np.diff(t) <= 0):
+        return f"times = {np.round(t, 6).tolist()}: must start at 0 and increase strictly"
+    return ""
+
+
+def least_peak(times, positions, order: int, end: str = "free") -> LeastPeak:
+    """The certified least peak of ``|d^order q / dt^order|`` through ``positions`` at
+    ``times`` (``times[0] = 0``), at rest at t = 0, with the ``end`` condition at the last time.
+    Never raises: bad input is an ``"n/a: ..."`` status."""
+    start = time.perf_counter()
+    t, p = np.asarray(times, float), np.asarray(positions, float)
+    msg = _problem_message(t, p, order, end)
+    if msg:
+        return LeastPeak(np.nan, np.nan, np.nan, f"n/a: {msg}")
+    if order == 1:
+        slopes = np.diff(p) / np.diff(t)
+        peak = float(np.max(np.abs(slopes)))
+        return LeastPeak(peak, peak, 0.0, "ok", Motion(1, t, slopes, float(p[0])), lower=peak,
+                         solve_time=time.perf_counter() - start)
+    T = float(t[-1])
+    c, d, b = constraint_rows(t / T, p, order, end)
+    B = float(np.max(np.abs(b)))
+    if B == 0:  # at rest throughout
+        return LeastPeak(0.0, 0.0, 0.0, "ok", Motion(order, t[[0, -1]], np.zeros(1), float(p[0])),
+                         lower=0.0, solve_time=time.perf_counter() - start)
+    prob = _Problem.make(t / T, c, d, b / B)
+    scale = B / T ** order
+    best = None  # (gap, lower, upper, edges, u, y)
+
+    def consider(edges, u, y):
+        nonlocal best
+        lower, upper, gap = _certificate(prob, edges, u, y)
+        if best is None or gap < best[0]:
+            best = (gap, lower, upper, edges, u, y)
+        return best[0] <= GAP
+
+    status = "ok"
+    y = _dual_newton(prob, _initial_dual(prob))
+    bang = _primal_bang(prob, y)
+    done = bang is not None and consider(*bang, y)
+    if not done:
+        status = "refined"
+        edges = np.unique(np.concatenate([np.linspace(a, b_, 17) for a, b_ in
+                                          zip(prob.tt[:-1], prob.tt[1:], strict=True)]))
+        for _ in range(_ROUNDS):
+            lp = grid_lp(prob, edges)
+            if lp is None:
+                break
+            u, yl = lp
+            if float(prob.b @ yl) <= 0:
+                break
+            if consider(edges, u, yl):
+                break
+            yn = _dual_newton(prob, yl)
+            bang = _primal_bang(prob, yn)
+            if bang is not None and consider(*bang, yn):
+                break
+            if dual_bound(prob, yn) > dual_bound(prob, yl) and consider(edges, u, yn):
+                break
+            edges = _refine(prob, edges, best[5])
+    elapsed = time.perf_counter() - start
+    if best is None:
+        return LeastPeak(np.nan, np.nan, np.nan, "error: no feasible motion found",
+                         solve_time=elapsed)
+    gap, lower, upper, edges, u, y = best
+    motion = Motion(order, edges * T, u * scale, float(p[0]))
+    if gap > GAP:
+        status = f"inaccurate (+{100 * gap:.1f} %)"
+    return LeastPeak(lower * scale if gap <= GAP else np.nan, upper * scale, gap, status, motion,
+                     y, lower * scale, elapsed)
