@@ -187,6 +187,13 @@ class _Problem:
     def make(cls, tt, c, d, b):
         return cls(tt, c, d, b, _segment_coefficients(tt, c, d), np.diff(tt))
 
+    def value(self, y) -> float:
+        """``int |h_y|`` alone."""
+        hc = np.einsum("r,rjp->jp", y, self.C)
+        xa, xb = _pieces(hc, self.L)
+        sg = np.sign(_poly(hc, 0.5 * (xa + xb)))
+        return float(np.einsum("jk,jkp,jp->", sg, _mono(xa, xb), hc))
+
     def dual(self, y, hessian=False):
         """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots)."""
         hc = np.einsum("r,rjp->jp", y, self.C)
@@ -207,24 +214,38 @@ class _Problem:
                     H += 2 * np.outer(gv, gv) / max(dh, 1e-12)
         return f, g, H
 
-    def signs(self, y):
-        """The sign pattern of h_y on [0, 1]: cell boundaries (switches) and signs."""
+    def cells(self, y, singular=()):
+        """The motion's cells from h_y's sign pattern: ``edges`` (cells + 1), ``sign`` per cell
+        (0: free, on a singular segment, split in ``2 * order`` sub-cells) and which edges move
+        (a switch between opposite signs)."""
         hc = np.einsum("r,rjp->jp", y, self.C)
         xa, xb = _pieces(hc, self.L)
         mid = _poly(hc, 0.5 * (xa + xb))
-        scale = np.max(np.abs(mid)) + 1e-300
-        edges, sg = [0.0], []
+        edges, sg, moving = [0.0], [], [False]
+        nsub = 4 * (int(self.d.max()) + 1)
         for j in range(len(self.L)):
+            if j in singular:
+                for e in np.linspace(self.tt[j], self.tt[j + 1], nsub + 1)[1:]:
+                    sg.append(0.0), edges.append(e), moving.append(False)
+                continue
             for a, b_, m in zip(xa[j], xb[j], mid[j], strict=True):
                 if b_ - a <= 1e-13:
                     continue
-                s = 0.0 if abs(m) <= 1e-9 * scale else np.sign(m)
-                if sg and s == sg[-1]:
+                s = float(np.sign(m))
+                if sg and s == sg[-1] and s != 0:
                     edges[-1] = self.tt[j] + b_
                 else:
-                    sg.append(s)
-                    edges.append(self.tt[j] + b_)
-        return np.array(edges), np.array(sg)
+                    if sg:
+                        moving[-1] = s != 0 and sg[-1] != 0
+                    sg.append(s), edges.append(self.tt[j] + b_), moving.append(False)
+        return np.array(edges), np.array(sg), np.array(moving)
+
+    def segment_peaks(self, y):
+        """max |h_y| on each segment relative to the largest (singular segments: ~0)."""
+        hc = np.einsum("r,rjp->jp", y, self.C)
+        x = np.linspace(0.0, 1.0, 9)[None, :] * self.L[:, None]
+        peak = np.max(np.abs(_poly(hc, x)), axis=1)
+        return peak / (np.max(peak) + 1e-300)
 
     def cell_integrals(self, edges):
         """``A[r, c] = int_cell g_r``: exact, (m, cells)."""
@@ -245,12 +266,28 @@ def dual_bound(prob: _Problem, y) -> float:
     return by / f if f > 0 and by > 0 else 0.0
 
 
-def _dual_newton(prob: _Problem, y, iterations=40):
-    """Newton on ``min int |h_y|`` over ``b^T y = 1``, from ``y``; returns the best ``y``."""
+def _null_basis(A):
+    """An orthonormal basis of ``A z = 0``."""
+    _, sv, Vt = np.linalg.svd(A)
+    rank = int(np.sum(sv > 1e-12 * (sv[0] if sv.size else 1.0)))
+    return Vt[rank:].T
+
+
+def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
+    """Newton on ``min int |h_y|`` over ``b^T y = 1`` (and ``h_y = 0`` on the ``singular``
+    segments: an active set), from ``y``; returns the best ``y`` (None: no such y)."""
     b = prob.b
-    y = np.asarray(y, float) / float(b @ y)
-    Q, _ = np.linalg.qr(np.column_stack([b, np.eye(len(b))]))
-    Z = Q[:, 1:len(b)]                                  # a basis of b^T z = 0
+    K = [prob.C[:, j, :int(prob.d.max()) + 1].T for j in singular]
+    A = np.vstack([b[None, :], *K])
+    rhs = np.zeros(len(A))
+    rhs[0] = 1.0
+    y0 = np.linalg.lstsq(A, rhs, rcond=None)[0]
+    if np.max(np.abs(A @ y0 - rhs)) > 1e-9:
+        return None
+    Z = _null_basis(A)
+    y = y0 + Z @ (Z.T @ (np.asarray(y, float) / float(b @ y) - y0)) if float(b @ y) > 0 else y0
+    if Z.shape[1] == 0:
+        return y
     f, g, H = prob.dual(y, hessian=True)
     for _ in range(iterations):
         gz = Z.T @ g
@@ -260,54 +297,112 @@ def _dual_newton(prob: _Problem, y, iterations=40):
             step = -np.linalg.solve(Hz + mu * np.eye(len(gz)), gz)
         except np.linalg.LinAlgError:
             step = -gz
-        if not np.all(np.isfinite(step)):
+        if not np.all(np.isfinite(step)) or gz @ step >= 0:
             step = -gz
-        if gz @ step >= 0:
-            step = -gz
+        slope = abs(gz @ step)
+        if slope <= 1e-14 * f:
+            break
         dy = Z @ step
         a = 1.0
-        for _ in range(30):
-            fn, gn, Hn = prob.dual(y + a * dy, hessian=True)
-            if fn <= f - 1e-4 * a * abs(gz @ step) or fn < f * (1 - 1e-15):
+        for _ in range(12):
+            fn = prob.value(y + a * dy)
+            if fn <= f - 1e-4 * a * slope:
                 break
-            a *= 0.5
+            a *= 0.25
         else:
             break
-        done = f - fn <= 1e-15 * f
-        y, f, g, H = y + a * dy, fn, gn, Hn
+        y = y + a * dy
+        done = f - fn <= 1e-13 * f
+        f, g, H = prob.dual(y, hessian=True)
         if done:
             break
     return y
 
 
-def _primal_bang(prob: _Problem, y, iterations=30):
-    """The motion ``u = U sign(h_y)``: Newton on U and the switch times so that ``G u = b``
-    exactly. Returns ``(edges, u)`` or None (no consistent bang-bang motion of h's pattern)."""
-    edges, sg = prob.signs(y)
-    if np.any(sg == 0) or len(sg) == 0:
+def _primal(prob: _Problem, y, singular=(), iterations=30):
+    """The motion ``u = U sign(h_y)``, free on the ``singular`` segments: Newton on U, the
+    switch times and the free values so that ``G u = b`` exactly (min-norm steps). Returns
+    ``(edges, u)`` or None (no consistent motion of h's pattern within |u| <= U)."""
+    edges, sg, moving = prob.cells(y, singular)
+    if len(sg) == 0 or np.any((sg == 0) & ~np.isin(_segment_of(prob, edges), list(singular))):
         return None
+    free = sg == 0
     A = prob.cell_integrals(edges)
-    sol = np.linalg.lstsq(A @ sg[:, None], prob.b, rcond=None)[0]
-    U = float(sol[0])
-    tau = edges[1:-1].copy()
-    jump = sg[:-1] - sg[1:]
+    sol = np.linalg.lstsq(np.column_stack([A @ sg, A[:, free]]), prob.b, rcond=None)[0]
+    U, w = float(sol[0]), sol[1:]
     bn = np.max(np.abs(prob.b))
-    for _ in range(iterations):
-        e = np.concatenate([[0.0], tau, [1.0]])
-        if np.any(np.diff(e) < 0):
+    mv = np.flatnonzero(moving)
+    for it in range(iterations + 1):
+        if np.any(np.diff(edges) < 0):
             return None
-        F = prob.cell_integrals(e) @ sg * U - prob.b
-        if np.max(np.abs(F)) <= 1e-13 * bn:
-            return e, U * sg
-        J = np.column_stack([prob.cell_integrals(e) @ sg, U * prob.g_at(tau) * jump[None, :]])
+        u = U * sg
+        u[free] = w
+        A = prob.cell_integrals(edges)
+        F = A @ u - prob.b
+        if np.max(np.abs(F)) <= 1e-13 * bn or it == iterations:
+            break
+        J = np.column_stack([A @ sg, A[:, free],
+                             prob.g_at(edges[mv]) * (u[mv - 1] - u[mv])[None, :]])
         step = np.linalg.lstsq(J, -F, rcond=None)[0]
         U += step[0]
-        tau = tau + step[1:]
-    e = np.concatenate([[0.0], tau, [1.0]])
-    F = prob.cell_integrals(e) @ sg * U - prob.b
-    if np.all(np.diff(e) >= 0) and np.max(np.abs(F)) <= 1e-10 * bn:
-        return e, U * sg
-    return None
+        w = w + step[1:1 + free.sum()]
+        edges = edges.copy()
+        edges[mv] += step[1 + free.sum():]
+    if np.max(np.abs(F)) > 1e-10 * bn:
+        return None
+    if w.size and np.max(np.abs(w)) > abs(U):  # the free values' least peak instead
+        lp = _least_max(A[:, free], prob.b - A[:, ~free] @ u[~free])
+        if lp is not None:
+            u[free] = lp
+    return edges, u
+
+
+def _least_max(A, r):
+    """``w`` of least ``max |w|`` with ``A w = r`` (HiGHS), projected onto ``A w = r``."""
+    from scipy.optimize import linprog  # scipy's import (~0.3 s) only when needed
+
+    m, N = A.shape
+    eye, one = np.eye(N), np.ones((N, 1))
+    cost = np.zeros(N + 1)
+    cost[-1] = 1.0
+    res = linprog(cost, A_ub=np.block([[eye, -one], [-eye, -one]]), b_ub=np.zeros(2 * N),
+                  A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=r,
+                  bounds=[(None, None)] * N + [(0, None)], method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10,
+                           "dual_feasibility_tolerance": 1e-10})
+    if res.status != 0:
+        return None
+    w = res.x[:N]
+    return w + A.T @ np.linalg.lstsq(A @ A.T, r - A @ w, rcond=None)[0]
+
+
+def _segment_of(prob, edges):
+    """The segment of each cell (by its midpoint)."""
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    return np.clip(np.searchsorted(prob.tt, mid) - 1, 0, len(prob.L) - 1)
+
+
+def _fast(prob: _Problem, y, consider) -> bool:
+    """Dual Newton from ``y`` and the primal of its pattern; then with the segments where h is
+    small held singular (an active set, a few thresholds). True once a certificate closes."""
+    y = _dual_newton(prob, y)
+    bang = _primal(prob, y)
+    if bang is not None and consider(*bang, y):
+        return True
+    seen = set()
+    rel = prob.segment_peaks(y)
+    for threshold in (1e-3, 1e-2, 5e-2, 2e-1, 5e-1):
+        singular = tuple(int(j) for j in np.flatnonzero(rel < threshold))
+        if not singular or singular in seen or len(singular) == len(rel):
+            continue
+        seen.add(singular)
+        ys = _dual_newton(prob, y, singular)
+        if ys is None:
+            continue
+        cand = _primal(prob, ys, singular)
+        if cand is not None and consider(*cand, ys):
+            return True
+    return False
 
 
 def grid_lp(prob: _Problem, edges):
@@ -334,7 +429,7 @@ def grid_lp(prob: _Problem, edges):
 
 def _refine(prob: _Problem, edges, y):
     """The grid with every cell holding a root of h_y (or next to one) split in 8."""
-    sw, _ = prob.signs(y)
+    sw, _, _ = prob.cells(y)
     roots = sw[1:-1]
     hit = np.zeros(len(edges) - 1, bool)
     idx = np.clip(np.searchsorted(edges, roots) - 1, 0, len(hit) - 1)
@@ -407,10 +502,7 @@ def least_peak(times, positions, order: int, end: str = "free") -> LeastPeak:
         return best[0] <= GAP
 
     status = "ok"
-    y = _dual_newton(prob, _initial_dual(prob))
-    bang = _primal_bang(prob, y)
-    done = bang is not None and consider(*bang, y)
-    if not done:
+    if not _fast(prob, _initial_dual(prob), consider):
         status = "refined"
         edges = np.unique(np.concatenate([np.linspace(a, b_, 17) for a, b_ in
                                           zip(prob.tt[:-1], prob.tt[1:], strict=True)]))
@@ -423,11 +515,7 @@ def least_peak(times, positions, order: int, end: str = "free") -> LeastPeak:
                 break
             if consider(edges, u, yl):
                 break
-            yn = _dual_newton(prob, yl)
-            bang = _primal_bang(prob, yn)
-            if bang is not None and consider(*bang, yn):
-                break
-            if dual_bound(prob, yn) > dual_bound(prob, yl) and consider(edges, u, yn):
+            if _fast(prob, yl, consider):
                 break
             edges = _refine(prob, edges, best[5])
     elapsed = time.perf_counter() - start
