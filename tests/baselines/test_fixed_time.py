@@ -1,0 +1,264 @@
+"""Fixed-time bounds (docs/model.md, "Fixed-time bounds"): the certified least peak |v|, |a|, |j|
+through waypoints at fixed times against its closed forms, the article's task, an independent
+HiGHS fine-grid LP and every motion of its class (Williams, the minimum-jerk spline, random
+smooth motions); the minimum-jerk spline against its conditions and its closed-form cost."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import linprog
+
+from pipeline.baselines.least_peak import ENDS, GAP, least_peak
+from pipeline.baselines.min_jerk import min_jerk_spline
+from pipeline.baselines.williams import polynomial_profile, williams_through
+
+FIG8 = ([0.0, 1.5, 3.0], [30.0, 180.0, 120.0])
+#: studies/multi-via-design.toml's waypoints and times.
+MULTI = ([0.0, 1.2, 2.4, 3.6, 4.8], [0.0, 40.0, 100.0, 80.0, 20.0])
+
+
+@st.composite
+def waypoint_cases(draw, k_min=0, k_max=4):
+    """Times ``0 < t_1 < .. < t_s`` (segments 0.2 to 1.5 s) and positions in [-100, 100]."""
+    k = draw(st.integers(k_min, k_max))
+    steps = draw(st.lists(st.floats(0.2, 1.5), min_size=k + 1, max_size=k + 1))
+    p = draw(st.lists(st.floats(-100, 100), min_size=k + 2, max_size=k + 2))
+    return np.concatenate([[0.0], np.cumsum(steps)]), np.array(p)
+
+
+def _classes(order_max=3):
+    return [(o, e) for o in range(2, order_max + 1) for e in ENDS if not (o == 2 and e == "va")]
+
+
+def test_one_segment_at_rest_at_both_ends_has_least_jerk_32_D_over_T_cubed():
+    for D, T in ((150.0, 1.5), (-7.0, 0.3), (1e3, 12.0)):
+        r = least_peak([0.0, T], [10.0, 10.0 + D], 3, "va")
+        assert r.status == "ok"
+        assert r.bound == pytest.approx(32 * abs(D) / T ** 3, rel=1e-12)
+    assert round(least_peak([0.0, 1.5], [0.0, 150.0], 3, "va").bound, 1) == 1422.2
+
+
+def test_figure_8s_task_has_the_issues_least_peaks():
+    expect = {(1, "free"): 100.0, (2, "v"): 194.9, (3, "v"): 578.3, (3, "va"): 659.6,
+              (2, "free"): 170.0, (3, "free"): 412.6}
+    for (order, end), value in expect.items():
+        r = least_peak(*FIG8, order, end)
+        assert r.ok and r.gap <= GAP, (order, end, r.status)
+        assert round(r.bound, 1) == value, (order, end, r.bound)
+
+
+def test_three_via_points_of_the_multi_via_design_have_least_jerk_168_4():
+    r = least_peak(*MULTI, 3, "v")  # its rest = "v"
+    assert r.ok and round(r.bound, 1) == 168.4
+
+
+def test_order_1_is_the_largest_mean_slope_and_its_motion_is_piecewise_linear():
+    t, p = np.array([0.0, 0.5, 2.0, 2.5]), np.array([0.0, 10.0, -5.0, 5.0])
+    r = least_peak(t, p, 1)
+    assert r.status == "ok" and r.gap == 0 and r.bound == 20.0
+    Y = r.motion.profile(np.linspace(0, 2.5, 11))
+    assert np.all(Y[2:] == 0)
+    assert np.allclose(r.motion.profile(t)[0], p, atol=1e-12)
+
+
+def _check_certificate(r, t, p, order, end):
+    """The motion meets every constraint to 1e-9 relative, its peak is the upper bound, the
+    dual's lower bound is below it and the gap is closed."""
+    assert r.ok, r.status
+    assert 0 <= r.gap <= GAP or abs(r.gap) < 1e-12
+    assert r.lower <= r.upper * (1 + 1e-12)
+    m = r.motion
+    assert m.peak == pytest.approx(r.upper, rel=1e-12)
+    B, T = max(np.max(np.abs(p - p[0])), 1e-300), t[-1]
+    Y = m.profile(t)
+    assert np.max(np.abs(Y[0] - p)) <= 1e-9 * B
+    start = m.profile([0.0])[:, 0]
+    assert np.all(start[1:order] == 0)
+    end_state = m.profile([T])[:, 0]  # last cell's right part at T
+    if end in ("v", "va"):
+        assert abs(end_state[1]) <= 1e-9 * B / T
+    if end == "va" and order == 3:
+        assert abs(end_state[2]) <= 1e-9 * B / T ** 2
+    eps = 1e-9 * T  # continuity below the order at every knot
+    k = m.knots[1:-1]
+    jump = m.profile(k + eps)[:order] - m.profile(k - eps)[:order]
+    scale = np.array([B / T ** d for d in range(order)])[:, None]
+    slope = np.max(np.abs(m.profile(m.knots)[1:order + 1]), axis=1)[:, None]  # over 2 eps
+    assert np.all(np.abs(jump) <= 1e-9 * scale + 3 * eps * slope)
+
+
+@settings(max_examples=60, deadline=None)
+@given(waypoint_cases(), st.sampled_from(_classes()))
+def test_every_bound_carries_a_certificate_its_motion_meets_the_waypoints(case, cls):
+    t, p = case
+    r = least_peak(t, p, *cls)
+    _check_certificate(r, t, p, *cls)
+
+
+def _reference(t, p, order, end, cells=1500):
+    """An independent LP: piecewise-constant u on a uniform grid (HiGHS, tight tolerances)."""
+    T = t[-1]
+    e = np.linspace(0.0, T, cells + 1)
+    rows = [(ti, order - 1, pi - p[0]) for ti, pi in zip(t[1:], p[1:], strict=True)]
+    if end in ("v", "va"):
+        rows.append((T, order - 2, 0.0))
+    if end == "va" and order == 3:
+        rows.append((T, 0, 0.0))
+    A = np.array([(np.maximum(c - e[:-1], 0) ** (d + 1) - np.maximum(c - e[1:], 0) ** (d + 1))
+                  / math.factorial(d + 1) for c, d, _ in rows])
+    b = np.array([r[2] for r in rows])
+    n = cells
+    res = linprog(np.r_[np.zeros(n), 1.0],
+                  A_ub=np.block([[np.eye(n), -np.ones((n, 1))], [-np.eye(n), -np.ones((n, 1))]]),
+                  b_ub=np.zeros(2 * n), A_eq=np.hstack([A, np.zeros((len(b), 1))]), b_eq=b,
+                  bounds=[(None, None)] * n + [(0, None)], method="highs",
+                  options={"primal_feasibility_tolerance": 1e-10,
+                           "dual_feasibility_tolerance": 1e-10})
+    assert res.status == 0
+    return res.x[-1]
+
+
+@settings(max_examples=25, deadline=None)
+@given(waypoint_cases(k_min=1), st.sampled_from(_classes()))
+def test_bounds_agree_with_an_independent_fine_grid_highs_lp(case, cls):
+    t, p = case
+    r = least_peak(t, p, *cls)
+    ref = _reference(t, p, *cls)  # a feasible motion's peak: an upper bound on the optimum
+    assert r.ok, r.status
+    assert r.bound <= ref * (1 + 1e-9)
+    assert r.bound >= ref * (1 - GAP - 5e-3)  # the grid's own excess over the optimum: < 0.5 %
+
+
+def _peak(profile, t_dense, order):
+    return np.max(np.abs(profile[order]))
+
+
+def _dense(t, per=4000):
+    return np.unique(np.concatenate([np.linspace(a, b, per) for a, b in zip(t[:-1], t[1:],
+                                                                            strict=True)]))
+
+
+def _quintic_hermite(t, p, v, a, x):
+    """The C2 motion of quintics with states (p, v, a) at the times ``t``, at ``x``: (4, M)."""
+    out = np.zeros((4, x.size))
+    j = np.clip(np.searchsorted(t, x, side="right") - 1, 0, len(t) - 2)
+    for s in range(len(t) - 1):
+        L = t[s + 1] - t[s]
+        M = np.array([[L ** q * math.factorial(q) / math.factorial(q - d) / L ** d if q >= d else 0
+                       for q in range(6)] for d in range(3)])
+        A = np.vstack([np.eye(6)[[0]], np.eye(6)[[1]], 2 * np.eye(6)[[2]], M])
+        c = np.linalg.solve(A, [p[s], v[s], a[s], p[s + 1], v[s + 1], a[s + 1]])
+        on = j == s
+        out[:, on] = polynomial_profile(c[None], (x[on] - t[s])[None], 3)[:, 0]
+    return out
+
+
+@settings(max_examples=40, deadline=None)
+@given(waypoint_cases(), st.sampled_from(_classes()), st.data())
+def test_no_motion_of_the_class_through_the_waypoints_has_a_lower_peak(case, cls, data):
+    t, p = case
+    order, end = cls
+    r = least_peak(t, p, order, end)
+    assert r.ok, r.status
+    x = _dense(t)
+    k = len(t) - 2
+    peaks = []
+    if k >= 1:  # Williams: at rest at both ends, C-infinity: in every class
+        c, center = williams_through(p[0], p[None, 1:-1], p[-1], t[None, 1:-1], t[-1])
+        peaks.append(_peak(polynomial_profile(c, (x - center[0])[None], 3)[:, 0], x, order))
+    mj = min_jerk_spline(t[None], p[None])
+    peaks.append(_peak(mj.profile(x), x, order))
+    rand = st.floats(-300, 300)
+    v = [0.0] + [data.draw(rand) for _ in range(k)]
+    a = [0.0] + [data.draw(rand) for _ in range(k)]
+    v.append(0.0 if end in ("v", "va") else data.draw(rand))
+    a.append(0.0 if end == "va" else data.draw(rand))
+    peaks.append(_peak(_quintic_hermite(t, p, np.array(v), np.array(a), x), x, order))
+    assert r.bound <= min(peaks) * (1 + 1e-5)  # dense samples: below the true peaks by < 1e-5
+
+
+def test_order_1_never_exceeds_any_motions_peak_velocity():
+    t, p = FIG8
+    mj = min_jerk_spline(np.array(t)[None], np.array(p)[None])
+    x = np.linspace(0, 3, 30001)
+    assert least_peak(t, p, 1).bound <= np.max(np.abs(mj.profile(x)[1]))
+
+
+@pytest.mark.parametrize("times, positions, order, end, field", [
+    ([0.0, 2.0, 1.0], [0, 1, 2], 3, "v", "times"),
+    ([0.0, 1.0, 1.0], [0, 1, 2], 2, "free", "times"),
+    ([0.0, np.nan, 2.0], [0, 1, 2], 3, "va", "finite"),
+    ([0.0, 1.0, 2.0], [0, np.nan, 2], 2, "v", "finite"),
+    ([0.0, 1.0], [0, 1, 2], 3, "v", "same number"),
+    ([0.0, 1.0], [0, 1], 4, "v", "order"),
+    ([0.0, 1.0], [0, 1], 3, "rest", "end"),
+])
+def test_bad_inputs_give_a_status_and_a_message_never_an_exception(times, positions, order,
+                                                                   end, field):
+    r = least_peak(times, positions, order, end)
+    assert r.status.startswith("n/a: ") and field in r.status and "\n" not in r.status
+    assert not r.ok and np.isnan(r.bound)
+
+
+def test_a_motion_at_rest_has_bound_0():
+    r = least_peak([0.0, 1.0, 2.0], [5.0, 5.0, 5.0], 3, "va")
+    assert r.ok and r.bound == 0.0
+
+
+# --- the minimum-jerk spline ---
+
+def test_min_jerk_spline_on_figure_8_has_the_issues_peaks():
+    s = min_jerk_spline(np.array(FIG8[0])[None], np.array(FIG8[1])[None])
+    Y = s.profile(np.linspace(0, 3, 300001))
+    assert round(np.max(np.abs(Y[1])), 1) == 161.2
+    assert round(np.max(np.abs(Y[2])), 1) == 313.2
+    # the issue's 1,442.7 is a 2,400-interval grid's value; the exact peak is j(0) = 13000 / 9
+    assert np.max(np.abs(Y[3])) == pytest.approx(13000 / 9, rel=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(waypoint_cases())
+def test_min_jerk_spline_passes_the_waypoints_at_rest_and_is_c4(case):
+    t, p = case
+    s = min_jerk_spline(t[None], p[None])
+    B, T = max(np.max(np.abs(p)), 1.0), t[-1]
+    assert np.allclose(s.profile(t)[0], p, atol=1e-9 * B)
+    ends = s.profile([0.0, T])
+    assert np.max(np.abs(ends[1:3])) <= 1e-8 * B / min(T, 1) ** 2
+    for j in range(1, len(t) - 1):  # derivatives 1..4 of both pieces at the knot
+        L = t[j] - t[j - 1]
+        left = [np.polyval(np.polyder(s.c[0, j - 1, ::-1], d), L) for d in range(1, 5)]
+        right = [s.c[0, j, d] * math.factorial(d) for d in range(1, 5)]
+        assert np.allclose(left, right, rtol=1e-8, atol=1e-8 * B / T ** 4)
+
+
+@settings(max_examples=30, deadline=None)
+@given(waypoint_cases(k_min=1))
+def test_min_jerk_cost_is_its_closed_form_and_below_williams(case):
+    t, p = case
+    s = min_jerk_spline(t[None], p[None])
+    xg, wg = np.polynomial.legendre.leggauss(8)  # exact for degree <= 15 on each piece
+    quad = 0.0
+    for a, b in zip(t[:-1], t[1:], strict=True):
+        x = 0.5 * (b - a) * xg + 0.5 * (a + b)
+        quad += 0.5 * (b - a) * np.sum(wg * s.profile(x)[3] ** 2)
+    assert s.jerk_cost()[0] == pytest.approx(quad, rel=1e-10)
+    c, center = williams_through(p[0], p[None, 1:-1], p[-1], t[None, 1:-1], t[-1])
+    xg, wg = np.polynomial.legendre.leggauss(12)
+    x = 0.5 * t[-1] * (xg + 1)
+    jw = polynomial_profile(c, (x - center[0])[None], 3)[3, 0]
+    assert s.jerk_cost()[0] <= 0.5 * t[-1] * np.sum(wg * jw ** 2) * (1 + 1e-9)
+
+
+def test_min_jerk_splines_of_many_cases_solve_at_once():
+    rng = np.random.default_rng(3)
+    t = np.concatenate([np.zeros((50, 1)), np.cumsum(rng.uniform(0.2, 1, (50, 3)), 1)], 1)
+    p = rng.uniform(-50, 50, (50, 4))
+    s = min_jerk_spline(t, p)
+    for i in (0, 17, 49):
+        one = min_jerk_spline(t[i:i + 1], p[i:i + 1])
+        assert np.allclose(s.c[i], one.c[0], rtol=1e-12, atol=1e-9)
+        assert np.allclose(s.profile(t[i], i)[0], p[i], atol=1e-9)
