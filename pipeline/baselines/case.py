@@ -43,6 +43,9 @@ class BaselineCase:
         the homotopy's shortest feasible one).
     batch, index : BatchSolution, int
         The homotopy's solution of the case's group and the case's place in it.
+    homotopy : dict
+        The homotopy's metrics of the case (``v_peak``, ``v_end``, ``continuity`` ...; empty
+        where not given): the fixed-time baselines' ratios and end conditions.
     """
 
     row: dict
@@ -52,6 +55,7 @@ class BaselineCase:
     limits_first: bool
     batch: BatchSolution
     index: int
+    homotopy: dict = field(default_factory=dict, repr=False)
     _path: tuple | None = field(default=None, repr=False)
 
     q0, via, final, t_v, t_s = (_waypoint(k) for k in WAYPOINTS)
@@ -92,8 +96,10 @@ def _limits(rows: pd.DataFrame, key: str, limits_first: np.ndarray, own_peak) ->
 def baseline_cases(rows: pd.DataFrame, b: BatchSolution, peaks: dict,
                    limits_first: np.ndarray) -> list[BaselineCase]:
     """The cases of a solved group: ``rows`` (one per case of ``b``), the homotopy's metrics
-    ``peaks`` (``v_peak, a_peak, j_peak``) and the limits-first mask."""
+    ``peaks`` (``v_peak, a_peak, j_peak``, and any others: each case's :attr:`homotopy`) and the
+    limits-first mask."""
     lim = np.asarray(limits_first, bool)
     v, a, j = (_limits(rows, k, lim, peaks[f"{k[0]}_peak"]) for k in ("v_max", "a_max", "j_max"))
-    return [BaselineCase(r, float(v[i]), float(a[i]), float(j[i]), bool(lim[i]), b, i)
+    return [BaselineCase(r, float(v[i]), float(a[i]), float(j[i]), bool(lim[i]), b, i,
+                         {k: x[i] for k, x in peaks.items()})
             for i, r in enumerate(rows.to_dict("records"))]

@@ -39,10 +39,14 @@ def _method_columns(method: Method, results: Sequence[BaselineResult], rows: pd.
     status = np.array([r.status for r in results], dtype=object)
     duration = np.array([r.duration if r.ok else np.nan for r in results], float)
     with np.errstate(invalid="ignore", divide="ignore"):
-        cols = {f"{n}_duration": duration, f"{n}_ratio": rows["t_s"].to_numpy(float) / duration,
-                f"{n}_status": status}
+        ratio = rows["t_s"].to_numpy(float) / duration if method.ratio is None else \
+            np.array([method.ratio(r) if r.ok else np.nan for r in results], float)
+    cols = {f"{n}_duration": duration, f"{n}_ratio": ratio, f"{n}_status": status}
     for c in method.columns:
-        cols[f"{n}_{c}"] = np.array([float(r.extras.get(c, np.nan)) for r in results])
+        values = [r.extras.get(c, np.nan) for r in results]
+        text = any(isinstance(v, str) for v in values)
+        cols[f"{n}_{c}"] = np.array([v if isinstance(v, str) else "" for v in values], object) \
+            if text else np.array([float(v) for v in values])
     profiles: list = [None] * N
     if not method.profile:
         return cols, profiles

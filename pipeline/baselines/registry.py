@@ -17,6 +17,13 @@ from dataclasses import dataclass
 from ..core.metrics import METRICS
 from ..errors import one_line
 from .case import BaselineCase
+from .fixed_time import (
+    own_ratio,
+    run_least_acceleration,
+    run_least_jerk,
+    run_least_velocity,
+    run_min_jerk,
+)
 from .jerk_waypoints import run_ruckig, run_ruckig_stop, run_ruckig_velocity
 from .optimum import run_optimal_path
 from .result import BaselineResult
@@ -59,7 +66,10 @@ class Method:
         ``run``; runs on every case.
     columns : tuple of str
         The method's extra result columns in order, by suffix (``gridpoints`` ->
-        ``<name>_gridpoints``), filled from ``BaselineResult.extras``.
+        ``<name>_gridpoints``), filled from ``BaselineResult.extras`` (floats, or strings).
+    ratio : callable or None
+        ``ratio(result) -> float``: the method's own ``<name>_ratio`` of a trusted result (the
+        fixed-time baselines: the homotopy's peak over the bound); None: ``t_s / duration``.
     """
 
     name: str
@@ -70,6 +80,7 @@ class Method:
     run: Callable[[BaselineCase], BaselineResult] | None = None
     run_batch: Callable[[Sequence[BaselineCase]], list[BaselineResult]] | None = None
     columns: tuple[str, ...] = ()
+    ratio: Callable[[BaselineResult], float] | None = None
 
     def result_columns(self) -> list[str]:
         """The method's columns in a results table, in order: duration, ratio, status, its
@@ -107,6 +118,13 @@ _RUCKIG = ("ruckig's jerk-limited time-optimal motion through the waypoints unde
            "(at each): ")
 _RUCKIG_COLUMNS = ("solve_time", "via_velocity", "via_acceleration")  # the via state: k = 1 only
 
+#: The fixed-time bounds (:mod:`pipeline.baselines.fixed_time`): their result columns and the
+#: start of their descriptions.
+_FIXED_COLUMNS = ("bound", "gap", "solve_time", "end_condition", "note")
+_FIXED = ("the certified least possible peak (LP and its dual, relative gap <= 1e-3: status ok, "
+          "refined, or inaccurate: no value) over motions through the waypoints at the case's "
+          "times, at rest at t = 0 and meeting the homotopy's end conditions (end_condition), of the ")
+
 #: The baselines, in legend order.
 BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("williams", "Williams 6th-order polynomial", (255, 127, 14),
@@ -136,6 +154,24 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("ruckig_stop", "Ruckig, stop at the via point", (227, 119, 194),
            description=_RUCKIG + "nothing (a stop: v = a = 0)",
            run=run_ruckig_stop, columns=_RUCKIG_COLUMNS),
+    Method("least_velocity", "least peak |v| at these times", (23, 190, 207),
+           description=_FIXED + "velocity (any motion through the positions; closed form); "
+                       "ratio = the homotopy's v_peak / bound",
+           run_batch=run_least_velocity, columns=_FIXED_COLUMNS, ratio=own_ratio),
+    Method("least_acceleration", "least peak |a| at these times", (188, 189, 34),
+           description=_FIXED + "acceleration over motions with continuous velocity; ratio = "
+                       "the homotopy's a_peak / bound (inf where its velocity jumps)",
+           run_batch=run_least_acceleration, columns=_FIXED_COLUMNS, ratio=own_ratio),
+    Method("least_jerk", "least peak |j| at these times", (127, 127, 127),
+           description=_FIXED + "jerk over motions with continuous velocity and acceleration; "
+                       "ratio = the homotopy's j_peak / bound (inf where its acceleration jumps)",
+           run_batch=run_least_jerk, columns=_FIXED_COLUMNS, ratio=own_ratio),
+    Method("min_jerk", "minimum-jerk spline", (219, 219, 141),
+           description="the motion of least integral of j^2 through the waypoints at the same "
+                       "times, at rest at both ends (Flash & Hogan 1985; a C4 piecewise quintic, "
+                       "one linear solve); ratio = the homotopy's int j^2 / the spline's (inf "
+                       "where its acceleration jumps)",
+           run_batch=run_min_jerk, columns=("cost", "solve_time", "note"), ratio=own_ratio),
 )}
 
 #: Every method, the homotopy first.

@@ -114,7 +114,7 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None,
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
         if col == "design_no_overshoot":
             out[col] = v.astype("boolean")
-        elif (col in _STRINGS or col.endswith("_status") or col.endswith("_continuity")
+        elif (col in _STRINGS or col.endswith(("_status", "_continuity", "_note", "_end_condition"))
               or col.startswith("continuity_")):
             out[col] = v if _is_str(v) else v.astype(object).where(v.notna(), "").astype(str)
         elif col in _INTEGERS or col.endswith("_sign_changes"):
