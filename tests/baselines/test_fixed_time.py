@@ -6,14 +6,21 @@ smooth motions); the minimum-jerk spline against its conditions and its closed-f
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
+from pipeline import solve_batch
+from pipeline.baselines import baseline_cases
+from pipeline.baselines.fixed_time import homotopy_jerk_cost
 from pipeline.baselines.least_peak import ENDS, GAP, least_peak
 from pipeline.baselines.min_jerk import min_jerk_spline
 from pipeline.baselines.williams import polynomial_profile, williams_through
+from pipeline.core.domain import INPUTS
+from pipeline.core.metrics import trajectory_metrics
+from tests.support.runs import run_cli
 
 FIG8 = ([0.0, 1.5, 3.0], [30.0, 180.0, 120.0])
 #: studies/multi-via-design.toml's waypoints and times.
@@ -262,3 +269,83 @@ def test_min_jerk_splines_of_many_cases_solve_at_once():
         one = min_jerk_spline(t[i:i + 1], p[i:i + 1])
         assert np.allclose(s.c[i], one.c[0], rtol=1e-12, atol=1e-9)
         assert np.allclose(s.profile(t[i], i)[0], p[i], atol=1e-9)
+
+
+# --- the registry entries, through the CLI as a user runs them ---
+
+_FIXED = ("least_velocity", "least_acceleration", "least_jerk", "min_jerk")
+_PEAK = {"least_velocity": "v_peak", "least_acceleration": "a_peak", "least_jerk": "j_peak"}
+
+
+def _study(name, inputs, via_points=""):
+    flags = "\n".join(f"{b} = true" for b in _FIXED)
+    return f'name = "{name}"\n[inputs]\n{inputs}\n{via_points}\n[sampling]\nsamples = 51\n' \
+           f"[baselines]\n{flags}\n"
+
+
+def _run(tmp_path, text):
+    study = tmp_path / "study.toml"
+    study.write_text(text)
+    out = tmp_path / "run"
+    r = run_cli("run", study, "--out", out, env={"CI": "1"})
+    assert r.returncode == 0, r.stderr
+    return pd.read_parquet(out / "results.parquet")
+
+
+def test_c2_homotopies_are_never_below_the_bounds_and_the_columns_are_filled(tmp_path):
+    df = _run(tmp_path, _study("c2", 'q0 = 30.0\nvia = 180.0\nfinal = 120.0\nt_v = 1.5\n'
+                                     't_s = 3.0\nn = [1.5, 4.0]\na = ["rest", 0.5]\n'
+                                     'n_v = "c2"\na_v = "c2"'))
+    assert (df["continuity"] == "C2").all()
+    for b in _FIXED:
+        assert df[f"{b}_status"].isin(["ok", "refined"]).all(), df[f"{b}_status"]
+        assert np.allclose(df[f"{b}_duration"], df["t_s"])
+        assert (df[f"{b}_ratio"] >= 1 - 1e-9).all(), (b, df[f"{b}_ratio"])
+        assert (df[f"{b}_note"] == "").all()
+    for b, peak in _PEAK.items():
+        assert np.allclose(df[f"{b}_ratio"], df[peak] / df[f"{b}_bound"])
+        assert (df[f"{b}_gap"] <= GAP).all()
+        # the recorded motion's peak is the bound (to the gap)
+        assert np.allclose(df[f"{b}_{peak}"], df[f"{b}_bound"], rtol=GAP)
+    rest = (df["v_end"].abs() <= 1e-4 * df["v_peak"]).to_numpy()  # the rule "rest"'s rows
+    assert rest.sum() == 2
+    assert list(df.loc[rest, "least_jerk_end_condition"]) == ["v"] * int(rest.sum())
+    assert list(df.loc[~rest, "least_jerk_end_condition"]) == ["free"] * int((~rest).sum())
+
+
+def test_a_c1_homotopy_has_ratio_inf_for_jerk_and_says_why(tmp_path):
+    df = _run(tmp_path, _study("fig8", 'q0 = 30.0\nvia = 180.0\nfinal = 120.0\nt_v = 1.5\n'
+                                       't_s = 3.0\nn = 81.7467\na = 2.4\nn_v = 1.91\n'
+                                       'a_v = 0.8734'))
+    row = df.iloc[0]
+    assert row["continuity"] == "C1"
+    assert row["least_jerk_ratio"] == np.inf and "acceleration jumps" in row["least_jerk_note"]
+    assert row["min_jerk_ratio"] == np.inf and "int j^2 is infinite" in row["min_jerk_note"]
+    assert 1 <= row["least_acceleration_ratio"] < np.inf and row["least_acceleration_note"] == ""
+    assert row["least_velocity_ratio"] == pytest.approx(row["v_peak"] / 100.0, rel=1e-12)
+    assert round(row["least_jerk_bound"], 1) == 412.6  # Figure 8 ends moving: free end
+    assert round(row["min_jerk_cost"], 3) == round(min_jerk_spline(
+        np.array(FIG8[0])[None], np.array(FIG8[1])[None]).jerk_cost()[0], 3)
+
+
+def test_three_via_points_run_at_their_own_times(tmp_path):
+    df = _run(tmp_path, _study("k3", 'q0 = 0.0\nfinal = 20.0\nt_s = 4.8\nn = 2.0\na = "rest"',
+                               '[via_points]\nvia = [40.0, 100.0, 80.0]\nt_v = [1.2, 2.4, 3.6]\n'
+                               'n_v = 2.07757499042568\na_v = "c1"'))
+    row = df.iloc[0]
+    assert row["least_jerk_end_condition"] == "v"
+    assert round(row["least_jerk_bound"], 1) == 168.4
+    for b in _FIXED:
+        assert row[f"{b}_status"] in ("ok", "refined")
+
+
+def test_the_homotopys_int_j2_has_converged_on_its_smooth_pieces():
+    rows = pd.DataFrame(dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0],
+                             n=[1.5], a=[0.5], n_v=[54.59815], a_v=[1.398634], samples=[51]))
+    b = solve_batch({k: rows[k].to_numpy(float) for k in INPUTS})
+    p = b.inputs
+    m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
+    m["continuity"] = np.array(["C2"], object)  # this case's (the rule c2's) class
+    case = baseline_cases(rows, b, m, np.zeros(1, bool))[0]
+    coarse, fine = homotopy_jerk_cost(case), homotopy_jerk_cost(case, pieces=64)
+    assert coarse == pytest.approx(fine, rel=1e-9)
