@@ -9,7 +9,7 @@
 4. Worker deaths: a run with one injected case that kills every worker it runs on, against the
    same run without it, on the process and the dask backends (time ratios).
 5. The parts in ``benchmarks/bench_*.py`` (each a module with ``run()``): metrics, toppra,
-   recordings.
+   recordings, fixed-time bounds.
 """
 
 from __future__ import annotations
@@ -167,6 +167,8 @@ TARGETS = {
     "design": ("single-joint design (C1 + rest v)", "designs/s", 5.0, 10.0, True),
     "panda": ("7-joint Panda motion (C1, rest v, min t_s)", "s", 10.0, 5.0, False),
     "metrics": ("metrics cost / one 201-sample profile evaluation", "x", 2.0, 1.2, False),
+    "fixed-time bound": ("fixed-time bound per case, worst mean over k = 1..4", "ms", 2.0, 1.0,
+                         False),
 }
 
 
@@ -267,7 +269,7 @@ def worker_deaths(n_cases: int = 2000) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-PARTS = ("bench_metrics", "bench_toppra", "bench_recording")
+PARTS = ("bench_metrics", "bench_toppra", "bench_recording", "bench_fixed_time")
 
 
 def _part(name: str) -> dict:
