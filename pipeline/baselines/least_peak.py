@@ -37,6 +37,9 @@ ENDS = ("free", "v", "va")
 #: The relative gap upper / lower - 1 a trusted value meets.
 GAP = 1e-3
 _ROUNDS = 8  # grid refinements at most
+#: The active sets tried from the least-squares start (segments where |h| is below these
+#: fractions of its peak held singular): order 3 rarely has singular segments, order 2 often.
+_FIRST = {2: (1e-3, 2e-1, 5e-1), 3: ()}
 
 
 @dataclass(frozen=True)
@@ -142,19 +145,17 @@ def _segment_coefficients(tt, c, d):
 def _pieces(hc, L):
     """Sub-intervals of each segment between h's real roots: ``(xa, xb)`` of shape (S, 3)."""
     a2, a1, a0 = hc[:, 2], hc[:, 1], hc[:, 0]
-    roots = np.full((len(L), 2), np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
-        quad = a2 != 0
         disc = a1 * a1 - 4 * a2 * a0
-        sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-        q = -0.5 * (a1 + np.copysign(sq, a1))
-        r1, r2 = q / a2, a0 / q                       # stable quadratic roots
-        lin = -a0 / a1
-    roots[:, 0] = np.where(quad, r1, np.where(np.abs(a1) > 0, lin, np.nan))
-    roots[:, 1] = np.where(quad, r2, np.nan)
-    inside = (roots > 0) & (roots < L[:, None])
-    roots = np.where(inside, roots, L[:, None])
-    x = np.sort(np.concatenate([np.zeros((len(L), 1)), roots, L[:, None]], axis=1), axis=1)
+        q = -0.5 * (a1 + np.copysign(np.sqrt(disc), a1))  # nan where no real roots
+        r1 = np.where(a2 != 0, q / a2, np.nan)            # stable quadratic roots; a2 = 0:
+        r2 = a0 / q                                       # the linear root -a0 / a1
+    x = np.empty((len(L), 4))
+    x[:, 0] = 0.0
+    x[:, 1] = np.where((r1 > 0) & (r1 < L), r1, L)
+    x[:, 2] = np.where((r2 > 0) & (r2 < L), r2, L)
+    x[:, 3] = L
+    x[:, 1:3].sort(axis=1)
     return x[:, :-1], x[:, 1:]
 
 
@@ -189,30 +190,31 @@ class _Problem:
 
     def value(self, y) -> float:
         """``int |h_y|`` alone."""
-        hc = np.einsum("r,rjp->jp", y, self.C)
+        hc = y @ self.C.reshape(len(y), -1)
+        hc = hc.reshape(-1, 3)
         xa, xb = _pieces(hc, self.L)
         sg = np.sign(_poly(hc, 0.5 * (xa + xb)))
-        return float(np.einsum("jk,jkp,jp->", sg, _mono(xa, xb), hc))
+        W = np.einsum("jk,jkp->jp", sg, _mono(xa, xb))
+        return float(np.sum(W * hc))
 
     def dual(self, y, hessian=False):
         """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots)."""
-        hc = np.einsum("r,rjp->jp", y, self.C)
+        m = len(y)
+        hc = (y @ self.C.reshape(m, -1)).reshape(-1, 3)
         xa, xb = _pieces(hc, self.L)
-        sg = np.sign(_poly(hc, 0.5 * (xa + xb))) * (xb > xa)
-        M = _mono(xa, xb)                                   # (S, 3, 3)
-        W = np.einsum("jk,jkp->jp", sg, M)                  # (S, 3): sum of signed monomials
-        f = float(np.einsum("jp,jp->", W, hc))
-        g = np.einsum("jp,rjp->r", W, self.C)
+        sg = np.sign(_poly(hc, 0.5 * (xa + xb)))
+        W = np.einsum("jk,jkp->jp", sg, _mono(xa, xb))   # (S, 3): sum of signed monomials
+        f = float(np.sum(W * hc))
+        g = self.C.reshape(m, -1) @ W.ravel()
         if not hessian:
             return f, g
-        H = np.zeros((len(y), len(y)))
-        for j in range(len(self.L)):
-            for x in xb[j, :-1]:  # interior roots of segment j (a sub-interval's end before L)
-                if 0 < x < self.L[j]:
-                    dh = abs(hc[j, 1] + 2 * hc[j, 2] * x)
-                    gv = _poly(self.C[:, j], x)
-                    H += 2 * np.outer(gv, gv) / max(dh, 1e-12)
-        return f, g, H
+        x = xb[:, :2]                                      # the interior roots of each segment
+        j, n = np.nonzero((x > 0) & (x < self.L[:, None]))
+        x = x[j, n]
+        dh = np.maximum(np.abs(hc[j, 1] + 2 * hc[j, 2] * x), 1e-12)
+        C = self.C[:, j, :]                                # (m, R, 3)
+        gv = C[..., 0] + x * (C[..., 1] + x * C[..., 2])
+        return f, g, 2 * (gv / dh) @ gv.T
 
     def cells(self, y, singular=()):
         """The motion's cells from h_y's sign pattern: ``edges`` (cells + 1), ``sign`` per cell
@@ -222,7 +224,7 @@ class _Problem:
         xa, xb = _pieces(hc, self.L)
         mid = _poly(hc, 0.5 * (xa + xb))
         edges, sg, moving = [0.0], [], [False]
-        nsub = 4 * (int(self.d.max()) + 1)
+        nsub = 16
         for j in range(len(self.L)):
             if j in singular:
                 for e in np.linspace(self.tt[j], self.tt[j + 1], nsub + 1)[1:]:
@@ -332,6 +334,7 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
     U, w = float(sol[0]), sol[1:]
     bn = np.max(np.abs(prob.b))
     mv = np.flatnonzero(moving)
+    last = np.inf
     for it in range(iterations + 1):
         if np.any(np.diff(edges) < 0):
             return None
@@ -339,8 +342,10 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
         u[free] = w
         A = prob.cell_integrals(edges)
         F = A @ u - prob.b
-        if np.max(np.abs(F)) <= 1e-13 * bn or it == iterations:
+        res = np.max(np.abs(F))
+        if res <= 1e-13 * bn or it == iterations or (it >= 4 and res > 0.5 * last):
             break
+        last = res
         J = np.column_stack([A @ sg, A[:, free],
                              prob.g_at(edges[mv]) * (u[mv - 1] - u[mv])[None, :]])
         step = np.linalg.lstsq(J, -F, rcond=None)[0]
@@ -350,30 +355,21 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
         edges[mv] += step[1 + free.sum():]
     if np.max(np.abs(F)) > 1e-10 * bn:
         return None
-    if w.size and np.max(np.abs(w)) > abs(U):  # the free values' least peak instead
-        lp = _least_max(A[:, free], prob.b - A[:, ~free] @ u[~free])
-        if lp is not None:
-            u[free] = lp
+    if w.size and np.max(np.abs(w)) > abs(U):  # free values within |U| by alternating
+        u[free] = _within(A[:, free], prob.b - A[:, ~free] @ u[~free], abs(U), w)
     return edges, u
 
 
-def _least_max(A, r):
-    """``w`` of least ``max |w|`` with ``A w = r`` (HiGHS), projected onto ``A w = r``."""
-    from scipy.optimize import linprog  # scipy's import (~0.3 s) only when needed
-
-    m, N = A.shape
-    eye, one = np.eye(N), np.ones((N, 1))
-    cost = np.zeros(N + 1)
-    cost[-1] = 1.0
-    res = linprog(cost, A_ub=np.block([[eye, -one], [-eye, -one]]), b_ub=np.zeros(2 * N),
-                  A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=r,
-                  bounds=[(None, None)] * N + [(0, None)], method="highs",
-                  options={"primal_feasibility_tolerance": 1e-10,
-                           "dual_feasibility_tolerance": 1e-10})
-    if res.status != 0:
-        return None
-    w = res.x[:N]
-    return w + A.T @ np.linalg.lstsq(A @ A.T, r - A @ w, rcond=None)[0]
+def _within(A, r, U, w, iterations=200):
+    """Values ``w`` with ``A w = r`` and ``|w| <= U`` (to 1e-6): alternating projections onto
+    the box and the affine set, ending on the affine set (exactly feasible)."""
+    P = np.linalg.pinv(A)
+    for _ in range(iterations):
+        w = np.clip(w, -U, U)
+        w = w + P @ (r - A @ w)
+        if np.max(np.abs(w)) <= U * (1 + 1e-6):
+            break
+    return w
 
 
 def _segment_of(prob, edges):
@@ -382,17 +378,21 @@ def _segment_of(prob, edges):
     return np.clip(np.searchsorted(prob.tt, mid) - 1, 0, len(prob.L) - 1)
 
 
-def _fast(prob: _Problem, y, consider) -> bool:
+def _fast(prob: _Problem, y, consider, thresholds=(1e-3, 1e-2, 5e-2, 2e-1, 5e-1)) -> bool:
     """Dual Newton from ``y`` and the primal of its pattern; then with the segments where h is
-    small held singular (an active set, a few thresholds). True once a certificate closes."""
+    small held singular (an active set): first where the start's h vanishes (a grid LP's dual
+    shows them exactly), then where Newton's is below a few ``thresholds``. True once a
+    certificate closes."""
+    start = prob.segment_peaks(y)
     y = _dual_newton(prob, y)
     bang = _primal(prob, y)
     if bang is not None and consider(*bang, y):
         return True
-    seen = set()
     rel = prob.segment_peaks(y)
-    for threshold in (1e-3, 1e-2, 5e-2, 2e-1, 5e-1):
-        singular = tuple(int(j) for j in np.flatnonzero(rel < threshold))
+    sets = [np.flatnonzero(start < 1e-6)] + [np.flatnonzero(rel < t) for t in thresholds]
+    seen = set()
+    for s in sets:
+        singular = tuple(int(j) for j in s)
         if not singular or singular in seen or len(singular) == len(rel):
             continue
         seen.add(singular)
@@ -502,7 +502,7 @@ def least_peak(times, positions, order: int, end: str = "free") -> LeastPeak:
         return best[0] <= GAP
 
     status = "ok"
-    if not _fast(prob, _initial_dual(prob), consider):
+    if not _fast(prob, _initial_dual(prob), consider, _FIRST[order]):
         status = "refined"
         edges = np.unique(np.concatenate([np.linspace(a, b_, 17) for a, b_ in
                                           zip(prob.tt[:-1], prob.tt[1:], strict=True)]))
