@@ -363,7 +363,7 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
 def _within(A, r, U, w, iterations=200):
     """Values ``w`` with ``A w = r`` and ``|w| <= U`` (to 1e-6): alternating projections onto
     the box and the affine set, ending on the affine set (exactly feasible)."""
-    P = np.linalg.pinv(A)
+    P = np.linalg.pinv(A, rcond=1e-10)  # A is rank-deficient: g_r span degree < order there
     for _ in range(iterations):
         w = np.clip(w, -U, U)
         w = w + P @ (r - A @ w)
