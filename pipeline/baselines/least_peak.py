@@ -145,17 +145,12 @@ def _segment_coefficients(tt, c, d):
 def _pieces(hc, L):
     """Sub-intervals of each segment between h's real roots: ``(xa, xb)`` of shape (S, 3)."""
     a2, a1, a0 = hc[:, 2], hc[:, 1], hc[:, 0]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        disc = a1 * a1 - 4 * a2 * a0
-        q = -0.5 * (a1 + np.copysign(np.sqrt(disc), a1))  # nan where no real roots
-        r1 = np.where(a2 != 0, q / a2, np.nan)            # stable quadratic roots; a2 = 0:
-        r2 = a0 / q                                       # the linear root -a0 / a1
-    x = np.empty((len(L), 4))
-    x[:, 0] = 0.0
-    x[:, 1] = np.where((r1 > 0) & (r1 < L), r1, L)
-    x[:, 2] = np.where((r2 > 0) & (r2 < L), r2, L)
-    x[:, 3] = L
-    x[:, 1:3].sort(axis=1)
+    with np.errstate(all="ignore"):  # no real roots: nan; a2 = 0: q / a2 infinite, a0 / q linear
+        q = -0.5 * (a1 + np.copysign(np.sqrt(a1 * a1 - 4 * a2 * a0), a1))
+        r = np.stack([q / a2, a0 / q], axis=1)            # the stable quadratic roots
+        r = np.where((r > 0) & (r < L[:, None]), r, L[:, None])
+    r.sort(axis=1)
+    x = np.concatenate([np.zeros((len(L), 1)), r, L[:, None]], axis=1)
     return x[:, :-1], x[:, 1:]
 
 
@@ -189,13 +184,14 @@ class _Problem:
         return cls(tt, c, d, b, _segment_coefficients(tt, c, d), np.diff(tt))
 
     def value(self, y) -> float:
-        """``int |h_y|`` alone."""
-        hc = y @ self.C.reshape(len(y), -1)
-        hc = hc.reshape(-1, 3)
-        xa, xb = _pieces(hc, self.L)
-        sg = np.sign(_poly(hc, 0.5 * (xa + xb)))
-        W = np.einsum("jk,jkp->jp", sg, _mono(xa, xb))
-        return float(np.sum(W * hc))
+        """``int |h_y|`` alone (the line searches'): signed antiderivatives between roots."""
+        hc = (y @ self.C.reshape(len(y), -1)).reshape(-1, 1, 3)
+        xa, xb = _pieces(hc[:, 0], self.L)
+        x = 0.5 * (xa + xb)
+        sg = np.sign(hc[..., 0] + x * (hc[..., 1] + x * hc[..., 2]))
+        h0, h1, h2 = hc[..., 0], hc[..., 1] / 2, hc[..., 2] / 3
+        return float(np.sum(sg * (xb * (h0 + xb * (h1 + xb * h2))
+                                  - xa * (h0 + xa * (h1 + xa * h2)))))
 
     def dual(self, y, hessian=False):
         """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots)."""
@@ -291,30 +287,28 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
     if Z.shape[1] == 0:
         return y
     f, g, H = prob.dual(y, hessian=True)
+    lam = 1e-10  # Levenberg-Marquardt: a failed step raises it, a good one lowers it
     for _ in range(iterations):
         gz = Z.T @ g
         Hz = Z.T @ H @ Z
-        mu = 1e-10 * (np.trace(Hz) + 1e-300) + 1e-14
-        try:
-            step = -np.linalg.solve(Hz + mu * np.eye(len(gz)), gz)
-        except np.linalg.LinAlgError:
-            step = -gz
-        if not np.all(np.isfinite(step)) or gz @ step >= 0:
-            step = -gz
-        slope = abs(gz @ step)
-        if slope <= 1e-14 * f:
-            break
-        dy = Z @ step
-        a = 1.0
-        for _ in range(12):
-            fn = prob.value(y + a * dy)
-            if fn <= f - 1e-4 * a * slope:
+        scale = np.trace(Hz) / len(gz) + 1e-300
+        for _ in range(10):
+            try:
+                step = -np.linalg.solve(Hz + lam * scale * np.eye(len(gz)), gz)
+            except np.linalg.LinAlgError:
+                step = -gz / scale
+            slope = -(gz @ step)
+            if not np.all(np.isfinite(step)) or slope <= 0:
+                step, slope = -gz / scale, gz @ gz / scale
+            fn = prob.value(y + Z @ step)
+            if fn <= f - 1e-4 * slope:
+                lam = max(lam / 10, 1e-12)
                 break
-            a *= 0.25
+            lam *= 30
         else:
             break
-        y = y + a * dy
-        done = f - fn <= 1e-13 * f
+        y = y + Z @ step
+        done = f - fn <= 1e-7 * f  # enough: the primal's Newton refines the switches
         f, g, H = prob.dual(y, hessian=True)
         if done:
             break

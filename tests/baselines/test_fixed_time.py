@@ -106,14 +106,16 @@ def test_every_bound_carries_a_certificate_its_motion_meets_the_waypoints(case, 
 
 
 def _reference(t, p, order, end, cells=1500):
-    """An independent LP: piecewise-constant u on a uniform grid (HiGHS, tight tolerances)."""
-    T = t[-1]
-    e = np.linspace(0.0, T, cells + 1)
-    rows = [(ti, order - 1, pi - p[0]) for ti, pi in zip(t[1:], p[1:], strict=True)]
+    """An independent LP: piecewise-constant u on a uniform grid (HiGHS, tight tolerances), in
+    units where t_s = 1 and the largest move is 1; its u projected onto the conditions, so its
+    peak is that of an exactly feasible motion (HiGHS's own optimum may lie a little below)."""
+    T, B = t[-1], max(np.max(np.abs(p - p[0])), 1e-300)
+    e = np.linspace(0.0, 1.0, cells + 1)
+    rows = [(ti / T, order - 1, (pi - p[0]) / B) for ti, pi in zip(t[1:], p[1:], strict=True)]
     if end in ("v", "va"):
-        rows.append((T, order - 2, 0.0))
+        rows.append((1.0, order - 2, 0.0))
     if end == "va" and order == 3:
-        rows.append((T, 0, 0.0))
+        rows.append((1.0, 0, 0.0))
     A = np.array([(np.maximum(c - e[:-1], 0) ** (d + 1) - np.maximum(c - e[1:], 0) ** (d + 1))
                   / math.factorial(d + 1) for c, d, _ in rows])
     b = np.array([r[2] for r in rows])
@@ -124,8 +126,10 @@ def _reference(t, p, order, end, cells=1500):
                   bounds=[(None, None)] * n + [(0, None)], method="highs",
                   options={"primal_feasibility_tolerance": 1e-10,
                            "dual_feasibility_tolerance": 1e-10})
-    assert res.status == 0
-    return res.x[-1]
+    assert res.status == 0, res.message
+    u = res.x[:n]
+    u = u + A.T @ np.linalg.solve(A @ A.T, b - A @ u)
+    return np.max(np.abs(u)) * B / T ** order
 
 
 @settings(max_examples=25, deadline=None)
