@@ -13,6 +13,8 @@ limits-first studies at the t_s found; a robot study's joints are rows of their 
 
 from __future__ import annotations
 
+import functools
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -41,11 +43,43 @@ _OUTSIDE = {2: "the homotopy's velocity jumps at a via time (not C1): its accele
 @dataclass(frozen=True)
 class FixedTimeResult(BaselineResult):
     """A fixed-time baseline's result: its ``ratio`` (the homotopy's peak or int j^2 over the
-    bound's; inf where the homotopy is outside the class) and its motion's ``knots`` (switch and
-    waypoint times, where its highest derivative may jump), for metrics that look at jumps."""
+    bound's; inf where the homotopy is outside the class) and its motion as piecewise
+    polynomials: ``knots`` (switch and waypoint times, where its highest derivative may jump)
+    and ``coefficients`` (cells, 6) of ``q`` in ``t - knots[cell]``; the results of a group are
+    evaluated at once (:meth:`evaluate_batch`)."""
 
     ratio: float = np.nan
     knots: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
+    coefficients: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False,
+                                     compare=False)
+
+    @staticmethod
+    def evaluate_batch(results, t: np.ndarray) -> np.ndarray:
+        """Profiles ``(4, N, M)`` of ``N`` results at their times ``t`` (N, M), vectorized: the
+        cells padded to the most any result has (zero-length cells at its last knot)."""
+        N, M = t.shape
+        K = max(len(r.coefficients) for r in results)
+        knots = np.empty((N, K + 1))
+        coef = np.empty((N, K, 6))
+        for i, r in enumerate(results):
+            k = len(r.coefficients)
+            knots[i, :k] = r.knots[:k]
+            knots[i, k:K] = r.knots[k - 1]
+            knots[i, K] = r.knots[k]
+            coef[i, :k - 1] = r.coefficients[:k - 1]
+            coef[i, k - 1:] = r.coefficients[k - 1]
+        cell = np.stack([np.searchsorted(knots[i], t[i], side="right") for i in range(N)]) - 1
+        cell = np.clip(cell, 0, K - 1)
+        rows = np.arange(N)[:, None]
+        x = t - knots[rows, cell]
+        c = coef[rows, cell]                                        # (N, M, 6)
+        out = np.empty((4, N, M))
+        for d in range(4):
+            acc = np.zeros((N, M))
+            for p in range(5, d - 1, -1):                           # Horner on the d-th derivative
+                acc = acc * x + c[..., p] * (math.factorial(p) / math.factorial(p - d))
+            out[d] = acc
+        return out
 
 
 def own_ratio(result: BaselineResult) -> float:
@@ -92,7 +126,7 @@ def _least_one(case: BaselineCase, order: int, peak: str) -> BaselineResult:
     try:
         t, p = waypoints(case)
         end = end_condition(case)
-        r = least_peak(t, p, order, end)
+        r = _cached(tuple(t), tuple(p), order, end)
     except Exception as err:  # a baseline failure is a status on its row, never fatal
         return BaselineResult(status=f"error: {one_line(err)}", extras={"end_condition": "", "note": ""})
     extras = {"bound": r.bound, "gap": r.gap, "solve_time": r.solve_time, "end_condition": end,
@@ -105,7 +139,15 @@ def _least_one(case: BaselineCase, order: int, peak: str) -> BaselineResult:
         ratio = _homotopy(case, peak) / r.bound if r.bound > 0 else np.nan
     return FixedTimeResult(duration=float(t[-1]), status=r.status, solve_time=r.solve_time,
                            via_time=_single_via_time(t), extras=extras, ratio=ratio,
-                           profile=r.motion.profile, knots=r.motion.knots)
+                           profile=r.motion.profile, knots=r.motion.knots,
+                           coefficients=r.motion.coefficients())
+
+
+@functools.lru_cache(maxsize=4096)
+def _cached(t: tuple, p: tuple, order: int, end: str):
+    """:func:`least_peak` once per waypoints, order and end condition in a worker: a sweep
+    over shapes at fixed waypoints (a shape map) asks the same bound for every case."""
+    return least_peak(np.array(t), np.array(p), order, end)
 
 
 run_least_velocity = _least(1, "v_peak")
@@ -172,4 +214,4 @@ def _min_jerk_result(case, spline, n, t, cost, seconds) -> BaselineResult:
                            via_time=_single_via_time(t), extras=extras,
                            ratio=h / cost if cost > 0 else np.nan,
                            profile=lambda x, s=spline, k=n: s.profile(x, k),
-                           knots=t.copy())
+                           knots=t.copy(), coefficients=spline.c[n])

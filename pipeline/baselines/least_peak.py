@@ -61,6 +61,15 @@ class Motion:
             s[c + 1] = _taylor(s[c], self.u[c], L[c], n)
         object.__setattr__(self, "_states", s)
 
+    def coefficients(self) -> np.ndarray:
+        """``q`` on each cell as ``sum_p c[cell, p] x^p`` in ``x = t - knots[cell]``: (cells, 6)."""
+        n = self.order
+        c = np.zeros((len(self.u), 6))
+        for d in range(n):
+            c[:, d] = self._states[:-1, d] / math.factorial(d)
+        c[:, n] = self.u / math.factorial(n)
+        return c
+
     @property
     def peak(self) -> float:
         return float(np.max(np.abs(self.u))) if self.u.size else 0.0

@@ -14,7 +14,7 @@ from scipy.optimize import linprog
 
 from pipeline import solve_batch
 from pipeline.baselines import baseline_cases
-from pipeline.baselines.fixed_time import homotopy_jerk_cost
+from pipeline.baselines.fixed_time import FixedTimeResult, homotopy_jerk_cost
 from pipeline.baselines.least_peak import ENDS, GAP, least_peak
 from pipeline.baselines.min_jerk import min_jerk_spline
 from pipeline.baselines.williams import polynomial_profile, williams_through
@@ -353,3 +353,26 @@ def test_the_homotopys_int_j2_has_converged_on_its_smooth_pieces():
     case = baseline_cases(rows, b, m, np.zeros(1, bool))[0]
     coarse, fine = homotopy_jerk_cost(case), homotopy_jerk_cost(case, pieces=64)
     assert coarse == pytest.approx(fine, rel=1e-9)
+
+
+def test_a_groups_motions_evaluated_at_once_are_each_ones_profile():
+    rng = np.random.default_rng(5)
+    cases = []
+    for k in (0, 1, 3):
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.2, 1, k + 1))])
+        cases.append((t, rng.uniform(-50, 50, k + 2)))
+    results = []
+    for (t, p), (order, end) in zip(cases, [(1, "free"), (2, "v"), (3, "va")], strict=True):
+        r = least_peak(t, p, order, end)
+        results.append(FixedTimeResult(duration=t[-1], profile=r.motion.profile,
+                                       knots=r.motion.knots,
+                                       coefficients=r.motion.coefficients()))
+    s = min_jerk_spline(cases[2][0][None], cases[2][1][None])
+    results.append(FixedTimeResult(duration=cases[2][0][-1], profile=lambda x: s.profile(x, 0),
+                                   knots=s.times[0], coefficients=s.c[0]))
+    x = np.stack([np.sort(np.r_[rng.uniform(0, r.duration, 40), 0.0, r.duration,  # and knots
+                                np.resize(r.knots[:-1], 8)]) for r in results])  # (right limits)
+    many = FixedTimeResult.evaluate_batch(results, x)
+    for i, r in enumerate(results):
+        one = r.evaluate(x[i])
+        assert np.allclose(many[:, i], one, rtol=1e-9, atol=1e-9 * np.max(np.abs(one)))
