@@ -309,16 +309,16 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
             slope = -(gz @ step)
             if not np.all(np.isfinite(step)) or slope <= 0:
                 step, slope = -gz / scale, gz @ gz / scale
-            fn = prob.value(y + Z @ step)
-            if fn <= f - 1e-4 * slope:
+            trial = prob.dual(y + Z @ step, hessian=True)  # its gradient, Hessian if taken
+            if trial[0] <= f - 1e-4 * slope:
                 lam = max(lam / 10, 1e-12)
                 break
             lam *= 30
         else:
             break
         y = y + Z @ step
-        done = f - fn <= 1e-7 * f  # enough: the primal's Newton refines the switches
-        f, g, H = prob.dual(y, hessian=True)
+        done = f - trial[0] <= 1e-7 * f  # enough: the primal's Newton refines the switches
+        f, g, H = trial
         if done:
             break
     return y
