@@ -30,7 +30,7 @@ __all__ = ["main"]
 #: nanobind module: std::terminate, exit -6) or be swallowed as an ImportError.
 COMMAND_MODULES = {
     "paper": ("pipeline.paper",),
-    "run": ("pipeline.run.runner", "pipeline.study"),
+    "run": ("pipeline.run.runner", "pipeline.study", "pipeline.verdicts"),
     "report": ("pipeline.report",),
     "view": ("pipeline.recording", "pipeline.recording.read"),
 }
@@ -51,6 +51,7 @@ def _run(args) -> int:
     from .run.runner import run_study
     from .rundir import output_dir
     from .study import load_study
+    from .verdicts import run_lines
 
     try:
         study = load_study(args.study, invalid=args.invalid)
@@ -68,6 +69,8 @@ def _run(args) -> int:
     counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
     print(f"{study.name}: {summary.n_cases} cases ({counts}) in {summary.seconds:.1f} s -> "
           f"{summary.out}")
+    for line in run_lines(summary.out):  # the last lines: how it compares at the same times
+        print(f"{study.name}: {line}")
     return 0
 
 
