@@ -19,7 +19,8 @@ from .rundir import read_manifest, read_results
 from .study.vias import via_count
 
 __all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict",
-           "factor_text", "compared_rows", "run_lines"]
+           "factor_text", "compared_rows", "run_lines", "REST", "at_rest", "ends_moving",
+           "moving_line"]
 
 #: Baselines through the same waypoints at the same times as the homotopy, and how a sentence
 #: names them.
@@ -32,6 +33,8 @@ COMPARED = (("overshoot", "overshoot", "deg"), ("v_peak", "|v|", "deg/s"),
 WORSE = 1.01
 #: An overshoot at most this fraction of the waypoints' span counts as none.
 NOISE = 1e-6
+#: A motion ends at rest where its end velocity is at most this fraction of its peak |v|.
+REST = 1e-6
 _OK = ("exact", "converged")
 
 
@@ -144,8 +147,8 @@ def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
         metrics = [c for c, _, _ in COMPARED]
         worse = f[metrics].notna().any(axis=1)
         if not worse.any():
-            out.append(f"not worse than {SAME_TIMES[b]} at the same times on any of the "
-                       f"{compared} cases compared (overshoot, peak |v|, |a|, |j|)")
+            out.append(f"the homotopy is not worse than {SAME_TIMES[b]} at the same times on "
+                       f"any of the {_cases(compared)} compared (overshoot, peak |v|, |a|, |j|)")
             continue
         items = []
         for m, name, unit in COMPARED:
@@ -154,11 +157,52 @@ def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
                 i = col.idxmax()
                 count = int(col.notna().sum())
                 where = f"{_cases(count)}, most: {names[i]}" if compared > 1 else ""
-                items.append(factor_text(col[i], f.at[i, f"{m}_homotopy"], name, unit, compared > 1)
-                             + (f" ({where})" if where else ""))
-        out.append(f"WORSE than {SAME_TIMES[b]} at the same times on {int(worse.sum())} of "
-                   f"{_cases(compared)}: " + "; ".join(items))
+                items.append(factor_text(col[i], f.at[i, f"{m}_homotopy"], name, unit,
+                                         compared > 1) + (f" ({where})" if where else ""))
+        out.append(f"the homotopy is WORSE than {SAME_TIMES[b]} at the same times on "
+                   f"{int(worse.sum())} of {_cases(compared)}: " + "; ".join(items))
     return out
+
+
+def at_rest(df: pd.DataFrame, prefix: str = "") -> np.ndarray:
+    """Whether each row's motion (``prefix`` ``""``: the homotopy's, ``"<name>_"``: a
+    baseline's) ends at rest, ``|v_end| <= REST * peak |v|``; NaN without an end velocity."""
+    v = df[f"{prefix}v_end"].to_numpy(float) if f"{prefix}v_end" in df else np.full(len(df),
+                                                                                    np.nan)
+    peak = df[f"{prefix}v_peak"].to_numpy(float) if f"{prefix}v_peak" in df else np.abs(v)
+    with np.errstate(invalid="ignore"):
+        scale = np.where(np.isfinite(peak), peak, 0.0)
+        rest = (np.abs(v) <= REST * scale + 1e-9).astype(float)
+    return np.where(np.isnan(v), np.nan, rest)
+
+
+def ends_moving(df: pd.DataFrame, baselines) -> np.ndarray:
+    """Rows whose homotopy ends moving while every baseline with a trusted end state ends at
+    rest (at least one): the end conditions differ, and so do the comparisons of time and
+    peaks."""
+    moving = (at_rest(df) == 0.0) & df["status"].isin(_OK).to_numpy()
+    any_base, all_rest = np.zeros(len(df), bool), np.ones(len(df), bool)
+    for b in baselines:
+        if f"{b}_v_end" not in df:
+            continue
+        trusted = df[f"{b}_status"].astype(str).isin(TRUSTED).to_numpy()
+        rest = at_rest(df, f"{b}_")
+        known = trusted & ~np.isnan(rest)
+        any_base |= known
+        all_rest &= ~known | (rest == 1.0)
+    return moving & any_base & all_rest
+
+
+def moving_line(df: pd.DataFrame, baselines) -> str | None:
+    """A sentence on the rows :func:`ends_moving` marks, None without any."""
+    marked = ends_moving(df, baselines)
+    if not marked.any():
+        return None
+    v = np.abs(df["v_end"].to_numpy(float)[marked])
+    lo, hi = v.min(), v.max()
+    span = f"{lo:.3g}" if lo == hi else f"{lo:.3g} to {hi:.3g}"
+    return (f"the homotopy ends moving (|v_end| {span} deg/s) on {_cases(int(marked.sum()))} "
+            "where the baselines end at rest")
 
 
 def compared_rows(df: pd.DataFrame) -> pd.DataFrame:
@@ -168,18 +212,28 @@ def compared_rows(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def run_lines(out) -> list[str]:
-    """The verdicts of the run directory ``out`` (:func:`run_verdict` of its compared rows),
-    read from the columns they need only; none when no baseline of :data:`SAME_TIMES` ran."""
+    """The verdicts of the run directory ``out``: :func:`run_verdict` of its compared rows and
+    :func:`moving_line`, read from the columns they need only."""
     columns = list((read_manifest(out) or {}).get("columns") or [])
-    baselines = [b for b in SAME_TIMES if f"{b}_status" in columns]
-    if not baselines:
-        return []
-    metrics = ("status", "q_max", "q_min", *(m for m, _, _ in COMPARED))
+    ran = [c.removesuffix("_status") for c in columns if c.endswith("_status")
+           and f"{c.removesuffix('_status')}_v_end" in columns]
+    same = [b for b in SAME_TIMES if b in ran]
+    metrics = ("status", "q_max", "q_min", "v_end", *(m for m, _, _ in COMPARED))
     wanted = {"case_id", "series", "role", "label", "q0", "via", "final", *metrics,
-              *(f"{b}_{m}" for b in baselines for m in metrics)}
+              *(f"{b}_{m}" for b in ran for m in metrics)}
     wanted |= {c for c in columns if c.startswith("via_")}
+    if not ran or "v_end" not in columns:
+        return []
     df = compared_rows(read_results(out, [c for c in columns if c in wanted]))
-    names = df["series"] if "series" in df else df["case_id"]
-    if "role" in df:  # a design run: the problem's label, reference or design
-        names = df["label"].fillna("").where(df["label"].fillna("") != "", names) + " " + df["role"]
-    return run_verdict(df, baselines, names)
+    moving = moving_line(df, ran)
+    return run_verdict(df, same, row_names(df)) + ([moving] if moving else [])
+
+
+def row_names(df: pd.DataFrame) -> pd.Series:
+    """What a verdict calls each row: its series (else its case id); a design run's rows the
+    problem's label (else its series) and the role, ``"Fig. 8 design"``."""
+    names = df["series"].astype(str) if "series" in df else df["case_id"].astype(str)
+    if "role" not in df:
+        return names
+    label = df["label"].fillna("").astype(str) if "label" in df else names
+    return label.where(label != "", names) + " " + df["role"].astype(str)

@@ -13,7 +13,16 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-__all__ = ["Text", "Heading", "Code", "Table", "Figure", "Section", "fmt", "cells", "short"]
+__all__ = ["Text", "Heading", "Code", "Table", "Figure", "Section", "fmt", "fmt_peak", "cells",
+           "short", "UNBOUNDED", "UNBOUNDED_NOTE"]
+
+#: How an infinite peak reads: the derivative below it jumps (a velocity jump: unbounded |a|;
+#: an acceleration jump: unbounded |j|).
+UNBOUNDED = "unbounded"
+#: The sentence a table with such a peak carries.
+UNBOUNDED_NOTE = ('A peak reads "unbounded" where the derivative below it jumps (at a via '
+                  "time, or a planner's switch): a velocity jump has unbounded |a|, an "
+                  "acceleration jump unbounded |j|; the continuity column says which.")
 
 
 @dataclass
@@ -97,11 +106,25 @@ def fmt(x, digits: int = 4) -> str:
     return str(x)
 
 
+def fmt_peak(x, digits: int = 4) -> str:
+    """A peak's cell: :func:`fmt`, and :data:`UNBOUNDED` for an infinite peak."""
+    if isinstance(x, float | np.floating) and math.isinf(x) and x > 0:
+        return UNBOUNDED
+    return fmt(x, digits)
+
+
+def is_peak(column) -> bool:
+    """A column of peaks (``j_peak``, ``williams_a_peak``, ``"peak |j| (deg/s³)"``)."""
+    return "peak" in str(column)
+
+
 def cells(df: pd.DataFrame, digits: int = 4) -> pd.DataFrame:
-    """Every cell of ``df`` formatted with :func:`fmt`."""
+    """Every cell of ``df`` formatted with :func:`fmt` (:func:`fmt_peak` in columns of
+    peaks)."""
     out = df.copy().astype(object)
     for c in out.columns:
-        out[c] = [fmt(v, digits) for v in df[c].tolist()]
+        f = fmt_peak if is_peak(c) else fmt
+        out[c] = [f(v, digits) for v in df[c].tolist()]
     return out
 
 

@@ -26,7 +26,7 @@ table{border-collapse:collapse;font-size:.88em;font-variant-numeric:tabular-nums
 caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
 th,td{border:1px solid #d8dde3;padding:.28em .6em;text-align:left;vertical-align:top}
 th{background:#f0f3f6}tbody tr:nth-child(even){background:#fafbfc}
-tr.ok td{background:#e7f5e9}tr.bad td{background:#fdeaea}
+tr.ok td{background:#e7f5e9}tr.bad td{background:#fdeaea}tr.warn td{background:#fff4d6}
 figure{margin:1.2em 0}img{max-width:100%;height:auto;border:1px solid #eee}
 figcaption{font-size:.9em;color:#444;margin-top:.3em}
 code{font-family:ui-monospace,"SFMono-Regular",Menlo,Consolas,monospace;font-size:.92em;
@@ -57,7 +57,8 @@ def _table_html(t: Table) -> str:
     head = "".join(f"<th>{html.escape(str(c))}</th>" for c in t.frame.columns)
     body = []
     for k, row in enumerate(t.frame.itertuples(index=False)):
-        cls = f' class="{html.escape(t.row_classes[k])}"' if t.row_classes else ""
+        cls = (f' class="{html.escape(t.row_classes[k])}"' if t.row_classes and t.row_classes[k]
+               else "")
         body.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(str(v))}</td>" for v in row)
                     + "</tr>")
     cap = f"<caption>{_inline_html(t.caption)}</caption>" if t.caption else ""

@@ -11,7 +11,8 @@ from ...baselines.registry import BASELINES, METHODS, title
 from ...baselines.result import TRUSTED
 from ...run.cases import case_profiles
 from ...study.vias import via_count
-from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt, short
+from ...verdicts import case_verdicts, ends_moving
+from ..blocks import UNBOUNDED_NOTE, Figure, Heading, Section, Table, Text, cells, fmt, short
 from ..plots import png, rgb
 from ..run import OK_STATUS, Run, fig_num, figure_cases, profile_inputs, via_points
 from .sweeps import RATIO_CAVEAT
@@ -67,8 +68,22 @@ def case_blocks(r: dict, rec, baselines: list[str], name: str, figure: str) -> l
     if newer:
         caption += (" Drawn although the run recorded a failure (the installed library "
                     f"solves it now): {', '.join(newer)}; its table row is the run's.")
-    return [Figure(figure, png(fig), caption, f"profiles of {name}"),
-            Table(_summary_table(r, baselines), f"{name}: homotopy against the baselines")]
+    table = _summary_table(r, baselines)
+    row = pd.DataFrame([r])
+    verdict = case_verdicts(row, baselines).iloc[0]
+    ends = [b for b in baselines if f"{b}_v_end" in r]
+    moving = bool(ends and "v_end" in r and ends_moving(row, ends)[0])
+    out = [Figure(figure, png(fig), caption, f"profiles of {name}"),
+           Table(table, f"{name}: homotopy against the baselines (end state: v_end, a_end)",
+                 ["warn" if verdict or moving else ""] + [""] * (len(table) - 1))]
+    marks = ([f"The homotopy is {verdict}"] if verdict else []) + (
+        [f"It ends moving (v_end {fmt(r['v_end'])} deg/s) where the baselines end at rest: "
+         "its end state is not theirs"] if moving else [])
+    if marks:
+        out.append(Text("**⚠ " + ". ".join(marks) + ".**"))
+    if any(str(v) == "unbounded" for v in table.to_numpy().ravel()):
+        out.append(Text(UNBOUNDED_NOTE))
+    return out
 
 
 def profile_baselines(run: Run) -> dict:
@@ -170,12 +185,14 @@ def _summary_table(r: dict, baselines: list[str]) -> pd.DataFrame:
             "peak |a| (deg/s²)", "peak |j| (deg/s³)",
             "continuity at t_v" if not k else "continuity (weakest t_j)"]
     head += [f"continuity at t_{j + 1}" for j in range(k)]
+    head += ["v_end (deg/s)", "a_end (deg/s²)"]
     rows = [["homotopy", r["status"], r["t_s"], 1.0, r.get("overshoot"), r.get("v_peak"),
              r.get("a_peak"), r.get("j_peak"), r.get("continuity"),
-             *(r.get(f"continuity_{j}") for j in range(k))]]
+             *(r.get(f"continuity_{j}") for j in range(k)), r.get("v_end"), r.get("a_end")]]
     for b in baselines:
         status = str(r.get(f"{b}_status") or "")
         rows.append([b, short(status, 60), r.get(f"{b}_duration"), r.get(f"{b}_ratio"),
                      *(r.get(f"{b}_{c}") for c in ("overshoot", "v_peak", "a_peak", "j_peak",
-                                                   "continuity")), *([None] * k)])
+                                                   "continuity")), *([None] * k),
+                     r.get(f"{b}_v_end"), r.get(f"{b}_a_end")])
     return cells(pd.DataFrame(rows, columns=head))

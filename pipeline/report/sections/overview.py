@@ -9,6 +9,7 @@ import pandas as pd
 from ...baselines.registry import BASELINES, HOMOTOPY
 from ...baselines.result import TRUSTED
 from ...study.vias import via_count
+from ...verdicts import compared_rows, moving_line, row_names, run_verdict
 from ..blocks import Section, Table, Text
 from ..run import OK_STATUS, Run
 
@@ -39,6 +40,7 @@ def section(run: Run) -> Section:
         blocks.append(Text(str(m["description"])))
     blocks.append(Text(f"Generated {datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')} from "
                        f"`{run.path}`."))
+    blocks += verdict_blocks(run)
     status = m.get("status")
     if status and status != "complete":
         blocks.append(Text(f"**Warning: the run is {status}**: "
@@ -53,6 +55,19 @@ def section(run: Run) -> Section:
     if run.baselines:
         blocks.append(_methods_table(run))
     return Section("Overview", "overview", blocks)
+
+
+def verdict_blocks(run: Run) -> list:
+    """The run's verdicts in bold, first thing after the description: where the homotopy is
+    worse than a motion through the same waypoints at the same times, by what factor, and
+    where it ends moving while the baselines end at rest (:mod:`pipeline.verdicts`)."""
+    df = compared_rows(run.df)
+    lines = run_verdict(df, run.baselines, row_names(df))
+    moving = moving_line(df, [b for b in run.baselines if f"{b}_v_end" in df])
+    if moving:
+        lines.append(moving + ": its end state is not the baselines', so neither are its "
+                     "times and peaks")
+    return [Text(f"**Verdict: {line[0].upper() + line[1:]}.**") for line in lines]
 
 
 def _via_rows(df: pd.DataFrame) -> list[tuple[str, str]]:

@@ -11,13 +11,15 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from ...baselines.registry import title
 from ...baselines.result import TRUSTED
 from ...study.vias import via_count
-from ..blocks import Figure, Section, Table, Text, cells, fmt, short
+from ...verdicts import SAME_TIMES, case_verdicts, ends_moving
+from ..blocks import UNBOUNDED_NOTE, Figure, Section, Table, Text, cells, fmt, short
 from ..plots import png, rgb
 from ..run import Run, varying_inputs
 from .figures import SMOOTH_JERK
 from .sweeps import RATIO_BASELINES, fix_other_axes, grid_of, log_spaced, sweep_axes
 
-__all__ = ["section", "MAX_ROWS", "PART_ROWS", "MAIN_METRICS", "reference_ratio", "trusted_ratio"]
+__all__ = ["section", "MAX_ROWS", "PART_ROWS", "MAIN_METRICS", "END_METRICS", "reference_ratio",
+           "trusted_ratio", "flag_columns", "MOVING"]
 
 #: A run of at most this many cases gets every case in its tables.
 MAX_ROWS = 60
@@ -26,6 +28,10 @@ PART_ROWS = 20
 #: The homotopy's main metrics: (column, label with unit).
 MAIN_METRICS = (("overshoot", "overshoot (deg)"), ("v_peak", "peak |v| (deg/s)"),
                 ("a_peak", "peak |a| (deg/s²)"), ("j_peak", "peak |j| (deg/s³)"))
+#: The end state of a motion: (column, label with unit).
+END_METRICS = (("v_end", "v_end (deg/s)"), ("a_end", "a_end (deg/s²)"))
+#: The mark of a row whose homotopy ends moving while the baselines end at rest.
+MOVING = "⚠ ends moving; the baselines at rest"
 #: Digits of durations and ratios in the tables (the other cells: 4).
 DIGITS = 6
 #: Points of a line plot up to which every point gets a marker.
@@ -97,16 +103,39 @@ def _case_tables(run: Run) -> list:
     metrics = [c for c, _ in MAIN_METRICS if c in shown] + (["continuity"] if "continuity" in
                                                             shown else [])
     metrics += [f"continuity_{j}" for j in range(via_count(shown.columns))]  # at each t_j
+    metrics += [c for c, _ in END_METRICS if c in shown]
     cases = pd.DataFrame({"case": shown["series"], "shown": shown["_why"]})[lead]
     cases = pd.concat([cases, cells(shown[["case_id", *inputs, "status", *metrics]])], axis=1)
+    flags = flag_columns(shown, run.baselines)
+    cases = pd.concat([cases, flags], axis=1)
     blocks: list = [Text(note)] if note else []
-    blocks.append(Table(cases.reset_index(drop=True), "Cases: inputs that vary, status and the "
-                                                      "homotopy's metrics"))
+    marked = flags.ne("").any(axis=1).to_numpy() if len(flags.columns) else None
+    blocks.append(Table(cases.reset_index(drop=True),
+                        "Cases: inputs that vary, status, the homotopy's metrics and end state"
+                        + (", and where it is worse than a motion through the same waypoints "
+                           "at the same times" if "verdict" in flags else ""),
+                        None if marked is None else ["warn" if m else "" for m in marked]))
+    if any((shown[c] == np.inf).any() for c, _ in MAIN_METRICS if c in shown):
+        blocks.append(Text(UNBOUNDED_NOTE))
     if run.baselines:
         blocks.append(Table(_baseline_table(shown, run.baselines, lead).reset_index(drop=True),
                             "Cases against each baseline: t_s (s), and per baseline T (s), "
-                            "t_s / T and status (no ratio where the duration is not trusted)"))
+                            "t_s / T and status (no ratio where the duration is not trusted) "
+                            "and its end state v_end (deg/s), a_end (deg/s²)"))
     return blocks
+
+
+def flag_columns(shown: pd.DataFrame, baselines: list[str]) -> pd.DataFrame:
+    """A case's marks: ``verdict`` (where the homotopy is worse than Williams' polynomial or
+    the minimum-jerk spline, with the factor; when one of them ran) and ``end`` (it ends
+    moving while the baselines end at rest; when a baseline has an end state)."""
+    out = pd.DataFrame(index=shown.index)
+    if any(b in baselines for b in SAME_TIMES):
+        out["verdict"] = case_verdicts(shown, baselines)
+    ends = [b for b in baselines if f"{b}_v_end" in shown]
+    if ends and "v_end" in shown:
+        out["end"] = np.where(ends_moving(shown, ends), MOVING, "")
+    return out
 
 
 def _baseline_table(shown: pd.DataFrame, baselines: list[str], lead: list[str]) -> pd.DataFrame:
@@ -117,6 +146,9 @@ def _baseline_table(shown: pd.DataFrame, baselines: list[str], lead: list[str]) 
         out[f"{b} T (s)"] = [fmt(v, DIGITS) for v in shown[f"{b}_duration"].to_numpy(float)]
         out[f"{b} t_s / T"] = [fmt(v, DIGITS) for v in trusted_ratio(shown, b)]
         out[f"{b} status"] = [short(v, 40) for v in shown[f"{b}_status"].astype(str)]
+        for c, _ in END_METRICS:
+            if f"{b}_{c}" in shown:
+                out[f"{b} {c}"] = [fmt(v) for v in shown[f"{b}_{c}"].to_numpy(float)]
     return out
 
 
