@@ -6,7 +6,8 @@ Both the report (its summary and each case's row) and the run's last line on the
 say the same, from the results table alone: the homotopy's metric columns against the
 baseline's ``<name>_<metric>``, where both are solved (the homotopy's status exact or
 converged, the baseline's trusted).  With several via points the baselines have no per-segment
-overshoot: both methods are compared on the excursion beyond the waypoints' range instead.
+overshoot: both methods are compared on their excursion beyond the waypoints' range instead
+(named so).
 """
 
 from __future__ import annotations
@@ -74,6 +75,7 @@ def factors(df: pd.DataFrame, baseline: str) -> pd.DataFrame:
     span = (np.nanmin(wp, axis=1), np.nanmax(wp, axis=1))
     tiny = NOISE * np.maximum(span[1] - span[0], 1e-300)
     multi = via_count(df.columns) > 0
+    out.attrs["multi"] = multi
     for metric, _, _ in COMPARED:
         h = _values(df, "", metric, multi, span)
         b = _values(df, f"{baseline}_", metric, multi, span)
@@ -118,8 +120,16 @@ def case_verdicts(df: pd.DataFrame, baselines) -> pd.Series:
 
 def _by_factor(f: pd.DataFrame, i) -> list[tuple[str, str, str]]:
     """The compared metrics the row is worse on, the largest factor first."""
-    worse = [(m, name, unit) for m, name, unit in COMPARED if not np.isnan(f.at[i, m])]
+    worse = [(m, name, unit) for m, name, unit in _compared(f) if not np.isnan(f.at[i, m])]
     return sorted(worse, key=lambda c: -f.at[i, c[0]])
+
+
+def _compared(f: pd.DataFrame) -> tuple:
+    """:data:`COMPARED` as a verdict names them: with several via points the overshoot is the
+    excursion beyond the waypoints' range (``f.attrs["multi"]``)."""
+    if not f.attrs.get("multi"):
+        return COMPARED
+    return tuple((m, "excursion" if m == "overshoot" else name, unit) for m, name, unit in COMPARED)
 
 
 def _short(baseline: str) -> str:
@@ -151,7 +161,7 @@ def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
                        f"any of the {_cases(compared)} compared (overshoot, peak |v|, |a|, |j|)")
             continue
         items = []
-        for m, name, unit in COMPARED:
+        for m, name, unit in _compared(f):
             col = f[m]
             if col.notna().any():
                 i = col.idxmax()

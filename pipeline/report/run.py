@@ -43,9 +43,11 @@ PROFILE_INPUTS = ("case_id", "label", *INPUTS, "method", "tol", "max_iter", "s_v
 
 
 def profile_inputs(df: pd.DataFrame) -> list[str]:
-    """:data:`PROFILE_INPUTS` and, for a run of ``k > 1`` via points, their columns ``via_0 ..
-    a_v_<k-1>`` (without them a case would be solved as point-to-point)."""
-    return [*PROFILE_INPUTS, *components(via_count(df.columns))]
+    """:data:`PROFILE_INPUTS`, ``time_unit`` where the run has one (a design's scale), and for a
+    run of ``k > 1`` via points their columns ``via_0 .. a_v_<k-1>`` (without them a case
+    would be solved as point-to-point)."""
+    unit = ["time_unit"] if "time_unit" in df.columns else []
+    return [*PROFILE_INPUTS, *unit, *components(via_count(df.columns))]
 
 
 def via_points(r: dict) -> list[tuple[float, float]]:

@@ -7,13 +7,42 @@ import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 
 from ...core.domain import INPUTS
-from ..blocks import Figure, Section, Table, Text, cells, fmt
+from ...run.cases import case_profiles
+from ...study.vias import component, via_count
+from ...verdicts import case_verdicts
+from ..blocks import UNBOUNDED_NOTE, Figure, Heading, Section, Table, Text, cells, fmt
 from ..plots import png
-from ..run import Run
+from ..run import OK_STATUS, Run, profile_inputs
+from .figures import case_blocks, profile_baselines
+from .fixed_times import bound_lines, distance_text, present
+
+__all__ = ["section", "goal_text", "status_text", "shape_columns", "BEST"]
 
 _LEVEL = {"C0": 0, "C1": 1, "C2": 2}
-_DESIGN_COLS = ("n", "a", "n_v", "a_v", "t_s", "overshoot", "j_peak", "a_peak", "continuity",
-                "v_end", "optimal_path_ratio", "toppra_path_ratio")
+#: The columns of a design's row after its shapes.
+_DESIGN_COLS = ("t_s", "overshoot", "v_peak", "a_peak", "j_peak", "continuity", "v_end", "a_end",
+                "optimal_path_ratio", "toppra_path_ratio")
+#: What a design that meets its goals is: the best of the homotopy's family (its shapes), not
+#: the best motion (the baselines and the fixed-time bounds say how far that is).
+BEST = "best of the homotopy's shapes for the goals"
+
+
+def shape_columns(df) -> list[str]:
+    """The shape inputs of a run's rows: ``n, a, n_v, a_v``, with ``k`` via points every via
+    term's own ``n_v_<j>, a_v_<j>`` (one pair per via point)."""
+    k = via_count(df.columns)
+    if not k:
+        return ["n", "a", "n_v", "a_v"]
+    return ["n", "a", *(component(key, j) for j in range(k) for key in ("n_v", "a_v"))]
+
+
+def status_text(r) -> str:
+    """A design's status in words: :data:`BEST` (and its distance to the fixed-time bounds
+    where the run has them), or why it is infeasible."""
+    if r["design_status"] != "optimal":
+        return str(r["design_status"])
+    distance = distance_text(dict(r))
+    return BEST + (f" ({distance})" if distance else "")
 
 
 def _dominating(front: pd.DataFrame, ref: pd.Series, objectives: list[str]) -> pd.Series | None:
@@ -45,6 +74,8 @@ def section(run: Run) -> Section:
         "compare peaks within one continuity class; across classes the higher class is the "
         "smoother motion even with a larger peak.")]
     rows, figs, shown = [], [], set()
+    verdicts = (case_verdicts(df[df["role"] != "front"], run.baselines)
+                if {"williams", "min_jerk"} & set(run.baselines) else None)
     for pid, g in df.groupby("problem_id", sort=False):
         first = g.iloc[0]
         best = g[g["role"] == "design"]
@@ -58,21 +89,58 @@ def section(run: Run) -> Section:
             if len(part):
                 r = part.iloc[0]
                 goals = "as given" if role == "reference" else goal_text(first)
-                rows.append({"problem": label, "goals": goals, "role": role,
-                             "status": r["design_status"] if role == "design" else "",
-                             **{c: r[c] for c in _DESIGN_COLS if c in g}})
+                status = status_text(r) if role == "design" else distance_text(dict(r))
+                rows.append({"problem": label, "goals": goals, "role": role, "status": status,
+                             **{c: r[c] for c in (*shape_columns(df), *_DESIGN_COLS)
+                                if c in g}})
+                if verdicts is not None:
+                    rows[-1]["verdict"] = verdicts[part.index[0]]
         if len(best) and best["design_status"].iloc[0] != "optimal":
             blocks.append(Text(f"**{label}, {goal_text(first)}: infeasible.** "
                                + str(best["design_message"].iloc[0])))
     table = pd.DataFrame(rows)
     blocks.append(Table(cells(table), "References and best designs (for a front: the point "
-                                       "with the smallest first objective)"))
+                                       "with the smallest first objective): the shapes (every "
+                                       "via term's own with several via points), status, "
+                                       "peaks and end state"))
+    blocks.append(Text(f"A design's status `{BEST}` means it met the goals and is the best "
+                       "the search found within the homotopy's family of shapes; it says "
+                       "nothing about other motions: the baselines (and, where the run has "
+                       "them, the least possible peaks at the same times) say how far the best "
+                       "motion is."))
+    if any(str(v) == "unbounded" for v in cells(table).to_numpy().ravel()):
+        blocks.append(Text(UNBOUNDED_NOTE))
     if "front_index" in df and df["role"].eq("front").any():
         blocks += _against_reference(df)
+        bounds = " Dashed lines: the least possible peaks at the same times." if present(df) else ""
         figs.append(Figure("design-fronts", png(_fronts_figure(df)),
                            "Pareto fronts per problem and continuity class (log scales); stars: "
-                           "the reference shapes, at their measured continuity."))
-    return Section("Designs", "designs", blocks + figs)
+                           "the reference shapes, at their measured continuity." + bounds))
+    return Section("Designs", "designs", blocks + figs + _profiles(run))
+
+
+def _profiles(run: Run) -> list:
+    """Every best design's profiles against every baseline the study asked for, and its table
+    (the references are in the table above)."""
+    df = run.df
+    best = df[(df["role"] == "design") & df["status"].isin(OK_STATUS)]
+    if best.empty:
+        return []
+    _, recs = case_profiles(best[profile_inputs(best)], profile_baselines(run))
+    by_id = {r.case_id: r for r in recs}
+    out: list = [Heading("Profiles of the designs"), Text(
+        "Each best design (the homotopy with the designed shapes) against every baseline the "
+        "study asked for, each method on its own time axis; recomputed with the installed "
+        "library, the tables are the run's.")]
+    for k, (_, row) in enumerate(best.iterrows()):
+        rec = by_id.get(row["case_id"])
+        if rec is None:
+            continue
+        r = row.to_dict()
+        name = f"{r.get('label') or r['problem_id']}, {goal_text(r)}"
+        out.append(Heading(name))
+        out += case_blocks(r, rec, run.baselines, name, f"design-{k + 1}-profiles")
+    return out
 
 
 def goal_text(r) -> str:
@@ -142,6 +210,8 @@ def _fronts_figure(df: pd.DataFrame) -> MplFigure:
             r = ref.iloc[0]
             ax.plot(max(float(r[x]), 1e-12), r[y], "*", ms=14, color="black",
                     label=f"reference ({r['continuity']})")
+        bound_lines(ax, d, x, "x")
+        bound_lines(ax, d, y, "y")
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_xlabel(x)
