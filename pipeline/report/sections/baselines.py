@@ -17,6 +17,7 @@ from ...study.vias import via_count
 from ..blocks import Figure, Heading, Section, Table, Text, fmt, short
 from ..plots import png, rgb
 from ..run import OK_STATUS, Run, figure_cases, profile_inputs
+from . import fixed_times
 from .figures import case_blocks, profile_baselines
 from .results import reference_ratio, trusted_ratio
 from .sweeps import RATIO_CAVEAT
@@ -41,7 +42,9 @@ def section(run: Run) -> Section | None:
         "the baseline's (above 1: the baseline is faster; the time-optimal baselines run under "
         "the homotopy's own peak |v|, |a|); it is counted only where the baseline's duration "
         f"is trusted (status {' or '.join(TRUSTED)}). " + RATIO_CAVEAT)]
-    blocks.append(Table(_summary(df, names), "Baselines: trusted durations and t_s / T"))
+    timed = [b for b in names if b not in fixed_times.FIXED_TIME]
+    if timed:
+        blocks.append(Table(_summary(df, timed), "Baselines: trusted durations and t_s / T"))
     with_ratio = [b for b in names if np.isfinite(trusted_ratio(df, b)).any()]
     if with_ratio:
         blocks.append(Figure("ratio-histogram", png(_histograms(df, with_ratio)),
@@ -49,9 +52,17 @@ def section(run: Run) -> Section | None:
                              "duration; dashed: t_s / T = 1 (the same duration)."))
     for b in names:
         blocks.append(Heading(BASELINES[b].title + f" (`{b}`)"))
-        blocks.append(Text(f"**What it is:** {BASELINES[b].description}. " + _where(df, b)))
-    blocks += _profiles(run)
+        where = "" if b in fixed_times.FIXED_TIME else " " + _where(df, b)
+        blocks.append(Text(f"**What it is:** {BASELINES[b].description}." + where))
+    picks = representatives(run)
+    blocks += _profiles(run, picks)
+    blocks += fixed_times.blocks(run, _named(run, picks))
     return Section("Baselines", "baselines", blocks)
+
+
+def _named(run: Run, picks: list[tuple[int, str]]) -> int | None:
+    """The case the fixed-times part draws: the first the study names in ``[report] cases``."""
+    return next((i for i, why in picks if "named in the study" in why), None)
 
 
 def _summary(df: pd.DataFrame, names: list[str]) -> pd.DataFrame:
@@ -164,8 +175,7 @@ def representatives(run: Run) -> list[tuple[int, str]]:
     return list(out.items())
 
 
-def _profiles(run: Run) -> list:
-    picks = representatives(run)
+def _profiles(run: Run, picks: list[tuple[int, str]]) -> list:
     picks = [(i, why) for i, why in picks if run.df.loc[i, "status"] in OK_STATUS]
     if not picks:
         return []

@@ -16,6 +16,7 @@ from ..blocks import UNBOUNDED_NOTE, Figure, Section, Table, Text, cells, fmt, s
 from ..plots import png, rgb
 from ..run import Run, varying_inputs
 from .figures import SMOOTH_JERK
+from .fixed_times import FIXED_TIME
 from .sweeps import RATIO_BASELINES, fix_other_axes, grid_of, log_spaced, sweep_axes
 
 __all__ = ["section", "MAX_ROWS", "PART_ROWS", "MAIN_METRICS", "END_METRICS", "reference_ratio",
@@ -42,7 +43,10 @@ DASHES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
 
 
 def trusted_ratio(df: pd.DataFrame, b: str) -> np.ndarray:
-    """t_s / T* of baseline ``b`` where its status is trusted (:data:`TRUSTED`), NaN elsewhere."""
+    """t_s / T* of baseline ``b`` where its status is trusted (:data:`TRUSTED`), NaN elsewhere
+    and for a fixed-time baseline (its ratio is of peaks, :mod:`.fixed_times`)."""
+    if b in FIXED_TIME:
+        return np.full(len(df), np.nan)
     ratio = df[f"{b}_ratio"].to_numpy(float)
     return np.where(df[f"{b}_status"].astype(str).isin(TRUSTED).to_numpy(), ratio, np.nan)
 
