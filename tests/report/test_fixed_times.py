@@ -1,0 +1,85 @@
+"""The baselines section's "fixed times" part: for a run with the fixed-time baselines
+(least_velocity, least_acceleration, least_jerk, min_jerk) the per-case ratios, their
+distributions, the least-peak motions drawn and one sentence on what they mean; none for a run
+without them.  Real runs through the CLI."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from pipeline.baselines.registry import BASELINES
+from pipeline.report import build_report
+from pipeline.report.sections.fixed_times import FIXED_TIME, meaning, ratio
+from pipeline.rundir import read_results
+from tests.report.test_verdicts_and_designs import DESIGN, md_table
+from tests.support.runs import run_cli
+from tests.test_verdicts import FIGURES
+
+needs_them = pytest.mark.skipif(not set(FIXED_TIME) <= set(BASELINES),
+                                reason="the fixed-time baselines are not in the registry")
+FLAGS = "".join(f"{b} = true\n" for b in FIXED_TIME)
+
+
+def _report(tmp_path, text: str, name: str):
+    study = tmp_path / f"{name}.toml"
+    study.write_text(text.format(name=name))
+    r = run_cli("run", study, "--out", tmp_path / name, "--workers", "2", "--no-recordings")
+    assert r.returncode == 0, r.stderr
+    paths = build_report(tmp_path / name, tmp_path / "report")
+    return read_results(tmp_path / name), paths["markdown"].read_text(), tmp_path / "report"
+
+
+@pytest.fixture(scope="module")
+def fixed(tmp_path_factory):
+    return _report(tmp_path_factory.mktemp("fixed"), FIGURES + FLAGS, "figs-fixed")
+
+
+def test_a_run_without_the_fixed_time_columns_has_no_fixed_times_part(tmp_path):
+    study = FIGURES.replace("toppra_path = true\n", "")
+    df, md, _ = _report(tmp_path, study, "figs-plain")
+    assert not any(f"{b}_ratio" in df for b in FIXED_TIME)
+    assert "Fixed times" not in md and "fixed-time" not in md
+
+
+@needs_them
+def test_the_fixed_times_part_holds_every_cases_ratios_and_the_min_jerk_peaks(fixed):
+    df, md, out = fixed
+    assert "### Fixed times: the least possible peaks at the same times" in md
+    table = md_table(md, "Fixed times per case")
+    assert list(table["case"]) == list(df["series"])
+    for b, col in (("least_velocity", "|v| ratio"), ("least_acceleration", "|a| ratio"),
+                   ("least_jerk", "|j| ratio")):
+        shown = table[col].tolist()
+        for s, x in zip(shown, ratio(df, b), strict=True):
+            if np.isinf(x):
+                assert s == "unbounded"
+            elif np.isfinite(x):
+                assert x >= 1 - 1e-3 and float(s.rstrip("x")) == pytest.approx(x, rel=5e-3)
+    assert {"min-jerk peak |v|", "min-jerk peak |a|", "min-jerk peak |j|"} <= set(table.columns)
+    for name in ("fixed-time-ratios", "fixed-time-profiles"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 5_000
+
+
+@needs_them
+def test_one_plain_sentence_says_what_the_ratios_mean_for_the_study(fixed):
+    df, md, _ = fixed
+    sentence = meaning(df, FIXED_TIME)
+    assert f"**{sentence}**" in md
+    assert sentence.startswith("At these waypoints and times a motion exists with ")
+    r = ratio(df, "least_acceleration")
+    med = float(np.median(r[np.isfinite(r)]))
+    assert re.search(rf"{med:.3g}x lower peak acceleration", sentence), sentence
+
+
+@needs_them
+def test_a_design_with_the_bounds_says_its_distance_to_them_and_draws_them_on_its_front(
+        tmp_path):
+    study = DESIGN.replace("williams = true\n", "williams = true\n" + FLAGS)
+    df, md, _ = _report(tmp_path, study, "pp-design-fixed")
+    table = md_table(md, "References and best designs")
+    status = table.loc[table["role"] == "design", "status"].iloc[0]
+    assert status.startswith("best of the homotopy's shapes for the goals (") and \
+        "the least possible at these times" in status
