@@ -8,6 +8,7 @@ from matplotlib.figure import Figure as MplFigure
 from matplotlib.lines import Line2D
 
 from ...baselines.registry import BASELINES, METHODS, title
+from ...baselines.registry import method as registry_method
 from ...baselines.result import TRUSTED
 from ...run.cases import case_profiles
 from ...study.vias import via_count
@@ -191,7 +192,9 @@ def _summary_table(r: dict, baselines: list[str]) -> pd.DataFrame:
              *(r.get(f"continuity_{j}") for j in range(k)), r.get("v_end"), r.get("a_end")]]
     for b in baselines:
         status = str(r.get(f"{b}_status") or "")
-        rows.append([b, short(status, 60), r.get(f"{b}_duration"), r.get(f"{b}_ratio"),
+        own = registry_method(b).ratio is not None  # a fixed-time baseline's ratio is of peaks
+        rows.append([b, short(status, 60), r.get(f"{b}_duration"),
+                     None if own else r.get(f"{b}_ratio"),
                      *(r.get(f"{b}_{c}") for c in ("overshoot", "v_peak", "a_peak", "j_peak",
                                                    "continuity")), *([None] * k),
                      r.get(f"{b}_v_end"), r.get(f"{b}_a_end")])

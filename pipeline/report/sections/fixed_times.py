@@ -19,7 +19,7 @@ from ...baselines.result import TRUSTED
 from ...run.cases import case_profiles
 from ..blocks import Figure, Heading, Table, Text, cells, fmt
 from ..plots import png, rgb
-from ..run import OK_STATUS, Run, profile_inputs
+from ..run import OK_STATUS, Run, profile_inputs, via_points
 
 __all__ = ["BOUNDS", "MIN_JERK", "FIXED_TIME", "present", "ratio", "distance_text", "blocks",
            "bound_lines", "MAX_ROWS"]
@@ -55,6 +55,13 @@ def _factor(x: float) -> str:
     if np.isinf(x):
         return "unbounded"
     return f"{x:.3g}x" if x < 10 else f"{x:.0f}x"
+
+
+def _cell(x: float) -> str:
+    """A ratio's table cell: 4 digits and "x", "unbounded", or an en dash (no value)."""
+    if np.isnan(x):
+        return "–"
+    return "unbounded" if np.isinf(x) else f"{fmt(x)}x"
 
 
 def distance_text(r: dict) -> str:
@@ -150,14 +157,13 @@ def _per_case(df: pd.DataFrame, names: list[str]) -> pd.DataFrame:
             out[f"peak {name}"] = cells(d[[metric]])[metric]
             bound = d[f"{b}_bound"] if f"{b}_bound" in d else d.get(f"{b}_{metric}")
             out[f"least peak {name}"] = [fmt(v) for v in np.asarray(bound, float)]
-            out[f"{name} ratio"] = [_factor(x) if np.isfinite(x) or np.isinf(x) else "–"
-                                    for x in ratio(d, b)]
+            out[f"{name} ratio"] = [_cell(x) for x in ratio(d, b)]
             out[f"{b} status"] = d[f"{b}_status"].astype(str).str.slice(0, 40)
         else:
             for m, name in (("v_peak", "|v|"), ("a_peak", "|a|"), ("j_peak", "|j|")):
                 if f"{b}_{m}" in d:
                     out[f"min-jerk peak {name}"] = cells(d[[f"{b}_{m}"]])[f"{b}_{m}"]
-            out["∫j² ratio"] = [_factor(x) if not np.isnan(x) else "–" for x in ratio(d, b)]
+            out["∫j² ratio"] = [_cell(x) for x in ratio(d, b)]
     return out.reset_index(drop=True)
 
 
@@ -196,7 +202,7 @@ def _profiles(run: Run, df: pd.DataFrame, names: list[str], representative) -> l
     fig = MplFigure(figsize=(9.0, 9.0), layout="constrained")
     axs = fig.subplots(4, 1, sharex=True)
     for k, (ax, (panel, unit)) in enumerate(zip(axs, _PANELS, strict=True)):
-        drawn = ["homotopy", *(b for b in names if _ORDER.get(b) == k or b == MIN_JERK)]
+        drawn = ["homotopy", *(b for b in names if _ORDER.get(b) == k or b == MIN_JERK or not k)]
         for m in drawn:
             if m not in profiles:
                 continue
@@ -210,20 +216,27 @@ def _profiles(run: Run, df: pd.DataFrame, names: list[str], representative) -> l
                         ax.axhline(s * v, color=rgb(b), ls=":", lw=1.0)
         ax.set_ylabel(f"{panel} ({unit})")
         ax.legend(fontsize=8, loc="upper right")
+    r = case.iloc[0]
+    vias = via_points(r.to_dict())
+    axs[0].plot([0.0, *(t for t, _ in vias), r["t_s"]], [r["q0"], *(q for _, q in vias),
+                r["final"]], "o", color="black", ms=5, zorder=5)
     axs[-1].set_xlabel("time (s)")
     fig.suptitle(f"{name}: the homotopy against the least-peak motions at its times")
     return [Figure("fixed-time-profiles", png(fig),
                    f"{name}: each least-peak motion on the derivative it bounds (dotted: ± the "
-                   "certified bound) and the minimum-jerk spline on every panel, with the "
+                   "certified bound; every motion on the position panel, the black dots the "
+                   "waypoints) and the minimum-jerk spline on every panel, with the "
                    "homotopy's profiles (the jerk of a motion whose acceleration jumps is drawn "
                    "between its jumps).", f"least-peak profiles of {name}")]
 
 
 def _median_case(df: pd.DataFrame, names: list[str]) -> int:
-    b = next((b for b in ("least_jerk", "least_acceleration", "least_velocity") if b in names),
-             None)
-    if b is None:
-        return int(df.index[0])
-    r = pd.Series(ratio(df, b), index=df.index)
-    r = r[np.isfinite(r)].sort_values(kind="stable")
-    return int(r.index[(len(r) - 1) // 2]) if len(r) else int(df.index[0])
+    """The case of the median finite ratio of the highest derivative that has one (|j|, else
+    |a|, else |v|), else the first."""
+    for b in ("least_jerk", "least_acceleration", "least_velocity"):
+        if b in names:
+            r = pd.Series(ratio(df, b), index=df.index)
+            r = r[np.isfinite(r)].sort_values(kind="stable")
+            if len(r):
+                return int(r.index[(len(r) - 1) // 2])
+    return int(df.index[0])

@@ -8,7 +8,7 @@ import pandas as pd
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-from ...baselines.registry import title
+from ...baselines.registry import method, title
 from ...baselines.result import TRUSTED
 from ...study.vias import via_count
 from ...verdicts import SAME_TIMES, case_verdicts, ends_moving
@@ -44,8 +44,9 @@ DASHES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
 
 def trusted_ratio(df: pd.DataFrame, b: str) -> np.ndarray:
     """t_s / T* of baseline ``b`` where its status is trusted (:data:`TRUSTED`), NaN elsewhere
-    and for a fixed-time baseline (its ratio is of peaks, :mod:`.fixed_times`)."""
-    if b in FIXED_TIME:
+    and for a baseline with a ratio of its own (a fixed-time one's is of peaks,
+    :mod:`.fixed_times`)."""
+    if b in FIXED_TIME or method(b).ratio is not None:
         return np.full(len(df), np.nan)
     ratio = df[f"{b}_ratio"].to_numpy(float)
     return np.where(df[f"{b}_status"].astype(str).isin(TRUSTED).to_numpy(), ratio, np.nan)
