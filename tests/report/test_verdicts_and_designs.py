@@ -138,3 +138,13 @@ def test_a_designs_status_says_it_is_the_best_of_the_homotopys_shapes_not_optima
     assert "| optimal |" not in md
     verdict = table.loc[table["role"] == "design", "verdict"].iloc[0]
     assert verdict.startswith("worse than Williams: ") and "excursion" in verdict
+
+
+def test_toppras_jumping_acceleration_reads_unbounded_jerk_and_c1_in_a_real_report(design):
+    df, md, _, _ = design
+    r = df[df["role"] == "design"].iloc[0]
+    assert np.isinf(r["toppra_path_j_peak"]) and r["toppra_path_continuity"] == "C1"
+    table = md_table(md, f"{r['problem_id']}, continuity C1").set_index("method")
+    assert table.at["toppra_path", "peak |j| (deg/s³)"] == UNBOUNDED
+    assert table.at["toppra_path", "continuity (weakest t_j)"] == "C1"
+    assert 'A peak reads "unbounded" where the derivative below it jumps' in md
