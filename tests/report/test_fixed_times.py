@@ -12,6 +12,7 @@ import pytest
 
 from pipeline.baselines.registry import BASELINES
 from pipeline.report import build_report
+from pipeline.report.sections.designs import _fronts_figure
 from pipeline.report.sections.fixed_times import FIXED_TIME, meaning, ratio
 from pipeline.rundir import read_results
 from tests.report.test_verdicts_and_designs import DESIGN, md_table
@@ -83,3 +84,47 @@ def test_a_design_with_the_bounds_says_its_distance_to_them_and_draws_them_on_it
     status = table.loc[table["role"] == "design", "status"].iloc[0]
     assert status.startswith("best of the homotopy's shapes for the goals (") and \
         "the least possible at these times" in status
+
+
+PARETO = """\
+name = "{name}"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = 81.7467
+a = 2.4
+n_v = 1.91
+a_v = 0.8734
+[design]
+continuity = "C1"
+pareto = ["a_peak", "j_peak"]
+front_size = 12
+generations = 8
+[baselines]
+""" + FLAGS
+
+
+@needs_them
+def test_a_designs_front_is_drawn_with_the_bounds_as_lines(tmp_path):
+    """Figure 8's waypoints, a front of peak |a| against peak |j|: the least |a| possible is a
+    vertical line at its bound, the least |j| a horizontal one; the reference's distance to the
+    bounds is its status."""
+    df, md, _ = _report(tmp_path, PARETO, "pareto-fixed")
+    assert "Dashed lines: the least possible peaks at the same times." in md
+    fig = _fronts_figure(df)
+    lines = [ln for ax in fig.axes for ln in ax.get_lines() if "least" in str(ln.get_label())]
+    a_bound = float(df["least_acceleration_bound"].iloc[0])
+    j_bound = float(df["least_jerk_bound"].iloc[0])
+    assert a_bound == pytest.approx(170.0, rel=2e-3) and j_bound == pytest.approx(412.6, rel=2e-3)
+    vertical = [ln.get_xdata()[0] for ln in lines if list(ln.get_ydata()) == [0, 1]]
+    horizontal = [ln.get_ydata()[0] for ln in lines if list(ln.get_xdata()) == [0, 1]]
+    assert len(lines) == 2 and vertical == [pytest.approx(a_bound, rel=1e-9)]
+    assert horizontal == [pytest.approx(j_bound, rel=1e-9)]
+    ref = df[df["role"] == "reference"].iloc[0]
+    table = md_table(md, "References and best designs")
+    status = table.loc[table["role"] == "reference", "status"].iloc[0]
+    assert status.startswith(f"|v| {ref['least_velocity_ratio']:.3g}x, "
+                             f"|a| {ref['least_acceleration_ratio']:.3g}x the least possible")

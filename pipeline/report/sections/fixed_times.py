@@ -65,17 +65,22 @@ def _cell(x: float) -> str:
 
 
 def distance_text(r: dict) -> str:
-    """A row's distance to the bounds, ``"|v| 2.3x, |a| 3.4x, |j| unbounded the least
-    possible at these times; ∫j² 5.1x the minimum-jerk spline's"`` ("" without them)."""
+    """A row's distance to the bounds, ``"|v| 2.01x, |a| 2.56x the least possible at these
+    times; ∫j² 5.1x the minimum-jerk spline's; |j| unbounded (a jump at a via time)"`` ("" without
+    them)."""
     df = pd.DataFrame([r])
-    peaks = [f"{name} {_factor(x)}" for b, (_, name, _) in BOUNDS.items() if b in present(df)
-             for x in ratio(df, b) if not np.isnan(x)]
-    out = ", ".join(peaks) + (" the least possible at these times" if peaks else "")
+    values = {name: ratio(df, b)[0] for b, (_, name, _) in BOUNDS.items() if b in present(df)}
     if MIN_JERK in present(df):
-        x = ratio(df, MIN_JERK)[0]
-        if not np.isnan(x):
-            out += ("; " if out else "") + f"∫j² {_factor(x)} the minimum-jerk spline's"
-    return out
+        values["∫j²"] = ratio(df, MIN_JERK)[0]
+    finite = {k: v for k, v in values.items() if np.isfinite(v)}
+    peaks = [f"{k} {_factor(v)}" for k, v in finite.items() if k != "∫j²"]
+    parts = [", ".join(peaks) + " the least possible at these times"] if peaks else []
+    if "∫j²" in finite:
+        parts.append(f"∫j² {_factor(finite['∫j²'])} the minimum-jerk spline's")
+    unbounded = [k for k, v in values.items() if np.isinf(v)]
+    if unbounded:
+        parts.append(" and ".join(unbounded) + " unbounded (a jump at a via time)")
+    return "; ".join(parts)
 
 
 def bound_lines(ax, df: pd.DataFrame, metric: str, axis: str) -> None:
