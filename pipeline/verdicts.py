@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from .baselines.registry import BASELINES
 from .baselines.result import TRUSTED
 from .rundir import read_manifest, read_results
 from .study.vias import via_count
@@ -157,8 +158,9 @@ def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
         metrics = [c for c, _, _ in COMPARED]
         worse = f[metrics].notna().any(axis=1)
         if not worse.any():
+            what = ", ".join(name for _, name, _ in _compared(f))
             out.append(f"the homotopy is not worse than {SAME_TIMES[b]} at the same times on "
-                       f"any of the {_cases(compared)} compared (overshoot, peak |v|, |a|, |j|)")
+                       f"any of the {_cases(compared)} compared ({what})")
             continue
         items = []
         for m, name, unit in _compared(f):
@@ -189,11 +191,12 @@ def at_rest(df: pd.DataFrame, prefix: str = "") -> np.ndarray:
 def ends_moving(df: pd.DataFrame, baselines) -> np.ndarray:
     """Rows whose homotopy ends moving while every baseline with a trusted end state ends at
     rest (at least one): the end conditions differ, and so do the comparisons of time and
-    peaks."""
+    peaks.  A baseline that takes the homotopy's own end conditions (an ``<name>_end_condition``
+    column: the least-peak motions) does not count."""
     moving = (at_rest(df) == 0.0) & df["status"].isin(_OK).to_numpy()
     any_base, all_rest = np.zeros(len(df), bool), np.ones(len(df), bool)
     for b in baselines:
-        if f"{b}_v_end" not in df:
+        if f"{b}_v_end" not in df or f"{b}_end_condition" in df:
             continue
         trusted = df[f"{b}_status"].astype(str).isin(TRUSTED).to_numpy()
         rest = at_rest(df, f"{b}_")
@@ -225,18 +228,17 @@ def run_lines(out) -> list[str]:
     """The verdicts of the run directory ``out``: :func:`run_verdict` of its compared rows and
     :func:`moving_line`, read from the columns they need only."""
     columns = list((read_manifest(out) or {}).get("columns") or [])
-    ran = [c.removesuffix("_status") for c in columns if c.endswith("_status")
-           and f"{c.removesuffix('_status')}_v_end" in columns]
-    same = [b for b in SAME_TIMES if b in ran]
-    metrics = ("status", "q_max", "q_min", "v_end", *(m for m, _, _ in COMPARED))
+    ran = [b for b in BASELINES if f"{b}_status" in columns and f"{b}_v_end" in columns]
+    if not ran or "v_end" not in columns:
+        return []
+    metrics = ("status", "q_max", "q_min", "v_end", "end_condition",
+               *(m for m, _, _ in COMPARED))
     wanted = {"case_id", "series", "role", "label", "q0", "via", "final", *metrics,
               *(f"{b}_{m}" for b in ran for m in metrics)}
     wanted |= {c for c in columns if c.startswith("via_")}
-    if not ran or "v_end" not in columns:
-        return []
     df = compared_rows(read_results(out, [c for c in columns if c in wanted]))
     moving = moving_line(df, ran)
-    return run_verdict(df, same, row_names(df)) + ([moving] if moving else [])
+    return run_verdict(df, ran, row_names(df)) + ([moving] if moving else [])
 
 
 def row_names(df: pd.DataFrame) -> pd.Series:

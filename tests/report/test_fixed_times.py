@@ -14,7 +14,9 @@ from pipeline.baselines.registry import BASELINES
 from pipeline.report import build_report
 from pipeline.report.sections.designs import _fronts_figure
 from pipeline.report.sections.fixed_times import FIXED_TIME, meaning, ratio
+from pipeline.report.sections.results import MOVING
 from pipeline.rundir import read_results
+from pipeline.verdicts import at_rest, ends_moving
 from tests.report.test_verdicts_and_designs import DESIGN, md_table
 from tests.support.runs import run_cli
 from tests.test_verdicts import FIGURES
@@ -128,3 +130,15 @@ def test_a_designs_front_is_drawn_with_the_bounds_as_lines(tmp_path):
     status = table.loc[table["role"] == "reference", "status"].iloc[0]
     assert status.startswith(f"|v| {ref['least_velocity_ratio']:.3g}x, "
                              f"|a| {ref['least_acceleration_ratio']:.3g}x the least possible")
+
+
+@needs_them
+def test_the_least_peak_motions_at_the_homotopys_own_end_conditions_do_not_hide_its_end_in_motion(
+        fixed):
+    """They end as the homotopy does (free here: moving); Williams' and toppra's end at rest,
+    so the rows stay marked."""
+    df, md, _ = fixed
+    assert (df["least_velocity_end_condition"].astype(str) != "").all()
+    assert not (at_rest(df, "least_velocity_") == 1).all()
+    assert ends_moving(df, [b for b in BASELINES if f"{b}_v_end" in df]).all()
+    assert (md_table(md, "Cases: inputs that vary")["end"] == MOVING).all()
