@@ -181,7 +181,7 @@ def _against_reference(df: pd.DataFrame) -> list:
                            result=f"none of {len(g)} front points dominates" + why)
             else:
                 row.update({f"design {k}": dom[k] for k in objectives},
-                           **{f"design {k}": dom[k] for k in ("n", "a", "n_v", "a_v")},
+                           **{f"design {k}": dom[k] for k in shape_columns(df)},
                            result="dominates")
             rows.append(row)
     if rows:
