@@ -53,10 +53,15 @@ class FixedTimeResult(BaselineResult):
     coefficients: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False,
                                      compare=False)
 
+    def evaluate(self, t, side=None) -> np.ndarray:
+        """As :meth:`BaselineResult.evaluate`, a knot's one-sided limit from its own cell."""
+        return self.evaluate_batch([self], np.atleast_1d(np.asarray(t, float))[None], side)[:, 0]
+
     @staticmethod
-    def evaluate_batch(results, t: np.ndarray) -> np.ndarray:
+    def evaluate_batch(results, t: np.ndarray, side=None) -> np.ndarray:
         """Profiles ``(4, N, M)`` of ``N`` results at their times ``t`` (N, M), vectorized: the
-        cells padded to the most any result has (zero-length cells at its last knot)."""
+        cells padded to the most any result has (zero-length cells at its last knot). At a knot
+        ``side="left"`` takes the cell that ends there, else the one that starts there."""
         N, M = t.shape
         K = max(len(r.coefficients) for r in results)
         knots = np.empty((N, K + 1))
@@ -68,7 +73,8 @@ class FixedTimeResult(BaselineResult):
             knots[i, K] = r.knots[k]
             coef[i, :k - 1] = r.coefficients[:k - 1]
             coef[i, k - 1:] = r.coefficients[k - 1]
-        cell = np.stack([np.searchsorted(knots[i], t[i], side="right") for i in range(N)]) - 1
+        how = "left" if side == "left" else "right"
+        cell = np.stack([np.searchsorted(knots[i], t[i], side=how) for i in range(N)]) - 1
         cell = np.clip(cell, 0, K - 1)
         rows = np.arange(N)[:, None]
         x = t - knots[rows, cell]

@@ -55,8 +55,12 @@ def test_fixed_point_converges_iff_r_below_one(c, tol):
         # agreement with the closed form within the stopping rule's own bound
         bound = pipeline.core.solvers.stop_threshold(tol, c["q0"], c["via"], c["final"], s.S_v) / (1 - r)
         assert abs(s.S_v - exact.S_v) <= 1.01 * bound + 1e-13 * scale_of(c, exact.S_v) / (1 - r)
-        if r <= 0.999:  # beyond, float64 rounding of the iterates is comparable to tol
-            assert abs(s.iterations - predicted) <= 1
+        # exact up to the rounding of the iterates: an ulp of the scale a step accumulates to
+        # eps scale / (1 - r) in S_v, i.e. eps scale / (threshold (1 - r)) steps of the count
+        # (r = 0.9962 at tol 1e-12: 16 steps; 2 were measured)
+        drift = (np.finfo(float).eps * scale_of(c, exact.S_v) / (threshold * (1 - r))
+                 if threshold > 0 else 0.0)  # nothing moves: 0 steps predicted and taken
+        assert abs(s.iterations - predicted) <= 1 + drift, (s.iterations, predicted, drift)
         assert len(s.trace) == s.iterations + 1
     else:
         assert s.status in ("diverged", "converged")
