@@ -62,6 +62,7 @@ from .domain import (
     via_columns,
 )
 from .metrics import METRICS, MULTI_METRICS, multi_via_metrics, step_metrics
+from .sampling import joint_trajectory, sample_frame, sampled
 from .shapes import term_shape, via_shapes
 
 __all__ = [
@@ -507,6 +508,21 @@ class Solution:
             t, self.q0, self.S_v, self.final, self.t_v, self.t_s, self.n, self.a, self.n_v,
             self.a_v, order, side,
         )
+
+    def sample(self, rate: float, side: str = "right") -> pd.DataFrame:
+        """The trajectory at a control rate (Hz): columns ``t, q, v, a, j`` at ``k / rate`` from 0
+        to ``t_s`` and ``t_s`` last (:func:`pipeline.core.sampling.rate_times`), in degrees and
+        seconds; at a via time the right limit (what a controller holds from there on)."""
+        t, P = sampled(self.t_s, rate, lambda t: self.profile(t, 3, side))
+        return sample_frame(t, P, attrs={"units": {"t": "s", "q": "deg", "v": "deg/s",
+                                                   "a": "deg/s^2", "j": "deg/s^3"}})
+
+    def to_joint_trajectory(self, rate: float, joint_name: str = "joint", frame_id: str = "",
+                            side: str = "right") -> dict:
+        """:meth:`sample` as a ``trajectory_msgs/JointTrajectory`` of one joint
+        (:func:`pipeline.core.sampling.joint_trajectory`: radians, as ROS has them)."""
+        t, P = sampled(self.t_s, rate, lambda t: self.profile(t, 3, side))
+        return joint_trajectory(t, P[:, None, :], [joint_name], units="deg", frame_id=frame_id)
 
 
 def _scaled(t_v, u):

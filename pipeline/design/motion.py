@@ -69,8 +69,9 @@ from ..baselines.toppra_joints import joint_lower_bound, retime_joint_path
 from ..baselines.toppra_motion import segment_profiles
 from ..baselines.williams import polynomial_profile, williams_coefficients, williams_through
 from ..core.paths import joint_inputs, joint_path, via_sides
+from ..core.sampling import joint_trajectory, sample_frame, sampled
 from ..core.solvers import solve_batch
-from ..errors import DesignError, RobotError, one_line
+from ..errors import DesignError, RobotError, UsageError, one_line
 from ..robot.dynamics import arm_model, gravity, torque_summary
 from ..robot.simulation import RATE, SUBSTEPS, time_grid, track_many
 from .evaluation import evaluate_one
@@ -82,7 +83,7 @@ from .space import check_unit
 
 __all__ = ["MotionDesign", "design_motion", "motion_dynamics", "motion_tracking",
            "homotopy_profiles", "homotopy_reference", "williams_profiles", "williams_reference",
-           "retimed_profiles", "choose_dynamic", "STRETCH", "STRETCH_TORQUE", "RETRIES", "DYNAMICS_SAMPLES",
+           "retimed_profiles", "choose_dynamic", "motion_reference", "TRAJECTORIES", "STRETCH", "STRETCH_TORQUE", "RETRIES", "DYNAMICS_SAMPLES",
            "DYNAMICS_METHODS", "CANDIDATE_OBJECTIVES", "SWEEPS"]
 
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every
@@ -98,6 +99,8 @@ STRETCH_TORQUE = STRETCH**3
 DYNAMICS_SAMPLES = 1001
 #: The motion's multi-joint trajectories whose torques are computed, by their column prefix.
 DYNAMICS_METHODS = ("homotopy", "williams", "toppra", "toppra_torque", "ruckig")
+#: The motion's trajectories that can be sampled (:func:`motion_reference`): the same names.
+TRAJECTORIES = DYNAMICS_METHODS
 #: dtau/dt on every RATE_EVERY-th of toppra's samples (9 a grid segment; ~5 RNEAs a sample).
 RATE_EVERY = 4
 #: Dynamic goals: each joint's candidate shapes are its designs for these kinematic objectives
@@ -161,6 +164,42 @@ class MotionDesign:
     tau_max: str = "none"
     candidates: int = 0
     time_unit: float | None = None
+    names: list = field(default_factory=list)
+    waypoints: dict | None = None
+    units: str = "rad"
+
+    def reference(self, method: str = "homotopy"):
+        """``(duration, f(t, order))`` of one of the motion's trajectories
+        (:data:`TRAJECTORIES`; :func:`motion_reference`)."""
+        retimed = {"toppra": self.toppra, "toppra_torque": self.toppra_torque,
+                   "ruckig": self.ruckig}.get(method)
+        if method == "toppra_torque" and retimed is None:
+            raise UsageError(f"method = {method!r}: not computed (the robot file has no dynamic "
+                             "model)")
+        return motion_reference(method, [d.best for d in self.joints], self.t_v, self.t_s,
+                                waypoints=self.waypoints, time_unit=self.time_unit,
+                                retimed=retimed)
+
+    def sample(self, rate: float, method: str = "homotopy"):
+        """The motion at a control rate (Hz) as a DataFrame: ``t`` and per joint ``q_<name>``,
+        ``v_..``, ``a_..``, ``j_..`` (:func:`pipeline.core.sampling.sample_frame`) at ``k / rate``
+        up to the motion's duration and the duration last, in the robot's units and seconds;
+        at a via time the right limit."""
+        t, P = self._sampled(rate, method)
+        u = self.units
+        return sample_frame(t, P, self.names, attrs={
+            "method": method, "joint_names": list(self.names),
+            "units": {"t": "s", "q": u, "v": f"{u}/s", "a": f"{u}/s^2", "j": f"{u}/s^3"}})
+
+    def to_joint_trajectory(self, rate: float, method: str = "homotopy", frame_id: str = ""):
+        """:meth:`sample` as a ``trajectory_msgs/JointTrajectory``
+        (:func:`pipeline.core.sampling.joint_trajectory`)."""
+        t, P = self._sampled(rate, method)
+        return joint_trajectory(t, P, self.names, units=self.units, frame_id=frame_id)
+
+    def _sampled(self, rate, method):
+        duration, f = self.reference(method)
+        return sampled(duration, rate, lambda t: f(t, order=3))
 
 
 def _design_one(problem, goals, search) -> Design:
@@ -326,7 +365,8 @@ def design_motion(waypoints, t_v: float, t_s: float, robot, *, continuity="C0", 
            if d.status != "optimal"] + ([torque] if torque else [])
     out = MotionDesign(t_v=Tv, t_s=T, joints=joints, slowest=slowest,
                        status="infeasible" if bad else "optimal", message="; ".join(bad),
-                       tau_max=tau_max, candidates=count, time_unit=u)
+                       tau_max=tau_max, candidates=count, time_unit=u, names=names,
+                       waypoints={"q0": q0, "via": via, "final": final}, units=robot.units)
     s, Q, dQ = joint_path([d.best for d in joints], Tv, T, time_unit=u)
     out.lower_bound = joint_lower_bound(s, Q, dQ, robot.v_max, robot.a_max)
     out.toppra = retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
@@ -444,6 +484,45 @@ def _joint_solutions(params, t_v, t_s: float, time_unit=None):
     """The model solved for every joint (dicts of :data:`INPUTS`) at the shared t_v, t_s
     (``t_v``: one time, or ``k`` for ``k`` via poses) and ``time_unit`` (None: 1)."""
     return solve_batch(joint_inputs(params, t_v, t_s, time_unit))
+
+
+def motion_reference(method: str, params, t_v, t_s: float, *, waypoints=None, time_unit=None,
+                     retimed=None, robot=None):
+    """``(duration, f(t, order))`` of one of a motion's trajectories (:data:`TRAJECTORIES`),
+    ``f`` its profiles (order + 1, dof, m): the homotopy of the joints' model inputs ``params``
+    (:func:`homotopy_reference`), Williams' polynomial through ``waypoints`` (``q0, via, final``)
+    at the same times, or a retiming ``retimed`` (toppra's, ruckig's result; computed here from
+    the ``robot`` when None, as :func:`design_motion` does).  UsageError for another method or
+    one without a trusted trajectory (its status)."""
+    if method == "homotopy":
+        return float(t_s), homotopy_reference(params, t_v, t_s, time_unit)
+    if method == "williams":
+        return float(t_s), williams_reference(waypoints, t_v, t_s)
+    if method not in TRAJECTORIES:
+        raise UsageError(f"method = {method!r}: one of {', '.join(TRAJECTORIES)}")
+    if retimed is None:
+        retimed = _retimed(method, params, t_v, t_s, waypoints, time_unit, robot)
+    if not retimed.ok:
+        raise UsageError(f"method = {method!r}: no trajectory (status {retimed.status})")
+    return float(getattr(retimed, "toppra_duration", retimed.duration)), retimed.evaluate
+
+
+def _retimed(method, params, t_v, t_s, waypoints, time_unit, robot):
+    """toppra's retiming of the motion's path (``toppra``: under |v|, |a|; ``toppra_torque``: and
+    the torque limits) or ruckig's motion through the via poses, as :func:`design_motion` and
+    :func:`motion_dynamics` compute them."""
+    if method == "ruckig":
+        q0, via, final = (np.asarray(waypoints[k], float) for k in ("q0", "via", "final"))
+        return ruckig_joints(q0, via, final, robot.v_max, robot.a_max, robot.j_max)
+    s, Q, dQ = joint_path(params, t_v, t_s, time_unit=time_unit)
+    if method == "toppra":
+        return retime_joint_path(s, Q, dQ, robot.v_max, robot.a_max)
+    from ..baselines.toppra_torque import retime_torque_path  # lazy: toppra imports matplotlib
+
+    if not robot.has_dynamics:
+        raise UsageError(f"method = {method!r}: the robot file {robot.name} has no dynamic model")
+    arm = arm_model(robot.urdf, robot.joint_names)
+    return retime_torque_path(s, Q, dQ, robot.v_max, robot.a_max, arm, robot.tau_max)
 
 
 def homotopy_reference(params, t_v, t_s: float, time_unit=None):
