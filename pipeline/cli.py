@@ -33,7 +33,13 @@ COMMAND_MODULES = {
     "run": ("pipeline.run.runner", "pipeline.study"),
     "report": ("pipeline.report",),
     "view": ("pipeline.recording", "pipeline.recording.read"),
+    "export": ("pipeline.run.export", "pipeline.run.export_files"),
 }
+
+#: The option that names the run directory in every command; outputs are ``--out``.
+RUN_DIR = "--data"
+#: Seconds the viewer's processes get to end after SIGTERM before SIGKILL.
+VIEWER_GRACE = 5.0
 
 
 def _paper(args) -> int:
@@ -60,9 +66,10 @@ def _run(args) -> int:
     except KeyboardInterrupt as err:  # while a large grid expands: nothing has been written yet
         print("interrupted before the run started: nothing was written", file=sys.stderr)
         return interrupts.exit_code(err)
+    run_dir = _run_dir(args)
     if args.force:
-        _remove_run(output_dir(study, args.out))
-    summary = run_study(study, args.out, workers=args.workers, backend=args.backend,
+        _remove_run(output_dir(study, run_dir))
+    summary = run_study(study, run_dir, workers=args.workers, backend=args.backend,
                         scheduler=args.scheduler, resume=args.resume,
                         recordings=not args.no_recordings)
     counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
@@ -90,15 +97,34 @@ def _checked_name(name: str) -> str:
     problem = name_problem(name)
     if problem:
         raise UsageError(f"NAME: {problem} (a study's name; give a run directory with "
-                         "--data or --out)")
+                         f"{RUN_DIR})")
     return name
+
+
+def _run_dir(args) -> str | None:
+    """The run directory the command was given (``--data``), or by its old spelling (``--out``
+    of ``run`` and ``view``: accepted for this release, with a one-line hint)."""
+    old = getattr(args, "old_out", None)
+    if old is None:
+        return args.data
+    if args.data is not None:
+        raise UsageError(f"--out {old}: the old spelling of {RUN_DIR}; give {RUN_DIR} alone")
+    print(f"hint: `{args.command} --out DIR` is now `{args.command} {RUN_DIR} DIR` (the run "
+          f"directory in every command); --out goes in the next release", file=sys.stderr)
+    return old
+
+
+def _run_path(args, name: str) -> Path:
+    """The run directory of ``report``, ``view``, ``export``: given, else data/<name>."""
+    given = _run_dir(args)
+    return Path(given) if given else Path("data") / name
 
 
 def _report(args) -> int:
     from .report import build_report
 
     name = _checked_name(args.name)
-    data = Path(args.data) if args.data else Path("data") / name
+    data = _run_path(args, name)
     out = Path(args.out) if args.out else Path("reports") / name
     paths = build_report(data, out)
     print(f"{paths['html']}\n{paths['markdown']}")
@@ -108,7 +134,7 @@ def _report(args) -> int:
 def _view(args) -> int:
     from . import recording
     from .recording.read import rrd_reader
-    from .rundir import RECORDINGS, SHARDS, VIEWS
+    from .rundir import RECORDINGS, VIEWS
 
     name = _checked_name(args.name)
     for flag, value in (("--web-port", args.web_port), ("--grpc-port", args.grpc_port)):
@@ -116,7 +142,7 @@ def _view(args) -> int:
             raise UsageError(f"{flag} {value}: only with --web (the web viewer's ports)")
     if args.web and args.web_port is not None and args.web_port == args.grpc_port:
         raise UsageError(f"--grpc-port {args.grpc_port}: must differ from --web-port")
-    out = Path(args.out) if args.out else Path("data") / name
+    out = _run_path(args, name)
     files = sorted((out / RECORDINGS).glob("chunk-*.rrd"))
     if not files:
         raise UsageError(f"{out / RECORDINGS}: no recordings (was the study run with "
@@ -126,38 +152,7 @@ def _view(args) -> int:
             rrd_reader(f)
         except RecordingError as err:
             raise UsageError(str(err)) from None
-    ids = list(args.case or [])
-    df = _results(out) if (ids or args.query or args.best) else None
-    unknown = [c for c in ids if c not in set(df["case_id"])] if ids else []
-    if unknown:
-        raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
-                         f"({len(df)} cases; list them with --query or read the table)")
-    n_skipped = 0
-    if df is not None and "status" in df:  # outside the domain ([grid] invalid): not recorded
-        skipped = df["status"].eq("invalid")
-        given = [c for c in ids if c in set(df.loc[skipped, "case_id"])]
-        if given:
-            raise UsageError(f"--case {given[0]}: status invalid (outside the domain, not solved "
-                             "and not recorded; its message says why)")
-        df, n_skipped = df[~skipped], int(skipped.sum())
-    if args.query or args.best:
-        if args.query:
-            df_all = df
-            try:
-                df = df.query(args.query)
-            except Exception as err:
-                raise UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
-            if df.empty:
-                left = (f", besides {n_skipped} invalid ones: outside the domain, not recorded"
-                        if n_skipped else "")
-                raise UsageError(f"--query {args.query!r}: no case matches ({len(df_all)} cases "
-                                 f"in {out / SHARDS}{left})")
-        if args.best:
-            col, _, direction = args.best.partition(":")
-            if col not in df.columns:
-                raise UsageError(f"--best {col!r}: no such column (see results.parquet)")
-            df = df.sort_values(col, ascending=direction != "max", na_position="last")
-        ids += df["case_id"].head(args.limit).tolist()
+    ids = _chosen(out, args) if (args.case or args.query or args.best) else []
     if ids:
         tag = hashlib.sha256("\n".join(ids).encode()).hexdigest()[:10]
         subset = out / VIEWS / f"subset-{tag}.rrd"
@@ -179,7 +174,132 @@ def _view(args) -> int:
         print(f"web viewer: {recording.web_viewer_url(**ports)}", file=sys.stderr)
     if args.print_only:
         return 0
-    return subprocess.call(cmd, env=_viewer_env())
+    return _run_viewer(cmd)
+
+
+def _run_viewer(cmd: list[str]) -> int:
+    """Run the viewer in a process group of its own and wait for it; whatever ends the wait (the
+    viewer's exit, Ctrl-C, SIGTERM) ends every process of that group too: the ``rerun``
+    wrapper's servers do not outlive this command."""
+    proc = subprocess.Popen(cmd, env=_viewer_env(), start_new_session=True)
+    print(f"viewer: pid {proc.pid} (its process group); this command: pid {os.getpid()} "
+          "(Ctrl-C or SIGTERM ends both)", file=sys.stderr, flush=True)
+    try:
+        return proc.wait()
+    finally:
+        with interrupts.deferred():  # a second signal waits until the group is gone
+            _end_group(proc)
+
+
+def _end_group(proc: subprocess.Popen) -> None:
+    """SIGTERM to the viewer's process group, SIGKILL to what is left after
+    :data:`VIEWER_GRACE` seconds; returns once no process of the group is left."""
+    import time  # only when a viewer ran: `--help` stays fast
+
+    pgid = proc.pid  # start_new_session: the group's id is the leader's pid
+    for sig, grace in ((signal.SIGTERM, VIEWER_GRACE), (signal.SIGKILL, VIEWER_GRACE)):
+        try:
+            os.killpg(pgid, sig)
+        except ProcessLookupError:
+            return
+        deadline = time.monotonic() + grace
+        while time.monotonic() < deadline:
+            proc.poll()  # reap the leader: a zombie still counts as a member
+            try:
+                os.killpg(pgid, 0)
+            except ProcessLookupError:
+                return
+            time.sleep(0.05)
+
+
+def _chosen(out: Path, args, solved=None, limit=None) -> list[str]:
+    """The case ids ``--case``, ``--query`` and ``--best`` choose from the run's results, in
+    order: the given ids (each must exist and have been solved), then the query's matches
+    sorted by ``--best`` (``limit`` of them; rows whose status is not in ``solved`` are not
+    candidates, when given).  One line for an unknown id, a bad query or an empty choice."""
+    from .rundir import SHARDS
+
+    df = _results(out)
+    ids = list(args.case or [])
+    unknown = [c for c in ids if c not in set(df["case_id"])]
+    if unknown:
+        raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
+                         f"({len(df)} cases; list them with --query or read the table)")
+    n_skipped = 0
+    if "status" in df:  # outside the domain ([grid] invalid): not solved, not recorded
+        skipped = df["status"].eq("invalid")
+        given = [c for c in ids if c in set(df.loc[skipped, "case_id"])]
+        if given:
+            raise UsageError(f"--case {given[0]}: status invalid (outside the domain, not solved "
+                             "and not recorded; its message says why)")
+        df, n_skipped = df[~skipped], int(skipped.sum())
+    if not (args.query or args.best):
+        return ids
+    if args.query:
+        df_all = df
+        try:
+            df = df.query(args.query)
+        except Exception as err:
+            raise UsageError(f"--query {args.query!r}: {err}".splitlines()[0]) from None
+        if df.empty:
+            left = (f", besides {n_skipped} invalid ones: outside the domain, not recorded"
+                    if n_skipped else "")
+            raise UsageError(f"--query {args.query!r}: no case matches ({len(df_all)} cases "
+                             f"in {out / SHARDS}{left})")
+    if solved is not None and "status" in df:
+        matched = len(df)
+        df = df[df["status"].isin(solved)]
+        if df.empty:
+            raise UsageError(f"{_what(args)}: none of the {matched} cases chosen was solved "
+                             f"(status {' or '.join(solved)})")
+    if args.best:
+        col, _, direction = args.best.partition(":")
+        if col not in df.columns:
+            raise UsageError(f"--best {col!r}: no such column (see results.parquet)")
+        df = df.sort_values(col, ascending=direction != "max", na_position="last")
+    return ids + df["case_id"].head(limit or args.limit).tolist()
+
+
+def _what(args) -> str:
+    return " ".join(f"{flag} {value!r}" for flag, value in (("--query", args.query),
+                                                            ("--best", args.best)) if value)
+
+
+def _export(args) -> int:
+    from .core.sampling import check_rate
+    from .errors import RunError
+    from .run.export import OK_STATUS, export_motions, motion_ids
+    from .run.export_files import EXTENSIONS, write_export
+    from .rundir import MANIFEST, read_manifest
+
+    name = _checked_name(args.name)
+    rate = check_rate(args.rate, "--rate")
+    if args.query is not None and not args.query.strip():
+        raise UsageError("--query '': an empty query (a pandas query on the results, e.g. "
+                         "'status == \"exact\"')")
+    if not (args.case or args.query or args.best):
+        raise UsageError("export: choose the cases with --case ID, --query Q or --best COLUMN")
+    run_dir = _run_path(args, name)
+    if not (run_dir / MANIFEST).is_file():
+        raise UsageError(f"{run_dir}: no run here (no {MANIFEST}; run the study first, or give "
+                         f"its run directory with {RUN_DIR})")
+    ids = _chosen(run_dir, args, solved=OK_STATUS, limit=args.limit or (1 if args.best else None))
+    df = _results(run_dir)
+    motions = export_motions(df, ids, args.method, rate)
+    try:
+        study = str((read_manifest(run_dir) or {}).get("study") or name)
+    except (OSError, ValueError) as err:
+        raise RunError(f"{run_dir / MANIFEST}: unreadable: {one_line(err)}") from None
+    cases = motion_ids(df, ids)
+    tag = (cases[0] if len(cases) == 1 else
+           f"{len(cases)}-cases-{hashlib.sha256(chr(10).join(cases).encode()).hexdigest()[:10]}")
+    out = Path(args.out) if args.out else (
+        Path("exports") / name / f"{tag}-{args.method}-{rate:g}hz{EXTENSIONS[args.format]}")
+    write_export(out, motions, args.format, study, rate)
+    samples = sum(m.t.size for m in motions)
+    print(f"{len(motions)} case{'s' * (len(motions) != 1)} ({args.method}, {rate:g} Hz, "
+          f"{samples} samples) -> {out}")
+    return 0
 
 
 def _viewer_env() -> dict:
@@ -245,7 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Solve every case of a study file in parallel; writes "
                        "data/<name>/results.parquet (shards), recordings/ and manifest.json.")
     p.add_argument("study", help="the study file (TOML), e.g. studies/paper.toml")
-    p.add_argument("--out", help="output directory (default: data/<name>)")
+    p.add_argument(RUN_DIR, dest="data", metavar="DIR",
+                   help="the run directory it writes (default: data/<name>)")
+    p.add_argument("--out", dest="old_out", help=argparse.SUPPRESS)  # the old --data
     p.add_argument("--workers", type=_positive, help="worker processes (default: all cores)")
     p.add_argument("--backend", choices=["process", "dask"], default="process",
                    help="process pool (default) or dask.distributed")
@@ -266,7 +388,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Turn data/<name>/ (results, manifest) into a self-contained "
                        "HTML report and a Markdown report under reports/<name>/.")
     p.add_argument("name", help="study name (data/<name>)")
-    p.add_argument("--data", help="run directory (default: data/<name>)")
+    p.add_argument(RUN_DIR, dest="data", metavar="DIR", help="run directory (default: data/<name>)")
     p.add_argument("--out", help="report directory (default: reports/<name>)")
     p.set_defaults(func=_report)
 
@@ -274,7 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Open data/<name>/recordings in the Rerun viewer; with --case, "
                        "--query or --best, only the chosen cases (written to a small file).")
     p.add_argument("name", help="study name (data/<name>)")
-    p.add_argument("--out", help="run directory (default: data/<name>)")
+    p.add_argument(RUN_DIR, dest="data", metavar="DIR", help="run directory (default: data/<name>)")
+    p.add_argument("--out", dest="old_out", help=argparse.SUPPRESS)  # the old --data
     p.add_argument("--case", action="append", help="a case id (repeatable)")
     p.add_argument("--query", help="pandas query on results.parquet, e.g. 'status == \"exact\"'")
     p.add_argument("--best", metavar="COLUMN[:max]",
@@ -289,6 +412,35 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--print", dest="print_only", action="store_true",
                    help="only write the subset and print the viewer command")
     p.set_defaults(func=_view)
+
+    p = sub.add_parser("export", help="write chosen cases sampled at a control rate (CSV, NPZ, "
+                       "JSON, ROS JointTrajectory)",
+                       description="Solve the chosen cases of data/<name> again (exactly, from "
+                       "their rows) and write them sampled at --rate: positions, velocities, "
+                       "accelerations and jerks of every joint, with units, joint names, the "
+                       "study, the case ids and the package version.  A robot study's case is "
+                       "the whole motion (radians); a 1-DOF study's is in degrees.")
+    p.add_argument("name", help="study name (data/<name>)")
+    p.add_argument(RUN_DIR, dest="data", metavar="DIR", help="run directory (default: data/<name>)")
+    p.add_argument("--case", action="append", help="a case id (repeatable; a robot study's "
+                   "motion id or one of its joint rows)")
+    p.add_argument("--query", help="pandas query on results.parquet (solved cases only)")
+    p.add_argument("--best", metavar="COLUMN[:max]",
+                   help="sort by a column (ascending; ':max' for descending) and take the first")
+    p.add_argument("--limit", type=_positive,
+                   help="cases taken by --query/--best (default: every match of --query, 1 for "
+                   "--best)")
+    p.add_argument("--rate", required=True, metavar="HZ",
+                   help="samples a second, e.g. 1000 (times k / rate and the end)")
+    p.add_argument("--format", required=True, choices=["csv", "npz", "json", "joint_trajectory"],
+                   help="csv (a commented header), npz, json, or joint_trajectory (JSON of ROS "
+                   "trajectory_msgs/JointTrajectory messages, radians)")
+    p.add_argument("--method", default="homotopy",
+                   help="homotopy (default) or a baseline the study ran: williams, toppra_path, "
+                   "ruckig, ... (robot studies: williams, toppra, toppra_torque, ruckig)")
+    p.add_argument("--out", metavar="FILE",
+                   help="the file (default: exports/<name>/<case>-<method>-<rate>hz.<ext>)")
+    p.set_defaults(func=_export)
     return parser
 
 

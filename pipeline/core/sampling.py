@@ -32,13 +32,15 @@ _TO_SI = {"deg": math.pi / 180.0, "rad": 1.0, "m": 1.0}
 
 
 def check_rate(rate, name: str = "rate") -> float:
-    """``rate`` as a float; UsageError unless a finite number in (0, :data:`MAX_RATE`] Hz."""
+    """``rate`` as a float; UsageError unless a finite number in (0, :data:`MAX_RATE`] Hz
+    (``name``: the argument's, ``--rate`` for the command's option)."""
     try:
         value = float(rate)
     except (TypeError, ValueError):
         value = math.nan
     if isinstance(rate, bool) or not (0.0 < value <= MAX_RATE):  # NaN fails the comparison
-        raise UsageError(f"{name} = {rate!r}: samples a second, a finite number > 0 and at most "
+        given = f"{name} {rate}" if name.startswith("--") else f"{name} = {rate!r}"  # an option
+        raise UsageError(f"{given}: samples a second, a finite number > 0 and at most "
                          f"{MAX_RATE:.0e} Hz")
     return value
 

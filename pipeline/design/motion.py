@@ -83,7 +83,8 @@ from .space import check_unit
 
 __all__ = ["MotionDesign", "design_motion", "motion_dynamics", "motion_tracking",
            "homotopy_profiles", "homotopy_reference", "williams_profiles", "williams_reference",
-           "retimed_profiles", "choose_dynamic", "motion_reference", "TRAJECTORIES", "STRETCH", "STRETCH_TORQUE", "RETRIES", "DYNAMICS_SAMPLES",
+           "retimed_profiles", "choose_dynamic", "motion_reference", "TRAJECTORIES",
+           "STRETCH", "STRETCH_TORQUE", "RETRIES", "DYNAMICS_SAMPLES",
            "DYNAMICS_METHODS", "CANDIDATE_OBJECTIVES", "SWEEPS"]
 
 #: With minimize = "t_s": when a joint cannot be designed at the slowest joint's t_s, every

@@ -33,8 +33,8 @@ from ..study import KINDS
 from ..study.schema import INVALID
 from ..study.vias import via_arrays, via_count
 
-__all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "conform", "result_columns",
-           "shard_columns",
+__all__ = ["BASELINES", "INPUTS", "solve_chunk", "case_profiles", "solve_homotopy", "conform",
+           "result_columns", "shard_columns",
            "FAULT_ENV"]
 
 #: Fault injection for the runner's tests: a worker solving this case id kills itself (SIGKILL).
@@ -134,8 +134,9 @@ def _is_str(v: pd.Series) -> bool:
     return pd.api.types.is_string_dtype(v.dtype) and v.dtype != object and not v.isna().any()
 
 
-def _homotopy(group: pd.DataFrame):
-    """Solve one group of cases with equal solver options; returns (BatchSolution, seconds)."""
+def solve_homotopy(group: pd.DataFrame):
+    """Solve one group of cases with equal solver options (rows of a study's cases or of a
+    results table); returns (BatchSolution, seconds)."""
     first = group.iloc[0]
     inputs = {k: group[k].to_numpy(float) for k in INPUTS}
     unit = group["time_unit"].to_numpy(float) if "time_unit" in group else None
@@ -273,7 +274,7 @@ def _solve(cases, baselines, kind, record):
 def _solve_group(group: pd.DataFrame, baselines: dict, limits: bool, record: bool):
     N = len(group)
     try:
-        b, seconds = _homotopy(group)
+        b, seconds = solve_homotopy(group)
     except Exception as err:
         if N == 1:
             return _error_rows(group, one_line(err)), []
