@@ -212,16 +212,18 @@ def _end_group(proc: subprocess.Popen) -> None:
             time.sleep(0.05)
 
 
-def _chosen(out: Path, args, solved=None, limit=None) -> list[str]:
+def _chosen(out: Path, args, solved=None, limit=None, motions=False) -> list[str]:
     """The case ids ``--case``, ``--query`` and ``--best`` choose from the run's results, in
     order: the given ids (each must exist and have been solved), then the query's matches
     sorted by ``--best`` (``limit`` of them; rows whose status is not in ``solved`` are not
-    candidates, when given).  One line for an unknown id, a bad query or an empty choice."""
+    candidates, when given; ``motions``: a robot study's motion ids, ``problem_id``, count as
+    ids).  One line for an unknown id, a bad query or an empty choice."""
     from .rundir import SHARDS
 
     df = _results(out)
     ids = list(args.case or [])
-    unknown = [c for c in ids if c not in set(df["case_id"])]
+    known = set(df["case_id"]) | (set(df["problem_id"]) if motions and "problem_id" in df else set())
+    unknown = [c for c in ids if c not in known]
     if unknown:
         raise UsageError(f"--case {unknown[0]}: no such case in {out / SHARDS} "
                          f"({len(df)} cases; list them with --query or read the table)")
@@ -283,7 +285,8 @@ def _export(args) -> int:
     if not (run_dir / MANIFEST).is_file():
         raise UsageError(f"{run_dir}: no run here (no {MANIFEST}; run the study first, or give "
                          f"its run directory with {RUN_DIR})")
-    ids = _chosen(run_dir, args, solved=OK_STATUS, limit=args.limit or (1 if args.best else None))
+    ids = _chosen(run_dir, args, solved=OK_STATUS, limit=args.limit or (1 if args.best else None),
+                  motions=True)
     df = _results(run_dir)
     motions = export_motions(df, ids, args.method, rate)
     try:

@@ -124,6 +124,12 @@ class RecordingError(PipelineError, RuntimeError):
     exit_code = 1
 
 
+class ExportError(PipelineError, RuntimeError):
+    """An export file that could not be written (one line: the file and the reason)."""
+
+    exit_code = 1
+
+
 class ReportError(PipelineError, ValueError):
     """A run directory that cannot be reported on (one line: the path and what is missing)."""
 

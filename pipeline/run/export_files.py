@@ -28,7 +28,7 @@ import pandas as pd
 
 from .. import __version__
 from ..core.sampling import ORDERS, joint_trajectory, sample_frame
-from ..errors import RunError
+from ..errors import ExportError
 from ..rundir import atomic_write
 from .export import Motion
 
@@ -95,8 +95,8 @@ _WRITERS = {"csv": _csv, "npz": _npz, "json": _json, "joint_trajectory": _joint_
 
 
 def write_export(path, motions: list[Motion], fmt: str, study: str, rate: float) -> Path:
-    """Write ``motions`` to ``path`` in ``fmt`` (:data:`FORMATS`), atomically; RunError (one
-    line, the file and the reason) when it cannot be written."""
+    """Write ``motions`` to ``path`` in ``fmt`` (:data:`FORMATS`), atomically; ExportError (one
+    line, the file and the reason; exit code 1) when it cannot be written."""
     data = _WRITERS[fmt](motions, metadata(motions, study, rate, fmt))
     path = Path(path)
     try:
@@ -104,5 +104,5 @@ def write_export(path, motions: list[Motion], fmt: str, study: str, rate: float)
         return atomic_write(path, data)
     except OSError as err:  # atomic_write names the file; a directory that cannot be made not
         why = err.strerror or str(err)
-        raise RunError(why if why.startswith("cannot write") else f"cannot write {path}: {why}"
+        raise ExportError(why if why.startswith("cannot write") else f"cannot write {path}: {why}"
                        ) from None
