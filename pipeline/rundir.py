@@ -168,7 +168,7 @@ class RunLock:
             owner = _owner(fd)
             os.close(fd)
             raise RunError(f"{self.out} is in use by another run (pid {owner}): wait for it to "
-                           "end, or use --out for another directory") from None
+                           "end, or use --data for another directory") from None
         pid = f"{os.getpid()}\n".encode()
         os.pwrite(fd, pid, 0)  # the new pid over the old one, then the rest cut: never empty
         os.ftruncate(fd, len(pid))

@@ -194,14 +194,14 @@ def _history(out: Path, study, identity: str, resume: bool, started: str) -> dic
         old = read_manifest(out)
     except (OSError, ValueError) as err:
         if not resume:
-            raise RunError(f"{out} already holds a run: use --resume to continue it, or --out "
+            raise RunError(f"{out} already holds a run: use --resume to continue it, or --data "
                            "for a new directory (or delete it)") from None
         raise RunError(f"--resume: {out}/manifest.json is unreadable ({one_line(err)}): cannot "
                        "tell which study it holds; delete the directory to start again") from None
     if old is None and not has_shards:
         return {"started": started}
     if not resume:
-        raise RunError(f"{out} already holds a run: use --resume to continue it, or --out "
+        raise RunError(f"{out} already holds a run: use --resume to continue it, or --data "
                        "for a new directory (or delete it)")
     if not isinstance(old, dict) or not old.get("study"):
         raise RunError(f"--resume: {out} has no readable manifest.json: cannot tell which study "
@@ -233,9 +233,9 @@ def run_study(study, out=None, *, workers: int | None = None, backend: str = "pr
     try:
         lock.acquire()
     except FileNotFoundError as err:
-        raise RunError(f"--out {out}: cannot create the directory ({one_line(err)})") from None
+        raise RunError(f"--data {out}: cannot create the directory ({one_line(err)})") from None
     except OSError as err:
-        raise RunError(f"--out {out}: not a writable directory ({one_line(err)})") from None
+        raise RunError(f"--data {out}: not a writable directory ({one_line(err)})") from None
     try:
         with _sigterm_interrupts():
             return _run(study, out, workers, backend, scheduler, resume, recordings,

@@ -214,7 +214,7 @@ def test_a_study_runs_the_three_variants(tmp_path):
     study.write_text('name = "ruckig"\n[inputs]\nq0 = 30.0\nvia = 180.0\nfinal = 120.0\nt_v = 1.5\n'
                      't_s = 3.0\nn = 81.7467\na = 2.4\nn_v = 1.91\na_v = 0.8734\n'
                      '[baselines]\nruckig = true\nruckig_velocity = true\nruckig_stop = true\n')
-    r = run_cli("run", study, "--out", tmp_path / "run", "--no-recordings", "--workers", 1)
+    r = run_cli("run", study, "--data", tmp_path / "run", "--no-recordings", "--workers", 1)
     assert r.returncode == 0, r.stderr
     row = read_results(tmp_path / "run").iloc[0]
     d = {k: row[f"{k}_duration"] for k in ("ruckig", "ruckig_velocity", "ruckig_stop")}

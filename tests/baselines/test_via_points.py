@@ -252,7 +252,7 @@ K = 3
 
 @pytest.mark.slow
 def test_the_shipped_multi_via_study_runs_every_baseline_through_the_3_via_points(tmp_path):
-    run = run_cli("run", STUDY, "--out", tmp_path / "run", "--workers", "1")
+    run = run_cli("run", STUDY, "--data", tmp_path / "run", "--workers", "1")
     assert run.returncode == 0, run.stderr
     rows = pd.read_parquet(tmp_path / "run" / "results.parquet")
     names = ("williams", "toppra_path", "toppra_waypoints", "optimal_path", "ruckig")

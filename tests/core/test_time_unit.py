@@ -408,7 +408,7 @@ def test_a_study_with_a_time_unit_axis_runs_end_to_end_in_seconds(tmp_path):
     study = tmp_path / "time-unit.toml"
     study.write_text(STUDY)
     out = tmp_path / "data" / "time-unit"
-    run = run_cli("run", str(study), "--out", str(out), "--workers", "1")
+    run = run_cli("run", str(study), "--data", str(out), "--workers", "1")
     assert run.returncode == 0, run.stderr
     rows = pd.read_parquet(out / "results.parquet")
     assert (rows["status"] == "exact").all() and rows["time_unit"].tolist() == [1.0, 0.5, 0.1]
@@ -454,7 +454,7 @@ def test_the_paper_study_with_a_time_unit_of_one_writes_the_same_results(tmp_pat
                                                                 "[inputs]\nt_s = 3.0\ntime_unit = 1.0\n"))):
         study = tmp_path / f"{name}.toml"
         study.write_text(body)
-        run = run_cli("run", str(study), "--out", str(tmp_path / name), "--no-recordings")
+        run = run_cli("run", str(study), "--data", str(tmp_path / name), "--no-recordings")
         assert run.returncode == 0, run.stderr
         rows = pd.read_parquet(tmp_path / name / "results.parquet")
         frames.append(rows.drop(columns=[c for c in rows if c in TIMED]))

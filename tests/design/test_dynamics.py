@@ -150,7 +150,7 @@ def test_a_dynamic_objective_outside_a_robot_study_is_one_line(tmp_path):
 @pytest.mark.slow
 def test_a_study_minimizing_energy_runs_through_the_cli(tmp_path):
     (tmp_path / "energy.toml").write_text(robot_study("panda", "energy"))
-    r = run_cli("run", tmp_path / "energy.toml", "--out", tmp_path / "run", "--no-recordings")
+    r = run_cli("run", tmp_path / "energy.toml", "--data", tmp_path / "run", "--no-recordings")
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp_path / "run" / "results.parquet")
     assert len(df) == 7 and df["design_objective"].eq("energy").all()
@@ -167,7 +167,7 @@ def test_tau_max_is_a_study_axis_that_keeps_a_weak_robot_within_its_torques(tmp_
     text = robot_study(str(tmp_path / "weak0.45.toml"), "t_s").replace(
         'minimize = "t_s"', 'minimize = "t_s"\ntau_max = ["none", "robot"]')
     (tmp_path / "tau.toml").write_text(text)
-    r = run_cli("run", tmp_path / "tau.toml", "--out", tmp_path / "run", "--no-recordings")
+    r = run_cli("run", tmp_path / "tau.toml", "--data", tmp_path / "run", "--no-recordings")
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp_path / "run" / "results.parquet")
     assert sorted(df["design_tau_max"].unique()) == ["none", "robot"]

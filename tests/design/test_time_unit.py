@@ -231,7 +231,7 @@ v_max = 1e-300
 generations = {QUICK["generations"]}
 population = {QUICK["population"]}
 """)
-    r = run_cli("run", path, "--out", tmp_path / "run", "--no-recordings", "--workers", "1")
+    r = run_cli("run", path, "--data", tmp_path / "run", "--no-recordings", "--workers", "1")
     assert r.returncode == 0, r.stderr
     row = pd.read_parquet(tmp_path / "run" / "results.parquet").iloc[0]
     assert (row["status"], row["design_status"]) == ("exact", "infeasible"), row["message"]
@@ -330,7 +330,7 @@ def test_limits_first_studies_still_refuse_a_time_unit(tmp_path):
 @pytest.mark.slow
 @needs_design_key
 def test_the_panda_short_study_gives_a_c1_motion_shorter_than_2_s(tmp_path):
-    r = run_cli("run", ROOT / "studies" / "panda-short.toml", "--out", tmp_path / "run")
+    r = run_cli("run", ROOT / "studies" / "panda-short.toml", "--data", tmp_path / "run")
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp_path / "run" / "results.parquet")
     assert len(df) == PANDA.dof and df["status"].eq("exact").all()

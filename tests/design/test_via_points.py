@@ -291,7 +291,7 @@ generations = 8
 @pytest.mark.slow
 def test_a_design_study_through_three_via_points_meets_its_goals_at_every_t_i(tmp_path):
     (tmp_path / "s.toml").write_text(STUDY)
-    out = run_cli("run", tmp_path / "s.toml", "--out", tmp_path / "d", "--no-recordings")
+    out = run_cli("run", tmp_path / "s.toml", "--data", tmp_path / "d", "--no-recordings")
     assert out.returncode == 0, out.stderr
     rows = pd.read_parquet(tmp_path / "d" / "results.parquet")
     assert set(rows["role"]) == {"reference", "design"} and (rows["status"] == "exact").all()
@@ -319,7 +319,7 @@ def test_a_robot_study_through_two_via_poses_passes_every_joint_s_via_angles(tmp
         "t_v = [1.2, 2.4]", "[joints]", *(f"{k} = {json.dumps(v)}" for k, v in PANDA.items()),
         "[design]", 'continuity = "C1"', 'rest = "v"', "population = 6", "generations = 8"])
     (tmp_path / "p.toml").write_text(text + "\n")
-    out = run_cli("run", tmp_path / "p.toml", "--out", tmp_path / "d", "--no-recordings")
+    out = run_cli("run", tmp_path / "p.toml", "--data", tmp_path / "d", "--no-recordings")
     assert out.returncode == 0, out.stderr
     rows = pd.read_parquet(tmp_path / "d" / "results.parquet").sort_values("joint")
     assert len(rows) == 7 and (rows["status"] == "exact").all()

@@ -24,7 +24,7 @@ def small_run(tmp_path_factory):
     study = d / "small.toml"
     study.write_text(fig8_map("small", 2, 2))
     out = d / "run"
-    r = run_cli("run", study, "--out", out, "--workers", "1", env={"CI": "1"})
+    r = run_cli("run", study, "--data", out, "--workers", "1", env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     return out
 
@@ -44,7 +44,7 @@ def test_view_web_on_a_busy_given_port_is_one_line_before_anything_starts(small_
         s.listen()
         port = s.getsockname()[1]
         for flag in ("--web-port", "--grpc-port"):
-            r = run_cli("view", "small", "--out", small_run, "--web", "--print", flag, port)
+            r = run_cli("view", "small", "--data", small_run, "--web", "--print", flag, port)
             assert _one_line(r) == (f"error: {flag} {port}: the port is in use on 127.0.0.1 "
                                     f"(another viewer?): give another one, or omit {flag} for a "
                                     "free one")
@@ -52,13 +52,13 @@ def test_view_web_on_a_busy_given_port_is_one_line_before_anything_starts(small_
 
 
 def test_view_of_an_unknown_case_id_is_one_line(small_run):
-    line = _one_line(run_cli("view", "small", "--out", small_run, "--case", "0123456789abcdef",
+    line = _one_line(run_cli("view", "small", "--data", small_run, "--case", "0123456789abcdef",
                              "--print"))
     assert line.startswith("error: --case 0123456789abcdef: no such case")
 
 
 def test_view_of_a_bad_query_is_one_line(small_run):
-    line = _one_line(run_cli("view", "small", "--out", small_run, "--query", "no_such == 1",
+    line = _one_line(run_cli("view", "small", "--data", small_run, "--query", "no_such == 1",
                              "--print"))
     assert "--query" in line
 
@@ -122,7 +122,7 @@ def _one_case(name="one", extra=""):
 def test_integers_beyond_their_bound_are_one_line(tmp_path, extra, expected):
     study = _study(tmp_path, _one_case(extra=extra))
     out = tmp_path / "out"
-    line = _one_line(run_cli("run", study, "--out", out, "--no-recordings"))
+    line = _one_line(run_cli("run", study, "--data", out, "--no-recordings"))
     assert line.startswith(expected), line
     assert not out.exists()
 
@@ -131,7 +131,7 @@ def test_integers_beyond_their_bound_are_one_line(tmp_path, extra, expected):
 def test_samples_beyond_their_bound_are_one_line(tmp_path, samples):
     study = _study(tmp_path, _one_case().replace("samples = 51", f"samples = {samples}"))
     out = tmp_path / "out"
-    line = _one_line(run_cli("run", study, "--out", out, "--no-recordings"))
+    line = _one_line(run_cli("run", study, "--data", out, "--no-recordings"))
     assert line == f"s.toml: sampling.samples: must be at most 100_000 (got {samples:_})"
     assert not out.exists()
 
@@ -152,7 +152,7 @@ def test_a_long_study_name_is_one_line_and_writes_nothing(tmp_path):
 
 def test_via_none_with_via_inputs_is_one_line(tmp_path):
     text = _one_case().replace("via = 180.0", 'via = "none"')
-    line = _one_line(run_cli("run", _study(tmp_path, text), "--out", tmp_path / "out"))
+    line = _one_line(run_cli("run", _study(tmp_path, text), "--data", tmp_path / "out"))
     assert line == ('s.toml: inputs.via: via = "none" (point to point) but t_v, n_v, a_v are '
                     "given: remove them, or give a via point")
     assert not (tmp_path / "out").exists()
@@ -169,7 +169,7 @@ def _damaged(run: Path, tmp_path: Path, pattern: str) -> Path:
 @pytest.mark.parametrize("select", [[], ["--query", "status == 'exact'"], ["--best", "overshoot"]])
 def test_view_of_a_truncated_recording_is_one_line(small_run, tmp_path, select):
     run = _damaged(small_run, tmp_path, "recordings/chunk-*.rrd")
-    line = _one_line(run_cli("view", "small", "--out", run, *select, "--print"))
+    line = _one_line(run_cli("view", "small", "--data", run, *select, "--print"))
     assert line.startswith("error: cannot read recording ") and "chunk-00000.rrd" in line
     assert not (run / "views").exists()
 
@@ -178,14 +178,14 @@ def test_view_of_a_truncated_recording_is_one_line(small_run, tmp_path, select):
                                     ["--case", "0123456789abcdef"]])
 def test_view_of_a_truncated_shard_is_one_line(small_run, tmp_path, select):
     run = _damaged(small_run, tmp_path, "results.parquet/chunk-*.parquet")
-    line = _one_line(run_cli("view", "small", "--out", run, *select, "--print"))
+    line = _one_line(run_cli("view", "small", "--data", run, *select, "--print"))
     assert line.startswith(f"error: {run / 'results.parquet'}: unreadable: "), line
     assert not (run / "views").exists()
 
 
 def test_view_of_a_query_matching_nothing_is_one_line(small_run):
     before = sorted(small_run.rglob("*"))
-    line = _one_line(run_cli("view", "small", "--out", small_run, "--query", "status == 'nope'",
+    line = _one_line(run_cli("view", "small", "--data", small_run, "--query", "status == 'nope'",
                              "--print"))
     assert line == (f"error: --query \"status == 'nope'\": no case matches (4 cases in "
                     f"{small_run / 'results.parquet'})")
@@ -211,7 +211,7 @@ def _rss_kb(pid: int) -> int:
 def test_ctrl_c_while_a_large_grid_expands_is_one_line(tmp_path):
     study = _study(tmp_path, BIG.format(name="big", num_v=1000))  # 10^7 cases: ~20 s to expand
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--data",
                              str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     deadline = time.monotonic() + 120
@@ -282,7 +282,7 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     site.py, the interpreter's own behaviour is all there is)."""
     study = tmp_path / "small.toml"
     study.write_text(fig8_map("small", 2, 2))
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--data",
                              str(tmp_path / "out"), "--workers", "1"], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**__import__("os").environ, "CI": "1"})
@@ -321,16 +321,16 @@ def test_view_web_takes_free_ports_or_the_given_ones_and_prints_the_url(small_ru
     are the first one's), shown in the command and the URL; given ports are used as given."""
     import re
 
-    r = run_cli("view", "small", "--out", small_run, "--web", "--print")
+    r = run_cli("view", "small", "--data", small_run, "--web", "--print")
     assert r.returncode == 0, r.stderr
     web, grpc = map(int, re.search(r"--web-viewer-port (\d+) --port (\d+)", r.stdout).groups())
     assert web != grpc and f"127.0.0.1:{web}/?url=" in r.stderr and f"%3A{grpc}%2F" in r.stderr
-    r = run_cli("view", "small", "--out", small_run, "--web", "--print", "--web-port", "9191",
+    r = run_cli("view", "small", "--data", small_run, "--web", "--print", "--web-port", "9191",
                 "--grpc-port", "9292")
     assert r.returncode == 0 and "--web-viewer-port 9191 --port 9292" in r.stdout, r.stderr
     assert "--web-port 9191: only with --web" in _one_line(
-        run_cli("view", "small", "--out", small_run, "--print", "--web-port", "9191"))
-    assert "must differ" in _one_line(run_cli("view", "small", "--out", small_run, "--web",
+        run_cli("view", "small", "--data", small_run, "--print", "--web-port", "9191"))
+    assert "must differ" in _one_line(run_cli("view", "small", "--data", small_run, "--web",
                                               "--print", "--web-port", "9191", "--grpc-port", "9191"))
 
 
@@ -351,7 +351,7 @@ def test_a_study_file_that_is_not_a_small_text_file_is_one_line(tmp_path, make):
         path, expected = tmp_path / "bin.toml", "bin.toml: file: not UTF-8 text (byte 8)"
         path.write_bytes(b'name = "\xff"\n')
     try:
-        line = _one_line(run_cli("run", path, "--out", tmp_path / "out", timeout=60))
+        line = _one_line(run_cli("run", path, "--data", tmp_path / "out", timeout=60))
     finally:
         if make == "fifo":
             writer.kill()

@@ -127,7 +127,7 @@ def test_a_robot_study_runs_from_the_installed_wheel(wheel, tmp_path):
     study = tmp_path / "wheel-panda.toml"
     study.write_text(STUDY)
     out = tmp_path / "out"
-    _run([python, "-m", "pipeline", "run", str(study), "--out", str(out), "--no-recordings",
+    _run([python, "-m", "pipeline", "run", str(study), "--data", str(out), "--no-recordings",
           "--workers", "1"], cwd=tmp_path)
     rows = pd.read_parquet(out / "results.parquet")
     panda = load_robot("panda")

@@ -167,7 +167,7 @@ def _ratio(row: pd.Series, baseline: str) -> str:
 @pytest.mark.slow
 def test_the_readme_table_of_the_paper_study_is_a_real_run_of_studies_paper_toml(tmp_path):
     out = tmp_path / "paper"
-    r = runs.run_cli("run", ROOT / "studies" / "paper.toml", "--out", out, "--no-recordings",
+    r = runs.run_cli("run", ROOT / "studies" / "paper.toml", "--data", out, "--no-recordings",
                      timeout=900)
     assert r.returncode == 0, r.stderr
     results = pd.read_parquet(out / "results.parquet")

@@ -62,7 +62,7 @@ def test_a_joint_is_named_by_its_joint_unless_its_motion_has_a_series_of_its_own
 def panda_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("robot-rec")
     (tmp / "dyn-panda.toml").write_text(STUDY)
-    r = run_cli("run", tmp / "dyn-panda.toml", "--out", tmp / "run")
+    r = run_cli("run", tmp / "dyn-panda.toml", "--data", tmp / "run")
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp / "run" / "results.parquet")
     files = sorted((tmp / "run" / "recordings").glob("*.rrd"))
@@ -138,7 +138,7 @@ def test_recorded_homotopy_torques_and_errors_are_pinocchios_within_float32(pand
 def test_a_robot_case_extracted_for_the_viewer_keeps_its_signals(panda_run):
     df = panda_run["df"]
     cid = str(df["case_id"].iloc[2])
-    r = run_cli("view", "dyn-panda", "--out", panda_run["run"], "--case", cid, "--print")
+    r = run_cli("view", "dyn-panda", "--data", panda_run["run"], "--case", cid, "--print")
     assert r.returncode == 0, r.stderr
     subset = sorted((panda_run["run"] / "views").glob("*.rrd"))
     assert len(subset) == 1

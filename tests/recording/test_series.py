@@ -32,7 +32,7 @@ def sweep(tmp_path_factory) -> Path:
     tmp = tmp_path_factory.mktemp("series")
     (tmp / "series-sweep.toml").write_text(fig8_map("series-sweep", N_CASES, 1, baselines=(),
                                                     samples=201))
-    r = run_cli("run", tmp / "series-sweep.toml", "--out", tmp / "run", "--workers", "2",
+    r = run_cli("run", tmp / "series-sweep.toml", "--data", tmp / "run", "--workers", "2",
                 env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     return tmp / "run"
@@ -132,7 +132,7 @@ def test_view_case_writes_a_subset_with_the_same_names(sweep):
     df = _results(sweep)
     ids = df["case_id"].iloc[[1, 4, 8]].tolist()  # two from the first chunk, one from the second
     args = [x for c in ids for x in ("--case", c)]
-    r = run_cli("view", "series-sweep", "--out", sweep, *args, "--print", env={"CI": "1"})
+    r = run_cli("view", "series-sweep", "--data", sweep, *args, "--print", env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     subset = Path(r.stdout.split()[-1])
     R.verify(subset)

@@ -69,7 +69,7 @@ samples = 101
 def run_and_report(tmp, name: str, text: str) -> dict:
     study = tmp / f"{name}.toml"
     study.write_text(text)
-    r = runs.run_cli("run", study, "--out", tmp / "run", "--workers", "2", "--no-recordings")
+    r = runs.run_cli("run", study, "--data", tmp / "run", "--workers", "2", "--no-recordings")
     assert r.returncode == 0, r.stderr
     r = runs.run_cli("report", name, "--data", tmp / "run", "--out", tmp / "report")
     assert r.returncode == 0, r.stderr
@@ -205,7 +205,7 @@ def test_a_sweep_is_plotted_against_its_axis_and_compared(sweep_run):
 def test_an_unknown_report_case_is_one_line_and_exit_2(tmp_path):
     study = tmp_path / "bad.toml"
     study.write_text(sweep_study("bad", ["n=3.172", "nonesuch"]))
-    r = runs.run_cli("run", study, "--out", tmp_path / "run", "--no-recordings")
+    r = runs.run_cli("run", study, "--data", tmp_path / "run", "--no-recordings")
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('bad.toml: report.cases[1]: "nonesuch" is not a '

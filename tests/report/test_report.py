@@ -29,7 +29,7 @@ def run_cli(*args, timeout=600):
 def paper_report(tmp_path_factory):
     """The paper study run through the CLI (with recordings), and its report."""
     tmp = tmp_path_factory.mktemp("paper")
-    run_cli("run", ROOT / "studies" / "paper.toml", "--out", tmp / "paper", "--workers", "2")
+    run_cli("run", ROOT / "studies" / "paper.toml", "--data", tmp / "paper", "--workers", "2")
     paths = build_report(tmp / "paper", tmp / "report")
     return tmp, paths
 
@@ -39,7 +39,7 @@ def sweep_report(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("sweep")
     study = tmp / "mini-sweep.toml"
     study.write_text(SWEEP)
-    run_cli("run", study, "--out", tmp / "mini-sweep", "--workers", "2", "--no-recordings")
+    run_cli("run", study, "--data", tmp / "mini-sweep", "--workers", "2", "--no-recordings")
     return tmp, build_report(tmp / "mini-sweep", tmp / "report")
 
 
@@ -196,7 +196,7 @@ def test_limits_first_report_compares_shortest_durations(tmp_path):
     study = tmp_path / "lim.toml"
     study.write_text(fig8_map("lim", 2, 1, baselines=("williams", "optimal_path"))
                      + "[limits]\nv_max = 200.0\na_max = 500.0\n")
-    run_cli("run", study, "--out", tmp_path / "lim", "--no-recordings")
+    run_cli("run", study, "--data", tmp_path / "lim", "--no-recordings")
     paths = build_report(tmp_path / "lim", tmp_path / "rep")
     md = paths["markdown"].read_text()
     assert "## Limits-first durations" in md
@@ -251,7 +251,7 @@ def design_report(tmp_path_factory):
     """A small design study through the CLI (recordings on), and its report."""
     tmp = tmp_path_factory.mktemp("design")
     (tmp / "mini-design.toml").write_text(DESIGN)
-    run_cli("run", tmp / "mini-design.toml", "--out", tmp / "run", "--workers", "2")
+    run_cli("run", tmp / "mini-design.toml", "--data", tmp / "run", "--workers", "2")
     return tmp, build_report(tmp / "run", tmp / "report")
 
 
@@ -316,7 +316,7 @@ def test_robot_report_lists_every_joint_against_its_limits(tmp_path):
     import pandas as pd
 
     (tmp_path / "mini-panda.toml").write_text(ROBOT)
-    run_cli("run", tmp_path / "mini-panda.toml", "--out", tmp_path / "run", "--no-recordings")
+    run_cli("run", tmp_path / "mini-panda.toml", "--data", tmp_path / "run", "--no-recordings")
     md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
     assert "Robot motions" in _headings(md, 2)
     assert any(name.startswith("figures/motion-") for name in _md_images(md))

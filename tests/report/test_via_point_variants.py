@@ -24,7 +24,7 @@ def fixed_point_run(tmp_path_factory):
     text = STUDY.read_text().replace('name = "multi-via"', 'name = "multi-via-fp"')
     study = tmp / "multi-via-fp.toml"
     study.write_text(text + '\n[solver]\nmethod = "fixed-point"\n')
-    run = run_cli("run", study, "--out", tmp / "run", "--workers", "2")
+    run = run_cli("run", study, "--data", tmp / "run", "--workers", "2")
     assert run.returncode == 0, run.stderr
     report = run_cli("report", "multi-via-fp", "--data", tmp / "run", "--out", tmp / "report")
     assert report.returncode == 0, report.stderr
@@ -59,7 +59,7 @@ def test_every_fixed_point_case_converges_and_records_a_trace_series_per_via_poi
 
 @pytest.mark.slow
 def test_the_closed_form_recording_holds_profiles_through_every_waypoint(tmp_path):
-    run = run_cli("run", STUDY, "--out", tmp_path / "run", "--workers", "1")
+    run = run_cli("run", STUDY, "--data", tmp_path / "run", "--workers", "1")
     assert run.returncode == 0, run.stderr
     rows = pd.read_parquet(tmp_path / "run" / "results.parquet")
     rec = R.read_recording(sorted((tmp_path / "run" / "recordings").glob("*.rrd")))

@@ -60,7 +60,7 @@ toppra_path = true
 def mv_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("mvreport")
     (tmp / "mv-report.toml").write_text(STUDY)
-    run = run_cli("run", tmp / "mv-report.toml", "--out", tmp / "run", "--workers", "2")
+    run = run_cli("run", tmp / "mv-report.toml", "--data", tmp / "run", "--workers", "2")
     assert run.returncode == 0, run.stderr
     report = run_cli("report", "mv-report", "--data", tmp / "run", "--out", tmp / "report")
     assert report.returncode == 0, report.stderr
@@ -273,7 +273,7 @@ def test_a_grid_over_two_via_entries_gets_heat_maps_of_their_columns(tmp_path):
         'method = ["closed-form", "fixed-point"]', 'method = "closed-form"')
     study = study[:study.index("[baselines]")]
     (tmp_path / "mv-grid.toml").write_text(study)
-    run = run_cli("run", tmp_path / "mv-grid.toml", "--out", tmp_path / "run", "--workers", "1")
+    run = run_cli("run", tmp_path / "mv-grid.toml", "--data", tmp_path / "run", "--workers", "1")
     assert run.returncode == 0, run.stderr
     report = run_cli("report", "mv-grid", "--data", tmp_path / "run", "--out", tmp_path / "rep")
     assert report.returncode == 0, report.stderr
@@ -312,7 +312,7 @@ samples = 51
 @pytest.mark.slow
 def test_a_rate_above_1_diverges_and_the_report_names_that_rate(tmp_path):
     (tmp_path / "mv-diverging.toml").write_text(DIVERGING)
-    run = run_cli("run", tmp_path / "mv-diverging.toml", "--out", tmp_path / "run")
+    run = run_cli("run", tmp_path / "mv-diverging.toml", "--data", tmp_path / "run")
     assert run.returncode == 0, run.stderr
     report = run_cli("report", "mv-diverging", "--data", tmp_path / "run", "--out", tmp_path / "rep")
     assert report.returncode == 0, report.stderr

@@ -336,7 +336,7 @@ generations = 3
 @pytest.mark.slow
 def test_the_panda_study_has_every_torque_column_finite(tmp_path):
     (tmp_path / "dyn-panda.toml").write_text(STUDY)
-    r = run_cli("run", tmp_path / "dyn-panda.toml", "--out", tmp_path / "run", "--no-recordings")
+    r = run_cli("run", tmp_path / "dyn-panda.toml", "--data", tmp_path / "run", "--no-recordings")
     assert r.returncode == 0, r.stderr
     df = pd.read_parquet(tmp_path / "run" / "results.parquet")
     assert len(df) == 7 and set(ROBOT_RESULTS) <= set(df.columns)
@@ -377,7 +377,7 @@ def test_a_robot_study_whose_urdf_is_missing_is_one_line_at_load_with_nothing_wr
     text = Path(str(robots.ROBOTS_DIR / "panda.toml")).read_text()
     robot.write_text(re.sub(r"^urdf = .*$", 'urdf = "gone/panda.urdf"', text, flags=re.M))
     (tmp_path / "dyn-panda.toml").write_text(STUDY.replace('robot = "panda"', 'robot = "arm.toml"'))
-    r = run_cli("run", tmp_path / "dyn-panda.toml", "--out", tmp_path / "run", "--no-recordings")
+    r = run_cli("run", tmp_path / "dyn-panda.toml", "--data", tmp_path / "run", "--no-recordings")
     assert r.returncode == 2 and r.stdout == "", r.stderr
     assert r.stderr.splitlines() == [f"dyn-panda.toml: robot: {robot}: urdf: "
                                      f"{tmp_path / 'gone/panda.urdf'} does not exist (allowed: a "

@@ -72,7 +72,7 @@ def reference(tmp_path_factory):
     d = tmp_path_factory.mktemp("ref")
     study = _study(d, baselines=("williams", "toppra_path"))
     out = d / "out"
-    r = run_cli("run", study, "--out", out, "--workers", 2, env={"CI": "1"})
+    r = run_cli("run", study, "--data", out, "--workers", 2, env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     return study, out
 
@@ -80,10 +80,10 @@ def reference(tmp_path_factory):
 def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(tmp_path):
     study = _study(tmp_path, "busy", n=16, a=16, baselines=("williams", "toppra_path"))
     out = tmp_path / "out"
-    first = _start("run", study, "--out", out, "--workers", 1)
+    first = _start("run", study, "--data", out, "--workers", 1)
     _wait_for_shards(out, 1, first)
     for args in (("run", study), ("run", study, "--resume")):
-        r = run_cli(*args, "--out", out, env={"CI": "1"})
+        r = run_cli(*args, "--data", out, env={"CI": "1"})
         assert r.returncode == 2, r.stderr
         line = r.stderr.strip().splitlines()[-1]
         assert "is in use by another run (pid" in line and str(first.pid) in line
@@ -96,33 +96,33 @@ def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(tmp_path):
 def test_resume_needs_a_readable_manifest_of_the_same_study(reference, tmp_path):
     study, ref = reference
     out = tmp_path / "out"
-    assert run_cli("run", study, "--out", out, "--no-recordings").returncode == 0
+    assert run_cli("run", study, "--data", out, "--no-recordings").returncode == 0
     other = _study(tmp_path, "rel", n=3, a=3)  # the same name, another grid
-    r = run_cli("run", other, "--out", out, "--resume", "--no-recordings")
+    r = run_cli("run", other, "--data", out, "--resume", "--no-recordings")
     assert r.returncode == 2 and "different study" in r.stderr.strip().splitlines()[-1]
     comment = tmp_path / "commented.toml"
     comment.write_text("# only a comment differs\n" + study.read_text())
-    r = run_cli("run", comment, "--out", out, "--resume", "--no-recordings")
+    r = run_cli("run", comment, "--data", out, "--resume", "--no-recordings")
     assert r.returncode == 0, r.stderr
     for text in ("", "{not json"):
         (out / MANIFEST).write_text(text)
-        r = run_cli("run", study, "--out", out, "--resume", "--no-recordings")
+        r = run_cli("run", study, "--data", out, "--resume", "--no-recordings")
         assert r.returncode == 2, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "manifest.json" in r.stderr
     (out / MANIFEST).unlink()
-    r = run_cli("run", study, "--out", out, "--resume", "--no-recordings")
+    r = run_cli("run", study, "--data", out, "--resume", "--no-recordings")
     assert r.returncode == 2 and "no readable manifest.json" in r.stderr
 
 
 def test_a_truncated_shard_is_recomputed_on_resume(reference, tmp_path):
     study, ref = reference
     out = tmp_path / "out"
-    assert run_cli("run", study, "--out", out).returncode == 0
+    assert run_cli("run", study, "--data", out).returncode == 0
     shard = out / SHARDS / "chunk-00003.parquet"
     shard.write_bytes(shard.read_bytes()[:100])
     (out / SHARDS / ".chunk-00004.parquet.1.deadbeef.tmp").write_bytes(b"half")
     (out / RECORDINGS / ".chunk-00004.rrd.1.deadbeef.tmp").write_bytes(b"half")
-    r = run_cli("run", study, "--out", out, "--resume")
+    r = run_cli("run", study, "--data", out, "--resume")
     assert r.returncode == 0, r.stderr
     assert "7 chunks already complete" in r.stderr
     pd.testing.assert_frame_equal(stable(read_results(out)), stable(read_results(ref)))
@@ -134,7 +134,7 @@ def test_a_truncated_shard_is_recomputed_on_resume(reference, tmp_path):
 def test_workers_end_with_the_driver_and_resume_completes(reference, tmp_path, how):
     study, ref = reference
     out = tmp_path / "out"
-    proc = _start("run", study, "--out", out, "--workers", 2)
+    proc = _start("run", study, "--data", out, "--workers", 2)
     _wait_for_shards(out, 1, proc)
     workers = _children(proc.pid)
     assert workers
@@ -148,7 +148,7 @@ def test_workers_end_with_the_driver_and_resume_completes(reference, tmp_path, h
     while any(_alive(w) for w in workers) and time.monotonic() - t0 < 10:
         time.sleep(0.05)
     assert not [w for w in workers if _alive(w)], "a worker outlived the driver"
-    r = run_cli("run", study, "--out", out, "--resume", env={"CI": "1"})
+    r = run_cli("run", study, "--data", out, "--resume", env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     pd.testing.assert_frame_equal(stable(read_results(out)), stable(read_results(ref)))
     assert not [f for f in out.rglob(".*.tmp")]
@@ -162,7 +162,7 @@ def test_a_chunk_that_cannot_be_written_is_not_complete_and_resume_redoes_it(ref
     (out / RECORDINGS).mkdir(parents=True)
     (out / RECORDINGS).chmod(0o555)
     cmd = ["setpriv", "--inh-caps=-dac_override,-fowner", "--bounding-set=-dac_override,-fowner",
-           sys.executable, "-m", "pipeline", "run", str(study), "--out", str(out)]
+           sys.executable, "-m", "pipeline", "run", str(study), "--data", str(out)]
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={**os.environ, "CI": "1"},
                        timeout=300)
     if os.geteuid() == 0 and "setpriv" in r.stderr and r.returncode not in (0, 1):
@@ -173,7 +173,7 @@ def test_a_chunk_that_cannot_be_written_is_not_complete_and_resume_redoes_it(ref
     assert f"cannot write {out / RECORDINGS}" in lines[-1] and "Permission denied" in lines[-1]
     assert not list((out / SHARDS).glob("*.parquet"))
     (out / RECORDINGS).chmod(0o755)
-    r = run_cli("run", study, "--out", out, "--resume")
+    r = run_cli("run", study, "--data", out, "--resume")
     assert r.returncode == 0, r.stderr
     assert "already complete" not in r.stderr
     pd.testing.assert_frame_equal(stable(read_results(out)), stable(read_results(ref)))
@@ -184,10 +184,10 @@ def test_an_unusable_out_is_one_line_and_leaves_nothing(reference, tmp_path):
     a_file = tmp_path / "file"
     a_file.write_text("x")
     for out in (a_file, a_file / "below"):
-        r = run_cli("run", study, "--out", out)
+        r = run_cli("run", study, "--data", out)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-        assert "--out" in r.stderr
-    r = run_cli("run", study, "--out", tmp_path / "new", "--backend", "dask", "--scheduler",
+        assert "--data" in r.stderr
+    r = run_cli("run", study, "--data", tmp_path / "new", "--backend", "dask", "--scheduler",
                 "tcp://127.0.0.1:9")
     assert r.returncode == 2 and "cannot reach" in r.stderr, r.stderr
     assert not (tmp_path / "new").exists()
@@ -237,7 +237,7 @@ def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_complet
     study, ref = reference
     with _small_disk(tmp_path / "disk", "500k") as (grow, preexec, reason):
         out = tmp_path / "disk" / "out"
-        cmd = [sys.executable, "-m", "pipeline", "run", str(study), "--out", str(out),
+        cmd = [sys.executable, "-m", "pipeline", "run", str(study), "--data", str(out),
                "--workers", "2"]
         env = {**os.environ, "CI": "1", "PIPELINE_RECORDING_TIMEOUT": "10"}
         t0 = time.monotonic()
@@ -307,7 +307,7 @@ def test_resume_redoes_a_missing_shard_and_one_with_a_wrong_schema(reference, tm
     out = _copy(ref, tmp_path)
     (out / SHARDS / "chunk-00003.parquet").unlink()
     _drop_column(out / SHARDS / "chunk-00005.parquet", "zeta")
-    r = run_cli("run", study, "--out", out, "--resume", env={"CI": "1"})
+    r = run_cli("run", study, "--data", out, "--resume", env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     assert "6 chunks already complete" in r.stderr, r.stderr
     assert f"{out / SHARDS / 'chunk-00005.parquet'}: lacks column zeta: it is run again" in r.stderr
@@ -383,7 +383,7 @@ def test_sigint_and_sigterm_at_any_moment_end_in_one_line_and_are_never_lost(tmp
         procs = []
         for trigger, delay, sig in batch:
             out = tmp_path / f"out-{trigger}-{delay}"
-            procs.append([_start("run", study, "--out", out, "--workers", 1, "--no-recordings"),
+            procs.append([_start("run", study, "--data", out, "--workers", 1, "--no-recordings"),
                           out, trigger, delay, sig, time.time(), None])
         waiting = list(procs)
         deadline = time.monotonic() + 120

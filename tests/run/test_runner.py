@@ -45,7 +45,7 @@ def stable(df: pd.DataFrame) -> pd.DataFrame:
 @pytest.fixture(scope="module")
 def example_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("runs") / "example"
-    r = run_cli("run", EXAMPLE, "--out", out, "--workers", 2)
+    r = run_cli("run", EXAMPLE, "--data", out, "--workers", 2)
     assert r.returncode == 0, r.stderr
     return out
 
@@ -111,7 +111,7 @@ def test_no_stream_in_the_parent_and_rerun_cli_verifies(example_run):
 
 
 def test_rerun_refuses_an_existing_run_without_resume(example_run):
-    r = run_cli("run", EXAMPLE, "--out", example_run)
+    r = run_cli("run", EXAMPLE, "--data", example_run)
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "--resume" in r.stderr
 
@@ -163,9 +163,9 @@ def test_a_case_that_cannot_be_recorded_is_an_error_row_and_its_chunk_is_recorde
 def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
     study = _sweep(tmp_path, num_n=12)  # 192 cases, 24 chunks of 8
     full = tmp_path / "full"
-    assert run_cli("run", study, "--out", full, "--workers", 2).returncode == 0
+    assert run_cli("run", study, "--data", full, "--workers", 2).returncode == 0
     part = tmp_path / "part"
-    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--out",
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "run", str(study), "--data",
                              str(part), "--workers", "2"], cwd=ROOT, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     shards = part / "results.parquet"
@@ -178,7 +178,7 @@ def test_kill_9_then_resume_equals_an_uninterrupted_run(tmp_path):
     assert 3 <= n_done < 24, "the run finished before it could be killed"
     partial = pd.read_parquet(shards)  # only complete shards are visible
     assert len(partial) == 8 * len(list(shards.glob("chunk-*.parquet")))
-    r = run_cli("run", study, "--out", part, "--resume", "--workers", 1)
+    r = run_cli("run", study, "--data", part, "--resume", "--workers", 1)
     assert r.returncode == 0, r.stderr
     assert "already complete" in r.stderr
     pd.testing.assert_frame_equal(stable(read_results(part)), stable(read_results(full)))
@@ -212,7 +212,7 @@ def test_a_case_that_kills_its_worker_is_retried_then_failed(tmp_path):
     study = _sweep(tmp_path, num_n=4)  # 64 cases
     victim = load_study(study).cases()["case_id"].iloc[21]
     out = tmp_path / "out"
-    r = run_cli("run", study, "--out", out, "--workers", 2, env={FAULT_ENV: victim})
+    r = run_cli("run", study, "--data", out, "--workers", 2, env={FAULT_ENV: victim})
     assert r.returncode == 0, r.stderr
     df = read_results(out)
     assert len(df) == 64 and df["case_id"].is_unique
@@ -220,7 +220,7 @@ def test_a_case_that_kills_its_worker_is_retried_then_failed(tmp_path):
     assert bad["status"].tolist() == ["failed"]
     assert "worker died" in bad["message"].iloc[0]
     clean = tmp_path / "clean"
-    assert run_cli("run", study, "--out", clean, "--workers", 2).returncode == 0
+    assert run_cli("run", study, "--data", clean, "--workers", 2).returncode == 0
     want = read_results(clean)
     keep = df["case_id"] != victim
     pd.testing.assert_frame_equal(stable(df[keep]), stable(want[want["case_id"] != victim]),
@@ -236,13 +236,13 @@ def test_dask_bisects_a_killer_case_and_never_hangs(tmp_path):
     study = _sweep(tmp_path, num_n=4)  # 64 cases, 8 chunks
     victim = load_study(study).cases()["case_id"].iloc[21]
     clean = tmp_path / "clean"
-    assert run_cli("run", study, "--out", clean, "--workers", 2).returncode == 0
+    assert run_cli("run", study, "--data", clean, "--workers", 2).returncode == 0
     want = read_results(clean)
     want = want[want["case_id"] != victim]
     for k in range(2):
         out = tmp_path / f"dask{k}"
         t0 = time.monotonic()
-        r = run_cli("run", study, "--out", out, "--workers", 2, "--backend", "dask",
+        r = run_cli("run", study, "--data", out, "--workers", 2, "--backend", "dask",
                     env={FAULT_ENV: victim, "CI": "1"}, timeout=240)
         assert r.returncode == 0, r.stderr
         assert time.monotonic() - t0 < 180
@@ -271,7 +271,7 @@ def test_dask_without_workers_ends_the_run_in_one_line(tmp_path):
     try:
         time.sleep(3)
         t0 = time.monotonic()
-        r = run_cli("run", EXAMPLE, "--out", tmp_path / "out", "--backend", "dask", "--scheduler",
+        r = run_cli("run", EXAMPLE, "--data", tmp_path / "out", "--backend", "dask", "--scheduler",
                     f"tcp://127.0.0.1:{port}", env={"CI": "1", "PIPELINE_NO_WORKERS_TIMEOUT": "5"},
                     timeout=NO_WORKERS_TIMEOUT + 120)
         assert time.monotonic() - t0 < 5 + 60
@@ -296,7 +296,7 @@ def test_edge_cases_print_no_warnings(tmp_path):
                       .replace("v_max = 200.0", "v_max = [1e-9, 200.0]")
                       .replace("[sampling]\nsamples = 301", "[sampling]\nsamples = 51"))
     for study in (ROOT / "studies" / "convergence.toml", limits):
-        r = run_cli("run", study, "--out", tmp_path / study.stem, "--workers", 2, env={"CI": "1"})
+        r = run_cli("run", study, "--data", tmp_path / study.stem, "--workers", 2, env={"CI": "1"})
         assert r.returncode == 0, r.stderr
         lines = r.stderr.strip().splitlines()
         assert lines[0].startswith(f"{study.stem.split('.')[0]}: ") and " cases in " in lines[0]
@@ -307,7 +307,7 @@ def test_edge_cases_print_no_warnings(tmp_path):
 @pytest.mark.slow
 def test_dask_backend_gives_the_same_table(example_run, tmp_path):
     out = tmp_path / "dask"
-    r = run_cli("run", EXAMPLE, "--out", out, "--backend", "dask", "--workers", 2)
+    r = run_cli("run", EXAMPLE, "--data", out, "--backend", "dask", "--workers", 2)
     assert r.returncode == 0, r.stderr
     pd.testing.assert_frame_equal(stable(read_results(out)), stable(read_results(example_run)))
     R.verify(sorted((out / "recordings").glob("*.rrd")))
@@ -363,7 +363,7 @@ def test_malformed_studies_give_one_line_errors_exit_2_and_write_nothing(
     path.write_text(text)
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        code = main(["run", str(path), "--out", str(tmp / "out")])
+        code = main(["run", str(path), "--data", str(tmp / "out")])
     assert code == 2, (text, err.getvalue())
     lines = err.getvalue().strip().splitlines()
     assert lines and all(line.startswith("study.toml: ") for line in lines), err.getvalue()
@@ -373,7 +373,7 @@ def test_malformed_studies_give_one_line_errors_exit_2_and_write_nothing(
 def test_malformed_study_through_the_real_cli(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text(VALID.replace("a = 0.5", "a = 2.0").replace("n_v = 3.0", "n_v = 0.5"))
-    r = run_cli("run", path, "--out", tmp_path / "out")
+    r = run_cli("run", path, "--data", tmp_path / "out")
     assert r.returncode == 2
     assert r.stderr.splitlines() == [
         "study.toml: inputs.a: a = 2.0 is outside the domain: a < 1.82843 (the pole bound for "
@@ -395,7 +395,7 @@ def test_web_viewer_shows_a_study_recording(example_run, tmp_path):
 def test_view_writes_a_subset_by_query_or_case_id(example_run):
     df = read_results(example_run)
     best = df.sort_values("overshoot")["case_id"].head(3).tolist()
-    r = run_cli("view", "example", "--out", example_run, "--best", "overshoot", "--limit", 3,
+    r = run_cli("view", "example", "--data", example_run, "--best", "overshoot", "--limit", 3,
                 "--print")
     assert r.returncode == 0, r.stderr
     subset = Path(r.stdout.split()[-1])
@@ -403,8 +403,8 @@ def test_view_writes_a_subset_by_query_or_case_id(example_run):
     rec = R.read_recording([subset])
     cases_in = set(rec["case_id"])
     assert cases_in == set(best)
-    r = run_cli("view", "example", "--out", example_run, "--case", df["case_id"].iloc[0], "--print")
+    r = run_cli("view", "example", "--data", example_run, "--case", df["case_id"].iloc[0], "--print")
     assert r.returncode == 0 and R.read_info([Path(r.stdout.split()[-1])]).keys() == {
         df["case_id"].iloc[0]}
-    bad = run_cli("view", "example", "--out", example_run, "--best", "nope", "--print")
+    bad = run_cli("view", "example", "--data", example_run, "--best", "nope", "--print")
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1

@@ -56,10 +56,10 @@ def _study(tmp_path, name, n, grid=""):
 def test_a_skipping_grid_keeps_its_invalid_cases_as_rows_and_solves_the_rest_as_a_run_of_them_alone(
         tmp_path):
     skip, valid = _study(tmp_path, "my-limits", ALL_N), _study(tmp_path, "my-valid", VALID_N)
-    r = run_cli("run", skip, "--invalid", "skip", "--out", tmp_path / "skip", "--workers", "1")
+    r = run_cli("run", skip, "--invalid", "skip", "--data", tmp_path / "skip", "--workers", "1")
     assert r.returncode == 0, r.stderr
     assert re.search(r"my-limits: 6 cases \(4 exact, 2 invalid\) in [\d.]+ s", r.stdout), r.stdout
-    r = run_cli("run", valid, "--out", tmp_path / "valid", "--workers", "1")
+    r = run_cli("run", valid, "--data", tmp_path / "valid", "--workers", "1")
     assert r.returncode == 0, r.stderr
     rows = pd.read_parquet(tmp_path / "skip" / "results.parquet")
     alone = pd.read_parquet(tmp_path / "valid" / "results.parquet")
@@ -100,11 +100,11 @@ def test_a_skipping_grid_keeps_its_invalid_cases_as_rows_and_solves_the_rest_as_
     assert md.count("at or above the pole bound 2.16228") == 2
     assert "# the cases that did not solve" not in md  # the others solved: none more to view
     # the viewer's picks leave them out (they have no recording); asked for, one line
-    r = run_cli("view", "my-limits", "--out", tmp_path / "skip", "--best", "overshoot:max",
+    r = run_cli("view", "my-limits", "--data", tmp_path / "skip", "--best", "overshoot:max",
                 "--limit", "6", "--print")
     assert r.returncode == 0, r.stderr
     assert r.stderr.startswith("4 cases -> ")
-    r = run_cli("view", "my-limits", "--out", tmp_path / "skip", "--case", bad["case_id"].iloc[0],
+    r = run_cli("view", "my-limits", "--data", tmp_path / "skip", "--case", bad["case_id"].iloc[0],
                 "--print")
     assert (r.returncode, r.stderr) == (2, f"error: --case {bad['case_id'].iloc[0]}: status "
                                            "invalid (outside the domain, not solved and not "
@@ -224,7 +224,7 @@ def test_a_run_without_results_names_the_study_file_its_manifest_records(tmp_pat
     sub = tmp_path / "mine"
     sub.mkdir()
     study = _study(sub, "my-limits", VALID_N)
-    r = run_cli("run", study, "--out", tmp_path / "run", "--workers", "1", "--no-recordings")
+    r = run_cli("run", study, "--data", tmp_path / "run", "--workers", "1", "--no-recordings")
     assert r.returncode == 0, r.stderr
     for f in (tmp_path / "run" / "results.parquet").iterdir():
         f.unlink()

@@ -16,7 +16,7 @@ STUDY = ROOT / "studies" / "multi-via.toml"
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = tmp_path_factory.mktemp("mv")
-    run = run_cli("run", str(STUDY), "--out", str(out / "data" / "multi-via"))
+    run = run_cli("run", str(STUDY), "--data", str(out / "data" / "multi-via"))
     assert run.returncode == 0, run.stderr
     return pd.read_parquet(out / "data" / "multi-via" / "results.parquet"), out
 
