@@ -259,6 +259,8 @@ def _chosen(out: Path, args, solved=None, limit=None, motions=False) -> list[str
         if col not in df.columns:
             raise UsageError(f"--best {col!r}: no such column (see results.parquet)")
         df = df.sort_values(col, ascending=direction != "max", na_position="last")
+    if motions and "problem_id" in df and "joint_name" in df:  # a motion's joints: one choice
+        df = df.drop_duplicates("problem_id")
     return ids + df["case_id"].head(limit or args.limit).tolist()
 
 

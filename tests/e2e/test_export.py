@@ -184,6 +184,15 @@ def test_a_panda_motion_s_baselines_are_the_run_s_motions(panda, tmp_path, metho
     assert np.abs(q[0] - joints["q0"]).max() <= 1e-9 and np.abs(q[-1] - joints["final"]).max() <= 1e-9
 
 
+def test_best_chooses_motions_not_joint_rows(panda, tmp_path):
+    run_dir, df = panda
+    meta, samples = _read_csv(_export(run_dir, tmp_path / "b.csv", "--best", "v_peak:max",
+                                      "--limit", 3, "--rate", 100, "--format", "csv",
+                                      name="dyn-panda"))
+    assert meta["cases"] == [df["problem_id"].iloc[0]]  # 7 joint rows, one motion
+    assert samples["case_id"].unique().tolist() == meta["cases"]
+
+
 # ---------------------------------------------------------------------------- bad requests
 
 
