@@ -114,7 +114,7 @@ def conform(rows: pd.DataFrame, input_columns, baselines: dict | None,
         v = rows[col] if col in rows else pd.Series([pd.NA] * len(rows), index=rows.index)
         if col == "design_no_overshoot":
             out[col] = v.astype("boolean")
-        elif (col in _STRINGS or col.endswith("_status") or col.endswith("_continuity")
+        elif (col in _STRINGS or col.endswith(("_status", "_continuity", "_note", "_end_condition"))
               or col.startswith("continuity_")):
             out[col] = v if _is_str(v) else v.astype(object).where(v.notna(), "").astype(str)
         elif col in _INTEGERS or col.endswith("_sign_changes"):
@@ -383,6 +383,8 @@ def _checked_metrics(status, message, m, via):
     names = [k for k in METRICS if k != "continuity"]
     bad = np.stack([~np.isfinite(np.asarray(m[k], float)) for k in names], axis=1)
     bad[np.ix_(np.isnan(via), [names.index(k) for k in _VIA_METRICS])] = False
+    # an acceleration that jumps at t_v (C1, C0) has an unbounded jerk cost: a fact, not a failure
+    bad[:, names.index("jerk_cost")] &= ~(np.asarray(m["jerk_cost"], float) == np.inf)
     for i in np.flatnonzero(solved & bad.any(axis=1)):
         status[i] = "inaccurate"
         message[i] = f"inaccurate: {names[bad[i].argmax()]} is not finite"
