@@ -67,7 +67,7 @@ toppra_path = true
 def _run(tmp_path, text: str, name: str):
     study = tmp_path / f"{name}.toml"
     study.write_text(text.format(name=name))
-    r = run_cli("run", study, "--out", tmp_path / name, "--workers", "1", "--no-recordings")
+    r = run_cli("run", study, "--data", tmp_path / name, "--workers", "1", "--no-recordings")
     assert r.returncode == 0, r.stderr
     return r, read_results(tmp_path / name), tmp_path / name
 

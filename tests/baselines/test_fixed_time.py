@@ -291,7 +291,7 @@ def _run(tmp_path, text):
     study = tmp_path / "study.toml"
     study.write_text(text)
     out = tmp_path / "run"
-    r = run_cli("run", study, "--out", out, env={"CI": "1"})
+    r = run_cli("run", study, "--data", out, env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     return pd.read_parquet(out / "results.parquet")
 

@@ -29,7 +29,7 @@ FLAGS = "".join(f"{b} = true\n" for b in FIXED_TIME)
 def _report(tmp_path, text: str, name: str):
     study = tmp_path / f"{name}.toml"
     study.write_text(text.format(name=name))
-    r = run_cli("run", study, "--out", tmp_path / name, "--workers", "2", "--no-recordings")
+    r = run_cli("run", study, "--data", tmp_path / name, "--workers", "2", "--no-recordings")
     assert r.returncode == 0, r.stderr
     paths = build_report(tmp_path / name, tmp_path / "report")
     return read_results(tmp_path / name), paths["markdown"].read_text(), tmp_path / "report"
