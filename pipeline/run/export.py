@@ -101,6 +101,9 @@ def export_motions(df: pd.DataFrame, ids, method: str, rate: float) -> list[Moti
     if method not in known:
         every = (TRAJECTORIES if _robot(df) else
                  ["homotopy", *(n for n, m in BASELINES.items() if m.profile)])
+        if method in BASELINES and not BASELINES[method].profile and not _robot(df):
+            raise UsageError(f"--method {method}: a duration only, no trajectory (this run has "
+                             f"{', '.join(known)})")
         if method in every:
             raise UsageError(f"--method {method}: the study did not run it (this run has "
                              f"{', '.join(known)})")

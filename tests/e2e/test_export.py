@@ -206,6 +206,7 @@ def _one_line(r, code=2) -> str:
 @pytest.mark.parametrize(("args", "says"), [
     (["--method", "nope"], "error: --method nope: no such method (one of homotopy, williams, ruckig)"),
     (["--method", "toppra_path"], "error: --method toppra_path: the study did not run it"),
+    (["--method", "optimal_path"], "error: --method optimal_path: a duration only, no trajectory"),
     (["--rate", "0"], "error: --rate 0: samples a second, a finite number > 0"),
     (["--rate", "-1"], "error: --rate -1: samples a second"),
     (["--rate", "nan"], "error: --rate nan: samples a second"),
@@ -215,8 +216,8 @@ def _one_line(r, code=2) -> str:
     (["--query", "n > 1e9"], "error: --query 'n > 1e9': no case matches"),
     (["--query", "no_such == 1"], "error: --query 'no_such == 1':"),
     (["--best", "no_such"], "error: --best 'no_such': no such column"),
-], ids=["unknown-method", "method-not-run", "rate-0", "rate-negative", "rate-nan", "rate-inf",
-        "unknown-case", "empty-query", "no-match", "bad-query", "bad-column"])
+], ids=["unknown-method", "method-not-run", "duration-only", "rate-0", "rate-negative", "rate-nan",
+        "rate-inf", "unknown-case", "empty-query", "no-match", "bad-query", "bad-column"])
 def test_a_bad_export_request_is_one_line_and_writes_nothing(one_dof, tmp_path, args, says):
     run_dir, df = one_dof
     given = dict(zip(args[::2], args[1::2], strict=True))
