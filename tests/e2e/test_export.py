@@ -269,6 +269,16 @@ def test_the_old_out_of_view_still_works_with_a_one_line_hint(one_dof):
                      "command); --out goes in the next release"]
 
 
+def test_the_old_out_of_run_still_writes_the_run_directory_with_a_one_line_hint(tmp_path):
+    (tmp_path / "one.toml").write_text(fig8_map("one", 1, 1))
+    r = run_cli("run", tmp_path / "one.toml", "--out", tmp_path / "run", "--no-recordings")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "run" / "manifest.json").is_file()
+    assert [line for line in r.stderr.splitlines() if line.startswith("hint: ")] == [
+        "hint: `run --out DIR` is now `run --data DIR` (the run directory in every command); "
+        "--out goes in the next release"]
+
+
 def test_the_old_and_the_new_spelling_together_is_one_line(one_dof):
     r = run_cli("view", "exp", "--out", one_dof[0], "--data", one_dof[0], "--print")
     assert _one_line(r).startswith(f"error: --out {one_dof[0]}: the old spelling of --data")
