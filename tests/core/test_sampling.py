@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from pipeline import solve
 from pipeline.core.sampling import MAX_RATE, check_rate, joint_trajectory, rate_times
 from pipeline.errors import UsageError
+from tests.support.strategies import via_cases
 
 FIG8 = (30, 180, 120, 1.5, 3, 81.7467, 2.4, 1.91, 0.8734)
 #: ROS 2 builtin_interfaces: Time/Duration ``sec`` is an int32, ``nanosec`` a uint32 below 1e9.
@@ -63,6 +64,18 @@ def test_solution_sample_is_evaluate_at_the_sample_times(case):
         assert _relative(df[col], s.evaluate(t, k, side="right")) <= 1e-12, col
     assert df.attrs["units"] == {"t": "s", "q": "deg", "v": "deg/s", "a": "deg/s^2",
                                  "j": "deg/s^3"}
+
+
+@settings(max_examples=60, deadline=None)
+@given(case=via_cases(), rate=st.floats(20.0, 2000.0))
+def test_solution_sample_is_evaluate_at_k_over_rate_over_the_domain(case, rate):
+    s = solve(**case)
+    df = s.sample(rate)
+    t = df["t"].to_numpy()
+    assert t[-1] == s.t_s and np.array_equal(t[:-1], np.arange(t.size - 1) / rate)
+    for k, col in enumerate("qvaj"):
+        want = s.evaluate(t, k, side="right")  # profile(t, k): another order than sample's 3
+        assert np.all(np.isfinite(want)) and _relative(df[col], want) <= 1e-12, col
 
 
 def test_a_sample_at_a_via_time_is_the_right_limit():
