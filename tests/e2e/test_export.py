@@ -19,6 +19,7 @@ import pytest
 
 import pipeline
 from pipeline import solve
+from pipeline.cli import main
 from pipeline.core.domain import INPUTS
 from tests.core.test_sampling import _check_joint_trajectory
 from tests.robot.test_dynamics import STUDY as PANDA_STUDY
@@ -218,14 +219,16 @@ def _one_line(r, code=2) -> str:
     (["--best", "no_such"], "error: --best 'no_such': no such column"),
 ], ids=["unknown-method", "method-not-run", "duration-only", "rate-0", "rate-negative", "rate-nan",
         "rate-inf", "unknown-case", "empty-query", "no-match", "bad-query", "bad-column"])
-def test_a_bad_export_request_is_one_line_and_writes_nothing(one_dof, tmp_path, args, says):
+def test_a_bad_export_request_is_one_line_and_writes_nothing(one_dof, tmp_path, args, says,
+                                                             capsys):
     run_dir, df = one_dof
     given = dict(zip(args[::2], args[1::2], strict=True))
     choice = [] if {"--case", "--query", "--best"} & set(given) else ["--case", df["case_id"][0]]
     rest = {"--rate": "100", "--format": "csv", **given}
-    r = run_cli("export", "exp", "--data", run_dir, "--out", tmp_path / "x.csv", *choice,
-                *(x for kv in rest.items() for x in kv))
-    assert _one_line(r).startswith(says)
+    code = main(["export", "exp", "--data", str(run_dir), "--out", str(tmp_path / "x.csv"),
+                 *choice, *(x for kv in rest.items() for x in kv)])  # the CLI in this process
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith(says), lines
     assert list(tmp_path.iterdir()) == []
 
 
