@@ -279,5 +279,5 @@ def _default_dir(run: Run) -> bool:
 
 def view_cmd(run: Run, extra: str = "") -> str:
     """The ``python -m pipeline view`` command line that opens this run's recordings."""
-    out = "" if _default_dir(run) else f" --out {shlex.quote(str(run.path))}"
+    out = "" if _default_dir(run) else f" --data {shlex.quote(str(run.path))}"
     return f"python -m pipeline view {shlex.quote(run.name)}{out}" + (f" {extra}" if extra else "")

@@ -13,6 +13,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -142,11 +143,14 @@ PAPER_COLUMNS = [("Williams", "williams"), ("toppra (same path)", "toppra_path")
                  ("toppra (waypoints)", "toppra_waypoints"), ("ruckig (via state free)", "ruckig")]
 
 
-def _readme_table(heading: str) -> list[list[str]]:
-    """The first Markdown table after ``## heading``, header row first, cells stripped."""
-    section = (ROOT / "README.md").read_text().split(f"## {heading}\n", 1)[1]
+def _readme_table(heading: str, index: int = 0) -> list[list[str]]:
+    """The ``index``-th Markdown table after ``## heading`` (in its section), header row first,
+    cells stripped."""
+    section = (ROOT / "README.md").read_text().split(f"## {heading}\n", 1)[1].split("\n## ")[0]
     rows, lines = [], section.split("\n")
-    start = next(i for i, line in enumerate(lines) if line.startswith("|"))
+    starts = [i for i, line in enumerate(lines)
+              if line.startswith("|") and (i == 0 or not lines[i - 1].startswith("|"))]
+    start = starts[index]
     for line in lines[start:]:
         if not line.startswith("|"):
             break
@@ -162,6 +166,38 @@ def _ratio(row: pd.Series, baseline: str) -> str:
         return "-"
     assert status == "ok", (row["label"], baseline, status)
     return f"{row[f'{baseline}_ratio']:.3f}"
+
+
+#: The second table: each figure's peaks against the fixed-time bounds, and the spline.
+FIXED_COLUMNS = ["figure", "at t_v, at t_s", "peak v / least (ratio)", "peak a / least (ratio)",
+                 "peak j / least (ratio)", "min-jerk spline: peak v, a, j"]
+_JUMPS = {"least_acceleration": "v jumps at t_v", "least_jerk": "a jumps at t_v"}
+
+
+def _bound_cell(row: pd.Series, metric: str, baseline: str) -> str:
+    """``peak / bound (ratio x)`` as the README prints it; a homotopy outside the bound's class
+    (its ratio inf) has an unbounded peak: ``unbounded (why) / bound``."""
+    assert row[f"{baseline}_status"] == "ok", (row["label"], baseline, row[f"{baseline}_status"])
+    bound, ratio = row[f"{baseline}_bound"], row[f"{baseline}_ratio"]
+    if np.isinf(ratio):
+        return f"unbounded ({_JUMPS[baseline]}) / {bound:,.1f}"
+    return f"{row[metric]:,.1f} / {bound:,.1f} ({ratio:.2f}x)"
+
+
+def fixed_times_rows(closed: pd.DataFrame) -> list[list[str]]:
+    """The README's second paper table from a run's closed-form rows (indexed by label)."""
+    rows = []
+    for label, row in closed.iterrows():
+        figure = label.removeprefix("fig")
+        p2p = row["via"] != row["via"]
+        state = "moving" if abs(row["v_end"]) > 1e-6 * row["v_peak"] else "at rest"
+        rows.append([f"{figure} (point to point)" if p2p else figure,
+                     f"{'-' if p2p else row['continuity']}, {state}",
+                     *(_bound_cell(row, m, b) for m, b in (("v_peak", "least_velocity"),
+                                                           ("a_peak", "least_acceleration"),
+                                                           ("j_peak", "least_jerk"))),
+                     ", ".join(f"{row[f'min_jerk_{m}_peak']:,.1f}" for m in "vaj")])
+    return rows
 
 
 @pytest.mark.slow
@@ -180,6 +216,9 @@ def test_the_readme_table_of_the_paper_study_is_a_real_run_of_studies_paper_toml
         name = f"{figure} (point to point)" if row["via"] != row["via"] else figure
         rows.append([name] + [_ratio(row, b) for _, b in PAPER_COLUMNS])
     assert table[1:] == rows
+    fixed = _readme_table("What the paper study finds", 1)
+    assert fixed[0] == FIXED_COLUMNS
+    assert fixed[1:] == fixed_times_rows(closed)
 
 
 def test_the_readme_table_reader_reads_the_paper_table():

@@ -81,7 +81,7 @@ def test_paper_report_files_sections_and_figures(paper_report):
     assert html.count('<tr class="bad">') >= 5 and '<tr class="ok">' in html
     # provenance and the viewer commands
     assert "studies/paper.toml" in md and "sha256" in md
-    assert f"python -m pipeline view paper --out {tmp / 'paper'}" in md
+    assert f"python -m pipeline view paper --data {tmp / 'paper'}" in md
     assert f"rerun {tmp / 'paper' / 'recordings'}/*.rrd" in md
 
 
