@@ -21,6 +21,7 @@ from pipeline.baselines.williams import polynomial_profile, williams_through
 from pipeline.core.domain import INPUTS
 from pipeline.core.metrics import trajectory_metrics
 from tests.support.runs import run_cli
+from tests.support.strategies import positions, resolvable
 
 FIG8 = ([0.0, 1.5, 3.0], [30.0, 180.0, 120.0])
 #: studies/multi-via-design.toml's waypoints and times.
@@ -376,3 +377,55 @@ def test_a_groups_motions_evaluated_at_once_are_each_ones_profile():
     for i, r in enumerate(results):
         one = r.evaluate(x[i])
         assert np.allclose(many[:, i], one, rtol=1e-9, atol=1e-9 * np.max(np.abs(one)))
+
+
+@st.composite
+def c2_homotopies(draw):
+    """A homotopy through one via point, C2 there (``c2`` rule, t_v > 1), free at t_s or at
+    rest (``rest``: v = 0, ``rest2``: v = a = 0), as solve()'s keyword arguments."""
+    from hypothesis import reject
+
+    from pipeline.core.domain import DomainError, pole_bound
+    from pipeline.core.shapes import c2_via_shape, rest2_shape, rest_a
+
+    t_v = draw(st.floats(1.2, 4.0))
+    t_s = t_v + draw(st.floats(0.4, 4.0))
+    end = draw(st.sampled_from(["free", "rest", "rest2"]))
+    n = draw(st.floats(1.2, 30.0))
+    try:
+        n_v, a_v = c2_via_shape(t_v)
+        if end == "rest2":
+            n, a = rest2_shape(t_s)
+        elif end == "rest":
+            a = rest_a(t_s, n)
+        else:
+            a = float(pole_bound(t_s)) - draw(st.floats(0.05, 3.0))
+    except DomainError:  # the rule's shape outside the domain for these times
+        reject()
+    q0, via, final = resolvable(draw(positions), draw(positions), draw(positions))
+    return dict(q0=q0, via=via, final=final, t_v=t_v, t_s=t_s, n=n, a=a, n_v=n_v, a_v=a_v)
+
+
+@settings(max_examples=60, deadline=None)
+@given(c2_homotopies())
+def test_no_c2_homotopy_peaks_below_the_bounds_of_its_own_end_state(c):
+    """The homotopy is a motion of every class here (C2 at t_v, at rest at t = 0): its peaks
+    |v|, |a|, |j| are never below the certified lower bounds at its own end state."""
+    from pipeline.core.solvers import solve
+
+    s = solve(**c)
+    b = solve_batch({k: np.array([v]) for k, v in c.items()})
+    m = {k: float(np.asarray(v)[0]) if np.asarray(v).dtype != object else v[0]
+         for k, v in b.metrics().items()}
+    if m["continuity"] != "C2" or s.status != "exact":
+        return  # a via move too small for the class test's tolerance, or not solved
+    v0 = abs(m["v_end"]) <= 1e-6 * m["v_peak"]
+    a0 = abs(m["a_end"]) <= 1e-6 * m["a_peak"]
+    end = ("va" if a0 else "v") if v0 else "free"
+    t = np.array([0.0, c["t_v"], c["t_s"]])
+    p = np.array([c["q0"], c["via"], c["final"]])
+    for order, peak in ((1, "v_peak"), (2, "a_peak"), (3, "j_peak")):
+        r = least_peak(t, p, order, "free" if order == 1 else ("v" if order == 2 and end == "va"
+                                                                else end))
+        assert r.ok, r.status
+        assert m[peak] >= r.bound * (1 - 1e-9), (order, end, m[peak], r.bound)
