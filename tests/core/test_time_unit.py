@@ -37,7 +37,9 @@ from tests.support.strategies import (
 #: Every field of a BatchSolution that holds numbers or statuses.
 FIELDS = ("S_v", "zeta", "zeta_v", "r", "iterations", "status", "predicted", "miss", "allowed")
 #: Result columns that measure wall time (never equal between two runs).
-TIMED = ("solve_time", "toppra_path_solve_time", "toppra_waypoints_solve_time", "ruckig_solve_time")
+def timed(column: str) -> bool:
+    """A result column that measures wall time (``solve_time``, ``<baseline>_solve_time``)."""
+    return column == "solve_time" or column.endswith("_solve_time")
 
 
 @st.composite
@@ -140,7 +142,7 @@ def test_the_paper_cases_and_their_baselines_are_bit_identical_with_a_time_unit_
             m = b.metrics()
             cols, profiles = baseline_columns(baseline_cases(group, b, m, np.zeros(len(group), bool)),
                                               group, on, True)
-            got.append((everything(b), {k: v for k, v in cols.items() if k not in TIMED}, profiles))
+            got.append((everything(b), {k: v for k, v in cols.items() if not timed(k)}, profiles))
         assert_identical(*got)
 
 
@@ -459,5 +461,5 @@ def test_the_paper_study_with_a_time_unit_of_one_writes_the_same_results(tmp_pat
         run = run_cli("run", str(study), "--data", str(tmp_path / name), "--no-recordings")
         assert run.returncode == 0, run.stderr
         rows = pd.read_parquet(tmp_path / name / "results.parquet")
-        frames.append(rows.drop(columns=[c for c in rows if c in TIMED]))
+        frames.append(rows.drop(columns=[c for c in rows if timed(c)]))
     pd.testing.assert_frame_equal(*frames, check_exact=True)

@@ -69,7 +69,8 @@ def test_paper_report_files_sections_and_figures(paper_report):
         assert f"{fig}: homotopy against the baselines" in md
     images = _md_images(md)
     assert images == [f"figures/{f}-profiles.png" for f in PAPER_FIGURES] + [
-        "figures/ratio-histogram.png", "figures/convergence-traces.png",
+        "figures/ratio-histogram.png", "figures/fixed-time-ratios.png",
+        "figures/fixed-time-profiles.png", "figures/convergence-traces.png",
         "figures/iterations-vs-r.png"]
     assert sorted(p.name for p in (tmp / "report" / "figures").iterdir()) == sorted(
         Path(i).name for i in images)
@@ -185,7 +186,7 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     assert not errors
     assert not [m for m in messages if m[0] == "error"], messages
     assert all(r.startswith(("file://", "data:")) for r in requests), requests
-    assert len(images) == len(_md_images(md)) == len(PAPER_FIGURES) + 3
+    assert len(images) == len(_md_images(md)) == len(PAPER_FIGURES) + 5
     assert all(w > 0 and h > 0 for w, h in images), images
     assert tables == _md_tables(md) >= 3 + len(PAPER_FIGURES)
     assert [s for s in sections if s != "Failures"] == PAPER_SECTIONS

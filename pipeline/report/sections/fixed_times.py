@@ -237,7 +237,10 @@ def _profiles(run: Run, df: pd.DataFrame, names: list[str], representative) -> l
 
 def _median_case(df: pd.DataFrame, names: list[str]) -> int:
     """The case of the median finite ratio of the highest derivative that has one (|j|, else
-    |a|, else |v|), else the first."""
+    |a|, else |v|), else the first; among the cases through a via point where there are any
+    (a point-to-point case shows no via time)."""
+    if "via" in df and df["via"].notna().any():
+        df = df[df["via"].notna()]
     for b in ("least_jerk", "least_acceleration", "least_velocity"):
         if b in names:
             r = pd.Series(ratio(df, b), index=df.index)
