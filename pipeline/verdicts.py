@@ -33,8 +33,9 @@ COMPARED = (("overshoot", "overshoot", "deg"), ("v_peak", "|v|", "deg/s"),
 #: The homotopy is worse where its metric exceeds the baseline's by more than this factor
 #: (1 %: beyond the metrics' sampling and rounding).
 WORSE = 1.01
-#: An overshoot at most this fraction of the waypoints' span counts as none.
-NOISE = 1e-6
+#: An overshoot at most this fraction of the waypoints' span counts as none (0.01 %: 0.027 deg on
+#: a 270 deg span; a 10,000-case sweep found 0.001 deg "worse than none" at 1e-6).
+NOISE = 1e-4
 #: A motion ends at rest where its end velocity is at most this fraction of its peak |v|.
 REST = 1e-6
 _OK = ("exact", "converged")
