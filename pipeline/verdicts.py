@@ -20,7 +20,7 @@ from .baselines.result import TRUSTED
 from .rundir import read_manifest, read_results
 from .study.vias import via_count
 
-__all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict",
+__all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict", "angle_unit",
            "factor_text", "compared_rows", "run_lines", "REST", "at_rest", "ends_moving",
            "moving_line"]
 
@@ -78,6 +78,7 @@ def factors(df: pd.DataFrame, baseline: str) -> pd.DataFrame:
     tiny = NOISE * np.maximum(span[1] - span[0], 1e-300)
     multi = via_count(df.columns) > 0
     out.attrs["multi"] = multi
+    out.attrs["angle"] = angle_unit(df)
     for metric, _, _ in COMPARED:
         h = _values(df, "", metric, multi, span)
         b = _values(df, f"{baseline}_", metric, multi, span)
@@ -126,12 +127,18 @@ def _by_factor(f: pd.DataFrame, i) -> list[tuple[str, str, str]]:
     return sorted(worse, key=lambda c: -f.at[i, c[0]])
 
 
+def angle_unit(df: pd.DataFrame) -> str:
+    """The unit of the rows' positions: ``"rad"`` in a robot study (its joints), else ``"deg"``."""
+    return "rad" if "robot" in df and df["robot"].notna().any() else "deg"
+
+
 def _compared(f: pd.DataFrame) -> tuple:
-    """:data:`COMPARED` as a verdict names them: with several via points the overshoot is the
-    excursion beyond the waypoints' range (``f.attrs["multi"]``)."""
-    if not f.attrs.get("multi"):
-        return COMPARED
-    return tuple((m, "excursion" if m == "overshoot" else name, unit) for m, name, unit in COMPARED)
+    """:data:`COMPARED` as a verdict names them, in the rows' angle unit (``f.attrs["angle"]``);
+    with several via points the overshoot is the excursion beyond the waypoints' range
+    (``f.attrs["multi"]``)."""
+    angle = f.attrs.get("angle", "deg")
+    return tuple((m, "excursion" if m == "overshoot" and f.attrs.get("multi") else name,
+                  unit.replace("deg", angle)) for m, name, unit in COMPARED)
 
 
 def _short(baseline: str) -> str:
@@ -215,7 +222,8 @@ def moving_line(df: pd.DataFrame, baselines) -> str | None:
     v = np.abs(df["v_end"].to_numpy(float)[marked])
     lo, hi = v.min(), v.max()
     span = f"{lo:.3g}" if lo == hi else f"{lo:.3g} to {hi:.3g}"
-    return (f"the homotopy ends moving (|v_end| {span} deg/s) on {_cases(int(marked.sum()))} "
+    return (f"the homotopy ends moving (|v_end| {span} {angle_unit(df)}/s) on "
+            f"{_cases(int(marked.sum()))} "
             "where the baselines end at rest")
 
 
@@ -234,7 +242,7 @@ def run_lines(out) -> list[str]:
         return []
     metrics = ("status", "q_max", "q_min", "v_end", "end_condition",
                *(m for m, _, _ in COMPARED))
-    wanted = {"case_id", "series", "role", "label", "q0", "via", "final", *metrics,
+    wanted = {"case_id", "series", "role", "label", "robot", "q0", "via", "final", *metrics,
               *(f"{b}_{m}" for b in ran for m in metrics)}
     wanted |= {c for c in columns if c.startswith("via_")}
     df = compared_rows(read_results(out, [c for c in columns if c in wanted]))

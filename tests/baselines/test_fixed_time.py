@@ -20,7 +20,7 @@ from pipeline.baselines.min_jerk import min_jerk_spline
 from pipeline.baselines.williams import polynomial_profile, williams_through
 from pipeline.core.domain import INPUTS
 from pipeline.core.metrics import trajectory_metrics
-from tests.support.runs import run_cli
+from tests.support.runs import ROOT, run_cli
 from tests.support.strategies import positions, resolvable
 
 FIG8 = ([0.0, 1.5, 3.0], [30.0, 180.0, 120.0])
@@ -429,3 +429,54 @@ def test_no_c2_homotopy_peaks_below_the_bounds_of_its_own_end_state(c):
                                                                 else end))
         assert r.ok, r.status
         assert m[peak] >= r.bound * (1 - 1e-9), (order, end, m[peak], r.bound)
+
+
+def _with_fixed_time(study: str, **replace) -> str:
+    """A shipped study's text with the four fixed-time baselines (and smaller settings)."""
+    text = (ROOT / "studies" / study).read_text()
+    for old, new in replace.items():
+        assert old in text, old
+        text = text.replace(old, new)
+    if "[baselines]" not in text:
+        text += "\n[baselines]\n"
+    return text.replace("[baselines]\n", "[baselines]\n" + "".join(f"{b} = true\n" for b in _FIXED))
+
+
+def _trusted_and_below(df: pd.DataFrame, finite: tuple) -> None:
+    for b in _FIXED:
+        assert df[f"{b}_status"].isin(["ok", "refined"]).all(), df[f"{b}_status"]
+        assert np.allclose(df[f"{b}_duration"], df["t_s"], rtol=1e-12)
+    for b in finite:
+        peak = _PEAK[b]
+        assert np.isfinite(df[f"{b}_ratio"]).all(), (b, df[f"{b}_ratio"])
+        assert (df[peak] >= df[f"{b}_bound"] * (1 - 1e-9)).all(), (b, df[[peak, f"{b}_bound"]])
+
+
+def test_every_joint_of_a_robot_study_gets_its_bounds_at_the_motions_times(tmp_path):
+    """panda-short (7 joints, a C1 design, time unit scaled with the duration): each joint is
+    its own problem at the motion's times in seconds; C1 joints are in the |v| and |a| classes
+    (ratios >= 1) and outside the |j| one (inf, and the note says why); the run's verdict line
+    speaks radians."""
+    text = _with_fixed_time("panda-short.toml", **{"population = 15": "population = 8",
+                                                   "generations = 60": "generations = 8"})
+    study = tmp_path / "panda.toml"
+    study.write_text(text)
+    r = run_cli("run", study, "--data", tmp_path / "run", "--no-recordings", env={"CI": "1"})
+    assert r.returncode == 0, r.stderr
+    df = pd.read_parquet(tmp_path / "run" / "results.parquet")
+    assert len(df) == 7 and df["joint_name"].is_unique and (df["continuity"] == "C1").all()
+    assert (df["t_s"] != 3.0).all()  # seconds: the scaled motion's, not the model's 3
+    _trusted_and_below(df, ("least_velocity", "least_acceleration"))
+    assert np.isinf(df["least_jerk_ratio"]).all() and (df["least_jerk_note"] != "").all()
+    worse = [line for line in r.stdout.splitlines() if "WORSE" in line]
+    assert worse and all(" deg" not in line for line in worse), r.stdout
+
+
+def test_a_limits_first_study_gets_its_bounds_at_the_shortest_t_s_found(tmp_path):
+    text = _with_fixed_time("limits.toml", **{"n = [5.0, 20.0, 81.7467]": "n = [5.0, 20.0]",
+                                              "a = [1.95, 2.4]": "a = 1.95",
+                                              "j_max = [5000.0, 1e5]": "j_max = 1e5"})
+    df = _run(tmp_path, text)
+    assert len(df) == 2 and (df["t_s"] != 3.0).all()  # the shortest found, not the given 3 s
+    _trusted_and_below(df, ("least_velocity", "least_acceleration"))
+    assert (df["least_velocity_bound"] <= df["v_peak"]).all() and (df["v_peak"] <= 200 * (1 + 1e-6)).all()

@@ -17,6 +17,7 @@ from matplotlib.ticker import MaxNLocator
 from ...baselines.registry import title
 from ...baselines.result import TRUSTED
 from ...run.cases import case_profiles
+from ...verdicts import angle_unit
 from ..blocks import Figure, Heading, Table, Text, cells, fmt
 from ..plots import png, rgb
 from ..run import OK_STATUS, Run, profile_inputs, via_points
@@ -219,7 +220,7 @@ def _profiles(run: Run, df: pd.DataFrame, names: list[str], representative) -> l
                 if np.isfinite(v):
                     for s in (1, -1):
                         ax.axhline(s * v, color=rgb(b), ls=":", lw=1.0)
-        ax.set_ylabel(f"{panel} ({unit})")
+        ax.set_ylabel(f"{panel} ({unit.replace('deg', angle_unit(case))})")
         ax.legend(fontsize=8, loc="upper right")
     r = case.iloc[0]
     vias = via_points(r.to_dict())
