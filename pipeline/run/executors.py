@@ -44,6 +44,9 @@ ATTEMPTS = 2
 #: Seconds a dask cluster may have no worker at all while chunks wait: then the run ends
 #: (``PIPELINE_NO_WORKERS_TIMEOUT``, a positive number of seconds, sets another).
 NO_WORKERS_TIMEOUT = 60.0
+#: Seconds to reach a given dask scheduler before the run ends in one line
+#: (``PIPELINE_DASK_CONNECT_TIMEOUT`` sets another).
+CONNECT_TIMEOUT = 20.0
 #: Seconds a LocalCluster may be short of workers before it gets fresh ones.
 HEAL_AFTER = 30.0
 #: Seconds between looks at a dask cluster while nothing completes.
@@ -82,14 +85,19 @@ def _forkserver():
     return ctx
 
 
-def no_workers_timeout() -> float:
-    """:data:`NO_WORKERS_TIMEOUT`, or ``PIPELINE_NO_WORKERS_TIMEOUT`` where that is a positive
-    finite number of seconds."""
+def _seconds(variable: str, default: float) -> float:
+    """The environment ``variable`` where it is a positive finite number of seconds, else
+    ``default``."""
     try:
-        value = float(os.environ.get("PIPELINE_NO_WORKERS_TIMEOUT", NO_WORKERS_TIMEOUT))
+        value = float(os.environ.get(variable, default))
     except ValueError:
-        return NO_WORKERS_TIMEOUT
-    return value if math.isfinite(value) and value > 0 else NO_WORKERS_TIMEOUT
+        return default
+    return value if math.isfinite(value) and value > 0 else default
+
+
+def no_workers_timeout() -> float:
+    """:data:`NO_WORKERS_TIMEOUT`, or ``PIPELINE_NO_WORKERS_TIMEOUT``."""
+    return _seconds("PIPELINE_NO_WORKERS_TIMEOUT", NO_WORKERS_TIMEOUT)
 
 
 class Backend:
@@ -112,7 +120,9 @@ class Backend:
 
         try:
             if self.scheduler:
-                self.client = Client(self.scheduler, timeout=20)
+                self.client = Client(self.scheduler,
+                                     timeout=_seconds("PIPELINE_DASK_CONNECT_TIMEOUT",
+                                                      CONNECT_TIMEOUT))
             else:
                 # The runner retries and bisects chunks itself, so the scheduler gives up on a
                 # task at its first worker death (dask's default, 3 retries, cost 4 deaths each

@@ -188,7 +188,7 @@ def test_an_unusable_out_is_one_line_and_leaves_nothing(reference, tmp_path):
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "--data" in r.stderr
     r = run_cli("run", study, "--data", tmp_path / "new", "--backend", "dask", "--scheduler",
-                "tcp://127.0.0.1:9")
+                "tcp://127.0.0.1:9", env={"CI": "1", "PIPELINE_DASK_CONNECT_TIMEOUT": "2"})
     assert r.returncode == 2 and "cannot reach" in r.stderr, r.stderr
     assert not (tmp_path / "new").exists()
 
