@@ -11,28 +11,20 @@ import numpy as np
 import pytest
 
 from pipeline.baselines.registry import BASELINES
-from pipeline.report import build_report
 from pipeline.report.sections.designs import _fronts_figure
 from pipeline.report.sections.fixed_times import FIXED_TIME, meaning, ratio
 from pipeline.report.sections.results import MOVING
-from pipeline.rundir import read_results
 from pipeline.verdicts import at_rest, ends_moving
 from tests.report.test_verdicts_and_designs import DESIGN, md_table
-from tests.support.runs import run_cli
+from tests.support.runs import run_and_report
 from tests.test_verdicts import FIGURES
 
-needs_them = pytest.mark.skipif(not set(FIXED_TIME) <= set(BASELINES),
-                                reason="the fixed-time baselines are not in the registry")
 FLAGS = "".join(f"{b} = true\n" for b in FIXED_TIME)
 
 
 def _report(tmp_path, text: str, name: str):
-    study = tmp_path / f"{name}.toml"
-    study.write_text(text.format(name=name))
-    r = run_cli("run", study, "--data", tmp_path / name, "--workers", "2", "--no-recordings")
-    assert r.returncode == 0, r.stderr
-    paths = build_report(tmp_path / name, tmp_path / "report")
-    return read_results(tmp_path / name), paths["markdown"].read_text(), tmp_path / "report"
+    df, md, _, report = run_and_report(tmp_path, text, name)
+    return df, md, report
 
 
 @pytest.fixture(scope="module")
@@ -47,7 +39,6 @@ def test_a_run_without_the_fixed_time_columns_has_no_fixed_times_part(tmp_path):
     assert "Fixed times" not in md and "fixed-time" not in md
 
 
-@needs_them
 def test_the_fixed_times_part_holds_every_cases_ratios_and_the_min_jerk_peaks(fixed):
     df, md, out = fixed
     assert "### Fixed times: the least possible peaks at the same times" in md
@@ -66,7 +57,6 @@ def test_the_fixed_times_part_holds_every_cases_ratios_and_the_min_jerk_peaks(fi
         assert (out / "figures" / f"{name}.png").stat().st_size > 5_000
 
 
-@needs_them
 def test_one_plain_sentence_says_what_the_ratios_mean_for_the_study(fixed):
     df, md, _ = fixed
     sentence = meaning(df, FIXED_TIME)
@@ -77,7 +67,6 @@ def test_one_plain_sentence_says_what_the_ratios_mean_for_the_study(fixed):
     assert re.search(rf"{med:.3g}x lower peak acceleration", sentence), sentence
 
 
-@needs_them
 def test_a_design_with_the_bounds_says_its_distance_to_them_and_draws_them_on_its_front(
         tmp_path):
     study = DESIGN.replace("williams = true\n", "williams = true\n" + FLAGS)
@@ -109,7 +98,6 @@ generations = 8
 """ + FLAGS
 
 
-@needs_them
 def test_a_designs_front_is_drawn_with_the_bounds_as_lines(tmp_path):
     """Figure 8's waypoints, a front of peak |a| against peak |j|: the least |a| possible is a
     vertical line at its bound, the least |j| a horizontal one; the reference's distance to the
@@ -132,7 +120,6 @@ def test_a_designs_front_is_drawn_with_the_bounds_as_lines(tmp_path):
                              f"|a| {ref['least_acceleration_ratio']:.3g}x the least possible")
 
 
-@needs_them
 def test_the_least_peak_motions_at_the_homotopys_own_end_conditions_do_not_hide_its_end_in_motion(
         fixed):
     """They end as the homotopy does (free here: moving); Williams' and toppra's end at rest,

@@ -12,13 +12,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.report import build_report
 from pipeline.report.blocks import UNBOUNDED, Section, Table, cells, fmt
 from pipeline.report.render import render_html, render_markdown
 from pipeline.report.sections.designs import BEST
 from pipeline.report.sections.results import MOVING
-from pipeline.rundir import read_results
-from tests.support.runs import run_cli
+from tests.support.runs import run_and_report
 from tests.test_verdicts import FIGURES, PICK_PLACE
 
 DESIGN = PICK_PLACE.replace("n = {{ start = 2.0, stop = 3.0, num = 2 }}", "n = 2.0").replace(
@@ -33,13 +31,7 @@ generations = 10
 
 
 def _report(tmp_path, text: str, name: str):
-    study = tmp_path / f"{name}.toml"
-    study.write_text(text.format(name=name))
-    r = run_cli("run", study, "--data", tmp_path / name, "--workers", "2", "--no-recordings")
-    assert r.returncode == 0, r.stderr
-    paths = build_report(tmp_path / name, tmp_path / "report")
-    return (read_results(tmp_path / name), paths["markdown"].read_text(),
-            paths["html"].read_text(), tmp_path / "report")
+    return run_and_report(tmp_path, text, name)
 
 
 @pytest.fixture(scope="module")

@@ -42,3 +42,18 @@ samples = {samples}
 [baselines]
 {flags}
 """
+
+
+def run_and_report(tmp_path: Path, text: str, name: str):
+    """Run the study ``text`` (``{name}`` filled in) through the CLI (2 workers, no recordings)
+    and build its report: ``(results, report.md, index.html, report directory)``."""
+    from pipeline.report import build_report
+    from pipeline.rundir import read_results
+
+    study = tmp_path / f"{name}.toml"
+    study.write_text(text.format(name=name))
+    r = run_cli("run", study, "--data", tmp_path / name, "--workers", "2", "--no-recordings")
+    assert r.returncode == 0, r.stderr
+    paths = build_report(tmp_path / name, tmp_path / "report")
+    return (read_results(tmp_path / name), paths["markdown"].read_text(),
+            paths["html"].read_text(), tmp_path / "report")
