@@ -6,7 +6,10 @@ toppra's retiming, ruckig's jerk-limited motion.
 :mod:`~pipeline.baselines.williams`, :mod:`~pipeline.baselines.optimum`,
 :mod:`~pipeline.baselines.toppra_path` (1-DOF toppra, on :mod:`~pipeline.baselines.toppra_setup`
 and :mod:`~pipeline.baselines.toppra_motion`), :mod:`~pipeline.baselines.toppra_joints`
-(multi-DOF toppra) and :mod:`~pipeline.baselines.jerk` (ruckig).
+(multi-DOF toppra) and :mod:`~pipeline.baselines.jerk` (ruckig); at fixed times
+:mod:`~pipeline.baselines.least_peak` (the certified least peak |v|, |a|, |j| through waypoints
+at given times) and :mod:`~pipeline.baselines.min_jerk` (the minimum-jerk spline), run as
+baselines by :mod:`~pipeline.baselines.fixed_time`.
 """
 
 import importlib
@@ -20,6 +23,8 @@ from .jerk import (
     ruckig_through_via,
     ruckig_through_waypoints,
 )
+from .least_peak import LeastPeak, least_peak
+from .min_jerk import min_jerk_spline
 from .optimum import path_optimal_duration
 from .registry import BASELINES, HOMOTOPY, METHODS, Method
 from .result import BaselineResult
@@ -43,6 +48,7 @@ __all__ = [
     "path_optimal_duration", "RetimeResult", "retime_path", "retime_waypoints", "JointRetimeResult",
     "retime_joint_path", "joint_lower_bound", "JerkResult", "ruckig_through_via", "ruckig_best_via",
     "ruckig_free_via", "VARIANTS", "williams_through", "ruckig_through_waypoints",
+    "LeastPeak", "least_peak", "min_jerk_spline",
 ]
 
 
