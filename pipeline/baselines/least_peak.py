@@ -163,12 +163,6 @@ def _pieces(hc, L):
     return x[:, :-1], x[:, 1:]
 
 
-def _mono(xa, xb, deg=3):
-    """``int_xa^xb x^p dx`` for p < deg: (..., deg)."""
-    p = np.arange(deg)
-    return (xb[..., None] ** (p + 1) - xa[..., None] ** (p + 1)) / (p + 1)
-
-
 def _poly(hc, x):
     """Polynomials ``hc`` (..., 3) at ``x``; ``x`` of shape (S, K) against ``hc`` (S, 3)."""
     x = np.asarray(x, float)
@@ -192,32 +186,41 @@ class _Problem:
     def make(cls, tt, c, d, b):
         return cls(tt, c, d, b, _segment_coefficients(tt, c, d), np.diff(tt))
 
-    def value(self, y) -> float:
-        """``int |h_y|`` alone (the line searches'): signed antiderivatives between roots."""
-        hc = (y @ self.C.reshape(len(y), -1)).reshape(-1, 1, 3)
-        xa, xb = _pieces(hc[:, 0], self.L)
-        x = 0.5 * (xa + xb)
-        sg = np.sign(hc[..., 0] + x * (hc[..., 1] + x * hc[..., 2]))
-        h0, h1, h2 = hc[..., 0], hc[..., 1] / 2, hc[..., 2] / 3
-        return float(np.sum(sg * (xb * (h0 + xb * (h1 + xb * h2))
-                                  - xa * (h0 + xa * (h1 + xa * h2)))))
+    def __post_init__(self):
+        S = len(self.L)
+        #: ``Cp[r, p * S + j]``: the coefficients by power, then segment (one product gives h).
+        self.Cp = np.ascontiguousarray(self.C.transpose(0, 2, 1).reshape(len(self.c), -1))
+        self._seg2 = np.tile(np.arange(S), 2)
+        self._L2 = np.tile(self.L, 2)
+        self._zero = np.zeros(S)
 
     def dual(self, y, hessian=False):
-        """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots)."""
-        m = len(y)
-        hc = (y @ self.C.reshape(m, -1)).reshape(-1, 3)
-        xa, xb = _pieces(hc, self.L)
-        sg = np.sign(_poly(hc, 0.5 * (xa + xb)))
-        W = np.einsum("jk,jkp->jp", sg, _mono(xa, xb))   # (S, 3): sum of signed monomials
-        f = float(np.sum(W * hc))
-        g = self.C.reshape(m, -1) @ W.ravel()
+        """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots):
+        on each segment the pieces between h's real roots (the stable quadratic formula),
+        closed-form signed antiderivatives on each."""
+        L = self.L
+        h0, h1, h2 = (y @ self.Cp).reshape(3, -1)
+        with np.errstate(all="ignore"):  # no real roots: nan; h2 = 0: q / h2 infinite
+            q = -0.5 * (h1 + np.copysign(np.sqrt(h1 * h1 - 4 * h2 * h0), h1))
+            r1, r2 = q / h2, h0 / q
+        r1 = np.where((r1 > 0) & (r1 < L), r1, L)
+        r2 = np.where((r2 > 0) & (r2 < L), r2, L)
+        lo, hi = np.minimum(r1, r2), np.maximum(r1, r2)
+        X = np.array([self._zero, lo, hi, L])                    # (4, S) the pieces' ends
+        mid = 0.5 * (X[:-1] + X[1:])
+        sg = np.sign(h0 + mid * (h1 + mid * h2))                 # (3, S) h's sign per piece
+        X2 = X * X
+        P = np.array([X, X2 / 2, X2 * X / 3])                   # antiderivatives of x^p
+        W = np.sum((P[:, 1:] - P[:, :-1]) * sg, axis=1)          # (3, S) signed monomials
+        f = float(h0 @ W[0] + h1 @ W[1] + h2 @ W[2])
+        g = self.Cp @ W.ravel()
         if not hessian:
             return f, g
-        x = xb[:, :2]                                      # the interior roots of each segment
-        j, n = np.nonzero((x > 0) & (x < self.L[:, None]))
-        x = x[j, n]
-        dh = np.maximum(np.abs(hc[j, 1] + 2 * hc[j, 2] * x), 1e-12)
-        C = self.C[:, j, :]                                # (m, R, 3)
+        R = np.concatenate([lo, hi])
+        inner = R < self._L2                                     # the interior roots
+        x, j = R[inner], self._seg2[inner]
+        dh = np.maximum(np.abs(h1[j] + 2 * h2[j] * x), 1e-12)
+        C = self.C[:, j, :]                                      # (m, R, 3)
         gv = C[..., 0] + x * (C[..., 1] + x * C[..., 2])
         return f, g, 2 * (gv / dh) @ gv.T
 
@@ -282,7 +285,9 @@ def _null_basis(A):
 
 def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
     """Newton on ``min int |h_y|`` over ``b^T y = 1`` (and ``h_y = 0`` on the ``singular``
-    segments: an active set), from ``y``; returns the best ``y`` (None: no such y)."""
+    segments: an active set), from ``y``; returns the best ``y`` (None: no such y).
+    Levenberg-Marquardt in the reduced Hessian's eigenbasis: one decomposition per accepted
+    step, one evaluation per trial."""
     b = prob.b
     K = [prob.C[:, j, :int(prob.d.max()) + 1].T for j in singular]
     A = np.vstack([b[None, :], *K])
@@ -296,24 +301,25 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
     if Z.shape[1] == 0:
         return y
     f, g, H = prob.dual(y, hessian=True)
-    lam = 1e-10  # Levenberg-Marquardt: a failed step raises it, a good one lowers it
+    lam = 1e-10  # the damping (relative to the mean curvature): a failed step raises it
     for _ in range(iterations):
         gz = Z.T @ g
-        Hz = Z.T @ H @ Z
-        scale = np.trace(Hz) / len(gz) + 1e-300
+        e, V = np.linalg.eigh(Z.T @ H @ Z)
+        e = np.maximum(e, 0.0)
+        scale = float(np.mean(e)) + 1e-300
+        gv = V.T @ gz
         for _ in range(10):
-            try:
-                step = -np.linalg.solve(Hz + lam * scale * np.eye(len(gz)), gz)
-            except np.linalg.LinAlgError:
-                step = -gz / scale
-            slope = -(gz @ step)
-            if not np.all(np.isfinite(step)) or slope <= 0:
-                step, slope = -gz / scale, gz @ gz / scale
+            with np.errstate(all="ignore"):  # no curvature at all: inf, then the gradient
+                step = -V @ (gv / (e + lam * scale))
+                slope = -float(gz @ step)
+            if not (np.all(np.isfinite(step)) and slope > 0):
+                step, slope = -gz / scale, float(gz @ gz) / scale
             trial = prob.dual(y + Z @ step, hessian=True)  # its gradient, Hessian if taken
             if trial[0] <= f - 1e-4 * slope:
                 lam = max(lam / 10, 1e-12)
                 break
-            lam *= 30
+            # a step far too long (f grows with it): shrink it by as much at once
+            lam = min(lam * (30.0 if trial[0] < 30 * f else min(trial[0] / f, 1e6)), 1e30)
         else:
             break
         y = y + Z @ step
