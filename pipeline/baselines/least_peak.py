@@ -40,6 +40,8 @@ _ROUNDS = 8  # grid refinements at most
 #: The active sets tried from the least-squares start (segments where |h| is below these
 #: fractions of its peak held singular): order 3 rarely has singular segments, order 2 often.
 _FIRST = {2: (1e-3, 2e-1, 5e-1), 3: ()}
+_WATCH = 4
+_EARLY = 0.3
 
 
 @dataclass(frozen=True)
@@ -283,9 +285,10 @@ def _null_basis(A):
     return Vt[rank:].T
 
 
-def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
+def _dual_newton(prob: _Problem, y, singular=(), iterations=40, watch=None):
     """Newton on ``min int |h_y|`` over ``b^T y = 1`` (and ``h_y = 0`` on the ``singular``
     segments: an active set), from ``y``; returns the best ``y`` (None: no such y).
+    ``watch(y)``, if given, sees every ``_WATCH``-th iterate: True stops (it certified).
     Levenberg-Marquardt in the reduced Hessian's eigenbasis: one decomposition per accepted
     step, one evaluation per trial."""
     b = prob.b
@@ -302,7 +305,9 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
         return y
     f, g, H = prob.dual(y, hessian=True)
     lam = 1e-10  # the damping (relative to the mean curvature): a failed step raises it
-    for _ in range(iterations):
+    for it in range(iterations):
+        if watch is not None and it and it % _WATCH == 0 and watch(y):
+            return y
         gz = Z.T @ g
         e, V = np.linalg.eigh(Z.T @ H @ Z)
         e = np.maximum(e, 0.0)
@@ -369,15 +374,28 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
     return edges, u
 
 
-def _within(A, r, U, w, iterations=200):
-    """Values ``w`` with ``A w = r`` and ``|w| <= U`` (to 1e-6): alternating projections onto
-    the box and the affine set, ending on the affine set (exactly feasible)."""
-    P = np.linalg.pinv(A, rcond=1e-10)  # A is rank-deficient: g_r span degree < order there
-    for _ in range(iterations):
-        w = np.clip(w, -U, U)
-        w = w + P @ (r - A @ w)
-        if np.max(np.abs(w)) <= U * (1 + 1e-6):
+def _within(A, r, U, w, rounds=8):
+    """Values with ``A w = r`` (exactly, as ``w``) and ``|w| <= U`` (to 1e-9) where this finds
+    them: an active set on the box, the values beyond ``U`` held at ``+-U`` and the others the
+    least-norm fit of what remains, a few solves (A is rank-deficient: the g_r span degree
+    < order on a segment). Else the last feasible values (beyond U: no certificate; on 254
+    attempts of the benchmark's cases, alternating projections never found one either)."""
+    tol = 1e-10 * (np.max(np.abs(r)) + U * np.max(np.abs(A)))
+    held = np.zeros(len(w), bool)
+    for _ in range(rounds):  # each round holds more values
+        beyond = np.abs(w) > U * (1 + 1e-9)
+        if not beyond.any():
             break
+        held |= beyond
+        if held.all():
+            break
+        v = np.where(held, np.sign(w) * U, w)
+        rest = r - A[:, held] @ v[held]
+        x = np.linalg.lstsq(A[:, ~held], rest, rcond=1e-10)[0]
+        if np.max(np.abs(A[:, ~held] @ x - rest)) > tol:
+            break
+        v[~held] = x
+        w = v
     return w
 
 
@@ -392,26 +410,40 @@ def _fast(prob: _Problem, y, consider, thresholds=(1e-3, 1e-2, 5e-2, 2e-1, 5e-1)
     small held singular (an active set): first where the start's h vanishes (a grid LP's dual
     shows them exactly), then where Newton's is below a few ``thresholds``. True once a
     certificate closes."""
+    seen = set()
+
+    def singular_certifies(s, y):
+        singular = tuple(int(j) for j in s)
+        if not singular or singular in seen or len(singular) == len(prob.L):
+            return False
+        seen.add(singular)
+        ys = _dual_newton(prob, y, singular)
+        if ys is None:
+            return False
+        cand = _primal(prob, ys, singular)
+        return cand is not None and consider(*cand, ys)
+
     start = prob.segment_peaks(y)
-    y = _dual_newton(prob, y)
+    certified, last = [False], [start]
+
+    def watch(y):
+        """Newton creeps (linearly) towards h = 0 on the segments of a singular optimum:
+        those whose peak keeps shrinking are held there at once."""
+        rel = prob.segment_peaks(y)
+        shrinking = (rel < _EARLY) & (rel < 0.5 * last[0])
+        last[0] = rel
+        certified[0] = singular_certifies(np.flatnonzero(shrinking), y)
+        return certified[0]
+
+    y = _dual_newton(prob, y, watch=watch if prob.d.max() == 1 else None)
+    if certified[0]:
+        return True
     bang = _primal(prob, y)
     if bang is not None and consider(*bang, y):
         return True
     rel = prob.segment_peaks(y)
     sets = [np.flatnonzero(start < 1e-6)] + [np.flatnonzero(rel < t) for t in thresholds]
-    seen = set()
-    for s in sets:
-        singular = tuple(int(j) for j in s)
-        if not singular or singular in seen or len(singular) == len(rel):
-            continue
-        seen.add(singular)
-        ys = _dual_newton(prob, y, singular)
-        if ys is None:
-            continue
-        cand = _primal(prob, ys, singular)
-        if cand is not None and consider(*cand, ys):
-            return True
-    return False
+    return any(singular_certifies(s, y) for s in sets)
 
 
 def grid_lp(prob: _Problem, edges):
