@@ -37,10 +37,13 @@ ENDS = ("free", "v", "va")
 #: The relative gap upper / lower - 1 a trusted value meets.
 GAP = 1e-3
 _ROUNDS = 8  # grid refinements at most
-#: The active sets tried from the least-squares start (segments where |h| is below these
-#: fractions of its peak held singular): order 3 rarely has singular segments, order 2 often.
-_FIRST = {2: (1e-3, 2e-1, 5e-1), 3: ()}
-_WATCH = 4
+#: The active sets tried after Newton from the least-squares start (segments where |h| is
+#: below these fractions of its peak held singular): order 2 often has singular segments,
+#: order 3 less often (at k = 4 one case in ten: (1e-3,) certifies 81 -> 86 % there).
+_FIRST = {2: (1e-3, 2e-1, 5e-1), 3: (1e-3,)}
+#: Order 2: every _WATCH Newton iterations, the segments whose relative peak of |h| is below
+#: _EARLY and has halved since are held singular at once (Newton creeps towards h = 0 there).
+_WATCH = 6
 _EARLY = 0.3
 
 
