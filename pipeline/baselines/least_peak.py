@@ -198,11 +198,14 @@ class _Problem:
         self._seg2 = np.tile(np.arange(S), 2)
         self._L2 = np.tile(self.L, 2)
         self._zero = np.zeros(S)
+        self.linear = not np.any(self.C[..., 2])  # order 2: h piecewise linear
 
     def dual(self, y, hessian=False):
         """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots):
         on each segment the pieces between h's real roots (the stable quadratic formula),
         closed-form signed antiderivatives on each."""
+        if self.linear:
+            return self._dual_linear(y, hessian)
         L = self.L
         h0, h1, h2 = (y @ self.Cp).reshape(3, -1)
         with np.errstate(all="ignore"):  # no real roots: nan; h2 = 0: q / h2 infinite
@@ -228,6 +231,29 @@ class _Problem:
         C = self.C[:, j, :]                                      # (m, R, 3)
         gv = C[..., 0] + x * (C[..., 1] + x * C[..., 2])
         return f, g, 2 * (gv / dh) @ gv.T
+
+    def _dual_linear(self, y, hessian):
+        """:meth:`dual` where h is piecewise linear (order 2): one root a segment, the same
+        pieces and sums with the quadratic terms (all zero) left out."""
+        L, S = self.L, len(self.L)
+        h0, h1 = (y @ self.Cp[:, :2 * S]).reshape(2, -1)
+        with np.errstate(all="ignore"):  # h1 = 0: no root (inf or nan)
+            r = -h0 / h1
+        lo = np.where((r > 0) & (r < L), r, L)
+        X = np.array([self._zero, lo, L])
+        mid = 0.5 * (X[:-1] + X[1:])
+        sg = np.sign(h0 + mid * h1)
+        P = np.array([X, X * X / 2])
+        W = np.sum((P[:, 1:] - P[:, :-1]) * sg, axis=1)
+        f = float(h0 @ W[0] + h1 @ W[1])
+        g = self.Cp[:, :2 * S] @ W.ravel()
+        if not hessian:
+            return f, g
+        j = np.flatnonzero(lo < L)
+        x = lo[j]
+        C = self.C[:, j, :]
+        gv = C[..., 0] + x * C[..., 1]
+        return f, g, 2 * (gv / np.maximum(np.abs(h1[j]), 1e-12)) @ gv.T
 
     def cells(self, y, singular=()):
         """The motion's cells from h_y's sign pattern: ``edges`` (cells + 1), ``sign`` per cell
