@@ -199,6 +199,9 @@ class _Problem:
         self._L2 = np.tile(self.L, 2)
         self._zero = np.zeros(S)
         self.linear = not np.any(self.C[..., 2])  # order 2: h piecewise linear
+        self._d1 = self.d[:, None] + 1
+        self._fact0 = np.array([math.factorial(int(k)) for k in self.d], float)[:, None]
+        self._fact1 = self._fact0 * self._d1
 
     def dual(self, y, hessian=False):
         """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots):
@@ -290,13 +293,11 @@ class _Problem:
 
     def cell_integrals(self, edges):
         """``A[r, c] = int_cell g_r``: exact, (m, cells)."""
-        fact = np.array([math.factorial(int(k) + 1) for k in self.d])[:, None]
-        z = np.maximum(self.c[:, None] - edges[None, :], 0.0) ** (self.d[:, None] + 1) / fact
+        z = np.maximum(self.c[:, None] - edges[None, :], 0.0) ** self._d1 / self._fact1
         return z[:, :-1] - z[:, 1:]
 
     def g_at(self, s):
-        fact = np.array([math.factorial(int(k)) for k in self.d])[:, None]
-        return np.maximum(self.c[:, None] - s[None, :], 0.0) ** self.d[:, None] / fact \
+        return np.maximum(self.c[:, None] - s[None, :], 0.0) ** self.d[:, None] / self._fact0 \
             * (self.c[:, None] > s[None, :])
 
 
@@ -340,13 +341,13 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40, watch=None):
         gz = Z.T @ g
         e, V = np.linalg.eigh(Z.T @ H @ Z)
         e = np.maximum(e, 0.0)
-        scale = float(np.mean(e)) + 1e-300
+        scale = float(e.sum()) / len(e) + 1e-300
         gv = V.T @ gz
         for _ in range(10):
             with np.errstate(all="ignore"):  # no curvature at all: inf, then the gradient
                 step = -V @ (gv / (e + lam * scale))
                 slope = -float(gz @ step)
-            if not (np.all(np.isfinite(step)) and slope > 0):
+            if not (math.isfinite(slope) and slope > 0):  # a step not finite: nor its slope
                 step, slope = -gz / scale, float(gz @ gz) / scale
             trial = prob.dual(y + Z @ step, hessian=True)  # its gradient, Hessian if taken
             if trial[0] <= f - 1e-4 * slope:
