@@ -399,7 +399,7 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
         edges[mv] += step[1 + free.sum():]
     if np.max(np.abs(F)) > 1e-10 * bn:
         return None
-    if w.size and np.max(np.abs(w)) > abs(U):  # free values within |U| by alternating
+    if w.size and np.max(np.abs(w)) > abs(U):  # free values within |U| (an active set)
         u[free] = _within(A[:, free], prob.b - A[:, ~free] @ u[~free], abs(U), w)
     return edges, u
 
