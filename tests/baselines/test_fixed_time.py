@@ -63,6 +63,22 @@ def test_three_via_points_of_the_multi_via_design_have_least_jerk_168_4():
     assert r.ok and round(r.bound, 1) == 168.4
 
 
+#: Cases of the benchmark (rounded) that the grid fallback closed before the fast path held
+#: singular segments from the start (order 3) and as Newton crept towards them (order 2), and
+#: found the free values on them by an active set on the box.
+FAST = [(2, "v", [0.0, 0.62, 1.46, 2.11], [-12.9, 99.0, 12.0, -59.3]),
+        (2, "free", [0.0, 0.34, 1.06, 1.79, 2.4], [88.6, -59.9, -39.8, -39.1, -18.1]),
+        (2, "free", [0.0, 0.48, 0.98, 1.52, 1.99, 2.25], [33.9, -24.7, -86.2, 82.4, 24.6, -10.3]),
+        (3, "free", [0.0, 0.85, 1.79, 2.57, 2.96], [57.9, -83.2, -90.7, 49.7, 87.3])]
+
+
+@pytest.mark.parametrize("order, end, t, p", FAST)
+def test_the_fast_path_certifies_these_cases_without_the_grid_lp(order, end, t, p):
+    r = least_peak(t, p, order, end)
+    assert r.status == "ok" and r.gap <= 1e-9, (r.status, r.gap)
+    _check_certificate(r, np.array(t), np.array(p), order, end)
+
+
 def test_order_1_is_the_largest_mean_slope_and_its_motion_is_piecewise_linear():
     t, p = np.array([0.0, 0.5, 2.0, 2.5]), np.array([0.0, 10.0, -5.0, 5.0])
     r = least_peak(t, p, 1)
