@@ -63,12 +63,12 @@ def test_three_via_points_of_the_multi_via_design_have_least_jerk_168_4():
     assert r.ok and round(r.bound, 1) == 168.4
 
 
-#: Cases of the benchmark (rounded) that the grid fallback closed before the fast path held
-#: singular segments from the start (order 3) and as Newton crept towards them (order 2), and
-#: found the free values on them by an active set on the box.
-FAST = [(2, "v", [0.0, 0.62, 1.46, 2.11], [-12.9, 99.0, 12.0, -59.3]),
-        (2, "free", [0.0, 0.34, 1.06, 1.79, 2.4], [88.6, -59.9, -39.8, -39.1, -18.1]),
-        (2, "free", [0.0, 0.48, 0.98, 1.52, 1.99, 2.25], [33.9, -24.7, -86.2, 82.4, 24.6, -10.3]),
+#: Cases of the benchmark (rounded) that the grid fallback closed before the fast path's
+#: singular segments held as Newton creeps towards them (order 2) or from the start (order 3),
+#: its free values by an active set on the box and Newton's damping. Each stays certified by the
+#: fast path with its inputs moved by one ulp and under other dampings and watches.
+FAST = [(2, "free", [0.0, 0.34, 1.06, 1.79, 2.4], [88.6, -59.9, -39.8, -39.1, -18.1]),
+        (2, "v", [0.0, 0.28, 0.61, 0.92, 1.4, 2.16], [-70.5, 12.2, 4.9, 34.1, -10.4, -95.8]),
         (3, "free", [0.0, 0.85, 1.79, 2.57, 2.96], [57.9, -83.2, -90.7, 49.7, 87.3])]
 
 
