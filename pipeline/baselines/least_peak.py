@@ -37,9 +37,14 @@ ENDS = ("free", "v", "va")
 #: The relative gap upper / lower - 1 a trusted value meets.
 GAP = 1e-3
 _ROUNDS = 8  # grid refinements at most
-#: The active sets tried from the least-squares start (segments where |h| is below these
-#: fractions of its peak held singular): order 3 rarely has singular segments, order 2 often.
-_FIRST = {2: (1e-3, 2e-1, 5e-1), 3: ()}
+#: The active sets tried after Newton from the least-squares start (segments where |h| is
+#: below these fractions of its peak held singular): order 2 often has singular segments,
+#: order 3 less often (at k = 4 one case in ten: (1e-3,) certifies 81 -> 86 % there).
+_FIRST = {2: (1e-3, 2e-1, 5e-1), 3: (1e-3,)}
+#: Order 2: every _WATCH Newton iterations, the segments whose relative peak of |h| is below
+#: _EARLY and has halved since are held singular at once (Newton creeps towards h = 0 there).
+_WATCH = 6
+_EARLY = 0.3
 
 
 @dataclass(frozen=True)
@@ -163,12 +168,6 @@ def _pieces(hc, L):
     return x[:, :-1], x[:, 1:]
 
 
-def _mono(xa, xb, deg=3):
-    """``int_xa^xb x^p dx`` for p < deg: (..., deg)."""
-    p = np.arange(deg)
-    return (xb[..., None] ** (p + 1) - xa[..., None] ** (p + 1)) / (p + 1)
-
-
 def _poly(hc, x):
     """Polynomials ``hc`` (..., 3) at ``x``; ``x`` of shape (S, K) against ``hc`` (S, 3)."""
     x = np.asarray(x, float)
@@ -192,34 +191,72 @@ class _Problem:
     def make(cls, tt, c, d, b):
         return cls(tt, c, d, b, _segment_coefficients(tt, c, d), np.diff(tt))
 
-    def value(self, y) -> float:
-        """``int |h_y|`` alone (the line searches'): signed antiderivatives between roots."""
-        hc = (y @ self.C.reshape(len(y), -1)).reshape(-1, 1, 3)
-        xa, xb = _pieces(hc[:, 0], self.L)
-        x = 0.5 * (xa + xb)
-        sg = np.sign(hc[..., 0] + x * (hc[..., 1] + x * hc[..., 2]))
-        h0, h1, h2 = hc[..., 0], hc[..., 1] / 2, hc[..., 2] / 3
-        return float(np.sum(sg * (xb * (h0 + xb * (h1 + xb * h2))
-                                  - xa * (h0 + xa * (h1 + xa * h2)))))
+    def __post_init__(self):
+        S = len(self.L)
+        #: ``Cp[r, p * S + j]``: the coefficients by power, then segment (one product gives h).
+        self.Cp = np.ascontiguousarray(self.C.transpose(0, 2, 1).reshape(len(self.c), -1))
+        self._seg2 = np.tile(np.arange(S), 2)
+        self._L2 = np.tile(self.L, 2)
+        self._zero = np.zeros(S)
+        self.linear = not np.any(self.C[..., 2])  # order 2: h piecewise linear
+        self._d1 = self.d[:, None] + 1
+        self._fact0 = np.array([math.factorial(int(k)) for k in self.d], float)[:, None]
+        self._fact1 = self._fact0 * self._d1
 
     def dual(self, y, hessian=False):
-        """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots)."""
-        m = len(y)
-        hc = (y @ self.C.reshape(m, -1)).reshape(-1, 3)
-        xa, xb = _pieces(hc, self.L)
-        sg = np.sign(_poly(hc, 0.5 * (xa + xb)))
-        W = np.einsum("jk,jkp->jp", sg, _mono(xa, xb))   # (S, 3): sum of signed monomials
-        f = float(np.sum(W * hc))
-        g = self.C.reshape(m, -1) @ W.ravel()
+        """``f = int |h_y|``, its gradient ``int sign(h) g_r`` (and Hessian from the roots):
+        on each segment the pieces between h's real roots (the stable quadratic formula),
+        closed-form signed antiderivatives on each."""
+        if self.linear:
+            return self._dual_linear(y, hessian)
+        L = self.L
+        h0, h1, h2 = (y @ self.Cp).reshape(3, -1)
+        with np.errstate(all="ignore"):  # no real roots: nan; h2 = 0: q / h2 infinite
+            q = -0.5 * (h1 + np.copysign(np.sqrt(h1 * h1 - 4 * h2 * h0), h1))
+            r1, r2 = q / h2, h0 / q
+        r1 = np.where((r1 > 0) & (r1 < L), r1, L)
+        r2 = np.where((r2 > 0) & (r2 < L), r2, L)
+        lo, hi = np.minimum(r1, r2), np.maximum(r1, r2)
+        X = np.array([self._zero, lo, hi, L])                    # (4, S) the pieces' ends
+        mid = 0.5 * (X[:-1] + X[1:])
+        sg = np.sign(h0 + mid * (h1 + mid * h2))                 # (3, S) h's sign per piece
+        X2 = X * X
+        P = np.array([X, X2 / 2, X2 * X / 3])                   # antiderivatives of x^p
+        W = np.sum((P[:, 1:] - P[:, :-1]) * sg, axis=1)          # (3, S) signed monomials
+        f = float(h0 @ W[0] + h1 @ W[1] + h2 @ W[2])
+        g = self.Cp @ W.ravel()
         if not hessian:
             return f, g
-        x = xb[:, :2]                                      # the interior roots of each segment
-        j, n = np.nonzero((x > 0) & (x < self.L[:, None]))
-        x = x[j, n]
-        dh = np.maximum(np.abs(hc[j, 1] + 2 * hc[j, 2] * x), 1e-12)
-        C = self.C[:, j, :]                                # (m, R, 3)
+        R = np.concatenate([lo, hi])
+        inner = R < self._L2                                     # the interior roots
+        x, j = R[inner], self._seg2[inner]
+        dh = np.maximum(np.abs(h1[j] + 2 * h2[j] * x), 1e-12)
+        C = self.C[:, j, :]                                      # (m, R, 3)
         gv = C[..., 0] + x * (C[..., 1] + x * C[..., 2])
         return f, g, 2 * (gv / dh) @ gv.T
+
+    def _dual_linear(self, y, hessian):
+        """:meth:`dual` where h is piecewise linear (order 2): one root a segment, the same
+        pieces and sums with the quadratic terms (all zero) left out."""
+        L, S = self.L, len(self.L)
+        h0, h1 = (y @ self.Cp[:, :2 * S]).reshape(2, -1)
+        with np.errstate(all="ignore"):  # h1 = 0: no root (inf or nan)
+            r = -h0 / h1
+        lo = np.where((r > 0) & (r < L), r, L)
+        X = np.array([self._zero, lo, L])
+        mid = 0.5 * (X[:-1] + X[1:])
+        sg = np.sign(h0 + mid * h1)
+        P = np.array([X, X * X / 2])
+        W = np.sum((P[:, 1:] - P[:, :-1]) * sg, axis=1)
+        f = float(h0 @ W[0] + h1 @ W[1])
+        g = self.Cp[:, :2 * S] @ W.ravel()
+        if not hessian:
+            return f, g
+        j = np.flatnonzero(lo < L)
+        x = lo[j]
+        C = self.C[:, j, :]
+        gv = C[..., 0] + x * C[..., 1]
+        return f, g, 2 * (gv / np.maximum(np.abs(h1[j]), 1e-12)) @ gv.T
 
     def cells(self, y, singular=()):
         """The motion's cells from h_y's sign pattern: ``edges`` (cells + 1), ``sign`` per cell
@@ -256,13 +293,11 @@ class _Problem:
 
     def cell_integrals(self, edges):
         """``A[r, c] = int_cell g_r``: exact, (m, cells)."""
-        fact = np.array([math.factorial(int(k) + 1) for k in self.d])[:, None]
-        z = np.maximum(self.c[:, None] - edges[None, :], 0.0) ** (self.d[:, None] + 1) / fact
+        z = np.maximum(self.c[:, None] - edges[None, :], 0.0) ** self._d1 / self._fact1
         return z[:, :-1] - z[:, 1:]
 
     def g_at(self, s):
-        fact = np.array([math.factorial(int(k)) for k in self.d])[:, None]
-        return np.maximum(self.c[:, None] - s[None, :], 0.0) ** self.d[:, None] / fact \
+        return np.maximum(self.c[:, None] - s[None, :], 0.0) ** self.d[:, None] / self._fact0 \
             * (self.c[:, None] > s[None, :])
 
 
@@ -280,9 +315,12 @@ def _null_basis(A):
     return Vt[rank:].T
 
 
-def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
+def _dual_newton(prob: _Problem, y, singular=(), iterations=40, watch=None):
     """Newton on ``min int |h_y|`` over ``b^T y = 1`` (and ``h_y = 0`` on the ``singular``
-    segments: an active set), from ``y``; returns the best ``y`` (None: no such y)."""
+    segments: an active set), from ``y``; returns the best ``y`` (None: no such y).
+    ``watch(y)``, if given, sees every ``_WATCH``-th iterate: True stops (it certified).
+    Levenberg-Marquardt in the reduced Hessian's eigenbasis: one decomposition per accepted
+    step, one evaluation per trial."""
     b = prob.b
     K = [prob.C[:, j, :int(prob.d.max()) + 1].T for j in singular]
     A = np.vstack([b[None, :], *K])
@@ -296,24 +334,27 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40):
     if Z.shape[1] == 0:
         return y
     f, g, H = prob.dual(y, hessian=True)
-    lam = 1e-10  # Levenberg-Marquardt: a failed step raises it, a good one lowers it
-    for _ in range(iterations):
+    lam = 1e-10  # the damping (relative to the mean curvature): a failed step raises it
+    for it in range(iterations):
+        if watch is not None and it and it % _WATCH == 0 and watch(y):
+            return y
         gz = Z.T @ g
-        Hz = Z.T @ H @ Z
-        scale = np.trace(Hz) / len(gz) + 1e-300
+        e, V = np.linalg.eigh(Z.T @ H @ Z)
+        e = np.maximum(e, 0.0)
+        scale = float(e.sum()) / len(e) + 1e-300
+        gv = V.T @ gz
         for _ in range(10):
-            try:
-                step = -np.linalg.solve(Hz + lam * scale * np.eye(len(gz)), gz)
-            except np.linalg.LinAlgError:
-                step = -gz / scale
-            slope = -(gz @ step)
-            if not np.all(np.isfinite(step)) or slope <= 0:
-                step, slope = -gz / scale, gz @ gz / scale
+            with np.errstate(all="ignore"):  # no curvature at all: inf, then the gradient
+                step = -V @ (gv / (e + lam * scale))
+                slope = -float(gz @ step)
+            if not (math.isfinite(slope) and slope > 0):  # a step not finite: nor its slope
+                step, slope = -gz / scale, float(gz @ gz) / scale
             trial = prob.dual(y + Z @ step, hessian=True)  # its gradient, Hessian if taken
             if trial[0] <= f - 1e-4 * slope:
                 lam = max(lam / 10, 1e-12)
                 break
-            lam *= 30
+            # a step far too long (f grows with it): shrink it by as much at once
+            lam = min(lam * (30.0 if trial[0] < 30 * f else min(trial[0] / f, 1e6)), 1e30)
         else:
             break
         y = y + Z @ step
@@ -358,20 +399,33 @@ def _primal(prob: _Problem, y, singular=(), iterations=30):
         edges[mv] += step[1 + free.sum():]
     if np.max(np.abs(F)) > 1e-10 * bn:
         return None
-    if w.size and np.max(np.abs(w)) > abs(U):  # free values within |U| by alternating
+    if w.size and np.max(np.abs(w)) > abs(U):  # free values within |U| (an active set)
         u[free] = _within(A[:, free], prob.b - A[:, ~free] @ u[~free], abs(U), w)
     return edges, u
 
 
-def _within(A, r, U, w, iterations=200):
-    """Values ``w`` with ``A w = r`` and ``|w| <= U`` (to 1e-6): alternating projections onto
-    the box and the affine set, ending on the affine set (exactly feasible)."""
-    P = np.linalg.pinv(A, rcond=1e-10)  # A is rank-deficient: g_r span degree < order there
-    for _ in range(iterations):
-        w = np.clip(w, -U, U)
-        w = w + P @ (r - A @ w)
-        if np.max(np.abs(w)) <= U * (1 + 1e-6):
+def _within(A, r, U, w, rounds=8):
+    """Values with ``A w = r`` (exactly, as ``w``) and ``|w| <= U`` (to 1e-9) where this finds
+    them: an active set on the box, the values beyond ``U`` held at ``+-U`` and the others the
+    least-norm fit of what remains, a few solves (A is rank-deficient: the g_r span degree
+    < order on a segment). Else the last feasible values (beyond U: no certificate; on 254
+    attempts of the benchmark's cases, alternating projections never found one either)."""
+    tol = 1e-10 * (np.max(np.abs(r)) + U * np.max(np.abs(A)))
+    held = np.zeros(len(w), bool)
+    for _ in range(rounds):  # each round holds more values
+        beyond = np.abs(w) > U * (1 + 1e-9)
+        if not beyond.any():
             break
+        held |= beyond
+        if held.all():
+            break
+        v = np.where(held, np.sign(w) * U, w)
+        rest = r - A[:, held] @ v[held]
+        x = np.linalg.lstsq(A[:, ~held], rest, rcond=1e-10)[0]
+        if np.max(np.abs(A[:, ~held] @ x - rest)) > tol:
+            break
+        v[~held] = x
+        w = v
     return w
 
 
@@ -386,26 +440,40 @@ def _fast(prob: _Problem, y, consider, thresholds=(1e-3, 1e-2, 5e-2, 2e-1, 5e-1)
     small held singular (an active set): first where the start's h vanishes (a grid LP's dual
     shows them exactly), then where Newton's is below a few ``thresholds``. True once a
     certificate closes."""
+    seen = set()
+
+    def singular_certifies(s, y):
+        singular = tuple(int(j) for j in s)
+        if not singular or singular in seen or len(singular) == len(prob.L):
+            return False
+        seen.add(singular)
+        ys = _dual_newton(prob, y, singular)
+        if ys is None:
+            return False
+        cand = _primal(prob, ys, singular)
+        return cand is not None and consider(*cand, ys)
+
     start = prob.segment_peaks(y)
-    y = _dual_newton(prob, y)
+    certified, last = [False], [start]
+
+    def watch(y):
+        """Newton creeps (linearly) towards h = 0 on the segments of a singular optimum:
+        those whose peak keeps shrinking are held there at once."""
+        rel = prob.segment_peaks(y)
+        shrinking = (rel < _EARLY) & (rel < 0.5 * last[0])
+        last[0] = rel
+        certified[0] = singular_certifies(np.flatnonzero(shrinking), y)
+        return certified[0]
+
+    y = _dual_newton(prob, y, watch=watch if prob.d.max() == 1 else None)
+    if certified[0]:
+        return True
     bang = _primal(prob, y)
     if bang is not None and consider(*bang, y):
         return True
     rel = prob.segment_peaks(y)
     sets = [np.flatnonzero(start < 1e-6)] + [np.flatnonzero(rel < t) for t in thresholds]
-    seen = set()
-    for s in sets:
-        singular = tuple(int(j) for j in s)
-        if not singular or singular in seen or len(singular) == len(rel):
-            continue
-        seen.add(singular)
-        ys = _dual_newton(prob, y, singular)
-        if ys is None:
-            continue
-        cand = _primal(prob, ys, singular)
-        if cand is not None and consider(*cand, ys):
-            return True
-    return False
+    return any(singular_certifies(s, y) for s in sets)
 
 
 def grid_lp(prob: _Problem, edges):
