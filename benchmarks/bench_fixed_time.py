@@ -63,9 +63,13 @@ def run(n: int = 100, n_ref: int = 5) -> dict:
         per = (time.perf_counter() - start) / (10 * n)
         print(f"  {'minimum-jerk spline':22s}{k:3d}{'':>11s}{1e3 * per:9.4f}  (vectorized, "
               f"{10 * n} cases)")
-    worst = float(np.max(means[4:]))  # orders 2 and 3 (order 1 is closed form)
-    print(f"  largest mean of the LP bounds (orders 2, 3): {1e3 * worst:.2f} ms per case")
-    return {"fixed-time bound": 1e3 * worst}
+    # the target's figure: each LP bound's mean over random cases of every k = 1..4 (orders 2,
+    # 3; order 1 is closed form), the worse of the two
+    per_bound = {name: float(np.mean(means[4 * i:4 * i + 4]))
+                 for i, name in ((1, "least |a|"), (2, "least |j|"))}
+    for name, mean in per_bound.items():
+        print(f"  {name}: {1e3 * mean:.2f} ms per case on average over k = 1..4")
+    return {"fixed-time bound": 1e3 * max(per_bound.values())}
 
 
 if __name__ == "__main__":

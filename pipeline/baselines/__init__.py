@@ -23,7 +23,6 @@ from .jerk import (
     ruckig_through_via,
     ruckig_through_waypoints,
 )
-from .least_peak import LeastPeak, least_peak
 from .min_jerk import min_jerk_spline
 from .optimum import path_optimal_duration
 from .registry import BASELINES, HOMOTOPY, METHODS, Method
@@ -48,7 +47,7 @@ __all__ = [
     "path_optimal_duration", "RetimeResult", "retime_path", "retime_waypoints", "JointRetimeResult",
     "retime_joint_path", "joint_lower_bound", "JerkResult", "ruckig_through_via", "ruckig_best_via",
     "ruckig_free_via", "VARIANTS", "williams_through", "ruckig_through_waypoints",
-    "LeastPeak", "least_peak", "min_jerk_spline",
+    "min_jerk_spline",  # (least_peak's function stays in its module: the names would clash)
 ]
 
 
