@@ -55,8 +55,9 @@ ROBOT_RESULTS = ("joint", "joint_name", "joint_v_max", "joint_a_max", "joint_j_m
                  *DYNAMICS_RESULTS, "joint_kp", "joint_kd", "robot_tracking_status",
                  "robot_tracking_seconds", *TRACKING_RESULTS)
 #: A robot study's joint rows carry this column until they are recorded: the joint's series,
-#: ``{"torque": {method: (t, tau_j)}, "tracking_error": {method: (t, e_j)}}`` (the motion's
-#: arrays, not copies). It is not a results column (the shards leave it out).
+#: ``{"torque": {method: (t, tau_j)}, "tracking_error": {method: (t, e_j)}, "profile": {method:
+#: (t, P_j)}}`` (the motion's arrays, not copies; ``P_j`` (4, m) the joint's profiles of a
+#: multi-joint motion). It is not a results column (the shards leave it out).
 JOINT_SERIES = "joint_series"
 
 
@@ -205,11 +206,28 @@ def _joint_torque_columns(m, robot, j) -> dict:
     return out
 
 
-def _joint_series(m, j) -> dict:
-    """Joint ``j``'s torque and tracking-error series of every trajectory of the motion."""
+#: Samples of the motion's toppra retiming in a joint's series (thinned when recorded).
+_PROFILE_SAMPLES = 1001
+
+
+def _motion_profiles(m) -> dict:
+    """The multi-joint motions' profiles that a joint's own baselines do not give: toppra's
+    retiming of the joint path, ``{"toppra": (t, P)}`` with ``P`` (4, dof, m) at ``m`` uniform
+    times over its duration (none when toppra failed)."""
+    tp = m.toppra
+    if tp is None or not tp.ok:
+        return {}
+    t = np.linspace(0.0, float(tp.toppra_duration), _PROFILE_SAMPLES)
+    return {"toppra": (t, tp.evaluate(t, 3))}
+
+
+def _joint_series(m, j, profiles) -> dict:
+    """Joint ``j``'s torque and tracking-error series of every trajectory of the motion, and its
+    profiles of the motions of :func:`_motion_profiles` (``profiles``)."""
     out = {"torque": {name: (m.torque_times[name], summary.tau[j])
                       for name, summary in m.dynamics.items()},
-           "tracking_error": {name: (run.t, run.error[j]) for name, run in m.tracking.items()}}
+           "tracking_error": {name: (run.t, run.error[j]) for name, run in m.tracking.items()},
+           "profile": {name: (t, P[:, j]) for name, (t, P) in profiles.items()}}
     return {k: v for k, v in out.items() if v}
 
 
@@ -231,13 +249,13 @@ def _motion_rows(row) -> list[dict]:
               "robot_ruckig_status": m.ruckig.status,
               "robot_ruckig_ratio": m.t_s / m.ruckig.duration if m.ruckig.ok else np.nan,
               **_torque_columns(m, robot)}
-    rows = []
+    rows, profiles = [], _motion_profiles(m)
     for j, d in enumerate(m.joints):
         r = _designed_row(row, f"{row['case_id']}-j{j}", "design", d.best, d, joint=j,
                           joint_name=robot.joint_names[j], joint_v_max=robot.v_max[j],
                           joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion,
                           **_joint_torque_columns(m, robot, j))
-        r[JOINT_SERIES] = _joint_series(m, j)
+        r[JOINT_SERIES] = _joint_series(m, j, profiles)
         r["label"] = robot.joint_names[j]
         r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
         if m.status != "optimal" and d.status == "optimal":

@@ -32,10 +32,12 @@ from .entities import (
     case_shades,
     info_entity,
     info_texts,
+    legend_method,
     profile_entity,
     series_colors,
     series_name,
     series_texts,
+    signal_entity,
     split_quantity,
     trace_entity,
 )
@@ -74,6 +76,9 @@ class Batch:
         ``(k, 3)`` uint8, each series' colour.
     first, count : numpy.ndarray
         ``(k,)`` int64: the rows of each series.
+    joint : str
+        A robot's signals: the joint whose series these are (``/<quantity>/<joint>/<method>/
+        <batch>``, one view per joint); ``""`` otherwise.
     """
 
     kind: str
@@ -87,6 +92,7 @@ class Batch:
     colors: np.ndarray
     first: np.ndarray
     count: np.ndarray
+    joint: str = ""
 
     @property
     def timeline(self) -> str:
@@ -94,6 +100,8 @@ class Batch:
 
     @property
     def entity(self) -> str:
+        if self.joint:
+            return signal_entity(self.quantity, self.joint, self.method, self.key)
         if self.kind != "trace":
             return profile_entity(self.quantity, self.method, self.key)
         return trace_entity(self.quantity, self.key)
@@ -196,10 +204,13 @@ def _nanoseconds_each(ts: list[np.ndarray]) -> list[np.ndarray]:
     return out
 
 
-def _series_of(cases, shades, method, members) -> tuple[list[str], list[str], np.ndarray]:
-    """Case ids, legend names and colours of the series of ``method`` for cases ``members``."""
+def _series_of(cases, shades, method, members, *, signal: bool = False
+               ) -> tuple[list[str], list[str], np.ndarray]:
+    """Case ids, legend names and colours of the series of ``method`` for cases ``members``
+    (a robot joint's method named by what it is: :func:`legend_method`)."""
     ids = [cases[j].case_id for j in members]
-    names = [series_name(method, cases[j].case_id, cases[j].info) for j in members]
+    names = [series_name(legend_method(method, cases[j].joint, signal=signal), cases[j].case_id,
+                         cases[j].info) for j in members]
     return ids, names, series_colors(method, shades[members])
 
 
@@ -282,22 +293,24 @@ def _block_series(block, texts, shades, method, members):
 
 
 def signal_batches(cases: Sequence[CaseRecording], signals: Sequence[dict]) -> list[Batch]:
-    """One batch per signal (:data:`pipeline.recording.entities.SIGNALS`), method and set of
-    sample times (a robot motion's joints: one batch of ``dof`` series), float32 as profiles.
+    """One batch per signal (:data:`pipeline.recording.entities.SIGNALS`), joint, method and set
+    of sample times (a robot joint's: a series per motion, in that joint's view; cases without
+    a joint: one batch of all of them), float32 as profiles.
 
     ``signals[j]`` is case ``j``'s checked ``{quantity: {method: (t, y)}}``.
     """
     shades = _shades(cases)
-    items = [((quantity, method), j, t, y) for j, sig in enumerate(signals)
+    items = [((quantity, cases[j].joint or "", method), j, t, y) for j, sig in enumerate(signals)
              for quantity, methods in sig.items() for method, (t, y) in methods.items()]
     out = []
-    for ((quantity, method), _), (index, cols) in _group_by_times(items).items():
+    for ((quantity, joint, method), _), (index, cols) in _group_by_times(items).items():
         members = [j for j, _ in cols]
-        ids, names, colors = _series_of(cases, shades, method, members)
+        ids, names, colors = _series_of(cases, shades, method, members, signal=True)
         k = len(members)
         out.append(Batch("profile", quantity, method, ids[0], index,
                          _recorded(np.stack([y for _, y in cols], axis=1)), ids, names,
-                         colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64)))
+                         colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64),
+                         joint))
     return out
 
 

@@ -1,10 +1,12 @@
 """The viewer's default layout, embedded in every file: two tabs, one per timeline (and two more,
-torques and tracking errors, in a robot study's files)."""
+torques and tracking errors, a view per joint, in a robot study's files); legends in views of
+their own."""
 
 from __future__ import annotations
 
 import uuid
 
+import rerun as rr
 import rerun.blueprint as rrb
 
 from .entities import DERIVATIVES, SIGNAL_UNITS, TRACE_QUANTITIES
@@ -34,39 +36,80 @@ def _fix_ids(container: rrb.Container, prefix: str = "root") -> None:
 
 
 #: The robot tabs: signal, tab name, view title.
-_ROBOT_TABS = (("torque", "torques", "joint torque tau_i, limits ±tau_max"),
-               ("tracking_error", "tracking", "tracking error e_i = q_ref,i - q_i"))
+_ROBOT_TABS = (("torque", "torques", "torque tau, ±tau_max"),
+               ("tracking_error", "tracking", "tracking error q_ref - q"))
+
+#: A robot study's units of the profiles (its joints' positions are radians).
+_ROBOT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2",
+                "jerk": "rad/s^3"}
 
 
-def default_blueprint(tab: str = "profiles", *, robot: bool = False) -> rrb.Blueprint:
+def _key(origin: str, name: str) -> rrb.TimeSeriesView:
+    """The tab's legend-bearing view (``key: ...``): the legend of the series under ``origin``
+    (every method's colour) in a view of its own, so that no legend covers another plot."""
+    return rrb.TimeSeriesView(origin=origin, contents="$origin/**", name=f"key: {name}",
+                              plot_legend=rrb.PlotLegend(corner="LeftTop", visible=True))
+
+
+def _plot(origin: str, name: str) -> rrb.TimeSeriesView:
+    """A time-series view of the series under ``origin``, without a legend (the tab's key has
+    it)."""
+    return rrb.TimeSeriesView(origin=origin, contents="$origin/**", name=name,
+                              plot_legend=rrb.PlotLegend(visible=False))
+
+
+def _robot_tab(signal: str, name: str, title: str, joints: tuple[str, ...]) -> rrb.Container:
+    """A robot tab: a grid of one view per joint (``/<signal>/<joint>``; one view of
+    ``/<signal>`` without joints) and the tab's key in its last cell, the case list beside."""
+    unit = SIGNAL_UNITS[signal]
+    origins = [f"/{signal}/{rr.escape_entity_path_part(j)}" for j in joints] or [f"/{signal}"]
+    views = [_plot(o, f"{j}: {title} ({unit})") for o, j in zip(origins, joints or (title,),
+                                                                strict=True)]
+    views.append(_key(origins[0], f"{joints[0] if joints else signal} ({unit})"))
+    return rrb.Horizontal(
+        rrb.Grid(*views, grid_columns=4 if len(views) > 4 else 2),
+        rrb.TextLogView(origin="/info", contents="$origin/**", name=f"cases ({name})"),
+        column_shares=[4, 1],
+        name=name,
+    )
+
+
+def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = False
+                      ) -> rrb.Blueprint:
     """The default layout: two tabs, one per timeline.
 
     Tab "profiles" (timeline ``time``): a 2×2 grid of time-series views, one per derivative
     (``/position/**``, ``/velocity/**``, ``/acceleration/**``, ``/jerk/**``: all cases, all
     methods; a series per case named ``<method> <series>``, in a shade of its method's
-    colour; in the position view each case's waypoints as points, ``waypoints <series>``), and a
-    text-log view of the cases (one line per case, its series first).
+    colour; in the position view each case's waypoints as points, ``waypoints <series>``), and
+    beside them the key (a view of ``/position`` with the legend) above a text-log view of the
+    cases (one line per case, its series first).
     Tab "convergence" (timeline ``iteration``): one view per trace quantity (``S_v``, ``zeta``,
-    ``zeta_v``, ``residual``, ``log10 |residual|``) and the same case list.
+    ``zeta_v``, ``residual``, ``log10 |residual|``), the key (of ``S_v``) in the grid's last
+    cell, and the same case list.
 
-    All time-series views plot along the one active timeline of the time panel, and profiles
-    and traces live on different timelines, so they are on separate tabs, and the convergence
-    views' titles say which timeline to select.  The full info of a file's cases is the
-    markdown table at ``/info/<batch>`` (select it to read it): a text-document view shows one
-    document only, so the list uses the one-line text logs.
+    No view but a key shows a legend: Rerun draws a legend over its plot, so each tab's legend
+    has a view of its own.  All time-series views plot along the one active timeline of the
+    time panel, and profiles and traces live on different timelines, so they are on separate
+    tabs, and the convergence views' titles say which timeline to select.  The full info of a
+    file's cases is the markdown table at ``/info/<batch>`` (select it to read it): a
+    text-document view shows one document only, so the list uses the one-line text logs.
 
-    With ``robot`` (a robot study's files), two more tabs on timeline ``time``: "torques"
-    (``/torque/**``: a series per method and joint named ``<method> <joint>``, and each joint's
-    limits ``tau_max``, ``-tau_max`` as constant lines) and "tracking" (``/tracking_error/**``),
-    each one view with its legend next to the case list.  Other files keep the two tabs.
+    With ``robot`` (a robot study's files), the profile views' names carry the units (rad,
+    rad/s, ...) and two more tabs on timeline ``time``: "torques" (``/torque/<joint>/**``, a
+    view per joint: a series per method named ``<method> <joint>``, the multi-joint motions'
+    ``toppra (multi-joint)``, and the joint's limits ``tau_max``, ``-tau_max`` as constant
+    lines) and "tracking" (``/tracking_error/<joint>/**``), each a grid of the joints' views
+    with the key in its last cell, next to the case list.  Other files keep the two tabs.
 
     Parameters
     ----------
     tab : {"profiles", "convergence", "torques", "tracking"}, optional
         The tab shown first, and the time panel's timeline accordingly (the last two with
         ``robot`` only).
-    robot : bool, optional
-        Add the robot tabs.
+    robot : bool or tuple of str, optional
+        Add the robot tabs: a view per joint of the tuple (the joints' names), one view of
+        all the signals with True.
 
     Returns
     -------
@@ -75,42 +118,20 @@ def default_blueprint(tab: str = "profiles", *, robot: bool = False) -> rrb.Blue
     tabs = ["profiles", "convergence", *(name for _, name, _ in _ROBOT_TABS if robot)]
     if tab not in tabs:
         raise ValueError(f"tab must be one of {', '.join(map(repr, tabs))}, got {tab!r}")
-    # The series colours are the same in the four views: one legend (position's) is the key;
-    # legends are toggled in the selection panel.
-    legend = rrb.PlotLegend(corner="RightTop", visible=True)
-    no_legend = rrb.PlotLegend(visible=False)
-    profiles = [
-        rrb.TimeSeriesView(
-            origin=f"/{d}",
-            contents="$origin/**",
-            name=d,
-            plot_legend=legend if d == "position" else no_legend,
-        )
-        for d in DERIVATIVES
-    ]
-    convergence = [
-        rrb.TimeSeriesView(
-            origin=f"/convergence/{q}",
-            contents="$origin/**",
-            name=f"{_TRACE_TITLES[q]} (timeline: iteration)",
-            plot_legend=legend,
-        )
-        for q in TRACE_QUANTITIES
-    ]
-    robot_tabs = [
-        rrb.Horizontal(
-            rrb.TimeSeriesView(origin=f"/{signal}", contents="$origin/**",
-                               name=f"{title} ({SIGNAL_UNITS[signal]})", plot_legend=legend),
-            rrb.TextLogView(origin="/info", contents="$origin/**", name=f"cases ({name})"),
-            column_shares=[3, 1],
-            name=name,
-        )
-        for signal, name, title in _ROBOT_TABS if robot
-    ]
+    joints = robot if isinstance(robot, tuple) else ()
+    units = {d: f" ({_ROBOT_UNITS[d]})" if robot else "" for d in DERIVATIVES}
+    profiles = [_plot(f"/{d}", f"{d}{units[d]}") for d in DERIVATIVES]
+    convergence = [_plot(f"/convergence/{q}", f"{_TRACE_TITLES[q]} (timeline: iteration)")
+                   for q in TRACE_QUANTITIES]
+    convergence.append(_key(f"/convergence/{TRACE_QUANTITIES[0]}", "S_v (timeline: iteration)"))
+    robot_tabs = [_robot_tab(signal, name, title, joints)
+                  for signal, name, title in _ROBOT_TABS if robot]
     root = rrb.Tabs(
         rrb.Horizontal(
             rrb.Grid(*profiles, grid_columns=2),
-            rrb.TextLogView(origin="/info", contents="$origin/**", name="cases"),
+            rrb.Vertical(_key("/position", f"position{units['position']}"),
+                         rrb.TextLogView(origin="/info", contents="$origin/**", name="cases"),
+                         row_shares=[1, 1]),
             column_shares=[3, 1],
             name="profiles",
         ),

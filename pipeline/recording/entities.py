@@ -12,12 +12,14 @@ quantity comes first::
     /position/waypoints/<batch>       the cases' waypoints (q0 at 0, theta_j at every t_j, S_f at
                                       t_s) as points (static SeriesPoints), float64; in the
                                       position view with the profiles (:data:`WAYPOINTS`)
-    /torque/<method>/<batch>          robot studies (:data:`SIGNALS`): joint torques (N m) and
-    /tracking_error/<method>/<batch>  the simulated arm's tracking errors (rad) on timeline
-                                      "time", a series per joint case; methods the motion's
-                                      trajectories (:data:`pipeline.design.motion.DYNAMICS_METHODS`)
-                                      and, under /torque, the limits ``tau_max``, ``-tau_max``
-                                      (:data:`LIMIT_METHODS`: two samples, a constant line)
+    /torque/<joint>/<method>/<batch>  robot studies (:data:`SIGNALS`): joint torques (N m) and
+    /tracking_error/<joint>/<method>/<batch>  the simulated arm's tracking errors (rad) on
+                                      timeline "time", one entity per joint (its own view), a
+                                      series per motion; methods the motion's trajectories
+                                      (:data:`pipeline.design.motion.DYNAMICS_METHODS`) and, under
+                                      /torque, the limits ``tau_max``, ``-tau_max``
+                                      (:data:`LIMIT_METHODS`: two samples, a constant line); a
+                                      case with signals but no joint: ``/torque/<method>/<batch>``
     /convergence/<quantity>/<batch>   Scalars on timeline "iteration" (sequence), quantities
                                       S_v, zeta, zeta_v, residual, log10_abs_residual; static
                                       SeriesLines, AnyValues ``case_id``, ``first``, ``count``
@@ -35,12 +37,13 @@ whose lengths are within a factor 2; the info batch every case of the file.  ``<
 batch's first case id (unique in a run, case ids are), ``<method>`` the method's name, both
 escaped with ``rr.escape_entity_path_part``.
 
-A series is named by its method and its case's ``series`` text (the inputs that vary in the
-study, ``homotopy n=3``; else the label, else the case id's first 8 characters); its colour is
-a shade of the method's registry colour (:data:`METHOD_COLORS`) chosen by the case's position
-in its file (:func:`case_shades`: neighbours get well-separated shades, every method of a case
-the same one, the same in every worker and run), so that an overlay of a sweep reads as a
-family of curves of one hue.
+A series is named by its method (a robot joint's: :func:`legend_method`, which tells the
+per-joint 1-DOF baselines from the multi-joint motions) and its case's ``series`` text (the
+inputs that vary in the study, ``homotopy n=3``; else the label, else the case id's first 8
+characters); its colour is a shade of the method's registry colour (:data:`METHOD_COLORS`)
+chosen by the case's position in its file (:func:`case_shades`: neighbours get well-separated
+shades, every method of a case the same one, the same in every worker and run), so that an
+overlay of a sweep reads as a family of curves of one hue.
 """
 
 from __future__ import annotations
@@ -60,7 +63,8 @@ __all__ = ["APP_ID", "DERIVATIVES", "SIGNALS", "SIGNAL_UNITS", "LIMIT_METHODS", 
            "TRACE_METHOD", "WAYPOINTS", "SHADE_RANGE", "trace_columns", "trace_quantities",
            "trace_via_count",
            "split_quantity", "CaseRecording", "CaseBlock", "case_list", "path_part", "unescape_part",
-           "split_entity", "profile_entity", "trace_entity", "info_entity", "method_color", "shade",
+           "split_entity", "profile_entity", "signal_entity", "MULTI_JOINT", "legend_method",
+           "trace_entity", "info_entity", "method_color", "shade",
            "case_shades", "series_color", "series_colors", "series_text", "series_texts",
            "series_name", "info_cells", "info_line", "info_texts"]
 
@@ -178,6 +182,9 @@ class CaseRecording:
     waypoints : tuple[numpy.ndarray, numpy.ndarray] or None
         ``(t, q)`` of shape ``(m,)``: the positions the trajectory passes and their times
         (``0, t_1 .. t_k, t_s``; ``m = k + 2``, 2 point to point), or None.
+    joint : str or None
+        A robot study's joint (its name): its signals go to that joint's views, its methods are
+        named by :func:`legend_method`.
     """
 
     case_id: str
@@ -186,6 +193,7 @@ class CaseRecording:
     trace: pd.DataFrame | None = None
     signals: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
     waypoints: tuple[np.ndarray, np.ndarray] | None = None
+    joint: str | None = None
 
 
 @dataclass
@@ -311,6 +319,12 @@ def profile_entity(derivative: str, method: str, batch: str) -> str:
     return f"/{derivative}/{path_part(method, 'method')}/{path_part(batch, 'batch')}"
 
 
+def signal_entity(quantity: str, joint: str, method: str, batch: str) -> str:
+    """``/<quantity>/<joint>/<method>/<batch>``: one robot joint's signal of a method's batch."""
+    return (f"/{quantity}/{path_part(joint, 'joint')}/{path_part(method, 'method')}"
+            f"/{path_part(batch, 'batch')}")
+
+
 def trace_entity(quantity: str, batch: str) -> str:
     """``/convergence/<quantity>/<batch>``: one trace quantity of a trace batch; a quantity of
     via point ``j`` (``S_v[j]``) is ``/convergence/S_v/<batch>/<j>``, in the view of ``S_v``."""
@@ -346,6 +360,28 @@ def series_texts(block: CaseBlock) -> list[str]:
     none = [None] * len(block)
     return [_series_text(c, s, lb) for c, s, lb in zip(
         block.case_ids, block.info.get("series", none), block.info.get("label", none), strict=True)]
+
+
+MULTI_JOINT = ("toppra", "toppra_torque", "ruckig")
+"""A robot motion's trajectories made for all its joints at once (toppra's retiming of the joint
+path, with the torque limits, ruckig through the via poses): in a robot joint's profiles
+``toppra`` is the motion's, next to the joint's own 1-DOF baselines (``toppra_path``,
+``ruckig``: the registry's, run on that joint alone)."""
+
+#: Methods the same for a joint alone and for the motion: the homotopy, Williams' polynomial
+#: through the joint's waypoints at the motion's times, and the torque limits.
+_JOINT_AND_MOTION = ("homotopy", "williams", *LIMIT_METHODS, WAYPOINTS)
+
+
+def legend_method(method: str, joint: str | None = None, *, signal: bool = False) -> str:
+    """The method's name in a legend: as it is, except for a robot joint's (``joint`` given),
+    where a multi-joint motion's reads ``ruckig (multi-joint)`` and a baseline run on the joint
+    alone ``ruckig (1-DOF)`` (``signal``: torques and tracking errors, every one a motion's)."""
+    if not joint or method in _JOINT_AND_MOTION:
+        return method
+    if signal:
+        return f"{method} (multi-joint)" if method in MULTI_JOINT else method
+    return f"{method} (multi-joint)" if method == "toppra" else f"{method} (1-DOF)"
 
 
 def series_name(method: str, case_id: str, info: dict) -> str:

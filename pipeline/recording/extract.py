@@ -13,7 +13,7 @@ from .batches import subset, subset_info
 from .entities import APP_ID
 from .read import Paths, read_batches, recording_ids, rrd_files
 from .streams import write_rrd
-from .write import has_signals, send_batches
+from .write import robot_tabs, send_batches
 
 __all__ = ["extract_cases"]
 
@@ -75,4 +75,4 @@ def extract_cases(
     def send(rec: rr.RecordingStream) -> None:
         send_batches(rec, kept, kept_infos)
 
-    return write_rrd(out_path, recording_id, blueprint, send, robot=has_signals(kept))
+    return write_rrd(out_path, recording_id, blueprint, send, robot=robot_tabs(kept))

@@ -156,6 +156,7 @@ def _series_batch(entity: str, fields: dict, parts: list) -> Batch:
     rgba = (fields[f"{style}:colors"].to_numpy(zero_copy_only=False).astype(np.uint32)
             if f"{style}:colors" in fields else np.zeros(k, np.uint32))
     colors = np.stack([(rgba >> 24) & 255, (rgba >> 16) & 255, (rgba >> 8) & 255], axis=1)
+    joint = ""
     if p[0] == "convergence":
         quantity = p[1] if len(p) == 3 else f"{p[1]}[{p[3]}]"  # via point p[3]'s series
         kind, method, key = "trace", TRACE_METHOD, p[2]
@@ -163,10 +164,12 @@ def _series_batch(entity: str, fields: dict, parts: list) -> Batch:
         count = fields["count"].to_numpy(zero_copy_only=False).astype(np.int64)
     else:
         kind = "waypoints" if style == "SeriesPoints" else "profile"
-        quantity, method, key = p[0], p[1], p[2]
+        if p[0] in SIGNALS and len(p) == 4:  # a robot joint's signal
+            joint = p[1]
+        quantity, method, key = p[0], *p[-2:]
         first, count = np.zeros(k, np.int64), np.full(k, index.size, np.int64)
     return Batch(kind, quantity, method, key, index, values, case_ids, names,
-                 colors.astype(np.uint8), first, count)
+                 colors.astype(np.uint8), first, count, joint)
 
 
 def _info_batch(entity: str, fields: dict, parts: list) -> InfoBatch:

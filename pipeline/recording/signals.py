@@ -14,7 +14,11 @@ import numpy as np
 
 from .entities import LIMIT_METHODS
 
-__all__ = ["thin", "joint_signals", "joint_series_text"]
+__all__ = ["thin", "joint_signals", "joint_profiles", "joint_series_text", "PROFILE"]
+
+PROFILE = "profile"
+"""The key of a joint's series that holds its profiles of the multi-joint motions (toppra's
+retiming): recorded with its profiles, not as a signal."""
 
 
 def joint_series_text(series: object, joint_name: str, problem_id: str) -> str:
@@ -50,6 +54,8 @@ def joint_signals(series: dict, tau_max: float, samples: int) -> dict:
     """
     out: dict[str, dict] = {}
     for quantity, methods in series.items():
+        if quantity == PROFILE:
+            continue
         thinned = {}
         for method, (t, y) in methods.items():
             t, y = np.asarray(t, float), np.asarray(y, float)
@@ -61,4 +67,15 @@ def joint_signals(series: dict, tau_max: float, samples: int) -> dict:
                 thinned[method] = (ends, np.full(2, sign * float(tau_max)))
         if thinned:
             out[quantity] = thinned
+    return out
+
+
+def joint_profiles(series: dict, samples: int) -> dict:
+    """A joint's profiles of the multi-joint motions (``series[PROFILE]``: method to ``(t, P)``,
+    ``P`` of shape (4, m)), each thinned to about ``samples`` (:func:`thin`)."""
+    out = {}
+    for method, (t, P) in series.get(PROFILE, {}).items():
+        t = np.asarray(t, float)
+        k = thin(t, samples)
+        out[method] = (t[k], np.asarray(P, float)[:, k])
     return out

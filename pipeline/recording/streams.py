@@ -48,12 +48,12 @@ class _Streams:
         self.pid = os.getpid()
         self.recording_id = recording_id
         self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
-        self.blueprints: dict[bool, rrb.Blueprint] = {}
+        self.blueprints: dict[bool | tuple, rrb.Blueprint] = {}
         self.bp_stream: rr.RecordingStream | None = None
 
-    def _blueprint_storage(self, robot: bool) -> object | None:
+    def _blueprint_storage(self, robot: bool | tuple[str, ...]) -> object | None:
         """A fresh in-memory blueprint for one file, from the reused blueprint stream (the
-        robot tabs with ``robot``).
+        robot tabs with ``robot``: True, or its joints, a view each).
 
         Returns None if this rerun-sdk lacks the internals used (then the public, leaking
         ``rec.save(path, default_blueprint=...)`` is used).
@@ -78,7 +78,7 @@ class _Streams:
         except (AttributeError, TypeError):  # pragma: no cover - other rerun-sdk
             return None
 
-    def attach(self, path: Path, blueprint: bool, robot: bool = False) -> None:
+    def attach(self, path: Path, blueprint: bool, robot: bool | tuple[str, ...] = False) -> None:
         """Send everything logged from now on to ``path`` (with the blueprint if asked).  The
         blueprint is logged in this thread (Rerun's times are per thread); the switch of file
         sink is waited for at most :func:`_timeout` seconds (:func:`_bounded`)."""
@@ -125,14 +125,14 @@ def write_rrd(
     blueprint: bool,
     send: Callable[[rr.RecordingStream], None],
     *,
-    robot: bool = False,
+    robot: bool | tuple[str, ...] = False,
 ) -> Path:
     """Write a complete ``.rrd`` atomically: ``send(rec)`` logs to this thread's stream.
 
     The file is the stream's sink from a temporary name until ``send`` returns, then closed
     (footer written), synced and renamed to ``path``; if anything raises, nothing is left.
     ``blueprint`` embeds :func:`default_blueprint` as the file's default blueprint (with the
-    robot tabs if ``robot``).
+    robot tabs if ``robot``: True, or the joints, a view each).
     """
     path = Path(path)
     if path.suffix != ".rrd":

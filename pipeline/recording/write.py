@@ -42,7 +42,7 @@ from .entities import (
 from .streams import write_rrd
 
 __all__ = ["MAX_TIME", "recording_problem", "recordable_cases", "write_chunk_recording", "send_batches",
-           "has_signals"]
+           "has_signals", "robot_tabs"]
 
 #: Largest |t| (seconds) a recording holds: Rerun stores times as int64 nanoseconds (2**63 ns is
 #: 9.223e9 s; measured with rerun-sdk 0.41: 9.2234e9 s is written, 9.3e9 s makes the whole file fail
@@ -113,7 +113,7 @@ def write_chunk_recording(
     info = info_batch(cases)
     return write_rrd(path, recording_id, blueprint,
                      lambda rec: send_batches(rec, batches, [info] if info else []),
-                     robot=has_signals(batches))
+                     robot=robot_tabs(batches))
 
 
 def _unique(case_ids) -> None:
@@ -127,6 +127,13 @@ def _unique(case_ids) -> None:
 def has_signals(batches: Sequence[Batch]) -> bool:
     """Whether the batches hold a robot's signals (the file then gets the robot tabs)."""
     return any(b.quantity in SIGNALS for b in batches)
+
+
+def robot_tabs(batches: Sequence[Batch]) -> bool | tuple[str, ...]:
+    """The ``robot`` of the file's blueprint: the joints whose signals the batches hold, in
+    order of appearance (a view per joint), else whether they hold signals at all."""
+    joints = tuple(dict.fromkeys(b.joint for b in batches if b.quantity in SIGNALS and b.joint))
+    return joints or has_signals(batches)
 
 
 def send_batches(rec: rr.RecordingStream, batches: Sequence[Batch], infos: Sequence[InfoBatch]) -> None:

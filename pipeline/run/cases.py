@@ -28,7 +28,7 @@ from ..design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_de
 from ..errors import one_line
 from ..limits import shortest_duration
 from ..recording import CaseBlock, case_list, recordable_cases, write_chunk_recording
-from ..recording.signals import joint_series_text, joint_signals
+from ..recording.signals import joint_profiles, joint_series_text, joint_signals
 from ..study import KINDS
 from ..study.schema import INVALID
 from ..study.vias import via_arrays, via_count
@@ -420,12 +420,14 @@ def _recordings(group, rows, b, profiles, per_case):
             if profs[i] is not None:
                 prof[name] = profs[i]
         if robot:
-            info["series"] = joint_series_text(info.get("series"), joints["joint_name"][i],
+            rec.joint = str(joints["joint_name"][i])
+            info["series"] = joint_series_text(info.get("series"), rec.joint,
                                                joints["problem_id"][i])
             series = joints[JOINT_SERIES][i]
             if isinstance(series, dict):
                 rec.signals = joint_signals(series, float(joints["joint_tau_max"][i]),
                                             int(joints["samples"][i]))
+                prof.update(joint_profiles(series, int(joints["samples"][i])))
         rec.trace = b.traces[i]
     return out
 

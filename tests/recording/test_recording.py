@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import rerun.blueprint as rrb
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
@@ -582,3 +583,57 @@ def test_a_block_writes_the_file_its_cases_write(tmp_path):
         t[0, -1] = 1e10
         R.write_chunk_recording(tmp_path / "far.rrd", RID, block)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["block.rrd", "cases.rrd"]
+
+
+def _views(container) -> list:
+    """Every view of a blueprint container, depth first."""
+    out = []
+    for sub in container.contents:
+        out += _views(sub) if isinstance(sub, rrb.Container) else [sub]
+    return out
+
+
+def test_a_robot_joints_signals_get_a_view_each_and_the_motions_names_say_multi_joint(
+        tmp_path: Path) -> None:
+    cases = _robot_cases(np.random.default_rng(7))
+    for j, case in enumerate(cases):
+        case.joint = f"panda_joint{j + 1}"
+        case.signals["torque"]["ruckig"] = case.signals["torque"]["homotopy"]
+        case.profiles = {"ruckig": (np.linspace(0, 1, 5), np.ones((4, 5))),
+                         "toppra": (np.linspace(0, 2, 5), np.ones((4, 5)))}
+    path = R.write_chunk_recording(tmp_path / "robot.rrd", RID, cases)
+    R.verify(path)
+    batches, _ = R.read_batches(path)
+    signals = [b for b in batches if b.quantity in R.SIGNALS]
+    # one entity per joint and method, a series each, under /<quantity>/<joint>/<method>
+    assert sorted((b.quantity, b.joint, b.method) for b in signals) == sorted(
+        (q, f"panda_joint{j + 1}", m) for j in range(3)
+        for q, m in [("torque", "homotopy"), ("torque", "tau_max"), ("torque", "toppra"),
+                     ("torque", "ruckig"), ("tracking_error", "homotopy")])
+    for b in signals:
+        assert b.entity.startswith(f"/{b.quantity}/{b.joint}/{b.method}/") and len(b.names) == 1
+        title = {"toppra": "toppra (multi-joint)", "ruckig": "ruckig (multi-joint)"}.get(
+            b.method, b.method)
+        assert b.names == [f"{title} joint{b.case_ids[0][-1]}"]  # case m-j<j>: series joint<j>
+    # in the profiles: the joint's own ruckig is 1-DOF, toppra the motion's
+    names = {n for b in batches if b.quantity == "position" for n in b.names}
+    assert names == {f"{m} joint{j}" for j in range(3)
+                     for m in ("ruckig (1-DOF)", "toppra (multi-joint)")}
+    # the embedded blueprint: a view per joint in each robot tab, units in the names, and no
+    # legend but in the tabs' keys
+    bp = R.default_blueprint(robot=tuple(f"panda_joint{j + 1}" for j in range(3)))
+    tabs = {t.name: _views(t) for t in bp.root_container.contents}
+    assert [v.name for v in tabs["torques"] if isinstance(v, rrb.TimeSeriesView)] == [
+        *(f"panda_joint{j + 1}: torque tau, ±tau_max (N m)" for j in range(3)),
+        "key: panda_joint1 (N m)"]
+    assert [v.origin for v in tabs["tracking"]][:3] == [
+        f"/tracking_error/panda_joint{j + 1}" for j in range(3)]
+    assert [v.name for v in tabs["profiles"]][:4] == [
+        "position (rad)", "velocity (rad/s)", "acceleration (rad/s^2)", "jerk (rad/s^3)"]
+    for tab in tabs.values():
+        shown = [v.name for v in tab if isinstance(v, rrb.TimeSeriesView)
+                 and v.properties["PlotLegend"].visible.as_arrow_array().to_pylist() == [True]]
+        assert len(shown) == 1 and shown[0].startswith("key: "), shown
+    assert len(RrdReader(path).blueprints()) == 1
+    # a file of 1-DOF cases keeps its names and units-free views
+    assert [v.name for v in _views(R.default_blueprint().root_container)][:4] == list(R.DERIVATIVES)

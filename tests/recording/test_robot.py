@@ -90,11 +90,18 @@ def test_every_method_and_joint_has_its_torque_and_tracking_error(panda_run):
         assert np.isfinite(q["value"]).all()
     # legend names <method> <joint>, one hue per method (the registry's, shaded per joint)
     batches, _ = R.read_batches(panda_run["files"])
-    names = {b.method: b.names for b in batches if b.quantity == "torque"}
-    joints = {cid: name for cid, name in zip(df["case_id"], df["joint_name"], strict=True)}
+    names = {b.method: [] for b in batches if b.quantity == "torque"}
     for b in batches:
-        if b.quantity in R.SIGNALS:
-            assert b.names == [f"{b.method} {joints[c]}" for c in b.case_ids]
+        if b.quantity == "torque":
+            names[b.method] += b.names
+    joints = {cid: name for cid, name in zip(df["case_id"], df["joint_name"], strict=True)}
+    multi = {"toppra": "toppra (multi-joint)", "toppra_torque": "toppra_torque (multi-joint)",
+             "ruckig": "ruckig (multi-joint)"}
+    for b in batches:
+        if b.quantity in R.SIGNALS:  # a view per joint: /<quantity>/<joint>/<method>/<batch>
+            assert b.names == [f"{multi.get(b.method, b.method)} {joints[c]}" for c in b.case_ids]
+            assert b.case_ids == [c for c in b.case_ids if joints[c] == b.joint]
+            assert b.entity.startswith(f"/{b.quantity}/{b.joint}/")
     assert names["homotopy"][0] == "homotopy panda_joint1"
     # the limits: each joint's +-tau_max, a constant line over the longest trajectory
     for cid, tau_max in zip(df["case_id"], df["joint_tau_max"], strict=True):
@@ -106,6 +113,26 @@ def test_every_method_and_joint_has_its_torque_and_tracking_error(panda_run):
     counts = per.groupby(["quantity", "method", "case_id"]).size()
     n = int(df["samples"].iloc[0])
     assert counts.min() >= n and counts.max() <= 2 * n, counts
+
+
+@pytest.mark.slow
+def test_the_robots_toppra_is_in_every_joints_profiles_from_q0_to_final(panda_run):
+    df, samples = panda_run["df"], panda_run["samples"]
+    pos = samples[(samples["quantity"] == "position") & (samples["method"] == "toppra")]
+    assert set(pos["case_id"]) == set(df["case_id"])
+    n = int(df["samples"].iloc[0])
+    for cid, q0, final, T in zip(df["case_id"], df["q0"], df["final"], df["robot_toppra_duration"],
+                                 strict=True):
+        t, q = _series(samples, "position", "toppra", cid)
+        assert n <= t.size <= 2 * n and t[0] == 0
+        assert abs(t[-1] * 1e-9 - T) <= 1e-9  # over the retiming's duration
+        assert q[0] == pytest.approx(q0, abs=1e-6) and q[-1] == pytest.approx(final, abs=1e-6)
+    batches, _ = R.read_batches(panda_run["files"])
+    names = {n for b in batches if b.quantity == "position" for n in b.names}
+    assert "toppra (multi-joint) panda_joint1" in names
+    assert not {n for n in names if n.startswith(("toppra_path ", "ruckig "))}  # 1-DOF: said
+    per_joint = {n.split(" panda_joint")[0] for n in names} - {"homotopy", "williams", "waypoints"}
+    assert all(m.endswith(("(1-DOF)", "(multi-joint)")) for m in per_joint), per_joint
 
 
 @pytest.mark.slow
