@@ -18,8 +18,9 @@ import numpy as np
 import pandas as pd
 
 from ..core.domain import INPUTS, SHAPES, VIA_INPUTS, WAYPOINTS
-from ..errors import one_line
-from ..robot.dynamics import JOINT_KEYS, SUMMARY_KEYS
+from ..errors import UsageError, one_line
+from ..robot.dynamics import JOINT_KEYS, SUMMARY_KEYS, arm_model
+from ..robot.kinematics import link_points
 from ..robot.robots import load_robot
 from ..robot.simulation import TRACK_JOINT_KEYS, TRACK_KEYS
 from .goals import Goals
@@ -206,6 +207,8 @@ def _joint_torque_columns(m, robot, j) -> dict:
     return out
 
 
+#: Samples of each trajectory's arm in 3D when the study gives none.
+_ARM_SAMPLES = 201
 #: Samples of the motion's toppra retiming in a joint's series (thinned when recorded).
 _PROFILE_SAMPLES = 1001
 
@@ -219,6 +222,26 @@ def _motion_profiles(m) -> dict:
         return {}
     t = np.linspace(0.0, float(tp.toppra_duration), _PROFILE_SAMPLES)
     return {"toppra": (t, tp.evaluate(t, 3))}
+
+
+def _arm(m, robot, samples: int) -> dict | None:
+    """The motion's arm in 3D (:attr:`pipeline.recording.CaseRecording.arm`): each trajectory
+    with a trusted motion at ``samples`` uniform times over its duration as the chain of points
+    of :func:`pipeline.robot.kinematics.link_points`, and the end effector at the via poses;
+    None without a dynamic model (no URDF)."""
+    if not robot.has_dynamics:
+        return None
+    arm = arm_model(robot.urdf, robot.joint_names)
+    links = {}
+    for name in DYNAMICS_METHODS:
+        try:
+            duration, f = m.reference(name)
+        except UsageError:  # not computed, or no trusted trajectory: no arm
+            continue
+        t = np.linspace(0.0, duration, samples)
+        links[name] = (t, link_points(arm, f(t, order=0)[0]))
+    vias = np.asarray(m.waypoints["via"], float).reshape(-1, len(robot.joint_names)).T
+    return {"links": links, "via": link_points(arm, vias)[:, -1]}
 
 
 def _joint_series(m, j, profiles) -> dict:
@@ -256,6 +279,8 @@ def _motion_rows(row) -> list[dict]:
                           joint_a_max=robot.a_max[j], joint_j_max=robot.j_max[j], **motion,
                           **_joint_torque_columns(m, robot, j))
         r[JOINT_SERIES] = _joint_series(m, j, profiles)
+        if j == 0:
+            r[JOINT_SERIES]["arm"] = _arm(m, robot, int(row.get("samples", _ARM_SAMPLES)))
         r["label"] = robot.joint_names[j]
         r["design_objective"] = goals["minimize"]  # the motion's (others: j_peak at its t_s)
         if m.status != "optimal" and d.status == "optimal":

@@ -9,6 +9,7 @@ import uuid
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .arm import ARM
 from .entities import DERIVATIVES, SIGNAL_UNITS, TRACE_QUANTITIES
 
 __all__ = ["default_blueprint"]
@@ -38,6 +39,9 @@ def _fix_ids(container: rrb.Container, prefix: str = "root") -> None:
 #: The robot tabs: signal, tab name, view title.
 _ROBOT_TABS = (("torque", "torques", "torque tau, ±tau_max"),
                ("tracking_error", "tracking", "tracking error q_ref - q"))
+
+#: The robot's 3D tab (:mod:`.arm`): every trajectory's arm, end-effector path, the via poses.
+ARM_TAB = "arm"
 
 #: A robot study's units of the profiles (its joints' positions are radians).
 _ROBOT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2",
@@ -100,12 +104,15 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     view per joint: a series per method named ``<method> <joint>``, the multi-joint motions'
     ``toppra (multi-joint)``, and the joint's limits ``tau_max``, ``-tau_max`` as constant
     lines) and "tracking" (``/tracking_error/<joint>/**``), each a grid of the joints' views
-    with the key in its last cell, next to the case list.  Other files keep the two tabs.
+    with the key in its last cell, next to the case list; and "arm" (``/arm/**``, a 3D view):
+    every trajectory's arm as lines in its method's colour, all moving together on the time
+    panel (one is hidden by its entity in the view's tree), their end-effector paths and the
+    via poses.  Other files keep the two tabs.
 
     Parameters
     ----------
-    tab : {"profiles", "convergence", "torques", "tracking"}, optional
-        The tab shown first, and the time panel's timeline accordingly (the last two with
+    tab : {"profiles", "convergence", "torques", "tracking", "arm"}, optional
+        The tab shown first, and the time panel's timeline accordingly (the last three with
         ``robot`` only).
     robot : bool or tuple of str, optional
         Add the robot tabs: a view per joint of the tuple (the joints' names), one view of
@@ -115,7 +122,8 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     -------
     rerun.blueprint.Blueprint
     """
-    tabs = ["profiles", "convergence", *(name for _, name, _ in _ROBOT_TABS if robot)]
+    tabs = ["profiles", "convergence", *((*(name for _, name, _ in _ROBOT_TABS), ARM_TAB)
+                                         if robot else ())]
     if tab not in tabs:
         raise ValueError(f"tab must be one of {', '.join(map(repr, tabs))}, got {tab!r}")
     joints = robot if isinstance(robot, tuple) else ()
@@ -126,6 +134,8 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     convergence.append(_key(f"/convergence/{TRACE_QUANTITIES[0]}", "S_v (timeline: iteration)"))
     robot_tabs = [_robot_tab(signal, name, title, joints)
                   for signal, name, title in _ROBOT_TABS if robot]
+    if robot:  # every method's arm in one view, each in its colour, moving on the time panel
+        robot_tabs.append(rrb.Spatial3DView(origin=f"/{ARM}", contents="$origin/**", name=ARM_TAB))
     root = rrb.Tabs(
         rrb.Horizontal(
             rrb.Grid(*profiles, grid_columns=2),

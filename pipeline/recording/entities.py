@@ -27,6 +27,7 @@ quantity comes first::
     /convergence/<quantity>/<batch>/<j>  k via points (:func:`trace_columns`): via point j's
                                       S_v[j], zeta_v[j], residual[j], log10_abs_residual[j],
                                       series named ``... (S_v[j])``; zeta stays one entity
+    /arm/<motion>/<method>/...        robot studies: the arm in 3D (:mod:`.arm`)
     /info/<batch>                     TextLog, one line per case at time 0 / iteration 0 (the
                                       case list of both tabs); static TextDocument (the cases'
                                       markdown tables) and AnyValues ``case_id``
@@ -185,6 +186,11 @@ class CaseRecording:
     joint : str or None
         A robot study's joint (its name): its signals go to that joint's views, its methods are
         named by :func:`legend_method`.
+    arm : dict or None
+        A robot motion's arm in 3D (on its first joint's case): ``{"links": {method: (t, P)},
+        "via": V}``, ``t`` (m,) seconds, ``P`` (m, n, 3) the chain of points of
+        :func:`pipeline.robot.kinematics.link_points`, ``V`` (k, 3) the end effector at the via
+        poses (:mod:`.arm`).
     """
 
     case_id: str
@@ -194,6 +200,7 @@ class CaseRecording:
     signals: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
     waypoints: tuple[np.ndarray, np.ndarray] | None = None
     joint: str | None = None
+    arm: dict | None = None
 
 
 @dataclass

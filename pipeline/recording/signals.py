@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arm import ARM
 from .entities import LIMIT_METHODS
 
 __all__ = ["thin", "joint_signals", "joint_profiles", "joint_series_text", "PROFILE"]
@@ -54,7 +55,7 @@ def joint_signals(series: dict, tau_max: float, samples: int) -> dict:
     """
     out: dict[str, dict] = {}
     for quantity, methods in series.items():
-        if quantity == PROFILE:
+        if quantity in (PROFILE, ARM):
             continue
         thinned = {}
         for method, (t, y) in methods.items():

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 import rerun as rr
 
+from .arm import checked_arm, send_arm
 from .batches import (
     Batch,
     InfoBatch,
@@ -106,14 +107,19 @@ def write_chunk_recording(
     cases = list(cases)
     checked = [_checked_case(case) for case in cases] if checked is None else list(checked)
     _unique(case.case_id for case in cases)
+    arms = [(c.case_id, checked_arm(c.case_id, c.arm)) for c in cases if c.arm is not None]
     batches = profile_batches(cases, [p for p, _, _, _ in checked])
     batches += waypoint_batches(cases, [w for _, _, _, w in checked])
     batches += signal_batches(cases, [s for _, _, s, _ in checked])
     batches += trace_batches(cases, [t for _, t, _, _ in checked])
     info = info_batch(cases)
-    return write_rrd(path, recording_id, blueprint,
-                     lambda rec: send_batches(rec, batches, [info] if info else []),
-                     robot=robot_tabs(batches))
+
+    def send(rec: rr.RecordingStream) -> None:
+        send_batches(rec, batches, [info] if info else [])
+        for case_id, arm in arms:
+            send_arm(rec, case_id, arm)
+
+    return write_rrd(path, recording_id, blueprint, send, robot=robot_tabs(batches))
 
 
 def _unique(case_ids) -> None:
@@ -262,6 +268,8 @@ def _checked_case(case: CaseRecording) -> tuple[dict, dict | None, dict, tuple |
                 raise ValueError(f"case {case.case_id!r}, method {method!r}, {quantity}: y must "
                                  f"have shape ({t.size},), got {y.shape}")
             signals.setdefault(quantity, {})[method] = (t, y[0])
+    if case.arm is not None:
+        checked_arm(case.case_id, case.arm)
     waypoints = None
     if case.waypoints is not None:
         t, q = _checked_series(case.case_id, WAYPOINTS, case.waypoints)

@@ -28,6 +28,7 @@ from ..design.rows import DESIGN_RESULTS, JOINT_SERIES, ROBOT_RESULTS, expand_de
 from ..errors import one_line
 from ..limits import shortest_duration
 from ..recording import CaseBlock, case_list, recordable_cases, write_chunk_recording
+from ..recording.arm import ARM
 from ..recording.signals import joint_profiles, joint_series_text, joint_signals
 from ..study import KINDS
 from ..study.schema import INVALID
@@ -428,6 +429,7 @@ def _recordings(group, rows, b, profiles, per_case):
                 rec.signals = joint_signals(series, float(joints["joint_tau_max"][i]),
                                             int(joints["samples"][i]))
                 prof.update(joint_profiles(series, int(joints["samples"][i])))
+                rec.arm = series.get(ARM)
         rec.trace = b.traces[i]
     return out
 

@@ -311,7 +311,7 @@ def test_robot_signals_round_trip_in_one_batch_per_method_and_get_the_robot_tabs
         R.write_chunk_recording(tmp_path / "plain.rrd", RID, [
             R.CaseRecording(c.case_id, c.info, c.profiles, None) for c in cases]))
     assert [c.name for c in R.default_blueprint(robot=True).root_container.contents] == [
-        "profiles", "convergence", "torques", "tracking"]
+        "profiles", "convergence", "torques", "tracking", "arm"]
     assert [c.name for c in R.default_blueprint().root_container.contents] == ["profiles", "convergence"]
 
 

@@ -9,6 +9,7 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from rerun.chunk import RrdReader
 
 from pipeline import recording as R
 from pipeline.core.domain import INPUTS
@@ -16,6 +17,7 @@ from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy
 from pipeline.recording.signals import joint_series_text, joint_signals, thin
 from pipeline.report import build_report
 from pipeline.robot.dynamics import arm_model, inverse_dynamics
+from pipeline.robot.kinematics import link_points
 from pipeline.robot.robots import load_robot
 from pipeline.robot.simulation import time_grid, track
 from tests.report.test_any_study import rendered
@@ -133,6 +135,51 @@ def test_the_robots_toppra_is_in_every_joints_profiles_from_q0_to_final(panda_ru
     assert not {n for n in names if n.startswith(("toppra_path ", "ruckig "))}  # 1-DOF: said
     per_joint = {n.split(" panda_joint")[0] for n in names} - {"homotopy", "williams", "waypoints"}
     assert all(m.endswith(("(1-DOF)", "(multi-joint)")) for m in per_joint), per_joint
+
+
+def _arm_chunks(files) -> dict:
+    """Every /arm entity's record batches, by entity, read with Rerun's reader."""
+    out: dict = {}
+    for f in files:
+        for chunk in RrdReader(f).store().stream().filter(content="/arm/**"):
+            rb = chunk.to_record_batch()
+            out.setdefault(rb.schema.metadata[b"rerun:entity_path"].decode(), []).append(rb)
+    return out
+
+
+@pytest.mark.slow
+def test_every_methods_arm_moves_in_3d_from_q0_to_final_through_the_via_pose(panda_run):
+    df, files = panda_run["df"], panda_run["files"]
+    for f in files:
+        R.verify(f)
+    chunks = _arm_chunks(files)
+    motion = str(df["case_id"].iloc[0])  # the motion's first joint case
+    methods = {e.split("/")[3] for e in chunks if e.endswith("/links")}
+    assert methods == set(DYNAMICS_METHODS)
+    arm = arm_model(PANDA.urdf, PANDA.joint_names)
+    q0, via, final = (df[k].to_numpy(float)[:, None] for k in ("q0", "via", "final"))
+    start, at_via, end = (link_points(arm, q)[0] for q in (q0, via, final))
+    n = int(df["samples"].iloc[0])
+    for method in methods:
+        (rb,) = [b for b in chunks[f"/arm/{motion}/{method}/links"] if "time" in b.schema.names]
+        strips = rb.column("LineStrips3D:strips").to_pylist()
+        assert rb.num_rows == n and all(len(s) == 1 for s in strips)  # one arm a sample
+        first, last = np.array(strips[0][0]), np.array(strips[-1][0])
+        assert first.shape == (PANDA.dof + 2, 3)
+        # float32 points of metre-sized links; toppra and ruckig end within their tolerances
+        np.testing.assert_allclose(first, start, atol=1e-6)
+        np.testing.assert_allclose(last, end, atol=1e-3 if method in ("toppra", "toppra_torque",
+                                                                      "ruckig") else 1e-6)
+        (path,) = chunks[f"/arm/{motion}/{method}/end_effector"]
+        ee = np.array(path.column("LineStrips3D:strips").to_pylist()[0][0])
+        np.testing.assert_allclose(ee, [s[0][-1] for s in strips], atol=0)  # its arm's tip
+    (marker,) = chunks[f"/arm/{motion}/via"]
+    np.testing.assert_allclose(marker.column("Points3D:positions").to_pylist()[0], [at_via[-1]],
+                               atol=1e-6)
+    # the homotopy passes the via pose at t_v: its tip there is the marker (to the sampling)
+    (rb,) = [b for b in chunks[f"/arm/{motion}/homotopy/links"] if "time" in b.schema.names]
+    tips = np.array([s[0][-1] for s in rb.column("LineStrips3D:strips").to_pylist()])
+    assert np.linalg.norm(tips - at_via[-1], axis=1).min() < 0.01
 
 
 @pytest.mark.slow

@@ -73,14 +73,17 @@ def _signals(run: Run, g: pd.DataFrame) -> dict:
         batches, _ = read_batches(run.recordings, ids)
     except RecordingError:
         return {}
-    out: dict = {}
+    found: dict = {}  # a joint's series may be a batch of its own (a view per joint)
     for b in batches:
-        if b.quantity not in SIGNAL_UNITS or b.method not in DYNAMICS_METHODS:
-            continue
-        cols = [b.case_ids.index(c) if c in b.case_ids else -1 for c in ids]
-        if min(cols) < 0:
-            continue  # not every joint of the motion in this batch
-        out.setdefault(b.quantity, {})[b.method] = (b.index * 1e-9, b.values[:, cols].T)
+        if b.quantity in SIGNAL_UNITS and b.method in DYNAMICS_METHODS:
+            for j, c in enumerate(b.case_ids):
+                found.setdefault((b.quantity, b.method), {})[c] = (b.index, b.values[:, j])
+    out: dict = {}
+    for (quantity, method), series in found.items():
+        if not all(c in series and np.array_equal(series[c][0], series[ids[0]][0]) for c in ids):
+            continue  # not every joint of the motion, or not at the same times
+        out.setdefault(quantity, {})[method] = (series[ids[0]][0] * 1e-9,
+                                                np.stack([series[c][1] for c in ids]))
     return out
 
 

@@ -1,0 +1,78 @@
+"""A robot motion's arm in 3D: each trajectory's arm as a chain of lines on timeline ``time``,
+its end-effector path as a 3D line and the via poses as markers.
+
+The arm is the chain of :func:`pipeline.robot.kinematics.link_points` (the base, each joint's
+origin, the end effector; metres), one arm per trajectory of the motion, each in its method's
+colour, all in one 3D view: a trajectory is shown or hidden by its entity (the view's entity
+tree), and they move together on the time panel.  Links as lines need no meshes: every robot
+file with a URDF gets them.  Entities (``<motion>`` the motion's first joint case)::
+
+    /arm/<motion>/<method>/links         LineStrips3D on timeline "time": one strip a sample
+    /arm/<motion>/<method>/end_effector  static LineStrips3D: the end effector's path
+    /arm/<motion>/via                    static Points3D: the end effector at the via poses
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import rerun as rr
+
+from .entities import legend_method, method_color, path_part
+
+__all__ = ["ARM", "arm_entity", "checked_arm", "send_arm"]
+
+ARM = "arm"
+"""The top-level entity of the arms (the 3D view's origin)."""
+
+#: Line radius of the arm's links and of the end-effector path, and the via markers' (metres).
+_LINK_RADIUS, _PATH_RADIUS, _VIA_RADIUS = 0.012, 0.004, 0.02
+#: The via markers' colour: black, as the waypoints in the profiles.
+_VIA_COLOR = (0, 0, 0)
+
+
+def arm_entity(motion: str, *parts: str) -> str:
+    """``/arm/<motion>/<part>/...`` (each part escaped)."""
+    return "/".join([f"/{ARM}", path_part(motion, "case_id"), *(path_part(p, "method") for p in parts)])
+
+
+def checked_arm(case_id: str, arm: dict) -> dict:
+    """``arm`` as float64 arrays, checked: ``{"links": {method: (t (m,), P (m, n, 3))},
+    "via": (k, 3)}``, every value finite; ``ValueError`` naming the case and what is wrong."""
+    if not isinstance(arm, dict) or not isinstance(arm.get("links"), dict):
+        raise ValueError(f"case {case_id!r}: arm must be a dict with 'links' {{method: (t, P)}}")
+    links = {}
+    for method, (t, P) in arm["links"].items():
+        path_part(method, "method")
+        t, P = np.asarray(t, np.float64), np.asarray(P, np.float64)
+        if t.ndim != 1 or P.shape[:1] != t.shape or P.ndim != 3 or P.shape[2] != 3:
+            raise ValueError(f"case {case_id!r}, arm {method!r}: t must have shape (m,) and the "
+                             f"points (m, n, 3), got {t.shape} and {P.shape}")
+        if not (np.isfinite(t).all() and np.isfinite(P).all()):
+            raise ValueError(f"case {case_id!r}, arm {method!r}: times and points must be finite")
+        links[method] = (t, P)
+    via = np.asarray(arm.get("via", np.zeros((0, 3))), np.float64).reshape(-1, 3)
+    if not np.isfinite(via).all():
+        raise ValueError(f"case {case_id!r}, arm via: the via points must be finite")
+    return {"links": links, "via": via}
+
+
+def send_arm(rec: rr.RecordingStream, case_id: str, arm: dict) -> None:
+    """Log a motion's arms (:func:`checked_arm`'s ``arm``) to ``rec``."""
+    for method, (t, P) in arm["links"].items():
+        # named as in the torques tab: every arm is a motion's ("toppra (multi-joint)")
+        color, name = method_color(method), legend_method(method, case_id, signal=True)
+        entity = arm_entity(case_id, method, "links")
+        rec.log(entity, rr.LineStrips3D.from_fields(colors=[color], radii=[_LINK_RADIUS],
+                                                    labels=[name], show_labels=False),
+                static=True, strict=True)
+        rr.send_columns(entity, indexes=[rr.TimeColumn("time", duration=t)],
+                        columns=rr.LineStrips3D.columns(strips=list(P.astype(np.float32)))
+                        .partition(np.ones(t.size, np.int64)), recording=rec, strict=True)
+        rec.log(arm_entity(case_id, method, "end_effector"),
+                rr.LineStrips3D([P[:, -1].astype(np.float32)], colors=[color],
+                                radii=[_PATH_RADIUS], labels=[f"{name} end effector"],
+                                show_labels=False), static=True, strict=True)
+    if arm["via"].size:
+        rec.log(arm_entity(case_id, "via"), rr.Points3D(arm["via"].astype(np.float32),
+                                                        colors=[_VIA_COLOR], radii=[_VIA_RADIUS]),
+                static=True, strict=True)
