@@ -622,7 +622,9 @@ def test_a_robot_joints_signals_get_a_view_each_and_the_motions_names_say_multi_
     # the embedded blueprint: a view per joint in each robot tab, units in the names, and no
     # legend but in the tabs' keys
     bp = R.default_blueprint(robot=tuple(f"panda_joint{j + 1}" for j in range(3)))
-    tabs = {t.name: _views(t) for t in bp.root_container.contents}
+    tabs = {t.name: _views(t) for t in bp.root_container.contents if isinstance(t, rrb.Container)}
+    (arm,) = [t for t in bp.root_container.contents if t.name == "arm"]
+    assert isinstance(arm, rrb.Spatial3DView) and arm.origin == "/arm"
     assert [v.name for v in tabs["torques"] if isinstance(v, rrb.TimeSeriesView)] == [
         *(f"panda_joint{j + 1}: torque tau, ±tau_max (N m)" for j in range(3)),
         "key: panda_joint1 (N m)"]
