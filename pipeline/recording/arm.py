@@ -25,7 +25,7 @@ ARM = "arm"
 """The top-level entity of the arms (the 3D view's origin)."""
 
 #: Line radius of the arm's links and of the end-effector path, and the via markers' (metres).
-_LINK_RADIUS, _PATH_RADIUS, _VIA_RADIUS = 0.012, 0.004, 0.02
+_LINK_RADIUS, _PATH_RADIUS, _VIA_RADIUS = 0.012, 0.006, 0.02
 #: The via markers' colour: black, as the waypoints in the profiles.
 _VIA_COLOR = (0, 0, 0)
 

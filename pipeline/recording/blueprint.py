@@ -43,6 +43,10 @@ _ROBOT_TABS = (("torque", "torques", "torque tau, ±tau_max"),
 #: The robot's 3D tab (:mod:`.arm`): every trajectory's arm, end-effector path, the via poses.
 ARM_TAB = "arm"
 
+#: The arm tab's camera (metres, z up): an arm of about a metre's reach seen whole, from the
+#: front right and above, its base at the origin.
+_EYE, _LOOK_AT = (1.2, -1.2, 0.9), (0.25, 0.0, 0.35)
+
 #: A robot study's units of the profiles (its joints' positions are radians).
 _ROBOT_UNITS = {"position": "rad", "velocity": "rad/s", "acceleration": "rad/s^2",
                 "jerk": "rad/s^3"}
@@ -135,7 +139,9 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     robot_tabs = [_robot_tab(signal, name, title, joints)
                   for signal, name, title in _ROBOT_TABS if robot]
     if robot:  # every method's arm in one view, each in its colour, moving on the time panel
-        robot_tabs.append(rrb.Spatial3DView(origin=f"/{ARM}", contents="$origin/**", name=ARM_TAB))
+        robot_tabs.append(rrb.Spatial3DView(
+            origin=f"/{ARM}", contents="$origin/**", name=ARM_TAB,
+            eye_controls=rrb.EyeControls3D(position=_EYE, look_target=_LOOK_AT, eye_up=(0, 0, 1))))
     root = rrb.Tabs(
         rrb.Horizontal(
             rrb.Grid(*profiles, grid_columns=2),

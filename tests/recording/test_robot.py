@@ -22,6 +22,7 @@ from pipeline.robot.robots import load_robot
 from pipeline.robot.simulation import time_grid, track
 from tests.report.test_any_study import rendered
 from tests.robot.test_dynamics import STUDY
+from tests.support import browser
 from tests.support.runs import run_cli
 
 PANDA = load_robot("panda")
@@ -180,6 +181,21 @@ def test_every_methods_arm_moves_in_3d_from_q0_to_final_through_the_via_pose(pan
     (rb,) = [b for b in chunks[f"/arm/{motion}/homotopy/links"] if "time" in b.schema.names]
     tips = np.array([s[0][-1] for s in rb.column("LineStrips3D:strips").to_pylist()])
     assert np.linalg.norm(tips - at_via[-1], axis=1).min() < 0.01
+
+
+@pytest.mark.slow
+def test_the_web_viewer_draws_the_arm_in_its_3d_tab(panda_run):
+    """The real viewer on the run's file, opened on the arm tab (a layout file of the same
+    blueprint): at the time cursor (the end) the arms stand at the final pose, Williams' drawn
+    over the others, with the end-effector paths; no colour of a method without an arm."""
+    layout = panda_run["tmp"] / "arm.rbl"
+    R.default_blueprint(tab="arm", robot=tuple(PANDA.joint_names)).save(R.APP_ID, str(layout))
+    shot = browser.screenshot_dir(panda_run["tmp"]) / "recording_arm.png"
+    counts = browser.viewer_screenshot([*panda_run["files"], layout], shot, ["williams"],
+                                       budget=90)
+    assert counts["williams"] >= 500, counts  # its arm's links, drawn last
+    assert counts["homotopy"] + counts["ruckig"] >= 100, counts  # their end-effector paths
+    assert counts["least_velocity"] < 50, counts  # the control: a method that has no arm
 
 
 @pytest.mark.slow
