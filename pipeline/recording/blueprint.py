@@ -71,12 +71,18 @@ def _robot_tab(signal: str, name: str, title: str, joints: tuple[str, ...]) -> r
     ``/<signal>`` without joints) and the tab's key in its last cell, the case list beside."""
     unit = SIGNAL_UNITS[signal]
     origins = [f"/{signal}/{rr.escape_entity_path_part(j)}" for j in joints] or [f"/{signal}"]
-    views = [_plot(o, f"{j}: {title} ({unit})") for o, j in zip(origins, joints or (title,),
+    # the unit first: a narrow view's title is cut at its end
+    views = [_plot(o, f"{j} ({unit}): {title}") for o, j in zip(origins, joints or (signal,),
                                                                 strict=True)]
     views.append(_key(origins[0], f"{joints[0] if joints else signal} ({unit})"))
     return rrb.Horizontal(
         rrb.Grid(*views, grid_columns=4 if len(views) > 4 else 2),
-        rrb.TextLogView(origin="/info", contents="$origin/**", name=f"cases ({name})"),
+        rrb.Vertical(
+            rrb.TextLogView(origin="/info", contents="$origin/**", name=f"cases ({name})"),
+            # the whole rows (a log line is cut at the column's width): the file's info table
+            rrb.TextDocumentView(origin="/info", contents="$origin/**",
+                                 name=f"cases, every column ({name})"),
+            row_shares=[1, 2]),
         column_shares=[4, 1],
         name=name,
     )
@@ -108,7 +114,8 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     view per joint: a series per method named ``<method> <joint>``, the multi-joint motions'
     ``toppra (multi-joint)``, and the joint's limits ``tau_max``, ``-tau_max`` as constant
     lines) and "tracking" (``/tracking_error/<joint>/**``), each a grid of the joints' views
-    with the key in its last cell, next to the case list; and "arm" (``/arm/**``, a 3D view):
+    with the key in its last cell, next to the case list and the file's info table (its rows
+    whole: a log line is cut at the column's width); and "arm" (``/arm/**``, a 3D view):
     every trajectory's arm as lines in its method's colour, all moving together on the time
     panel (one is hidden by its entity in the view's tree), their end-effector paths and the
     via poses.  Other files keep the two tabs.

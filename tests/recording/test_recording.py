@@ -626,8 +626,10 @@ def test_a_robot_joints_signals_get_a_view_each_and_the_motions_names_say_multi_
     (arm,) = [t for t in bp.root_container.contents if t.name == "arm"]
     assert isinstance(arm, rrb.Spatial3DView) and arm.origin == "/arm"
     assert [v.name for v in tabs["torques"] if isinstance(v, rrb.TimeSeriesView)] == [
-        *(f"panda_joint{j + 1}: torque tau, ±tau_max (N m)" for j in range(3)),
+        *(f"panda_joint{j + 1} (N m): torque tau, ±tau_max" for j in range(3)),
         "key: panda_joint1 (N m)"]
+    assert [v.name for v in tabs["torques"] if isinstance(v, rrb.TextDocumentView)] == [
+        "cases, every column (torques)"]  # the info table: every case's whole row
     assert [v.origin for v in tabs["tracking"]][:3] == [
         f"/tracking_error/panda_joint{j + 1}" for j in range(3)]
     assert [v.name for v in tabs["profiles"]][:4] == [
