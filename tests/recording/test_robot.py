@@ -9,6 +9,7 @@ import re
 import numpy as np
 import pandas as pd
 import pytest
+from rerun.chunk import RrdReader
 
 from pipeline import recording as R
 from pipeline.core.domain import INPUTS
@@ -16,10 +17,12 @@ from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy
 from pipeline.recording.signals import joint_series_text, joint_signals, thin
 from pipeline.report import build_report
 from pipeline.robot.dynamics import arm_model, inverse_dynamics
+from pipeline.robot.kinematics import link_points
 from pipeline.robot.robots import load_robot
 from pipeline.robot.simulation import time_grid, track
 from tests.report.test_any_study import rendered
 from tests.robot.test_dynamics import STUDY
+from tests.support import browser
 from tests.support.runs import run_cli
 
 PANDA = load_robot("panda")
@@ -90,11 +93,18 @@ def test_every_method_and_joint_has_its_torque_and_tracking_error(panda_run):
         assert np.isfinite(q["value"]).all()
     # legend names <method> <joint>, one hue per method (the registry's, shaded per joint)
     batches, _ = R.read_batches(panda_run["files"])
-    names = {b.method: b.names for b in batches if b.quantity == "torque"}
-    joints = {cid: name for cid, name in zip(df["case_id"], df["joint_name"], strict=True)}
+    names = {b.method: [] for b in batches if b.quantity == "torque"}
     for b in batches:
-        if b.quantity in R.SIGNALS:
-            assert b.names == [f"{b.method} {joints[c]}" for c in b.case_ids]
+        if b.quantity == "torque":
+            names[b.method] += b.names
+    joints = {cid: name for cid, name in zip(df["case_id"], df["joint_name"], strict=True)}
+    multi = {"toppra": "toppra (multi-joint)", "toppra_torque": "toppra_torque (multi-joint)",
+             "ruckig": "ruckig (multi-joint)"}
+    for b in batches:
+        if b.quantity in R.SIGNALS:  # a view per joint: /<quantity>/<joint>/<method>/<batch>
+            assert b.names == [f"{multi.get(b.method, b.method)} {joints[c]}" for c in b.case_ids]
+            assert b.case_ids == [c for c in b.case_ids if joints[c] == b.joint]
+            assert b.entity.startswith(f"/{b.quantity}/{b.joint}/")
     assert names["homotopy"][0] == "homotopy panda_joint1"
     # the limits: each joint's +-tau_max, a constant line over the longest trajectory
     for cid, tau_max in zip(df["case_id"], df["joint_tau_max"], strict=True):
@@ -106,6 +116,86 @@ def test_every_method_and_joint_has_its_torque_and_tracking_error(panda_run):
     counts = per.groupby(["quantity", "method", "case_id"]).size()
     n = int(df["samples"].iloc[0])
     assert counts.min() >= n and counts.max() <= 2 * n, counts
+
+
+@pytest.mark.slow
+def test_the_robots_toppra_is_in_every_joints_profiles_from_q0_to_final(panda_run):
+    df, samples = panda_run["df"], panda_run["samples"]
+    pos = samples[(samples["quantity"] == "position") & (samples["method"] == "toppra")]
+    assert set(pos["case_id"]) == set(df["case_id"])
+    n = int(df["samples"].iloc[0])
+    for cid, q0, final, T in zip(df["case_id"], df["q0"], df["final"], df["robot_toppra_duration"],
+                                 strict=True):
+        t, q = _series(samples, "position", "toppra", cid)
+        assert n <= t.size <= 2 * n and t[0] == 0
+        assert abs(t[-1] * 1e-9 - T) <= 1e-9  # over the retiming's duration
+        assert q[0] == pytest.approx(q0, abs=1e-6) and q[-1] == pytest.approx(final, abs=1e-6)
+    batches, _ = R.read_batches(panda_run["files"])
+    names = {n for b in batches if b.quantity == "position" for n in b.names}
+    assert "toppra (multi-joint) panda_joint1" in names
+    assert not {n for n in names if n.startswith(("toppra_path ", "ruckig "))}  # 1-DOF: said
+    per_joint = {n.split(" panda_joint")[0] for n in names} - {"homotopy", "williams", "waypoints"}
+    assert all(m.endswith(("(1-DOF)", "(multi-joint)")) for m in per_joint), per_joint
+
+
+def _arm_chunks(files) -> dict:
+    """Every /arm entity's record batches, by entity, read with Rerun's reader."""
+    out: dict = {}
+    for f in files:
+        for chunk in RrdReader(f).store().stream().filter(content="/arm/**"):
+            rb = chunk.to_record_batch()
+            out.setdefault(rb.schema.metadata[b"rerun:entity_path"].decode(), []).append(rb)
+    return out
+
+
+@pytest.mark.slow
+def test_every_methods_arm_moves_in_3d_from_q0_to_final_through_the_via_pose(panda_run):
+    df, files = panda_run["df"], panda_run["files"]
+    for f in files:
+        R.verify(f)
+    chunks = _arm_chunks(files)
+    motion = str(df["case_id"].iloc[0])  # the motion's first joint case
+    methods = {e.split("/")[3] for e in chunks if e.endswith("/links")}
+    assert methods == set(DYNAMICS_METHODS)
+    arm = arm_model(PANDA.urdf, PANDA.joint_names)
+    q0, via, final = (df[k].to_numpy(float)[:, None] for k in ("q0", "via", "final"))
+    start, at_via, end = (link_points(arm, q)[0] for q in (q0, via, final))
+    n = int(df["samples"].iloc[0])
+    for method in methods:
+        (rb,) = [b for b in chunks[f"/arm/{motion}/{method}/links"] if "time" in b.schema.names]
+        strips = rb.column("LineStrips3D:strips").to_pylist()
+        assert rb.num_rows == n and all(len(s) == 1 for s in strips)  # one arm a sample
+        first, last = np.array(strips[0][0]), np.array(strips[-1][0])
+        assert first.shape == (PANDA.dof + 2, 3)
+        # float32 points of metre-sized links; toppra and ruckig end within their tolerances
+        np.testing.assert_allclose(first, start, atol=1e-6)
+        np.testing.assert_allclose(last, end, atol=1e-3 if method in ("toppra", "toppra_torque",
+                                                                      "ruckig") else 1e-6)
+        (path,) = chunks[f"/arm/{motion}/{method}/end_effector"]
+        ee = np.array(path.column("LineStrips3D:strips").to_pylist()[0][0])
+        np.testing.assert_allclose(ee, [s[0][-1] for s in strips], atol=0)  # its arm's tip
+    (marker,) = chunks[f"/arm/{motion}/via"]
+    np.testing.assert_allclose(marker.column("Points3D:positions").to_pylist()[0], [at_via[-1]],
+                               atol=1e-6)
+    # the homotopy passes the via pose at t_v: its tip there is the marker (to the sampling)
+    (rb,) = [b for b in chunks[f"/arm/{motion}/homotopy/links"] if "time" in b.schema.names]
+    tips = np.array([s[0][-1] for s in rb.column("LineStrips3D:strips").to_pylist()])
+    assert np.linalg.norm(tips - at_via[-1], axis=1).min() < 0.01
+
+
+@pytest.mark.slow
+def test_the_web_viewer_draws_the_arm_in_its_3d_tab(panda_run):
+    """The real viewer on the run's file, opened on the arm tab (a layout file of the same
+    blueprint): at the time cursor (the end) the arms stand at the final pose, Williams' drawn
+    over the others, with the end-effector paths; no colour of a method without an arm."""
+    layout = panda_run["tmp"] / "arm.rbl"
+    R.default_blueprint(tab="arm", robot=tuple(PANDA.joint_names)).save(R.APP_ID, str(layout))
+    shot = browser.screenshot_dir(panda_run["tmp"]) / "recording_arm.png"
+    counts = browser.viewer_screenshot([*panda_run["files"], layout], shot, ["williams"],
+                                       budget=90)
+    assert counts["williams"] >= 500, counts  # its arm's links, drawn last
+    assert counts["homotopy"] + counts["ruckig"] >= 100, counts  # their end-effector paths
+    assert counts["least_velocity"] < 50, counts  # the control: a method that has no arm
 
 
 @pytest.mark.slow
