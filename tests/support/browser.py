@@ -65,8 +65,9 @@ def color_pixels(png: Path) -> dict[str, int]:
 
 def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:
     """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and take
-    screenshots until every method in ``methods`` is plotted (>= 500 pixels of its color) or the
-    budget runs out; returns the pixel counts. The server is stopped afterwards."""
+    screenshots until every method in ``methods`` is plotted (>= 500 pixels of its color) in two
+    in a row (2 s apart: a render still drawing is not taken) or the budget runs out; returns
+    the pixel counts. The server is stopped afterwards."""
     from playwright.sync_api import sync_playwright
 
     web_port, grpc_port = R.free_ports(2)
@@ -81,12 +82,12 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
                 page = browser.new_page(viewport={"width": 1600, "height": 1000})
                 page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
                 deadline = time.monotonic() + budget
-                while time.monotonic() < deadline:  # one WebGL canvas: look for the colors
+                seen = 0  # consecutive screenshots with every method drawn: the render settled
+                while time.monotonic() < deadline and seen < 2:  # one WebGL canvas: the colors
                     time.sleep(2)
                     page.screenshot(path=str(screenshot))
                     counts = color_pixels(screenshot)
-                    if min(counts[m] for m in methods) >= 500:
-                        break
+                    seen = seen + 1 if min(counts[m] for m in methods) >= 500 else 0
                 assert page.locator("canvas").count() >= 1
             finally:
                 browser.close()
