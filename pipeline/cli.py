@@ -30,7 +30,7 @@ __all__ = ["main"]
 #: nanobind module: std::terminate, exit -6) or be swallowed as an ImportError.
 COMMAND_MODULES = {
     "paper": ("pipeline.paper",),
-    "run": ("pipeline.run.runner", "pipeline.study", "pipeline.verdicts"),
+    "run": ("pipeline.run.runner", "pipeline.run.tally", "pipeline.study", "pipeline.verdicts"),
     "report": ("pipeline.report",),
     "view": ("pipeline.recording", "pipeline.recording.read"),
     "export": ("pipeline.run.export", "pipeline.run.export_files"),
@@ -55,6 +55,7 @@ def _paper(args) -> int:
 
 def _run(args) -> int:
     from .run.runner import run_study
+    from .run.tally import run_line
     from .rundir import output_dir
     from .study import load_study
     from .verdicts import run_lines
@@ -73,9 +74,7 @@ def _run(args) -> int:
     summary = run_study(study, run_dir, workers=args.workers, backend=args.backend,
                         scheduler=args.scheduler, resume=args.resume,
                         recordings=not args.no_recordings)
-    counts = ", ".join(f"{v} {k}" for k, v in sorted(summary.counts.items()))
-    print(f"{study.name}: {summary.n_cases} cases ({counts}) in {summary.seconds:.1f} s -> "
-          f"{summary.out}")
+    print(run_line(study, summary))
     for line in run_lines(summary.out):  # the last lines: how it compares at the same times
         print(f"{study.name}: {line}")
     return 0

@@ -81,6 +81,12 @@ class Study:
         return math.prod(n for _, n in self.axes)
 
     @property
+    def n_inputs(self) -> int:
+        """Number of distinct inputs (the cases before the solver, limits and design values
+        vary them: a figure run with two solvers is one input, two cases)."""
+        return self.size // len(self._others["method"])
+
+    @property
     def columns(self) -> tuple:
         """Columns of :meth:`cases`: :data:`COLUMNS`, the via points' (``via_0`` ..., a study with
         ``[via_points]``), then :data:`DESIGN_COLUMNS` in a design

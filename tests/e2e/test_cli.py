@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import socket
@@ -319,7 +320,6 @@ def test_help_lists_every_exit_code_the_errors_use(capsys):
 def test_view_web_takes_free_ports_or_the_given_ones_and_prints_the_url(small_run):
     """Two web viewers at once do not collide: each gets free ports (the defaults 9090/9876
     are the first one's), shown in the command and the URL; given ports are used as given."""
-    import re
 
     r = run_cli("view", "small", "--data", small_run, "--web", "--print")
     assert r.returncode == 0, r.stderr
@@ -358,3 +358,49 @@ def test_a_study_file_that_is_not_a_small_text_file_is_one_line(tmp_path, make):
             writer.wait()
     assert line.startswith(expected), line
     assert not (tmp_path / "out").exists()
+
+
+ONE_DESIGN = """\
+name = "one-design"
+[inputs]
+q0 = 30.0
+via = 180.0
+final = 120.0
+t_v = 1.5
+t_s = 3.0
+n = 5.0
+a = 1.95
+n_v = 5.0
+a_v = 0.5865
+[design]
+continuity = "C1"
+minimize = "j_peak"
+population = 6
+generations = 4
+"""
+
+
+def _last_run_line(r, name):
+    """The run's line that counts what it ran (the verdict lines come after it)."""
+    assert r.returncode == 0, r.stderr
+    lines = [line for line in r.stdout.splitlines() if line.startswith(f"{name}: ")]
+    return re.sub(r" in \d+\.\d s -> .*$", "", lines[0])
+
+
+def test_the_run_s_last_line_counts_what_it_ran_in_the_study_s_terms_singulars_right(tmp_path):
+    one = _study(tmp_path, fig8_map("one", 1, 1), "one.toml")
+    r = run_cli("run", one, "--data", tmp_path / "one", "--no-recordings")
+    assert _last_run_line(r, "one") == "one: 1 case (1 exact)"
+    assert r.stdout.splitlines()[0].endswith(f"-> {tmp_path / 'one'}")
+    two = _study(tmp_path, fig8_map("two", 2, 1, methods=("closed-form", "fixed-point")),
+                 "two.toml")
+    r = run_cli("run", two, "--data", tmp_path / "two", "--no-recordings")
+    line = _last_run_line(r, "two")
+    assert re.fullmatch(r"two: 2 cases -> 4 rows: 2 closed-form, 2 fixed-point; "
+                        r"(2 exact, 2 converged|2 converged, 2 exact|[34] exact(, 1 converged)?)",
+                        line), line
+    design = _study(tmp_path, ONE_DESIGN, "design.toml")
+    r = run_cli("run", design, "--data", tmp_path / "design", "--no-recordings")
+    line = _last_run_line(r, "one-design")
+    # one goal: no front; the roles' words singular
+    assert line == "one-design: 1 problem -> 2 rows: 1 design, 1 reference; 2 exact"
