@@ -21,12 +21,16 @@ h1{font-size:1.9em;margin-bottom:.2em}h2{border-bottom:2px solid #e3e3e3;padding
  margin-top:2em}h3{margin-top:1.6em}
 nav{background:#f6f8fa;border:1px solid #e1e4e8;border-radius:6px;padding:.5em 1em}
 nav a{margin-right:1.2em;text-decoration:none;color:#0b62a3}
-.table{overflow-x:auto;margin:1em 0}
-table{border-collapse:collapse;font-size:.88em;font-variant-numeric:tabular-nums}
+.table{overflow-x:auto;max-width:100%;margin:1em 0}
+table{border-collapse:separate;border-spacing:0;font-size:.88em;font-variant-numeric:tabular-nums}
 caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
-th,td{border:1px solid #d8dde3;padding:.28em .6em;text-align:left;vertical-align:top}
-th{background:#f0f3f6}tbody tr:nth-child(even){background:#fafbfc}
-tr.ok td{background:#e7f5e9}tr.bad td{background:#fdeaea}tr.warn td{background:#fff4d6}
+th,td{border:1px solid #d8dde3;border-width:0 1px 1px 0;padding:.28em .6em;text-align:left;
+ vertical-align:top;white-space:nowrap;background:#fff}
+tr>:first-child{border-left-width:1px}thead th{border-top-width:1px}
+th{background:#f0f3f6}tbody tr:nth-child(even) td{background:#fafbfc}
+tbody tr.ok td{background:#e7f5e9}tbody tr.bad td{background:#fdeaea}
+tbody tr.warn td{background:#fff4d6}
+th:first-child,td:first-child{position:sticky;left:0;z-index:1;box-shadow:1px 0 0 #d8dde3}
 figure{margin:1.2em 0}img{max-width:100%;height:auto;border:1px solid #eee}
 figcaption{font-size:.9em;color:#444;margin-top:.3em}
 code{font-family:ui-monospace,"SFMono-Regular",Menlo,Consolas,monospace;font-size:.92em;
@@ -70,7 +74,7 @@ def _block_html(b) -> str:
     if isinstance(b, Text):
         return f"<p>{_inline_html(b.text)}</p>"
     if isinstance(b, Heading):
-        return f"<h3>{html.escape(b.text)}</h3>"
+        return f"<h3>{_inline_html(b.text)}</h3>"
     if isinstance(b, Code):
         return f"<pre><code>{html.escape(b.text)}</code></pre>"
     if isinstance(b, Table):
@@ -85,10 +89,10 @@ def _block_html(b) -> str:
 
 def render_html(title: str, sections: list[Section]) -> str:
     """One self-contained HTML document (inline CSS, figures as data URIs, no scripts)."""
-    nav = "".join(f'<a href="#{s.anchor}">{html.escape(s.title)}</a>' for s in sections)
+    nav = "".join(f'<a href="#{s.anchor}">{_inline_html(s.title)}</a>' for s in sections)
     body = []
     for s in sections:
-        body.append(f'<section id="{s.anchor}"><h2>{html.escape(s.title)}</h2>')
+        body.append(f'<section id="{s.anchor}"><h2>{_inline_html(s.title)}</h2>')
         body += [_block_html(b) for b in s.blocks]
         body.append("</section>")
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"

@@ -158,6 +158,31 @@ def test_markdown_table_escapes_cells():
     assert t.splitlines() == ["| a\\|b |", "|---|", "| x\\|y |", "| line break |"]
 
 
+#: In the browser: each table wider than its block scrolled to its end, where its first cell
+#: and the next one are then (the first column sticky, the rest moved), whether the whole table
+#: is reachable, cells whose text is cut, headings with a literal backtick or with code.
+LAYOUT_JS = """() => {
+  const blocks = Array.from(document.querySelectorAll('div.table'));
+  const wide = blocks.filter(d => d.scrollWidth > d.clientWidth + 1).map(d => {
+    const [first, second] = d.querySelector('tbody tr').children;
+    const x0 = first.getBoundingClientRect().left, s0 = second.getBoundingClientRect().left;
+    d.scrollLeft = d.scrollWidth;
+    const moved = {first: first.getBoundingClientRect().left - x0,
+                   second: second.getBoundingClientRect().left - s0, by: d.scrollLeft,
+                   end: d.querySelector('table').getBoundingClientRect().right
+                        - d.getBoundingClientRect().right};
+    d.scrollLeft = 0;
+    return moved;
+  });
+  return {wide, page: document.documentElement.scrollWidth - window.innerWidth,
+          cut: Array.from(document.querySelectorAll('td,th'))
+                 .filter(c => c.scrollWidth > c.clientWidth + 1).map(c => c.textContent),
+          ticks: Array.from(document.querySelectorAll('h2,h3,nav'))
+                   .filter(h => h.textContent.includes('`')).map(h => h.textContent),
+          code: document.querySelectorAll('h3 code').length};
+}"""
+
+
 @pytest.mark.slow
 def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     from playwright.sync_api import sync_playwright
@@ -180,6 +205,8 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
                 "img", "els => els.map(e => [e.naturalWidth, e.naturalHeight])")
             tables = page.eval_on_selector_all("table", "els => els.length")
             sections = page.eval_on_selector_all("section h2", "els => els.map(e => e.textContent)")
+            layout = page.evaluate(LAYOUT_JS)
+            page_text = page.inner_text("body")
             page.screenshot(path=str(shots / "paper-report.png"), full_page=True)
         finally:
             chromium.close()
@@ -191,6 +218,16 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     assert tables == _md_tables(md) >= 3 + len(PAPER_FIGURES)
     assert [s for s in sections if s != "Failures"] == PAPER_SECTIONS
     assert (shots / "paper-report.png").stat().st_size > 100_000
+    # wide tables scroll inside their block (the page does not), the first column stays put
+    # while the others move by the scroll, to the table's end; no number is cut ("9.703e+")
+    assert layout["page"] <= 0 and len(layout["wide"]) >= 3, layout
+    for t in layout["wide"]:
+        assert abs(t["first"]) <= 1 and abs(t["second"] + t["by"]) <= 1 and t["by"] > 0, t
+        assert t["end"] <= 1, t
+    assert not layout["cut"], layout["cut"]
+    assert "9.703e+04" in md and "9.703e+04" in page_text
+    # headings rendered: `williams` as code, no literal backticks
+    assert not layout["ticks"] and layout["code"] >= 9, layout  # 9 baselines
 
 
 def test_limits_first_report_compares_shortest_durations(tmp_path):
