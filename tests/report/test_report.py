@@ -365,3 +365,33 @@ def test_robot_report_lists_every_joint_against_its_limits(tmp_path):
     assert (df["v_peak"] <= df["joint_v_max"]).all() and (df["a_peak"] <= df["joint_a_max"]).all()
     assert (df["robot_toppra_duration"] <= df["t_s"]).all()
     assert df["robot_toppra_status"].eq("ok").all()
+
+
+def test_a_shortest_robot_motion_says_what_set_its_t_s(tmp_path):
+    import pandas as pd
+
+    from pipeline.report import load_run
+    from pipeline.report.sections.robot import what_set_t_s
+
+    study = tmp_path / "short-panda.toml"
+    study.write_text(ROBOT.replace("mini-panda", "short-panda")
+                     .replace('rest = "v"', 'rest = "v"\nminimize = "t_s"'))
+    run_cli("run", study, "--data", tmp_path / "run", "--no-recordings")
+    md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
+    df = pd.read_parquet(tmp_path / "run" / "results.parquet")
+    # the limits it reaches, by joint, with their ratios; not "slowest joint: ..."
+    said = re.findall(r"(panda_joint\d)'s \|(\w)\| limit \(\|\w\|/\w_max = ([\d.]+)\)", md)
+    assert said and "(slowest joint:" not in md, md
+    for joint, d, ratio in said:
+        row = df[df["joint_name"] == joint].iloc[0]
+        assert row[f"{d}_peak"] / row[f"joint_{d}_max"] == pytest.approx(float(ratio), abs=1e-3)
+        assert float(ratio) >= 0.999
+    # no limit reached at t_v = 1.0x model time units: the rule did it, and the highest ratio
+    run = load_run(tmp_path / "run")
+    loose = run.df.assign(v_peak=run.df["v_peak"] * 0.5, a_peak=run.df["a_peak"] * 0.5,
+                          j_peak=run.df["j_peak"] * 0.5, t_v=1.01, t_s=2.02)
+    assert re.fullmatch(r"t_s set by the rule t_v > 1 in the model's time unit \(t_v = 1\.01 "
+                        r"units of 1 s\); no joint limit reached \(highest: panda_joint\d's "
+                        r"\|[vaj]\|/[vaj]_max = 0\.5\)", what_set_t_s(loose)), what_set_t_s(loose)
+    given = pd.read_parquet(tmp_path / "run" / "results.parquet").assign(design_minimize="j_peak")
+    assert what_set_t_s(given) == "t_s as given"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure as MplFigure
@@ -17,6 +19,55 @@ from ..blocks import Figure, Section, Table, Text, cells, fmt
 from ..plots import joint_grid, legend_cell, png, series_rgb
 from ..run import Run
 from .designs import goal_text
+
+
+#: A joint's peak over its limit at or above this is the limit reached (the design's search
+#: stops within its tolerance of a hard goal).
+ACTIVE = 0.999
+#: The C1 and rest rules need every t_v > 1 and t_s > 1 in the model's time unit: a shortest
+#: motion this close to 1 there was stopped by the rule.
+RULE_MARGIN = 1.02
+#: The limits a joint's design is held to: (peak column, limit column, how it reads).
+LIMITS = (("v_peak", "joint_v_max", "|v|"), ("a_peak", "joint_a_max", "|a|"),
+          ("j_peak", "joint_j_max", "|j|"))
+
+
+def _ratios(g: pd.DataFrame) -> pd.DataFrame:
+    """Each joint's peak over its limit, a column per limit (``"|v|"``, ...)."""
+    return pd.DataFrame({name: (g[peak] / g[lim]).to_numpy(float) for peak, lim, name in LIMITS},
+                        index=g["joint_name"].astype(str))
+
+
+def what_set_t_s(g: pd.DataFrame) -> str:
+    """What set a motion's t_s: given; the joints' limits that it reaches (with their ratios);
+    the rule t_v > 1 (or t_s > 1) in the model's time unit where the motion is at it (with the
+    highest ratio when no limit is reached)."""
+    first = g.iloc[0]
+    if str(first.get("design_minimize", "")) != "t_s":
+        return "t_s as given"
+    ratios = _ratios(g)
+    active = [f"{j}'s {name} limit ({name}/{name[1]}_max = {fmt(r)})"
+              for j, row in ratios.iterrows() for name, r in row.items() if r >= ACTIVE]
+    unit = float(first["time_unit"]) if "time_unit" in g else 1.0
+    via_times = [float(first[c]) for c in g.columns if re.fullmatch(r"t_v(_\d+)?", c)
+                 and np.isfinite(float(first[c]))]
+    rule = next(((what, min(times) / unit) for what, times in
+                 (("t_v", via_times), ("t_s", [float(first["t_s"])]))
+                 if times and min(times) / unit <= RULE_MARGIN), None)
+    if active:
+        return "t_s set by " + ", ".join(active) + (
+            f", at {rule[0]} = {fmt(rule[1])} in the model's time unit (the rule: "
+            f"{rule[0]} > 1)" if rule else "")
+    stacked = ratios.stack()
+    highest = ""
+    if stacked.notna().any():
+        joint, name = stacked.idxmax()
+        highest = f"; no joint limit reached (highest: {joint}'s {name}/{name[1]}_max = " \
+                  f"{fmt(stacked.max())})"
+    if rule:
+        return (f"t_s set by the rule {rule[0]} > 1 in the model's time unit ({rule[0]} = "
+                f"{fmt(rule[1])} units of {fmt(unit)} s){highest}")
+    return "t_s the shortest the search found" + highest
 
 
 def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
@@ -190,8 +241,7 @@ def section(run: Run) -> Section:
             "status": g["design_status"]})
         summary = (f"**Motion `{pid}`** ({goal_text(first)}): t_v = {fmt(first['t_v'])} s, "
                    f"t_s = {fmt(first['t_s'])} s"
-                   + (f" (slowest joint: {first['slowest_joint']})" if first["slowest_joint"]
-                      else "")
+                   + f" ({what_set_t_s(g)})"
                    + (f", time unit {fmt(first['time_unit'])} s"
                       if "time_unit" in g and float(first["time_unit"]) != 1.0 else "")
                    + f"; toppra multi-DOF T* = {fmt(first['robot_toppra_duration'])} s "
