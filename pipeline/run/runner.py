@@ -56,6 +56,7 @@ from ..study.schema import INVALID
 from .cases import conform, shard_columns, solve_chunk
 from .executors import Backend, run_chunks
 from .progress import Progress
+from .tally import counted
 
 __all__ = ["RunSummary", "run_study", "chunk_size_for", "output_dir", "read_results",
            "study_identity", "RunError"]
@@ -368,9 +369,9 @@ def _solve_chunks(study, out, be, cases, size, complete, manifest, recordings, s
     chunks = {i: cases.iloc[i * size:(i + 1) * size] for i in range(n_chunks) if i not in complete}
     skipped = n_chunks - len(chunks)
     done_cases = sum(min(size, N - i * size) for i in complete)
-    print(f"{study.name}: {N} cases in {n_chunks} chunks of {size}"
-          + (f", {skipped} chunks already complete" if skipped else "")
-          + f"; {be.workers} workers ({be.name})", file=stream, flush=True)
+    print(f"{study.name}: {counted(N, 'case')} in {counted(n_chunks, 'chunk')} of {size}"
+          + (f", {counted(skipped, 'chunk')} already complete" if skipped else "")
+          + f"; {counted(be.workers, 'worker')} ({be.name})", file=stream, flush=True)
     prog = Progress(N, done_cases, stream)
     rid = manifest["recording_id"]
 

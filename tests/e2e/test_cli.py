@@ -389,8 +389,9 @@ def _last_run_line(r, name):
 
 def test_the_run_s_last_line_counts_what_it_ran_in_the_study_s_terms_singulars_right(tmp_path):
     one = _study(tmp_path, fig8_map("one", 1, 1), "one.toml")
-    r = run_cli("run", one, "--data", tmp_path / "one", "--no-recordings")
+    r = run_cli("run", one, "--data", tmp_path / "one", "--no-recordings", "--workers", "1")
     assert _last_run_line(r, "one") == "one: 1 case (1 exact)"
+    assert r.stderr.splitlines()[0] == "one: 1 case in 1 chunk of 8; 1 worker (process)"
     assert r.stdout.splitlines()[0].endswith(f"-> {tmp_path / 'one'}")
     two = _study(tmp_path, fig8_map("two", 2, 1, methods=("closed-form", "fixed-point")),
                  "two.toml")

@@ -20,7 +20,6 @@ from ..plots import joint_grid, legend_cell, png, series_rgb
 from ..run import Run
 from .designs import goal_text
 
-
 #: A joint's peak over its limit at or above this is the limit reached (the design's search
 #: stops within its tolerance of a hard goal).
 ACTIVE = 0.999
