@@ -14,7 +14,8 @@ from matplotlib.figure import Figure as MplFigure
 from ..baselines.registry import color
 from ..recording.entities import method_color
 
-__all__ = ["DPI", "STYLE", "png", "rgb", "series_rgb", "joint_grid", "legend_cell"]
+__all__ = ["DPI", "STYLE", "png", "rgb", "series_rgb", "joint_grid", "legend_cell", "UNITS",
+           "axis_label", "layered"]
 
 DPI = 110
 #: matplotlib rc parameters of every figure (applied around the sections' construction).
@@ -24,6 +25,32 @@ STYLE = {
     "axes.spines.top": False, "axes.spines.right": False, "figure.dpi": DPI,
     "savefig.dpi": DPI,
 }
+
+
+#: The unit of a column on an axis, in degrees (a robot's joints: "deg" reads "rad"); the
+#: shape inputs n, a, n_v, a_v and the ratios are dimensionless.
+UNITS = {"q0": "deg", "via": "deg", "final": "deg", "t_v": "s", "t_s": "s", "time_unit": "s",
+         "overshoot": "deg", "v_peak": "deg/s", "a_peak": "deg/s²", "j_peak": "deg/s³",
+         "jerk_cost": "deg²/s⁵", "v_end": "deg/s", "a_end": "deg/s²", "solve_time": "s"}
+
+
+def axis_label(column: str, angle: str = "deg", suffix: str = "") -> str:
+    """A column's axis label with its unit, ``"j_peak (deg/s³)"`` (``suffix`` inside the
+    brackets: ``"n (log)"``, ``"t_s (s, log)"``)."""
+    unit = UNITS.get(str(column), "").replace("deg", angle)
+    inside = ", ".join(p for p in (unit, suffix) if p)
+    return f"{column} ({inside})" if inside else str(column)
+
+
+def layered(methods) -> dict:
+    """Line styles that keep every method visible where their lines coincide: the first drawn
+    widest at the bottom, each next one narrower, dashed and above it (a design under
+    Williams' polynomial still shows)."""
+    methods = list(methods)
+    n = max(len(methods) - 1, 1)
+    dashes = ("-", (0, (5, 3)), (0, (2, 3)), (0, (7, 3, 1.5, 3)), (0, (1, 2.5)))
+    return {m: {"lw": 4.0 - 2.8 * k / n, "ls": dashes[k % len(dashes)], "zorder": 2 + k}
+            for k, m in enumerate(methods)}
 
 
 def png(fig: MplFigure) -> bytes:

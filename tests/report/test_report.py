@@ -76,6 +76,15 @@ def test_paper_report_files_sections_and_figures(paper_report):
         Path(i).name for i in images)
     assert html.count('<img src="data:image/png;base64,') == len(images)
     assert html.count("<table>") == _md_tables(md)
+    # a figure solved by the closed form and by the iteration is one case: one row in each
+    # table of cases (the Results tables, the fixed-times one), its solvers in a column
+    for fig in PAPER_FIGURES:
+        rows = [line for line in md.splitlines() if line.startswith(f"| {fig} |")]
+        assert len(rows) == 3, rows
+    assert "| status | solvers |" in md
+    assert "| exact | closed-form exact, fixed-point converged |" in md
+    assert "method=" not in md.split("## Results")[1].split("## Convergence")[0]
+    assert "Trusted on 7 of 7 figures" in md and "14 cases" not in md.split("## Results")[1]
     # the reproduction table, styled
     assert "Reproduction of the article's claims" in md
     assert md.count("| not reproduced |") >= 5 and "| reproduced |" in md

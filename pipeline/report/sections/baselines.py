@@ -16,7 +16,7 @@ from ...run.cases import case_profiles
 from ...study.vias import via_count
 from ..blocks import Figure, Heading, Section, Table, Text, fmt, short
 from ..plots import png, rgb
-from ..run import OK_STATUS, Run, figure_cases, profile_inputs
+from ..run import OK_STATUS, Run, case_words, figure_cases, one_per_case, profile_inputs
 from . import fixed_times
 from .figures import case_blocks, profile_baselines
 from .results import reference_ratio, trusted_ratio
@@ -36,7 +36,8 @@ def section(run: Run) -> Section | None:
     names = run.baselines
     if not names:
         return None
-    df = run.df
+    df = one_per_case(run.df)  # the closed form and the iteration of a case: one case
+    many = case_words(run)[1]
     blocks: list = [Text(
         "Each baseline that ran, against the homotopy. t_s / T is the homotopy's duration over "
         "the baseline's (above 1: the baseline is faster; the time-optimal baselines run under "
@@ -47,12 +48,12 @@ def section(run: Run) -> Section | None:
         blocks.append(Table(_summary(df, timed), "Baselines: trusted durations and t_s / T"))
     with_ratio = [b for b in names if np.isfinite(trusted_ratio(df, b)).any()]
     if with_ratio:
-        blocks.append(Figure("ratio-histogram", png(_histograms(df, with_ratio)),
-                             "Distribution of t_s / T per baseline over the cases with a trusted "
-                             "duration; dashed: t_s / T = 1 (the same duration)."))
+        blocks.append(Figure("ratio-histogram", png(_histograms(df, with_ratio, many)),
+                             f"Distribution of t_s / T per baseline over the {many} with a "
+                             "trusted duration; dashed: t_s / T = 1 (the same duration)."))
     for b in names:
         blocks.append(Heading(BASELINES[b].title + f" (`{b}`)"))
-        where = "" if b in fixed_times.FIXED_TIME else " " + _where(df, b)
+        where = "" if b in fixed_times.FIXED_TIME else " " + _where(df, b, many)
         blocks.append(Text(f"**What it is:** {BASELINES[b].description}." + where))
     picks = representatives(run)
     blocks += _profiles(run, picks)
@@ -83,17 +84,17 @@ def _listed(df: pd.DataFrame, sel: np.ndarray) -> str:
     return shown + (f" and {len(names) - EXAMPLES} more" if len(names) > EXAMPLES else "")
 
 
-def _where(df: pd.DataFrame, b: str) -> str:
+def _where(df: pd.DataFrame, b: str, many: str = "cases") -> str:
     """Where baseline ``b`` beats the homotopy and where not, in words."""
     r = trusted_ratio(df, b)
     ok = np.isfinite(r)
     if not ok.any():
         status = df[f"{b}_status"].astype(str).value_counts()
-        return (f"No trusted duration on any of the {len(df)} cases (statuses: "
+        return (f"No trusted duration on any of the {len(df)} {many} (statuses: "
                 + ", ".join(f"{short(s, 50)} ×{int(k)}" for s, k in status.head(3).items()) + ").")
     faster, slower = ok & (r > 1 + SAME), ok & (r < 1 - SAME)
     same = ok & ~faster & ~slower
-    parts = [f"Trusted on {int(ok.sum())} of {len(df)} cases."]
+    parts = [f"Trusted on {int(ok.sum())} of {len(df)} {many}."]
     if faster.any():
         k = int(np.nanargmax(np.where(faster, r, np.nan)))
         parts.append(f"Faster than the homotopy on {int(faster.sum())} (t_s / T up to "
@@ -108,7 +109,7 @@ def _where(df: pd.DataFrame, b: str) -> str:
     return " ".join(parts)
 
 
-def _histograms(df: pd.DataFrame, names: list[str]) -> MplFigure:
+def _histograms(df: pd.DataFrame, names: list[str], many: str = "cases") -> MplFigure:
     """One histogram of t_s / T per baseline, side by side (at most 3 a row)."""
     ncols = min(3, len(names))
     nrows = math.ceil(len(names) / ncols)
@@ -122,9 +123,9 @@ def _histograms(df: pd.DataFrame, names: list[str]) -> MplFigure:
                 min(50, max(10, int(np.sqrt(v.size)))))
         ax.hist(v, bins=bins, color=rgb(b), alpha=0.55, edgecolor=rgb(b))
         ax.axvline(1.0, color="0.3", ls="--", lw=1.0)
-        ax.set_title(f"{b}: median {np.median(v):.4g}, {v.size} cases", fontsize=10.5)
-        ax.set_xlabel("t_s / T")
-        ax.set_ylabel("cases")
+        ax.set_title(f"{b}: median {np.median(v):.4g}, {v.size} {many}", fontsize=10.5)
+        ax.set_xlabel("t_s / T (1: the same duration)")
+        ax.set_ylabel(many)
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     for ax in axs[len(names):]:
         ax.set_visible(False)

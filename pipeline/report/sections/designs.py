@@ -9,9 +9,9 @@ from matplotlib.figure import Figure as MplFigure
 from ...core.domain import INPUTS
 from ...run.cases import case_profiles
 from ...study.vias import component, via_count
-from ...verdicts import case_verdicts
+from ...verdicts import angle_unit, case_verdicts
 from ..blocks import UNBOUNDED_NOTE, Figure, Heading, Section, Table, Text, cells, fmt
-from ..plots import png
+from ..plots import axis_label, png
 from ..run import OK_STATUS, Run, profile_inputs
 from .figures import case_blocks, profile_baselines
 from .fixed_times import bound_lines, distance_text, present
@@ -214,8 +214,8 @@ def _fronts_figure(df: pd.DataFrame) -> MplFigure:
         bound_lines(ax, d, y, "y")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(axis_label(x, angle_unit(d), "log"))
+        ax.set_ylabel(axis_label(y, angle_unit(d), "log"))
         ax.set_title(str(label))
         ax.legend(fontsize=7)
     fig.tight_layout()

@@ -20,7 +20,7 @@ from ...run.cases import case_profiles
 from ...verdicts import angle_unit
 from ..blocks import Figure, Heading, Table, Text, cells, fmt
 from ..plots import png, rgb
-from ..run import OK_STATUS, Run, profile_inputs, via_points
+from ..run import OK_STATUS, Run, case_words, one_per_case, profile_inputs, via_points
 
 __all__ = ["BOUNDS", "MIN_JERK", "FIXED_TIME", "present", "ratio", "distance_text", "blocks",
            "bound_lines", "MAX_ROWS"]
@@ -105,7 +105,8 @@ def blocks(run: Run, representative: int | None = None) -> list:
     names = present(run.df)
     if not names:
         return []
-    df = run.df[run.df["role"] != "front"] if "role" in run.df else run.df
+    df = one_per_case(run.df[run.df["role"] != "front"] if "role" in run.df else run.df)
+    many = case_words(run)[1]
     out: list = [Heading("Fixed times: the least possible peaks at the same times"), Text(
         "At the homotopy's own waypoints and times (its t_v and t_s, starting at rest, meeting "
         "its end conditions), the least possible peak |v|, |a|, |j| of any motion through them "
@@ -118,10 +119,10 @@ def blocks(run: Run, representative: int | None = None) -> list:
     out.append(Table(_per_case(df, names), "Fixed times per case: the homotopy's peaks, the "
                                             "bounds and their ratios; the minimum-jerk "
                                             "spline's peaks"
-                     + (f" (the first {MAX_ROWS} cases)" if len(df) > MAX_ROWS else "")))
+                     + (f" (the first {MAX_ROWS} {many})" if len(df) > MAX_ROWS else "")))
     with_values = [b for b in names if np.isfinite(ratio(df, b)).any()]
     if with_values:
-        out.append(Figure("fixed-time-ratios", png(_histograms(df, with_values)),
+        out.append(Figure("fixed-time-ratios", png(_histograms(df, with_values, many)),
                           "Distribution of each ratio (the homotopy's over the least possible; "
                           "min_jerk: of the integral of j²) over the cases with a trusted "
                           "bound; unbounded ratios are counted in the titles, not drawn."))
@@ -173,7 +174,7 @@ def _per_case(df: pd.DataFrame, names: list[str]) -> pd.DataFrame:
     return out.reset_index(drop=True)
 
 
-def _histograms(df: pd.DataFrame, names: list[str]) -> MplFigure:
+def _histograms(df: pd.DataFrame, names: list[str], many: str = "cases") -> MplFigure:
     fig = MplFigure(figsize=(3.4 * len(names), 3.0), layout="constrained")
     axs = np.atleast_1d(fig.subplots(1, len(names)))
     for ax, b in zip(axs, names, strict=True):
@@ -187,7 +188,7 @@ def _histograms(df: pd.DataFrame, names: list[str]) -> MplFigure:
         ax.set_title(f"{word}: median {np.median(v):.3g}"
                      + (f", {n_inf} unbounded" if n_inf else ""), fontsize=10)
         ax.set_xlabel("homotopy / least" if b in BOUNDS else "homotopy / min-jerk")
-        ax.set_ylabel("cases")
+        ax.set_ylabel(many)
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     return fig
 
@@ -204,7 +205,7 @@ def _profiles(run: Run, df: pd.DataFrame, names: list[str], representative) -> l
     if not recs:
         return []
     profiles = recs[0].profiles
-    name = str(case["series"].iloc[0])
+    name = str(df.loc[i, "series"])  # one name a case (without its solver)
     fig = MplFigure(figsize=(9.0, 9.0), layout="constrained")
     axs = fig.subplots(4, 1, sharex=True)
     for k, (ax, (panel, unit)) in enumerate(zip(axs, _PANELS, strict=True)):

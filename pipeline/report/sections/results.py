@@ -13,8 +13,8 @@ from ...baselines.result import TRUSTED
 from ...study.vias import via_count
 from ...verdicts import SAME_TIMES, case_verdicts, ends_moving
 from ..blocks import UNBOUNDED_NOTE, Figure, Section, Table, Text, cells, fmt, short
-from ..plots import png, rgb
-from ..run import Run, varying_inputs
+from ..plots import axis_label, png, rgb
+from ..run import SOLVERS, Run, case_words, one_per_case, varying_inputs
 from .figures import SMOOTH_JERK
 from .fixed_times import FIXED_TIME
 from .sweeps import RATIO_BASELINES, fix_other_axes, grid_of, log_spaced, sweep_axes
@@ -81,9 +81,8 @@ def section(run: Run) -> Section | None:
 # The tables of cases
 
 
-def _shown(run: Run) -> tuple[pd.DataFrame, str]:
-    """The rows of the tables and a sentence on which they are."""
-    df = run.df
+def _shown(run: Run, df: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """The rows of the tables (of ``df``, one a case) and a sentence on which they are."""
     if len(df) <= MAX_ROWS:
         return df.assign(_why=""), ""
     ref = reference_ratio(run)
@@ -97,20 +96,23 @@ def _shown(run: Run) -> tuple[pd.DataFrame, str]:
                  f"t_s / T against {ref}")
     shown = pd.concat(parts)
     shown = shown[~shown.index.duplicated(keep="first")]
-    return shown, (f"**{len(df)} cases: the tables show {len(shown)} of them**, {what} "
+    return shown, (f"**{len(df)} {case_words(run)[1]}: the tables show {len(shown)} of them**, {what} "
                    "(column `shown`); every case is in `results.parquet`.")
 
 
 def _case_tables(run: Run) -> list:
-    shown, note = _shown(run)
+    df = one_per_case(run.df)  # the closed form and the iteration of a case: one row
+    shown, note = _shown(run, df)
     lead = ["case"] + (["shown"] if note else [])
-    inputs = [c for c in varying_inputs(run.df) if c in shown]
+    inputs = [c for c in varying_inputs(df) if c in shown]
     metrics = [c for c, _ in MAIN_METRICS if c in shown] + (["continuity"] if "continuity" in
                                                             shown else [])
     metrics += [f"continuity_{j}" for j in range(via_count(shown.columns))]  # at each t_j
     metrics += [c for c, _ in END_METRICS if c in shown]
     cases = pd.DataFrame({"case": shown["series"], "shown": shown["_why"]})[lead]
-    cases = pd.concat([cases, cells(shown[["case_id", *inputs, "status", *metrics]])], axis=1)
+    solvers = [SOLVERS] if SOLVERS in shown else []  # which solvers ran it, and how each ended
+    cases = pd.concat([cases, cells(shown[["case_id", *inputs, "status", *solvers, *metrics]])],
+                      axis=1)
     flags = flag_columns(shown, run.baselines)
     cases = pd.concat([cases, flags], axis=1)
     blocks: list = [Text(note)] if note else []
@@ -212,7 +214,7 @@ def _metrics_figure(d: pd.DataFrame, col: str, x: np.ndarray, log: bool) -> MplF
             ax.plot(x, y, color=rgb(m), lw=2.2 if m == "homotopy" else 1.5, ls=DASHES[
                     methods.index(m) % len(DASHES)], label=title(m), **_marker(x))
         ax.set_title(label)
-        ax.set_xlabel(col)
+        ax.set_xlabel(axis_label(col))
         if log:
             _log_x(ax)
     handles, labels = axs[0].get_legend_handles_labels()
@@ -236,7 +238,7 @@ def _ratio_figure(d, col, x, log, ratios) -> MplFigure:
     ax_r.set_title("t_s / T  (above 1: the baseline is faster)")
     ax_t.set_title("duration (s): homotopy t_s and each baseline's T")
     for ax in (ax_r, ax_t):
-        ax.set_xlabel(col)
+        ax.set_xlabel(axis_label(col))
         if log:
             _log_x(ax)
     handles, labels = ax_t.get_legend_handles_labels()

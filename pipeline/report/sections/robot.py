@@ -15,8 +15,9 @@ from ...design.motion import DYNAMICS_METHODS
 from ...errors import RecordingError
 from ...recording.entities import SIGNAL_UNITS
 from ...recording.read import read_batches
+from ...verdicts import angle_unit
 from ..blocks import Figure, Section, Table, Text, cells, fmt
-from ..plots import joint_grid, legend_cell, png, series_rgb
+from ..plots import joint_grid, layered, legend_cell, png, series_rgb
 from ..run import Run
 from .designs import goal_text
 
@@ -95,9 +96,9 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
             ax_q.plot(tt, Z[0, j], color=color, ls="--", lw=0.9)
             ax_v.plot(tt, np.abs(Z[1, j]) / v_max[j], color=color, ls="--", lw=0.9)
     ax_q.set_xlabel("t (s)")
-    ax_q.set_ylabel("position")
+    ax_q.set_ylabel(f"position ({angle_unit(g)})")
     ax_v.set_xlabel("t (s)")
-    ax_v.set_ylabel("|v| / v_max")
+    ax_v.set_ylabel("|v| / v_max (1: the joint's limit)")
     ax_v.axhline(1.0, color="black", lw=0.8)
     ax_q.legend(fontsize=7, ncol=2)
     fig.tight_layout()
@@ -139,11 +140,11 @@ def _signal_figure(g: pd.DataFrame, series: dict, quantity: str, title: str) -> 
     names = list(g["joint_name"].astype(str))
     fig, axs = joint_grid(len(names), title)
     unit = SIGNAL_UNITS[quantity]
-    for method in DYNAMICS_METHODS:
-        if method in series:
-            t, Y = series[method]
-            for j, ax in enumerate(axs[:len(names)]):
-                ax.plot(t, Y[j], color=series_rgb(method), lw=1.0, label=_TITLES[method])
+    drawn = [m for m in DYNAMICS_METHODS if m in series]
+    for method, style in layered(drawn).items():  # coinciding lines each stay visible
+        t, Y = series[method]
+        for ax, y in zip(axs[:len(names)], Y, strict=False):
+            ax.plot(t, y, color=series_rgb(method), label=_TITLES[method], **style)
     for j, ax in enumerate(axs[:len(names)]):
         if quantity == "torque":
             tau_max = float(g["joint_tau_max"].iloc[j])
@@ -151,7 +152,7 @@ def _signal_figure(g: pd.DataFrame, series: dict, quantity: str, title: str) -> 
                 ax.axhline(sign * tau_max, color="black", ls="--", lw=0.8,
                            label="±tau_max" if sign == 1 else None)
         ax.set_title(names[j], fontsize=10)
-        ax.set_ylabel(unit)
+        ax.set_ylabel(f"{quantity.replace('_', ' ')} ({unit})")
     legend_cell(fig, axs, len(names))
     return fig
 

@@ -18,7 +18,7 @@ from ...core.domain import INPUTS
 from ...paper import FIGURES
 from ...study.vias import component, via_count
 from ..blocks import Figure, Heading, Section, Table, Text, cells, fmt
-from ..plots import png
+from ..plots import axis_label, png
 from ..run import OK_STATUS, Run, case_columns, view_cmd
 
 #: Baselines with a duration ratio t_s / T*, in the order the histogram shows them.
@@ -215,8 +215,8 @@ def _heatmaps_figure(df, index, x, y, maps, marks=()) -> MplFigure:
                         ha="right", va="top",
                         color="black", bbox=dict(boxstyle="round,pad=0.15", fc="white", alpha=0.8))
         ax.set_title(label)
-        ax.set_xlabel(xc + (" (log)" if logx else ""))
-        ax.set_ylabel(yc + (" (log)" if logy else ""))
+        ax.set_xlabel(axis_label(xc, suffix="log" if logx else ""))
+        ax.set_ylabel(axis_label(yc, suffix="log" if logy else ""))
         ax.grid(False)
         if logx:
             ax.set_xscale("log")
