@@ -80,11 +80,30 @@ def test_paper_report_files_sections_and_figures(paper_report):
     # table of cases (the Results tables, the fixed-times one), its solvers in a column
     for fig in PAPER_FIGURES:
         rows = [line for line in md.splitlines() if line.startswith(f"| {fig} |")]
-        assert len(rows) == 3, rows
+        assert len(rows) == 4, rows  # the matrix, the two Results tables, the fixed times
     assert "| status | solvers |" in md
     assert "| exact | closed-form exact, fixed-point converged |" in md
     assert "method=" not in md.split("## Results")[1].split("## Convergence")[0]
     assert "Trusted on 7 of 7 figures" in md and "14 cases" not in md.split("## Results")[1]
+    # the case x baseline matrix opens Results: t_s / T of the time-optimal baselines and the
+    # fixed-time ratios, a row per figure, the values the run's rows hold
+    import pandas as pd
+
+    results = md.split("## Results")[1]
+    table = [line for line in results.split("**Cases × baselines")[1].split("\n\n")[1].splitlines()]
+    assert results.index("**Cases × baselines") < results.index("| case | case_id |")
+    assert table[0] == ("| case | williams t_s / T | toppra_path t_s / T | toppra_waypoints t_s / T "
+                        "| optimal_path t_s / T | ruckig t_s / T | least_velocity \\|v\\| / least "
+                        "| least_acceleration \\|a\\| / least | least_jerk \\|j\\| / least "
+                        "| min_jerk ∫j² / spline's |")
+    df = pd.read_parquet(tmp / "paper" / "results.parquet")
+    closed = df[df["method"] == "closed-form"].set_index("label")
+    rows = {line.split(" | ")[0][2:]: line.strip("| ").split(" | ") for line in table[2:]}
+    assert list(rows) == PAPER_FIGURES
+    for fig, cells_ in rows.items():
+        for k, b in ((2, "toppra_path"), (5, "ruckig"), (6, "least_velocity")):
+            assert float(cells_[k]) == pytest.approx(closed.loc[fig, f"{b}_ratio"], rel=1e-3)
+        assert (cells_[8] == "unbounded") == (closed.loc[fig, "least_jerk_ratio"] == float("inf"))
     # the reproduction table, styled
     assert "Reproduction of the article's claims" in md
     assert md.count("| not reproduced |") >= 5 and "| reproduced |" in md

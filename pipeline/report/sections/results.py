@@ -12,11 +12,12 @@ from ...baselines.registry import method, title
 from ...baselines.result import TRUSTED
 from ...study.vias import via_count
 from ...verdicts import SAME_TIMES, case_verdicts, ends_moving
-from ..blocks import UNBOUNDED_NOTE, Figure, Section, Table, Text, cells, fmt, short
+from ..blocks import UNBOUNDED_NOTE, Figure, Section, Table, Text, cells, fmt, fmt_peak, short
 from ..plots import axis_label, png, rgb
 from ..run import SOLVERS, Run, case_words, one_per_case, varying_inputs
 from .figures import SMOOTH_JERK
-from .fixed_times import FIXED_TIME
+from .fixed_times import BOUNDS, FIXED_TIME, MIN_JERK
+from .fixed_times import ratio as fixed_ratio
 from .sweeps import RATIO_BASELINES, fix_other_axes, grid_of, log_spaced, sweep_axes
 
 __all__ = ["section", "MAX_ROWS", "PART_ROWS", "MAIN_METRICS", "END_METRICS", "reference_ratio",
@@ -72,9 +73,42 @@ def section(run: Run) -> Section | None:
         "1 the baseline is faster) and status. A ratio is shown only where the baseline's "
         f"duration is trusted (status {' or '.join(TRUSTED)}); elsewhere the status says why. "
         "Rows are named by each case's `series` (its label, else the inputs that vary).")]
+    blocks += _matrix(run)
     blocks += _sweep_plots(run)
     blocks += _case_tables(run)
     return Section("Results", "results", blocks)
+
+
+def matrix_column(b: str) -> str:
+    """A baseline's column in the case x baseline matrix: its t_s / T, or for a fixed-time
+    baseline the homotopy's peak over the least possible (``"least_jerk |j| / least"``)."""
+    if b in BOUNDS:
+        return f"{b} {BOUNDS[b][1]} / least"
+    if b == MIN_JERK:
+        return f"{b} ∫j² / spline's"
+    return f"{b} t_s / T"
+
+
+def _matrix(run: Run) -> list:
+    """The case x baseline matrix: a row per case (one a case where both solvers ran), a
+    column per baseline: t_s / T (trusted durations only), and where the fixed-time baselines
+    ran, the homotopy's peaks over the least possible at the same times."""
+    names = run.baselines
+    if not names:
+        return []
+    shown, note = _shown(run, one_per_case(run.df))
+    out = pd.DataFrame({"case": shown["series"].astype(str)}, index=shown.index)
+    for b in names:
+        values = fixed_ratio(shown, b) if b in FIXED_TIME else trusted_ratio(shown, b)
+        out[matrix_column(b)] = [fmt_peak(v) for v in values]
+    fixed = [b for b in names if b in FIXED_TIME]
+    caption = ("Cases × baselines: t_s / T (the homotopy's duration over the baseline's, above "
+               "1 the baseline is faster; – where the duration is not trusted)"
+               + ("; at the same times, the homotopy's peak |v|, |a|, |j| over the least "
+                  "possible and its ∫j² over the minimum-jerk spline's (at least 1; unbounded "
+                  "where the homotopy's derivative below jumps)" if fixed else "")
+               + (" — the rows of the case tables below" if note else ""))
+    return [Table(out.reset_index(drop=True), caption)]
 
 
 # ---------------------------------------------------------------------------------------------
