@@ -18,6 +18,7 @@ import pandas as pd
 from .baselines.registry import BASELINES
 from .baselines.result import TRUSTED
 from .rundir import read_manifest, read_results
+from .study.solvers import KEY_COLUMNS, one_per_case
 from .study.vias import via_count
 
 __all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict", "angle_unit",
@@ -228,9 +229,10 @@ def moving_line(df: pd.DataFrame, baselines) -> str | None:
 
 
 def compared_rows(df: pd.DataFrame) -> pd.DataFrame:
-    """The rows a verdict is about: every case; of a design run its references and best
+    """The rows a verdict is about: every case, once where several solvers ran it
+    (:func:`pipeline.study.solvers.one_per_case`); of a design run its references and best
     designs, not the points of its fronts."""
-    return df[df["role"] != "front"] if "role" in df else df
+    return one_per_case(df[df["role"] != "front"] if "role" in df else df)
 
 
 def run_lines(out) -> list[str]:
@@ -242,7 +244,7 @@ def run_lines(out) -> list[str]:
         return []
     metrics = ("status", "q_max", "q_min", "v_end", "end_condition",
                *(m for m, _, _ in COMPARED))
-    wanted = {"case_id", "series", "role", "label", "robot", "q0", "via", "final", *metrics,
+    wanted = {"case_id", "series", "role", "label", "robot", "method", *KEY_COLUMNS, *metrics,
               *(f"{b}_{m}" for b in ran for m in metrics)}
     wanted |= {c for c in columns if c.startswith("via_")}
     df = compared_rows(read_results(out, [c for c in columns if c in wanted]))

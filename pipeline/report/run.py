@@ -30,6 +30,7 @@ from ..rundir import (
 )
 from ..study import parse_study
 from ..study.series import plan_of, series_names
+from ..study.solvers import SOLVERS, one_per_case
 from ..study.vias import components, via_count
 
 __all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "profile_inputs", "via_points", "fig_num",
@@ -255,8 +256,6 @@ def figure_cases(df: pd.DataFrame) -> pd.DataFrame:
     return d.drop(columns=["_fig", "_pref"])
 
 
-#: The column that says which solvers ran a case, where a run solves each case with several.
-SOLVERS = "solvers"
 #: What the report counts a kind's cases as (singular, plural): a paper run's are figures.
 CASE_WORDS = {"paper": ("figure", "figures")}
 
@@ -264,31 +263,6 @@ CASE_WORDS = {"paper": ("figure", "figures")}
 def case_words(run) -> tuple[str, str]:
     """What the report calls one case of ``run`` and several."""
     return CASE_WORDS.get(run.kind, ("case", "cases"))
-
-
-def one_per_case(df: pd.DataFrame) -> pd.DataFrame:
-    """One row per case where the run solved each with several solvers (the closed form and
-    the iteration: one trajectory): the closed form's row, else the first solved one, in the
-    order of the cases, with :data:`SOLVERS` naming every solver and its status
-    (``"closed-form exact, fixed-point converged"``) and the ``method=`` part left out of its
-    series.  A run of one solver is returned as it is."""
-    if "method" not in df.columns or df["method"].nunique() < 2:
-        return df
-    key_cols = [c for c in ("label", *INPUTS, *components(via_count(df.columns)), "time_unit",
-                            "v_max", "a_max", "j_max") if c in df.columns]
-    key = pd.util.hash_pandas_object(df[key_cols], index=False).to_numpy()
-    pref = np.where(df["method"].eq("closed-form"), 0, np.where(df["status"].isin(OK_STATUS), 1, 2))
-    order = pd.DataFrame({"key": key, "pref": pref, "pos": np.arange(len(df))})
-    first = order.groupby("key", sort=False)["pos"].transform("min")
-    order = order.assign(first=first).sort_values(["first", "pref"], kind="stable")
-    keep = order.drop_duplicates("key")["pos"].to_numpy()
-    solvers = (df["method"].astype(str) + " " + df["status"].astype(str)).groupby(key, sort=False)
-    named = solvers.agg(", ".join)
-    out = df.iloc[keep].copy()
-    out[SOLVERS] = named.loc[key[keep]].to_numpy()
-    series = out["series"].astype(str).str.replace(r"\s*method=\S+", "", regex=True).str.strip()
-    out["series"] = series.where(series != "", out["case_id"].astype(str).str[:8])
-    return out
 
 
 def varying_inputs(df: pd.DataFrame) -> list[str]:

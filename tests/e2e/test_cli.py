@@ -400,6 +400,11 @@ def test_the_run_s_last_line_counts_what_it_ran_in_the_study_s_terms_singulars_r
     assert re.fullmatch(r"two: 2 cases -> 4 rows: 2 closed-form, 2 fixed-point; "
                         r"(2 exact, 2 converged|2 converged, 2 exact|[34] exact(, 1 converged)?)",
                         line), line
+    # the verdicts count each case once, named without its solver
+    verdicts = r.stdout.splitlines()[1:]
+    assert verdicts and all("method=" not in v for v in verdicts), verdicts
+    counts = [int(n) for v in verdicts for n in re.findall(r"on (?:\d+ of )?(\d+) cases?", v)]
+    assert counts and max(counts) == 2, verdicts
     design = _study(tmp_path, ONE_DESIGN, "design.toml")
     r = run_cli("run", design, "--data", tmp_path / "design", "--no-recordings")
     line = _last_run_line(r, "one-design")
