@@ -23,7 +23,8 @@ nav{background:#f6f8fa;border:1px solid #e1e4e8;border-radius:6px;padding:.5em 1
 nav a{margin-right:1.2em;text-decoration:none;color:#0b62a3}
 .table{overflow-x:auto;max-width:100%;margin:1em 0}
 table{border-collapse:separate;border-spacing:0;font-size:.88em;font-variant-numeric:tabular-nums}
-caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0}
+caption{caption-side:top;text-align:left;font-weight:600;padding:.3em 0;position:sticky;left:0;
+ max-width:min(1180px,calc(100vw - 3em))}
 th,td{border:1px solid #d8dde3;border-width:0 1px 1px 0;padding:.28em .6em;text-align:left;
  vertical-align:top;white-space:nowrap;background:#fff}
 tr>:first-child{border-left-width:1px}thead th{border-top-width:1px}

@@ -186,16 +186,22 @@ def test_markdown_table_escapes_cells():
     assert t.splitlines() == ["| a\\|b |", "|---|", "| x\\|y |", "| line break |"]
 
 
-#: In the browser: each table wider than its block scrolled to its end, where its first cell
-#: and the next one are then (the first column sticky, the rest moved), whether the whole table
-#: is reachable, cells whose text is cut, headings with a literal backtick or with code.
+#: In the browser: each table wider than its block scrolled to its end, where its first cell,
+#: the next one and its caption are then (the first column and the caption sticky, the rest
+#: moved), whether the whole table is reachable, cells whose text is cut, headings with a
+#: literal backtick or with code.
 LAYOUT_JS = """() => {
   const blocks = Array.from(document.querySelectorAll('div.table'));
   const wide = blocks.filter(d => d.scrollWidth > d.clientWidth + 1).map(d => {
     const [first, second] = d.querySelector('tbody tr').children;
+    const cap = d.querySelector('caption') || first;
     const x0 = first.getBoundingClientRect().left, s0 = second.getBoundingClientRect().left;
+    const c0 = cap.getBoundingClientRect();
     d.scrollLeft = d.scrollWidth;
+    const c1 = cap.getBoundingClientRect();
     const moved = {first: first.getBoundingClientRect().left - x0,
+                   caption: c1.left - c0.left,
+                   caption_out: c1.right - d.getBoundingClientRect().right,
                    second: second.getBoundingClientRect().left - s0, by: d.scrollLeft,
                    end: d.querySelector('table').getBoundingClientRect().right
                         - d.getBoundingClientRect().right};
@@ -251,6 +257,7 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     assert layout["page"] <= 0 and len(layout["wide"]) >= 3, layout
     for t in layout["wide"]:
         assert abs(t["first"]) <= 1 and abs(t["second"] + t["by"]) <= 1 and t["by"] > 0, t
+        assert abs(t["caption"]) <= 1 and t["caption_out"] <= 1, t  # the caption stays readable
         assert t["end"] <= 1, t
     assert not layout["cut"], layout["cut"]
     assert "9.703e+04" in md and "9.703e+04" in page_text
