@@ -30,11 +30,12 @@ from ..rundir import (
 )
 from ..study import parse_study
 from ..study.series import plan_of, series_names
+from ..study.solvers import SOLVERS, one_per_case
 from ..study.vias import components, via_count
 
 __all__ = ["Run", "load_run", "OK_STATUS", "PROFILE_INPUTS", "profile_inputs", "via_points", "fig_num",
            "figure_cases", "varying_inputs", "case_columns", "view_cmd", "NAMING_COLUMNS",
-           "rate_columns", "rates", "largest_rate"]
+           "rate_columns", "rates", "largest_rate", "one_per_case", "case_words", "SOLVERS"]
 
 OK_STATUS = ("exact", "converged")
 #: Columns :func:`pipeline.run.cases.case_profiles` needs.
@@ -253,6 +254,15 @@ def figure_cases(df: pd.DataFrame) -> pd.DataFrame:
                           np.where(d["status"].isin(OK_STATUS), 1, 2))
     d = d.sort_values(["_fig", "_pref"], kind="stable").drop_duplicates("label")
     return d.drop(columns=["_fig", "_pref"])
+
+
+#: What the report counts a kind's cases as (singular, plural): a paper run's are figures.
+CASE_WORDS = {"paper": ("figure", "figures")}
+
+
+def case_words(run) -> tuple[str, str]:
+    """What the report calls one case of ``run`` and several."""
+    return CASE_WORDS.get(run.kind, ("case", "cases"))
 
 
 def varying_inputs(df: pd.DataFrame) -> list[str]:

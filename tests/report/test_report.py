@@ -76,6 +76,34 @@ def test_paper_report_files_sections_and_figures(paper_report):
         Path(i).name for i in images)
     assert html.count('<img src="data:image/png;base64,') == len(images)
     assert html.count("<table>") == _md_tables(md)
+    # a figure solved by the closed form and by the iteration is one case: one row in each
+    # table of cases (the Results tables, the fixed-times one), its solvers in a column
+    for fig in PAPER_FIGURES:
+        rows = [line for line in md.splitlines() if line.startswith(f"| {fig} |")]
+        assert len(rows) == 4, rows  # the matrix, the two Results tables, the fixed times
+    assert "| status | solvers |" in md
+    assert "| exact | closed-form exact, fixed-point converged |" in md
+    assert "method=" not in md.split("## Results")[1].split("## Convergence")[0]
+    assert "Trusted on 7 of 7 figures" in md and "14 cases" not in md.split("## Results")[1]
+    # the case x baseline matrix opens Results: t_s / T of the time-optimal baselines and the
+    # fixed-time ratios, a row per figure, the values the run's rows hold
+    import pandas as pd
+
+    results = md.split("## Results")[1]
+    table = [line for line in results.split("**Cases × baselines")[1].split("\n\n")[1].splitlines()]
+    assert results.index("**Cases × baselines") < results.index("| case | case_id |")
+    assert table[0] == ("| case | williams t_s / T | toppra_path t_s / T | toppra_waypoints t_s / T "
+                        "| optimal_path t_s / T | ruckig t_s / T | least_velocity \\|v\\| / least "
+                        "| least_acceleration \\|a\\| / least | least_jerk \\|j\\| / least "
+                        "| min_jerk ∫j² / spline's |")
+    df = pd.read_parquet(tmp / "paper" / "results.parquet")
+    closed = df[df["method"] == "closed-form"].set_index("label")
+    rows = {line.split(" | ")[0][2:]: line.strip("| ").split(" | ") for line in table[2:]}
+    assert list(rows) == PAPER_FIGURES
+    for fig, cells_ in rows.items():
+        for k, b in ((2, "toppra_path"), (5, "ruckig"), (6, "least_velocity")):
+            assert float(cells_[k]) == pytest.approx(closed.loc[fig, f"{b}_ratio"], rel=1e-3)
+        assert (cells_[8] == "unbounded") == (closed.loc[fig, "least_jerk_ratio"] == float("inf"))
     # the reproduction table, styled
     assert "Reproduction of the article's claims" in md
     assert md.count("| not reproduced |") >= 5 and "| reproduced |" in md
@@ -158,6 +186,37 @@ def test_markdown_table_escapes_cells():
     assert t.splitlines() == ["| a\\|b |", "|---|", "| x\\|y |", "| line break |"]
 
 
+#: In the browser: each table wider than its block scrolled to its end, where its first cell,
+#: the next one and its caption are then (the first column and the caption sticky, the rest
+#: moved), whether the whole table is reachable, cells whose text is cut, headings with a
+#: literal backtick or with code.
+LAYOUT_JS = """() => {
+  const blocks = Array.from(document.querySelectorAll('div.table'));
+  const wide = blocks.filter(d => d.scrollWidth > d.clientWidth + 1).map(d => {
+    const [first, second] = d.querySelector('tbody tr').children;
+    const cap = d.querySelector('caption') || first;
+    const x0 = first.getBoundingClientRect().left, s0 = second.getBoundingClientRect().left;
+    const c0 = cap.getBoundingClientRect();
+    d.scrollLeft = d.scrollWidth;
+    const c1 = cap.getBoundingClientRect();
+    const moved = {first: first.getBoundingClientRect().left - x0,
+                   caption: c1.left - c0.left,
+                   caption_out: c1.right - d.getBoundingClientRect().right,
+                   second: second.getBoundingClientRect().left - s0, by: d.scrollLeft,
+                   end: d.querySelector('table').getBoundingClientRect().right
+                        - d.getBoundingClientRect().right};
+    d.scrollLeft = 0;
+    return moved;
+  });
+  return {wide, page: document.documentElement.scrollWidth - window.innerWidth,
+          cut: Array.from(document.querySelectorAll('td,th'))
+                 .filter(c => c.scrollWidth > c.clientWidth + 1).map(c => c.textContent),
+          ticks: Array.from(document.querySelectorAll('h2,h3,nav'))
+                   .filter(h => h.textContent.includes('`')).map(h => h.textContent),
+          code: document.querySelectorAll('h3 code').length};
+}"""
+
+
 @pytest.mark.slow
 def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     from playwright.sync_api import sync_playwright
@@ -180,6 +239,8 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
                 "img", "els => els.map(e => [e.naturalWidth, e.naturalHeight])")
             tables = page.eval_on_selector_all("table", "els => els.length")
             sections = page.eval_on_selector_all("section h2", "els => els.map(e => e.textContent)")
+            layout = page.evaluate(LAYOUT_JS)
+            page_text = page.inner_text("body")
             page.screenshot(path=str(shots / "paper-report.png"), full_page=True)
         finally:
             chromium.close()
@@ -191,6 +252,17 @@ def test_paper_report_in_a_real_browser(paper_report, tmp_path):
     assert tables == _md_tables(md) >= 3 + len(PAPER_FIGURES)
     assert [s for s in sections if s != "Failures"] == PAPER_SECTIONS
     assert (shots / "paper-report.png").stat().st_size > 100_000
+    # wide tables scroll inside their block (the page does not), the first column stays put
+    # while the others move by the scroll, to the table's end; no number is cut ("9.703e+")
+    assert layout["page"] <= 0 and len(layout["wide"]) >= 3, layout
+    for t in layout["wide"]:
+        assert abs(t["first"]) <= 1 and abs(t["second"] + t["by"]) <= 1 and t["by"] > 0, t
+        assert abs(t["caption"]) <= 1 and t["caption_out"] <= 1, t  # the caption stays readable
+        assert t["end"] <= 1, t
+    assert not layout["cut"], layout["cut"]
+    assert "9.703e+04" in md and "9.703e+04" in page_text
+    # headings rendered: `williams` as code, no literal backticks
+    assert not layout["ticks"] and layout["code"] >= 9, layout  # 9 baselines
 
 
 def test_limits_first_report_compares_shortest_durations(tmp_path):
@@ -328,3 +400,33 @@ def test_robot_report_lists_every_joint_against_its_limits(tmp_path):
     assert (df["v_peak"] <= df["joint_v_max"]).all() and (df["a_peak"] <= df["joint_a_max"]).all()
     assert (df["robot_toppra_duration"] <= df["t_s"]).all()
     assert df["robot_toppra_status"].eq("ok").all()
+
+
+def test_a_shortest_robot_motion_says_what_set_its_t_s(tmp_path):
+    import pandas as pd
+
+    from pipeline.report import load_run
+    from pipeline.report.sections.robot import what_set_t_s
+
+    study = tmp_path / "short-panda.toml"
+    study.write_text(ROBOT.replace("mini-panda", "short-panda")
+                     .replace('rest = "v"', 'rest = "v"\nminimize = "t_s"'))
+    run_cli("run", study, "--data", tmp_path / "run", "--no-recordings")
+    md = build_report(tmp_path / "run", tmp_path / "rep")["markdown"].read_text()
+    df = pd.read_parquet(tmp_path / "run" / "results.parquet")
+    # the limits it reaches, by joint, with their ratios; not "slowest joint: ..."
+    said = re.findall(r"(panda_joint\d)'s \|(\w)\| limit \(\|\w\|/\w_max = ([\d.]+)\)", md)
+    assert said and "(slowest joint:" not in md, md
+    for joint, d, ratio in said:
+        row = df[df["joint_name"] == joint].iloc[0]
+        assert row[f"{d}_peak"] / row[f"joint_{d}_max"] == pytest.approx(float(ratio), abs=1e-3)
+        assert float(ratio) >= 0.999
+    # no limit reached at t_v = 1.0x model time units: the rule did it, and the highest ratio
+    run = load_run(tmp_path / "run")
+    loose = run.df.assign(v_peak=run.df["v_peak"] * 0.5, a_peak=run.df["a_peak"] * 0.5,
+                          j_peak=run.df["j_peak"] * 0.5, t_v=1.01, t_s=2.02)
+    assert re.fullmatch(r"t_s set by the rule t_v > 1 in the model's time unit \(t_v = 1\.01 "
+                        r"units of 1 s\); no joint limit reached \(highest: panda_joint\d's "
+                        r"\|[vaj]\|/[vaj]_max = 0\.5\)", what_set_t_s(loose)), what_set_t_s(loose)
+    given = pd.read_parquet(tmp_path / "run" / "results.parquet").assign(design_minimize="j_peak")
+    assert what_set_t_s(given) == "t_s as given"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure as MplFigure
@@ -13,10 +15,59 @@ from ...design.motion import DYNAMICS_METHODS
 from ...errors import RecordingError
 from ...recording.entities import SIGNAL_UNITS
 from ...recording.read import read_batches
+from ...verdicts import angle_unit
 from ..blocks import Figure, Section, Table, Text, cells, fmt
-from ..plots import joint_grid, legend_cell, png, series_rgb
+from ..plots import joint_grid, layered, legend_cell, png, series_rgb
 from ..run import Run
 from .designs import goal_text
+
+#: A joint's peak over its limit at or above this is the limit reached (the design's search
+#: stops within its tolerance of a hard goal).
+ACTIVE = 0.999
+#: The C1 and rest rules need every t_v > 1 and t_s > 1 in the model's time unit: a shortest
+#: motion this close to 1 there was stopped by the rule.
+RULE_MARGIN = 1.02
+#: The limits a joint's design is held to: (peak column, limit column, how it reads).
+LIMITS = (("v_peak", "joint_v_max", "|v|"), ("a_peak", "joint_a_max", "|a|"),
+          ("j_peak", "joint_j_max", "|j|"))
+
+
+def _ratios(g: pd.DataFrame) -> pd.DataFrame:
+    """Each joint's peak over its limit, a column per limit (``"|v|"``, ...)."""
+    return pd.DataFrame({name: (g[peak] / g[lim]).to_numpy(float) for peak, lim, name in LIMITS},
+                        index=g["joint_name"].astype(str))
+
+
+def what_set_t_s(g: pd.DataFrame) -> str:
+    """What set a motion's t_s: given; the joints' limits that it reaches (with their ratios);
+    the rule t_v > 1 (or t_s > 1) in the model's time unit where the motion is at it (with the
+    highest ratio when no limit is reached)."""
+    first = g.iloc[0]
+    if str(first.get("design_minimize", "")) != "t_s":
+        return "t_s as given"
+    ratios = _ratios(g)
+    active = [f"{j}'s {name} limit ({name}/{name[1]}_max = {fmt(r)})"
+              for j, row in ratios.iterrows() for name, r in row.items() if r >= ACTIVE]
+    unit = float(first["time_unit"]) if "time_unit" in g else 1.0
+    via_times = [float(first[c]) for c in g.columns if re.fullmatch(r"t_v(_\d+)?", c)
+                 and np.isfinite(float(first[c]))]
+    rule = next(((what, min(times) / unit) for what, times in
+                 (("t_v", via_times), ("t_s", [float(first["t_s"])]))
+                 if times and min(times) / unit <= RULE_MARGIN), None)
+    if active:
+        return "t_s set by " + ", ".join(active) + (
+            f", at {rule[0]} = {fmt(rule[1])} in the model's time unit (the rule: "
+            f"{rule[0]} > 1)" if rule else "")
+    stacked = ratios.stack()
+    highest = ""
+    if stacked.notna().any():
+        joint, name = stacked.idxmax()
+        highest = f"; no joint limit reached (highest: {joint}'s {name}/{name[1]}_max = " \
+                  f"{fmt(stacked.max())})"
+    if rule:
+        return (f"t_s set by the rule {rule[0]} > 1 in the model's time unit ({rule[0]} = "
+                f"{fmt(rule[1])} units of {fmt(unit)} s){highest}")
+    return "t_s the shortest the search found" + highest
 
 
 def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
@@ -45,9 +96,9 @@ def _motion_figure(g: pd.DataFrame) -> MplFigure | None:
             ax_q.plot(tt, Z[0, j], color=color, ls="--", lw=0.9)
             ax_v.plot(tt, np.abs(Z[1, j]) / v_max[j], color=color, ls="--", lw=0.9)
     ax_q.set_xlabel("t (s)")
-    ax_q.set_ylabel("position")
+    ax_q.set_ylabel(f"position ({angle_unit(g)})")
     ax_v.set_xlabel("t (s)")
-    ax_v.set_ylabel("|v| / v_max")
+    ax_v.set_ylabel("|v| / v_max (1: the joint's limit)")
     ax_v.axhline(1.0, color="black", lw=0.8)
     ax_q.legend(fontsize=7, ncol=2)
     fig.tight_layout()
@@ -92,11 +143,11 @@ def _signal_figure(g: pd.DataFrame, series: dict, quantity: str, title: str) -> 
     names = list(g["joint_name"].astype(str))
     fig, axs = joint_grid(len(names), title)
     unit = SIGNAL_UNITS[quantity]
-    for method in DYNAMICS_METHODS:
-        if method in series:
-            t, Y = series[method]
-            for j, ax in enumerate(axs[:len(names)]):
-                ax.plot(t, Y[j], color=series_rgb(method), lw=1.0, label=_TITLES[method])
+    drawn = [m for m in DYNAMICS_METHODS if m in series]
+    for method, style in layered(drawn).items():  # coinciding lines each stay visible
+        t, Y = series[method]
+        for ax, y in zip(axs[:len(names)], Y, strict=False):
+            ax.plot(t, y, color=series_rgb(method), label=_TITLES[method], **style)
     for j, ax in enumerate(axs[:len(names)]):
         if quantity == "torque":
             tau_max = float(g["joint_tau_max"].iloc[j])
@@ -104,7 +155,7 @@ def _signal_figure(g: pd.DataFrame, series: dict, quantity: str, title: str) -> 
                 ax.axhline(sign * tau_max, color="black", ls="--", lw=0.8,
                            label="±tau_max" if sign == 1 else None)
         ax.set_title(names[j], fontsize=10)
-        ax.set_ylabel(unit)
+        ax.set_ylabel(f"{quantity.replace('_', ' ')} ({unit})")
     legend_cell(fig, axs, len(names))
     return fig
 
@@ -193,8 +244,7 @@ def section(run: Run) -> Section:
             "status": g["design_status"]})
         summary = (f"**Motion `{pid}`** ({goal_text(first)}): t_v = {fmt(first['t_v'])} s, "
                    f"t_s = {fmt(first['t_s'])} s"
-                   + (f" (slowest joint: {first['slowest_joint']})" if first["slowest_joint"]
-                      else "")
+                   + f" ({what_set_t_s(g)})"
                    + (f", time unit {fmt(first['time_unit'])} s"
                       if "time_unit" in g and float(first["time_unit"]) != 1.0 else "")
                    + f"; toppra multi-DOF T* = {fmt(first['robot_toppra_duration'])} s "
