@@ -66,7 +66,7 @@ def color_pixels(png: Path) -> dict[str, int]:
 def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:
     """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and take
     screenshots until every method in ``methods`` is plotted (>= 500 pixels of its color) in two
-    in a row (2 s apart: a render still drawing is not taken) or the budget runs out; returns
+    in a row (1 s apart: a render still drawing is not taken) or the budget runs out; returns
     the pixel counts. The server is stopped afterwards."""
     from playwright.sync_api import sync_playwright
 
@@ -84,7 +84,7 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
                 deadline = time.monotonic() + budget
                 seen = 0  # consecutive screenshots with every method drawn: the render settled
                 while time.monotonic() < deadline and seen < 2:  # one WebGL canvas: the colors
-                    time.sleep(2)
+                    time.sleep(1 if seen else 2)
                     page.screenshot(path=str(screenshot))
                     counts = color_pixels(screenshot)
                     seen = seen + 1 if min(counts[m] for m in methods) >= 500 else 0
