@@ -41,16 +41,17 @@ def _starts_something(item) -> bool:
 #: first, from ``--durations`` runs on 2 cores (2026-12-24): scheduled before every other
 #: file (``--no-loadscope-reorder`` keeps this order), so that no worker is left with one of
 #: them while the other has nothing to do. The order changes when tests run, never what they do.
+#: Two browser tests at once (software WebGL) take ~2x as long each: keep the files that start
+#: one apart (tests/recording/test_robot.py runs in collection order; putting it among the
+#: first made the suite 7.5 min, against 6.1 with this order).
 FIRST = (
     "tests/run/test_reliability.py", "tests/run/test_runner.py", "tests/e2e/test_cli.py",
-    "tests/recording/test_robot.py", "tests/core/test_kernels.py", "tests/e2e/test_export.py",
-    "tests/core/test_numerics.py", "tests/recording/test_recording.py",
-    "tests/recording/test_series.py", "tests/e2e/test_packaging.py",
-    "tests/baselines/test_fixed_time.py", "tests/report/test_report.py",
-    "tests/core/test_time_unit.py", "tests/report/test_via_points.py",
-    "tests/study/test_invalid_cases.py", "tests/design/test_time_unit.py",
-    "tests/design/test_dynamics.py", "tests/report/test_fixed_times.py",
-    "tests/report/test_verdicts_and_designs.py",
+    "tests/core/test_kernels.py", "tests/core/test_numerics.py", "tests/core/test_time_unit.py",
+    "tests/report/test_report.py", "tests/report/test_via_points.py",
+    "tests/recording/test_recording.py", "tests/e2e/test_packaging.py",
+    "tests/recording/test_series.py", "tests/study/test_invalid_cases.py",
+    "tests/design/test_time_unit.py", "tests/design/test_dynamics.py",
+    "tests/e2e/test_export.py", "tests/baselines/test_fixed_time.py",
 )
 
 
