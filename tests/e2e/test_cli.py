@@ -16,7 +16,7 @@ import pytest
 
 from pipeline import errors
 from pipeline.cli import main
-from tests.support.runs import ROOT, fig8_map, run_cli
+from tests.support.runs import FIG8_WAYPOINTS, ROOT, fig8_map, run_cli
 
 
 @pytest.fixture(scope="module")
@@ -360,14 +360,7 @@ def test_a_study_file_that_is_not_a_small_text_file_is_one_line(tmp_path, make):
     assert not (tmp_path / "out").exists()
 
 
-ONE_DESIGN = """\
-name = "one-design"
-[inputs]
-q0 = 30.0
-via = 180.0
-final = 120.0
-t_v = 1.5
-t_s = 3.0
+ONE_DESIGN = 'name = "one-design"\n' + FIG8_WAYPOINTS + """\
 n = 5.0
 a = 1.95
 n_v = 5.0

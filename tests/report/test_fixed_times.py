@@ -16,7 +16,7 @@ from pipeline.report.sections.fixed_times import FIXED_TIME, meaning, ratio
 from pipeline.report.sections.results import MOVING
 from pipeline.verdicts import at_rest, ends_moving
 from tests.report.test_verdicts_and_designs import DESIGN, md_table
-from tests.support.runs import run_and_report
+from tests.support.runs import FIG8_WAYPOINTS, run_and_report
 from tests.test_verdicts import FIGURES
 
 FLAGS = "".join(f"{b} = true\n" for b in FIXED_TIME)
@@ -77,14 +77,7 @@ def test_a_design_with_the_bounds_says_its_distance_to_them_and_draws_them_on_it
         "the least possible at these times" in status
 
 
-PARETO = """\
-name = "{name}"
-[inputs]
-q0 = 30.0
-via = 180.0
-final = 120.0
-t_v = 1.5
-t_s = 3.0
+PARETO = 'name = "{name}"\n' + FIG8_WAYPOINTS + """\
 n = 81.7467
 a = 2.4
 n_v = 1.91

@@ -17,6 +17,10 @@ def run_cli(*args, env=None, timeout=600) -> subprocess.CompletedProcess:
                           timeout=timeout)
 
 
+#: Figure 8's waypoints and times as a study's ``[inputs]`` lines (with the header).
+FIG8_WAYPOINTS = "[inputs]\nq0 = 30.0\nvia = 180.0\nfinal = 120.0\nt_v = 1.5\nt_s = 3.0\n"
+
+
 def fig8_map(name: str, num_n: int, num_a: int, methods=("closed-form",),
              baselines=("williams",), samples: int = 51) -> str:
     """A study text: an n x a shape map around Figure 8 with the C1 rule at t_v."""
