@@ -160,26 +160,10 @@ run_least_velocity = _least(1, "v_peak")
 run_least_acceleration = _least(2, "a_peak")
 run_least_jerk = _least(3, "j_peak")
 
-_GAUSS = np.polynomial.legendre.leggauss(24)
-
-
-def homotopy_jerk_cost(case: BaselineCase, pieces: int = 8) -> float:
-    """The homotopy's ``int j^2 dt``: its row's ``jerk_cost`` where the metric gives it, else
-    Gauss-Legendre (24 nodes on ``pieces`` parts of each smooth piece between waypoints);
-    inf where its acceleration jumps at a via time."""
-    given = _homotopy(case, "jerk_cost")
-    if np.isfinite(given) or given == np.inf:
-        return given
-    if _continuity_order(case) < 2:
-        return np.inf
-    t, _ = waypoints(case)
-    edges = np.unique(np.concatenate([np.linspace(a, b, pieces + 1)
-                                      for a, b in zip(t[:-1], t[1:], strict=True)]))
-    x, w = _GAUSS
-    half = 0.5 * np.diff(edges)[:, None]
-    nodes = (0.5 * (edges[:-1] + edges[1:]))[:, None] + half * x[None, :]
-    j = case.batch.subset([case.index]).profiles(nodes.reshape(1, -1))[3, 0]
-    return float(np.sum((half * w[None, :]).ravel() * j ** 2))
+def homotopy_jerk_cost(case: BaselineCase) -> float:
+    """The homotopy's ``int j^2 dt``: its metric ``jerk_cost`` (:mod:`pipeline.core.jerk_cost`;
+    inf where its acceleration jumps at a via time), nan where the case does not carry it."""
+    return _homotopy(case, "jerk_cost")
 
 
 def run_min_jerk(cases: Sequence[BaselineCase]) -> list[BaselineResult]:

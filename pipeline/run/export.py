@@ -24,6 +24,7 @@ from ..baselines.case import baseline_cases
 from ..baselines.registry import BASELINES
 from ..baselines.result import TRUSTED
 from ..core.domain import INPUTS
+from ..core.metrics import METRICS
 from ..core.sampling import rate_times
 from ..design.motion import TRAJECTORIES, motion_reference
 from ..design.vias import column, columns, gather, row_count
@@ -143,7 +144,9 @@ def _case(rows: pd.DataFrame, case_id: str, method: str, rate: float) -> Motion:
         return Motion(case_id, method, ["joint"], ONE_DOF_UNITS, float(t[-1]), str(row["status"]),
                       t, P)
     b, _ = solve_homotopy(rows)
-    peaks = {k: rows[k].to_numpy(float) for k in ("v_peak", "a_peak", "j_peak")}
+    # the homotopy's metrics as the run gave them to its baselines (the fixed-time ones read
+    # its end state, continuity and jerk_cost, not its peaks alone)
+    peaks = {k: rows[k].to_numpy() for k in METRICS if k in rows}
     limits_first = np.full(len(rows), "limits_status" in rows)  # a limits study's, as the run
     (result,) = BASELINES[method].results(baseline_cases(rows, b, peaks, limits_first))
     if result.status not in TRUSTED:

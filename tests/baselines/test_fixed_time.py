@@ -13,13 +13,10 @@ from hypothesis import strategies as st
 from scipy.optimize import linprog
 
 from pipeline import solve_batch
-from pipeline.baselines import baseline_cases
-from pipeline.baselines.fixed_time import FixedTimeResult, homotopy_jerk_cost
+from pipeline.baselines.fixed_time import FixedTimeResult
 from pipeline.baselines.least_peak import ENDS, GAP, least_peak
 from pipeline.baselines.min_jerk import min_jerk_spline
 from pipeline.baselines.williams import polynomial_profile, williams_through
-from pipeline.core.domain import INPUTS
-from pipeline.core.metrics import trajectory_metrics
 from tests.support.runs import ROOT, run_cli
 from tests.support.strategies import positions, resolvable
 
@@ -328,6 +325,8 @@ def test_c2_homotopies_are_never_below_the_bounds_and_the_columns_are_filled(tmp
         assert (df[f"{b}_gap"] <= GAP).all()
         # the recorded motion's peak is the bound (to the gap)
         assert np.allclose(df[f"{b}_{peak}"], df[f"{b}_bound"], rtol=GAP)
+    # the spline's ratio is the homotopy's jerk_cost metric over the spline's closed form
+    assert np.allclose(df["min_jerk_ratio"], df["jerk_cost"] / df["min_jerk_cost"], rtol=1e-12)
     rest = (df["v_end"].abs() <= 1e-4 * df["v_peak"]).to_numpy()  # the rule "rest"'s rows
     assert rest.sum() == 2
     assert list(df.loc[rest, "least_jerk_end_condition"]) == ["v"] * int(rest.sum())
@@ -358,18 +357,6 @@ def test_three_via_points_run_at_their_own_times(tmp_path):
     assert round(row["least_jerk_bound"], 1) == 168.4
     for b in _FIXED:
         assert row[f"{b}_status"] in ("ok", "refined")
-
-
-def test_the_homotopys_int_j2_has_converged_on_its_smooth_pieces():
-    rows = pd.DataFrame(dict(q0=[30.0], via=[180.0], final=[120.0], t_v=[1.5], t_s=[3.0],
-                             n=[1.5], a=[0.5], n_v=[54.59815], a_v=[1.398634], samples=[51]))
-    b = solve_batch({k: rows[k].to_numpy(float) for k in INPUTS})
-    p = b.inputs
-    m = trajectory_metrics(b.profiles, p["t_v"], p["t_s"], p["q0"], p["via"], p["final"])
-    m["continuity"] = np.array(["C2"], object)  # this case's (the rule c2's) class
-    case = baseline_cases(rows, b, m, np.zeros(1, bool))[0]
-    coarse, fine = homotopy_jerk_cost(case), homotopy_jerk_cost(case, pieces=64)
-    assert coarse == pytest.approx(fine, rel=1e-9)
 
 
 def test_a_groups_motions_evaluated_at_once_are_each_ones_profile():

@@ -23,7 +23,7 @@ from pipeline.cli import main
 from pipeline.core.domain import INPUTS
 from tests.core.test_sampling import _check_joint_trajectory
 from tests.robot.test_dynamics import STUDY as PANDA_STUDY
-from tests.support.runs import ROOT, fig8_map, run_cli
+from tests.support.runs import FIG8_WAYPOINTS, ROOT, fig8_map, run_cli
 
 RTOL = 1e-12
 
@@ -146,6 +146,24 @@ def test_a_baseline_exports_its_own_motion_from_q0_to_the_final_position(one_dof
     v_peak = row[f"{method}_v_peak"]
     assert samples["v"].abs().max() <= v_peak * (1 + 1e-9)
     assert samples["v"].abs().max() >= v_peak * (1 - 1e-3)
+
+
+def test_a_fixed_time_export_is_the_runs_motion_at_the_homotopys_end_state(tmp_path):
+    """A least-peak motion takes the homotopy's end conditions (here v = 0 at t_s, the rule
+    ``rest``): the export solves it again from the row's metrics as the run did, so it ends at
+    rest and peaks at the run's bound."""
+    study = tmp_path / "rest.toml"
+    study.write_text('name = "rest"\n' + FIG8_WAYPOINTS + 'n = 2.0\na = "rest"\nn_v = "c2"\n'
+                     'a_v = "c2"\n[sampling]\nsamples = 51\n[baselines]\nleast_jerk = true\n')
+    run_dir = tmp_path / "run"
+    assert run_cli("run", study, "--data", run_dir, "--no-recordings").returncode == 0
+    row = pd.read_parquet(run_dir / "results.parquet").iloc[0]
+    assert row["least_jerk_end_condition"] == "v"
+    _, samples = _read_csv(_export(run_dir, tmp_path / "lj.csv", "--case", row["case_id"],
+                                   "--rate", 2000, "--format", "csv", "--method", "least_jerk",
+                                   name="rest"))
+    assert abs(samples["v"].iloc[-1]) <= 1e-9 * row["least_jerk_v_peak"]
+    assert _relative(samples["j"].abs().max(), row["least_jerk_j_peak"]) <= 1e-9
 
 
 # ---------------------------------------------------------------------------- a Panda motion
