@@ -21,7 +21,7 @@ from .rundir import read_manifest, read_results
 from .study.solvers import KEY_COLUMNS, one_per_case
 from .study.vias import via_count
 
-__all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict", "angle_unit",
+__all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict", "row_word", "angle_unit",
            "factor_text", "compared_rows", "run_lines", "REST", "at_rest", "ends_moving",
            "moving_line"]
 
@@ -146,14 +146,26 @@ def _short(baseline: str) -> str:
     return {"williams": "Williams", "min_jerk": "min-jerk"}.get(baseline, baseline)
 
 
-def _cases(n: int) -> str:
-    return f"{n} case" if n == 1 else f"{n} cases"
+#: What a verdict calls the rows it compares, by the run's kind (a paper run's rows are the
+#: article's figures, a robot run's the motions' joints; a design run's mix designs and their
+#: references): "case" for the others.
+ROW_WORDS = {"paper": "figure", "robot": "joint", "design": "row"}
 
 
-def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
+def row_word(kind: str | None) -> str:
+    """The word for a row of a run of ``kind`` (:data:`ROW_WORDS`)."""
+    return ROW_WORDS.get(str(kind), "case")
+
+
+def _cases(n: int, word: str = "case") -> str:
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
+def run_verdict(df: pd.DataFrame, baselines, names=None, word: str = "case") -> list[str]:
     """One sentence per baseline of :data:`SAME_TIMES` that ran: on how many cases the homotopy
     is worse, on which metrics and by how much at most (and where), or that it is not.
-    ``names`` (a Series like ``df``'s index) names the cases; default their ``case_id``."""
+    ``names`` (a Series like ``df``'s index) names the cases; default their ``case_id``;
+    ``word`` is what a row is called (:func:`row_word`)."""
     names = df["case_id"] if names is None else names
     out = []
     for b in (b for b in SAME_TIMES if b in baselines):
@@ -169,7 +181,7 @@ def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
         if not worse.any():
             what = ", ".join(name for _, name, _ in _compared(f))
             out.append(f"the homotopy is not worse than {SAME_TIMES[b]} at the same times on "
-                       f"any of the {_cases(compared)} compared ({what})")
+                       f"any of the {_cases(compared, word)} compared ({what})")
             continue
         items = []
         for m, name, unit in _compared(f):
@@ -177,11 +189,11 @@ def run_verdict(df: pd.DataFrame, baselines, names=None) -> list[str]:
             if col.notna().any():
                 i = col.idxmax()
                 count = int(col.notna().sum())
-                where = f"{_cases(count)}, most: {names[i]}" if compared > 1 else ""
+                where = f"{_cases(count, word)}, most: {names[i]}" if compared > 1 else ""
                 items.append(factor_text(col[i], f.at[i, f"{m}_homotopy"], name, unit,
                                          compared > 1) + (f" ({where})" if where else ""))
         out.append(f"the homotopy is WORSE than {SAME_TIMES[b]} at the same times on "
-                   f"{int(worse.sum())} of {_cases(compared)}: " + "; ".join(items))
+                   f"{int(worse.sum())} of {_cases(compared, word)}: " + "; ".join(items))
     return out
 
 
@@ -215,8 +227,9 @@ def ends_moving(df: pd.DataFrame, baselines) -> np.ndarray:
     return moving & any_base & all_rest
 
 
-def moving_line(df: pd.DataFrame, baselines) -> str | None:
-    """A sentence on the rows :func:`ends_moving` marks, None without any."""
+def moving_line(df: pd.DataFrame, baselines, word: str = "case") -> str | None:
+    """A sentence on the rows :func:`ends_moving` marks (``word``: what a row is called), None
+    without any."""
     marked = ends_moving(df, baselines)
     if not marked.any():
         return None
@@ -224,7 +237,7 @@ def moving_line(df: pd.DataFrame, baselines) -> str | None:
     lo, hi = v.min(), v.max()
     span = f"{lo:.3g}" if lo == hi else f"{lo:.3g} to {hi:.3g}"
     return (f"the homotopy ends moving (|v_end| {span} {angle_unit(df)}/s) on "
-            f"{_cases(int(marked.sum()))} "
+            f"{_cases(int(marked.sum()), word)} "
             "where the baselines end at rest")
 
 
@@ -238,7 +251,8 @@ def compared_rows(df: pd.DataFrame) -> pd.DataFrame:
 def run_lines(out) -> list[str]:
     """The verdicts of the run directory ``out``: :func:`run_verdict` of its compared rows and
     :func:`moving_line`, read from the columns they need only."""
-    columns = list((read_manifest(out) or {}).get("columns") or [])
+    manifest = read_manifest(out) or {}
+    columns, word = list(manifest.get("columns") or []), row_word(manifest.get("kind"))
     ran = [b for b in BASELINES if f"{b}_status" in columns and f"{b}_v_end" in columns]
     if not ran or "v_end" not in columns:
         return []
@@ -248,8 +262,8 @@ def run_lines(out) -> list[str]:
               *(f"{b}_{m}" for b in ran for m in metrics)}
     wanted |= {c for c in columns if c.startswith("via_")}
     df = compared_rows(read_results(out, [c for c in columns if c in wanted]))
-    moving = moving_line(df, ran)
-    return run_verdict(df, ran, row_names(df)) + ([moving] if moving else [])
+    moving = moving_line(df, ran, word)
+    return run_verdict(df, ran, row_names(df), word) + ([moving] if moving else [])
 
 
 def row_names(df: pd.DataFrame) -> pd.Series:

@@ -148,7 +148,7 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
     Method("ruckig", "Ruckig, jerk-limited", (148, 103, 189),
            description=_RUCKIG + "velocity and acceleration (the optimal via state)",
            run=run_ruckig, columns=_RUCKIG_COLUMNS),
-    Method("ruckig_velocity", "Ruckig, via velocity only", (197, 176, 213),
+    Method("ruckig_velocity", "Ruckig, via velocity only", (0, 0, 255),
            description=_RUCKIG + "the velocity only (acceleration 0)",
            run=run_ruckig_velocity, columns=_RUCKIG_COLUMNS),
     Method("ruckig_stop", "Ruckig, stop at the via point", (227, 119, 194),
@@ -162,11 +162,11 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
            description=_FIXED + "acceleration over motions with continuous velocity; ratio = "
                        "the homotopy's a_peak / bound (inf where its velocity jumps)",
            run_batch=run_least_acceleration, columns=_FIXED_COLUMNS, ratio=own_ratio),
-    Method("least_jerk", "least peak |j| at these times", (127, 127, 127),
+    Method("least_jerk", "least peak |j| at these times", (140, 86, 75),
            description=_FIXED + "jerk over motions with continuous velocity and acceleration; "
                        "ratio = the homotopy's j_peak / bound (inf where its acceleration jumps)",
            run_batch=run_least_jerk, columns=_FIXED_COLUMNS, ratio=own_ratio),
-    Method("min_jerk", "minimum-jerk spline", (219, 219, 141),
+    Method("min_jerk", "minimum-jerk spline", (255, 215, 0),
            description="the motion of least integral of j^2 through the waypoints at the same "
                        "times, at rest at both ends (Flash & Hogan 1985; a C4 piecewise quintic, "
                        "one linear solve); ratio = the homotopy's int j^2 / the spline's (inf "

@@ -96,11 +96,12 @@ WAYPOINTS = "waypoints"
 points in its shade (dark to mid grey), as the report's black dots."""
 
 ROBOT_COLORS: dict[str, tuple[int, int, int]] = {
-    "toppra": registry.color("toppra_path"), "toppra_torque": (188, 189, 34),
+    "toppra": (0, 240, 135), "toppra_torque": (255, 0, 255),
     **{name: (64, 64, 64) for name in LIMIT_METHODS}}
 """A robot motion's trajectories that are not in the registry, and the torque limits: toppra's
-multi-DOF retiming has the colour of toppra on the same path, its torque-limited variant its own
-(tab10's olive), the limits dark grey."""
+multi-joint retiming a brighter green than the joint's own 1-DOF ``toppra_path`` (both are in a
+joint's profiles), its torque-limited variant magenta, the limits dark grey; every shade of each
+stays more than 20 per channel from every shade of another method's."""
 
 TRACE_QUANTITIES = ("S_v", "zeta", "zeta_v", "residual", "log10_abs_residual")
 """Entities under ``/convergence``: the trace columns and ``log10(|residual|)``."""

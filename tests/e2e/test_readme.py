@@ -219,6 +219,11 @@ def test_the_readme_table_of_the_paper_study_is_a_real_run_of_studies_paper_toml
     fixed = _readme_table("What the paper study finds", 1)
     assert fixed[0] == FIXED_COLUMNS
     assert fixed[1:] == fixed_times_rows(closed)
+    # the run's last lines, as the README shows them: every verdict line it prints is the run's
+    verdicts = [line for line in r.stdout.splitlines() if line.startswith("paper: the homotopy")]
+    shown = [line for _, text, _ in _blocks(ROOT / "README.md", "text")
+             for line in text.splitlines() if line.startswith("paper: the homotopy")]
+    assert shown and set(shown) <= set(verdicts), (shown, verdicts)
 
 
 def test_the_readme_table_reader_reads_the_paper_table():

@@ -18,7 +18,7 @@ from rerun.chunk import RrdReader
 
 from pipeline import recording as R
 from pipeline.baselines import registry
-from pipeline.recording.entities import method_color
+from pipeline.recording.entities import MULTI_JOINT, method_color
 from tests.support import browser
 
 RID = "test-run-0001"
@@ -463,6 +463,26 @@ def test_method_colors_come_from_the_registry() -> None:
     assert R.METHODS == tuple(m.name for m in registry.METHODS.values() if m.profile)
     assert all(method_color(m) == registry.color(m) for m in R.METHODS)
     assert all(R.series_color(m, 0.0) == registry.color(m) for m in R.METHODS)  # shade 0
+
+
+def test_no_two_methods_drawn_together_share_a_shade() -> None:
+    """Every shade of a method is more than 20 per channel from every shade of another drawn
+    in the same views, so the viewer's legends and the screenshots' colour tables (within 10
+    per channel) tell them apart: the registry's methods and a robot motion's (toppra's
+    multi-joint retiming is in a joint's profiles next to its 1-DOF toppra_path) with the
+    waypoints; the torque limits (dark grey) with the trajectories of the torque views."""
+    s = np.linspace(*R.SHADE_RANGE, 13)
+
+    def gap(a: str, b: str) -> float:
+        A, B = (np.array([R.shade(method_color(m), x) for x in s], float) for m in (a, b))
+        return float(np.abs(A[:, None] - B[None]).max(-1).min())
+
+    together = [*R.METHODS, *(m for m in R.ROBOT_COLORS if m not in R.LIMIT_METHODS), R.WAYPOINTS]
+    torque_views = ["homotopy", "williams", *MULTI_JOINT]
+    pairs = [(a, b) for i, a in enumerate(together) for b in together[i + 1:]]
+    pairs += [(R.LIMIT_METHODS[0], m) for m in torque_views]
+    gaps = {(a, b): gap(a, b) for a, b in pairs}
+    assert min(gaps.values()) > 20, sorted(gaps.items(), key=lambda kv: kv[1])[:3]
 
 
 def test_every_method_of_a_case_gets_its_shade_and_traces_share_a_padded_batch(tmp_path: Path) -> None:

@@ -183,19 +183,79 @@ def test_every_methods_arm_moves_in_3d_from_q0_to_final_through_the_via_pose(pan
     assert np.linalg.norm(tips - at_via[-1], axis=1).min() < 0.01
 
 
-@pytest.mark.slow
-def test_the_web_viewer_draws_the_arm_in_its_3d_tab(panda_run):
-    """The real viewer on the run's file, opened on the arm tab (a layout file of the same
-    blueprint): at the time cursor (the end) the arms stand at the final pose, Williams' drawn
-    over the others, with the end-effector paths; no colour of a method without an arm."""
+#: The viewer's content between its tab bar and its time panel (pixels of the 1600 x 1000 page).
+_CONTENT = (60, 975)
+
+
+def _joint_cells(png):
+    """The torques tab's grid as drawn: its columns (the bands of coloured pixels, any series,
+    wider than 200 px: the plots side by side) and, in each cell (a column x a half of the
+    content: the blueprint's 4 x 2 grid), the coloured pixels and the homotopy's and Williams'."""
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    colored = rgb.max(axis=2) - rgb.min(axis=2) > 60  # the series (axes and text are grey)
+    top, bottom = _CONTENT
+    colored[:top], colored[bottom:] = False, False
+    cols = [b for b in browser.bands(colored, 1, gap=15) if b[1] - b[0] > 200]
+    masks = {"colored": colored, **{m: browser.method_mask(png, m) for m in ("homotopy", "williams")}}
+    mid = (top + bottom) // 2
+    cells = {(i, j): {k: int(m[r0:r1, c0:c1].sum()) for k, m in masks.items()}
+             for i, (c0, c1) in enumerate(cols) for j, (r0, r1) in enumerate(((top, mid), (mid, bottom)))}
+    return cols, cells
+
+
+def _grid_of_joints(png):
+    """A screenshot check: a series drawn in every cell of a 4 x 2 grid of plots (the Panda's 7
+    joints and the key), the homotopy and Williams in most of them."""
+    cols, cells = _joint_cells(png)
+    both = sum(1 for c in cells.values() if min(c["homotopy"], c["williams"]) >= 20)
+    passed = len(cols) == 4 and all(c["colored"] >= 300 for c in cells.values()) and both >= 6
+    return passed, (cols, cells)
+
+
+@pytest.fixture(scope="module")
+def viewer_shots(panda_run):
+    """The real viewer on the run's file, in one browser: opened on the arm tab (a layout file
+    of the same blueprint), then the torques tab (the blueprint sent to the running viewer)."""
+    joints = tuple(PANDA.joint_names)
     layout = panda_run["tmp"] / "arm.rbl"
-    R.default_blueprint(tab="arm", robot=tuple(PANDA.joint_names)).save(R.APP_ID, str(layout))
-    shot = browser.screenshot_dir(panda_run["tmp"]) / "recording_arm.png"
-    counts = browser.viewer_screenshot([*panda_run["files"], layout], shot, ["williams"],
-                                       budget=90)
+    R.default_blueprint(tab="arm", robot=joints).save(R.APP_ID, str(layout))
+    out = browser.screenshot_dir(panda_run["tmp"])
+    shots = {"arm": out / "recording_arm.png", "torques": out / "recording_torques.png"}
+    arm, torques = browser.viewer_screenshots(
+        [*panda_run["files"], layout],
+        [(None, shots["arm"], browser.drawn(["williams"])),
+         (R.default_blueprint(tab="torques", robot=joints), shots["torques"], _grid_of_joints)],
+        budget=150)
+    return {"arm": arm, "torques": torques, "shots": shots}
+
+
+@pytest.mark.slow
+def test_the_web_viewer_draws_the_arm_in_its_3d_tab(viewer_shots):
+    """At the time cursor (the end) the arms stand at the final pose, Williams' drawn over the
+    others, with the end-effector paths; no colour of a method without an arm."""
+    counts = viewer_shots["arm"]
     assert counts["williams"] >= 500, counts  # its arm's links, drawn last
     assert counts["homotopy"] + counts["ruckig"] >= 100, counts  # their end-effector paths
-    assert counts["least_velocity"] < 50, counts  # the control: a method that has no arm
+    # the control: a method that has no arm, its colour no blend of two drawn (antialiased
+    # edges of green and blue lines are cyan, least_velocity's: 73 pixels)
+    assert counts["ruckig_velocity"] < 50, counts
+    # nor a grid of per-joint plots: the arm tab is one 3D view
+    assert not _grid_of_joints(viewer_shots["shots"]["arm"])[0]
+
+
+@pytest.mark.slow
+def test_the_web_viewer_draws_each_joints_torques_in_a_plot_of_its_own(viewer_shots):
+    """The torques tab: a grid of 4 x 2 plots (7 joints and the key), each with its series; the
+    plots side by side, none covering another (bands of coloured pixels apart)."""
+    cols, cells = viewer_shots["torques"]
+    assert len(cols) == 4, cols
+    assert all(c["colored"] >= 300 for c in cells.values()), cells  # a series in every plot
+    # the homotopy and Williams in most (joint 7's torques lie on the zero line, under ruckig's)
+    assert sum(1 for c in cells.values() if min(c["homotopy"], c["williams"]) >= 20) >= 6, cells
+    width = 1600 / (len(cols) + 1)  # a plot about a fifth of the page: the case list beside them
+    assert all(0.5 * width < c1 - c0 < width for c0, c1 in cols), cols
 
 
 @pytest.mark.slow

@@ -63,16 +63,61 @@ def color_pixels(png: Path) -> dict[str, int]:
     return out
 
 
+def drawn(methods, at_least: int = 500):
+    """A screenshot check: whether every method in ``methods`` is plotted (>= ``at_least``
+    pixels of its colour), and the pixel counts."""
+    def check(png: Path):
+        counts = color_pixels(png)
+        return min(counts[m] for m in methods) >= at_least, counts
+    return check
+
+
+def bands(mask: np.ndarray, axis: int, gap: int = 10) -> list[tuple[int, int]]:
+    """The runs ``[start, stop)`` along ``axis`` (0: rows, 1: columns) where ``mask`` has a pixel,
+    runs less than ``gap`` pixels apart merged: the plots a colour is drawn in, side by side."""
+    idx = np.flatnonzero(mask.any(axis=1 - axis))
+    if not idx.size:
+        return []
+    cuts = np.flatnonzero(np.diff(idx) > gap)
+    return [(int(a), int(b) + 1) for a, b in zip(idx[np.r_[0, cuts + 1]], idx[np.r_[cuts, -1]],
+                                                 strict=True)]
+
+
+def method_mask(png: Path, method: str) -> np.ndarray:
+    """The pixels of ``method``'s colour in any of its shades (as :func:`color_pixels`)."""
+    from PIL import Image
+
+    rgb = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    mask = np.zeros(rgb.shape[:2], bool)
+    for s in np.linspace(*R.SHADE_RANGE, 13):
+        mask |= (np.abs(rgb - np.array(R.shade(R.METHOD_COLORS[method], s))) <= 10).all(axis=2)
+    return mask
+
+
 def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:
-    """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and take
-    screenshots until every method in ``methods`` is plotted (>= 500 pixels of its color) in two
-    in a row (1 s apart: a render still drawing is not taken) or the budget runs out; returns
-    the pixel counts. The server is stopped afterwards."""
+    """:func:`viewer_screenshots` of one stage: the files' own blueprint, until every method in
+    ``methods`` is plotted; returns the pixel counts."""
+    (counts,) = viewer_screenshots(files, [(None, screenshot, drawn(methods))], budget)
+    return counts
+
+
+def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
+    """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and, stage by
+    stage, take screenshots until the stage's check passes in two in a row (1 s apart: a
+    render still drawing is not taken) or the budget (of all stages) runs out.
+
+    A stage is ``(blueprint, screenshot, check)``: ``blueprint`` None keeps what is shown, else
+    it is sent to the viewer (to the files' recording, over the viewer's gRPC proxy, as a user's
+    script would) and made active; ``check(png)`` returns ``(passed, value)``: whether the
+    screenshot shows what the stage waits for, and what the test asserts on.  Returns each
+    stage's last value.  One server and one browser for all stages: a WebGL page costs ~10 s
+    to load."""
+    import rerun as rr
     from playwright.sync_api import sync_playwright
 
     web_port, grpc_port = R.free_ports(2)
     proc = R.open_viewer(files, web=True, web_viewer_port=web_port, grpc_port=grpc_port)
-    counts: dict[str, int] = {}
+    results: list = []
     try:
         wait_for_port(web_port, proc, 30)
         wait_for_port(grpc_port, proc, 30)
@@ -82,12 +127,21 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
                 page = browser.new_page(viewport={"width": 1600, "height": 1000})
                 page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
                 deadline = time.monotonic() + budget
-                seen = 0  # consecutive screenshots with every method drawn: the render settled
-                while time.monotonic() < deadline and seen < 2:  # one WebGL canvas: the colors
-                    time.sleep(1 if seen else 2)
-                    page.screenshot(path=str(screenshot))
-                    counts = color_pixels(screenshot)
-                    seen = seen + 1 if min(counts[m] for m in methods) >= 500 else 0
+                for blueprint, screenshot, check in stages:
+                    if blueprint is not None:
+                        ((app_id, recording_id),) = R.recording_ids(
+                            [f for f in files if Path(f).suffix == ".rrd"])
+                        rec = rr.RecordingStream(app_id, recording_id=recording_id)
+                        rec.connect_grpc(f"rerun+http://127.0.0.1:{grpc_port}/proxy")
+                        rec.send_blueprint(blueprint, make_active=True)
+                        rec.flush()
+                    value, seen = None, 0  # consecutive screenshots that pass: the render settled
+                    while time.monotonic() < deadline and seen < 2:
+                        time.sleep(1 if seen else 2)
+                        page.screenshot(path=str(screenshot))
+                        passed, value = check(screenshot)
+                        seen = seen + 1 if passed else 0
+                    results.append(value)
                 assert page.locator("canvas").count() >= 1
             finally:
                 browser.close()
@@ -99,4 +153,4 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(15)
-    return counts
+    return results

@@ -9,7 +9,7 @@ import pandas as pd
 from ...baselines.registry import BASELINES, HOMOTOPY
 from ...baselines.result import TRUSTED
 from ...study.vias import via_count
-from ...verdicts import compared_rows, moving_line, row_names, run_verdict
+from ...verdicts import compared_rows, moving_line, row_names, row_word, run_verdict
 from ..blocks import Section, Table, Text
 from ..run import OK_STATUS, Run
 
@@ -62,8 +62,9 @@ def verdict_blocks(run: Run) -> list:
     worse than a motion through the same waypoints at the same times, by what factor, and
     where it ends moving while the baselines end at rest (:mod:`pipeline.verdicts`)."""
     df = compared_rows(run.df)
-    lines = run_verdict(df, run.baselines, row_names(df))
-    moving = moving_line(df, [b for b in run.baselines if f"{b}_v_end" in df])
+    word = row_word(run.kind)
+    lines = run_verdict(df, run.baselines, row_names(df), word)
+    moving = moving_line(df, [b for b in run.baselines if f"{b}_v_end" in df], word)
     if moving:
         lines.append(moving + ": its end state is not the baselines', so neither are its "
                      "times and peaks")
