@@ -21,9 +21,9 @@ from .rundir import read_manifest, read_results
 from .study.solvers import KEY_COLUMNS, one_per_case
 from .study.vias import via_count
 
-__all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict", "row_word", "angle_unit",
-           "factor_text", "compared_rows", "run_lines", "REST", "at_rest", "ends_moving",
-           "moving_line"]
+__all__ = ["SAME_TIMES", "COMPARED", "WORSE", "factors", "case_verdicts", "run_verdict", "row_word",
+           "angle_unit", "factor_text", "compared_rows", "run_lines", "REST", "at_rest",
+           "ends_moving", "moving_line"]
 
 #: Baselines through the same waypoints at the same times as the homotopy, and how a sentence
 #: names them.
