@@ -21,6 +21,7 @@ from ..core.domain import INPUTS, SHAPES, VIA_INPUTS, WAYPOINTS
 from ..errors import UsageError, one_line
 from ..robot.dynamics import JOINT_KEYS, SUMMARY_KEYS, arm_model
 from ..robot.kinematics import link_points
+from ..robot.meshes import arm_meshes, mesh_poses
 from ..robot.robots import load_robot
 from ..robot.simulation import TRACK_JOINT_KEYS, TRACK_KEYS
 from .goals import Goals
@@ -227,21 +228,31 @@ def _motion_profiles(m) -> dict:
 def _arm(m, robot, samples: int) -> dict | None:
     """The motion's arm in 3D (:attr:`pipeline.recording.CaseRecording.arm`): each trajectory
     with a trusted motion at ``samples`` uniform times over its duration as the chain of points
-    of :func:`pipeline.robot.kinematics.link_points`, and the end effector at the via poses;
-    None without a dynamic model (no URDF)."""
+    of :func:`pipeline.robot.kinematics.link_points` and, where the URDF has collision meshes
+    (:func:`pipeline.robot.meshes.arm_meshes`), the meshes and their poses at those times; the
+    end effector at the via poses; None without a dynamic model (no URDF)."""
     if not robot.has_dynamics:
         return None
     arm = arm_model(robot.urdf, robot.joint_names)
-    links = {}
+    meshes = arm_meshes(robot.urdf, robot.joint_names)
+    links, poses = {}, {}
     for name in DYNAMICS_METHODS:
         try:
             duration, f = m.reference(name)
         except UsageError:  # not computed, or no trusted trajectory: no arm
             continue
         t = np.linspace(0.0, duration, samples)
-        links[name] = (t, link_points(arm, f(t, order=0)[0]))
+        Q = f(t, order=0)[0]
+        links[name] = (t, link_points(arm, Q))
+        if meshes is not None:
+            poses[name] = mesh_poses(meshes, Q)
     vias = np.asarray(m.waypoints["via"], float).reshape(-1, len(robot.joint_names)).T
-    return {"links": links, "via": link_points(arm, vias)[:, -1]}
+    out = {"links": links, "via": link_points(arm, vias)[:, -1]}
+    if meshes is not None:
+        out["meshes"] = list(zip(meshes.names, meshes.contents, meshes.media_types, meshes.scales,
+                                 strict=True))
+        out["poses"] = poses
+    return out
 
 
 def _joint_series(m, j, profiles) -> dict:

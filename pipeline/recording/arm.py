@@ -1,15 +1,23 @@
 """A robot motion's arm in 3D: each trajectory's arm as a chain of lines on timeline ``time``,
-its end-effector path as a 3D line and the via poses as markers.
+with the robot's collision meshes moving along where its URDF has them, its end-effector path as
+a 3D line and the via poses as markers.
 
-The arm is the chain of :func:`pipeline.robot.kinematics.link_points` (the base, each joint's
+The lines are the chain of :func:`pipeline.robot.kinematics.link_points` (the base, each joint's
 origin, the end effector; metres), one arm per trajectory of the motion, each in its method's
 colour, all in one 3D view: a trajectory is shown or hidden by its entity (the view's entity
-tree), and they move together on the time panel.  Links as lines need no meshes: every robot
-file with a URDF gets them.  Entities (``<motion>`` the motion's first joint case)::
+tree), and they move together on the time panel.  The meshes
+(:func:`pipeline.robot.meshes.arm_meshes`, the collision meshes, e.g. the Panda's STL) are
+logged once per trajectory, static, tinted in its method's colour and translucent so that the
+arms overlapping stay readable and the lines (the colour key) show through; each mesh is placed
+per sample by its world pose (Pinocchio's forward kinematics) as a ``Transform3D`` column
+(translation and quaternion, float32) on ``time``.  A robot file whose URDF has no meshes (or
+one that cannot be found) gets the lines alone.  Entities (``<motion>`` the motion's first joint
+case)::
 
-    /arm/<motion>/<method>/links         LineStrips3D on timeline "time": one strip a sample
-    /arm/<motion>/<method>/end_effector  static LineStrips3D: the end effector's path
-    /arm/<motion>/via                    static Points3D: the end effector at the via poses
+    /arm/<motion>/<method>/links           LineStrips3D on timeline "time": one strip a sample
+    /arm/<motion>/<method>/meshes/<mesh>   static Asset3D, Transform3D on timeline "time"
+    /arm/<motion>/<method>/end_effector    static LineStrips3D: the end effector's path
+    /arm/<motion>/via                      static Points3D: the end effector at the via poses
 """
 
 from __future__ import annotations
@@ -28,6 +36,8 @@ ARM = "arm"
 _LINK_RADIUS, _PATH_RADIUS, _VIA_RADIUS = 0.012, 0.006, 0.02
 #: The via markers' colour: black, as the waypoints in the profiles.
 _VIA_COLOR = (0, 0, 0)
+#: The meshes' opacity: translucent, so that overlapping arms and the lines inside stay visible.
+_MESH_ALPHA = 0.35
 
 
 def arm_entity(motion: str, *parts: str) -> str:
@@ -37,7 +47,10 @@ def arm_entity(motion: str, *parts: str) -> str:
 
 def checked_arm(case_id: str, arm: dict) -> dict:
     """``arm`` as float64 arrays, checked: ``{"links": {method: (t (m,), P (m, n, 3))},
-    "via": (k, 3)}``, every value finite; ``ValueError`` naming the case and what is wrong."""
+    "via": (k, 3)}`` and, optionally, ``"meshes"``: ``[(name, contents (bytes), media type,
+    scale (3,))]`` (G of them) with ``"poses"``: ``{method: (translation (m, G, 3), quaternion
+    (m, G, 4) x, y, z, w)}`` at the times of that method's links; every value finite;
+    ``ValueError`` naming the case and what is wrong."""
     if not isinstance(arm, dict) or not isinstance(arm.get("links"), dict):
         raise ValueError(f"case {case_id!r}: arm must be a dict with 'links' {{method: (t, P)}}")
     links = {}
@@ -53,7 +66,56 @@ def checked_arm(case_id: str, arm: dict) -> dict:
     via = np.asarray(arm.get("via", np.zeros((0, 3))), np.float64).reshape(-1, 3)
     if not np.isfinite(via).all():
         raise ValueError(f"case {case_id!r}, arm via: the via points must be finite")
-    return {"links": links, "via": via}
+    out = {"links": links, "via": via}
+    if arm.get("meshes"):
+        out["meshes"], out["poses"] = _checked_meshes(case_id, arm, links)
+    return out
+
+
+def _checked_meshes(case_id: str, arm: dict, links: dict) -> tuple[list, dict]:
+    """``arm``'s meshes and their poses, checked (:func:`checked_arm`)."""
+    meshes = []
+    for name, contents, media_type, scale in arm["meshes"]:
+        path_part(name, "mesh")
+        scale = np.asarray(scale, np.float64)
+        if not isinstance(contents, bytes) or not contents or not isinstance(media_type, str):
+            raise ValueError(f"case {case_id!r}, arm mesh {name!r}: contents must be bytes and "
+                             f"the media type a string")
+        if scale.shape != (3,) or not np.isfinite(scale).all():
+            raise ValueError(f"case {case_id!r}, arm mesh {name!r}: scale must be 3 finite "
+                             f"numbers, got {scale}")
+        meshes.append((name, contents, media_type, scale))
+    poses = {}
+    for method, (translation, quaternion) in arm.get("poses", {}).items():
+        if method not in links:
+            raise ValueError(f"case {case_id!r}, arm {method!r}: mesh poses without links")
+        m = links[method][0].size
+        translation, quaternion = np.asarray(translation, np.float64), np.asarray(quaternion, np.float64)
+        if translation.shape != (m, len(meshes), 3) or quaternion.shape != (m, len(meshes), 4):
+            raise ValueError(f"case {case_id!r}, arm {method!r}: mesh poses must have shapes "
+                             f"{(m, len(meshes), 3)} and {(m, len(meshes), 4)}, got "
+                             f"{translation.shape} and {quaternion.shape}")
+        if not (np.isfinite(translation).all() and np.isfinite(quaternion).all()):
+            raise ValueError(f"case {case_id!r}, arm {method!r}: mesh poses must be finite")
+        poses[method] = (translation, quaternion)
+    return meshes, poses
+
+
+def _send_meshes(rec: rr.RecordingStream, case_id: str, method: str, t: np.ndarray,
+                 meshes: list, poses: tuple) -> None:
+    """One trajectory's meshes: static, tinted in its method's colour, placed on ``time``."""
+    rgba = (*(c / 255 for c in method_color(method)), _MESH_ALPHA)
+    translation, quaternion = poses
+    for g, (name, contents, media_type, scale) in enumerate(meshes):
+        entity = arm_entity(case_id, method, "meshes", name)
+        rec.log(entity, rr.Asset3D(contents=contents, media_type=media_type, albedo_factor=rgba),
+                static=True, strict=True)
+        scales = None if np.all(scale == 1) else np.broadcast_to(scale, (t.size, 3)).astype(np.float32)
+        rr.send_columns(entity, indexes=[rr.TimeColumn("time", duration=t)],
+                        columns=rr.Transform3D.columns(translation=translation[:, g].astype(np.float32),
+                                                       quaternion=quaternion[:, g].astype(np.float32),
+                                                       scale=scales),
+                        recording=rec, strict=True)
 
 
 def send_arm(rec: rr.RecordingStream, case_id: str, arm: dict) -> None:
@@ -61,6 +123,8 @@ def send_arm(rec: rr.RecordingStream, case_id: str, arm: dict) -> None:
     for method, (t, P) in arm["links"].items():
         # named as in the torques tab: every arm is a motion's ("toppra (multi-joint)")
         color, name = method_color(method), legend_method(method, case_id, signal=True)
+        if method in arm.get("poses", {}):
+            _send_meshes(rec, case_id, method, t, arm["meshes"], arm["poses"][method])
         entity = arm_entity(case_id, method, "links")
         rec.log(entity, rr.LineStrips3D.from_fields(colors=[color], radii=[_LINK_RADIUS],
                                                     labels=[name], show_labels=False),

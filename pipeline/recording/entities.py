@@ -190,7 +190,9 @@ class CaseRecording:
         A robot motion's arm in 3D (on its first joint's case): ``{"links": {method: (t, P)},
         "via": V}``, ``t`` (m,) seconds, ``P`` (m, n, 3) the chain of points of
         :func:`pipeline.robot.kinematics.link_points`, ``V`` (k, 3) the end effector at the via
-        poses (:mod:`.arm`).
+        poses; where the robot has meshes, also ``"meshes"`` (name, bytes, media type, scale)
+        and ``"poses"`` ``{method: (translation, quaternion)}`` at the links' times
+        (:func:`pipeline.recording.arm.checked_arm`).
     """
 
     case_id: str
