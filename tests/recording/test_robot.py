@@ -1,10 +1,14 @@
 """Robot motions in the recordings and the report: each joint's torque (with its limits) and
-tracking error per trajectory, read back with Rerun's reader from a real CLI run of a small Panda
-study, against Pinocchio recomputed here; the report's torque figures in headless Chromium."""
+tracking error per trajectory, and each trajectory's arm in 3D (lines and the collision meshes),
+read back with Rerun's reader from a real CLI run of a small Panda study, against Pinocchio
+recomputed here; a robot without meshes recorded as lines alone; the report's torque figures in
+headless Chromium."""
 
 from __future__ import annotations
 
 import re
+import shutil
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -13,15 +17,21 @@ from rerun.chunk import RrdReader
 
 from pipeline import recording as R
 from pipeline.core.domain import INPUTS
-from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy_reference
+from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy_reference, motion_reference
+from pipeline.design.rows import _arm
+from pipeline.errors import UsageError
+from pipeline.recording.entities import method_color
 from pipeline.recording.signals import joint_series_text, joint_signals, thin
 from pipeline.report import build_report
 from pipeline.robot.dynamics import arm_model, inverse_dynamics
 from pipeline.robot.kinematics import link_points
+from pipeline.robot.meshes import arm_meshes
 from pipeline.robot.robots import load_robot
 from pipeline.robot.simulation import time_grid, track
 from tests.report.test_any_study import rendered
 from tests.robot.test_dynamics import STUDY
+from tests.robot.test_meshes import PANDA_MESHES, full_model_poses, rotation
+from tests.robot.test_robots import ARM_URDF, GOOD_DYNAMICS, _write
 from tests.support import browser
 from tests.support.runs import run_cli
 
@@ -181,6 +191,89 @@ def test_every_methods_arm_moves_in_3d_from_q0_to_final_through_the_via_pose(pan
     (rb,) = [b for b in chunks[f"/arm/{motion}/homotopy/links"] if "time" in b.schema.names]
     tips = np.array([s[0][-1] for s in rb.column("LineStrips3D:strips").to_pylist()])
     assert np.linalg.norm(tips - at_via[-1], axis=1).min() < 0.01
+
+
+def _timed(chunks, entity):
+    """The one record batch of ``entity`` on timeline ``time``."""
+    (rb,) = [b for b in chunks[entity] if "time" in b.schema.names]
+    return rb
+
+
+def _rgb(color) -> int:
+    """``(r, g, b)`` as one 0xRRGGBB."""
+    r, g, b = color
+    return (r << 16) | (g << 8) | b
+
+
+@pytest.mark.slow
+def test_every_methods_arm_has_the_pandas_meshes_placed_by_pinocchios_kinematics(panda_run):
+    """Each trajectory's nine collision meshes, static, in its method's colour and translucent,
+    each placed on ``time`` at every sample of its arm: at the first and the last sample the
+    pose of Pinocchio's full model at that trajectory's own positions (float32 rounding), and at
+    every sample a link's mesh sits on its joint's origin in the arm's lines."""
+    df, files = panda_run["df"], panda_run["files"]
+    R.verify(files)
+    chunks = _arm_chunks(files)
+    motion, n = str(df["case_id"].iloc[0]), int(df["samples"].iloc[0])
+    meshes = arm_meshes(PANDA.urdf, PANDA.joint_names)
+    params = df[list(INPUTS)].to_dict("records")
+    t_v, t_s = float(df["t_v"].iloc[0]), float(df["t_s"].iloc[0])
+    waypoints = {k: df[k].to_numpy(float) for k in ("q0", "via", "final")}
+    for method in DYNAMICS_METHODS:
+        entities = [f"/arm/{motion}/{method}/meshes/{name}" for name in meshes.names]
+        assert set(entities) <= set(chunks), method
+        duration, f = motion_reference(method, params, t_v, t_s, waypoints=waypoints, robot=PANDA)
+        T, Rot = full_model_poses(PANDA.urdf, meshes.names, f(np.array([0.0, duration]), order=0)[0])
+        strips = _timed(chunks, f"/arm/{motion}/{method}/links").column("LineStrips3D:strips").to_pylist()
+        joints = np.array([s[0] for s in strips])  # (n, dof + 2, 3): base, joints, end effector
+        for g, (entity, contents) in enumerate(zip(entities, meshes.contents, strict=True)):
+            (asset,) = [b for b in chunks[entity] if "time" not in b.schema.names]
+            assert asset.column("Asset3D:blob").to_pylist() == [[list(contents)]]
+            assert asset.column("Asset3D:media_type").to_pylist() == [["model/stl"]]
+            ((rgba,),) = asset.column("Asset3D:albedo_factor").to_pylist()  # 0xRRGGBBAA
+            assert rgba >> 8 == _rgb(method_color(method)) and 0 < rgba & 0xFF < 255  # translucent
+            rb = _timed(chunks, entity)
+            assert rb.num_rows == n and "Transform3D:scale" not in rb.schema.names  # all 1
+            translation = np.array([r[0] for r in rb.column("Transform3D:translation").to_pylist()])
+            quaternion = np.array([r[0] for r in rb.column("Transform3D:quaternion").to_pylist()])
+            np.testing.assert_allclose(translation[[0, -1]], T[:, g], rtol=0, atol=1e-7)
+            np.testing.assert_allclose(rotation(quaternion[[0, -1]]), Rot[:, g], rtol=0, atol=3e-7)
+            if g < PANDA.dof + 1:  # link i's mesh (placed at joint i; the base's at the origin)
+                np.testing.assert_allclose(translation, joints[:, g], rtol=0, atol=1e-7)
+
+
+def test_a_robot_without_meshes_records_its_arm_as_lines_alone(tmp_path):
+    """The two-link arm's URDF has no collision meshes: its motion's arm is lines, no mesh
+    entity, no error; with a mesh beside its URDF the same motion gets it (scaled)."""
+    robot = load_robot(_write(tmp_path, GOOD_DYNAMICS))
+    assert arm_meshes(robot.urdf, robot.joint_names) is None
+
+    def reference(name):
+        if name != "homotopy":
+            raise UsageError(f"method = {name!r}: not computed")
+        return 2.0, lambda t, order: np.stack([np.sin(t), -t])[None]  # (1, dof, m)
+
+    m = SimpleNamespace(reference=reference, waypoints={"via": [0.5, -1.0]})
+    arm = _arm(m, robot, 11)
+    assert set(arm) == {"links", "via"} and set(arm["links"]) == {"homotopy"}
+    path = R.write_chunk_recording(tmp_path / "arm.rrd", "rid", [R.CaseRecording("m-j0", arm=arm)])
+    R.verify(path)
+    chunks = _arm_chunks([path])
+    assert {e for e in chunks if "/meshes/" in e} == set()
+    assert _timed(chunks, "/arm/m-j0/homotopy/links").num_rows == 11
+    # the control: a mesh beside the URDF (millimetres), drawn with its scale
+    (tmp_path / "with-mesh").mkdir()
+    robot = load_robot(_write(tmp_path / "with-mesh", GOOD_DYNAMICS, urdf=ARM_URDF.replace(
+        '<link name="l1">', '<link name="l1"><collision><geometry><mesh filename="part.stl" '
+        'scale="0.001 0.001 0.001"/></geometry></collision>')))
+    shutil.copy(PANDA_MESHES / "link1.stl", tmp_path / "with-mesh" / "part.stl")
+    path = R.write_chunk_recording(tmp_path / "mesh.rrd", "rid",
+                                   [R.CaseRecording("m-j0", arm=_arm(m, robot, 11))])
+    R.verify(path)
+    rb = _timed(_arm_chunks([path]), "/arm/m-j0/homotopy/meshes/l1_0")
+    scale = np.array([r[0] for r in rb.column("Transform3D:scale").to_pylist()])
+    assert rb.num_rows == 11 and scale.shape == (11, 3)
+    np.testing.assert_allclose(scale, 0.001, rtol=F32, atol=0)
 
 
 @pytest.mark.slow
