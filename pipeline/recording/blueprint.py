@@ -40,7 +40,8 @@ def _fix_ids(container: rrb.Container, prefix: str = "root") -> None:
 _ROBOT_TABS = (("torque", "torques", "torque tau, ±tau_max"),
                ("tracking_error", "tracking", "tracking error q_ref - q"))
 
-#: The robot's 3D tab (:mod:`.arm`): every trajectory's arm, end-effector path, the via poses.
+#: The robot's 3D tab (:mod:`.arm`): every trajectory's arm (lines and meshes), end-effector
+#: path, the via poses.
 ARM_TAB = "arm"
 
 #: The arm tab's camera (metres, z up): an arm of about a metre's reach seen whole, from the
@@ -116,9 +117,10 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     lines) and "tracking" (``/tracking_error/<joint>/**``), each a grid of the joints' views
     with the key in its last cell, next to the case list and the file's info table (its rows
     whole: a log line is cut at the column's width); and "arm" (``/arm/**``, a 3D view):
-    every trajectory's arm as lines in its method's colour, all moving together on the time
-    panel (one is hidden by its entity in the view's tree), their end-effector paths and the
-    via poses.  Other files keep the two tabs.
+    every trajectory's arm as lines in its method's colour inside the robot's collision meshes
+    tinted in that colour, translucent (lines alone for a robot without meshes), all moving
+    together on the time panel (one is hidden by its entity in the view's tree), their
+    end-effector paths and the via poses.  Other files keep the two tabs.
 
     Parameters
     ----------
