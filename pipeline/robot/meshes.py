@@ -2,19 +2,20 @@
 model of the robot file's URDF (``buildGeomFromUrdf``, reduced with the arm's joints), for
 drawing the arm with its meshes (a recording's 3D view, :mod:`pipeline.recording.arm`).
 
-The collision meshes, not the visual ones: example-robot-data's Panda ships both, 126 KB of STL
-for its nine collision meshes against 11 MB of COLLADA (which Rerun does not read) for the
-visual ones, and a recording holds them once per trajectory. ``package://<package>/...`` paths
+The collision meshes, not the visual ones: example-robot-data's Panda ships both, 116 KB of STL
+for its nine collision meshes against 10.5 MB of COLLADA (which Rerun's ``Asset3D`` does not
+read) for the visual ones, and a recording holds them once per trajectory. ``package://<package>/...`` paths
 are found in the URDF's own ancestor directories (a ROS-style tree, as an installed
 distribution's ``share/<package>/...``), then ``ROS_PACKAGE_PATH``. A URDF without collision
 meshes, or one whose mesh cannot be found or is in a format Rerun cannot draw, has no meshes
 (``None``): the arm is then drawn as lines alone. Primitive collision shapes (the Panda's finger
 boxes) are left out.
 
-Why not Rerun's own URDF loader (``rerun.urdf``): it logs the visual and the collision meshes
-both (7 MB a copy of the Panda, five copies a motion), untinted, under one escaped path segment
-per prefix, and needs ``ROS_PACKAGE_PATH`` to find them; here the poses are Pinocchio's, the
-model every torque and tracking error of the study comes from.
+Why not Rerun's own URDF loader (``rr.log_file_from_path``, ``rerun.urdf``): it logs the visual
+and the collision meshes both (7.1 MB a copy of the Panda, five copies a motion), untinted,
+under an entity prefix escaped into one path segment, and needs ``ROS_PACKAGE_PATH`` to find
+them; here the poses are Pinocchio's, the model every torque and tracking error of the study
+comes from.
 """
 
 from __future__ import annotations
