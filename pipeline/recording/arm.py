@@ -7,15 +7,18 @@ origin, the end effector; metres), one arm per trajectory of the motion, each in
 colour, all in one 3D view: a trajectory is shown or hidden by its entity (the view's entity
 tree), and they move together on the time panel.  The meshes
 (:func:`pipeline.robot.meshes.arm_meshes`, the collision meshes, e.g. the Panda's STL) are
-logged once per trajectory, static, tinted in its method's colour and translucent so that the
-arms overlapping stay readable and the lines (the colour key) show through; each mesh is placed
-per sample by its world pose (Pinocchio's forward kinematics) as a ``Transform3D`` column
-(translation and quaternion, float32) on ``time``.  A robot file whose URDF has no meshes (or
+logged once per trajectory, tinted in its method's colour and translucent so that the arms
+overlapping stay readable and the lines (the colour key) show through; each mesh is placed per
+sample by its world pose (Pinocchio's forward kinematics) as a ``Transform3D`` column
+(translation and quaternion, float32) on ``time``.  A mesh is logged at its trajectory's first
+sample on ``time``, not static: a static mesh is drawn unplaced, every link heaped at the
+origin, on any other timeline and while the viewer has yet to load the transforms (the web
+viewer did so for tens of seconds).  A robot file whose URDF has no meshes (or
 one that cannot be found) gets the lines alone.  Entities (``<motion>`` the motion's first joint
 case)::
 
     /arm/<motion>/<method>/links           LineStrips3D on timeline "time": one strip a sample
-    /arm/<motion>/<method>/meshes/<mesh>   static Asset3D, Transform3D on timeline "time"
+    /arm/<motion>/<method>/meshes/<mesh>   Asset3D at the first sample, Transform3D on "time"
     /arm/<motion>/<method>/end_effector    static LineStrips3D: the end effector's path
     /arm/<motion>/via                      static Points3D: the end effector at the via poses
 """
@@ -103,13 +106,14 @@ def _checked_meshes(case_id: str, arm: dict, links: dict) -> tuple[list, dict]:
 
 def _send_meshes(rec: rr.RecordingStream, case_id: str, method: str, t: np.ndarray,
                  meshes: list, poses: tuple) -> None:
-    """One trajectory's meshes: static, tinted in its method's colour, placed on ``time``."""
+    """One trajectory's meshes: once each, tinted in its method's colour, placed on ``time``."""
     rgba = (*(c / 255 for c in method_color(method)), _MESH_ALPHA)
     translation, quaternion = poses
     for g, (name, contents, media_type, scale) in enumerate(meshes):
         entity = arm_entity(case_id, method, "meshes", name)
-        rec.log(entity, rr.Asset3D(contents=contents, media_type=media_type, albedo_factor=rgba),
-                static=True, strict=True)
+        rr.send_columns(entity, indexes=[rr.TimeColumn("time", duration=t[:1])],
+                        columns=rr.Asset3D.columns(blob=[contents], media_type=[media_type],
+                                                   albedo_factor=[rgba]), recording=rec, strict=True)
         scales = None if np.all(scale == 1) else np.broadcast_to(scale, (t.size, 3)).astype(np.float32)
         rr.send_columns(entity, indexes=[rr.TimeColumn("time", duration=t)],
                         columns=rr.Transform3D.columns(translation=translation[:, g].astype(np.float32),

@@ -194,8 +194,8 @@ def test_every_methods_arm_moves_in_3d_from_q0_to_final_through_the_via_pose(pan
 
 
 def _timed(chunks, entity):
-    """The one record batch of ``entity`` on timeline ``time``."""
-    (rb,) = [b for b in chunks[entity] if "time" in b.schema.names]
+    """The one record batch of ``entity`` on timeline ``time`` with a row a sample."""
+    (rb,) = [b for b in chunks[entity] if "time" in b.schema.names and b.num_rows > 1]
     return rb
 
 
@@ -207,7 +207,7 @@ def _rgb(color) -> int:
 
 @pytest.mark.slow
 def test_every_methods_arm_has_the_pandas_meshes_placed_by_pinocchios_kinematics(panda_run):
-    """Each trajectory's nine collision meshes, static, in its method's colour and translucent,
+    """Each trajectory's nine collision meshes, once, in its method's colour and translucent,
     each placed on ``time`` at every sample of its arm: at the first and the last sample the
     pose of Pinocchio's full model at that trajectory's own positions (float32 rounding), and at
     every sample a link's mesh sits on its joint's origin in the arm's lines."""
@@ -227,7 +227,8 @@ def test_every_methods_arm_has_the_pandas_meshes_placed_by_pinocchios_kinematics
         strips = _timed(chunks, f"/arm/{motion}/{method}/links").column("LineStrips3D:strips").to_pylist()
         joints = np.array([s[0] for s in strips])  # (n, dof + 2, 3): base, joints, end effector
         for g, (entity, contents) in enumerate(zip(entities, meshes.contents, strict=True)):
-            (asset,) = [b for b in chunks[entity] if "time" not in b.schema.names]
+            (asset,) = [b for b in chunks[entity] if "Asset3D:blob" in b.schema.names]
+            assert asset.column("time").to_pylist() == [pd.Timedelta(0)]  # once, at the start
             assert asset.column("Asset3D:blob").to_pylist() == [[list(contents)]]
             assert asset.column("Asset3D:media_type").to_pylist() == [["model/stl"]]
             ((rgba,),) = asset.column("Asset3D:albedo_factor").to_pylist()  # 0xRRGGBBAA
