@@ -12,8 +12,9 @@ overlapping stay readable and the lines (the colour key) show through; each mesh
 sample by its world pose (Pinocchio's forward kinematics) as a ``Transform3D`` column
 (translation and quaternion, float32) on ``time``.  A mesh is logged at its trajectory's first
 sample on ``time``, not static: a static mesh is drawn unplaced, every link heaped at the
-origin, on any other timeline and while the viewer has yet to load the transforms (the web
-viewer did so for tens of seconds).  A robot file whose URDF has no meshes (or
+origin, on any other timeline and while the viewer loads (the web viewer showed that heap for
+tens of seconds, and the arm tab's screenshot test passed on it); on ``time`` it comes with the
+temporal data, as the lines do.  A robot file whose URDF has no meshes (or
 one that cannot be found) gets the lines alone.  Entities (``<motion>`` the motion's first joint
 case)::
 
