@@ -162,7 +162,7 @@ BASELINES: dict[str, Method] = {m.name: m for m in (
            description=_FIXED + "acceleration over motions with continuous velocity; ratio = "
                        "the homotopy's a_peak / bound (inf where its velocity jumps)",
            run_batch=run_least_acceleration, columns=_FIXED_COLUMNS, ratio=own_ratio),
-    Method("least_jerk", "least peak |j| at these times", (140, 86, 75),
+    Method("least_jerk", "least peak |j| at these times", (105, 0, 255),
            description=_FIXED + "jerk over motions with continuous velocity and acceleration; "
                        "ratio = the homotopy's j_peak / bound (inf where its acceleration jumps)",
            run_batch=run_least_jerk, columns=_FIXED_COLUMNS, ratio=own_ratio),

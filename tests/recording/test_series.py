@@ -10,9 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from PIL import Image
 from rerun.chunk import RrdReader
-from scipy import ndimage
 
 from pipeline import recording as R
 from pipeline.core import model
@@ -184,22 +182,6 @@ def test_profiles_round_trip_as_their_float32_rounding(tmp_path_factory, exponen
             np.testing.assert_array_equal(got.to_numpy(), want)
 
 
-def _legend_dots(png: Path, colors: list[tuple[int, int, int]]) -> list[list[tuple[float, float]]]:
-    """Per colour, the centres (y, x) of the solid dots (4..14 px) drawn in it exactly."""
-    rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
-    out = []
-    for color in colors:
-        labels, _ = ndimage.label(np.abs(rgb - np.array(color)).max(axis=2) <= 2)
-        dots = []
-        for k, (ys, xs) in enumerate(ndimage.find_objects(labels)):
-            h, w = ys.stop - ys.start, xs.stop - xs.start
-            filled = (labels[ys, xs] == k + 1).sum()
-            if 4 <= h <= 14 and 4 <= w <= 14 and filled >= 0.5 * h * w:
-                dots.append(((ys.start + ys.stop) / 2, (xs.start + xs.stop) / 2))
-        out.append(dots)
-    return out
-
-
 @pytest.mark.slow
 def test_web_viewer_shows_a_legend_of_the_sweep(sweep, tmp_path):
     """The real viewer: the position view's legend lists the 9 series, one row each, in the
@@ -209,7 +191,7 @@ def test_web_viewer_shows_a_legend_of_the_sweep(sweep, tmp_path):
               if b.quantity == "position" and b.method == "homotopy" for c in b.colors]
     shot = browser.screenshot_dir(tmp_path) / "recording_sweep_legend.png"
     browser.viewer_screenshot(files, shot, ["homotopy"], budget=90)
-    dots = _legend_dots(shot, colors)
+    dots = browser.legend_dots(shot, colors)
     assert all(len(d) == 1 for d in dots), dots  # one legend entry per series, no shade twice
     ys = np.array([d[0][0] for d in dots])
     xs = np.array([d[0][1] for d in dots])

@@ -94,6 +94,26 @@ def method_mask(png: Path, method: str) -> np.ndarray:
     return mask
 
 
+def legend_dots(png: Path, colors) -> list[list[tuple[float, float]]]:
+    """Per colour, the centres (y, x) of the solid dots (4..14 px) drawn in it exactly (a
+    legend's entries)."""
+    from PIL import Image
+    from scipy import ndimage
+
+    rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
+    out = []
+    for color in colors:
+        labels, _ = ndimage.label(np.abs(rgb - np.array(color)).max(axis=2) <= 2)
+        dots = []
+        for k, (ys, xs) in enumerate(ndimage.find_objects(labels)):
+            h, w = ys.stop - ys.start, xs.stop - xs.start
+            filled = (labels[ys, xs] == k + 1).sum()
+            if 4 <= h <= 14 and 4 <= w <= 14 and filled >= 0.5 * h * w:
+                dots.append(((ys.start + ys.stop) / 2, (xs.start + xs.stop) / 2))
+        out.append(dots)
+    return out
+
+
 def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:
     """:func:`viewer_screenshots` of one stage: the files' own blueprint, until every method in
     ``methods`` is plotted; returns the pixel counts."""
