@@ -321,7 +321,7 @@ def viewer_shots(panda_run):
         [*panda_run["files"], layout],
         [(None, shots["arm"], browser.drawn(["williams"])),
          (R.default_blueprint(tab="torques", robot=joints), shots["torques"], _grid_of_joints)],
-        budget=150)
+        budget=120)  # a stage: ~15-30 s alone, several times that on a loaded machine
     return {"arm": arm, "torques": torques, "shots": shots}
 
 

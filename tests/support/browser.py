@@ -124,7 +124,8 @@ def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -
 def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
     """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and, stage by
     stage, take screenshots until the stage's check passes in two in a row (1 s apart: a
-    render still drawing is not taken) or the budget (of all stages) runs out.
+    render still drawing is not taken) or the stage's budget (seconds, each stage its own)
+    runs out.
 
     A stage is ``(blueprint, screenshot, check)``: ``blueprint`` None keeps what is shown, else
     it is sent to the viewer (to the files' recording, over the viewer's gRPC proxy, as a user's
@@ -146,8 +147,8 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
             try:
                 page = browser.new_page(viewport={"width": 1600, "height": 1000})
                 page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
-                deadline = time.monotonic() + budget
                 for blueprint, screenshot, check in stages:
+                    deadline = time.monotonic() + budget
                     if blueprint is not None:
                         ((app_id, recording_id),) = R.recording_ids(
                             [f for f in files if Path(f).suffix == ".rrd"])
