@@ -37,7 +37,6 @@ from .entities import (
     series_colors,
     series_name,
     series_texts,
-    signal_entity,
     split_quantity,
     trace_entity,
 )
@@ -77,8 +76,8 @@ class Batch:
     first, count : numpy.ndarray
         ``(k,)`` int64: the rows of each series.
     joint : str
-        A robot's signals: the joint whose series these are (``/<quantity>/<joint>/<method>/
-        <batch>``, one view per joint); ``""`` otherwise.
+        A robot's profiles, waypoints and signals: the joint whose series these are
+        (``/<quantity>/<joint>/<method>/<batch>``, one view per joint); ``""`` otherwise.
     """
 
     kind: str
@@ -100,11 +99,9 @@ class Batch:
 
     @property
     def entity(self) -> str:
-        if self.joint:
-            return signal_entity(self.quantity, self.joint, self.method, self.key)
-        if self.kind != "trace":
-            return profile_entity(self.quantity, self.method, self.key)
-        return trace_entity(self.quantity, self.key)
+        if self.kind == "trace":
+            return trace_entity(self.quantity, self.key)
+        return profile_entity(self.quantity, self.method, self.key, self.joint)
 
 
 @dataclass
@@ -222,23 +219,24 @@ def profile_batches(cases: Sequence[CaseRecording], profiles: Sequence[dict]) ->
     nanosecond (what the recording holds) and their profiles have as many derivatives.
     """
     shades = _shades(cases)
-    items = [((method, y.shape[0]), j, t, y) for j, profs in enumerate(profiles)
-             for method, (t, y) in profs.items()]
+    items = [((cases[j].joint or "", method, y.shape[0]), j, t, y)
+             for j, profs in enumerate(profiles) for method, (t, y) in profs.items()]
     out = []
-    for ((method, _), _), (index, cols) in _group_by_times(items).items():
+    for ((joint, method, _), _), (index, cols) in _group_by_times(items).items():
         members = [j for j, _ in cols]
         out += _profile_group(method, index, np.stack([y for _, y in cols], axis=2),
-                              *_series_of(cases, shades, method, members))
+                              *_series_of(cases, shades, method, members), joint=joint)
     return out
 
 
-def _profile_group(method, index, stacked, ids, names, colors) -> list[Batch]:
-    """The batches of one method's profiles on one set of times: ``stacked`` ``(rows, M, k)``,
-    a new array (recorded in place, :func:`_recorded`), a batch per derivative."""
+def _profile_group(method, index, stacked, ids, names, colors, *, joint: str = "") -> list[Batch]:
+    """The batches of one method's profiles on one set of times (of one robot joint's cases
+    with ``joint``): ``stacked`` ``(rows, M, k)``, a new array (recorded in place,
+    :func:`_recorded`), a batch per derivative."""
     stacked = _recorded(stacked)
     k = len(ids)
     return [Batch("profile", DERIVATIVES[d], method, ids[0], index, stacked[d], ids, names,
-                  colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64))
+                  colors, np.zeros(k, np.int64), np.full(k, index.size, np.int64), joint)
             for d in range(stacked.shape[0])]
 
 
@@ -358,17 +356,19 @@ def waypoint_batches(cases: Sequence[CaseRecording],
     ``waypoints[j]`` is case ``j``'s checked ``(t, q)`` or None.
     """
     shades = _shades(cases)
-    items = [(WAYPOINTS, j, *wp) for j, wp in enumerate(waypoints) if wp is not None]
+    items = [(cases[j].joint or "", j, *wp) for j, wp in enumerate(waypoints) if wp is not None]
     return [_waypoint_batch(index, np.stack([q for _, q in cols], axis=1),
-                            *_series_of(cases, shades, WAYPOINTS, [j for j, _ in cols]))
-            for _, (index, cols) in _group_by_times(items).items()]
+                            *_series_of(cases, shades, WAYPOINTS, [j for j, _ in cols]),
+                            joint=joint)
+            for (joint, _), (index, cols) in _group_by_times(items).items()]
 
 
-def _waypoint_batch(index, q, ids, names, colors) -> Batch:
-    """The batch of waypoints ``q`` ``(W, k)`` at the times ``index``."""
+def _waypoint_batch(index, q, ids, names, colors, *, joint: str = "") -> Batch:
+    """The batch of waypoints ``q`` ``(W, k)`` at the times ``index`` (of one robot joint's
+    cases with ``joint``)."""
     k = len(ids)
     return Batch("waypoints", "position", WAYPOINTS, ids[0], index, q, ids, names, colors,
-                 np.zeros(k, np.int64), np.full(k, index.size, np.int64))
+                 np.zeros(k, np.int64), np.full(k, index.size, np.int64), joint)
 
 
 def info_batch(cases: Sequence[CaseRecording] | CaseBlock) -> InfoBatch | None:

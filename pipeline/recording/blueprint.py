@@ -111,16 +111,21 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     text-document view shows one document only, so the list uses the one-line text logs.
 
     With ``robot`` (a robot study's files), the profile views' names carry the units (rad,
-    rad/s, ...) and two more tabs on timeline ``time``: "torques" (``/torque/<joint>/**``, a
-    view per joint: a series per method named ``<method> <joint>``, the multi-joint motions'
-    ``toppra (multi-joint)``, and the joint's limits ``tau_max``, ``-tau_max`` as constant
-    lines) and "tracking" (``/tracking_error/<joint>/**``), each a grid of the joints' views
-    with the key in its last cell, next to the case list and the file's info table (its rows
-    whole: a log line is cut at the column's width); and "arm" (``/arm/**``, a 3D view):
-    every trajectory's arm as lines in its method's colour inside the robot's collision meshes
-    tinted in that colour, translucent (lines alone for a robot without meshes), all moving
-    together on the time panel (one is hidden by its entity in the view's tree), their
-    end-effector paths and the via poses.  Other files keep the two tabs.
+    rad/s, ...); each joint's profiles and waypoints are under its joint
+    (``/position/<joint>/<method>/<batch>``), and the profiles tab keeps its 2×2 grid of the
+    derivatives, every joint's series in each view, with joint 1's key (a view of
+    ``/position/<joint 1>``: each of its methods and its waypoints once, as the torques tab's
+    key is joint 1's; Rerun 0.41's legend shows at most 13 entries, fewer than the 7 joints of 3
+    methods a key of ``/position`` had); and two more tabs on timeline ``time``: "torques"
+    (``/torque/<joint>/**``, a view per joint: a series per method named ``<method> <joint>``,
+    the multi-joint motions' ``toppra (multi-joint)``, and the joint's limits ``tau_max``,
+    ``-tau_max`` as constant lines) and "tracking" (``/tracking_error/<joint>/**``), each a grid
+    of the joints' views with the key in its last cell, next to the case list and the file's
+    info table (its rows whole: a log line is cut at the column's width); and "arm"
+    (``/arm/**``, a 3D view): every trajectory's arm as lines in its method's colour inside the
+    robot's collision meshes tinted in that colour, translucent (lines alone for a robot without
+    meshes), all moving together on the time panel (one is hidden by its entity in the view's
+    tree), their end-effector paths and the via poses. Other files keep the two tabs.
 
     Parameters
     ----------
@@ -142,6 +147,10 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     joints = robot if isinstance(robot, tuple) else ()
     units = {d: f" ({_ROBOT_UNITS[d]})" if robot else "" for d in DERIVATIVES}
     profiles = [_plot(f"/{d}", f"{d}{units[d]}") for d in DERIVATIVES]
+    # a robot's key: joint 1's profiles (Rerun 0.41's legend shows at most 13 entries)
+    key_origin = f"/position/{rr.escape_entity_path_part(joints[0])}" if joints else "/position"
+    key_name = f"{joints[0]} position" if joints else "position"
+    key_name += units["position"]
     convergence = [_plot(f"/convergence/{q}", f"{_TRACE_TITLES[q]} (timeline: iteration)")
                    for q in TRACE_QUANTITIES]
     convergence.append(_key(f"/convergence/{TRACE_QUANTITIES[0]}", "S_v (timeline: iteration)"))
@@ -154,7 +163,7 @@ def default_blueprint(tab: str = "profiles", *, robot: bool | tuple[str, ...] = 
     root = rrb.Tabs(
         rrb.Horizontal(
             rrb.Grid(*profiles, grid_columns=2),
-            rrb.Vertical(_key("/position", f"position{units['position']}"),
+            rrb.Vertical(_key(key_origin, key_name),
                          rrb.TextLogView(origin="/info", contents="$origin/**", name="cases"),
                          row_shares=[1, 1]),
             column_shares=[3, 1],

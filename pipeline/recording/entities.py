@@ -12,6 +12,9 @@ quantity comes first::
     /position/waypoints/<batch>       the cases' waypoints (q0 at 0, theta_j at every t_j, S_f at
                                       t_s) as points (static SeriesPoints), float64; in the
                                       position view with the profiles (:data:`WAYPOINTS`)
+    /<derivative>/<joint>/<method>/<batch>  robot studies: a joint's profiles and waypoints
+                                      under its joint, as its signals (a batch the joint's
+                                      cases; the key of the profiles tab is joint 1's)
     /torque/<joint>/<method>/<batch>  robot studies (:data:`SIGNALS`): joint torques (N m) and
     /tracking_error/<joint>/<method>/<batch>  the simulated arm's tracking errors (rad) on
                                       timeline "time", one entity per joint (its own view), a
@@ -324,8 +327,12 @@ def split_entity(entity: str) -> list[str]:
     return parts
 
 
-def profile_entity(derivative: str, method: str, batch: str) -> str:
-    """``/<derivative>/<method>/<batch>``: one derivative of a method's profile batch."""
+def profile_entity(derivative: str, method: str, batch: str, joint: str = "") -> str:
+    """``/<derivative>/<method>/<batch>``: one derivative of a method's profile batch (or the
+    waypoints'); a robot joint's (``joint`` given) ``/<derivative>/<joint>/<method>/<batch>``,
+    as its signals (:func:`signal_entity`)."""
+    if joint:
+        return signal_entity(derivative, joint, method, batch)
     return f"/{derivative}/{path_part(method, 'method')}/{path_part(batch, 'batch')}"
 
 

@@ -151,7 +151,8 @@ def _series_batch(entity: str, fields: dict, parts: list) -> Batch:
     order = np.argsort(index, kind="stable")
     index, values = index[order], values[order]
     p = split_entity(entity)
-    style = "SeriesPoints" if p[0] != "convergence" and p[1] == WAYPOINTS else "SeriesLines"
+    # a robot joint's series: /<quantity>/<joint>/<method>/<batch>; else /<quantity>/<method>/..
+    style = "SeriesPoints" if p[0] != "convergence" and p[-2] == WAYPOINTS else "SeriesLines"
     names = fields[f"{style}:names"].to_pylist() if f"{style}:names" in fields else [""] * k
     rgba = (fields[f"{style}:colors"].to_numpy(zero_copy_only=False).astype(np.uint32)
             if f"{style}:colors" in fields else np.zeros(k, np.uint32))
@@ -164,7 +165,7 @@ def _series_batch(entity: str, fields: dict, parts: list) -> Batch:
         count = fields["count"].to_numpy(zero_copy_only=False).astype(np.int64)
     else:
         kind = "waypoints" if style == "SeriesPoints" else "profile"
-        if p[0] in SIGNALS and len(p) == 4:  # a robot joint's signal
+        if len(p) == 4:  # a robot joint's profile, waypoints or signal
             joint = p[1]
         quantity, method, key = p[0], *p[-2:]
         first, count = np.zeros(k, np.int64), np.full(k, index.size, np.int64)

@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import re
 import shutil
+from collections import Counter
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 import pytest
+import rerun.blueprint as rrb
 from rerun.chunk import RrdReader
 
 from pipeline import recording as R
@@ -22,12 +25,15 @@ from pipeline.design.rows import _arm
 from pipeline.errors import UsageError
 from pipeline.recording.entities import method_color
 from pipeline.recording.signals import joint_series_text, joint_signals, thin
+from pipeline.recording.streams import write_rrd
+from pipeline.recording.write import send_batches
 from pipeline.report import build_report
 from pipeline.robot.dynamics import arm_model, inverse_dynamics
 from pipeline.robot.kinematics import link_points
 from pipeline.robot.meshes import arm_meshes
 from pipeline.robot.robots import load_robot
 from pipeline.robot.simulation import time_grid, track
+from tests.recording.test_recording import _views
 from tests.report.test_any_study import rendered
 from tests.robot.test_dynamics import STUDY
 from tests.robot.test_meshes import PANDA_MESHES, full_model_poses, rotation
@@ -146,6 +152,97 @@ def test_the_robots_toppra_is_in_every_joints_profiles_from_q0_to_final(panda_ru
     assert not {n for n in names if n.startswith(("toppra_path ", "ruckig "))}  # 1-DOF: said
     per_joint = {n.split(" panda_joint")[0] for n in names} - {"homotopy", "williams", "waypoints"}
     assert all(m.endswith(("(1-DOF)", "(multi-joint)")) for m in per_joint), per_joint
+
+
+def _static_chunks(files, content) -> dict:
+    """The static record batch of every entity under ``content``, by entity, read with
+    Rerun's reader (as :func:`_arm_chunks`)."""
+    out: dict = {}
+    for f in files:
+        for chunk in RrdReader(f).store().stream().filter(content=content, is_static=True):
+            rb = chunk.to_record_batch()
+            out[rb.schema.metadata[b"rerun:entity_path"].decode()] = rb
+    return out
+
+
+def _last(rb, column) -> list:
+    """A static chunk's component values (its last row)."""
+    return rb.column(column).to_pylist()[-1]
+
+
+@pytest.mark.slow
+def test_each_joints_profiles_and_waypoints_are_entities_under_their_joint(panda_run):
+    """``/<derivative>/<joint>/<method>/<batch>``, as the signals: each entity holds that joint's
+    cases only, every joint has every derivative of the homotopy and toppra's multi-joint
+    retiming and its waypoints (points) under ``/position/<joint>``."""
+    df, files = panda_run["df"], panda_run["files"]
+    joints = dict(zip(df["case_id"], df["joint_name"], strict=True))
+    chunks = _static_chunks(files, [f"/{d}/**" for d in R.DERIVATIVES])
+    found = set()
+    for entity, rb in chunks.items():
+        parts = R.split_entity(entity)
+        assert len(parts) == 4 and parts[0] in R.DERIVATIVES, entity
+        derivative, joint, method, _ = parts
+        assert {joints[c] for c in _last(rb, "case_id")} == {joint}, entity
+        style = "SeriesPoints" if method == R.WAYPOINTS else "SeriesLines"
+        assert len(_last(rb, f"{style}:names")) == len(_last(rb, "case_id")), entity
+        found.add((derivative, joint, method))
+    assert found == {(d, j, m) for j in PANDA.joint_names for d in R.DERIVATIVES
+                     for m in ("homotopy", "toppra")} | {
+                         ("position", j, R.WAYPOINTS) for j in PANDA.joint_names}
+    batches, _ = R.read_batches(files)
+    assert {b.joint for b in batches if b.quantity in R.DERIVATIVES} == set(PANDA.joint_names)
+
+
+@pytest.mark.slow
+def test_a_robot_recording_reads_the_same_samples_in_either_layout(panda_run, tmp_path):
+    """The same batches written in the layout of the files before profiles were per joint
+    (``/<derivative>/<method>/<batch>``, the signals per joint) read back as the same samples:
+    the readers take both layouts."""
+    batches, infos = R.read_batches(panda_run["files"])
+    old = [b if b.quantity in R.SIGNALS else replace(b, joint="") for b in batches]
+    path = write_rrd(tmp_path / "old.rrd", "rid", True, lambda rec: send_batches(rec, old, infos),
+                     robot=tuple(PANDA.joint_names))
+    R.verify(path)
+    again, _ = R.read_batches(path)
+    assert {len(R.split_entity(b.entity)) for b in again if b.quantity in R.DERIVATIVES} == {3}
+    assert {b.joint for b in again if b.quantity in R.DERIVATIVES} == {""}
+    got, want = R.read_recording(path), panda_run["samples"]
+    assert len(got) == len(want) > 0
+    pd.testing.assert_frame_equal(got.drop(columns="entity"), want.drop(columns="entity"))
+
+
+def _profiles_key(joints) -> rrb.TimeSeriesView:
+    """The profiles tab's key of a robot file's blueprint."""
+    (tab,) = [t for t in R.default_blueprint(robot=joints).root_container.contents
+              if t.name == "profiles"]
+    (key,) = [v for v in _views(tab) if v.name.startswith("key: ")]
+    return key
+
+
+#: Rerun 0.41's legend box shows at most this many entries (measured, NOTES.md).
+_LEGEND_ENTRIES = 13
+
+
+@pytest.mark.slow
+def test_the_profiles_key_holds_joint_ones_series_one_per_method(panda_run):
+    """The key is a view of joint 1's profiles: the homotopy, toppra's multi-joint retiming
+    and the waypoints, each once, within the legend's 13 entries (before, 7 joints x 3)."""
+    joints = tuple(PANDA.joint_names)
+    key = _profiles_key(joints)
+    origin = str(key.origin)
+    assert origin == f"/position/{joints[0]}" and key.name == f"key: {joints[0]} position (rad)"
+    chunks = _static_chunks(panda_run["files"], f"{origin}/**")
+    methods = Counter(R.split_entity(e)[-2] for e in chunks)
+    names = [n for e, rb in chunks.items()
+             for n in _last(rb, "SeriesPoints:names" if R.split_entity(e)[-2] == R.WAYPOINTS
+                            else "SeriesLines:names")]
+    assert sorted(names) == sorted(["homotopy panda_joint1", "toppra (multi-joint) panda_joint1",
+                                    "waypoints panda_joint1"])
+    assert set(methods.values()) == {1} and len(names) <= _LEGEND_ENTRIES
+    # every method of joint 1's profiles is in its key
+    batches, _ = R.read_batches(panda_run["files"])
+    assert {b.method for b in batches if b.quantity == "position" and b.joint == joints[0]} == set(methods)
 
 
 def _arm_chunks(files) -> dict:
@@ -308,21 +405,57 @@ def _grid_of_joints(png):
     return passed, (cols, cells)
 
 
+def _position_colors(batches) -> dict[str, list[tuple[int, int, int]]]:
+    """Per joint, the colours of its position lines (the waypoints, black points, are left
+    out: their markers in the plots are dots too)."""
+    out: dict = {}
+    for b in batches:
+        if b.quantity == "position" and b.kind == "profile":
+            out.setdefault(b.joint, []).extend(tuple(int(v) for v in c) for c in b.colors)
+    return out
+
+
+def _key_of_joint_one(colors):
+    """A screenshot check: each of joint 1's position colours a legend dot exactly once, no
+    other joint's colour one (the key is joint 1's)."""
+    first, *others = colors.values()
+
+    def check(png):
+        mine = browser.legend_dots(png, first)
+        theirs = browser.legend_dots(png, [c for cs in others for c in cs])
+        return all(len(d) == 1 for d in mine) and not any(theirs), (mine, theirs)
+    return check
+
+
 @pytest.fixture(scope="module")
 def viewer_shots(panda_run):
     """The real viewer on the run's file, in one browser: opened on the arm tab (a layout file
-    of the same blueprint), then the torques tab (the blueprint sent to the running viewer)."""
+    of the same blueprint), then the torques tab and the profiles tab (the blueprint sent to
+    the running viewer)."""
     joints = tuple(PANDA.joint_names)
     layout = panda_run["tmp"] / "arm.rbl"
     R.default_blueprint(tab="arm", robot=joints).save(R.APP_ID, str(layout))
     out = browser.screenshot_dir(panda_run["tmp"])
-    shots = {"arm": out / "recording_arm.png", "torques": out / "recording_torques.png"}
-    arm, torques = browser.viewer_screenshots(
+    shots = {name: out / f"recording_{name}.png" for name in ("arm", "torques", "profiles")}
+    colors = _position_colors(R.read_batches(panda_run["files"])[0])
+    colors = {j: colors[j] for j in joints}  # joint 1's first
+    arm, torques, profiles = browser.viewer_screenshots(
         [*panda_run["files"], layout],
         [(None, shots["arm"], browser.drawn(["williams"])),
-         (R.default_blueprint(tab="torques", robot=joints), shots["torques"], _grid_of_joints)],
-        budget=150)
-    return {"arm": arm, "torques": torques, "shots": shots}
+         (R.default_blueprint(tab="torques", robot=joints), shots["torques"], _grid_of_joints),
+         (R.default_blueprint(tab="profiles", robot=joints), shots["profiles"],
+          _key_of_joint_one(colors))],
+        budget=210)
+    return {"arm": arm, "torques": torques, "profiles": profiles, "shots": shots}
+
+
+@pytest.mark.slow
+def test_the_web_viewer_shows_joint_ones_profiles_in_the_key(viewer_shots):
+    """The profiles tab's legend: each of joint 1's series once (a dot in its own shade), no
+    other joint's (before, the key listed 7 joints x 3 methods and the legend cut it at 13)."""
+    mine, theirs = viewer_shots["profiles"]
+    assert len(mine) == 2 and all(len(d) == 1 for d in mine), mine  # homotopy, toppra
+    assert not any(theirs), theirs
 
 
 @pytest.mark.slow
