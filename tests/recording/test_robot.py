@@ -23,7 +23,7 @@ from pipeline.core.domain import INPUTS
 from pipeline.design.motion import DYNAMICS_METHODS, homotopy_profiles, homotopy_reference, motion_reference
 from pipeline.design.rows import _arm
 from pipeline.errors import UsageError
-from pipeline.recording.entities import method_color
+from pipeline.recording.entities import method_color, split_entity
 from pipeline.recording.signals import joint_series_text, joint_signals, thin
 from pipeline.recording.streams import write_rrd
 from pipeline.recording.write import send_batches
@@ -180,7 +180,7 @@ def test_each_joints_profiles_and_waypoints_are_entities_under_their_joint(panda
     chunks = _static_chunks(files, [f"/{d}/**" for d in R.DERIVATIVES])
     found = set()
     for entity, rb in chunks.items():
-        parts = R.split_entity(entity)
+        parts = split_entity(entity)
         assert len(parts) == 4 and parts[0] in R.DERIVATIVES, entity
         derivative, joint, method, _ = parts
         assert {joints[c] for c in _last(rb, "case_id")} == {joint}, entity
@@ -205,7 +205,7 @@ def test_a_robot_recording_reads_the_same_samples_in_either_layout(panda_run, tm
                      robot=tuple(PANDA.joint_names))
     R.verify(path)
     again, _ = R.read_batches(path)
-    assert {len(R.split_entity(b.entity)) for b in again if b.quantity in R.DERIVATIVES} == {3}
+    assert {len(split_entity(b.entity)) for b in again if b.quantity in R.DERIVATIVES} == {3}
     assert {b.joint for b in again if b.quantity in R.DERIVATIVES} == {""}
     got, want = R.read_recording(path), panda_run["samples"]
     assert len(got) == len(want) > 0
@@ -233,9 +233,9 @@ def test_the_profiles_key_holds_joint_ones_series_one_per_method(panda_run):
     origin = str(key.origin)
     assert origin == f"/position/{joints[0]}" and key.name == f"key: {joints[0]} position (rad)"
     chunks = _static_chunks(panda_run["files"], f"{origin}/**")
-    methods = Counter(R.split_entity(e)[-2] for e in chunks)
+    methods = Counter(split_entity(e)[-2] for e in chunks)
     names = [n for e, rb in chunks.items()
-             for n in _last(rb, "SeriesPoints:names" if R.split_entity(e)[-2] == R.WAYPOINTS
+             for n in _last(rb, "SeriesPoints:names" if split_entity(e)[-2] == R.WAYPOINTS
                             else "SeriesLines:names")]
     assert sorted(names) == sorted(["homotopy panda_joint1", "toppra (multi-joint) panda_joint1",
                                     "waypoints panda_joint1"])
@@ -405,25 +405,31 @@ def _grid_of_joints(png):
     return passed, (cols, cells)
 
 
-def _position_colors(batches) -> dict[str, list[tuple[int, int, int]]]:
-    """Per joint, the colours of its position lines (the waypoints, black points, are left
-    out: their markers in the plots are dots too)."""
+def _line_colors(batches, quantity) -> dict[str, dict[str, tuple[int, int, int]]]:
+    """Per joint, its series' colours of ``quantity`` by method (lines only: the waypoints'
+    markers in the plots are dots too)."""
     out: dict = {}
     for b in batches:
-        if b.quantity == "position" and b.kind == "profile":
-            out.setdefault(b.joint, []).extend(tuple(int(v) for v in c) for c in b.colors)
+        if b.quantity == quantity and b.kind == "profile":
+            for c in b.colors:
+                out.setdefault(b.joint, {})[b.method] = tuple(int(v) for v in c)
     return out
 
 
-def _key_of_joint_one(colors):
-    """A screenshot check: each of joint 1's position colours a legend dot exactly once, no
-    other joint's colour one (the key is joint 1's)."""
-    first, *others = colors.values()
+def _key_of_joint_one(batches, joints):
+    """A screenshot check of the profiles tab: each of joint 1's position colours a legend dot
+    exactly once; no other joint's colour one, nor a colour of joint 1's torques key alone
+    (its multi-joint ruckig, Williams, toppra_torque: the torques tab is not shown)."""
+    position, torque = _line_colors(batches, "position"), _line_colors(batches, "torque")
+    mine = list(position[joints[0]].values())
+    others = [c for j in joints[1:] for c in position[j].values()]
+    torques_only = [c for m, c in torque[joints[0]].items()
+                    if m not in position[joints[0]] and m not in R.LIMIT_METHODS]
 
     def check(png):
-        mine = browser.legend_dots(png, first)
-        theirs = browser.legend_dots(png, [c for cs in others for c in cs])
-        return all(len(d) == 1 for d in mine) and not any(theirs), (mine, theirs)
+        dots = [browser.legend_dots(png, colors) for colors in (mine, others, torques_only)]
+        passed = all(len(d) == 1 for d in dots[0]) and not any(dots[1]) and not any(dots[2])
+        return passed, dots
     return check
 
 
@@ -437,15 +443,14 @@ def viewer_shots(panda_run):
     R.default_blueprint(tab="arm", robot=joints).save(R.APP_ID, str(layout))
     out = browser.screenshot_dir(panda_run["tmp"])
     shots = {name: out / f"recording_{name}.png" for name in ("arm", "torques", "profiles")}
-    colors = _position_colors(R.read_batches(panda_run["files"])[0])
-    colors = {j: colors[j] for j in joints}  # joint 1's first
+    batches, _ = R.read_batches(panda_run["files"])
     arm, torques, profiles = browser.viewer_screenshots(
         [*panda_run["files"], layout],
         [(None, shots["arm"], browser.drawn(["williams"])),
          (R.default_blueprint(tab="torques", robot=joints), shots["torques"], _grid_of_joints),
          (R.default_blueprint(tab="profiles", robot=joints), shots["profiles"],
-          _key_of_joint_one(colors))],
-        budget=210)
+          _key_of_joint_one(batches, joints))],
+        budget=300)
     return {"arm": arm, "torques": torques, "profiles": profiles, "shots": shots}
 
 
@@ -453,9 +458,10 @@ def viewer_shots(panda_run):
 def test_the_web_viewer_shows_joint_ones_profiles_in_the_key(viewer_shots):
     """The profiles tab's legend: each of joint 1's series once (a dot in its own shade), no
     other joint's (before, the key listed 7 joints x 3 methods and the legend cut it at 13)."""
-    mine, theirs = viewer_shots["profiles"]
+    mine, theirs, torques = viewer_shots["profiles"]
     assert len(mine) == 2 and all(len(d) == 1 for d in mine), mine  # homotopy, toppra
     assert not any(theirs), theirs
+    assert len(torques) == 3 and not any(torques), torques  # the torques tab's key not shown
 
 
 @pytest.mark.slow
@@ -522,8 +528,11 @@ def test_a_robot_case_extracted_for_the_viewer_keeps_its_signals(panda_run):
     got = R.read_recording(subset)
     assert set(got["case_id"]) == {cid}
     assert set(got.loc[got["quantity"] == "torque", "method"]) == {*DYNAMICS_METHODS, *R.LIMIT_METHODS}
+    joint = str(df["joint_name"].iloc[2])  # its profiles too, under its joint
+    assert {e.split("/")[2] for e in got["entity"]} == {joint}
+    assert set(got.loc[got["quantity"] == "position", "method"]) == {"homotopy", "toppra", R.WAYPOINTS}
     whole = panda_run["samples"]
-    for quantity in R.SIGNALS:
+    for quantity in (*R.SIGNALS, *R.DERIVATIVES):
         a = got[got["quantity"] == quantity].sort_values(["method", "index"], kind="stable")
         b = whole[(whole["case_id"] == cid) & (whole["quantity"] == quantity)].sort_values(
             ["method", "index"], kind="stable")
