@@ -192,6 +192,11 @@ def test_each_joints_profiles_and_waypoints_are_entities_under_their_joint(panda
                          ("position", j, R.WAYPOINTS) for j in PANDA.joint_names}
     batches, _ = R.read_batches(files)
     assert {b.joint for b in batches if b.quantity in R.DERIVATIVES} == set(PANDA.joint_names)
+    # a case's entities (the viewer's filter): its own joint's series only, and the info
+    cid, joint = str(df["case_id"].iloc[2]), str(df["joint_name"].iloc[2])
+    selected = [split_entity(f.removeprefix("+ ")) for f in R.case_entity_filters(files, [cid])]
+    assert {p[1] for p in selected if p[0] != "info"} == {joint}
+    assert {p[0] for p in selected} == {*R.DERIVATIVES, *R.SIGNALS, "info"}
 
 
 @pytest.mark.slow
