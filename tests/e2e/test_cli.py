@@ -290,8 +290,10 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    if err.startswith("Fatal Python error: init_import_site"):
-        return  # the interpreter's own start-up (site.py), before any code of this package runs
+    if err.startswith("Fatal Python error: init_"):
+        # the interpreter's own initialisation (init_sys_streams, init_import_site: site.py),
+        # before any code of this package runs; seen at 0.01 s on a loaded machine
+        return
     if _before_the_package(err):
         assert proc.returncode == -signal.SIGINT, err
         return
