@@ -5,6 +5,7 @@ step's 4th and 5th derivatives against 40-digit differentiation, and the kernel'
 
 from __future__ import annotations
 
+import json
 import multiprocessing
 import subprocess
 import sys
@@ -28,14 +29,8 @@ from pipeline.core.domain import (
     pole_bound,
 )
 from pipeline.core.metrics import METRICS, TARGETS_OF, _step_extrema, step_metrics, trajectory_metrics
-from tests.support.strategies import (
-    domain_cases,
-    domain_samples,
-    invalid_via_cases,
-    point_cases,
-    via_cases,
-    via_samples,
-)
+from tests.support.runs import ROOT
+from tests.support.strategies import domain_cases, invalid_via_cases, point_cases, via_cases
 
 #: Relative agreement of every value metric; times of the position extremes to this times t_s
 #: (golden section resolves a time only to ~sqrt(eps) of the peak's width).
@@ -410,29 +405,46 @@ def test_new_metrics_equal_the_reference_across_the_numerical_domain(cases):
     assert mismatches(b, *both(b)) == []
 
 
+def _compare_10000_random_cases():
+    """The 10,000 cases of the test below: ``(cases compared, [(metric, case, reference, new)
+    for every mismatch])``."""
+    found, seen = [], []
+
+    # derandomized: the same 10,000 cases every run of the same code (random hunts over the
+    # domain's corners find a jerk peak beyond 1e-9 in roughly one case of several thousand,
+    # e.g. one of 1e-303 computed from subnormal steps: NOTES.md, open ends)
+    @settings(max_examples=250, deadline=None, database=None, derandomize=True,
+              suppress_health_check=[HealthCheck.large_base_example, HealthCheck.data_too_large,
+                                     HealthCheck.too_slow])
+    @given(st.lists(via_cases(), min_size=20, max_size=20),
+           st.lists(domain_cases(), min_size=20, max_size=20))
+    def check(ordinary, extreme):
+        b = batch(ordinary + extreme)
+        b = b.subset(b.status == "exact")
+        seen.append(b.S_v.size)
+        found.extend((k, {key: float(v[i]) for key, v in b.inputs.items()}, float(r), float(n))
+                     for k, i, r, n in mismatches(b, *both(b)))
+
+    check()
+    return sum(seen), found
+
+
 @pytest.mark.slow
 def test_new_metrics_equal_the_reference_on_10000_random_cases():
-    """Issue 12's acceptance: 10,000 cases, half ordinary (:func:`via_samples`), half anywhere
-    in the numerical domain (:func:`domain_samples`, its corners included; the solver's
-    `exact` ones compared), in batches of 400.  Seeded numpy draws of the strategies'
-    distributions: the same cases in any process, whatever pytest collected (hypothesis mixes
-    the literals of every imported module into its draws), and drawn in milliseconds where one
-    hypothesis example at a time took 18 s.  (Random hunts over the domain's corners find a
-    jerk peak beyond 1e-9 in roughly one case of several thousand, one of 1e-303 computed from
-    subnormal steps: NOTES.md, open ends.)"""
-    rng = np.random.default_rng(20261224)
-    cases = [c for pair in zip(via_samples(rng, 5000), domain_samples(rng, 5000), strict=True)
-             for c in pair]
-    compared, found = 0, []
-    for k in range(0, len(cases), 400):
-        b = batch(cases[k:k + 400])
-        b = b.subset(b.status == "exact")
-        compared += b.S_v.size
-        found.extend((m, {key: float(v[i]) for key, v in b.inputs.items()}, float(r), float(n))
-                     for m, i, r, n in mismatches(b, *both(b)))
-    # 10,000 drawn, the `exact` ones compared: every ordinary case, ~79 % of the domain's (the
-    # rest `inaccurate` or `infeasible` at its corners)
-    assert compared >= 8500
+    """Issue 12's acceptance: 10,000 cases, half ordinary (via_cases), half anywhere in the
+    numerical domain (domain_cases, the solver's `exact` ones).
+
+    Drawn in a fresh interpreter: hypothesis mixes into its draws the literals of every project
+    module imported so far (its "local constants", p = 0.05 a draw), so with derandomize the
+    cases depend on which other test modules pytest collected (tests/design/test_time_unit.py
+    imports pipeline.design, ...): in this process they were other cases in other runs."""
+    code = ("import json\nfrom tests.core.test_kernels import _compare_10000_random_cases as f\n"
+            "print(json.dumps(f()))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         timeout=1800)
+    assert out.returncode == 0, out.stderr
+    compared, found = json.loads(out.stdout.strip().splitlines()[-1])
+    assert compared >= 9000  # 10,000 drawn, the `exact` ones compared
     assert found == []
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from hypothesis import strategies as st
 
 from pipeline.core.domain import MOVE_MIN, POLE_MARGIN, Q_MAX, T_MAX, T_MIN, pole_bound
@@ -133,60 +132,3 @@ def zero_slope_bases(draw, T: float, cap: float = 300.0):
     """A base m > 1 for which the zero-slope (C1 / rest) rule is valid at duration T > 1."""
     top = min(cap, zero_slope_base_bound(T))
     return 1.0 + (top - 1.0) * draw(st.floats(0.02, 0.98))
-
-
-# ------------------------------------------------------- the same domains as numpy samples
-
-def _log_uniform_np(rng, lo: float, hi: float, size: int, edge: float = 0.05):
-    """Log-uniform on [lo, hi], each end's logarithm taken with probability ``edge`` (as
-    hypothesis's floats favour their bounds; mapped through exp as :func:`_log_uniform`)."""
-    lo, hi, u = math.log(lo), math.log(hi), rng.uniform(size=size)
-    return np.exp(np.where(u < edge, lo, np.where(u > 1 - edge, hi, rng.uniform(lo, hi, size))))
-
-
-def _resolvable_rows(q0, via, final):
-    """:func:`resolvable` of each row of waypoints."""
-    return np.array([resolvable(*w) for w in zip(q0, via, final, strict=True)]).T
-
-
-def via_samples(rng, size: int) -> list[dict]:
-    """``size`` cases of :func:`via_cases`' distribution (uniform, its bounds included as
-    hypothesis draws them), for tests of thousands of cases, where drawing one hypothesis
-    example at a time would take most of the test's time."""
-    ts = rng.uniform(0.2, 20.0, size)
-    tv = ts * rng.uniform(0.05, 0.95, size)
-    q0, via, final = _resolvable_rows(*(rng.uniform(-360.0, 360.0, (3, size))))
-    n, n_v = np.exp(rng.uniform(math.log(1.05), math.log(300.0), (2, size)))  # log-uniform n > 1
-    a = pole_bound(ts) - rng.uniform(0.05, 8.0, size)
-    a_v = pole_bound(tv) - rng.uniform(0.05, 8.0, size)
-    cols = dict(q0=q0, via=via, final=final, t_v=tv, t_s=ts, n=n, a=a, n_v=n_v, a_v=a_v)
-    return [{k: float(v[i]) for k, v in cols.items()} for i in range(size)]
-
-
-def domain_samples(rng, size: int) -> list[dict]:
-    """``size`` cases of :func:`domain_cases`' distribution: anywhere in the numerical domain,
-    each range's ends taken with probability 0.05 (its corners)."""
-    ts = _log_uniform_np(rng, T_MIN, T_MAX, size)
-    x = _log_uniform_np(rng, 1e-12, 0.5, size)
-    tv = np.maximum(T_MIN, ts * np.where(rng.uniform(size=size) < 0.5, x, 1.0 - x))
-    tv = np.where(tv < ts, tv, ts / 2)
-    top = _log_uniform_np(rng, 1e-300, Q_MAX, size)
-
-    def position():
-        scale = np.where(rng.uniform(size=size) < 0.5, 1.0, _log_uniform_np(rng, MOVE_MIN, 1.0, size))
-        return rng.choice([-1.0, 1.0], size) * top * scale
-
-    q0 = position()
-    via = np.where(rng.integers(0, 10, size) == 0, q0, position())
-    final = np.where(rng.integers(0, 10, size) == 0, via, position())
-    q0, via, final = _resolvable_rows(q0, via, final)
-
-    def shape(T):
-        gap = np.where(rng.uniform(size=size) < 0.5, _log_uniform_np(rng, 1.01 * POLE_MARGIN, 1.0, size),
-                       _log_uniform_np(rng, 1.0, 1e6, size))
-        return pole_bound(T) - gap * np.maximum(1.0, T)
-
-    cols = dict(q0=q0, via=via, final=final, t_v=tv, t_s=ts,
-                n=1.0 + _log_uniform_np(rng, 1e-12, 1e300, size), a=shape(ts),
-                n_v=1.0 + _log_uniform_np(rng, 1e-12, 1e300, size), a_v=shape(tv))
-    return [{k: float(v[i]) for k, v in cols.items()} for i in range(size)]
