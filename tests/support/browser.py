@@ -3,6 +3,7 @@ viewer served on loopback."""
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import socket
@@ -46,21 +47,33 @@ def wait_for_port(port: int, proc: subprocess.Popen, timeout: float) -> None:
     raise AssertionError(f"nothing listens on 127.0.0.1:{port} after {timeout} s")
 
 
-def color_pixels(png: Path) -> dict[str, int]:
-    """Pixels of each method's series colour, in any of its cases' shades (within 10 per
-    channel), in a screenshot: a lookup table over all RGB values marks each method's boxes."""
+@functools.cache
+def _shade_table(color: tuple[int, int, int]) -> np.ndarray:
+    """A lookup table over all RGB values: True within 10 per channel of any of ``color``'s
+    shades (a method's series in any of its cases)."""
+    table = np.zeros((256, 256, 256), bool)
+    for s in np.linspace(*R.SHADE_RANGE, 13):
+        lo = np.clip(np.array(R.shade(color, s)) - 10, 0, 255)
+        hi = np.clip(np.array(R.shade(color, s)) + 10, 0, 255) + 1
+        table[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
+    return table
+
+
+def _pixels(png: Path) -> np.ndarray:
     from PIL import Image
 
-    rgb = np.asarray(Image.open(png).convert("RGB"))
-    out = {}
-    for method, color in R.METHOD_COLORS.items():
-        table = np.zeros((256, 256, 256), bool)
-        for s in np.linspace(*R.SHADE_RANGE, 13):
-            lo = np.clip(np.array(R.shade(color, s)) - 10, 0, 255)
-            hi = np.clip(np.array(R.shade(color, s)) + 10, 0, 255) + 1
-            table[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]] = True
-        out[method] = int(table[rgb[..., 0], rgb[..., 1], rgb[..., 2]].sum())
-    return out
+    return np.asarray(Image.open(png).convert("RGB"))
+
+
+def _mask(rgb: np.ndarray, method: str) -> np.ndarray:
+    return _shade_table(R.METHOD_COLORS[method])[rgb[..., 0], rgb[..., 1], rgb[..., 2]]
+
+
+def color_pixels(png: Path) -> dict[str, int]:
+    """Pixels of each method's series colour, in any of its cases' shades (within 10 per
+    channel), in a screenshot."""
+    rgb = _pixels(png)
+    return {method: int(_mask(rgb, method).sum()) for method in R.METHOD_COLORS}
 
 
 def drawn(methods, at_least: int = 500):
@@ -85,13 +98,7 @@ def bands(mask: np.ndarray, axis: int, gap: int = 10) -> list[tuple[int, int]]:
 
 def method_mask(png: Path, method: str) -> np.ndarray:
     """The pixels of ``method``'s colour in any of its shades (as :func:`color_pixels`)."""
-    from PIL import Image
-
-    rgb = np.asarray(Image.open(png).convert("RGB")).astype(int)
-    mask = np.zeros(rgb.shape[:2], bool)
-    for s in np.linspace(*R.SHADE_RANGE, 13):
-        mask |= (np.abs(rgb - np.array(R.shade(R.METHOD_COLORS[method], s))) <= 10).all(axis=2)
-    return mask
+    return _mask(_pixels(png), method)
 
 
 def legend_dots(png: Path, colors) -> list[list[tuple[float, float]]]:
@@ -139,6 +146,7 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
     web_port, grpc_port = R.free_ports(2)
     proc = R.open_viewer(files, web=True, web_viewer_port=web_port, grpc_port=grpc_port)
     results: list = []
+    rec = None
     try:
         wait_for_port(web_port, proc, 30)
         wait_for_port(grpc_port, proc, 30)
@@ -150,10 +158,11 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
                 for blueprint, screenshot, check in stages:
                     deadline = time.monotonic() + budget
                     if blueprint is not None:
-                        ((app_id, recording_id),) = R.recording_ids(
-                            [f for f in files if Path(f).suffix == ".rrd"])
-                        rec = rr.RecordingStream(app_id, recording_id=recording_id)
-                        rec.connect_grpc(f"rerun+http://127.0.0.1:{grpc_port}/proxy")
+                        if rec is None:  # one stream to the files' recording, for every stage
+                            ((app_id, recording_id),) = R.recording_ids(
+                                [f for f in files if Path(f).suffix == ".rrd"])
+                            rec = rr.RecordingStream(app_id, recording_id=recording_id)
+                            rec.connect_grpc(f"rerun+http://127.0.0.1:{grpc_port}/proxy")
                         rec.send_blueprint(blueprint, make_active=True)
                         rec.flush()
                     value, seen = None, 0  # consecutive screenshots that pass: the render settled
@@ -167,6 +176,8 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
             finally:
                 browser.close()
     finally:
+        if rec is not None:
+            rec.disconnect()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGTERM)
         try:
