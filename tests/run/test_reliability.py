@@ -359,6 +359,14 @@ def _handles_sigterm(pid: int) -> bool:
     return False
 
 
+def _signal_masks(pid: int) -> str:
+    """The process's signal masks (a failure's message says where its start-up was)."""
+    with contextlib.suppress(OSError):
+        return " ".join(line.replace("\t", "") for line in Path(f"/proc/{pid}/status")
+                        .read_text().splitlines() if line.startswith(("SigBlk", "SigIgn", "SigCgt")))
+    return "gone"
+
+
 def _finished_before(manifest: dict, sent: float) -> bool:
     return (manifest.get("finished") is not None
             and datetime.fromisoformat(manifest["finished"]).timestamp() <= sent + 0.05)
@@ -378,7 +386,7 @@ def test_sigint_and_sigterm_at_any_moment_end_in_one_line_and_are_never_lost(tmp
             ("shard", 1.5)]
     runs = [(trigger, delay, signal.SIGINT if i % 4 in (0, 3) else signal.SIGTERM)
             for i, (trigger, delay) in enumerate(when)]
-    results = []
+    results, masks = [], {}
     for batch in (runs[:5], runs[5:]):  # five runs at once: the test stays < 60 s
         procs = []
         for trigger, delay, sig in batch:
@@ -402,6 +410,7 @@ def test_sigint_and_sigterm_at_any_moment_end_in_one_line_and_are_never_lost(tmp
                         seen = p[6] = time.time()
                 if seen is not None and time.time() >= seen + delay:
                     ours = _handles_sigterm(proc.pid)
+                    masks[proc.pid] = _signal_masks(proc.pid)
                     sent = time.time()
                     proc.send_signal(sig)
                     waiting.remove(p)
@@ -416,7 +425,8 @@ def test_sigint_and_sigterm_at_any_moment_end_in_one_line_and_are_never_lost(tmp
     assert any(ours for _, _, at, _, _, ours in results if at.startswith("start")), results
     for proc, out, at, sig, sent, ours in results:
         err = proc.stderr.read()
-        where = f"{sig.name} at {at}: exit {proc.returncode}\n{err}"
+        where = (f"{sig.name} at {at}: exit {proc.returncode}, SIGTERM caught then: {ours} "
+                 f"({masks.get(proc.pid)})\n{err}")
         manifest = json.loads((out / MANIFEST).read_text()) if (out / MANIFEST).exists() else None
         if not ours and (proc.returncode == -sig or err.startswith(
                 "Fatal Python error: init_import_site")):  # the interpreter's own start-up,

@@ -2,19 +2,64 @@
 
 from __future__ import annotations
 
+import functools
+import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
+#: Variables the package reads when a command runs (not when it is imported): a call that
+#: sets only these runs in a child of the zygote (:mod:`tests.support.zygote`).
+RUNTIME_ENV = ("CI", "PIPELINE_")
+
+
 def run_cli(*args, env=None, timeout=600) -> subprocess.CompletedProcess:
-    """``python -m pipeline ARGS`` in the repository root, output captured."""
-    return subprocess.run([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, env={**os.environ, **(env or {})},
-                          timeout=timeout)
+    """``python -m pipeline ARGS`` in the repository root, output captured: in a process
+    forked by this test process's zygote (its imports done once), or a new interpreter when
+    ``env`` sets a variable read at import time."""
+    argv = [sys.executable, "-m", "pipeline", *map(str, args)]
+    env = env or {}
+    if any(not k.startswith(RUNTIME_ENV) for k in env):
+        return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True,
+                              env={**os.environ, **env}, timeout=timeout)
+    return _zygote().run(argv, env, timeout)
+
+
+class _Zygote:
+    """The zygote process of this test process, started on first use (and again if it died)."""
+
+    def __init__(self):
+        self.proc = None
+
+    def _start(self):
+        self.proc = subprocess.Popen([sys.executable, "-m", "tests.support.zygote"], cwd=ROOT,
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                     stderr=subprocess.DEVNULL, text=True, env=dict(os.environ))
+        ready = self.proc.stdout.readline()
+        assert ready.strip() == '{"ready": true}', f"the zygote did not start: {ready!r}"
+
+    def run(self, argv, env, timeout) -> subprocess.CompletedProcess:
+        if self.proc is None or self.proc.poll() is not None:
+            self._start()
+        with tempfile.TemporaryDirectory(prefix="cli-") as tmp:
+            out, err = Path(tmp, "stdout"), Path(tmp, "stderr")
+            self.proc.stdin.write(json.dumps({"argv": argv[3:], "env": env, "out": str(out),
+                                              "err": str(err), "timeout": timeout}) + "\n")
+            self.proc.stdin.flush()
+            answer = json.loads(self.proc.stdout.readline() or '{"gone": true}')
+            assert "gone" not in answer, "the zygote ended during a call"
+            stdout, stderr = out.read_text(errors="replace"), err.read_text(errors="replace")
+        if answer.get("timeout"):
+            raise subprocess.TimeoutExpired(argv, timeout, stdout, stderr)
+        return subprocess.CompletedProcess(argv, answer["code"], stdout, stderr)
+
+
+_zygote = functools.cache(_Zygote)
 
 
 #: Figure 8's waypoints and times as a study's ``[inputs]`` lines (with the header).
