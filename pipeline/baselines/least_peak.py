@@ -487,10 +487,15 @@ def grid_lp(prob: _Problem, edges):
     cost[-1] = 1.0
     eye = np.eye(N)
     A_ub = np.block([[eye, -np.ones((N, 1))], [-eye, -np.ones((N, 1))]])
-    res = linprog(cost, A_ub=A_ub, b_ub=np.zeros(2 * N), A_eq=np.hstack([A, np.zeros((m, 1))]),
-                  b_eq=prob.b, bounds=[(None, None)] * N + [(0, None)], method="highs",
-                  options={"primal_feasibility_tolerance": 1e-10,
-                           "dual_feasibility_tolerance": 1e-10})
+    for method in ("highs", "highs-ipm"):  # the interior point where the simplex stops on
+        # numerical difficulties (status 4: seen on grids of 1500 cells, order 3)
+        res = linprog(cost, A_ub=A_ub, b_ub=np.zeros(2 * N),
+                      A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=prob.b,
+                      bounds=[(None, None)] * N + [(0, None)], method=method,
+                      options={"primal_feasibility_tolerance": 1e-10,
+                               "dual_feasibility_tolerance": 1e-10})
+        if res.status != 4:
+            break
     if res.status != 0:
         return None
     u = res.x[:N]
@@ -498,14 +503,17 @@ def grid_lp(prob: _Problem, edges):
     return u, np.asarray(res.eqlin.marginals, float)
 
 
-def _refine(prob: _Problem, edges, y):
-    """The grid with every cell holding a root of h_y (or next to one) split in 8."""
-    sw, _, _ = prob.cells(y)
-    roots = sw[1:-1]
+def _refine(prob: _Problem, edges, *ys):
+    """The grid with every cell holding a root of h_y (or next to one) split in 8, for each
+    ``y`` given: the best certificate's and the last LP's (their roots can differ, and a grid
+    refined around the first alone can leave the LP's dual where it was: a gap of 0.24 % stayed
+    for 8 rounds at times 0..5, positions 46.5625, 46.5625, 0, 0, 30.6875, 0)."""
     hit = np.zeros(len(edges) - 1, bool)
-    idx = np.clip(np.searchsorted(edges, roots) - 1, 0, len(hit) - 1)
-    for di in (-1, 0, 1):
-        hit[np.clip(idx + di, 0, len(hit) - 1)] = True
+    for y in ys:
+        sw, _, _ = prob.cells(y)
+        idx = np.clip(np.searchsorted(edges, sw[1:-1]) - 1, 0, len(hit) - 1)
+        for di in (-1, 0, 1):
+            hit[np.clip(idx + di, 0, len(hit) - 1)] = True
     new = [edges[:1]]
     for c in range(len(hit)):
         new.append(np.linspace(edges[c], edges[c + 1], 9)[1:] if hit[c] else edges[c + 1: c + 2])
@@ -588,7 +596,7 @@ def least_peak(times, positions, order: int, end: str = "free") -> LeastPeak:
                 break
             if _fast(prob, yl, consider):
                 break
-            edges = _refine(prob, edges, best[5])
+            edges = _refine(prob, edges, best[5], yl)
     elapsed = time.perf_counter() - start
     if best is None:
         return LeastPeak(np.nan, np.nan, np.nan, "error: no feasible motion found",

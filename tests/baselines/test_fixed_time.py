@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import linprog
 
@@ -134,12 +134,16 @@ def _reference(t, p, order, end, cells=1500):
                   / math.factorial(d + 1) for c, d, _ in rows])
     b = np.array([r[2] for r in rows])
     n = cells
-    res = linprog(np.r_[np.zeros(n), 1.0],
-                  A_ub=np.block([[np.eye(n), -np.ones((n, 1))], [-np.eye(n), -np.ones((n, 1))]]),
-                  b_ub=np.zeros(2 * n), A_eq=np.hstack([A, np.zeros((len(b), 1))]), b_eq=b,
-                  bounds=[(None, None)] * n + [(0, None)], method="highs",
-                  options={"primal_feasibility_tolerance": 1e-10,
-                           "dual_feasibility_tolerance": 1e-10})
+    for method in ("highs", "highs-ipm"):  # the simplex may stop on numerical difficulties
+        # (status 4: a random draw of order 3, times 0 .. 5.77, positions 0 0 0 18 40 1)
+        res = linprog(np.r_[np.zeros(n), 1.0],
+                      A_ub=np.block([[np.eye(n), -np.ones((n, 1))], [-np.eye(n), -np.ones((n, 1))]]),
+                      b_ub=np.zeros(2 * n), A_eq=np.hstack([A, np.zeros((len(b), 1))]), b_eq=b,
+                      bounds=[(None, None)] * n + [(0, None)], method=method,
+                      options={"primal_feasibility_tolerance": 1e-10,
+                               "dual_feasibility_tolerance": 1e-10})
+        if res.status != 4:
+            break
     assert res.status == 0, res.message
     u = res.x[:n]
     u = u + A.T @ np.linalg.solve(A @ A.T, b - A @ u)
@@ -148,6 +152,8 @@ def _reference(t, p, order, end, cells=1500):
 
 @settings(max_examples=25, deadline=None)
 @given(waypoint_cases(k_min=1), st.sampled_from(_classes()))
+@example(case=(np.array([0.0, 1.265625, 2.65625, 3.40625, 4.40625, 5.765625]),
+               np.array([0.0, 0.0, 0.0, 18.0, 40.0, 1.0])), cls=(3, "v"))  # the reference's IPM
 def test_bounds_agree_with_an_independent_fine_grid_highs_lp(case, cls):
     t, p = case
     r = least_peak(t, p, *cls)
@@ -483,3 +489,12 @@ def test_a_limits_first_study_gets_its_bounds_at_the_shortest_t_s_found(tmp_path
     assert len(df) == 2 and (df["t_s"] != 3.0).all()  # the shortest found, not the given 3 s
     _trusted_and_below(df, ("least_velocity", "least_acceleration"))
     assert (df["least_velocity_bound"] <= df["v_peak"]).all() and (df["v_peak"] <= 200 * (1 + 1e-6)).all()
+
+
+def test_the_grid_is_refined_around_the_roots_of_the_lps_own_dual_too():
+    """A case a random draw found: refined around the best certificate's dual alone, the grid LP
+    returned the same dual for 8 rounds and the gap stayed at 0.24 % (``inaccurate``)."""
+    t, p = np.arange(6.0), np.array([46.5625, 46.5625, 0.0, 0.0, 30.6875, 0.0])
+    r = least_peak(t, p, 2, "free")
+    assert r.status == "refined", r.status
+    _check_certificate(r, t, p, 2, "free")

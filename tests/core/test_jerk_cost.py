@@ -3,11 +3,12 @@
 Exact on polynomials, converged on the homotopy, unbounded where a derivative jumps.
 """
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
-from numpy.polynomial import Polynomial
 
 from pipeline import solve_batch
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients, williams_through
@@ -24,9 +25,14 @@ def batch(cases):
 
 
 def exact_cost(coefficients, lo, hi):
-    """int_lo^hi q'''(t)^2 dt of the polynomial (lowest degree first) in closed form."""
-    j = Polynomial(coefficients).deriv(3)
-    return float((j * j).integ()(hi) - (j * j).integ()(lo))
+    """int_lo^hi q'''(t)^2 dt of the polynomial (lowest degree first), in rational arithmetic
+    from the float coefficients and bounds, rounded once (numpy's Polynomial in float64 was
+    1.3e-12 off at degree 10, coefficients of 1e5: a random draw, vias 0 0 153 28.5 0)."""
+    c = [Fraction(float(x)) for x in coefficients]
+    j = [c[i] * i * (i - 1) * (i - 2) for i in range(3, len(c))]  # of x^(i - 3)
+    lo, hi = Fraction(float(lo)), Fraction(float(hi))
+    return float(sum(a * b * (hi ** (p + q + 1) - lo ** (p + q + 1)) / (p + q + 1)
+                     for p, a in enumerate(j) for q, b in enumerate(j)))
 
 
 def raw_cost(b, n):
@@ -52,6 +58,7 @@ def test_williams_jerk_cost_equals_the_closed_form_integral_of_its_squared_jerk(
 
 @settings(max_examples=20, deadline=None)
 @given(st.lists(positions, min_size=3, max_size=5), positions, positions, st.floats(1.0, 10.0))
+@example(vias=[0.0, 0.0, 153.0, 28.5, 0.0], q0=1.0, final=0.0, t_s=1.0)  # see exact_cost
 def test_williams_through_k_via_points_has_its_exact_jerk_cost(vias, q0, final, t_s):
     k = len(vias)
     t_v = t_s * np.arange(1, k + 1) / (k + 1)

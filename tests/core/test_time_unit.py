@@ -235,6 +235,9 @@ def test_a_motion_at_times_s_t_is_the_unit_motion_scaled_for_any_s(case, s):
     np.testing.assert_allclose([fast.S_v, fast.r, fast.zeta, fast.zeta_v],
                                [unit.S_v, unit.r, unit.zeta, unit.zeta_v], rtol=1e-9)
     t = np.linspace(0.0, case["t_s"], 61)
+    # not at t_v itself, where a derivative may jump: t s rounded can fall on its other side
+    # (a random draw: t_v = 0.95 - 2 ulp, t = 0.95, s = e^3, the velocity 0.078 against 1.047)
+    t = t[np.abs(t - case["t_v"]) > 1e-12 * case["t_s"]]
     Y1, Ys = unit.profile(t), fast.profile(t * s)
     for k in range(4):
         expect = Y1[k] / s ** k
