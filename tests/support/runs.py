@@ -13,21 +13,27 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
-#: Variables the package reads when a command runs (not when it is imported): a call that
-#: sets only these runs in a child of the zygote (:mod:`tests.support.zygote`).
+#: Variables the package reads when a command runs (not when it is imported): a call whose
+#: environment differs from the zygote's in these alone runs in a child of the zygote
+#: (:mod:`tests.support.zygote`).
 RUNTIME_ENV = ("CI", "PIPELINE_")
+#: The environment the zygote starts with: this process's when the tests were collected,
+#: before any test changed it.
+_ZYGOTE_ENV = dict(os.environ)
 
 
 def run_cli(*args, env=None, timeout=600) -> subprocess.CompletedProcess:
     """``python -m pipeline ARGS`` in the repository root, output captured: in a process
-    forked by this test process's zygote (its imports done once), or a new interpreter when
-    ``env`` sets a variable read at import time."""
+    forked by this test process's zygote (its imports done once), or in a new interpreter
+    when the call's environment (``os.environ`` and ``env``) sets or removes a variable that
+    may be read at import time."""
     argv = [sys.executable, "-m", "pipeline", *map(str, args)]
-    env = env or {}
-    if any(not k.startswith(RUNTIME_ENV) for k in env):
-        return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True,
-                              env={**os.environ, **env}, timeout=timeout)
-    return _zygote().run(argv, env, timeout)
+    want = {**os.environ, **(env or {})}
+    changed = {k: v for k, v in want.items() if _ZYGOTE_ENV.get(k) != v}
+    if set(_ZYGOTE_ENV) - set(want) or any(not k.startswith(RUNTIME_ENV) for k in changed):
+        return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, env=want,
+                              timeout=timeout)
+    return _zygote().run(argv, changed, timeout)
 
 
 class _Zygote:
@@ -39,7 +45,7 @@ class _Zygote:
     def _start(self):
         self.proc = subprocess.Popen([sys.executable, "-m", "tests.support.zygote"], cwd=ROOT,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.DEVNULL, text=True, env=dict(os.environ))
+                                     stderr=subprocess.DEVNULL, text=True, env=_ZYGOTE_ENV)
         ready = self.proc.stdout.readline()
         assert ready.strip() == '{"ready": true}', f"the zygote did not start: {ready!r}"
 
