@@ -5,9 +5,18 @@ still wins over a profile (its example count stays what it states)."""
 
 import inspect
 import os
+import signal
 
 import pytest
 from hypothesis import settings
+
+#: A shell starts a background job (``pytest ... &`` in a script) with SIGINT ignored, and an
+#: ignored signal stays ignored through fork and exec: every CLI process the tests start would
+#: ignore a SIGINT until the package's first lines take it over, so a signal test's SIGINT
+#: there was lost (seen at start + 0.15 s: SigIgn 0x1001006, exit 0). The tests' processes
+#: start as a terminal's foreground command does, with SIGINT at its default.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
 settings.register_profile("dev", max_examples=2 * settings.default.max_examples)

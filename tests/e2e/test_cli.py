@@ -16,6 +16,7 @@ import pytest
 
 from pipeline import errors
 from pipeline.cli import main
+from tests.support import runs
 from tests.support.runs import FIG8_WAYPOINTS, ROOT, fig8_map, run_cli
 
 
@@ -28,6 +29,21 @@ def small_run(tmp_path_factory):
     r = run_cli("run", study, "--data", out, "--workers", "1", env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     return out
+
+
+def test_the_tests_cli_calls_fork_from_the_zygote_unless_an_import_time_variable_changes(
+        monkeypatch):
+    """tests/support/runs.py: pytest's own variables (``PYTEST_CURRENT_TEST`` changes with every
+    test), ``CI`` and ``PIPELINE_*`` keep a call in the zygote; any other change, or a variable
+    removed, gets a new interpreter (a zygote's child has its imports done already)."""
+    assert set(runs.zygote_changes(dict(os.environ))) <= {"PYTEST_CURRENT_TEST"}
+    assert runs.zygote_changes({**os.environ, "CI": "1", "PIPELINE_FAULT_CASE": "x"}) is not None
+    assert runs.zygote_changes({**os.environ, "NUMBA_CPU_NAME": "generic"}) is None
+    monkeypatch.delenv("PATH")
+    assert runs.zygote_changes(dict(os.environ)) is None
+    monkeypatch.undo()
+    r = runs.run_cli("run", "/nonexistent.toml")
+    assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
 
 
 def _one_line(r, code=2):

@@ -13,10 +13,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
-#: Variables the package reads when a command runs (not when it is imported): a call whose
-#: environment differs from the zygote's in these alone runs in a child of the zygote
-#: (:mod:`tests.support.zygote`).
-RUNTIME_ENV = ("CI", "PIPELINE_")
+#: Variables the package reads when a command runs (not when it is imported), and pytest's
+#: own (``PYTEST_CURRENT_TEST`` changes with every test): a call whose environment differs
+#: from the zygote's in these alone runs in a child of the zygote (:mod:`tests.support.zygote`).
+RUNTIME_ENV = ("CI", "PIPELINE_", "PYTEST_")
 #: The environment the zygote starts with: this process's when the tests were collected,
 #: before any test changed it.
 _ZYGOTE_ENV = dict(os.environ)
@@ -29,11 +29,20 @@ def run_cli(*args, env=None, timeout=600) -> subprocess.CompletedProcess:
     may be read at import time."""
     argv = [sys.executable, "-m", "pipeline", *map(str, args)]
     want = {**os.environ, **(env or {})}
-    changed = {k: v for k, v in want.items() if _ZYGOTE_ENV.get(k) != v}
-    if set(_ZYGOTE_ENV) - set(want) or any(not k.startswith(RUNTIME_ENV) for k in changed):
+    changed = zygote_changes(want)
+    if changed is None:
         return subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, env=want,
                               timeout=timeout)
     return _zygote().run(argv, changed, timeout)
+
+
+def zygote_changes(env: dict) -> dict | None:
+    """What a zygote's child sets in its environment to run in ``env``; None if ``env`` sets
+    or removes a variable that may be read at import time (a new interpreter then)."""
+    changed = {k: v for k, v in env.items() if _ZYGOTE_ENV.get(k) != v}
+    if set(_ZYGOTE_ENV) - set(env) or any(not k.startswith(RUNTIME_ENV) for k in changed):
+        return None
+    return changed
 
 
 class _Zygote:
