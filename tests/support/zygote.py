@@ -15,6 +15,7 @@ tests/e2e/test_cli.py, tests/e2e/test_packaging.py).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import importlib
 import io
 import json
@@ -83,7 +84,8 @@ def _wait(pid: int, timeout: float) -> dict:
         if done:
             return {"code": os.waitstatus_to_exitcode(status)}
         if time.monotonic() > deadline:
-            os.killpg(pid, signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(pid, signal.SIGKILL)
             os.waitpid(pid, 0)
             return {"timeout": True}
         time.sleep(0.005)
@@ -96,7 +98,10 @@ def main() -> None:
         request = json.loads(line)
         pid = os.fork()
         if pid == 0:
-            _child(request)
+            try:
+                _child(request)
+            finally:  # never back into this loop, whatever failed before the command ran
+                os._exit(1)
         print(json.dumps(_wait(pid, request["timeout"])), flush=True)
 
 
