@@ -488,7 +488,7 @@ def grid_lp(prob: _Problem, edges):
     eye = np.eye(N)
     A_ub = np.block([[eye, -np.ones((N, 1))], [-eye, -np.ones((N, 1))]])
     for method in ("highs", "highs-ipm"):  # the interior point where the simplex stops on
-        # numerical difficulties (status 4: seen on grids of 1500 cells, order 3)
+        # numerical difficulties (status 4: seen by the tests' reference LP, 1500 cells, order 3)
         res = linprog(cost, A_ub=A_ub, b_ub=np.zeros(2 * N),
                       A_eq=np.hstack([A, np.zeros((m, 1))]), b_eq=prob.b,
                       bounds=[(None, None)] * N + [(0, None)], method=method,

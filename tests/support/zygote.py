@@ -43,7 +43,7 @@ def _preload() -> None:
 def _child(request: dict) -> None:
     """Become ``python -m pipeline ARGV``: the streams on the request's files, its environment,
     the package's ``__main__``; then end as the interpreter does (threads joined, ``atexit``)."""
-    os.setpgid(0, 0)  # a group of its own, as the tests' own processes: killed as one
+    os.setpgid(0, 0)  # a group of its own: at a timeout it is killed with its workers
     for fd, path, flags in ((0, os.devnull, os.O_RDONLY),
                             (1, request["out"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC),
                             (2, request["err"], os.O_WRONLY | os.O_CREAT | os.O_TRUNC)):
