@@ -16,7 +16,7 @@ import pytest
 
 from pipeline import errors
 from pipeline.cli import main
-from tests.support import runs
+from tests.support import runs, startup
 from tests.support.runs import FIG8_WAYPOINTS, ROOT, fig8_map, run_cli
 
 
@@ -250,45 +250,39 @@ def test_a_million_case_grid_dry_runs(tmp_path):
     assert r.stderr == ""
 
 
-def _handlers_line() -> int:
-    """The line of ``pipeline/__init__.py`` that sets its signal handlers."""
-    lines = (ROOT / "pipeline" / "__init__.py").read_text().splitlines()
-    return next(i for i, line in enumerate(lines, 1) if line.rstrip().endswith("# handlers set"))
-
-
-def _before_the_package(err: str) -> bool:
-    """A KeyboardInterrupt raised before the package's ``__init__`` set its handlers (its first
-    statements: ``pipeline._early_signals``): while runpy was still finding and loading it (every
-    frame the interpreter's own, frozen), or in the few bytecodes of ``__init__`` before its
-    handlers line."""
-    lines = err.strip().splitlines()
-    frames = [line.strip() for line in lines if line.lstrip().startswith("File ")]
-    init = str(ROOT / "pipeline" / "__init__.py")
-
-    def interpreter_or_first_lines(frame: str) -> bool:
-        if frame.startswith('File "<frozen '):
-            return True
-        head = f'File "{init}", line '
-        return frame.startswith(head) and int(frame[len(head):].split(",")[0]) <= _handlers_line()
-
-    return (lines[:1] == ["Traceback (most recent call last):"] and lines[-1] == "KeyboardInterrupt"
-            and bool(frames) and all(map(interpreter_or_first_lines, frames)))
-
-
 def test_a_traceback_of_the_interpreter_alone_is_told_from_one_of_the_package():
     runpy_only = ('Traceback (most recent call last):\n  File "<frozen runpy>", line 189, in '
                   '_run_module_as_main\n  File "<frozen runpy>", line 112, in _get_module_details\n'
                   'KeyboardInterrupt\n')
-    assert _before_the_package(runpy_only)
+    assert startup.before_the_package(runpy_only)
     ours = runpy_only.replace('  File "<frozen runpy>", line 112', '  File "/x/pipeline/cli.py", line 3')
-    assert not _before_the_package(ours)
-    assert not _before_the_package("interrupted: nothing was written\n")
+    assert not startup.before_the_package(ours)
+    assert not startup.before_the_package("interrupted: nothing was written\n")
     init = ROOT / "pipeline" / "__init__.py"
     first = runpy_only.replace('  File "<frozen runpy>", line 112',
-                               f'  File "{init}", line {_handlers_line()}')
-    assert _before_the_package(first)
-    assert not _before_the_package(first.replace(f"line {_handlers_line()}",
-                                                 f"line {_handlers_line() + 1}"))
+                               f'  File "{init}", line {startup.handlers_line()}')
+    assert startup.before_the_package(first)
+    assert not startup.before_the_package(first.replace(f"line {startup.handlers_line()}",
+                                                 f"line {startup.handlers_line() + 1}"))
+
+
+def test_a_keyboard_interrupt_that_site_py_swallowed_is_told_from_other_faults(tmp_path):
+    """The real site.py's report of a .pth line that raised: a RuntimeError wrapping a
+    KeyboardInterrupt (what ``__set_name__`` makes of it) is a swallowed signal, and is cut from
+    stderr; a fault of another kind is left as it is."""
+    def stderr_with(raise_: str) -> str:
+        (tmp_path / "x.pth").write_text(f"import sys; exec({raise_!r})\n")
+        code = f"import site, sys; site.addsitedir({str(tmp_path)!r}); print('ours', file=sys.stderr)"
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              check=True).stderr
+
+    wrapped = stderr_with("try:\n raise KeyboardInterrupt\nexcept BaseException as e:\n"
+                          " raise RuntimeError('Error calling __set_name__') from e")
+    assert wrapped.startswith("Error processing line 1 of ") and "KeyboardInterrupt" in wrapped
+    assert startup.site_swallowed(wrapped) == (True, "ours\n")
+    other = stderr_with("raise ValueError('KeyboardInterrupt is only named here')")
+    assert startup.site_swallowed(other) == (False, other)
+    assert startup.site_swallowed("ours\n") == (False, "ours\n")
 
 
 @pytest.mark.slow
@@ -306,11 +300,12 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, delay):
     time.sleep(delay)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
-    if err.startswith("Fatal Python error: init_"):
+    _, err = startup.site_swallowed(err)  # then the command runs on, as if no signal had come
+    if err.startswith(startup.FATAL_AT_INIT):
         # the interpreter's own initialisation (init_sys_streams, init_import_site: site.py),
         # before any code of this package runs; seen at 0.01 s on a loaded machine
         return
-    if _before_the_package(err):
+    if startup.before_the_package(err):
         assert proc.returncode == -signal.SIGINT, err
         return
     assert "Traceback" not in err, err

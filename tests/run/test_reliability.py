@@ -21,6 +21,7 @@ import pytest
 
 from pipeline.errors import RunError
 from pipeline.rundir import LOCK, MANIFEST, RECORDINGS, SHARDS, RunLock, read_results
+from tests.support import startup
 from tests.support.runs import ROOT, fig8_map, run_cli
 
 VOLATILE = ["solve_time", "toppra_path_solve_time"]
@@ -376,7 +377,8 @@ def test_sigint_and_sigterm_at_any_moment_end_in_one_line_and_are_never_lost(tmp
     """A signal at 0.15 .. 2 s after the start of a real ``python -m pipeline run`` (imports,
     the study, the kernels' cache, the pool) or 0 .. 1.5 s after its manifest or its first
     shard appeared (the chunks, the end): exit 130 or 143 with one line, the manifest (if
-    written) ``interrupted``; exit 0 only for a run that had finished.  Death by the signal only
+    written) ``interrupted``; exit 0 only for a run that had finished (or whose SIGINT site.py swallowed:
+    :func:`tests.support.startup.site_swallowed`).  Death by the signal only
     while the interpreter starts, before this package's first line (seen from /proc: SIGTERM
     not yet caught)."""
     study = tmp_path / "sig.toml"
@@ -424,17 +426,18 @@ def test_sigint_and_sigterm_at_any_moment_end_in_one_line_and_are_never_lost(tmp
                if not at.startswith("start")), results
     assert any(ours for _, _, at, _, _, ours in results if at.startswith("start")), results
     for proc, out, at, sig, sent, ours in results:
-        err = proc.stderr.read()
+        raw = proc.stderr.read()
+        swallowed, err = startup.site_swallowed(raw)  # the signal is lost there
         where = (f"{sig.name} at {at}: exit {proc.returncode}, SIGTERM caught then: {ours} "
-                 f"({masks.get(proc.pid)})\n{err}")
+                 f"({masks.get(proc.pid)})\n{raw}")
         manifest = json.loads((out / MANIFEST).read_text()) if (out / MANIFEST).exists() else None
         if not ours and (proc.returncode == -sig or err.startswith(
-                "Fatal Python error: init_import_site")):  # the interpreter's own start-up,
+                startup.FATAL_AT_INIT)):  # the interpreter's own start-up,
             assert manifest is None, where  # before any code of this package ran (site.py)
             continue
         if proc.returncode == 0:  # it had ended before the signal came
             assert manifest is not None and manifest["status"] == "complete", where
-            assert sent is None or _finished_before(manifest, sent), where
+            assert sent is None or swallowed or _finished_before(manifest, sent), where
             continue
         assert proc.returncode == (130 if sig == signal.SIGINT else 143), where
         lines = _stderr_lines_are_ours(err.replace("interrupted", "error: interrupted"), "sig")
