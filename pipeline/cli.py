@@ -170,23 +170,34 @@ def _view(args) -> int:
     if args.web:  # free ports unless given: a second viewer does not collide with the first
         free = recording.free_ports(2)
         ports = dict(web_viewer_port=args.web_port or free[0], grpc_port=args.grpc_port or free[1])
-    cmd = recording.viewer_command(files, web=args.web, **ports)
+    # the web viewer starts without the files and is sent them (recording.send_to_viewer: a
+    # server that loads files itself keeps a core busy); --print shows a command that opens them
+    served = args.web and not args.print_only
+    cmd = recording.viewer_command([] if served else files, web=args.web, **ports)
     print(" ".join(shlex.quote(c) for c in cmd))
     if args.web:
         print(f"web viewer: {recording.web_viewer_url(**ports)}", file=sys.stderr)
     if args.print_only:
         return 0
-    return _run_viewer(cmd)
+    return _run_viewer(cmd, (files, ports["grpc_port"]) if served else None)
 
 
-def _run_viewer(cmd: list[str]) -> int:
-    """Run the viewer in a process group of its own and wait for it; whatever ends the wait (the
-    viewer's exit, Ctrl-C, SIGTERM) ends every process of that group too: the ``rerun``
-    wrapper's servers do not outlive this command."""
+def _run_viewer(cmd: list[str], send: tuple[list[Path], int] | None = None) -> int:
+    """Run the viewer in a process group of its own (and, for a web viewer, ``send = (files,
+    grpc_port)``: send it the files once it listens) and wait for it; whatever ends the wait (the
+    viewer's exit, Ctrl-C, SIGTERM, a failed send) ends every process of that group too: the
+    ``rerun`` wrapper's servers do not outlive this command."""
+    from . import recording
+
     proc = subprocess.Popen(cmd, env=_viewer_env(), start_new_session=True)
     print(f"viewer: pid {proc.pid} (its process group); this command: pid {os.getpid()} "
           "(Ctrl-C or SIGTERM ends both)", file=sys.stderr, flush=True)
     try:
+        if send is not None:
+            files, grpc_port = send
+            recording.serve_files(proc, files, grpc_port)
+            print(f"web viewer: {len(files)} recording file{'s' * (len(files) != 1)} sent",
+                  file=sys.stderr, flush=True)
         return proc.wait()
     finally:
         with interrupts.deferred():  # a second signal waits until the group is gone
@@ -417,7 +428,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grpc-port", type=_port, metavar="PORT",
                    help="with --web: the recordings' gRPC port (default: a free one)")
     p.add_argument("--print", dest="print_only", action="store_true",
-                   help="only write the subset and print the viewer command")
+                   help="only write the subset and print the viewer command (with --web: "
+                        "one that opens the files itself; `view --web` starts the server "
+                        "without them and sends them, which keeps it idle)")
     p.set_defaults(func=_view)
 
     p = sub.add_parser("export", help="write chosen cases sampled at a control rate (CSV, NPZ, "

@@ -53,7 +53,16 @@ from .entities import (
 from .executable import merge_recordings, rerun_cli, verify
 from .extract import extract_cases
 from .read import case_entity_filters, read_batches, read_info, read_recording, recording_ids
-from .viewer import busy_ports, free_ports, open_viewer, viewer_command, web_viewer_url
+from .viewer import (
+    busy_ports,
+    free_ports,
+    grpc_url,
+    open_viewer,
+    send_to_viewer,
+    serve_files,
+    viewer_command,
+    web_viewer_url,
+)
 from .write import MAX_TIME, recordable_cases, recording_problem, write_chunk_recording
 
 __all__ = [
@@ -94,7 +103,10 @@ __all__ = [
     "rerun_cli",
     "viewer_command",
     "web_viewer_url",
+    "grpc_url",
     "open_viewer",
+    "serve_files",
+    "send_to_viewer",
     "free_ports",
     "busy_ports",
     "verify",

@@ -2,15 +2,28 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import socket
 import subprocess
+import time
 from urllib.parse import quote
 
-from .executable import rerun_cli
-from .read import Paths, rrd_files
+import rerun as rr
 
-__all__ = ["viewer_command", "web_viewer_url", "open_viewer", "free_ports", "busy_ports"]
+from ..errors import RecordingError
+from .executable import rerun_cli
+from .read import Paths, rrd_files, rrd_reader
+
+__all__ = ["viewer_command", "web_viewer_url", "grpc_url", "open_viewer", "serve_files",
+           "send_to_viewer", "free_ports", "busy_ports"]
+
+#: Seconds a web viewer's gRPC server gets to start listening before :func:`open_viewer` gives up.
+SERVER_START = 60.0
+#: Time :func:`send_to_viewer` waits for a viewer to take the files: this many seconds plus the
+#: files' size at this many bytes per second (loopback moves far more).
+SEND_BASE, SEND_RATE = 30.0, 20e6
 
 
 def viewer_command(
@@ -99,8 +112,91 @@ def web_viewer_url(web_viewer_port: int = 9090, grpc_port: int = 9876, host: str
     str
         ``http://HOST:PORT/?url=rerun%2Bhttp%3A%2F%2FHOST%3AGRPC%2Fproxy``.
     """
-    data = quote(f"rerun+http://{host}:{grpc_port}/proxy", safe="")
+    data = quote(grpc_url(grpc_port, host), safe="")
     return f"http://{host}:{web_viewer_port}/?url={data}"
+
+
+def grpc_url(grpc_port: int = 9876, host: str = "127.0.0.1") -> str:
+    """URL of a viewer's gRPC proxy (``rerun+http://HOST:PORT/proxy``), where SDKs send data."""
+    return f"rerun+http://{host}:{int(grpc_port)}/proxy"
+
+
+def send_to_viewer(paths: Paths, url: str) -> None:
+    """Send what the files hold to a running viewer's gRPC proxy at ``url``, and return once it
+    was sent.
+
+    Each recording store goes under its own application and recording id (the files of one
+    recording pool, as in a viewer that opens them), then, per application, the last blueprint
+    store of the files in their order (a layout ``.rbl`` given after the recordings wins),
+    made its active and default blueprint.
+
+    Why: a web viewer started with the files (``rerun a.rrd --serve-web``) keeps one core busy
+    for as long as it runs (rerun-sdk 0.41, with no viewer connected too); one started without
+    files and sent them stays idle. Chunks are sent as read (``send_properties=False``: the
+    files' own properties, not new ones).
+    """
+    readers = [rrd_reader(f) for f in rrd_files(paths)]
+    streams: dict[tuple[str, str], rr.RecordingStream] = {}
+    layouts = {}
+    sent = False
+    try:
+        for reader in readers:
+            for entry in reader.recordings():
+                key = (entry.application_id, entry.recording_id)
+                if key not in streams:
+                    streams[key] = rr.RecordingStream(entry.application_id,
+                                                      recording_id=entry.recording_id,
+                                                      send_properties=False)
+                    streams[key].connect_grpc(url)
+                streams[key].send_chunks(reader.stream(store=entry))
+            layouts.update({entry.application_id: (reader, entry) for entry in reader.blueprints()})
+        for application_id, (reader, entry) in layouts.items():
+            streams[application_id, entry.recording_id] = _send_blueprint(
+                application_id, reader.stream(store=entry), url)
+        budget = SEND_BASE + sum(f.stat().st_size for f in rrd_files(paths)) / SEND_RATE
+        for rec in streams.values():  # every chunk sent before the viewer is handed over
+            try:
+                rec.flush(timeout_sec=budget)
+            except Exception as exc:  # noqa: BLE001 (the bindings raise their own kinds)
+                raise RecordingError(f"the viewer at {url} did not take the recordings in "
+                                     f"{budget:.0f} s: {exc}") from None
+        sent = True
+    finally:
+        for rec in streams.values() if sent else ():  # after a failure: disconnect would block
+            rec.disconnect()
+
+
+def _send_blueprint(application_id: str, chunks, url: str) -> rr.RecordingStream:
+    """A blueprint stream of ``chunks`` (a file's blueprint store) connected to ``url``, made
+    the application's active and default blueprint. The SDK's public ``send_blueprint`` takes a
+    Blueprint object, not the chunks a file holds: this is what it does with one, through the
+    same two bindings (rerun-sdk is pinned)."""
+    import rerun_bindings as bindings
+
+    stream = rr.RecordingStream._from_native(bindings.new_blueprint(
+        application_id=application_id, make_default=False, make_thread_default=False,
+        default_enabled=True))
+    stream.send_chunks(chunks)
+    bindings.connect_grpc_blueprint(url, True, True, stream.to_native())
+    return stream
+
+
+def _wait_for_server(proc: subprocess.Popen, port: int, timeout: float) -> None:
+    """Until ``port`` accepts on 127.0.0.1; RecordingError if the server exits or the time runs
+    out first."""
+    deadline = time.monotonic() + timeout
+    while True:
+        if proc.poll() is not None:
+            raise RecordingError(f"the web viewer exited (code {proc.returncode}) before its "
+                                 f"gRPC port {port} was listening")
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise RecordingError(f"the web viewer's gRPC port {port} was not listening "
+                                     f"after {timeout:.0f} s") from None
+            time.sleep(0.05)
 
 
 def open_viewer(
@@ -113,9 +209,11 @@ def open_viewer(
     Parameters
     ----------
     paths : path or iterable of paths
-        ``.rrd`` files.
+        ``.rrd`` files (and ``.rbl`` layouts).
     web : bool, optional
-        Serve the web viewer (``--serve-web``) instead of the native one.
+        Serve the web viewer (``--serve-web``) instead of the native one: the server starts
+        without files and is sent them (:func:`send_to_viewer`), which keeps it idle; returns
+        once they were sent.
     **options
         ``bind``, ``web_viewer_port``, ``grpc_port``: see :func:`viewer_command`.
 
@@ -124,7 +222,37 @@ def open_viewer(
     subprocess.Popen
         The viewer process, in a new session: stop it with
         ``os.killpg(proc.pid, signal.SIGTERM)``.
+
+    Raises
+    ------
+    RecordingError
+        A file is missing or unreadable, or the web viewer did not start (then it is stopped).
     """
     files = rrd_files(paths)
-    cmd = viewer_command(files, web=web, **options)  # type: ignore[arg-type]
-    return subprocess.Popen(cmd, start_new_session=True)
+    if not web:
+        return subprocess.Popen(viewer_command(files, **options), start_new_session=True)  # type: ignore[arg-type]
+    grpc_port = int(options.get("grpc_port") or 9876)  # type: ignore[call-overload]
+    ports = {"web_viewer_port": int(options.get("web_viewer_port") or 9090),  # type: ignore[call-overload]
+             "grpc_port": grpc_port}
+    for name, port in ports.items():  # else the files would go to whatever listens there
+        if busy_ports([port]):
+            raise RecordingError(f"{name}={port}: the port is in use on 127.0.0.1 (another "
+                                 "viewer?): give a free one (free_ports())")
+    proc = subprocess.Popen(viewer_command([], web=True, **options),  # type: ignore[arg-type]
+                            start_new_session=True)
+    try:
+        serve_files(proc, files, grpc_port)
+    except BaseException:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+        raise
+    return proc
+
+
+def serve_files(proc: subprocess.Popen, paths: Paths, grpc_port: int,
+                timeout: float = SERVER_START) -> None:
+    """Wait for the web viewer ``proc`` (started by ``viewer_command([], web=True, ...)``) to
+    listen on ``grpc_port``, then send it the files (:func:`send_to_viewer`)."""
+    _wait_for_server(proc, grpc_port, timeout)
+    send_to_viewer(paths, grpc_url(grpc_port))

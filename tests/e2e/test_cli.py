@@ -336,6 +336,7 @@ def test_view_web_takes_free_ports_or_the_given_ones_and_prints_the_url(small_ru
 
     r = run_cli("view", "small", "--data", small_run, "--web", "--print")
     assert r.returncode == 0, r.stderr
+    assert ".rrd --serve-web" in r.stdout  # --print: a command that opens the files itself
     web, grpc = map(int, re.search(r"--web-viewer-port (\d+) --port (\d+)", r.stdout).groups())
     assert web != grpc and f"127.0.0.1:{web}/?url=" in r.stderr and f"%3A{grpc}%2F" in r.stderr
     r = run_cli("view", "small", "--data", small_run, "--web", "--print", "--web-port", "9191",

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -340,8 +341,12 @@ def _mentioning(text: str) -> list[int]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_no_rerun_process_outlives_view_web(one_dof, sig, code):
+@pytest.mark.parametrize(("sig", "code", "when"), [(signal.SIGTERM, 143, "sent"),
+                                                   (signal.SIGINT, 130, "started")])
+def test_no_rerun_process_outlives_view_web(one_dof, sig, code, when):
+    """`view --web` serves the web viewer without files (its server stays idle) and sends it the
+    recordings; a signal once they were sent, or while they may still be on their way, ends the
+    command and every process of the viewer's group."""
     run_dir = one_dof[0]
     proc = subprocess.Popen([sys.executable, "-m", "pipeline", "view", "exp", "--data", str(run_dir),
                              "--web"], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -359,7 +364,11 @@ def test_no_rerun_process_outlives_view_web(one_dof, sig, code):
             time.sleep(0.1)
         started = _group(viewer)
         assert any("rerun" in cmd for _, cmd in started), started
-        time.sleep(1.0)  # the servers up and listening
+        assert not any(".rrd" in cmd for _, cmd in started), started  # sent, not loaded
+        if when == "sent":
+            while "sent" not in line and time.monotonic() < deadline:
+                line = proc.stderr.readline()
+            assert re.search(r"^web viewer: \d+ recording files? sent$", line.strip()), line
         proc.send_signal(sig)
         assert proc.wait(timeout=30) == code
         assert _group(viewer) == [] and _mentioning(str(run_dir / "recordings")) == []

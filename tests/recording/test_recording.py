@@ -411,6 +411,94 @@ def test_viewer_command(tmp_path: Path) -> None:
     )
 
 
+def _content(chunks) -> list:
+    """A store's chunks as data: entity path and columns, without the ids and times a send
+    gives anew (row ids, ``log_time``), in a fixed order."""
+    out = []
+    for c in chunks:
+        batch = c.to_record_batch()
+        cols = {n: batch.column(n).to_pylist() for n in batch.schema.names
+                if n not in ("rerun.controls.RowId", "log_time")}
+        out.append(repr((str(c.entity_path), sorted(cols.items()))))
+    return sorted(out)
+
+
+def _saved_by_a_server(tmp_path: Path, send) -> Path:
+    """What a real gRPC server (``rerun --serve-grpc --save``) received from ``send(proc,
+    port)``, saved to a file once the server was stopped."""
+    import signal
+
+    port, out = R.free_ports(1)[0], tmp_path / "received.rrd"
+    proc = subprocess.Popen([R.rerun_cli(), "--serve-grpc", "--port", str(port), "--save", str(out)],
+                            start_new_session=True, stderr=subprocess.DEVNULL)
+    try:
+        send(proc, port)
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)  # the server writes the file out as it ends
+        proc.wait(30)
+    return out
+
+
+def test_the_files_sent_to_a_viewer_are_their_recording_and_the_last_blueprint(tmp_path: Path) -> None:
+    """A web viewer is sent the files (it stays idle, unlike one that loads them): what a real
+    server receives is the files' recording, all of it (Rerun's own ``rrd compare`` against
+    the files merged), and one blueprint, the layout given last, chunk for chunk."""
+    files = [R.write_chunk_recording(tmp_path / f"c{k}.rrd", RID,
+                                     [make_case(np.random.default_rng(k), f"case{k}{j}") for j in range(2)])
+             for k in range(2)]
+    layout = tmp_path / "arm.rbl"
+    R.default_blueprint(tab="arm", robot=("j1", "j2")).save(R.APP_ID, str(layout))
+    received = _saved_by_a_server(tmp_path, lambda proc, port: R.serve_files(proc, [*files, layout], port))
+    merged = tmp_path / "merged.rrd"
+    R.merge_recordings(files, merged)
+    cli = R.rerun_cli()
+    assert subprocess.run([cli, "rrd", "compare", "--unordered", str(merged), str(received)],
+                          capture_output=True).returncode == 0
+    other = R.write_chunk_recording(tmp_path / "other.rrd", RID, three_cases())
+    assert subprocess.run([cli, "rrd", "compare", "--unordered", str(other), str(received)],
+                          capture_output=True).returncode != 0  # the comparison can tell
+    with pytest.warns(Warning, match="no footer"):  # a server's stream has no footer
+        got = RrdReader(received)
+    ((app, _),) = R.recording_ids(files)
+    (bp,) = got.blueprints()
+    assert bp.application_id == app
+    sent = _content(got.stream(store=bp).to_chunks())
+    given = RrdReader(layout)
+    assert sent == _content(given.stream(store=given.blueprints()[0]).to_chunks())
+    embedded = RrdReader(files[0])
+    assert sent != _content(embedded.stream(store=embedded.blueprints()[0]).to_chunks())
+
+
+def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_path: Path) -> None:
+    """A port taken (the files would go to whatever listens there) is an error before anything
+    starts; a server that exits at once (a bad address) is an error once it did, and nothing is
+    left running."""
+    import socket
+
+    path = R.write_chunk_recording(tmp_path / "c.rrd", RID, three_cases())
+    web, grpc = R.free_ports(2)
+    with socket.socket() as holder:
+        holder.bind(("127.0.0.1", 0))
+        holder.listen()
+        taken = holder.getsockname()[1]
+        with pytest.raises(R.RecordingError, match=f"grpc_port={taken}: the port is in use"):
+            R.open_viewer([path], web=True, web_viewer_port=web, grpc_port=taken)
+    before = {p.name for p in Path("/proc").iterdir() if p.name.isdigit()}
+    with pytest.raises(R.RecordingError, match=f"web viewer exited .code 2. before its gRPC port {grpc}"):
+        R.open_viewer([path], web=True, bind="256.0.0.1", web_viewer_port=web, grpc_port=grpc)
+
+    def serving(p: Path) -> bool:
+        try:
+            return b"--serve-web" in (p / "cmdline").read_bytes()
+        except OSError:  # gone meanwhile
+            return False
+
+    assert [p for p in Path("/proc").iterdir()
+            if p.name.isdigit() and p.name not in before and serving(p)] == []
+    with pytest.raises(R.RecordingError, match="not found"):
+        R.open_viewer([tmp_path / "missing.rrd"], web=True)
+
+
 def _smooth_cases() -> list[R.CaseRecording]:
     cases = []
     for c, duration in enumerate((2.0, 2.6)):
