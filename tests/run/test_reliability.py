@@ -79,7 +79,9 @@ def reference(tmp_path_factory):
 
 
 def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(tmp_path):
-    study = _study(tmp_path, "busy", n=16, a=16, baselines=("williams", "toppra_path"))
+    # 128 cases in 16 chunks: after the first shard the run has seconds to go, and each refused
+    # call (forked from the tests' zygote) takes a few hundredths of a second
+    study = _study(tmp_path, "busy", n=16, a=8, baselines=("williams", "toppra_path"))
     out = tmp_path / "out"
     first = _start("run", study, "--data", out, "--workers", 1)
     _wait_for_shards(out, 1, first)
@@ -90,7 +92,7 @@ def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(tmp_path):
         assert "is in use by another run (pid" in line and str(first.pid) in line
     assert first.wait(timeout=600) == 0
     df = read_results(out)
-    assert len(df) == 256 and df["case_id"].is_unique
+    assert len(df) == 128 and df["case_id"].is_unique
     assert json.loads((out / MANIFEST).read_text())["status"] == "complete"
 
 
