@@ -349,7 +349,12 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40, watch=None):
                 slope = -float(gz @ step)
             if not (math.isfinite(slope) and slope > 0):  # a step not finite: nor its slope
                 step, slope = -gz / scale, float(gz @ gz) / scale
-            trial = prob.dual(y + Z @ step, hessian=True)  # its gradient, Hessian if taken
+            with np.errstate(all="ignore"):  # a step beyond float range: a failed trial below
+                point = y + Z @ step
+            if not np.all(np.isfinite(point)):
+                lam = min(lam * 1e6, 1e30)
+                continue
+            trial = prob.dual(point, hessian=True)  # its gradient, Hessian if taken
             if trial[0] <= f - 1e-4 * slope:
                 lam = max(lam / 10, 1e-12)
                 break
@@ -357,7 +362,7 @@ def _dual_newton(prob: _Problem, y, singular=(), iterations=40, watch=None):
             lam = min(lam * (30.0 if trial[0] < 30 * f else min(trial[0] / f, 1e6)), 1e30)
         else:
             break
-        y = y + Z @ step
+        y = point
         done = f - trial[0] <= 1e-7 * f  # enough: the primal's Newton refines the switches
         f, g, H = trial
         if done:

@@ -417,6 +417,9 @@ def c2_homotopies(draw):
 
 @settings(max_examples=60, deadline=None)
 @given(c2_homotopies())
+# a dual step beyond float range (y + Z step overflowed: a RuntimeWarning to the user)
+@example(dict(q0=20.75, via=0.0, final=-176.0, t_v=2.0, t_s=4.1015625, n=2.0, a=2.0504629365049123,
+              n_v=7.38905609893065, a_v=1.6534264097200273))
 def test_no_c2_homotopy_peaks_below_the_bounds_of_its_own_end_state(c):
     """The homotopy is a motion of every class here (C2 at t_v, at rest at t = 0): its peaks
     |v|, |a|, |j| are never below the certified lower bounds at its own end state."""

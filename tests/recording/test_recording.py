@@ -439,6 +439,7 @@ def _saved_by_a_server(tmp_path: Path, send) -> Path:
     return out
 
 
+@pytest.mark.slow  # a real server
 def test_the_files_sent_to_a_viewer_are_their_recording_and_the_last_blueprint(tmp_path: Path) -> None:
     """A web viewer is sent the files (it stays idle, unlike one that loads them): what a real
     server receives is the files' recording, all of it (Rerun's own ``rrd compare`` against
@@ -469,6 +470,7 @@ def test_the_files_sent_to_a_viewer_are_their_recording_and_the_last_blueprint(t
     assert sent != _content(embedded.stream(store=embedded.blueprints()[0]).to_chunks())
 
 
+@pytest.mark.slow  # a real server
 def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_path: Path) -> None:
     """A port taken (the files would go to whatever listens there) is an error before anything
     starts; a server that exits at once (a bad address) is an error once it did, and nothing is
