@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -99,8 +99,19 @@ def goal_cases(draw):
     return problem, goals, via_level, end_level, names, X
 
 
+def _rounding(f, x):
+    """4 ulps of ``x`` times ``|f'(x)|`` (a central difference, step 1e-7 relative): what the
+    rounding of ``x`` alone can move ``f`` by."""
+    h = 1e-7 * np.maximum(np.abs(x), 1e-300)
+    slope = (f(x + h) - f(x - h)) / (2 * h)
+    return 4.0 * np.abs(slope) * np.spacing(np.abs(x))
+
+
 @settings(max_examples=300, deadline=None)
 @given(goal_cases())
+@example(({"q0": 0.0, "via": -1.0, "final": -2.0, "t_v": 1.21875, "t_s": 4.4375},
+          Goals(continuity="C0", rest="v", minimize="t_s", v_max=1.0), 0, 1,
+          ["n_v", "a_v", "n", "scale"], np.array([[0.0, 0.0, 1.0, -1.484375]])))
 def test_closed_form_rules_give_the_continuity_they_promise(case):
     problem, goals, via_level, end_level, names, X = case
     assert attainable(goals, problem)[:2] == (via_level, end_level)  # all attainable here
@@ -134,15 +145,29 @@ def test_closed_form_rules_give_the_continuity_they_promise(case):
     # The acceleration tolerance carries one factor ln m: the step's second derivative is a sum
     # of terms ~ (ln m)^2 that cancel (C2 at t_v = 1.05 has ln n_v = 40); rounding observed
     # below 1e-11 on both scales.
+    # A rule's shape is exact up to its own rounding (an ulp of a_v, of a), which moves the
+    # promised zero by the sensitivity to that shape: 8.5e7 at t_s = 1.0057, n = 9e302 (an end
+    # velocity of 3e-9, found by a random draw). Measured by central differences (a test only).
+    def jump(k, a_v):
+        return model.via_jumps(p["q0"], S_v, p["t_v"], p["n_v"], a_v)[k]
+
+    def at_end(k, a):
+        return model.via_point(p["t_s"], p["q0"], S_v, p["final"], p["t_v"], p["t_s"], p["n"],
+                               a, p["n_v"], p["a_v"])[k]
+
     if via_level >= 1:  # C1: no velocity jump at t_v
-        assert np.all(np.abs(jumps[0]) <= 1e-9 * via_scale), jumps[0] / via_scale
+        tol = 1e-9 * via_scale + _rounding(lambda x: jump(0, x), p["a_v"])
+        assert np.all(np.abs(jumps[0]) <= tol), jumps[0] / tol
     if via_level == 2:  # C2: no acceleration jump either
-        tol = 1e-9 * via_scale * np.maximum(1.0, np.log(p["n_v"]))
+        tol = (1e-9 * via_scale * np.maximum(1.0, np.log(p["n_v"]))
+               + _rounding(lambda x: jump(1, x), p["a_v"]))
         assert np.all(np.abs(jumps[1]) <= tol), jumps[1] / tol
     if end_level >= 1:  # rest "v": zero final velocity
-        assert np.all(np.abs(end[1]) <= 1e-9 * end_scale), end[1] / end_scale
+        tol = 1e-9 * end_scale + _rounding(lambda x: at_end(1, x), p["a"])
+        assert np.all(np.abs(end[1]) <= tol), end[1] / tol
     if end_level == 2:  # rest "va": zero final acceleration too
-        tol = 1e-9 * end_scale * np.maximum(1.0, np.log(p["n"]))
+        tol = (1e-9 * end_scale * np.maximum(1.0, np.log(p["n"]))
+               + _rounding(lambda x: at_end(2, x), p["a"]))
         assert np.all(np.abs(end[2]) <= tol), end[2] / tol
     # the trajectory passes its waypoints (S(t_v) = via by the fixed point, S(t_s) = final)
     left = model.via_point(p["t_v"], p["q0"], S_v, p["final"], p["t_v"], p["t_s"], p["n"],
