@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import signal
 import socket
@@ -92,7 +93,9 @@ def busy_ports(ports, host: str = "127.0.0.1") -> list[int]:
             s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
                 s.bind((host, int(port)))
-            except OSError:
+            except OSError as exc:  # any other error is the host's (not this machine's, bad)
+                if exc.errno not in (errno.EADDRINUSE, errno.EACCES):
+                    raise
                 busy.append(int(port))
     return busy
 
@@ -181,8 +184,8 @@ def _send_blueprint(application_id: str, chunks, url: str) -> rr.RecordingStream
     return stream
 
 
-def _wait_for_server(proc: subprocess.Popen, port: int, timeout: float) -> None:
-    """Until ``port`` accepts on 127.0.0.1; RecordingError if the server exits or the time runs
+def _wait_for_server(proc: subprocess.Popen, port: int, timeout: float, host: str) -> None:
+    """Until ``port`` accepts on ``host``; RecordingError if the server exits or the time runs
     out first."""
     deadline = time.monotonic() + timeout
     while True:
@@ -190,7 +193,7 @@ def _wait_for_server(proc: subprocess.Popen, port: int, timeout: float) -> None:
             raise RecordingError(f"the web viewer exited (code {proc.returncode}) before its "
                                  f"gRPC port {port} was listening")
         try:
-            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            socket.create_connection((host, port), timeout=0.5).close()
             return
         except OSError:
             if time.monotonic() > deadline:
@@ -234,14 +237,20 @@ def open_viewer(
     grpc_port = int(options.get("grpc_port") or 9876)  # type: ignore[call-overload]
     ports = {"web_viewer_port": int(options.get("web_viewer_port") or 9090),  # type: ignore[call-overload]
              "grpc_port": grpc_port}
+    bind = str(options.get("bind") or "127.0.0.1")
+    host = "127.0.0.1" if bind in ("0.0.0.0", "::") else bind  # every address: loopback too
     for name, port in ports.items():  # else the files would go to whatever listens there
-        if busy_ports([port]):
-            raise RecordingError(f"{name}={port}: the port is in use on 127.0.0.1 (another "
+        try:
+            taken = busy_ports([port], host)
+        except OSError as exc:
+            raise RecordingError(f"bind={bind!r}: cannot serve there ({exc.strerror or exc})") from None
+        if taken:
+            raise RecordingError(f"{name}={port}: the port is in use on {host} (another "
                                  "viewer?): give a free one (free_ports())")
     proc = subprocess.Popen(viewer_command([], web=True, **options),  # type: ignore[arg-type]
                             start_new_session=True)
     try:
-        serve_files(proc, files, grpc_port)
+        serve_files(proc, files, grpc_port, host=host)
     except BaseException:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
@@ -251,8 +260,8 @@ def open_viewer(
 
 
 def serve_files(proc: subprocess.Popen, paths: Paths, grpc_port: int,
-                timeout: float = SERVER_START) -> None:
+                timeout: float = SERVER_START, host: str = "127.0.0.1") -> None:
     """Wait for the web viewer ``proc`` (started by ``viewer_command([], web=True, ...)``) to
-    listen on ``grpc_port``, then send it the files (:func:`send_to_viewer`)."""
-    _wait_for_server(proc, grpc_port, timeout)
-    send_to_viewer(paths, grpc_url(grpc_port))
+    listen on ``host:grpc_port``, then send it the files (:func:`send_to_viewer`)."""
+    _wait_for_server(proc, grpc_port, timeout, host)
+    send_to_viewer(paths, grpc_url(grpc_port, host))

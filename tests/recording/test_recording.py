@@ -472,9 +472,9 @@ def test_the_files_sent_to_a_viewer_are_their_recording_and_the_last_blueprint(t
 
 @pytest.mark.slow  # a real server
 def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_path: Path) -> None:
-    """A port taken (the files would go to whatever listens there) is an error before anything
-    starts; a server that exits at once (a bad address) is an error once it did, and nothing is
-    left running."""
+    """A port taken (the files would go to whatever listens there) or an address to bind that is
+    none of this machine's is an error before anything starts; a server that exits at once (the
+    same port twice) is an error once it did, and nothing is left running."""
     import socket
 
     path = R.write_chunk_recording(tmp_path / "c.rrd", RID, three_cases())
@@ -485,9 +485,12 @@ def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_p
         taken = holder.getsockname()[1]
         with pytest.raises(R.RecordingError, match=f"grpc_port={taken}: the port is in use"):
             R.open_viewer([path], web=True, web_viewer_port=web, grpc_port=taken)
+    for bind in ("256.0.0.1", "192.0.2.1"):  # not an address; not one of this machine's
+        with pytest.raises(R.RecordingError, match=f"bind='{bind}': cannot serve there"):
+            R.open_viewer([path], web=True, bind=bind, web_viewer_port=web, grpc_port=grpc)
     before = {p.name for p in Path("/proc").iterdir() if p.name.isdigit()}
-    with pytest.raises(R.RecordingError, match=f"web viewer exited .code 2. before its gRPC port {grpc}"):
-        R.open_viewer([path], web=True, bind="256.0.0.1", web_viewer_port=web, grpc_port=grpc)
+    with pytest.raises(R.RecordingError, match=f"web viewer exited .code 1. before its gRPC port {web}"):
+        R.open_viewer([path], web=True, web_viewer_port=web, grpc_port=web)  # rerun refuses one port
 
     def serving(p: Path) -> bool:
         try:
