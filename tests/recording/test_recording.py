@@ -5,7 +5,10 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing as mp
 import os
+import signal
+import socket
 import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -426,13 +429,17 @@ def _content(chunks) -> list:
 def _saved_by_a_server(tmp_path: Path, send) -> Path:
     """What a real gRPC server (``rerun --serve-grpc --save``) received from ``send(proc,
     port)``, saved to a file once the server was stopped."""
-    import signal
-
     port, out = R.free_ports(1)[0], tmp_path / "received.rrd"
     proc = subprocess.Popen([R.rerun_cli(), "--serve-grpc", "--port", str(port), "--save", str(out)],
                             start_new_session=True, stderr=subprocess.DEVNULL)
     try:
         send(proc, port)
+        # what the server took may still be on its way to the file: until its size stays put
+        size, still, deadline = -1, 0, time.monotonic() + 60
+        while still < 5 and time.monotonic() < deadline:
+            time.sleep(0.2)
+            now = out.stat().st_size if out.exists() else -1
+            still, size = (still + 1 if now == size and now > 0 else 0), now
     finally:
         os.killpg(proc.pid, signal.SIGINT)  # the server writes the file out as it ends
         proc.wait(30)
@@ -453,8 +460,9 @@ def test_the_files_sent_to_a_viewer_are_their_recording_and_the_last_blueprint(t
     merged = tmp_path / "merged.rrd"
     R.merge_recordings(files, merged)
     cli = R.rerun_cli()
-    assert subprocess.run([cli, "rrd", "compare", "--unordered", str(merged), str(received)],
-                          capture_output=True).returncode == 0
+    same = subprocess.run([cli, "rrd", "compare", "--unordered", str(merged), str(received)],
+                          capture_output=True, text=True)
+    assert same.returncode == 0, same.stderr[-3000:]
     other = R.write_chunk_recording(tmp_path / "other.rrd", RID, three_cases())
     assert subprocess.run([cli, "rrd", "compare", "--unordered", str(other), str(received)],
                           capture_output=True).returncode != 0  # the comparison can tell
@@ -475,8 +483,6 @@ def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_p
     """A port taken (the files would go to whatever listens there) or an address to bind that is
     none of this machine's is an error before anything starts; a server that exits at once (the
     same port twice) is an error once it did, and nothing is left running."""
-    import socket
-
     path = R.write_chunk_recording(tmp_path / "c.rrd", RID, three_cases())
     web, grpc = R.free_ports(2)
     with socket.socket() as holder:
