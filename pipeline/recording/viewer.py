@@ -138,7 +138,8 @@ def send_to_viewer(paths: Paths, url: str) -> None:
     files and sent them stays idle. Chunks are sent as read (``send_properties=False``: the
     files' own properties, not new ones).
     """
-    readers = [rrd_reader(f) for f in rrd_files(paths)]
+    files = rrd_files(paths)
+    readers = [rrd_reader(f) for f in files]
     streams: dict[tuple[str, str], rr.RecordingStream] = {}
     layouts = {}
     sent = False
@@ -156,7 +157,7 @@ def send_to_viewer(paths: Paths, url: str) -> None:
         for application_id, (reader, entry) in layouts.items():
             streams[application_id, entry.recording_id] = _send_blueprint(
                 application_id, reader.stream(store=entry), url)
-        budget = SEND_BASE + sum(f.stat().st_size for f in rrd_files(paths)) / SEND_RATE
+        budget = SEND_BASE + sum(f.stat().st_size for f in files) / SEND_RATE
         for rec in streams.values():  # every chunk sent before the viewer is handed over
             try:
                 rec.flush(timeout_sec=budget)

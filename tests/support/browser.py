@@ -148,8 +148,7 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
     results: list = []
     rec = None
     try:
-        wait_for_port(web_port, proc, 30)
-        wait_for_port(grpc_port, proc, 30)
+        wait_for_port(web_port, proc, 30)  # its gRPC port listens: open_viewer sent the files
         with sync_playwright() as pw:
             browser = launch(pw, webgl=True)
             try:
