@@ -23,12 +23,18 @@ nox.options.reuse_existing_virtualenvs = True
 #: expensive runs several tests share, are made once).
 PARALLEL = ("-n", "auto", "--dist", "loadfile", "--no-loadscope-reorder")  # tests/conftest.py: FIRST
 
+#: Bytecode on for the test runs, whatever the machine says (images of this kind set
+#: PYTHONDONTWRITEBYTECODE=1): pytest then keeps its assertion rewrite of each test module
+#: (collecting the suite took each worker 11 s, 4 s with the rewrites kept), and the CLI
+#: processes the tests start load the package's bytecode instead of compiling its source.
+BYTECODE = {"PYTHONDONTWRITEBYTECODE": ""}
+
 
 @nox.session
 def tests(session):
     """The whole test suite (CI's): hypothesis's ``ci`` profile, derandomized."""
     session.install("-e", ".[test]")
-    session.run("python", "-m", "pytest", *PARALLEL, *session.posargs, env={"CI": "1"})
+    session.run("python", "-m", "pytest", *PARALLEL, *session.posargs, env={"CI": "1", **BYTECODE})
 
 
 @nox.session
@@ -36,7 +42,7 @@ def quick(session):
     """The unit tests between edits: no processes, servers or browser (``-m "not slow"``), with
     hypothesis's ``dev`` profile (random examples, twice as many) unless HYPOTHESIS_PROFILE says."""
     session.install("-e", ".[test]")
-    session.run("python", "-m", "pytest", *PARALLEL, "-m", "not slow", *session.posargs)
+    session.run("python", "-m", "pytest", *PARALLEL, "-m", "not slow", *session.posargs, env=BYTECODE)
 
 
 #: The tests that compare the compiled kernels with numpy, or designs made along both (issue 23).
@@ -75,7 +81,7 @@ def cpu_targets(session):
                       ("both", {**generic, **numpy_avx2})):
         session.log(f"{name}: {env}")
         session.run("python", "-c", _TARGETS, env=env)
-        session.run("python", "-m", "pytest", "-q", *PARALLEL, *tests, env={"CI": "1", **env})
+        session.run("python", "-m", "pytest", "-q", *PARALLEL, *tests, env={"CI": "1", **BYTECODE, **env})
 
 
 @nox.session

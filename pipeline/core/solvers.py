@@ -115,13 +115,26 @@ def stop_threshold(tol, q0, via, final, S_v):
     ``via`` and ``S_v`` of shape ``(N, k)`` are ``k`` via points: ``D`` is the shortest nonzero
     move between consecutive waypoints, the maxima run over every via point and feedback value.
     """
-    via, final, S_v = (np.asarray(x, float) for x in (via, final, S_v))
-    top_via, top_S = np.abs(via), np.abs(S_v)
-    if via.ndim == 2:
-        top_via, top_S = top_via.max(axis=1), top_S.max(axis=1)
-    floor = _RESIDUAL_FLOOR * np.maximum(np.maximum(top_via, np.abs(final)), top_S)
-    out = np.maximum(tol * _motion(q0, via, final), floor)
+    out = _threshold(*_threshold_parts(tol, q0, via, final), S_v)
     return out[()] if out.ndim == 0 else out
+
+
+def _threshold_parts(tol, q0, via, final):
+    """The parts of :func:`stop_threshold` that do not change along the iteration: ``tol D`` and
+    ``max(|via|, |S_f|)``."""
+    via, final = np.asarray(via, float), np.asarray(final, float)
+    top = np.abs(via)
+    if via.ndim == 2:
+        top = top.max(axis=1)
+    return tol * _motion(q0, via, final), np.maximum(top, np.abs(final))
+
+
+def _threshold(moved, top, S_v):
+    """:func:`stop_threshold` from its constant parts (:func:`_threshold_parts`) and ``S_v``."""
+    top_S = np.abs(np.asarray(S_v, float))
+    if top_S.ndim == 2:
+        top_S = top_S.max(axis=1)
+    return np.maximum(moved, _RESIDUAL_FLOOR * np.maximum(top, top_S))
 
 
 def _motion(q0, via, final):
@@ -779,21 +792,22 @@ def _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps):
     N = S_v.shape[0]
     iterations = np.zeros(N, dtype=np.int64)
     status = np.full(N, "", dtype=object)
-    r_max = r.max(axis=1)
     idx = np.flatnonzero(run)
+    # the still-active cases' inputs, taken once and narrowed as cases stop
     S = S_v[idx].copy()
+    theta, final, rr, r_max = w["via"][idx], p["final"][idx], r[idx], r.max(axis=1)[idx]
+    Pi = [{i: x[idx] for i, x in row.items()} for row in P]
+    moved, top = _threshold_parts(tol, p["q0"][idx], theta, final)
     prev = np.full(S.shape, np.nan)
     log_idx, log_S = [idx], [S.copy()]
     k = 0
     while idx.size:
-        q0, final, theta, rr = p["q0"][idx], p["final"][idx], w["via"][idx], r[idx]
-        Pi = [{i: x[idx] for i, x in row.items()} for row in P]
         resid = _residuals(S, theta, final, rr, Pi)
         if tol > 0:
-            done = (np.abs(resid) <= stop_threshold(tol, q0, theta, final, S)[:, None]).all(axis=1)
+            done = (np.abs(resid) <= _threshold(moved, top, S)[:, None]).all(axis=1)
         else:  # tol = 0: stop once a step leaves S_v unchanged in float64
             done = (S == prev).all(axis=1)
-        diverging = ~done & (r_max[idx] >= 1.0) & ((k >= divergence_steps) | (np.abs(S).max(axis=1) > 1e150))
+        diverging = ~done & (r_max >= 1.0) & ((k >= divergence_steps) | (np.abs(S).max(axis=1) > 1e150))
         limit = ~done & ~diverging & (k >= max_iter)
         stop = done | diverging | limit
         if stop.any():
@@ -806,7 +820,8 @@ def _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps):
             idx, S, prev = idx[keep], S[keep], prev[keep]
             if not idx.size:
                 break
-            theta, final, rr = theta[keep], final[keep], rr[keep]
+            theta, final, rr, r_max = theta[keep], final[keep], rr[keep], r_max[keep]
+            moved, top = moved[keep], top[keep]
             Pi = [{i: x[keep] for i, x in row.items()} for row in Pi]
         prev = S
         S = _step(S, theta, final, rr, Pi)

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from scipy import sparse
 from scipy.optimize import linprog
 
 from pipeline import solve_batch
@@ -134,11 +135,12 @@ def _reference(t, p, order, end, cells=1500):
                   / math.factorial(d + 1) for c, d, _ in rows])
     b = np.array([r[2] for r in rows])
     n = cells
+    I, ones = sparse.identity(n, format="csr"), sparse.csr_matrix(np.ones((n, 1)))
+    A_ub = sparse.bmat([[I, -ones], [-I, -ones]], format="csr")  # |u_i| <= peak
     for method in ("highs", "highs-ipm"):  # the simplex may stop on numerical difficulties
         # (status 4: a random draw of order 3, times 0 .. 5.77, positions 0 0 0 18 40 1)
         res = linprog(np.r_[np.zeros(n), 1.0],
-                      A_ub=np.block([[np.eye(n), -np.ones((n, 1))], [-np.eye(n), -np.ones((n, 1))]]),
-                      b_ub=np.zeros(2 * n), A_eq=np.hstack([A, np.zeros((len(b), 1))]), b_eq=b,
+                      A_ub=A_ub, b_ub=np.zeros(2 * n), A_eq=np.hstack([A, np.zeros((len(b), 1))]), b_eq=b,
                       bounds=[(None, None)] * n + [(0, None)], method=method,
                       options={"primal_feasibility_tolerance": 1e-10,
                                "dual_feasibility_tolerance": 1e-10})

@@ -47,34 +47,46 @@ def _log_uniform(lo: float, hi: float):
     return st.floats(math.log(lo), math.log(hi)).map(math.exp)
 
 
+# The strategies the composites below draw from, made once: a strategy made inside a draw is
+# validated again at every draw (half the time of drawing 10,000 cases).
+_DURATIONS = _log_uniform(T_MIN, T_MAX)
+_FRACTIONS = _log_uniform(1e-12, 0.5)
+_SCALES = _log_uniform(1e-300, Q_MAX)
+_MOVES = _log_uniform(MOVE_MIN, 1.0)
+_SIGNS = st.sampled_from([-1.0, 1.0])
+_TENTHS = st.integers(0, 9)
+_GAPS = st.one_of(_log_uniform(1.01 * POLE_MARGIN, 1.0), _log_uniform(1.0, 1e6))
+_BASE_EXCESS = _log_uniform(1e-12, 1e300)
+_NEAR_ONE = _log_uniform(1e-12, 1e-3)
+
+
 @st.composite
 def domain_cases(draw):
     """A via-point case anywhere in the documented numerical domain, corners included
     (``docs/model.md``, "Numerical domain"): times in [T_MIN, T_MAX] with t_v / t_s from 1e-12
     to 1 - 1e-12, positions up to Q_MAX (moves 0 or >= MOVE_MIN x the largest), bases from
     1 + 1e-12 to 1e300, shapes from POLE_MARGIN to 1e6 (x max(1, T)) below the pole bound."""
-    ts = draw(_log_uniform(T_MIN, T_MAX))
-    x = draw(_log_uniform(1e-12, 0.5))
+    ts = draw(_DURATIONS)
+    x = draw(_FRACTIONS)
     tv = max(T_MIN, ts * (x if draw(st.booleans()) else 1.0 - x))
     if not tv < ts:
         tv = ts / 2
-    top = draw(_log_uniform(1e-300, Q_MAX))
+    top = draw(_SCALES)
 
     def position():
-        scale = 1.0 if draw(st.booleans()) else draw(_log_uniform(MOVE_MIN, 1.0))
-        return draw(st.sampled_from([-1.0, 1.0])) * top * scale
+        scale = 1.0 if draw(st.booleans()) else draw(_MOVES)
+        return draw(_SIGNS) * top * scale
 
     q0 = position()
-    via = q0 if draw(st.integers(0, 9)) == 0 else position()
-    final = via if draw(st.integers(0, 9)) == 0 else position()
+    via = q0 if draw(_TENTHS) == 0 else position()
+    final = via if draw(_TENTHS) == 0 else position()
     q0, via, final = resolvable(q0, via, final)
 
     def shape(T):
-        gap = draw(st.one_of(_log_uniform(1.01 * POLE_MARGIN, 1.0), _log_uniform(1.0, 1e6)))
-        return float(pole_bound(T)) - gap * max(1.0, T)
+        return float(pole_bound(T)) - draw(_GAPS) * max(1.0, T)
 
-    return dict(q0=q0, via=via, final=final, t_v=tv, t_s=ts, n=1.0 + draw(_log_uniform(1e-12, 1e300)),
-                a=shape(ts), n_v=1.0 + draw(_log_uniform(1e-12, 1e300)), a_v=shape(tv))
+    return dict(q0=q0, via=via, final=final, t_v=tv, t_s=ts, n=1.0 + draw(_BASE_EXCESS),
+                a=shape(ts), n_v=1.0 + draw(_BASE_EXCESS), a_v=shape(tv))
 
 
 @st.composite
@@ -84,7 +96,7 @@ def near_r_one_cases(draw):
     with the end term's base anywhere from ``1 + 1e-12`` to ``1e300`` (a large ``ln n`` amplifies
     the rounding of ``r``: issue 23's misses of up to 19x the tolerance)."""
     c = draw(domain_cases())
-    tv = c["t_s"] * (1.0 - draw(_log_uniform(1e-12, 1e-3)))
+    tv = c["t_s"] * (1.0 - draw(_NEAR_ONE))
     if not T_MIN <= tv < c["t_s"]:
         return c
     a_v = min(c["a_v"], float(pole_bound(tv)) - 1.01 * POLE_MARGIN * max(1.0, tv))
