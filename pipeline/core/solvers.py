@@ -320,6 +320,8 @@ def _later(S, final, P, j):
 def _residuals(S, theta, final, r, P):
     """``S(t_j) - theta_j`` for every via point: ``S_j + r_j (S_(j+1) - S_j) + later_j - theta_j``
     (``k = 1``: ``S_v + r (S_f - S_v) - theta_v``)."""
+    if S.shape[1] == 1:  # the same arithmetic as the loop below, without its per-column steps
+        return S + r * (final[:, None] - S) - theta
     out = np.empty_like(S)
     for j in range(S.shape[1]):
         x = S[:, j] + r[:, j] * (_target(S, final, j + 1) - S[:, j])
@@ -331,6 +333,8 @@ def _residuals(S, theta, final, r, P):
 def _step(S, theta, final, r, P):
     """One step of the generalized iteration ``S_j <- S_j + (theta_j - S(t_j))`` for all ``j`` at
     once, ``theta_j - r_j (S_(j+1) - S_j) - later_j`` (``k = 1``: eq. 9)."""
+    if S.shape[1] == 1:  # as in _residuals
+        return theta - r * (final[:, None] - S)
     out = np.empty_like(S)
     for j in range(S.shape[1]):
         x = theta[:, j] - r[:, j] * (_target(S, final, j + 1) - S[:, j])
@@ -827,7 +831,7 @@ def _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps):
         S = _step(S, theta, final, rr, Pi)
         k += 1
         log_idx.append(idx)
-        log_S.append(S.copy())
+        log_S.append(S)  # a new array each step: nothing writes into it
     return iterations, status, (log_idx, log_S)
 
 
@@ -839,7 +843,7 @@ def _traces(p, w, r, P, log, N, multi):
         return [None] * N
     idx = np.concatenate(log_idx)
     S = np.concatenate(log_S)
-    step = np.concatenate([np.full(len(x), i) for i, x in enumerate(log_idx)])
+    step = np.repeat(np.arange(len(log_idx)), [len(x) for x in log_idx])
     order = np.argsort(idx, kind="stable")
     idx, S, step = idx[order], S[order], step[order]
     q = {key: v[idx] for key, v in p.items()}
