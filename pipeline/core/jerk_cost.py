@@ -12,10 +12,10 @@ motion, ``t_end``): its jerk has no jump inside, so the quadrature converges on 
   start (and the end term's within ``t ~ t_s ln n`` of 0, inside a later piece); each piece
   [lo, hi] is cut at points graded towards its start (``hi 2^-i``, ``i <= DYADIC``, in the
   piece from t = 0; ``LOG_UNIFORM`` log-uniform ones in a later piece: a term's features there
-  scale with ``t``) and into ``UNIFORM`` equal parts (a shape near its pole bound puts a bump
-  near ``sqrt(T)``), :data:`NODES` nodes on each part (1,160 a case of one via point).
-  Doubling the nodes changed the cost by at most 5e-13 relative on 300 random cases
-  (``tests/core/test_jerk_cost.py`` holds 1e-9).
+  scale with ``t``) and into ``UNIFORM`` equal parts, and the whole motion is cut at points
+  graded towards each term's pole point (:func:`pole_cuts`: a shape near its pole bound puts
+  a bump at ``sqrt(T)``, or at ``T`` for ``T < 1``, as narrow as ~2^-15 of it);
+  :data:`NODES` nodes on each part (1,440 a case of one via point).
 
 The nodes are interior to their pieces: a profile function's side at a break never matters.
 """
@@ -26,18 +26,23 @@ import functools
 
 import numpy as np
 
-__all__ = ["NODES", "UNIFORM", "DYADIC", "DYADIC_STEP", "LOG_UNIFORM", "POLYNOMIAL", "GRADED", "nodes",
-           "integrate"]
+__all__ = ["NODES", "UNIFORM", "DYADIC", "DYADIC_STEP", "LOG_UNIFORM", "POLYNOMIAL", "GRADED",
+           "POLE_OFFSETS", "pole_cuts", "nodes", "integrate"]
 
 #: Gauss-Legendre nodes per sub-interval.
 NODES = 20
 #: Equal parts of a smooth piece; cuts graded towards its start: in a piece from t = 0 at
 #: ``hi 2^-i`` (every ``DYADIC_STEP``-th i up to ``DYADIC``: 2^-39 ~ 2e-12 of it), log-uniform
 #: ones in a later piece.
-UNIFORM, DYADIC, LOG_UNIFORM = 16, 40, 8
+UNIFORM, DYADIC, LOG_UNIFORM = 8, 40, 8
 DYADIC_STEP = 2
 #: The sub-interval rules: one part per piece; the graded mesh of a smooth piece.
 POLYNOMIAL, GRADED = "polynomial", "graded"
+#: Cuts graded towards each term's pole point ``c`` (:func:`pole_cuts`): at ``c (1 +- 2^-i)``,
+#: ``i = 3, 6, ..., 21``, for a term of duration ``T >= 1`` (``c = sqrt(T)``), at ``c (1 - 2^-i)``,
+#: ``i = 3, 6, ..., 42``, for ``T < 1`` (``c = T``): 14 a term.
+POLE_OFFSETS = (np.concatenate([-(2.0 ** -np.arange(3, 22, 3)), 2.0 ** -np.arange(3, 22, 3)]),
+                -(2.0 ** -np.arange(3, 43, 3)))
 
 
 @functools.lru_cache(maxsize=8)
@@ -67,20 +72,39 @@ def _edges(lo, hi, kind, first):
     return np.sort(np.concatenate([lo + (hi - lo) * u, graded], axis=1), axis=1)
 
 
-def nodes(breaks, kind: str, n: int = NODES) -> tuple[np.ndarray, np.ndarray]:
+def pole_cuts(T, offsets=POLE_OFFSETS) -> np.ndarray:
+    """Cuts (N, K x 14) graded towards the points where the terms of durations ``T`` (N, K) peak
+    when their shape is near its pole bound: ``g_T(t) = t + T/t - 1`` is least on ``(0, T]`` at
+    ``c = sqrt(T)`` (``T >= 1``) or at ``c = T``, so a shape ``gap`` below the bound puts a jerk
+    bump of half-width ``~sqrt(gap sqrt(T))`` (``~gap T / (1 - T)``) there: down to ~2^-15 of
+    ``c`` (2^-30) in the numerical domain, inside the deepest cut (``offsets``: the relative
+    cuts for ``T >= 1`` and for ``T < 1``, as :data:`POLE_OFFSETS`, of one length)."""
+    T = np.asarray(T, float)
+    wide = (T >= 1.0)[..., None]
+    c = np.where(wide, np.sqrt(np.where(wide[..., 0], T, 1.0))[..., None], T[..., None])
+    cuts = c * (1.0 + np.where(wide, *offsets))
+    return cuts.reshape(T.shape[0], -1)
+
+
+def nodes(breaks, kind: str, n: int = NODES, poles=POLE_OFFSETS) -> tuple[np.ndarray, np.ndarray]:
     """Quadrature nodes ``t`` and weights ``w`` (N, M) on the pieces between consecutive
     ``breaks`` (N, P + 1), sorted per row (NaN breaks last: the pieces next to them have weight 0
 and nodes at the last break, so every row of nodes is sorted);
-    ``n`` Gauss-Legendre nodes on every sub-interval of :func:`_edges`."""
+    ``n`` Gauss-Legendre nodes on every sub-interval of :func:`_edges` (:data:`GRADED`: and of
+    the terms' :func:`pole_cuts`, ``poles`` their relative offsets; a term's duration is a break)."""
     breaks = np.asarray(breaks, float)
     ok = np.isfinite(breaks[:, :-1]) & np.isfinite(breaks[:, 1:])
     last = np.fmax.reduce(breaks, axis=1)[:, None]  # empty pieces at the end: the nodes stay sorted
     lo = np.where(ok, breaks[:, :-1], last)
     hi = np.where(ok, breaks[:, 1:], last)
     x, w = _gauss(n)
+    edges = [_edges(lo[:, p], hi[:, p], kind, p == 0) for p in range(lo.shape[1])]
+    if kind == GRADED:  # one mesh over every piece (the breaks among its edges) and the terms'
+        # pole points (a term's duration is a break: breaks[:, 1:])
+        cuts = pole_cuts(np.where(np.isfinite(breaks[:, 1:]), breaks[:, 1:], last), poles)
+        edges = [np.sort(np.concatenate([*edges, np.clip(cuts, lo[:, :1], last)], axis=1), axis=1)]
     t, wt = [], []
-    for p in range(lo.shape[1]):
-        e = _edges(lo[:, p], hi[:, p], kind, p == 0)
+    for e in edges:
         width = np.diff(e, axis=1)[..., None]
         t.append((e[:, :-1, None] + width * x).reshape(len(breaks), -1))
         wt.append((width * w).reshape(len(breaks), -1))

@@ -3,6 +3,7 @@
 Exact on polynomials, converged on the homotopy, unbounded where a derivative jumps.
 """
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -13,6 +14,7 @@ from hypothesis import strategies as st
 from pipeline import solve_batch
 from pipeline.baselines.williams import polynomial_profile, williams_coefficients, williams_through
 from pipeline.core import jerk_cost, shapes
+from pipeline.core.domain import pole_bound
 from pipeline.core.metrics import trajectory_metrics
 from tests.core.test_metrics import ruled_cases
 from tests.support.strategies import positions, via_cases
@@ -72,11 +74,56 @@ def test_williams_through_k_via_points_has_its_exact_jerk_cost(vias, q0, final, 
 
 @settings(max_examples=30, deadline=None)
 @given(st.lists(via_cases(), min_size=5, max_size=10))
+@example(cases=[dict(q0=0.0, via=0.0, final=1.0, t_v=16.875, t_s=18.0, n=math.e,
+                     a=6.4852813742385695, n_v=math.exp(0.5), a_v=7.161150862577491)] * 5)
 def test_the_homotopys_graded_quadrature_is_converged_doubling_its_nodes(cases):
     b = batch(cases)
     b = b.subset(b.status == "exact")
     once, twice = raw_cost(b, jerk_cost.NODES), raw_cost(b, 2 * jerk_cost.NODES)
     assert np.all(np.abs(once - twice) <= 1e-9 * np.abs(twice))
+
+
+#: log-uniform from 1e-8 to 1: a shape's distance below its pole bound (x max(1, T))
+_pole_gaps = st.floats(math.log(1e-8), 0.0).map(math.exp)
+
+
+@st.composite
+def near_pole_cases(draw):
+    """A case of :func:`via_cases` with the via term's shape, the end term's or both within
+    1e-8 to 1 (x max(1, T)) of their pole bounds: a jerk bump at ``sqrt(T)`` (``T >= 1``) or at
+    ``T`` (``T < 1``) of half-width down to ~1e-4 of it."""
+    c = draw(via_cases())
+    which = draw(st.sampled_from(["via", "end", "both"]))
+    if which != "end":
+        c["a_v"] = float(pole_bound(c["t_v"])) - draw(_pole_gaps) * max(1.0, c["t_v"])
+    if which != "via":
+        c["a"] = float(pole_bound(c["t_s"])) - draw(_pole_gaps) * max(1.0, c["t_s"])
+    return c
+
+
+#: The pole points' cuts of a mesh three times as fine there (every i, not every third) and
+#: about twice as deep as :data:`pipeline.core.jerk_cost.POLE_OFFSETS`.
+FINE_POLES = (np.concatenate([-(2.0 ** -np.arange(1, 41)), 2.0 ** -np.arange(1, 41)]),
+              -(2.0 ** -np.arange(1, 81)))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.lists(near_pole_cases(), min_size=3, max_size=6))
+@example(cases=[dict(q0=0.0, via=0.0, final=1.0, t_v=16.875, t_s=18.0, n=math.e,
+                     a=6.4852813742385695, n_v=math.exp(0.5), a_v=7.161150862577491)] * 3)
+def test_the_quadrature_is_converged_with_shapes_near_their_pole_bounds(cases):
+    """A shape 0.055 below its pole bound at t_v = 16.875 (the example) moved the cost by 1.2e-9
+    doubling the nodes, 1e-3 below by 80 % (20 against 160 nodes): before the pole points'
+    cuts, 16 equal parts were all the mesh had there. The cost against a mesh three times as
+    fine and twice as deep at the pole points with twice the nodes (measured: <= 5e-10 on 300
+    cases, gaps to 1e-8)."""
+    b = batch(cases)
+    b = b.subset(b.status == "exact")
+    p = b.inputs
+    breaks = np.stack([np.zeros_like(p["t_s"]), p["t_v"], p["t_s"]], axis=1)
+    t, w = jerk_cost.nodes(breaks, jerk_cost.GRADED, 2 * jerk_cost.NODES, FINE_POLES)
+    fine = jerk_cost.integrate(b.profiles(t, "left")[3], w)
+    assert np.all(np.abs(raw_cost(b, jerk_cost.NODES) - fine) <= 1e-8 * fine)
 
 
 @settings(max_examples=20, deadline=None)
