@@ -81,7 +81,7 @@ def test_williams_through_k_via_points_equals_a_30_digit_solve_of_the_full_syste
         ref = _mp_williams(c)
         coef, center = _williams(c)
         t = np.linspace(0.0, ts, 41)
-        exact = [float(mp.polyval(list(reversed(ref)), mp.mpf(x))) for x in t]
+        exact = [float(sum(a * mp.mpf(x) ** k for k, a in enumerate(ref))) for x in t]  # 30 digits
         got = polynomial_profile(coef, (t - center[0])[None], order=0)[0, 0]
         W = max(abs(c["q0"]), abs(c["final"]), *map(abs, c["via"]))
         np.testing.assert_allclose(got, exact, rtol=0, atol=1e-10 * W)
