@@ -115,15 +115,28 @@ def test_the_quadrature_is_converged_with_shapes_near_their_pole_bounds(cases):
     """A shape 0.055 below its pole bound at t_v = 16.875 (the example) moved the cost by 1.2e-9
     doubling the nodes, 1e-3 below by 80 % (20 against 160 nodes): before the pole points'
     cuts, 16 equal parts were all the mesh had there. The cost against a mesh three times as
-    fine and twice as deep at the pole points with twice the nodes (measured: <= 5e-10 on 300
-    cases, gaps to 1e-8)."""
+    fine and twice as deep at the pole points with twice the nodes, to 1e-9 plus 4x the
+    profile's own rounding there (measured: <= 5e-10 on 300 cases, gaps to 1e-8; 3.2e-9 in
+    4,500 random ones, all within their rounding)."""
     b = batch(cases)
     b = b.subset(b.status == "exact")
     p = b.inputs
     breaks = np.stack([np.zeros_like(p["t_s"]), p["t_v"], p["t_s"]], axis=1)
     t, w = jerk_cost.nodes(breaks, jerk_cost.GRADED, 2 * jerk_cost.NODES, FINE_POLES)
     fine = jerk_cost.integrate(b.profiles(t, "left")[3], w)
-    assert np.all(np.abs(raw_cost(b, jerk_cost.NODES) - fine) <= 1e-8 * fine)
+    tol = 1e-9 + 4 * _pole_rounding(p)
+    assert np.all(np.abs(raw_cost(b, jerk_cost.NODES) - fine) <= tol * fine)
+
+
+def _pole_rounding(p):
+    """The relative rounding of a profile at a term's pole point: ``g_T(t) - b`` is computed to
+    about ``eps max(|b|, 1)`` there, ``gap`` itself, so a bump dominating the cost carries
+    ``eps max(|b|, 1) / gap`` of it; the larger of the two terms' (N,)."""
+    out = np.zeros_like(p["t_s"])
+    for T, shape in (("t_v", "a_v"), ("t_s", "a")):
+        gap = pole_bound(p[T]) - p[shape]
+        out = np.maximum(out, np.finfo(float).eps * np.maximum(np.abs(p[shape]), 1.0) / gap)
+    return out
 
 
 @settings(max_examples=20, deadline=None)
