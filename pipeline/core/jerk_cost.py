@@ -80,9 +80,9 @@ def pole_cuts(T, offsets=POLE_OFFSETS) -> np.ndarray:
     ``c`` (2^-30) in the numerical domain, inside the deepest cut (``offsets``: the relative
     cuts for ``T >= 1`` and for ``T < 1``, as :data:`POLE_OFFSETS`, of one length)."""
     T = np.asarray(T, float)
-    wide = (T >= 1.0)[..., None]
-    c = np.where(wide, np.sqrt(np.where(wide[..., 0], T, 1.0))[..., None], T[..., None])
-    cuts = c * (1.0 + np.where(wide, *offsets))
+    wide = T >= 1.0
+    c = np.where(wide, np.sqrt(np.maximum(T, 1.0)), T)[..., None]
+    cuts = c * (1.0 + np.where(wide[..., None], *offsets))
     return cuts.reshape(T.shape[0], -1)
 
 

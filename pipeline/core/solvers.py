@@ -798,12 +798,12 @@ def _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps):
     status = np.full(N, "", dtype=object)
     idx = np.flatnonzero(run)
     # the still-active cases' inputs, taken once and narrowed as cases stop
-    S = S_v[idx].copy()
+    S = S_v[idx]  # a copy (fancy indexing); no step writes into an array it made
     theta, final, rr, r_max = w["via"][idx], p["final"][idx], r[idx], r.max(axis=1)[idx]
     Pi = [{i: x[idx] for i, x in row.items()} for row in P]
     moved, top = _threshold_parts(tol, p["q0"][idx], theta, final)
     prev = np.full(S.shape, np.nan)
-    log_idx, log_S = [idx], [S.copy()]
+    log_idx, log_S = [idx], [S]
     k = 0
     while idx.size:
         resid = _residuals(S, theta, final, rr, Pi)
@@ -831,7 +831,7 @@ def _iterate(p, w, r, P, S_v, run, tol, max_iter, divergence_steps):
         S = _step(S, theta, final, rr, Pi)
         k += 1
         log_idx.append(idx)
-        log_S.append(S)  # a new array each step: nothing writes into it
+        log_S.append(S)
     return iterations, status, (log_idx, log_S)
 
 
