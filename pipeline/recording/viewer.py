@@ -8,6 +8,7 @@ import os
 import signal
 import socket
 import subprocess
+import threading
 import time
 from urllib.parse import quote
 
@@ -124,9 +125,11 @@ def grpc_url(grpc_port: int = 9876, host: str = "127.0.0.1") -> str:
     return f"rerun+http://{host}:{int(grpc_port)}/proxy"
 
 
-def send_to_viewer(paths: Paths, url: str) -> None:
+def send_to_viewer(paths: Paths, url: str, server: subprocess.Popen | None = None) -> None:
     """Send what the files hold to a running viewer's gRPC proxy at ``url``, and return once it
-    was sent.
+    was sent.  ``server``, the viewer's process where it is ours, ends the wait as soon as it
+    exits: a server can exit just after its gRPC port listened (a web port it cannot take), and
+    the send would otherwise wait out its connection attempts and its budget.
 
     Each recording store goes under its own application and recording id (the files of one
     recording pool, as in a viewer that opens them), then, per application, the last blueprint
@@ -139,6 +142,30 @@ def send_to_viewer(paths: Paths, url: str) -> None:
     files' own properties, not new ones).
     """
     files = rrd_files(paths)
+    if server is None:
+        _send(files, url)
+        return
+    failed: list[BaseException] = []
+
+    def send() -> None:
+        try:
+            _send(files, url)
+        except BaseException as exc:  # noqa: BLE001 (raised again in the caller's thread)
+            failed.append(exc)
+
+    # the bindings release the GIL while they connect and flush: this thread watches the server
+    worker = threading.Thread(target=send, name="send-to-viewer", daemon=True)
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)
+        if worker.is_alive() and server.poll() is not None:
+            raise RecordingError(_exited(server))
+    if failed:
+        raise failed[0]
+
+
+def _send(files: list, url: str) -> None:
+    """:func:`send_to_viewer`'s work, in whichever thread runs it."""
     readers = [rrd_reader(f) for f in files]
     streams: dict[tuple[str, str], rr.RecordingStream] = {}
     layouts = {}
@@ -170,6 +197,10 @@ def send_to_viewer(paths: Paths, url: str) -> None:
             rec.disconnect()
 
 
+def _exited(server: subprocess.Popen) -> str:
+    return f"the web viewer exited (code {server.returncode}) before it had the recordings"
+
+
 def _send_blueprint(application_id: str, chunks, url: str) -> rr.RecordingStream:
     """A blueprint stream of ``chunks`` (a file's blueprint store) connected to ``url``, made
     the application's active and default blueprint. The SDK's public ``send_blueprint`` takes a
@@ -191,8 +222,7 @@ def _wait_for_server(proc: subprocess.Popen, port: int, timeout: float, host: st
     deadline = time.monotonic() + timeout
     while True:
         if proc.poll() is not None:
-            raise RecordingError(f"the web viewer exited (code {proc.returncode}) before its "
-                                 f"gRPC port {port} was listening")
+            raise RecordingError(_exited(proc))
         try:
             socket.create_connection((host, port), timeout=0.5).close()
             return
@@ -265,4 +295,4 @@ def serve_files(proc: subprocess.Popen, paths: Paths, grpc_port: int,
     """Wait for the web viewer ``proc`` (started by ``viewer_command([], web=True, ...)``) to
     listen on ``host:grpc_port``, then send it the files (:func:`send_to_viewer`)."""
     _wait_for_server(proc, grpc_port, timeout, host)
-    send_to_viewer(paths, grpc_url(grpc_port, host))
+    send_to_viewer(paths, grpc_url(grpc_port, host), server=proc)

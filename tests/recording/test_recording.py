@@ -8,6 +8,7 @@ import os
 import signal
 import socket
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from rerun.chunk import RrdReader
 from pipeline import recording as R
 from pipeline.baselines import registry
 from pipeline.recording.entities import MULTI_JOINT, method_color
+from pipeline.recording.viewer import SEND_BASE
 from tests.support import browser
 
 RID = "test-run-0001"
@@ -495,7 +497,7 @@ def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_p
         with pytest.raises(R.RecordingError, match=f"bind='{bind}': cannot serve there"):
             R.open_viewer([path], web=True, bind=bind, web_viewer_port=web, grpc_port=grpc)
     before = {p.name for p in Path("/proc").iterdir() if p.name.isdigit()}
-    with pytest.raises(R.RecordingError, match=f"web viewer exited .code 1. before its gRPC port {web}"):
+    with pytest.raises(R.RecordingError, match="web viewer exited .code 1. before it had the recordings"):
         R.open_viewer([path], web=True, web_viewer_port=web, grpc_port=web)  # rerun refuses one port
 
     def serving(p: Path) -> bool:
@@ -508,6 +510,39 @@ def test_a_web_viewer_that_cannot_start_is_one_error_and_leaves_no_process(tmp_p
             if p.name.isdigit() and p.name not in before and serving(p)] == []
     with pytest.raises(R.RecordingError, match="not found"):
         R.open_viewer([tmp_path / "missing.rrd"], web=True)
+
+
+_SEND_TO_A_SERVER_THAT_EXITS = """
+import subprocess, sys, time
+from pipeline import recording as R
+(port,) = R.free_ports(1)  # nothing listens there: the SDK keeps trying to connect
+server = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(1); raise SystemExit(3)"])
+t0 = time.monotonic()
+try:
+    R.send_to_viewer([sys.argv[1]], R.grpc_url(port), server=server)
+except R.RecordingError as exc:
+    print(f"{time.monotonic() - t0:.3f} {exc}", flush=True)
+time.sleep(600)  # killed by the test: the abandoned streams would wait 5 s each at exit
+"""
+
+
+def test_a_viewer_that_exits_while_it_is_sent_the_files_ends_the_send_at_its_exit(tmp_path):
+    """The send watches the server it was given: one that exits after its gRPC port listened
+    (rerun exits so on a web port it cannot take, a race the test above can meet) is an error
+    at its exit, not after the SDK's connection attempts (5 s each) and the send's budget.  In a
+    process of its own, killed once it answered: its abandoned streams try to connect for tens
+    of seconds, to a port a later test could be given."""
+    path = R.write_chunk_recording(tmp_path / "c.rrd", RID, three_cases())
+    proc = subprocess.Popen([sys.executable, "-c", _SEND_TO_A_SERVER_THAT_EXITS, str(path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        line = proc.stdout.readline()
+    finally:
+        proc.kill()
+        proc.wait()
+    seconds, _, message = line.strip().partition(" ")
+    assert message == "the web viewer exited (code 3) before it had the recordings", line
+    assert 1 <= float(seconds) < 0.5 * SEND_BASE, line  # its exit ended the send, no timeout
 
 
 def _smooth_cases() -> list[R.CaseRecording]:
