@@ -38,10 +38,12 @@ def _study(tmp_path: Path, name="rel", n=8, a=8, baselines=("williams",)) -> Pat
     return p
 
 
-def _start(*args) -> subprocess.Popen:
+def _start(*args, job: bool = False) -> subprocess.Popen:
+    """``python -m pipeline ARGS`` in a new interpreter; ``job``: in a process group of its own,
+    as a shell starts a job (Ctrl-Z stops the whole group)."""
     return subprocess.Popen([sys.executable, "-m", "pipeline", *map(str, args)], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "CI": "1"})
+                            env={**os.environ, "CI": "1"}, process_group=0 if job else None)
 
 
 def _children(pid: int) -> list[int]:
@@ -78,21 +80,40 @@ def reference(tmp_path_factory):
     return study, out
 
 
+def _state(pid: int) -> str:
+    """The process's state letter (``/proc/PID/stat``: R, S, T stopped, Z ...)."""
+    stat = Path(f"/proc/{pid}/stat").read_text()
+    return stat[stat.rindex(")") + 2]
+
+
 def test_a_second_run_into_a_directory_in_use_is_refused_in_one_line(tmp_path):
-    # 128 cases in 16 chunks: after the first shard the run has seconds to go, and each refused
-    # call (forked from the tests' zygote) takes a few hundredths of a second
-    study = _study(tmp_path, "busy", n=16, a=8, baselines=("williams", "toppra_path"))
+    """A run suspended mid-way (Ctrl-Z: SIGTSTP to its job, driver and workers) still holds its
+    directory: a second run there, and a resume, are refused in one line naming its pid; once
+    continued (SIGCONT, ``fg``) it completes with nothing lost."""
+    # 32 cases in 4 chunks: after the first shard the run has seconds to go, and the job is
+    # stopped within the next poll; a refused call (forked from the tests' zygote) takes a few
+    # hundredths of a second
+    study = _study(tmp_path, "busy", n=8, a=4, baselines=("williams", "toppra_path"))
     out = tmp_path / "out"
-    first = _start("run", study, "--data", out, "--workers", 1)
-    _wait_for_shards(out, 1, first)
-    for args in (("run", study), ("run", study, "--resume")):
-        r = run_cli(*args, "--data", out, env={"CI": "1"})
-        assert r.returncode == 2, r.stderr
-        line = r.stderr.strip().splitlines()[-1]
-        assert "is in use by another run (pid" in line and str(first.pid) in line
-    assert first.wait(timeout=600) == 0
+    first = _start("run", study, "--data", out, "--workers", 1, job=True)
+    try:
+        _wait_for_shards(out, 1, first)
+        os.killpg(first.pid, signal.SIGTSTP)
+        t0 = time.monotonic()
+        while _state(first.pid) != "T":
+            assert time.monotonic() - t0 < 10, f"not stopped: {_state(first.pid)}"
+            time.sleep(0.01)
+        assert len(list((out / SHARDS).glob("chunk-*.parquet"))) < 4  # stopped mid-run
+        for args in (("run", study), ("run", study, "--resume")):
+            r = run_cli(*args, "--data", out, env={"CI": "1"})
+            assert r.returncode == 2, r.stderr
+            line = r.stderr.strip().splitlines()[-1]
+            assert "is in use by another run (pid" in line and str(first.pid) in line
+    finally:
+        os.killpg(first.pid, signal.SIGCONT)
+    assert first.wait(timeout=600) == 0, first.communicate()
     df = read_results(out)
-    assert len(df) == 128 and df["case_id"].is_unique
+    assert len(df) == 32 and df["case_id"].is_unique
     assert json.loads((out / MANIFEST).read_text())["status"] == "complete"
 
 
