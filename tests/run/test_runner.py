@@ -269,7 +269,7 @@ def test_dask_without_workers_ends_the_run_in_one_line(tmp_path):
                                   "127.0.0.1", "--port", str(port), "--no-dashboard"],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        time.sleep(3)
+        browser.wait_for_port(port, scheduler, 60)  # the scheduler listens
         t0 = time.monotonic()
         r = run_cli("run", EXAMPLE, "--data", tmp_path / "out", "--backend", "dask", "--scheduler",
                     f"tcp://127.0.0.1:{port}", env={"CI": "1", "PIPELINE_NO_WORKERS_TIMEOUT": "5"},

@@ -36,9 +36,10 @@ def screenshot_dir(tmp_path: Path) -> Path:
 
 
 def wait_for_port(port: int, proc: subprocess.Popen, timeout: float) -> None:
+    """Until a server ``proc`` (a viewer's, a dask scheduler's) accepts on loopback ``port``."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        assert proc.poll() is None, "the viewer server exited"
+        assert proc.poll() is None, f"the server exited (code {proc.returncode})"
         try:
             socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
             return
