@@ -24,7 +24,6 @@ from pipeline import recording as R
 from pipeline.baselines import registry
 from pipeline.recording.entities import MULTI_JOINT, method_color
 from pipeline.recording.viewer import SEND_BASE
-from tests.support import browser
 
 RID = "test-run-0001"
 
@@ -543,45 +542,6 @@ def test_a_viewer_that_exits_while_it_is_sent_the_files_ends_the_send_at_its_exi
     seconds, _, message = line.strip().partition(" ")
     assert message == "the web viewer exited (code 3) before it had the recordings", line
     assert 1 <= float(seconds) < 0.5 * SEND_BASE, line  # its exit ended the send, no timeout
-
-
-def _smooth_cases() -> list[R.CaseRecording]:
-    cases = []
-    for c, duration in enumerate((2.0, 2.6)):
-        profiles = {}
-        for k, method in enumerate(R.METHODS):
-            t = np.linspace(0.0, duration * (1 + 0.08 * k), 300)
-            s = t / t[-1]
-            p = 30 + 150 * (10 * s**3 - 15 * s**4 + 6 * s**5)
-            v = np.gradient(p, t)
-            a = np.gradient(v, t)
-            profiles[method] = (t, np.vstack([p, v, a, np.gradient(a, t)]))
-        cases.append(R.CaseRecording(f"case{c}", {"q0": 30.0, "t_s": duration}, profiles))
-    return cases
-
-
-def series_pixels(png: Path, files) -> dict[str, int]:
-    """Pixels of each method's series colours (every shade recorded) in a screenshot."""
-    from PIL import Image
-
-    rgb = np.asarray(Image.open(png).convert("RGB")).astype(np.int16)
-    counts: dict[str, int] = {}
-    for b in R.read_batches(files)[0]:
-        if b.quantity == "position":
-            for color in b.colors:
-                hit = int((np.abs(rgb - color.astype(np.int16)).max(axis=2) <= 10).sum())
-                counts[b.method] = counts.get(b.method, 0) + hit
-    return counts
-
-
-@pytest.mark.slow
-def test_web_viewer_renders_the_blueprint(tmp_path: Path) -> None:
-    """The real viewer: every method's series plotted in the blueprint's first tab."""
-    path = R.write_chunk_recording(tmp_path / "view.rrd", RID, _smooth_cases())
-    shot = browser.screenshot_dir(tmp_path) / "recording_web_viewer.png"
-    browser.viewer_screenshot([path], shot, R.METHODS, budget=90)
-    counts = series_pixels(shot, [path])
-    assert set(counts) == set(R.METHODS) and min(counts.values()) >= 500, counts
 
 
 def test_failed_merge_leaves_nothing(tmp_path: Path) -> None:

@@ -38,7 +38,7 @@ from tests.report.test_any_study import rendered
 from tests.robot.test_dynamics import STUDY
 from tests.robot.test_meshes import PANDA_MESHES, full_model_poses, rotation
 from tests.robot.test_robots import ARM_URDF, GOOD_DYNAMICS, _write
-from tests.support import browser
+from tests.support import runs
 from tests.support.runs import run_cli
 
 PANDA = load_robot("panda")
@@ -80,9 +80,7 @@ def test_a_joint_is_named_by_its_joint_unless_its_motion_has_a_series_of_its_own
 @pytest.fixture(scope="module")
 def panda_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("robot-rec")
-    (tmp / "dyn-panda.toml").write_text(STUDY)
-    r = run_cli("run", tmp / "dyn-panda.toml", "--data", tmp / "run")
-    assert r.returncode == 0, r.stderr
+    runs.panda_run(tmp, STUDY)
     df = pd.read_parquet(tmp / "run" / "results.parquet")
     files = sorted((tmp / "run" / "recordings").glob("*.rrd"))
     return {"tmp": tmp, "run": tmp / "run", "df": df, "files": files,
@@ -377,123 +375,6 @@ def test_a_robot_without_meshes_records_its_arm_as_lines_alone(tmp_path):
     scale = np.array([r[0] for r in rb.column("Transform3D:scale").to_pylist()])
     assert rb.num_rows == 11 and scale.shape == (11, 3)
     np.testing.assert_allclose(scale, 0.001, rtol=F32, atol=0)
-
-
-#: The viewer's content between its tab bar and its time panel (pixels of the 1600 x 1000 page).
-_CONTENT = (60, 975)
-
-
-def _joint_cells(png):
-    """The torques tab's grid as drawn: its columns (the bands of coloured pixels, any series,
-    wider than 200 px: the plots side by side) and, in each cell (a column x a half of the
-    content: the blueprint's 4 x 2 grid), the coloured pixels and the homotopy's and Williams'."""
-    from PIL import Image
-
-    rgb = np.asarray(Image.open(png).convert("RGB")).astype(int)
-    colored = rgb.max(axis=2) - rgb.min(axis=2) > 60  # the series (axes and text are grey)
-    top, bottom = _CONTENT
-    colored[:top], colored[bottom:] = False, False
-    cols = [b for b in browser.bands(colored, 1, gap=15) if b[1] - b[0] > 200]
-    masks = {"colored": colored, **{m: browser.method_mask(png, m) for m in ("homotopy", "williams")}}
-    mid = (top + bottom) // 2
-    cells = {(i, j): {k: int(m[r0:r1, c0:c1].sum()) for k, m in masks.items()}
-             for i, (c0, c1) in enumerate(cols) for j, (r0, r1) in enumerate(((top, mid), (mid, bottom)))}
-    return cols, cells
-
-
-def _grid_of_joints(png):
-    """A screenshot check: a series drawn in every cell of a 4 x 2 grid of plots (the Panda's 7
-    joints and the key), the homotopy and Williams in most of them."""
-    cols, cells = _joint_cells(png)
-    both = sum(1 for c in cells.values() if min(c["homotopy"], c["williams"]) >= 20)
-    passed = len(cols) == 4 and all(c["colored"] >= 300 for c in cells.values()) and both >= 6
-    return passed, (cols, cells)
-
-
-def _line_colors(batches, quantity) -> dict[str, dict[str, tuple[int, int, int]]]:
-    """Per joint, its series' colours of ``quantity`` by method (lines only: the waypoints'
-    markers in the plots are dots too)."""
-    out: dict = {}
-    for b in batches:
-        if b.quantity == quantity and b.kind == "profile":
-            for c in b.colors:
-                out.setdefault(b.joint, {})[b.method] = tuple(int(v) for v in c)
-    return out
-
-
-def _key_of_joint_one(batches, joints):
-    """A screenshot check of the profiles tab: each of joint 1's position colours a legend dot
-    exactly once; no other joint's colour one, nor a colour of joint 1's torques key alone
-    (its multi-joint ruckig, Williams, toppra_torque: the torques tab is not shown)."""
-    position, torque = _line_colors(batches, "position"), _line_colors(batches, "torque")
-    mine = list(position[joints[0]].values())
-    others = [c for j in joints[1:] for c in position[j].values()]
-    torques_only = [c for m, c in torque[joints[0]].items()
-                    if m not in position[joints[0]] and m not in R.LIMIT_METHODS]
-
-    def check(png):
-        dots = [browser.legend_dots(png, colors) for colors in (mine, others, torques_only)]
-        passed = all(len(d) == 1 for d in dots[0]) and not any(dots[1]) and not any(dots[2])
-        return passed, dots
-    return check
-
-
-@pytest.fixture(scope="module")
-def viewer_shots(panda_run):
-    """The real viewer on the run's file, in one browser: opened on the arm tab (a layout file
-    of the same blueprint), then the torques tab and the profiles tab (the blueprint sent to
-    the running viewer)."""
-    joints = tuple(PANDA.joint_names)
-    layout = panda_run["tmp"] / "arm.rbl"
-    R.default_blueprint(tab="arm", robot=joints).save(R.APP_ID, str(layout))
-    out = browser.screenshot_dir(panda_run["tmp"])
-    shots = {name: out / f"recording_{name}.png" for name in ("arm", "torques", "profiles")}
-    batches, _ = R.read_batches(panda_run["files"])
-    arm, torques, profiles = browser.viewer_screenshots(
-        [*panda_run["files"], layout],
-        [(None, shots["arm"], browser.drawn(["williams"])),
-         (R.default_blueprint(tab="torques", robot=joints), shots["torques"], _grid_of_joints),
-         (R.default_blueprint(tab="profiles", robot=joints), shots["profiles"],
-          _key_of_joint_one(batches, joints))],
-        budget=150)  # a stage: ~15-30 s alone; up to ~140 s seen on a loaded machine
-    return {"arm": arm, "torques": torques, "profiles": profiles, "shots": shots}
-
-
-@pytest.mark.slow
-def test_the_web_viewer_shows_joint_ones_profiles_in_the_key(viewer_shots):
-    """The profiles tab's legend: each of joint 1's series once (a dot in its own shade), no
-    other joint's (before, the key listed 7 joints x 3 methods and the legend cut it at 13)."""
-    mine, theirs, torques = viewer_shots["profiles"]
-    assert len(mine) == 2 and all(len(d) == 1 for d in mine), mine  # homotopy, toppra
-    assert not any(theirs), theirs
-    assert len(torques) == 3 and not any(torques), torques  # the torques tab's key not shown
-
-
-@pytest.mark.slow
-def test_the_web_viewer_draws_the_arm_in_its_3d_tab(viewer_shots):
-    """At the time cursor (the end) the arms stand at the final pose, Williams' drawn over the
-    others, with the end-effector paths; no colour of a method without an arm."""
-    counts = viewer_shots["arm"]
-    assert counts["williams"] >= 500, counts  # its arm's links, drawn last
-    assert counts["homotopy"] + counts["ruckig"] >= 100, counts  # their end-effector paths
-    # the control: a method that has no arm, its colour no blend of two drawn (antialiased
-    # edges of green and blue lines are cyan, least_velocity's: 73 pixels)
-    assert counts["ruckig_velocity"] < 50, counts
-    # nor a grid of per-joint plots: the arm tab is one 3D view
-    assert not _grid_of_joints(viewer_shots["shots"]["arm"])[0]
-
-
-@pytest.mark.slow
-def test_the_web_viewer_draws_each_joints_torques_in_a_plot_of_its_own(viewer_shots):
-    """The torques tab: a grid of 4 x 2 plots (7 joints and the key), each with its series; the
-    plots side by side, none covering another (bands of coloured pixels apart)."""
-    cols, cells = viewer_shots["torques"]
-    assert len(cols) == 4, cols
-    assert all(c["colored"] >= 300 for c in cells.values()), cells  # a series in every plot
-    # the homotopy and Williams in most (joint 7's torques lie on the zero line, under ruckig's)
-    assert sum(1 for c in cells.values() if min(c["homotopy"], c["williams"]) >= 20) >= 6, cells
-    width = 1600 / (len(cols) + 1)  # a plot about a fifth of the page: the case list beside them
-    assert all(0.5 * width < c1 - c0 < width for c0, c1 in cols), cols
 
 
 @pytest.mark.slow

@@ -1,5 +1,6 @@
 """Recordings of a real sweep: series named by the varied input, shades of the method's colour,
-size per case, values round trip, `view --case` subsets and the legend in the real web viewer."""
+size per case, values round trip and `view --case` subsets (the legend in the real web viewer:
+tests/e2e/test_viewer.py)."""
 
 from __future__ import annotations
 
@@ -18,22 +19,15 @@ from pipeline.recording.batches import float32_values
 from pipeline.run.cases import solve_chunk
 from pipeline.rundir import read_results
 from pipeline.study import load_study
-from tests.support import browser
+from tests.support import runs
 from tests.support.runs import fig8_map, run_cli
 
-N_CASES = 9
+N_CASES = runs.SWEEP_CASES
 
 
 @pytest.fixture(scope="module")
 def sweep(tmp_path_factory) -> Path:
-    """A 1-D sweep over n (9 cases, closed form, homotopy only, 201 samples) through the CLI."""
-    tmp = tmp_path_factory.mktemp("series")
-    (tmp / "series-sweep.toml").write_text(fig8_map("series-sweep", N_CASES, 1, baselines=(),
-                                                    samples=201))
-    r = run_cli("run", tmp / "series-sweep.toml", "--data", tmp / "run", "--workers", "2",
-                env={"CI": "1"})
-    assert r.returncode == 0, r.stderr
-    return tmp / "run"
+    return runs.series_sweep(tmp_path_factory.mktemp("series"))
 
 
 def _results(run: Path):
@@ -180,20 +174,3 @@ def test_profiles_round_trip_as_their_float32_rounding(tmp_path_factory, exponen
             got = rec[(rec["case_id"] == case.case_id) & (rec["quantity"] == name)]["value"]
             want = np.where(np.isfinite(y[d]), float32_values(y[d] * (k + 1)), np.nan)
             np.testing.assert_array_equal(got.to_numpy(), want)
-
-
-@pytest.mark.slow
-def test_web_viewer_shows_a_legend_of_the_sweep(sweep, tmp_path):
-    """The real viewer: the position view's legend lists the 9 series, one row each, in the
-    order of the sweep, each row's dot in its series' own shade."""
-    files = _files(sweep)
-    colors = [tuple(int(v) for v in c) for b in R.read_batches(files)[0]
-              if b.quantity == "position" and b.method == "homotopy" for c in b.colors]
-    shot = browser.screenshot_dir(tmp_path) / "recording_sweep_legend.png"
-    browser.viewer_screenshot(files, shot, ["homotopy"], budget=90)
-    dots = browser.legend_dots(shot, colors)
-    assert all(len(d) == 1 for d in dots), dots  # one legend entry per series, no shade twice
-    ys = np.array([d[0][0] for d in dots])
-    xs = np.array([d[0][1] for d in dots])
-    assert np.ptp(xs) <= 2, xs  # one column
-    assert (np.diff(ys) >= 15).all(), ys  # in the sweep's order, a text line apart

@@ -29,10 +29,9 @@ from pipeline.run.cases import FAULT_ENV, solve_chunk
 from pipeline.run.executors import NO_WORKERS_TIMEOUT
 from pipeline.run.runner import read_results
 from pipeline.study import load_study
-from tests.support import browser
-from tests.support.runs import ROOT, fig8_map, run_cli
+from tests.support import browser, runs
+from tests.support.runs import EXAMPLE, ROOT, fig8_map, run_cli
 
-EXAMPLE = ROOT / "studies" / "example.toml"
 VOLATILE = ["solve_time", "toppra_path_solve_time", "toppra_waypoints_solve_time",
             "ruckig_solve_time"]
 
@@ -44,10 +43,7 @@ def stable(df: pd.DataFrame) -> pd.DataFrame:
 
 @pytest.fixture(scope="module")
 def example_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "example"
-    r = run_cli("run", EXAMPLE, "--data", out, "--workers", 2)
-    assert r.returncode == 0, r.stderr
-    return out
+    return runs.example_run(tmp_path_factory.mktemp("runs") / "example")
 
 
 def test_results_match_the_library_case_by_case(example_run):
@@ -381,15 +377,6 @@ def test_malformed_study_through_the_real_cli(tmp_path):
         "study.toml: inputs.n_v: n_v = 0.5 is outside the domain: n_v > 1 (case 1 of 1)",
     ]
     assert not (tmp_path / "out").exists()
-
-
-@pytest.mark.slow
-def test_web_viewer_shows_a_study_recording(example_run, tmp_path):
-    """The example study's recordings in the real Rerun web viewer (headless Chromium)."""
-    files = sorted((example_run / "recordings").glob("chunk-*.rrd"))
-    shot = browser.screenshot_dir(tmp_path) / "study_web_viewer.png"
-    counts = browser.viewer_screenshot(files, shot, ["homotopy", "williams"])
-    assert min(counts["homotopy"], counts["williams"]) >= 500, counts
 
 
 def test_view_writes_a_subset_by_query_or_case_id(example_run):

@@ -122,32 +122,28 @@ def legend_dots(png: Path, colors) -> list[list[tuple[float, float]]]:
     return out
 
 
-def viewer_screenshot(files, screenshot: Path, methods, budget: float = 150.0) -> dict[str, int]:
-    """:func:`viewer_screenshots` of one stage: the files' own blueprint, until every method in
-    ``methods`` is plotted; returns the pixel counts."""
-    (counts,) = viewer_screenshots(files, [(None, screenshot, drawn(methods))], budget)
-    return counts
-
-
 def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
     """Serve ``files`` with the Rerun web viewer, open it in headless Chromium and, stage by
     stage, take screenshots until the stage's check passes in two in a row (1 s apart: a
     render still drawing is not taken) or the stage's budget (seconds, each stage its own)
     runs out.
 
-    A stage is ``(blueprint, screenshot, check)``: ``blueprint`` None keeps what is shown, else
-    it is sent to the viewer (to the files' recording, over the viewer's gRPC proxy, as a user's
-    script would) and made active; ``check(png)`` returns ``(passed, value)``: whether the
-    screenshot shows what the stage waits for, and what the test asserts on.  Returns each
-    stage's last value.  One server and one browser for all stages: a WebGL page costs ~10 s
-    to load."""
+    A stage is ``(send, screenshot, check)``.  ``send`` None keeps what is shown; a list of
+    files is sent to the viewer (:func:`pipeline.recording.send_to_viewer`, as ``view --web``
+    sends a run's): their recording is the one shown, with their blueprint; a blueprint is
+    sent to the last files' recording (over the viewer's gRPC proxy, as a user's script would)
+    and made active.  ``check(png)`` returns ``(passed, value)``: whether the screenshot shows
+    what the stage waits for, and what the test asserts on; it must fail on what the stage
+    before showed.  Returns each stage's last value.  One server and one page for all stages:
+    a WebGL page costs ~15 s and ~25 CPU-seconds to load, a recording sent to it ~6 s."""
     import rerun as rr
     from playwright.sync_api import sync_playwright
 
     web_port, grpc_port = R.free_ports(2)
     proc = R.open_viewer(files, web=True, web_viewer_port=web_port, grpc_port=grpc_port)
+    url = R.grpc_url(grpc_port)
     results: list = []
-    rec = None
+    shown, streams = files, {}  # the blueprints' streams, one per recording
     try:
         wait_for_port(web_port, proc, 30)  # its gRPC port listens: open_viewer sent the files
         with sync_playwright() as pw:
@@ -155,16 +151,20 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
             try:
                 page = browser.new_page(viewport={"width": 1600, "height": 1000})
                 page.goto(R.web_viewer_url(web_port, grpc_port), timeout=60_000)
-                for blueprint, screenshot, check in stages:
+                for send, screenshot, check in stages:
                     deadline = time.monotonic() + budget
-                    if blueprint is not None:
-                        if rec is None:  # one stream to the files' recording, for every stage
-                            ((app_id, recording_id),) = R.recording_ids(
-                                [f for f in files if Path(f).suffix == ".rrd"])
-                            rec = rr.RecordingStream(app_id, recording_id=recording_id)
-                            rec.connect_grpc(f"rerun+http://127.0.0.1:{grpc_port}/proxy")
-                        rec.send_blueprint(blueprint, make_active=True)
-                        rec.flush()
+                    if isinstance(send, list):
+                        R.send_to_viewer(send, url, server=proc)
+                        shown = send
+                    elif send is not None:
+                        ((app_id, recording_id),) = R.recording_ids(
+                            [f for f in shown if Path(f).suffix == ".rrd"])
+                        if recording_id not in streams:
+                            streams[recording_id] = rr.RecordingStream(app_id,
+                                                                       recording_id=recording_id)
+                            streams[recording_id].connect_grpc(url)
+                        streams[recording_id].send_blueprint(send, make_active=True)
+                        streams[recording_id].flush()
                     value, seen = None, 0  # consecutive screenshots that pass: the render settled
                     while time.monotonic() < deadline and seen < 2:
                         time.sleep(1 if seen else 2)
@@ -176,7 +176,7 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
             finally:
                 browser.close()
     finally:
-        if rec is not None:
+        for rec in streams.values():
             rec.disconnect()
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGTERM)

@@ -11,6 +11,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "studies" / "example.toml"
+#: The series sweep's cases (:func:`series_sweep`).
+SWEEP_CASES = 9
 
 
 #: Variables the package reads when a command runs (not when it is imported), and pytest's
@@ -121,3 +124,29 @@ def run_and_report(tmp_path: Path, text: str, name: str):
     paths = build_report(tmp_path / name, tmp_path / "report")
     return (read_results(tmp_path / name), paths["markdown"].read_text(),
             paths["html"].read_text(), tmp_path / "report")
+
+
+def example_run(out: Path) -> Path:
+    """``studies/example.toml`` run through the CLI into ``out`` (2 workers, recordings)."""
+    r = run_cli("run", EXAMPLE, "--data", out, "--workers", 2)
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def series_sweep(tmp: Path) -> Path:
+    """A 1-D sweep over n (:data:`SWEEP_CASES` cases, closed form, homotopy only, 201 samples)
+    through the CLI: ``tmp/series-sweep.toml`` run into ``tmp/run`` (returned)."""
+    (tmp / "series-sweep.toml").write_text(fig8_map("series-sweep", SWEEP_CASES, 1, baselines=(),
+                                                    samples=201))
+    r = run_cli("run", tmp / "series-sweep.toml", "--data", tmp / "run", "--workers", "2",
+                env={"CI": "1"})
+    assert r.returncode == 0, r.stderr
+    return tmp / "run"
+
+
+def panda_run(tmp: Path, study: str) -> Path:
+    """A small Panda study (``study``'s text) run through the CLI into ``tmp/run`` (returned)."""
+    (tmp / "dyn-panda.toml").write_text(study)
+    r = run_cli("run", tmp / "dyn-panda.toml", "--data", tmp / "run")
+    assert r.returncode == 0, r.stderr
+    return tmp / "run"
