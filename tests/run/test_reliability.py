@@ -256,9 +256,12 @@ def _stderr_lines_are_ours(err: str, study_name: str) -> list[str]:
     return lines
 
 
-def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_completes(reference,
-                                                                                   tmp_path):
-    study, ref = reference
+def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_completes(tmp_path):
+    # the reference's grid with Williams alone: what its chunks compute is not what this test
+    # is about (the reference's toppra gives the signal tests a run long enough to interrupt)
+    study = _study(tmp_path, "disk")
+    ref = tmp_path / "ref"
+    assert run_cli("run", study, "--data", ref, "--workers", 2, env={"CI": "1"}).returncode == 0
     with _small_disk(tmp_path / "disk", "500k") as (grow, preexec, reason):
         out = tmp_path / "disk" / "out"
         cmd = [sys.executable, "-m", "pipeline", "run", str(study), "--data", str(out),
@@ -269,7 +272,7 @@ def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_complet
                            preexec_fn=preexec)
         seconds = time.monotonic() - t0
         assert r.returncode == 1, r.stderr
-        lines = _stderr_lines_are_ours(r.stderr, "rel")
+        lines = _stderr_lines_are_ours(r.stderr, "disk")
         last = lines[-1]
         assert last.startswith("error: ") and "chunks could not be written" in last, last
         assert f"cannot write {out}" in last and reason in last and "--resume" in last, last
