@@ -70,14 +70,26 @@ def _wait_for_shards(out: Path, k: int, proc: subprocess.Popen, timeout=120.0) -
     pytest.fail("no shard appeared")
 
 
-@pytest.fixture(scope="module")
-def reference(tmp_path_factory):
-    d = tmp_path_factory.mktemp("ref")
-    study = _study(d, baselines=("williams", "toppra_path"))
+def _reference(d: Path, baselines) -> tuple[Path, Path]:
+    study = _study(d, baselines=baselines)
     out = d / "out"
     r = run_cli("run", study, "--data", out, "--workers", 2, env={"CI": "1"})
     assert r.returncode == 0, r.stderr
     return study, out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An 8 x 8 grid around Figure 8 with Williams (64 cases, 8 chunks), run whole: what a run
+    damaged, refused or resumed must give back."""
+    return _reference(tmp_path_factory.mktemp("ref"), ("williams",))
+
+
+@pytest.fixture(scope="module")
+def long_reference(tmp_path_factory):
+    """The same grid with toppra too (~0.1 s a case): a run still going after its first shard,
+    for the tests that interrupt one there."""
+    return _reference(tmp_path_factory.mktemp("long-ref"), ("williams", "toppra_path"))
 
 
 def _state(pid: int) -> str:
@@ -155,8 +167,8 @@ def test_a_truncated_shard_is_recomputed_on_resume(reference, tmp_path):
 
 
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
-def test_workers_end_with_the_driver_and_resume_completes(reference, tmp_path, how):
-    study, ref = reference
+def test_workers_end_with_the_driver_and_resume_completes(long_reference, tmp_path, how):
+    study, ref = long_reference
     out = tmp_path / "out"
     proc = _start("run", study, "--data", out, "--workers", 2)
     _wait_for_shards(out, 1, proc)
@@ -256,12 +268,9 @@ def _stderr_lines_are_ours(err: str, study_name: str) -> list[str]:
     return lines
 
 
-def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_completes(tmp_path):
-    # the reference's grid with Williams alone: what its chunks compute is not what this test
-    # is about (the reference's toppra gives the signal tests a run long enough to interrupt)
-    study = _study(tmp_path, "disk")
-    ref = tmp_path / "ref"
-    assert run_cli("run", study, "--data", ref, "--workers", 2, env={"CI": "1"}).returncode == 0
+def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_completes(reference,
+                                                                                   tmp_path):
+    study, ref = reference
     with _small_disk(tmp_path / "disk", "500k") as (grow, preexec, reason):
         out = tmp_path / "disk" / "out"
         cmd = [sys.executable, "-m", "pipeline", "run", str(study), "--data", str(out),
@@ -272,7 +281,7 @@ def test_a_full_disk_fails_its_chunks_in_one_line_never_hangs_and_resume_complet
                            preexec_fn=preexec)
         seconds = time.monotonic() - t0
         assert r.returncode == 1, r.stderr
-        lines = _stderr_lines_are_ours(r.stderr, "disk")
+        lines = _stderr_lines_are_ours(r.stderr, "rel")
         last = lines[-1]
         assert last.startswith("error: ") and "chunks could not be written" in last, last
         assert f"cannot write {out}" in last and reason in last and "--resume" in last, last
