@@ -25,7 +25,8 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or ("ci" if os.enviro
 
 #: What a test's code (or a fixture it uses) calls when it starts a process, a server or a
 #: browser: such a test is ``slow`` whether or not it says so (``nox -s quick`` leaves it out).
-_STARTS = ("run_cli(", "subprocess.", "Popen(", "browser.", "serve(", "multiprocessing", "workers=2")
+_STARTS = ("run_cli(", "subprocess.", "Popen(", "browser.", "serve(", "multiprocessing", "workers=2",
+           "runs.example_run(", "runs.series_sweep(", "runs.panda_run(")  # tests/support/runs.py
 
 
 def _starts_something(item) -> bool:
@@ -47,18 +48,19 @@ def _starts_something(item) -> bool:
 
 
 #: The files that take longest (each file runs on one worker: ``--dist loadfile``), slowest
-#: first, from ``--durations`` runs on 2 cores (2026-12-24): scheduled before every other
+#: first, from ``--durations`` runs on 2 cores (2026-12-24, 25): scheduled before every other
 #: file (``--no-loadscope-reorder`` keeps this order), so that no worker is left with one of
 #: them while the other has nothing to do. The order changes when tests run, never what they do.
-#: Two browser tests at once (software WebGL) take ~2x as long each: keep the files that start
-#: one apart (tests/recording/test_robot.py runs in collection order; putting it among the
-#: first made the suite 7.5 min, against 6.1 with this order).
+#: The web viewer's checks (software WebGL) are one file now, the longest (~70 s alone): first,
+#: while the other worker starts on the next ones (two viewer files at once took ~2x as long
+#: each).
 FIRST = (
-    "tests/run/test_reliability.py", "tests/run/test_runner.py", "tests/e2e/test_cli.py",
+    "tests/e2e/test_viewer.py", "tests/run/test_reliability.py", "tests/run/test_runner.py",
+    "tests/e2e/test_cli.py",
     "tests/core/test_kernels.py", "tests/core/test_numerics.py", "tests/core/test_time_unit.py",
     "tests/report/test_report.py", "tests/report/test_via_points.py",
     "tests/recording/test_recording.py", "tests/e2e/test_packaging.py",
-    "tests/recording/test_series.py", "tests/study/test_invalid_cases.py",
+    "tests/study/test_invalid_cases.py",
     "tests/design/test_time_unit.py", "tests/design/test_dynamics.py",
     "tests/e2e/test_export.py", "tests/baselines/test_fixed_time.py",
 )
