@@ -2,11 +2,11 @@
 recordings, every method's series in the blueprint's first tab, a sweep's legend, and a Panda
 run's arm, torques and profiles tabs.
 
-One viewer and one page for all of them (:func:`tests.support.browser.viewer_screenshots`): under
-software WebGL a page costs ~15 s and ~25 CPU-seconds to load, a recording sent to it ~6 s.  The
-recordings go to it in an order where each stage's check fails on what the stage before showed
-(a study's homotopy and Williams, then every method, then nine shades of the homotopy, then the
-Panda's arms), so a stage passes on its own recording alone."""
+One viewer and one page for all of them (:func:`tests.support.browser.viewer_screenshots`):
+under software WebGL a page costs ~15 s and ~30 CPU-seconds to load, a recording sent to it
+8-13 s and 15-23.  The recordings go to it in an order where each stage's check fails on what
+the stage before showed (a study's homotopy and Williams, then every method, then nine shades
+of the homotopy, then the Panda's arms), so a stage passes on its own recording alone."""
 
 from __future__ import annotations
 

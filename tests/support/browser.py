@@ -135,7 +135,8 @@ def viewer_screenshots(files, stages, budget: float = 150.0) -> list:
     and made active.  ``check(png)`` returns ``(passed, value)``: whether the screenshot shows
     what the stage waits for, and what the test asserts on; it must fail on what the stage
     before showed.  Returns each stage's last value.  One server and one page for all stages:
-    a WebGL page costs ~15 s and ~25 CPU-seconds to load, a recording sent to it ~6 s."""
+    a WebGL page costs ~15 s and ~30 CPU-seconds to load, a recording or a blueprint sent to
+    it 4-15 s and 5-23."""
     import rerun as rr
     from playwright.sync_api import sync_playwright
 
