@@ -23,27 +23,55 @@ settings.register_profile("dev", max_examples=2 * settings.default.max_examples)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev"))
 
 
-#: What a test's code (or a fixture it uses) calls when it starts a process, a server or a
-#: browser: such a test is ``slow`` whether or not it says so (``nox -s quick`` leaves it out).
-_STARTS = ("run_cli(", "subprocess.", "Popen(", "browser.", "serve(", "multiprocessing", "workers=2",
-           "runs.example_run(", "runs.series_sweep(", "runs.panda_run(")  # tests/support/runs.py
+#: What a test's code (or a fixture or helper it uses) calls when it starts a process, a server
+#: or a browser: such a test is ``slow`` whether or not it says so (``nox -s quick`` leaves it
+#: out).
+_STARTS = ("run_cli(", "subprocess.", "Popen(", "browser.", "serve(", "multiprocessing", "workers=2")
+
+
+def _names(code) -> set[str]:
+    """The global and attribute names a code object (and the functions defined in it) uses."""
+    out = set(code.co_names)
+    for const in code.co_consts:
+        if inspect.iscode(const):
+            out |= _names(const)
+    return out
+
+
+def _helpers(f) -> list:
+    """The tests' own functions that ``f`` calls by name: its module's (``_report``) and those
+    of the ``tests.`` modules it names (``runs.example_run``)."""
+    names = _names(f.__code__)
+    found = []
+    for name in names:
+        g = f.__globals__.get(name)
+        if inspect.ismodule(g) and g.__name__.startswith("tests."):
+            found += [getattr(g, n) for n in names if inspect.isfunction(getattr(g, n, None))]
+        elif inspect.isfunction(g):
+            found.append(g)
+    return found
 
 
 def _starts_something(item) -> bool:
-    """Whether the test function or a fixture of the tests' own (its whole closure) names one of
-    :data:`_STARTS` in its source."""
+    """Whether the test function, a fixture of the tests' own or a helper of theirs that those
+    call (the whole chain) names one of :data:`_STARTS` in its source."""
     info = getattr(item, "_fixtureinfo", None)
     funcs = [getattr(item, "function", None)]
     funcs += [d.func for defs in (info.name2fixturedefs.values() if info else ()) for d in defs]
-    for f in funcs:
-        if not (getattr(f, "__module__", "") or "").startswith("tests."):
-            continue  # pytest's own fixtures (tmp_path, monkeypatch, ...)
+    funcs = [inspect.unwrap(f) for f in funcs if f is not None]
+    seen = set()
+    while funcs:
+        f = funcs.pop()
+        if f in seen or not (getattr(f, "__module__", "") or "").startswith("tests."):
+            continue  # pytest's own fixtures (tmp_path, monkeypatch, ...), the package's code
+        seen.add(f)
         try:
             src = inspect.getsource(f)
         except (OSError, TypeError):
             continue
         if any(s in src for s in _STARTS):
             return True
+        funcs += [inspect.unwrap(g) for g in _helpers(f)]
     return False
 
 
