@@ -40,6 +40,16 @@ def non_dominated(F) -> np.ndarray:
     return keep[:K]
 
 
+def nsga2_modules():
+    """pymoo's ``NSGA2``, ``Problem`` and ``minimize``, imported on first use: pymoo takes ~1 s
+    to import and only fronts need it."""
+    from pymoo.algorithms.moo.nsga2 import NSGA2
+    from pymoo.core.problem import Problem
+    from pymoo.optimize import minimize
+
+    return NSGA2, Problem, minimize
+
+
 def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: int = 100,
                  seed: int = 0) -> Design:
     """Non-dominated designs for the two or three objectives of ``goals.pareto`` (NSGA-II).
@@ -49,11 +59,7 @@ def pareto_front(problem: dict, goals: Goals, *, size: int = 100, generations: i
     :func:`pipeline.design.search.design`); when no feasible design is found the status is
     ``"infeasible"`` and the front holds the least violating ones.
     """
-    # lazy: pymoo takes ~1 s to import and only fronts need it
-    from pymoo.algorithms.moo.nsga2 import NSGA2
-    from pymoo.core.problem import Problem
-    from pymoo.optimize import minimize
-
+    NSGA2, Problem, minimize = nsga2_modules()
     t0 = time.perf_counter()
     if not goals.pareto:
         raise DesignError("pareto: pareto_front needs goals.pareto (two or three objectives)")

@@ -160,6 +160,25 @@ def _fault_injection(case_ids) -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+#: The baselines that retime with toppra (imported on their first case: toppra imports matplotlib).
+_TOPPRA = ("toppra_path", "toppra_waypoints")
+
+
+def preload(study) -> None:
+    """Import what the study's cases import on first use, once, before a process pool forks
+    its workers: toppra (with the matplotlib it imports) for its baselines and a robot's
+    motions, pymoo for a design's front.  Each worker would import them again, ~0.6 s of CPU
+    apiece."""
+    if study.robot is not None or any((study.baselines or {}).get(m) for m in _TOPPRA):
+        from ..baselines.toppra_setup import toppra_classes
+
+        toppra_classes()
+    if (study.design or {}).get("pareto"):
+        from ..design.front import nsga2_modules
+
+        nsga2_modules()
+
+
 def solve_chunk(cases: pd.DataFrame, baselines: dict | None = None,
                 recording: tuple[str, str] | None = None, kind: str = "cases", *,
                 blueprint: bool = True) -> pd.DataFrame:

@@ -53,7 +53,7 @@ from ..rundir import (
     write_shard,
 )
 from ..study.schema import INVALID
-from .cases import conform, shard_columns, solve_chunk
+from .cases import conform, preload, shard_columns, solve_chunk
 from .executors import Backend, run_chunks
 from .progress import Progress
 from .tally import counted
@@ -270,6 +270,8 @@ def _run(study, out, workers, backend, scheduler, resume, recordings, progress_s
     from ..core import kernels  # compiled (or loaded from numba's cache) once, before workers fork
 
     kernels.warm_up()  # its import said so on a terminal if this compiles (~15 s once)
+    if backend == "process":  # a pool forks its workers: they inherit what is imported here
+        preload(study)
     be = Backend(backend, workers, scheduler)
     try:
         be.connect()  # an unreachable scheduler fails before anything is written

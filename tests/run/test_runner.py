@@ -405,3 +405,41 @@ def test_a_c1_case_whose_jerk_cost_is_unbounded_stays_solved(tmp_path):
     rows = solve_chunk(load_study(study).cases(), {}, None, "cases")
     assert rows["status"].isin(["exact", "converged"]).all(), rows["message"].tolist()
     assert (rows["continuity"] == "C1").all() and (rows["jerk_cost"] == np.inf).all()
+
+
+#: Two design problems with a front each (pymoo) and toppra's retiming (a baseline): what a
+#: case imports on first use.
+_FRONT_AND_TOPPRA = """name = "preload"
+description = "two fronts and toppra's retiming, one chunk each"
+[zip.figure]
+q0 = [30.0, 10.0]
+via = [180.0, 25.0]
+final = [120.0, 62.0]
+[inputs]
+t_v = 1.5
+t_s = 3.0
+[design]
+continuity = "C1"
+pareto = ["overshoot", "j_peak"]
+front_size = 8
+generations = 2
+[baselines]
+toppra_path = true
+"""
+
+
+@pytest.mark.slow
+def test_a_pools_workers_inherit_toppra_and_pymoo_from_the_run(tmp_path):
+    """toppra (with matplotlib) and pymoo are imported once, in the run, before its pool forks
+    the workers: Python's own import log (PYTHONPROFILEIMPORTTIME, which every process of
+    the run writes to the run's stderr) names each once, though both workers solved a case."""
+    study = tmp_path / "preload.toml"
+    study.write_text(_FRONT_AND_TOPPRA)
+    r = run_cli("run", study, "--data", tmp_path / "out", "--workers", 2, "--no-recordings",
+                env={"PYTHONPROFILEIMPORTTIME": "1"})
+    assert r.returncode == 0, r.stderr[-3000:]
+    imported = [line.rsplit("|", 1)[1].strip() for line in r.stderr.splitlines()
+                if line.startswith("import time:")]
+    for module in ("toppra", "matplotlib.pyplot", "pymoo.algorithms.moo.nsga2"):
+        assert imported.count(module) == 1, (module, imported.count(module))
+    assert set(read_results(tmp_path / "out")["status"]) <= {"exact", "converged"}

@@ -33,11 +33,17 @@ if "RUST_LOG" not in os.environ:
 
 
 def _preload() -> None:
+    """The commands' modules, and the compiled kernels loaded from numba's cache (compiled
+    there first if it has none) as a run loads them before it forks its workers: ~0.7 s of
+    CPU in each child that runs cases, which otherwise imports numba and loads them itself."""
     from pipeline.cli import COMMAND_MODULES
 
     for modules in COMMAND_MODULES.values():
         for module in modules:
             importlib.import_module(module)
+    from pipeline.core import kernels
+
+    kernels.warm_up()
 
 
 def _child(request: dict) -> None:
