@@ -1,8 +1,9 @@
 """A process that has imported what ``python -m pipeline`` imports and forks one child per CLI
 call of the tests (:func:`tests.support.runs.run_cli`): each child is ``python -m pipeline
 ARGS`` in a process of its own (its exit code, stdout and stderr, its own workers and
-signals) without the interpreter's start and the imports, ~1.5 s of CPU a call on this
-machine, 177 calls in the suite.
+signals) without the interpreter's start, the imports and the kernels' load from numba's
+cache: ~1.5 s of CPU a call on this machine, and ~0.7 s more in each of the 87 that run
+cases (181 calls in the suite).
 
 Run as ``python -m tests.support.zygote``.  A request is one JSON line on stdin (``argv``,
 ``env`` set in the child, ``out`` and ``err``: files for its stdout and stderr, ``timeout`` in
