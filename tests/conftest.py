@@ -23,6 +23,22 @@ settings.register_profile("dev", max_examples=2 * settings.default.max_examples)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE") or ("ci" if os.environ.get("CI") else "dev"))
 
 
+@pytest.hookimpl(trylast=True)  # after the terminal reporter is registered
+def pytest_configure(config):
+    """The compiled kernels written to numba's cache once, here, before pytest-xdist starts its
+    workers, where it has none (a fresh clone): else each worker, its zygote and their first
+    CLI runs compiled them at the same time, ~15 s of CPU each."""
+    if hasattr(config, "workerinput"):  # an xdist worker: its controller did it
+        return
+    from pipeline.core import kernels
+
+    if not kernels.cached():
+        reporter = config.pluginmanager.get_plugin("terminalreporter")
+        if reporter is not None:
+            reporter.write_line("compiling the kernels once into numba's cache (~15 s)")
+        kernels.warm_up()
+
+
 #: What a test's code (or a fixture or helper it uses) calls when it starts a process, a server
 #: or a browser: such a test is ``slow`` whether or not it says so (``nox -s quick`` leaves it
 #: out).
