@@ -17,6 +17,9 @@ import nox
 
 nox.options.sessions = ["tests", "lint"]
 nox.options.reuse_existing_virtualenvs = True
+#: uv where it is installed (``pip install uv``): a session's environment in ~10 s instead of
+#: ~65 s with pip, the same versions; else virtualenv and pip.
+nox.options.default_venv_backend = "uv|virtualenv"
 
 
 #: pytest-xdist: a worker per core, each test file on one worker (its module fixtures, the
