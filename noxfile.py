@@ -13,13 +13,18 @@
     nox -s bench                  benchmarks (figures printed)
 """
 
+import os
+
 import nox
 
 nox.options.sessions = ["tests", "lint"]
 nox.options.reuse_existing_virtualenvs = True
-#: uv where it is installed (``pip install uv``): a session's environment in ~10 s instead of
+#: uv where it is installed (``pip install uv``): a session's environment in ~15 s instead of
 #: ~65 s with pip, the same versions; else virtualenv and pip.
 nox.options.default_venv_backend = "uv|virtualenv"
+#: uv compiles the installed modules to bytecode, as pip does (else every module compiles at its
+#: first import, and pytest shows the DeprecationWarnings of toppra's docstrings then).
+os.environ.setdefault("UV_COMPILE_BYTECODE", "1")
 
 
 #: pytest-xdist: a worker per core, each test file on one worker (its module fixtures, the
