@@ -90,9 +90,13 @@ def _text(v, digits: int | None) -> str:
 
 def _rounded(u: np.ndarray, d: int) -> np.ndarray:
     """Finite nonzero ``u`` at ``d`` significant digits as (decimal exponent, integer mantissa)
-    rows: equal rows are equal ``%.{d}g`` texts (ties aside), vectorized."""
+    rows: equal rows are equal ``%.{d}g`` texts (ties aside), vectorized.  The scale
+    ``10 ** (d - 1 - mag)`` is applied as two powers, each below 1e200: one would be 0 for a
+    subnormal ``u`` (5e-324: 10 ** -340) or inf above ~1e292 at 17 digits."""
     mag = np.floor(np.log10(np.abs(u)))
-    q = np.round(u / 10.0 ** (mag - d + 1))
+    e = d - 1 - mag
+    half = np.floor(e / 2)
+    q = np.round(u * 10.0 ** half * 10.0 ** (e - half))
     up = np.abs(q) >= 10.0 ** d  # 9.99996 -> 10.00: the next decade
     q, mag = np.where(up, np.round(q / 10.0), q), np.where(up, mag + 1, mag)
     return np.stack([mag, q], axis=1)

@@ -33,7 +33,10 @@ def test_rate_times_are_k_over_rate_up_to_the_end_and_the_end_last(duration, rat
     assert np.all(np.diff(t) >= 1e-9)
     grid = t[:-1]
     assert np.array_equal(grid, np.arange(grid.size) / rate)  # k / rate, not accumulated
-    assert duration - grid[-1] <= 1.0 / rate * (1 + 1e-12)  # no grid time left out
+    # no grid time left out: the next one, (k + 1) / rate, is the end or within 1 ns of it; the
+    # gap is rounded at the end's scale (17 - 339999 / 20000 = 5.0000000000165e-05, found by
+    # the dev profile)
+    assert duration - grid[-1] <= 1.0 / rate + 1e-9 + 4 * np.spacing(duration)
 
 
 @pytest.mark.parametrize("rate", [0, -1.0, math.nan, math.inf, MAX_RATE * 2, "fast", None, True])

@@ -10,6 +10,7 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -18,6 +19,7 @@ from pipeline.baselines.registry import BASELINES
 from pipeline.core import shapes
 from pipeline.core.domain import domain_violations, pole_bound
 from pipeline.study import COLUMNS, StudyError, case_id, load_study, parse_study
+from pipeline.study.series import series_names, series_plan
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "studies" / "example.toml"
 LINE = re.compile(r"^study\.toml: [A-Za-z0-9_.\[\]-]+: .+$")
@@ -698,6 +700,18 @@ def test_series_of_a_sweep_names_the_varied_inputs():
     d["solver"]["method"] = "closed-form"
     d["inputs"]["n"] = [2.00001, 2.00002, 3.0]  # 4 digits would not tell them apart
     assert _series(d) == ["n=2.00001", "n=2.00002", "n=3"]
+
+
+def test_series_names_tell_apart_values_at_the_ends_of_the_floats():
+    """Subnormal and near-overflow numbers (found by the dev profile: 5e-324 was divided by
+    10 ** -340, which is 0): each its own name, as ``%g`` prints it."""
+    for values in ([1.0, 5e-324], [5e-324, 1e-323, 1.5e-323], [2.2e-308, 2.3e-308],
+                   [1e300, 1.0000000001e300, -1.7e300]):
+        v = np.array(values)
+        plan = series_plan({"q0": v}, {})
+        names = series_names(plan, pd.DataFrame({"case_id": ["x"] * len(v), "q0": v}))
+        assert len(set(names)) == len(values), names
+        assert [float(n.removeprefix("q0=")) for n in names] == pytest.approx(values, rel=1e-9)
 
 
 def test_series_of_a_labelled_zip_is_its_label_and_what_varies_within_it():
