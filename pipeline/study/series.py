@@ -91,8 +91,9 @@ def _text(v, digits: int | None) -> str:
 def _rounded(u: np.ndarray, d: int) -> np.ndarray:
     """Finite nonzero ``u`` at ``d`` significant digits as (decimal exponent, integer mantissa)
     rows: equal rows are equal ``%.{d}g`` texts (ties aside), vectorized.  The scale
-    ``10 ** (d - 1 - mag)`` is applied as two powers, each below 1e200: one would be 0 for a
-    subnormal ``u`` (5e-324: 10 ** -340) or inf above ~1e292 at 17 digits."""
+    ``10 ** (d - 1 - mag)`` is applied as two powers of at most ~1e170 each: as one divisor
+    ``10 ** (mag - d + 1)`` it is 0 for 5e-324 (10 ** -329 at 6 digits), and a subnormal, short of
+    digits, below ~1e-292 at 17."""
     mag = np.floor(np.log10(np.abs(u)))
     e = d - 1 - mag
     half = np.floor(e / 2)
