@@ -92,7 +92,7 @@ def _rounded(u: np.ndarray, d: int) -> np.ndarray:
     """Finite nonzero ``u`` at ``d`` significant digits as (decimal exponent, integer mantissa)
     rows: equal rows are equal ``%.{d}g`` texts (ties aside), vectorized.  The scale
     ``10 ** (d - 1 - mag)`` is applied as two powers of at most ~1e170 each: as one divisor
-    ``10 ** (mag - d + 1)`` it is 0 for 5e-324 (10 ** -329 at 6 digits), and a subnormal, short of
+    ``10 ** (mag - d + 1)`` it is 0 for 5e-324 (10 ** -327 at 4 digits), and a subnormal, short of
     digits, below ~1e-292 at 17."""
     mag = np.floor(np.log10(np.abs(u)))
     e = d - 1 - mag

@@ -704,7 +704,7 @@ def test_series_of_a_sweep_names_the_varied_inputs():
 
 def test_series_names_tell_apart_values_at_the_ends_of_the_floats():
     """Subnormal and near-overflow numbers (found by the dev profile: 5e-324 was divided by
-    10 ** -340, which is 0): each its own name, as ``%g`` prints it."""
+    10 ** -327, which is 0): each its own name, as ``%g`` prints it."""
     for values in ([1.0, 5e-324], [5e-324, 1e-323, 1.5e-323], [2.2e-308, 2.3e-308],
                    [1e300, 1.0000000001e300, -1.7e300]):
         v = np.array(values)
